@@ -1,0 +1,70 @@
+cmake_minimum_required(VERSION 3.25)
+project(rivulet VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+
+option(RIVULET_WERROR "Treat warnings as errors" OFF)
+option(RIVULET_SANITIZE "Build with AddressSanitizer and UBSan" OFF)
+option(RIVULET_TESTS "Build the tests" ON)
+option(RIVULET_BENCH "Build the benchmarks" ON)
+
+find_package(OpenMP REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(TOMLPP REQUIRED IMPORTED_TARGET tomlplusplus)
+find_package(CLI11 REQUIRED)
+find_package(fmt REQUIRED)
+find_package(nlohmann_json REQUIRED)
+find_package(GDAL CONFIG QUIET)
+if(NOT GDAL_FOUND)
+  find_package(GDAL REQUIRED)
+endif()
+
+set(RIVULET_WARNINGS -Wall -Wextra -Wpedantic)
+if(RIVULET_WERROR)
+  list(APPEND RIVULET_WARNINGS -Werror)
+endif()
+if(RIVULET_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+if(CMAKE_BUILD_TYPE STREQUAL "Release")
+  add_compile_options(-O3)
+endif()
+
+# The built-in scenes are compiled into the binary so that `rivulet run NAME` works from anywhere.
+file(GLOB RIVULET_SCENE_FILES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/scenes/*.toml)
+set(RIVULET_SCENES_CPP ${CMAKE_BINARY_DIR}/generated/builtin_scenes.cpp)
+add_custom_command(
+  OUTPUT ${RIVULET_SCENES_CPP}
+  COMMAND ${CMAKE_COMMAND} -DOUT=${RIVULET_SCENES_CPP} -DSCENE_DIR=${CMAKE_SOURCE_DIR}/scenes
+          -P ${CMAKE_SOURCE_DIR}/cmake/embed_scenes.cmake
+  DEPENDS ${RIVULET_SCENE_FILES} ${CMAKE_SOURCE_DIR}/cmake/embed_scenes.cmake
+  COMMENT "Embedding built-in scenes")
+
+file(GLOB_RECURSE RIVULET_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/src/*.cpp)
+add_library(rivulet_lib STATIC ${RIVULET_SOURCES} ${RIVULET_SCENES_CPP})
+target_include_directories(rivulet_lib PUBLIC ${CMAKE_SOURCE_DIR}/include PRIVATE ${CMAKE_SOURCE_DIR}/src)
+target_compile_options(rivulet_lib PRIVATE ${RIVULET_WARNINGS})
+target_compile_definitions(rivulet_lib PUBLIC RIVULET_VERSION="${PROJECT_VERSION}"
+                           RIVULET_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+target_link_libraries(rivulet_lib PUBLIC OpenMP::OpenMP_CXX PRIVATE PkgConfig::TOMLPP fmt::fmt
+                      nlohmann_json::nlohmann_json GDAL::GDAL)
+
+add_executable(rivulet apps/rivulet/main.cpp apps/rivulet/bench_step.cpp)
+target_compile_options(rivulet PRIVATE ${RIVULET_WARNINGS})
+target_link_libraries(rivulet PRIVATE rivulet_lib CLI11::CLI11 fmt::fmt)
+set_target_properties(rivulet PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
+
+if(RIVULET_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(RIVULET_BENCH)
+  add_subdirectory(bench)
+endif()

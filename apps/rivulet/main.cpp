@@ -1,0 +1,146 @@
+// The rivulet command line: run, scenes, info, bench.
+#include <CLI/CLI.hpp>
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <atomic>
+#include <csignal>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <string>
+#include <vector>
+
+#include "bench_step.h"
+#include "rivulet/rivulet.h"
+
+namespace {
+
+std::atomic<bool> g_stop{false};  // set by SIGINT/SIGTERM: the run ends cleanly
+
+void on_signal(int) { g_stop.store(true); }
+
+int cmd_run(const std::string& scene, int64_t steps, double duration, std::string out, int threads,
+            int64_t seed, const std::vector<std::string>& sets, bool quiet) {
+  using namespace rivulet;
+  std::vector<std::string> overrides = sets;
+  if (seed >= 0) overrides.push_back("sim.seed=" + std::to_string(seed));
+  Model m = load_model(scene, overrides);
+  SceneSettings ss = load_scene(scene, overrides);
+  set_thread_count(threads > 0 ? threads : ss.threads);
+  if (out.empty()) out = "out/" + m.name;
+  RunOptions o;
+  o.steps = steps;
+  o.duration = duration;
+  o.out_dir = out;
+  o.progress = !quiet;
+  o.stop = &g_stop;
+  std::signal(SIGINT, on_signal);
+  std::signal(SIGTERM, on_signal);
+  if (!quiet)
+    std::fprintf(stderr, "rivulet: %s on a %d x %d terrain (%.1f x %.1f m), %d thread(s)\n",
+                 m.name.c_str(), m.terrain.nx(), m.terrain.ny(), m.terrain.x1() - m.terrain.x0(),
+                 m.terrain.y1() - m.terrain.y0(), thread_count());
+  RunSummary r = run_simulation(m, o);
+  if (r.counters.cfl_warnings > 0)
+    std::fprintf(stderr,
+                 "rivulet: warning: %llu of %lld steps broke the CFL condition "
+                 "(dt * max(speed, sqrt(stiffness)) > sim.cfl * sph.h); lower sim.dt\n",
+                 static_cast<unsigned long long>(r.counters.cfl_warnings),
+                 static_cast<long long>(r.steps));
+  std::printf("%s: %lld steps, %.2f s simulated in %.2f s (%.0f steps/s); particles %llu emitted, "
+              "%llu alive, %llu absorbed, %llu left; below terrain %llu; summary in %s/summary.json\n",
+              r.scene.c_str(), static_cast<long long>(r.steps), r.sim_time_s, r.wall_s, r.steps_per_s,
+              static_cast<unsigned long long>(r.counters.emitted),
+              static_cast<unsigned long long>(r.alive),
+              static_cast<unsigned long long>(r.counters.absorbed),
+              static_cast<unsigned long long>(r.counters.left_domain),
+              static_cast<unsigned long long>(r.diag.below_terrain), out.c_str());
+  return r.interrupted ? 130 : 0;
+}
+
+int cmd_scenes() {
+  for (const auto& e : rivulet::list_scenes()) std::printf("%-10s %s\n", e.name.c_str(), e.description.c_str());
+  return 0;
+}
+
+int cmd_info(const std::string& path) {
+  const rivulet::RasterInfo i = rivulet::raster_info(path);
+  std::printf("file:        %s\n", path.c_str());
+  std::printf("driver:      %s\n", i.driver.c_str());
+  std::printf("size:        %d x %d samples, %d band(s)\n", i.width, i.height, i.bands);
+  std::printf("cell size:   %.3f x %.3f m%s\n", i.cell_x_m, i.cell_y_m,
+              i.geographic ? " (geographic raster, projected locally)" : "");
+  std::printf("extent:      %.3f x %.3f km\n", i.cell_x_m * i.width / 1000, i.cell_y_m * i.height / 1000);
+  std::printf("origin:      %.9g, %.9g (top-left corner)\n", i.geotransform[0], i.geotransform[3]);
+  std::printf("pixel:       %.9g, %.9g\n", i.geotransform[1], i.geotransform[5]);
+  std::printf("projection:  %s\n", i.projection.c_str());
+  std::printf("heights:     %.3f .. %.3f (raw units)\n", i.min, i.max);
+  if (i.has_nodata) std::printf("nodata:      %g (%lld samples)\n", i.nodata_value, i.nodata_count);
+  else std::printf("nodata:      none declared\n");
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"rivulet: SPH rivers and floods on terrain"};
+  app.require_subcommand(1);
+  app.set_version_flag("--version", RIVULET_VERSION);
+
+  std::string scene = "cascade", out;
+  int64_t steps = -1, seed = -1;
+  double duration = -1;
+  int threads = 0;
+  std::vector<std::string> sets;
+  bool no_render = false, quiet = false;
+  CLI::App* run = app.add_subcommand("run", "run a scene and write summary.json and particle files");
+  run->add_option("scene", scene, "built-in scene name or path to a .toml file")->capture_default_str();
+  auto* o_steps = run->add_option("--steps", steps, "number of steps");
+  auto* o_dur = run->add_option("--duration", duration, "simulated seconds");
+  o_steps->excludes(o_dur);
+  run->add_option("--out", out, "output directory (default out/NAME)");
+  run->add_option("--threads", threads, "worker threads (0: all cores)");
+  run->add_option("--seed", seed, "random seed (overrides sim.seed)");
+  run->add_option("--set", sets, "override a scene key: key=value")->allow_extra_args(false);
+  run->add_flag("--no-render", no_render, "skip images and video");
+  run->add_flag("--quiet,-q", quiet, "no progress bar");
+
+  CLI::App* scenes = app.add_subcommand("scenes", "list the built-in scenes");
+  std::string raster;
+  CLI::App* info = app.add_subcommand("info", "describe a raster: size, cell size, georeference, heights");
+  info->add_option("raster", raster, "any raster GDAL reads")->required();
+
+  CLI::App* bench = app.add_subcommand("bench", "benchmarks");
+  BenchStepOptions bopt;
+  std::string what = "step";
+  bench->add_option("what", what, "what to measure: step")->capture_default_str();
+  bench->add_option("--scenes", bopt.scenes, "scenes to measure")->delimiter(',');
+  bench->add_option("--threads", bopt.threads, "thread counts")->delimiter(',');
+  bench->add_option("--steps", bopt.steps, "timed steps per scene")->capture_default_str();
+  bench->add_option("--repeats", bopt.repeats, "timed chunks; the median is reported")->capture_default_str();
+  bench->add_option("--csv", bopt.csv, "CSV file to write");
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    const int rc = app.exit(e);
+    return rc == 0 ? 0 : 2;
+  }
+  try {
+    if (*run) return cmd_run(scene, steps, duration, out, threads, seed, sets, quiet);
+    if (*scenes) return cmd_scenes();
+    if (*info) return cmd_info(raster);
+    if (*bench) {
+      if (what != "step") throw rivulet::UserError("bench", "unknown benchmark '" + what + "' (expected: step)");
+      return bench_step(bopt);
+    }
+  } catch (const rivulet::UserError& e) {
+    std::fprintf(stderr, "rivulet: error: %s\n", e.what());
+    return 2;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "rivulet: internal error: %s\n", e.what());
+    return 1;
+  }
+  return 0;
+}

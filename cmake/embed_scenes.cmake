@@ -1,0 +1,12 @@
+# Writes a C++ file holding every scenes/*.toml as a string, keyed by file stem.
+file(GLOB files ${SCENE_DIR}/*.toml)
+list(SORT files)
+set(body "#include \"io/builtin_scenes.h\"\nnamespace rivulet {\nconst std::vector<BuiltinScene>& builtin_scenes() {\n  static const std::vector<BuiltinScene> scenes = {\n")
+foreach(f ${files})
+  get_filename_component(stem ${f} NAME_WE)
+  file(READ ${f} text)
+  set(body "${body}    {\"${stem}\", R\"rivulet_scene(${text})rivulet_scene\"},\n")
+endforeach()
+set(body "${body}  };\n  return scenes;\n}\n}  // namespace rivulet\n")
+file(WRITE ${OUT}.tmp "${body}")
+file(RENAME ${OUT}.tmp ${OUT})

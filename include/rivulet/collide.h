@@ -1,0 +1,38 @@
+// rivulet collisions: particle-particle impulses and particle-terrain contacts by
+// bisection of the motion path; frozen particles skip the terrain test.
+#pragma once
+
+#include "rivulet/model.h"
+#include "rivulet/neighbors.h"
+#include "rivulet/state.h"
+
+namespace rivulet {
+
+/// Particle-particle collisions for every listed pair that overlaps (|d| < r_i + r_j)
+/// and approaches. Each pair exchanges the impulse of a collision with restitution
+/// e (1 elastic, 0 perfectly inelastic), computed from the velocities before this
+/// call, so momentum is conserved exactly and the result does not depend on order.
+/// Sets kHit on both particles. Returns the number of colliding pairs (each counted twice).
+size_t collide_particles(const CollisionSettings& s, Particles& p, const NeighborList& nl);
+
+/// Resolves the motion of particle k from its start position (x0, y0, z0) to its
+/// current position against the terrain: the first contact on the path is found by
+/// bisection, the velocity is bounced (restitution, friction) and the rest of the
+/// step is travelled at the new speed; up to max_bounces contacts. Returns true on
+/// contact (kTouched set). dt is the step (s).
+bool collide_terrain(const CollisionSettings& s, const Heightfield& terrain, Particles& p,
+                     size_t k, Vec3 start, float dt);
+
+/// The terrain pass over all particles, with the frozen-particle shortcut: a frozen
+/// particle skips the test while the distance it has moved since its last test,
+/// times (1 + slope bound), stays below the clearance it had then; this proves the
+/// path cannot reach the surface, so the shortcut never changes the result.
+/// start_* hold the positions at the start of the step.
+void collide_terrain_all(const Model& m, Particles& p, const float* start_x, const float* start_y,
+                         const float* start_z, float dt, Counters& c);
+
+/// Sets or clears kFrozen: slow (speed < frozen_speed), not hit this step and with
+/// clearance left in its budget.
+void classify_frozen(const CollisionSettings& s, Particles& p);
+
+}  // namespace rivulet

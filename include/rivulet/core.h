@@ -1,0 +1,86 @@
+// rivulet core: small vector maths, errors, seeded random numbers, timers, parallel loops.
+#pragma once
+
+#include <chrono>
+#include <cmath>
+#include <cstdint>
+#include <stdexcept>
+#include <string>
+
+namespace rivulet {
+
+/// A 3-vector of floats (m, m/s or m/s^2 depending on use). x east, y north, z up.
+struct Vec3 {
+  float x = 0, y = 0, z = 0;
+};
+inline Vec3 operator+(Vec3 a, Vec3 b) { return {a.x + b.x, a.y + b.y, a.z + b.z}; }
+inline Vec3 operator-(Vec3 a, Vec3 b) { return {a.x - b.x, a.y - b.y, a.z - b.z}; }
+inline Vec3 operator*(float s, Vec3 a) { return {s * a.x, s * a.y, s * a.z}; }
+inline Vec3 operator*(Vec3 a, float s) { return {s * a.x, s * a.y, s * a.z}; }
+inline float dot(Vec3 a, Vec3 b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
+inline float length(Vec3 a) { return std::sqrt(dot(a, a)); }
+inline Vec3 cross(Vec3 a, Vec3 b) {
+  return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x};
+}
+inline Vec3 normalize(Vec3 a) {
+  float l = length(a);
+  return l > 0 ? (1.0f / l) * a : Vec3{};
+}
+
+/// A mistake in the user's input (scene key, raster, value). The CLI prints
+/// `rivulet: error: <where>: <what>` and exits with status 2.
+class UserError : public std::runtime_error {
+ public:
+  /// where: "file:line", "file" or "--set key"; what: the problem and what is expected.
+  UserError(std::string where, const std::string& what)
+      : std::runtime_error(where.empty() ? what : where + ": " + what), where_(std::move(where)) {}
+  /// The location part of the message ("" when none).
+  const std::string& where() const { return where_; }
+
+ private:
+  std::string where_;
+};
+
+/// Deterministic 64-bit generator (splitmix64 seeding a xoshiro256**-style state).
+class Rng {
+ public:
+  /// seed: any 64-bit value; equal seeds give equal sequences on every platform.
+  explicit Rng(uint64_t seed = 1);
+  /// Uniform 64-bit integer.
+  uint64_t next_u64();
+  /// Uniform in [0, 1).
+  double uniform();
+  /// Uniform in [lo, hi).
+  double uniform(double lo, double hi) { return lo + (hi - lo) * uniform(); }
+
+ private:
+  uint64_t s_[4];
+};
+
+/// Mixes two 64-bit values into one seed (for per-spring streams).
+uint64_t mix_seed(uint64_t a, uint64_t b);
+
+/// Wall-clock stopwatch in milliseconds.
+class Stopwatch {
+ public:
+  Stopwatch() : start_(std::chrono::steady_clock::now()) {}
+  /// Milliseconds since construction or the last restart.
+  double ms() const {
+    return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start_)
+        .count();
+  }
+  void restart() { start_ = std::chrono::steady_clock::now(); }
+
+ private:
+  std::chrono::steady_clock::time_point start_;
+};
+
+/// Sets the number of worker threads for all parallel loops (0: all cores).
+void set_thread_count(int threads);
+/// The number of worker threads parallel loops use.
+int thread_count();
+
+/// Peak resident set size of this process in MiB.
+double peak_rss_mb();
+
+}  // namespace rivulet

@@ -1,0 +1,142 @@
+// rivulet model: the immutable description of a simulation (terrain, settings, sources).
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "rivulet/core.h"
+#include "rivulet/terrain.h"
+
+namespace rivulet {
+
+/// Smoothed Particle Hydrodynamics constants (Müller et al. 2003).
+struct SphSettings {
+  float rest_density = 1000.0f;  ///< rho0 (kg/m^3)
+  float stiffness = 400.0f;      ///< k in p = k (rho - rho0) (m^2/s^2; the speed of sound squared)
+  float viscosity = 4.0f;        ///< mu of the viscosity force (Pa s)
+  float h = 1.0f;                ///< kernel support radius (m)
+  bool clamp_negative_pressure = true;  ///< p = max(0, p): no attraction at free surfaces
+  Vec3 gravity{0, 0, -9.81f};    ///< (m/s^2)
+  Vec3 wind{0, 0, 0};            ///< wind velocity the water is dragged toward (m/s)
+  float wind_drag = 0.0f;        ///< drag rate toward the wind velocity (1/s)
+};
+
+/// Particle-particle and particle-terrain collision constants.
+struct CollisionSettings {
+  bool particles = true;              ///< resolve particle-particle collisions
+  float particle_restitution = 0.3f;  ///< blend: 1 elastic, 0 perfectly inelastic
+  float terrain_restitution = 0.1f;   ///< normal speed kept after a terrain bounce (0..1)
+  float terrain_friction = 0.05f;     ///< tangential speed removed per terrain contact (0..1)
+  int bisection_iterations = 12;      ///< bisection steps locating the contact on the path
+  int max_bounces = 4;                ///< terrain contacts resolved per particle and step
+  bool frozen = true;                 ///< skip the terrain test for frozen particles
+  float frozen_speed = 0.05f;         ///< below this speed a particle may freeze (m/s)
+};
+
+/// Time integration schemes.
+enum class Integrator { euler, rk2, rk32 };
+
+/// Time stepping.
+struct IntegratorSettings {
+  Integrator scheme = Integrator::rk2;
+  double dt = 0.005;         ///< fixed step, or the first step of rk32 (s)
+  double tolerance = 1e-4;   ///< rk32: accepted local error in position (m)
+  double dt_min = 1e-5;      ///< rk32: smallest step (s)
+  double dt_max = 0.02;      ///< rk32: largest step (s)
+  double cfl = 0.4;          ///< warn when dt * max(speed, sound speed) > cfl * h
+};
+
+/// Neighbour search implementations available to the SPH sums.
+enum class NeighborMethod { brute, sorted };
+
+/// A spring: emits particles of random radius in [r_min, r_max].
+struct SpringSettings {
+  std::string name;
+  Vec3 position{};          ///< centre of the emitting disc (m, world); z NaN: on the terrain
+  float above_terrain = 0.5f;  ///< with z NaN: height of the disc above the terrain (m)
+  bool at_pixel = false;    ///< position x, y are source-raster column, row (raster terrains)
+  float spread = 0.5f;      ///< radius of the horizontal emitting disc (m)
+  double rate = 0;          ///< particles per second (used when flow == 0)
+  double flow = 0;          ///< volume per second (m^3/s); overrides rate when > 0
+  float r_min = 0.2f, r_max = 0.3f;  ///< particle radius range (m)
+  Vec3 velocity{};          ///< initial velocity (m/s)
+  double start = 0;         ///< first emission time (s)
+  double stop = 1e30;       ///< emission stops at this time (s)
+  int64_t max_particles = -1;  ///< cap on particles from this spring (-1: none)
+};
+
+/// A sink: absorbs particles whose centre enters its region.
+struct SinkSettings {
+  std::string name;
+  std::array<float, 2> center{0, 0};  ///< circle centre (m)
+  float radius = 0;                   ///< circle radius (m); 0 with a box
+  std::array<float, 4> box{0, 0, 0, 0};  ///< xmin, ymin, xmax, ymax (m) when radius == 0
+};
+
+/// Output choices of `rivulet run`.
+struct OutputSettings {
+  double interval = 0.5;  ///< simulated seconds between particle files (0: final only)
+  bool vtp = true;        ///< write particles/NNNNNN.vtp
+};
+
+/// Everything a scene file sets, before the terrain is loaded.
+struct SceneSettings {
+  std::string name = "scene";
+  std::string description;
+  std::string source_dir = ".";  ///< directory relative paths resolve against
+  bool terrain_from_raster = false;
+  GeneratorSettings generator;
+  RasterSettings raster;
+  SphSettings sph;
+  CollisionSettings collision;
+  IntegratorSettings integrator;
+  NeighborMethod neighbors = NeighborMethod::sorted;
+  std::vector<SpringSettings> springs;
+  std::vector<SinkSettings> sinks;
+  OutputSettings output;
+  double duration = 10;  ///< simulated time of a run (s)
+  uint64_t seed = 1;
+  int threads = 0;       ///< worker threads (0: all cores)
+  std::string source = "scene";  ///< where the settings came from, for messages
+  std::map<std::string, std::string> where;  ///< key -> "file:line" or "--set key"
+};
+
+/// A setting that is out of range: key is the dotted scene key ("sph.h", "springs[0].radius").
+class SettingsError : public std::runtime_error {
+ public:
+  SettingsError(std::string key, const std::string& what)
+      : std::runtime_error(what), key(std::move(key)) {}
+  std::string key;
+};
+
+/// Checks every value; throws SettingsError naming the key and the expected range.
+void validate(const SceneSettings& s);
+
+/// The immutable runtime description built from validated settings.
+struct Model {
+  std::string name;
+  Heightfield terrain;
+  SphSettings sph;
+  CollisionSettings collision;
+  IntegratorSettings integrator;
+  NeighborMethod neighbors = NeighborMethod::sorted;
+  std::vector<SpringSettings> springs;
+  std::vector<SinkSettings> sinks;
+  OutputSettings output;
+  double duration = 10;
+  uint64_t seed = 1;
+  float max_radius = 0;  ///< largest particle radius any spring emits (m)
+};
+
+/// Validates the settings, loads or generates the terrain and builds the Model.
+/// Throws SettingsError or UserError.
+Model build_model(const SceneSettings& s);
+
+/// Particle volume for radius r: the cube of the diameter, (2r)^3 (m^3), so that a
+/// cubic packing of touching spheres has the rest density; mass = rho0 * volume.
+inline float particle_volume(float r) { return 8.0f * r * r * r; }
+
+}  // namespace rivulet

@@ -1,0 +1,46 @@
+// rivulet run driver: steps a model to its end, writes particle files and summary.json.
+#pragma once
+
+#include <atomic>
+#include <string>
+
+#include "rivulet/model.h"
+#include "rivulet/sim.h"
+#include "rivulet/state.h"
+
+namespace rivulet {
+
+/// How a run proceeds and what it writes.
+struct RunOptions {
+  int64_t steps = -1;       ///< stop after this many steps (-1: use duration)
+  double duration = -1;     ///< simulated seconds (-1: the model's duration)
+  std::string out_dir;      ///< where files go; empty writes nothing
+  bool progress = false;    ///< draw a progress bar on stderr
+  const std::atomic<bool>* stop = nullptr;  ///< set to end the run cleanly
+};
+
+/// What summary.json reports (see docs/architecture.md for the schema).
+struct RunSummary {
+  std::string scene;
+  uint64_t seed = 0;
+  int threads = 1;
+  int64_t steps = 0;
+  double sim_time_s = 0, dt_s = 0, wall_s = 0, steps_per_s = 0;
+  Counters counters;
+  uint64_t alive = 0;
+  Diagnostics diag;
+  std::array<double, static_cast<size_t>(Stage::count)> timing_ms{};
+  double peak_rss_mb = 0;
+  bool interrupted = false;
+  std::string integrator;
+};
+
+/// Runs the model from a fresh state. When out_dir is set, writes
+/// out_dir/particles/NNNNNN.vtp every output interval and at the end,
+/// out_dir/particles.pvd (the time series for ParaView) and out_dir/summary.json.
+RunSummary run_simulation(const Model& m, const RunOptions& o, State* final_state = nullptr);
+
+/// The summary as the JSON text of summary.json.
+std::string summary_json(const RunSummary& s);
+
+}  // namespace rivulet

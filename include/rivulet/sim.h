@@ -1,0 +1,44 @@
+// rivulet simulation step: emit -> neighbours -> density -> forces -> integrate ->
+// collide -> frozen -> diagnostics, each stage timed into State::timing_ms.
+#pragma once
+
+#include <vector>
+
+#include "rivulet/model.h"
+#include "rivulet/neighbors.h"
+#include "rivulet/state.h"
+
+namespace rivulet {
+
+/// Buffers a step reuses; owned by the caller, one per State.
+struct Workspace {
+  NeighborList nl;
+  NeighborScratch scratch;
+  std::vector<float> bx, by, bz;        ///< positions the neighbour list was built at (m)
+  float skin = 0;                       ///< list radius minus h (m)
+  std::vector<float> x0, y0, z0, vx0, vy0, vz0;  ///< state at the start of the step
+  std::vector<float> xs, ys, zs, vxs, vys, vzs;  ///< stage state
+  std::vector<float> ax, ay, az;        ///< acceleration of the last evaluation
+  std::vector<float> k1[6], k2[6], k3[6], k4[6];  ///< rk32 stage derivatives
+  std::vector<uint32_t> perm;
+  std::vector<uint8_t> keep;
+  int steps_since_reorder = 1 << 30;
+};
+
+/// A fresh state for the model: no particles, time 0, springs seeded from model.seed.
+State make_state(const Model& m);
+
+/// Advances the state by one step (fixed dt, or one accepted rk32 step).
+void step(const Model& m, State& s, Workspace& w);
+
+/// Checks of a state that summary.json reports.
+struct Diagnostics {
+  uint64_t below_terrain = 0;  ///< alive particles whose centre is under the terrain
+  uint64_t nan_particles = 0;  ///< alive particles with a non-finite value
+  double volume_alive = 0;     ///< (m^3)
+  double kinetic_energy = 0;   ///< (J)
+  uint64_t frozen = 0;
+};
+Diagnostics diagnose(const Model& m, const State& s);
+
+}  // namespace rivulet

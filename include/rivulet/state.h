@@ -1,0 +1,77 @@
+// rivulet state: the particles, time and counters that a step changes.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <vector>
+
+#include "rivulet/core.h"
+
+namespace rivulet {
+
+/// Particle flag bits.
+enum ParticleFlag : uint8_t {
+  kFrozen = 1u << 0,   ///< terrain test skipped: its motion cannot reach the terrain
+  kTouched = 1u << 1,  ///< touched the terrain this step
+  kHit = 1u << 2,      ///< took a particle-particle collision this step
+};
+
+/// Particle data, one array per field; index k is one particle in all arrays.
+struct Particles {
+  std::vector<float> x, y, z;     ///< position (m)
+  std::vector<float> vx, vy, vz;  ///< velocity (m/s)
+  std::vector<float> radius;      ///< collision radius (m)
+  std::vector<float> mass;        ///< (kg)
+  std::vector<float> density;     ///< SPH density at the last evaluation (kg/m^3)
+  std::vector<float> pressure;    ///< (Pa)
+  std::vector<float> budget;      ///< frozen: clearance left before a terrain test (m)
+  std::vector<uint8_t> flags;     ///< ParticleFlag bits
+  std::vector<uint32_t> id;       ///< emission index, unique per run
+
+  size_t size() const { return x.size(); }
+  void resize(size_t n);
+  /// Keeps particle keep[k] != 0 in order, drops the rest.
+  void compact(const std::vector<uint8_t>& keep);
+  /// Reorders every field: new index k takes old index perm[k].
+  void permute(const std::vector<uint32_t>& perm);
+  /// Appends one particle at rest state (density = rho0 is set by the caller).
+  void push(Vec3 p, Vec3 v, float r, float m, uint32_t ident);
+};
+
+/// The named stages of a step, in order.
+enum class Stage { emit, neighbors, density, forces, integrate, collide, frozen, diagnostics, count };
+/// Stage names as they appear in summary.json.
+const char* stage_name(Stage s);
+
+/// Counts that hold over the run: emitted == alive + absorbed + left_domain.
+struct Counters {
+  uint64_t emitted = 0, absorbed = 0, left_domain = 0, max_alive = 0;
+  uint64_t nan_removed = 0;    ///< particles removed because a value became NaN
+  double volume_emitted = 0;   ///< (m^3)
+  uint64_t terrain_tests = 0;  ///< full particle-terrain tests run
+  uint64_t terrain_skipped = 0;  ///< tests skipped for frozen particles
+  uint64_t cfl_warnings = 0;   ///< steps that broke the CFL condition
+  uint64_t rejected_steps = 0; ///< rk32 steps rejected for their error
+};
+
+/// Per-spring emission state.
+struct SpringState {
+  double carry = 0;   ///< fractional particles owed from earlier steps
+  int64_t emitted = 0;
+  Rng rng;
+};
+
+/// Everything that changes during a run.
+struct State {
+  Particles p;
+  double time = 0;    ///< simulated time (s)
+  int64_t steps = 0;
+  double dt = 0;      ///< step taken last (or next, for rk32) (s)
+  uint32_t next_id = 0;
+  Counters counters;
+  std::vector<SpringState> springs;
+  std::array<double, static_cast<size_t>(Stage::count)> timing_ms{};  ///< per stage, summed
+  float max_speed = 0;  ///< largest particle speed after the last step (m/s)
+};
+
+}  // namespace rivulet

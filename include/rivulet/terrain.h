@@ -1,0 +1,135 @@
+// rivulet terrain: a regular height field with bilinear queries, generators and raster import.
+#pragma once
+
+#include <array>
+#include <string>
+#include <vector>
+
+#include "rivulet/core.h"
+
+namespace rivulet {
+
+/// A regular grid of heights (m). Sample (i, j) lies at world
+/// (x0 + i*dx, y0 + j*dy); i runs east, j runs north. Between samples the
+/// surface is the bilinear interpolant. Hole cells (nodata under the "hole"
+/// policy) are stored at hole_height(), far below the valid terrain.
+class Heightfield {
+ public:
+  Heightfield() = default;
+  /// nx, ny >= 2 samples; dx, dy > 0 (m); heights row-major, j*nx + i (m).
+  /// NaN samples become holes, stored at hole_height().
+  Heightfield(int nx, int ny, double dx, double dy, double x0, double y0,
+              std::vector<float> heights);
+
+  int nx() const { return nx_; }
+  int ny() const { return ny_; }
+  double dx() const { return dx_; }  ///< cell size east (m)
+  double dy() const { return dy_; }  ///< cell size north (m)
+  double x0() const { return x0_; }  ///< world x of sample column 0 (m)
+  double y0() const { return y0_; }  ///< world y of sample row 0 (m)
+  double x1() const { return x0_ + (nx_ - 1) * dx_; }  ///< world x of the last column (m)
+  double y1() const { return y0_ + (ny_ - 1) * dy_; }  ///< world y of the last row (m)
+  /// Sample height (m), i in [0, nx), j in [0, ny).
+  float at(int i, int j) const { return h_[static_cast<size_t>(j) * nx_ + i]; }
+  const std::vector<float>& heights() const { return h_; }
+  /// Lowest and highest valid (non-hole) sample (m).
+  float min_height() const { return min_; }
+  float max_height() const { return max_; }
+  /// Height stored in hole cells (m): max(100 m, relief) below the lowest valid sample.
+  float hole_height() const { return hole_; }
+  /// True when (x, y) lies inside the sampled extent.
+  bool contains(float x, float y) const {
+    return x >= x0_ && x <= x1() && y >= y0_ && y <= y1();
+  }
+  /// Bilinear height at world (x, y) (m); clamped to the border outside the extent.
+  float height(float x, float y) const;
+  /// Height and its gradient (dh/dx, dh/dy) at (x, y).
+  float height_grad(float x, float y, float& gx, float& gy) const;
+  /// Unit upward surface normal at (x, y).
+  Vec3 normal(float x, float y) const;
+  /// Lowest and highest sample in the world rectangle [xa, xb] x [ya, yb].
+  std::array<float, 2> min_max(float xa, float ya, float xb, float yb) const;
+  /// Upper bound of |grad h| over the whole surface (dimensionless): a Lipschitz
+  /// constant, so |h(p) - h(q)| <= slope_bound() * |p - q| horizontally.
+  float slope_bound() const { return slope_bound_; }
+  /// First contact of a sphere of radius r moving on the segment a -> b with the
+  /// surface: returns t in [0, 1] of the last position found clear of the surface
+  /// (within `iterations` bisection steps of the contact), or -1 when the path stays
+  /// clear. Contact means centre height < surface height + r.
+  float first_contact(Vec3 a, Vec3 b, float r, int iterations = 12) const;
+  /// Vertical clearance of a sphere: z - r - height(x, y) (m); negative when inside.
+  float clearance(Vec3 p, float r) const { return p.z - r - height(p.x, p.y); }
+
+  /// Optional georeference carried from a raster: GDAL geotransform and WKT.
+  std::array<double, 6> geotransform{0, 1, 0, 0, 0, 1};
+  std::string projection_wkt;
+  bool geographic = false;  ///< source raster was in degrees (projected here to metres)
+
+ private:
+  void finish();
+  int nx_ = 0, ny_ = 0;
+  double dx_ = 1, dy_ = 1, x0_ = 0, y0_ = 0;
+  std::vector<float> h_;
+  float min_ = 0, max_ = 0, hole_ = -100, slope_bound_ = 0;
+};
+
+/// How raster cells without data become terrain.
+enum class NodataPolicy {
+  wall,  ///< raised to the highest valid height + wall_height: water stays out
+  hole,  ///< a hole: water falls in and leaves the domain
+};
+
+/// Parameters of the procedural terrains (all lengths in m).
+struct GeneratorSettings {
+  std::string kind = "cascade";  ///< cascade | plane | bowl | channel
+  double size_x = 60, size_y = 60;  ///< extent (m)
+  int cells_x = 121, cells_y = 121;  ///< samples per axis
+  double slope = 0.1;         ///< plane/channel: drop per metre along -y
+  double depth = 6;           ///< bowl/channel/cascade lake: depth (m)
+  double cliff_height = 14;   ///< cascade: height of the rock above the lake rim (m)
+  double bank_width = 6;      ///< channel: width of each bank slope (m)
+  double bed_width = 6;       ///< channel: width of the flat bed (m)
+  double roughness = 0;       ///< amplitude of seeded value noise added (m)
+  uint64_t seed = 7;          ///< seed of the roughness noise
+};
+
+/// Builds a procedural height field. Throws UserError on impossible parameters.
+Heightfield generate_terrain(const GeneratorSettings& s);
+
+/// How a raster is read into a Heightfield.
+struct RasterSettings {
+  std::string path;                  ///< any file GDAL reads
+  int band = 1;                      ///< 1-based band
+  std::array<int, 4> crop{0, 0, 0, 0};  ///< col, row, width, height; width 0 = whole raster
+  double height_scale = 1.0;         ///< multiplies heights (0.3048 for feet)
+  NodataPolicy nodata = NodataPolicy::wall;
+  double wall_height = 50;           ///< wall policy: metres above the highest valid sample
+  int stride = 1;                    ///< keep every stride-th sample (coarsening)
+};
+
+/// Reads a raster with GDAL. Geographic rasters (degrees) are projected to metres
+/// with a local equirectangular mapping about the crop centre. NaN and nodata
+/// samples follow the nodata policy. Throws UserError naming the file on failure.
+Heightfield load_raster(const RasterSettings& s);
+
+/// What `rivulet info` prints about a raster.
+struct RasterInfo {
+  std::string driver;
+  int width = 0, height = 0, bands = 0;
+  double cell_x_m = 0, cell_y_m = 0;  ///< cell size in metres
+  std::array<double, 6> geotransform{};
+  std::string projection;  ///< short description (name of the SRS or "none")
+  bool geographic = false;
+  double min = 0, max = 0;  ///< height range of band 1 (raw units)
+  long long nodata_count = 0;
+  /// Band-1 samples that are NaN but not nodata (load_raster rejects them); min and
+  /// max are NaN when band 1 has no valid sample.
+  long long nan_count = 0;
+  bool has_nodata = false;
+  double nodata_value = 0;
+};
+
+/// Reads the description of a raster. Throws UserError when GDAL cannot open it.
+RasterInfo raster_info(const std::string& path);
+
+}  // namespace rivulet

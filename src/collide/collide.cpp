@@ -1,0 +1,134 @@
+#include "rivulet/collide.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace rivulet {
+
+size_t collide_particles(const CollisionSettings& s, Particles& p, const NeighborList& nl) {
+  const size_t n = p.size();
+  std::vector<float> dvx(n, 0.0f), dvy(n, 0.0f), dvz(n, 0.0f);
+  size_t contacts = 0;
+  const float e = s.particle_restitution;
+#pragma omp parallel for schedule(static) reduction(+ : contacts)
+  for (size_t i = 0; i < n; ++i) {
+    float ax = 0, ay = 0, az = 0;
+    bool hit = false;
+    for (uint32_t q = nl.start[i]; q < nl.start[i + 1]; ++q) {
+      const uint32_t j = nl.index[q];
+      const float dx = p.x[j] - p.x[i], dy = p.y[j] - p.y[i], dz = p.z[j] - p.z[i];
+      const float rr = p.radius[i] + p.radius[j];
+      const float d2 = dx * dx + dy * dy + dz * dz;
+      if (d2 >= rr * rr || d2 < 1e-18f) continue;
+      const float d = std::sqrt(d2);
+      const float nx = dx / d, ny = dy / d, nz = dz / d;
+      // Normal relative speed of j seen from i; negative means approaching.
+      const float vn = (p.vx[j] - p.vx[i]) * nx + (p.vy[j] - p.vy[i]) * ny + (p.vz[j] - p.vz[i]) * nz;
+      if (vn >= 0) continue;
+      // Impulse J = (1 + e) m_i m_j / (m_i + m_j) vn along n; i gains J / m_i.
+      const float mi = p.mass[i], mj = p.mass[j];
+      const float k = (1.0f + e) * mj / (mi + mj) * vn;
+      ax += k * nx;
+      ay += k * ny;
+      az += k * nz;
+      hit = true;
+      ++contacts;
+    }
+    dvx[i] = ax;
+    dvy[i] = ay;
+    dvz[i] = az;
+    if (hit) p.flags[i] |= kHit;
+  }
+#pragma omp parallel for schedule(static)
+  for (size_t i = 0; i < n; ++i) {
+    p.vx[i] += dvx[i];
+    p.vy[i] += dvy[i];
+    p.vz[i] += dvz[i];
+  }
+  return contacts;
+}
+
+bool collide_terrain(const CollisionSettings& s, const Heightfield& terrain, Particles& p,
+                     size_t k, Vec3 start, float dt) {
+  const float r = p.radius[k];
+  Vec3 a = start;
+  Vec3 b{p.x[k], p.y[k], p.z[k]};
+  Vec3 v{p.vx[k], p.vy[k], p.vz[k]};
+  float remaining = dt;  // time left in this step after the contacts so far (s)
+  bool touched = false;
+  for (int bounce = 0; bounce < s.max_bounces; ++bounce) {
+    const float t = terrain.first_contact(a, b, r, s.bisection_iterations);
+    if (t < 0) break;
+    touched = true;
+    const Vec3 c = a + t * (b - a);
+    const Vec3 nrm = terrain.normal(c.x, c.y);
+    // Bounce: the normal part reverses scaled by the restitution, the tangential
+    // part loses the friction fraction.
+    const float vn = dot(v, nrm);
+    const Vec3 vt = v - vn * nrm;
+    if (vn < 0) v = (1.0f - s.terrain_friction) * vt - s.terrain_restitution * vn * nrm;
+    else v = (1.0f - s.terrain_friction) * vt + vn * nrm;
+    // The rest of the step is travelled at the new speed from the contact.
+    remaining *= (1.0f - t);
+    a = c;
+    b = c + remaining * v;
+  }
+  // Whatever the bounces left, the particle ends above the surface and does not
+  // move into it.
+  const float g = terrain.clearance(b, r);
+  if (g < 0) {
+    touched = true;
+    b.z -= g;
+    const Vec3 nrm = terrain.normal(b.x, b.y);
+    const float vn = dot(v, nrm);
+    if (vn < 0) v = v - vn * nrm;
+  }
+  if (!touched) return false;
+  p.x[k] = b.x;
+  p.y[k] = b.y;
+  p.z[k] = b.z;
+  p.vx[k] = v.x;
+  p.vy[k] = v.y;
+  p.vz[k] = v.z;
+  p.flags[k] |= kTouched;
+  return true;
+}
+
+void collide_terrain_all(const Model& m, Particles& p, const float* start_x, const float* start_y,
+                         const float* start_z, float dt, Counters& c) {
+  const size_t n = p.size();
+  const float grow = 1.0f + m.terrain.slope_bound();
+  uint64_t tests = 0, skipped = 0;
+#pragma omp parallel for schedule(static) reduction(+ : tests, skipped)
+  for (size_t k = 0; k < n; ++k) {
+    const Vec3 a{start_x[k], start_y[k], start_z[k]};
+    if (m.collision.frozen && (p.flags[k] & kFrozen)) {
+      const float dx = p.x[k] - a.x, dy = p.y[k] - a.y, dz = p.z[k] - a.z;
+      const float used = std::sqrt(dx * dx + dy * dy + dz * dz) * grow;
+      // A margin of 1e-4 m covers rounding in the clearance and the budget.
+      if (used + 1e-4f < p.budget[k]) {
+        p.budget[k] -= used;
+        ++skipped;
+        continue;
+      }
+    }
+    ++tests;
+    collide_terrain(m.collision, m.terrain, p, k, a, dt);
+    p.budget[k] = m.terrain.clearance({p.x[k], p.y[k], p.z[k]}, p.radius[k]);
+  }
+  c.terrain_tests += tests;
+  c.terrain_skipped += skipped;
+}
+
+void classify_frozen(const CollisionSettings& s, Particles& p) {
+  const size_t n = p.size();
+  const float v2 = s.frozen_speed * s.frozen_speed;
+#pragma omp parallel for schedule(static)
+  for (size_t k = 0; k < n; ++k) {
+    const float sp2 = p.vx[k] * p.vx[k] + p.vy[k] * p.vy[k] + p.vz[k] * p.vz[k];
+    const bool frozen = s.frozen && sp2 < v2 && !(p.flags[k] & kHit) && p.budget[k] > 1e-4f;
+    p.flags[k] = frozen ? (p.flags[k] | kFrozen) : (p.flags[k] & ~kFrozen);
+  }
+}
+
+}  // namespace rivulet

@@ -1,0 +1,149 @@
+#include "rivulet/run.h"
+
+#include <nlohmann/json.hpp>
+#include <unistd.h>
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <sstream>
+#include <vector>
+
+#include "rivulet/io.h"
+
+namespace rivulet {
+
+namespace {
+
+const char* integrator_name(Integrator i) {
+  switch (i) {
+    case Integrator::euler: return "euler";
+    case Integrator::rk2: return "rk2";
+    case Integrator::rk32: return "rk32";
+  }
+  return "?";
+}
+
+void draw_progress(double frac, const State& s, double steps_per_s, double eta_s) {
+  const int width = 28;
+  const int fill = static_cast<int>(std::clamp(frac, 0.0, 1.0) * width);
+  std::string bar(fill, '=');
+  if (fill < width) bar += '>' + std::string(width - fill - 1, ' ');
+  std::fprintf(stderr, "\r[%s] %3d%%  t=%.2fs  step %lld  %zu particles  %.0f steps/s  ETA %.0fs ",
+               bar.c_str(), static_cast<int>(frac * 100), s.time, static_cast<long long>(s.steps),
+               s.p.size(), steps_per_s, eta_s);
+  std::fflush(stderr);
+}
+
+}  // namespace
+
+RunSummary run_simulation(const Model& m, const RunOptions& o, State* final_state) {
+  namespace fs = std::filesystem;
+  const bool files = !o.out_dir.empty();
+  if (files) {
+    std::error_code ec;
+    fs::create_directories(fs::path(o.out_dir) / "particles", ec);
+    if (ec) throw UserError(o.out_dir, "cannot create the output directory: " + ec.message());
+  }
+  State s = make_state(m);
+  Workspace w;
+  const double duration = o.duration >= 0 ? o.duration : m.duration;
+  const bool by_steps = o.steps >= 0;
+  const bool tty = o.progress && ::isatty(2);
+  std::vector<std::pair<double, std::string>> frames;
+  auto write_frame = [&]() {
+    if (!files || !m.output.vtp) return;
+    char name[32];
+    std::snprintf(name, sizeof name, "%06lld.vtp", static_cast<long long>(s.steps));
+    write_vtp((fs::path(o.out_dir) / "particles" / name).string(), s.p);
+    frames.emplace_back(s.time, std::string("particles/") + name);
+  };
+  double next_frame = m.output.interval > 0 ? m.output.interval : 1e300;
+  Stopwatch wall;
+  double last_draw = -1;
+  RunSummary r;
+  while (by_steps ? s.steps < o.steps : s.time < duration - 1e-9) {
+    if (o.stop && o.stop->load()) {
+      r.interrupted = true;
+      break;
+    }
+    step(m, s, w);
+    if (s.time >= next_frame - 1e-9) {
+      write_frame();
+      while (next_frame <= s.time + 1e-9) next_frame += m.output.interval;
+    }
+    if (tty && wall.ms() - last_draw > 100) {
+      last_draw = wall.ms();
+      const double frac = by_steps ? double(s.steps) / std::max<int64_t>(o.steps, 1)
+                                   : s.time / std::max(duration, 1e-12);
+      const double sps = s.steps / std::max(wall.ms() * 1e-3, 1e-9);
+      draw_progress(frac, s, sps, frac > 0 ? wall.ms() * 1e-3 * (1 - frac) / frac : 0);
+    }
+  }
+  const double wall_s = wall.ms() * 1e-3;
+  if (tty) {
+    draw_progress(1.0, s, s.steps / std::max(wall_s, 1e-9), 0);
+    std::fprintf(stderr, "\n");
+  }
+  if (frames.empty() || frames.back().first != s.time) write_frame();
+
+  r.scene = m.name;
+  r.seed = m.seed;
+  r.threads = thread_count();
+  r.steps = s.steps;
+  r.sim_time_s = s.time;
+  r.dt_s = m.integrator.scheme == Integrator::rk32 ? (s.steps ? s.time / s.steps : s.dt) : s.dt;
+  r.wall_s = wall_s;
+  r.steps_per_s = s.steps / std::max(wall_s, 1e-9);
+  r.counters = s.counters;
+  r.alive = s.p.size();
+  r.diag = diagnose(m, s);
+  r.timing_ms = s.timing_ms;
+  r.peak_rss_mb = peak_rss_mb();
+  r.integrator = integrator_name(m.integrator.scheme);
+  if (files) {
+    if (!frames.empty())
+      write_atomic((fs::path(o.out_dir) / "particles.pvd").string(), [&](std::ostream& out) {
+        out << "<?xml version=\"1.0\"?>\n<VTKFile type=\"Collection\" version=\"0.1\">\n  <Collection>\n";
+        for (const auto& [t, f] : frames)
+          out << "    <DataSet timestep=\"" << t << "\" part=\"0\" file=\"" << f << "\"/>\n";
+        out << "  </Collection>\n</VTKFile>\n";
+      });
+    write_atomic((fs::path(o.out_dir) / "summary.json").string(),
+                 [&](std::ostream& out) { out << summary_json(r) << "\n"; });
+  }
+  if (final_state) *final_state = std::move(s);
+  return r;
+}
+
+std::string summary_json(const RunSummary& s) {
+  nlohmann::ordered_json j;
+  j["version"] = RIVULET_VERSION;
+  j["scene"] = s.scene;
+  j["seed"] = s.seed;
+  j["threads"] = s.threads;
+  j["steps"] = s.steps;
+  j["sim_time_s"] = s.sim_time_s;
+  j["dt_s"] = s.dt_s;
+  j["wall_s"] = s.wall_s;
+  j["steps_per_s"] = s.steps_per_s;
+  j["particles"] = {{"emitted", s.counters.emitted},         {"alive", s.alive},
+                    {"absorbed", s.counters.absorbed},       {"left_domain", s.counters.left_domain},
+                    {"frozen", s.diag.frozen},               {"max_alive", s.counters.max_alive}};
+  j["volume_m3"] = {{"emitted", s.counters.volume_emitted}, {"alive", s.diag.volume_alive}};
+  j["below_terrain"] = s.diag.below_terrain;
+  j["nan_particles"] = s.diag.nan_particles + s.counters.nan_removed;
+  nlohmann::ordered_json t;
+  for (size_t k = 0; k < s.timing_ms.size(); ++k) t[stage_name(static_cast<Stage>(k))] = s.timing_ms[k];
+  j["timing_ms"] = t;
+  j["peak_rss_mb"] = s.peak_rss_mb;
+  j["integrator"] = s.integrator;
+  j["interrupted"] = s.interrupted;
+  j["terrain_tests"] = {{"run", s.counters.terrain_tests}, {"skipped_frozen", s.counters.terrain_skipped}};
+  j["cfl_warning_steps"] = s.counters.cfl_warnings;
+  j["rejected_steps"] = s.counters.rejected_steps;
+  j["kinetic_energy_j"] = s.diag.kinetic_energy;
+  return j.dump(2);
+}
+
+}  // namespace rivulet

@@ -1,0 +1,446 @@
+#include "rivulet/scene.h"
+
+#include <toml++/toml.h>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <limits>
+#include <set>
+#include <sstream>
+
+#include "io/builtin_scenes.h"
+
+namespace rivulet {
+
+namespace {
+
+// Reads one table strictly: every key must be consumed, every value must have the
+// expected type. Records where each key was found for later messages.
+class Reader {
+ public:
+  Reader(const toml::table& t, std::string prefix, SceneSettings& s, const std::set<std::string>& set_keys)
+      : t_(t), prefix_(std::move(prefix)), s_(s), set_keys_(set_keys) {}
+
+  std::string key(const std::string& k) const { return prefix_.empty() ? k : prefix_ + "." + k; }
+
+  std::string where(const toml::node& n, const std::string& k) const {
+    const std::string full = key(k);
+    if (set_keys_.count(full)) return "--set " + full;
+    if (n.source().begin.line > 0)
+      return s_.source + ":" + std::to_string(n.source().begin.line);
+    return s_.source;
+  }
+
+  [[noreturn]] void fail(const toml::node& n, const std::string& k, const std::string& what) const {
+    throw UserError(where(n, k), key(k) + ": " + what);
+  }
+
+  const toml::node* get(const std::string& k) {
+    used_.insert(k);
+    const toml::node* n = t_.get(k);
+    if (n) s_.where[key(k)] = where(*n, k);
+    return n;
+  }
+
+  template <typename T>
+  void number(const std::string& k, T& out) {
+    const toml::node* n = get(k);
+    if (!n) return;
+    double v;
+    if (auto i = n->as_integer()) v = static_cast<double>(i->get());
+    else if (auto f = n->as_floating_point()) v = f->get();
+    else fail(*n, k, "expected a number");
+    if constexpr (std::is_integral_v<T>) {
+      if (v != std::floor(v) || std::abs(v) > 9e15) fail(*n, k, "expected an integer");
+    } else {
+      if (!std::isfinite(v)) fail(*n, k, "expected a finite number");
+    }
+    out = static_cast<T>(v);
+  }
+
+  void boolean(const std::string& k, bool& out) {
+    const toml::node* n = get(k);
+    if (!n) return;
+    if (auto b = n->as_boolean()) out = b->get();
+    else fail(*n, k, "expected true or false");
+  }
+
+  bool string(const std::string& k, std::string& out) {
+    const toml::node* n = get(k);
+    if (!n) return false;
+    if (auto v = n->as_string()) out = v->get();
+    else fail(*n, k, "expected a string");
+    return true;
+  }
+
+  // An array of numbers whose length is one of `sizes`; returns the length read (0: absent).
+  size_t numbers(const std::string& k, double* out, std::initializer_list<size_t> sizes) {
+    const toml::node* n = get(k);
+    if (!n) return 0;
+    const toml::array* a = n->as_array();
+    std::string expect;
+    for (size_t sz : sizes) expect += (expect.empty() ? "" : " or ") + std::to_string(sz);
+    if (!a || std::find(sizes.begin(), sizes.end(), a->size()) == sizes.end())
+      fail(*n, k, "expected an array of " + expect + " numbers");
+    for (size_t q = 0; q < a->size(); ++q) {
+      const toml::node& e = *a->get(q);
+      if (auto i = e.as_integer()) out[q] = static_cast<double>(i->get());
+      else if (auto f = e.as_floating_point()) out[q] = f->get();
+      else fail(*n, k, "expected an array of " + expect + " numbers");
+      if (!std::isfinite(out[q])) fail(*n, k, "expected finite numbers");
+    }
+    return a->size();
+  }
+
+  void vec3(const std::string& k, Vec3& v) {
+    double a[3];
+    if (numbers(k, a, {3})) v = {float(a[0]), float(a[1]), float(a[2])};
+  }
+
+  // Throws for the first key of the table that nobody read.
+  void finish(const std::string& allowed) const {
+    for (const auto& [k, n] : t_) {
+      const std::string name(k.str());
+      if (!used_.count(name)) fail(n, name, "unknown key (expected one of: " + allowed + ")");
+    }
+  }
+
+ private:
+  const toml::table& t_;
+  std::string prefix_;
+  SceneSettings& s_;
+  const std::set<std::string>& set_keys_;
+  std::set<std::string> used_;
+};
+
+const toml::table& sub_table(Reader& r, const toml::table& root, const std::string& k,
+                             const toml::table& empty) {
+  const toml::node* n = r.get(k);
+  if (!n) return empty;
+  if (!n->is_table()) r.fail(*n, k, "expected a table [" + k + "]");
+  return *n->as_table();
+}
+
+// Applies "a.b[2].c=value" to the parsed document.
+void apply_override(toml::table& root, const std::string& item, std::set<std::string>& keys) {
+  const auto eq = item.find('=');
+  if (eq == std::string::npos || eq == 0)
+    throw UserError("--set " + item, "expected key=value (for example sph.viscosity=0.2)");
+  std::string key = item.substr(0, eq);
+  const std::string value = item.substr(eq + 1);
+  // Normalise "springs.0.rate" to "springs[0].rate" for messages.
+  std::vector<std::string> parts;
+  {
+    std::string cur;
+    for (char c : key) {
+      if (c == '.' || c == '[' || c == ']') {
+        if (!cur.empty()) parts.push_back(cur);
+        cur.clear();
+      } else {
+        cur += c;
+      }
+    }
+    if (!cur.empty()) parts.push_back(cur);
+  }
+  if (parts.empty()) throw UserError("--set " + item, "expected key=value");
+  std::string norm;
+  for (const auto& p : parts) {
+    const bool idx = !p.empty() && std::all_of(p.begin(), p.end(), ::isdigit);
+    norm += idx ? "[" + p + "]" : (norm.empty() ? "" : ".") + p;
+  }
+  keys.insert(norm);
+  toml::node_view<toml::node> cur{root};
+  toml::table* table = &root;
+  toml::array* array = nullptr;
+  for (size_t q = 0; q + 1 < parts.size(); ++q) {
+    const std::string& p = parts[q];
+    toml::node* next = nullptr;
+    if (array) {
+      const bool idx = std::all_of(p.begin(), p.end(), ::isdigit);
+      const size_t i = idx ? std::stoul(p) : std::numeric_limits<size_t>::max();
+      if (!idx || i >= array->size())
+        throw UserError("--set " + norm, "index " + p + " is not in the array (it has " +
+                                             std::to_string(array->size()) + " entries)");
+      next = array->get(i);
+    } else {
+      next = table->get(p);
+      if (!next) next = &table->insert_or_assign(p, toml::table{}).first->second;
+    }
+    if (next->is_table()) {
+      table = next->as_table();
+      array = nullptr;
+    } else if (next->is_array()) {
+      array = next->as_array();
+      table = nullptr;
+    } else {
+      throw UserError("--set " + norm, "'" + p + "' is not a table");
+    }
+  }
+  if (!table) throw UserError("--set " + norm, "expected a key after the array index");
+  toml::table parsed;
+  try {
+    parsed = toml::parse("v = " + value);
+  } catch (const toml::parse_error&) {
+    parsed = toml::table{};
+    parsed.insert("v", value);  // a bare word is a string
+  }
+  table->insert_or_assign(parts.back(), std::move(*parsed.get("v")));
+}
+
+void read_terrain(Reader& top, const toml::table& root, SceneSettings& s,
+                  const std::set<std::string>& keys) {
+  static const toml::table empty;
+  const toml::table& t = sub_table(top, root, "terrain", empty);
+  Reader r(t, "terrain", s, keys);
+  std::string path;
+  const bool raster = r.string("raster", path);
+  std::string gen;
+  const bool generator = r.string("generator", gen);
+  if (raster && generator)
+    r.fail(*t.get("raster"), "raster", "give either terrain.raster or terrain.generator, not both");
+  s.terrain_from_raster = raster;
+  if (raster) {
+    s.raster.path = path;
+    r.number("band", s.raster.band);
+    double crop[4];
+    if (r.numbers("crop", crop, {4}))
+      for (int q = 0; q < 4; ++q) s.raster.crop[q] = static_cast<int>(crop[q]);
+    r.number("height_scale", s.raster.height_scale);
+    std::string nodata;
+    if (r.string("nodata", nodata)) {
+      if (nodata == "wall") s.raster.nodata = NodataPolicy::wall;
+      else if (nodata == "hole") s.raster.nodata = NodataPolicy::hole;
+      else r.fail(*t.get("nodata"), "nodata", "expected \"wall\" or \"hole\"");
+    }
+    r.number("wall_height", s.raster.wall_height);
+    r.number("stride", s.raster.stride);
+    r.finish("raster, band, crop, height_scale, nodata, wall_height, stride");
+    return;
+  }
+  if (generator) s.generator.kind = gen;
+  GeneratorSettings& g = s.generator;
+  double two[2];
+  if (r.numbers("size", two, {2})) g.size_x = two[0], g.size_y = two[1];
+  if (r.numbers("cells", two, {2})) {
+    if (two[0] != std::floor(two[0]) || two[1] != std::floor(two[1]))
+      r.fail(*t.get("cells"), "cells", "expected two integer sample counts");
+    g.cells_x = static_cast<int>(std::clamp(two[0], -1.0, 1e9));
+    g.cells_y = static_cast<int>(std::clamp(two[1], -1.0, 1e9));
+  }
+  r.number("slope", g.slope);
+  r.number("depth", g.depth);
+  r.number("cliff_height", g.cliff_height);
+  r.number("bank_width", g.bank_width);
+  r.number("bed_width", g.bed_width);
+  r.number("roughness", g.roughness);
+  r.number("seed", g.seed);
+  r.finish("generator, raster, size, cells, slope, depth, cliff_height, bank_width, bed_width, "
+           "roughness, seed");
+}
+
+void read_springs(Reader& top, const toml::table& root, SceneSettings& s,
+                  const std::set<std::string>& keys) {
+  const toml::node* n = top.get("springs");
+  if (!n) return;
+  const toml::array* a = n->as_array();
+  if (!a) top.fail(*n, "springs", "expected an array of tables [[springs]]");
+  for (size_t q = 0; q < a->size(); ++q) {
+    const std::string pre = "springs[" + std::to_string(q) + "]";
+    const toml::table* t = a->get(q)->as_table();
+    if (!t) top.fail(*a->get(q), "springs", "expected an array of tables [[springs]]");
+    Reader r(*t, pre, s, keys);
+    SpringSettings sp;
+    sp.name = "spring" + std::to_string(q);
+    r.string("name", sp.name);
+    double v[3];
+    const size_t np = r.numbers("position", v, {2, 3});
+    double px[2];
+    const size_t npx = r.numbers("pixel", px, {2});
+    if ((np == 0) == (npx == 0))
+      r.fail(*t, "position", "expected exactly one of position = [x, y(, z)] or pixel = [col, row]");
+    if (np) sp.position = {float(v[0]), float(v[1]), np == 3 ? float(v[2]) : NAN};
+    if (npx) {
+      sp.position = {float(px[0]), float(px[1]), NAN};
+      sp.at_pixel = true;
+    }
+    r.number("above_terrain", sp.above_terrain);
+    r.number("spread", sp.spread);
+    r.number("rate", sp.rate);
+    r.number("flow", sp.flow);
+    double rr[2];
+    if (r.numbers("radius", rr, {2})) sp.r_min = float(rr[0]), sp.r_max = float(rr[1]);
+    r.vec3("velocity", sp.velocity);
+    r.number("start", sp.start);
+    r.number("stop", sp.stop);
+    r.number("max_particles", sp.max_particles);
+    r.finish("name, position, pixel, above_terrain, spread, rate, flow, radius, velocity, start, "
+             "stop, max_particles");
+    s.springs.push_back(sp);
+  }
+}
+
+void read_sinks(Reader& top, const toml::table& root, SceneSettings& s,
+                const std::set<std::string>& keys) {
+  (void)root;
+  const toml::node* n = top.get("sinks");
+  if (!n) return;
+  const toml::array* a = n->as_array();
+  if (!a) top.fail(*n, "sinks", "expected an array of tables [[sinks]]");
+  for (size_t q = 0; q < a->size(); ++q) {
+    const std::string pre = "sinks[" + std::to_string(q) + "]";
+    const toml::table* t = a->get(q)->as_table();
+    if (!t) top.fail(*a->get(q), "sinks", "expected an array of tables [[sinks]]");
+    Reader r(*t, pre, s, keys);
+    SinkSettings sk;
+    sk.name = "sink" + std::to_string(q);
+    r.string("name", sk.name);
+    double v[4];
+    if (r.numbers("center", v, {2})) sk.center = {float(v[0]), float(v[1])};
+    r.number("radius", sk.radius);
+    if (r.numbers("box", v, {4})) sk.box = {float(v[0]), float(v[1]), float(v[2]), float(v[3])};
+    r.finish("name, center, radius, box");
+    s.sinks.push_back(sk);
+  }
+}
+
+}  // namespace
+
+SceneSettings parse_scene(const std::string& text, const std::string& source,
+                          const std::string& source_dir, const std::vector<std::string>& overrides) {
+  SceneSettings s;
+  s.source = source;
+  s.source_dir = source_dir;
+  toml::table root;
+  try {
+    root = toml::parse(text, source);
+  } catch (const toml::parse_error& e) {
+    throw UserError(source + ":" + std::to_string(e.source().begin.line),
+                    std::string("not valid TOML: ") + std::string(e.description()));
+  }
+  std::set<std::string> keys;
+  for (const auto& o : overrides) apply_override(root, o, keys);
+
+  Reader top(root, "", s, keys);
+  top.string("name", s.name);
+  top.string("description", s.description);
+  read_terrain(top, root, s, keys);
+  static const toml::table empty;
+  {
+    Reader r(sub_table(top, root, "sim", empty), "sim", s, keys);
+    r.number("duration", s.duration);
+    r.number("dt", s.integrator.dt);
+    r.number("seed", s.seed);
+    r.number("threads", s.threads);
+    std::string v;
+    if (r.string("integrator", v)) {
+      if (v == "euler") s.integrator.scheme = Integrator::euler;
+      else if (v == "rk2") s.integrator.scheme = Integrator::rk2;
+      else if (v == "rk32") s.integrator.scheme = Integrator::rk32;
+      else r.fail(*root["sim"]["integrator"].node(), "integrator", "expected \"rk2\", \"euler\" or \"rk32\"");
+    }
+    r.number("tolerance", s.integrator.tolerance);
+    r.number("dt_min", s.integrator.dt_min);
+    r.number("dt_max", s.integrator.dt_max);
+    r.number("cfl", s.integrator.cfl);
+    if (r.string("neighbors", v)) {
+      if (v == "sorted") s.neighbors = NeighborMethod::sorted;
+      else if (v == "brute") s.neighbors = NeighborMethod::brute;
+      else r.fail(*root["sim"]["neighbors"].node(), "neighbors", "expected \"sorted\" or \"brute\"");
+    }
+    r.finish("duration, dt, seed, threads, integrator, tolerance, dt_min, dt_max, cfl, neighbors");
+  }
+  {
+    Reader r(sub_table(top, root, "sph", empty), "sph", s, keys);
+    SphSettings& p = s.sph;
+    r.number("rest_density", p.rest_density);
+    r.number("stiffness", p.stiffness);
+    r.number("viscosity", p.viscosity);
+    r.number("h", p.h);
+    r.boolean("clamp_negative_pressure", p.clamp_negative_pressure);
+    r.vec3("gravity", p.gravity);
+    r.vec3("wind", p.wind);
+    r.number("wind_drag", p.wind_drag);
+    r.finish("rest_density, stiffness, viscosity, h, clamp_negative_pressure, gravity, wind, wind_drag");
+  }
+  {
+    Reader r(sub_table(top, root, "collision", empty), "collision", s, keys);
+    CollisionSettings& c = s.collision;
+    r.boolean("particles", c.particles);
+    r.number("particle_restitution", c.particle_restitution);
+    r.number("terrain_restitution", c.terrain_restitution);
+    r.number("terrain_friction", c.terrain_friction);
+    r.number("bisection_iterations", c.bisection_iterations);
+    r.number("max_bounces", c.max_bounces);
+    r.boolean("frozen", c.frozen);
+    r.number("frozen_speed", c.frozen_speed);
+    r.finish("particles, particle_restitution, terrain_restitution, terrain_friction, "
+             "bisection_iterations, max_bounces, frozen, frozen_speed");
+  }
+  read_springs(top, root, s, keys);
+  read_sinks(top, root, s, keys);
+  {
+    Reader r(sub_table(top, root, "output", empty), "output", s, keys);
+    r.number("interval", s.output.interval);
+    r.boolean("vtp", s.output.vtp);
+    r.finish("interval, vtp");
+  }
+  top.finish("name, description, terrain, sim, sph, collision, springs, sinks, output");
+  try {
+    validate(s);
+  } catch (const SettingsError& e) {
+    auto it = s.where.find(e.key);
+    throw UserError(it != s.where.end() ? it->second : s.source, e.key + ": " + e.what());
+  }
+  return s;
+}
+
+SceneSettings load_scene(const std::string& name_or_path, const std::vector<std::string>& overrides) {
+  for (const BuiltinScene& b : builtin_scenes())
+    if (name_or_path == b.name)
+      return parse_scene(b.text, std::string(b.name) + ".toml", "/", overrides);
+  namespace fs = std::filesystem;
+  const fs::path p(name_or_path);
+  std::error_code ec;
+  if (!fs::is_regular_file(p, ec)) {
+    std::string names;
+    for (const BuiltinScene& b : builtin_scenes()) names += (names.empty() ? "" : ", ") + std::string(b.name);
+    throw UserError(name_or_path, "no such scene file, and not a built-in scene (built-in: " + names + ")");
+  }
+  std::ifstream in(p);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  if (!in.good() && !in.eof()) throw UserError(name_or_path, "cannot read the scene file");
+  return parse_scene(ss.str(), name_or_path, p.parent_path().empty() ? "." : p.parent_path().string(),
+                     overrides);
+}
+
+std::vector<SceneEntry> list_scenes() {
+  std::vector<SceneEntry> out;
+  for (const BuiltinScene& b : builtin_scenes()) {
+    SceneEntry e{b.name, ""};
+    try {
+      e.description = toml::parse(b.text)["description"].value_or(std::string());
+    } catch (const toml::parse_error&) {
+    }
+    out.push_back(e);
+  }
+  return out;
+}
+
+Model load_model(const std::string& name_or_path, const std::vector<std::string>& overrides) {
+  SceneSettings s = load_scene(name_or_path, overrides);
+  try {
+    return build_model(s);
+  } catch (const SettingsError& e) {
+    auto it = s.where.find(e.key);
+    throw UserError(it != s.where.end() ? it->second : s.source, e.key + ": " + e.what());
+  } catch (const UserError& e) {
+    if (!e.where().empty()) throw;
+    auto it = s.where.find(s.terrain_from_raster ? "terrain.raster" : "terrain.generator");
+    throw UserError(it != s.where.end() ? it->second : s.source, std::string("terrain: ") + e.what());
+  }
+}
+
+}  // namespace rivulet

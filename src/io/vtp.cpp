@@ -1,0 +1,80 @@
+#include <filesystem>
+#include <fstream>
+#include <unistd.h>
+
+#include "rivulet/io.h"
+
+namespace rivulet {
+
+void write_atomic(const std::string& path, const std::function<void(std::ostream&)>& fill,
+                  bool binary) {
+  const std::string tmp = path + ".tmp" + std::to_string(::getpid());
+  {
+    std::ofstream out(tmp, binary ? std::ios::binary : std::ios::out);
+    if (!out) throw UserError(path, "cannot create the file (is the directory writable?)");
+    try {
+      fill(out);
+    } catch (...) {
+      out.close();
+      std::filesystem::remove(tmp);
+      throw;
+    }
+    out.flush();
+    if (!out) {
+      out.close();
+      std::filesystem::remove(tmp);
+      throw UserError(path, "writing failed (disk full?)");
+    }
+  }
+  std::error_code ec;
+  std::filesystem::rename(tmp, path, ec);
+  if (ec) {
+    std::filesystem::remove(tmp);
+    throw UserError(path, "cannot rename the finished file into place: " + ec.message());
+  }
+}
+
+namespace {
+
+template <typename F>
+void ascii_array(std::ostream& o, const char* type, const char* name, int comps, size_t n, F value) {
+  o << "        <DataArray type=\"" << type << "\" Name=\"" << name
+    << "\" NumberOfComponents=\"" << comps << "\" format=\"ascii\">\n          ";
+  for (size_t k = 0; k < n; ++k) {
+    value(o, k);
+    o << ((k + 1) % 8 == 0 ? "\n          " : " ");
+  }
+  o << "\n        </DataArray>\n";
+}
+
+}  // namespace
+
+void write_vtp(const std::string& path, const Particles& p) {
+  write_atomic(path, [&](std::ostream& o) {
+    const size_t n = p.size();
+    o.precision(7);
+    o << "<?xml version=\"1.0\"?>\n"
+         "<VTKFile type=\"PolyData\" version=\"1.0\" byte_order=\"LittleEndian\">\n"
+         "  <PolyData>\n"
+      << "    <Piece NumberOfPoints=\"" << n
+      << "\" NumberOfVerts=\"" << n << "\" NumberOfLines=\"0\" NumberOfStrips=\"0\" NumberOfPolys=\"0\">\n"
+      << "      <PointData Scalars=\"density\" Vectors=\"velocity\">\n";
+    ascii_array(o, "Float32", "velocity", 3, n,
+                [&](std::ostream& s, size_t k) { s << p.vx[k] << ' ' << p.vy[k] << ' ' << p.vz[k]; });
+    ascii_array(o, "Float32", "radius", 1, n, [&](std::ostream& s, size_t k) { s << p.radius[k]; });
+    ascii_array(o, "Float32", "density", 1, n, [&](std::ostream& s, size_t k) { s << p.density[k]; });
+    ascii_array(o, "Float32", "pressure", 1, n, [&](std::ostream& s, size_t k) { s << p.pressure[k]; });
+    ascii_array(o, "UInt8", "flags", 1, n,
+                [&](std::ostream& s, size_t k) { s << int(p.flags[k] & (kFrozen | kTouched)); });
+    ascii_array(o, "UInt32", "id", 1, n, [&](std::ostream& s, size_t k) { s << p.id[k]; });
+    o << "      </PointData>\n      <Points>\n";
+    ascii_array(o, "Float32", "position", 3, n,
+                [&](std::ostream& s, size_t k) { s << p.x[k] << ' ' << p.y[k] << ' ' << p.z[k]; });
+    o << "      </Points>\n      <Verts>\n";
+    ascii_array(o, "Int64", "connectivity", 1, n, [&](std::ostream& s, size_t k) { s << k; });
+    ascii_array(o, "Int64", "offsets", 1, n, [&](std::ostream& s, size_t k) { s << k + 1; });
+    o << "      </Verts>\n    </Piece>\n  </PolyData>\n</VTKFile>\n";
+  });
+}
+
+}  // namespace rivulet

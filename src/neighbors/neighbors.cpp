@@ -1,0 +1,266 @@
+#include "rivulet/neighbors.h"
+
+#include <omp.h>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <unordered_set>
+
+namespace rivulet {
+
+namespace {
+
+constexpr int kAxisBits = 21;
+constexpr uint64_t kAxisMask = (1ull << kAxisBits) - 1;
+constexpr int64_t kAxisMax = static_cast<int64_t>(kAxisMask) - 1;  // room for +1 neighbours
+
+struct BinGrid {
+  double ox = 0, oy = 0, oz = 0;  // origin: one bin below the lowest point, so index >= 1
+  double inv = 1;
+  uint32_t axis(double v, double o) const {
+    int64_t b = static_cast<int64_t>(std::floor((v - o) * inv));
+    return static_cast<uint32_t>(std::clamp<int64_t>(b, 1, kAxisMax));
+  }
+};
+
+inline uint64_t pack(uint64_t hi, uint64_t mid, uint64_t lo) {
+  return (hi << (2 * kAxisBits)) | (mid << kAxisBits) | lo;
+}
+
+BinGrid make_grid(PointsView pts, float cell, double shift) {
+  float mx = std::numeric_limits<float>::max(), my = mx, mz = mx;
+#pragma omp parallel for reduction(min : mx, my, mz) schedule(static)
+  for (size_t i = 0; i < pts.n; ++i) {
+    mx = std::min(mx, pts.x[i]);
+    my = std::min(my, pts.y[i]);
+    mz = std::min(mz, pts.z[i]);
+  }
+  BinGrid g;
+  g.inv = 1.0 / cell;
+  g.ox = double(mx) - cell * (1.0 + shift);
+  g.oy = double(my) - cell * (1.0 + shift);
+  g.oz = double(mz) - cell * (1.0 + shift);
+  return g;
+}
+
+// Sorts the points by bin id |0|iz|iy|ix|; fills scratch.keys (sorted) and scratch.order.
+void sort_by_bin(PointsView pts, float cell, NeighborScratch& s) {
+  const BinGrid g = make_grid(pts, cell, 0.0);
+  s.keys.resize(pts.n);
+  s.order.resize(pts.n);
+#pragma omp parallel for schedule(static)
+  for (size_t i = 0; i < pts.n; ++i) {
+    s.keys[i] = pack(g.axis(pts.z[i], g.oz), g.axis(pts.y[i], g.oy), g.axis(pts.x[i], g.ox));
+    s.order[i] = static_cast<uint32_t>(i);
+  }
+  radix_sort(s.keys, s.order, s.keys_tmp, s.order_tmp);
+}
+
+// Assembles a NeighborList from rows produced in "visit order": visit position k
+// belongs to particle order[k]. emit(k, row, first) appends the neighbours of that
+// particle; first is true at the start of each thread's block.
+// Each thread writes its own contiguous block of visit positions, so the rows are
+// identical for any thread count.
+template <typename Emit>
+void assemble(size_t n, const std::vector<uint32_t>& order, NeighborScratch& s, NeighborList& out,
+              Emit emit) {
+  const int threads = omp_get_max_threads();
+  s.thread_rows.resize(threads);
+  s.counts.assign(n, 0);
+  std::vector<size_t> block(threads + 1);
+  for (int t = 0; t <= threads; ++t) block[t] = n * t / threads;
+#pragma omp parallel num_threads(threads)
+  {
+    const int t = omp_get_thread_num();
+    auto& rows = s.thread_rows[t];
+    rows.clear();
+    for (size_t k = block[t]; k < block[t + 1]; ++k) {
+      const size_t before = rows.size();
+      emit(k, rows, k == block[t]);
+      s.counts[order[k]] = static_cast<uint32_t>(rows.size() - before);
+    }
+  }
+  out.start.resize(n + 1);
+  out.start[0] = 0;
+  for (size_t i = 0; i < n; ++i) out.start[i + 1] = out.start[i] + s.counts[i];
+  out.index.resize(out.start[n]);
+#pragma omp parallel num_threads(threads)
+  {
+    const int t = omp_get_thread_num();
+    const auto& rows = s.thread_rows[t];
+    size_t at = 0;
+    for (size_t k = block[t]; k < block[t + 1]; ++k) {
+      const uint32_t i = order[k];
+      const uint32_t c = s.counts[i];
+      std::copy_n(rows.begin() + at, c, out.index.begin() + out.start[i]);
+      at += c;
+    }
+  }
+}
+
+void build_brute(PointsView pts, float radius, NeighborList& out, NeighborScratch& s) {
+  const float r2 = radius * radius;
+  s.order.resize(pts.n);
+  for (size_t i = 0; i < pts.n; ++i) s.order[i] = static_cast<uint32_t>(i);
+  assemble(pts.n, s.order, s, out, [&](size_t i, std::vector<uint32_t>& row, bool) {
+    for (size_t j = 0; j < pts.n; ++j) {
+      if (j == i) continue;
+      const float dx = pts.x[j] - pts.x[i], dy = pts.y[j] - pts.y[i], dz = pts.z[j] - pts.z[i];
+      if (dx * dx + dy * dy + dz * dz < r2) row.push_back(static_cast<uint32_t>(j));
+    }
+  });
+}
+
+// The exact sorted-list search. The list sorted by |0|iz|iy|ix| keeps the three bins
+// (ix-1..ix+1) of one (iy, iz) row contiguous, so the 27-bin neighbourhood of a bin
+// is nine contiguous key ranges of the same list; each is found by binary search
+// over the distinct bin ids, once per bin.
+void build_sorted(PointsView pts, float radius, NeighborList& out, NeighborScratch& s) {
+  const size_t n = pts.n;
+  sort_by_bin(pts, radius, s);
+  s.sx.resize(n);
+  s.sy.resize(n);
+  s.sz.resize(n);
+#pragma omp parallel for schedule(static)
+  for (size_t k = 0; k < n; ++k) {
+    s.sx[k] = pts.x[s.order[k]];
+    s.sy[k] = pts.y[s.order[k]];
+    s.sz[k] = pts.z[s.order[k]];
+  }
+  s.cell_key.clear();
+  s.cell_start.clear();
+  for (size_t k = 0; k < n; ++k) {
+    if (k == 0 || s.keys[k] != s.keys[k - 1]) {
+      s.cell_key.push_back(s.keys[k]);
+      s.cell_start.push_back(static_cast<uint32_t>(k));
+    }
+  }
+  s.cell_start.push_back(static_cast<uint32_t>(n));
+  const float r2 = radius * radius;
+  const uint64_t* ck = s.cell_key.data();
+  const size_t ncell = s.cell_key.size();
+
+  // Per visit position k we need the nine ranges of k's bin; they are recomputed only
+  // when the bin changes (visit order is bin order).
+  struct Ranges {
+    uint64_t key = 0;
+    int count = 0;
+    uint32_t lo[9], hi[9];
+  };
+  assemble(n, s.order, s, out, [&](size_t k, std::vector<uint32_t>& row, bool first) {
+    thread_local Ranges rg;
+    const uint64_t key = s.keys[k];
+    if (first || rg.key != key) {
+      rg.key = key;
+      rg.count = 0;
+      const uint64_t ix = key & kAxisMask, iy = (key >> kAxisBits) & kAxisMask,
+                     iz = key >> (2 * kAxisBits);
+      for (int dz = -1; dz <= 1; ++dz)
+        for (int dy = -1; dy <= 1; ++dy) {
+          const uint64_t lo = pack(iz + dz, iy + dy, ix - 1), hi = pack(iz + dz, iy + dy, ix + 1);
+          size_t c = static_cast<size_t>(std::lower_bound(ck, ck + ncell, lo) - ck);
+          if (c == ncell || ck[c] > hi) continue;
+          size_t e = c;
+          while (e + 1 < ncell && ck[e + 1] <= hi) ++e;
+          rg.lo[rg.count] = s.cell_start[c];
+          rg.hi[rg.count] = s.cell_start[e + 1];
+          ++rg.count;
+        }
+    }
+    const float px = s.sx[k], py = s.sy[k], pz = s.sz[k];
+    for (int r = 0; r < rg.count; ++r)
+      for (uint32_t m = rg.lo[r]; m < rg.hi[r]; ++m) {
+        const float dx = s.sx[m] - px, dy = s.sy[m] - py, dz = s.sz[m] - pz;
+        if (dx * dx + dy * dy + dz * dz < r2 && m != k) row.push_back(s.order[m]);
+      }
+  });
+}
+
+}  // namespace
+
+void radix_sort(std::vector<uint64_t>& keys, std::vector<uint32_t>& values,
+                std::vector<uint64_t>& keys_tmp, std::vector<uint32_t>& values_tmp) {
+  const size_t n = keys.size();
+  if (n < 2) return;
+  // Only the bits that differ between keys need passes.
+  uint64_t diff = 0;
+  for (size_t i = 1; i < n; ++i) diff |= keys[i] ^ keys[0];
+  keys_tmp.resize(n);
+  values_tmp.resize(n);
+  for (int shift = 0; shift < 64 && (diff >> shift) != 0; shift += 8) {
+    if (((diff >> shift) & 0xff) == 0) continue;
+    size_t count[257] = {0};
+    for (size_t i = 0; i < n; ++i) ++count[((keys[i] >> shift) & 0xff) + 1];
+    for (int b = 0; b < 256; ++b) count[b + 1] += count[b];
+    for (size_t i = 0; i < n; ++i) {
+      const size_t at = count[(keys[i] >> shift) & 0xff]++;
+      keys_tmp[at] = keys[i];
+      values_tmp[at] = values[i];
+    }
+    keys.swap(keys_tmp);
+    values.swap(values_tmp);
+  }
+}
+
+void spatial_order(PointsView pts, float cell, std::vector<uint32_t>& perm,
+                   NeighborScratch& scratch) {
+  sort_by_bin(pts, cell, scratch);
+  perm = scratch.order;
+}
+
+void build_neighbors(NeighborMethod method, PointsView pts, float radius, NeighborList& out,
+                     NeighborScratch& scratch) {
+  out.radius = radius;
+  if (pts.n == 0) {
+    out.start.assign(1, 0);
+    out.index.clear();
+    return;
+  }
+  switch (method) {
+    case NeighborMethod::brute:
+      build_brute(pts, radius, out, scratch);
+      break;
+    case NeighborMethod::sorted:
+      build_sorted(pts, radius, out, scratch);
+      break;
+  }
+}
+
+StaggeredResult paper_staggered_pairs(PointsView pts, float cell) {
+  StaggeredResult res;
+  std::unordered_set<uint64_t> seen;
+  const float c2 = cell * cell;
+  std::vector<uint64_t> keys(pts.n), kt;
+  std::vector<uint32_t> order(pts.n), ot;
+  for (int list = 0; list < 3; ++list) {
+    const BinGrid g = make_grid(pts, cell, list / 3.0);
+    for (size_t i = 0; i < pts.n; ++i) {
+      const uint64_t ix = g.axis(pts.x[i], g.ox), iy = g.axis(pts.y[i], g.oy),
+                     iz = g.axis(pts.z[i], g.oz);
+      // Axis `list` varies fastest, so a left scan walks along that axis.
+      keys[i] = list == 0 ? pack(iz, iy, ix) : list == 1 ? pack(iz, ix, iy) : pack(iy, ix, iz);
+      order[i] = static_cast<uint32_t>(i);
+    }
+    radix_sort(keys, order, kt, ot);
+    for (size_t s = 0; s < pts.n; ++s) {
+      const uint32_t a = order[s];
+      for (size_t l = s; l-- > 0;) {
+        if (keys[l] + 2 <= keys[s]) break;  // id <= id_self - 2: left the one-neighbourhood
+        const uint32_t b = order[l];
+        const float dx = pts.x[a] - pts.x[b], dy = pts.y[a] - pts.y[b], dz = pts.z[a] - pts.z[b];
+        if (dx * dx + dy * dy + dz * dz >= c2) continue;
+        const uint32_t lo = std::min(a, b), hi = std::max(a, b);
+        if (seen.insert((uint64_t(lo) << 32) | hi).second) {
+          res.pairs.emplace_back(lo, hi);
+          ++res.found_per_list[list];
+        } else {
+          ++res.duplicates;
+        }
+      }
+    }
+  }
+  return res;
+}
+
+}  // namespace rivulet

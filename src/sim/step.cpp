@@ -1,0 +1,382 @@
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "rivulet/collide.h"
+#include "rivulet/sim.h"
+#include "rivulet/sph.h"
+
+namespace rivulet {
+
+namespace {
+
+constexpr int kReorderEvery = 16;  // steps between spatial reorders of the particle arrays
+
+class StageTimer {
+ public:
+  StageTimer(State& s, Stage st) : s_(s), st_(st) {}
+  ~StageTimer() { s_.timing_ms[static_cast<size_t>(st_)] += sw_.ms(); }
+
+ private:
+  State& s_;
+  Stage st_;
+  Stopwatch sw_;
+};
+
+// Mean of (2r)^3 for r uniform in [a, b] (m^3).
+double mean_volume(float a, float b) {
+  if (b - a < 1e-9f) return particle_volume(a);
+  const double a4 = double(a) * a * a * a, b4 = double(b) * b * b * b;
+  return 8.0 * (b4 - a4) / (4.0 * (double(b) - a));
+}
+
+void emit(const Model& m, State& s) {
+  for (size_t k = 0; k < m.springs.size(); ++k) {
+    const SpringSettings& sp = m.springs[k];
+    SpringState& ss = s.springs[k];
+    if (s.time < sp.start || s.time >= sp.stop) continue;
+    const double rate = sp.flow > 0 ? sp.flow / mean_volume(sp.r_min, sp.r_max) : sp.rate;
+    ss.carry += rate * s.dt;
+    auto count = static_cast<int64_t>(std::floor(ss.carry));
+    ss.carry -= static_cast<double>(count);
+    if (sp.max_particles >= 0) count = std::min(count, sp.max_particles - ss.emitted);
+    for (int64_t q = 0; q < count; ++q) {
+      const float r = static_cast<float>(ss.rng.uniform(sp.r_min, sp.r_max));
+      const double rho = sp.spread * std::sqrt(ss.rng.uniform());
+      const double th = 2.0 * 3.14159265358979323846 * ss.rng.uniform();
+      const Vec3 pos{sp.position.x + static_cast<float>(rho * std::cos(th)),
+                     sp.position.y + static_cast<float>(rho * std::sin(th)), sp.position.z};
+      const float vol = particle_volume(r);
+      s.p.push(pos, sp.velocity, r, m.sph.rest_density * vol, s.next_id++);
+      s.p.density.back() = m.sph.rest_density;
+      s.counters.volume_emitted += vol;
+      ++s.counters.emitted;
+    }
+    ss.emitted += count;
+  }
+}
+
+float max_speed(const Particles& p) {
+  float v2 = 0;
+  const size_t n = p.size();
+#pragma omp parallel for reduction(max : v2) schedule(static)
+  for (size_t k = 0; k < n; ++k)
+    v2 = std::max(v2, p.vx[k] * p.vx[k] + p.vy[k] * p.vy[k] + p.vz[k] * p.vz[k]);
+  return std::sqrt(v2);
+}
+
+void build_list(const Model& m, Workspace& w, const float* x, const float* y, const float* z,
+                size_t n, float skin) {
+  w.skin = skin;
+  build_neighbors(m.neighbors, PointsView{x, y, z, n}, m.sph.h + skin, w.nl, w.scratch);
+  w.bx.assign(x, x + n);
+  w.by.assign(y, y + n);
+  w.bz.assign(z, z + n);
+}
+
+// Keeps the list exact for positions (x, y, z): every pair closer than h is listed
+// while no particle has moved more than skin/2 since the build; otherwise rebuild.
+void ensure_list(const Model& m, State& s, Workspace& w, const float* x, const float* y,
+                 const float* z, size_t n) {
+  float d2max = 0;
+  const float* bx = w.bx.data();
+  const float* by = w.by.data();
+  const float* bz = w.bz.data();
+#pragma omp parallel for reduction(max : d2max) schedule(static)
+  for (size_t k = 0; k < n; ++k) {
+    const float dx = x[k] - bx[k], dy = y[k] - by[k], dz = z[k] - bz[k];
+    d2max = std::max(d2max, dx * dx + dy * dy + dz * dz);
+  }
+  if (4.0f * d2max <= w.skin * w.skin) return;
+  StageTimer t(s, Stage::neighbors);
+  build_list(m, w, x, y, z, n, w.skin);
+}
+
+// Evaluates the SPH acceleration at the given state into ax, ay, az.
+void evaluate(const Model& m, State& s, Workspace& w, KinematicView kin, size_t n) {
+  ensure_list(m, s, w, kin.x, kin.y, kin.z, n);
+  {
+    StageTimer t(s, Stage::density);
+    compute_density(m.sph, kin, s.p.mass.data(), w.nl, s.p.density.data(), s.p.pressure.data(),
+                    n);
+  }
+  StageTimer t(s, Stage::forces);
+  compute_accelerations(m.sph, kin, s.p.mass.data(), s.p.density.data(), s.p.pressure.data(),
+                        w.nl, w.ax.data(), w.ay.data(), w.az.data(), n);
+}
+
+KinematicView view_of(const Particles& p) {
+  return {p.x.data(), p.y.data(), p.z.data(), p.vx.data(), p.vy.data(), p.vz.data()};
+}
+
+void save_start(const Particles& p, Workspace& w) {
+  w.x0 = p.x;
+  w.y0 = p.y;
+  w.z0 = p.z;
+  w.vx0 = p.vx;
+  w.vy0 = p.vy;
+  w.vz0 = p.vz;
+}
+
+void integrate_euler(const Model& m, State& s, Workspace& w, float dt) {
+  Particles& p = s.p;
+  const size_t n = p.size();
+  evaluate(m, s, w, view_of(p), n);
+  StageTimer t(s, Stage::integrate);
+#pragma omp parallel for schedule(static)
+  for (size_t k = 0; k < n; ++k) {
+    p.vx[k] += dt * w.ax[k];
+    p.vy[k] += dt * w.ay[k];
+    p.vz[k] += dt * w.az[k];
+    p.x[k] += dt * p.vx[k];
+    p.y[k] += dt * p.vy[k];
+    p.z[k] += dt * p.vz[k];
+  }
+}
+
+// Explicit midpoint RK2: k1 = f(y); y_mid = y + dt/2 k1; y' = y + dt f(y_mid).
+void integrate_rk2(const Model& m, State& s, Workspace& w, float dt) {
+  Particles& p = s.p;
+  const size_t n = p.size();
+  evaluate(m, s, w, view_of(p), n);
+  const float h = 0.5f * dt;
+  {
+    StageTimer t(s, Stage::integrate);
+    for (auto* v : {&w.xs, &w.ys, &w.zs, &w.vxs, &w.vys, &w.vzs}) v->resize(n);
+#pragma omp parallel for schedule(static)
+    for (size_t k = 0; k < n; ++k) {
+      w.xs[k] = p.x[k] + h * p.vx[k];
+      w.ys[k] = p.y[k] + h * p.vy[k];
+      w.zs[k] = p.z[k] + h * p.vz[k];
+      w.vxs[k] = p.vx[k] + h * w.ax[k];
+      w.vys[k] = p.vy[k] + h * w.ay[k];
+      w.vzs[k] = p.vz[k] + h * w.az[k];
+    }
+  }
+  evaluate(m, s, w, {w.xs.data(), w.ys.data(), w.zs.data(), w.vxs.data(), w.vys.data(), w.vzs.data()},
+           n);
+  StageTimer t(s, Stage::integrate);
+#pragma omp parallel for schedule(static)
+  for (size_t k = 0; k < n; ++k) {
+    p.x[k] += dt * w.vxs[k];
+    p.y[k] += dt * w.vys[k];
+    p.z[k] += dt * w.vzs[k];
+    p.vx[k] += dt * w.ax[k];
+    p.vy[k] += dt * w.ay[k];
+    p.vz[k] += dt * w.az[k];
+  }
+}
+
+// Bogacki-Shampine 3(2) with step control on the position error. Returns the step
+// taken (s); s.dt becomes the proposal for the next step.
+double integrate_rk32(const Model& m, State& s, Workspace& w) {
+  Particles& p = s.p;
+  const size_t n = p.size();
+  const IntegratorSettings& is = m.integrator;
+  for (auto* arr : {&w.k1, &w.k2, &w.k3, &w.k4})
+    for (auto& v : *arr) v.resize(n);
+  for (auto* v : {&w.xs, &w.ys, &w.zs, &w.vxs, &w.vys, &w.vzs}) v->resize(n);
+  auto eval_into = [&](std::vector<float>* k) {
+    evaluate(m, s, w,
+             {w.xs.data(), w.ys.data(), w.zs.data(), w.vxs.data(), w.vys.data(), w.vzs.data()}, n);
+    k[0] = w.vxs;
+    k[1] = w.vys;
+    k[2] = w.vzs;
+    k[3] = w.ax;
+    k[4] = w.ay;
+    k[5] = w.az;
+  };
+  // Stage state y + dt * sum_q c_q k_q, written to the stage arrays.
+  auto stage = [&](double dt, std::initializer_list<std::pair<double, std::vector<float>*>> terms) {
+    StageTimer t(s, Stage::integrate);
+    std::vector<float>* out[6] = {&w.xs, &w.ys, &w.zs, &w.vxs, &w.vys, &w.vzs};
+    const std::vector<float>* base[6] = {&p.x, &p.y, &p.z, &p.vx, &p.vy, &p.vz};
+    for (int c = 0; c < 6; ++c) {
+      float* o = out[c]->data();
+      const float* b = base[c]->data();
+#pragma omp parallel for schedule(static)
+      for (size_t k = 0; k < n; ++k) {
+        double acc = 0;
+        for (const auto& [coef, kk] : terms) acc += coef * kk[c][k];
+        o[k] = static_cast<float>(b[k] + dt * acc);
+      }
+    }
+  };
+  for (;;) {
+    const double dt = s.dt;
+    stage(0.0, {});
+    eval_into(w.k1);
+    stage(dt, {{0.5, w.k1}});
+    eval_into(w.k2);
+    stage(dt, {{0.75, w.k2}});
+    eval_into(w.k3);
+    stage(dt, {{2.0 / 9, w.k1}, {1.0 / 3, w.k2}, {4.0 / 9, w.k3}});
+    eval_into(w.k4);  // w.xs.. now hold the third-order solution
+    // Embedded error: y3 - y2 with y2 = y + dt (7/24 k1 + 1/4 k2 + 1/3 k3 + 1/8 k4).
+    double err = 0;
+    {
+      StageTimer t(s, Stage::integrate);
+      const double e1 = 2.0 / 9 - 7.0 / 24, e2 = 1.0 / 3 - 1.0 / 4, e3 = 4.0 / 9 - 1.0 / 3,
+                   e4 = -1.0 / 8;
+#pragma omp parallel for reduction(max : err) schedule(static)
+      for (size_t k = 0; k < n; ++k) {
+        double q = 0;
+        for (int c = 0; c < 3; ++c) {
+          const double d = dt * (e1 * w.k1[c][k] + e2 * w.k2[c][k] + e3 * w.k3[c][k] + e4 * w.k4[c][k]);
+          q += d * d;
+        }
+        err = std::max(err, std::sqrt(q));
+      }
+    }
+    const double ratio = err > 0 ? is.tolerance / err : 1e9;
+    const double grow = std::clamp(0.9 * std::cbrt(ratio), 0.2, 2.0);
+    if (err <= is.tolerance || dt <= is.dt_min * (1 + 1e-12)) {
+      p.x = w.xs;
+      p.y = w.ys;
+      p.z = w.zs;
+      p.vx = w.vxs;
+      p.vy = w.vys;
+      p.vz = w.vzs;
+      s.dt = std::clamp(dt * grow, is.dt_min, is.dt_max);
+      return dt;
+    }
+    ++s.counters.rejected_steps;
+    s.dt = std::clamp(dt * grow, is.dt_min, is.dt_max);
+  }
+}
+
+// Particles that leave the terrain's extent, fall into a hole, reach a sink or
+// become NaN are removed and counted.
+void remove_particles(const Model& m, State& s, Workspace& w) {
+  Particles& p = s.p;
+  const size_t n = p.size();
+  w.keep.assign(n, 1);
+  const float floor_z = m.terrain.hole_height() + 1.0f;
+  size_t removed = 0;
+  for (size_t k = 0; k < n; ++k) {
+    const float x = p.x[k], y = p.y[k], z = p.z[k];
+    const bool finite = std::isfinite(x) && std::isfinite(y) && std::isfinite(z) &&
+                        std::isfinite(p.vx[k]) && std::isfinite(p.vy[k]) && std::isfinite(p.vz[k]);
+    if (!finite) {
+      ++s.counters.nan_removed;
+      ++s.counters.left_domain;
+    } else if (!m.terrain.contains(x, y) || z < floor_z) {
+      ++s.counters.left_domain;
+    } else {
+      bool absorbed = false;
+      for (const SinkSettings& sk : m.sinks) {
+        if (sk.radius > 0) {
+          const float dx = x - sk.center[0], dy = y - sk.center[1];
+          absorbed = dx * dx + dy * dy < sk.radius * sk.radius;
+        } else {
+          absorbed = x >= sk.box[0] && y >= sk.box[1] && x <= sk.box[2] && y <= sk.box[3];
+        }
+        if (absorbed) break;
+      }
+      if (!absorbed) continue;
+      ++s.counters.absorbed;
+    }
+    w.keep[k] = 0;
+    ++removed;
+  }
+  if (removed) {
+    p.compact(w.keep);
+    w.steps_since_reorder = 1 << 30;  // indices changed: rebuild on the next step
+  }
+}
+
+}  // namespace
+
+State make_state(const Model& m) {
+  State s;
+  s.dt = m.integrator.dt;
+  for (size_t k = 0; k < m.springs.size(); ++k) s.springs.push_back({0.0, 0, Rng(mix_seed(m.seed, k))});
+  return s;
+}
+
+void step(const Model& m, State& s, Workspace& w) {
+  Particles& p = s.p;
+  {
+    StageTimer t(s, Stage::emit);
+    emit(m, s);
+  }
+  const size_t n = p.size();
+  if (n == 0) {
+    s.time += s.dt;
+    ++s.steps;
+    return;
+  }
+  for (auto* v : {&w.ax, &w.ay, &w.az}) v->resize(n);
+  const bool adaptive = m.integrator.scheme == Integrator::rk32;
+  const float vmax = max_speed(p);
+  const float dt_f = static_cast<float>(s.dt);
+  {
+    // Reorder the particle arrays along the bin order now and then, so that
+    // neighbours sit close in memory; then build the list with a skin that covers
+    // the midpoint evaluation (every particle moves at most dt/2 * vmax there).
+    StageTimer t(s, Stage::neighbors);
+    if (++w.steps_since_reorder >= kReorderEvery) {
+      spatial_order(PointsView{p.x.data(), p.y.data(), p.z.data(), n}, m.sph.h, w.perm, w.scratch);
+      p.permute(w.perm);
+      w.steps_since_reorder = 0;
+    }
+    // A skin of 2 dt vmax also keeps the list valid at the end of the step for the
+    // particle collisions, unless the step accelerates a particle a lot (then
+    // ensure_list rebuilds).
+    const float skin = adaptive ? 0.25f * m.sph.h : 2.1f * dt_f * vmax + 1e-3f * m.sph.h;
+    build_list(m, w, p.x.data(), p.y.data(), p.z.data(), n, skin);
+  }
+  save_start(p, w);
+  double taken = s.dt;
+  switch (m.integrator.scheme) {
+    case Integrator::euler: integrate_euler(m, s, w, dt_f); break;
+    case Integrator::rk2: integrate_rk2(m, s, w, dt_f); break;
+    case Integrator::rk32: taken = integrate_rk32(m, s, w); break;
+  }
+  {
+    StageTimer t(s, Stage::collide);
+    for (auto& f : p.flags) f &= kFrozen;
+    collide_terrain_all(m, p, w.x0.data(), w.y0.data(), w.z0.data(), static_cast<float>(taken),
+                        s.counters);
+  }
+  if (m.collision.particles) {
+    ensure_list(m, s, w, p.x.data(), p.y.data(), p.z.data(), n);
+    StageTimer t(s, Stage::collide);
+    collide_particles(m.collision, p, w.nl);
+  }
+  {
+    StageTimer t(s, Stage::frozen);
+    classify_frozen(m.collision, p);
+  }
+  {
+    StageTimer t(s, Stage::diagnostics);
+    remove_particles(m, s, w);
+    s.max_speed = max_speed(p);
+    s.counters.max_alive = std::max<uint64_t>(s.counters.max_alive, p.size());
+    const float c = std::sqrt(m.sph.stiffness);
+    if (taken * std::max(s.max_speed, c) > m.integrator.cfl * m.sph.h) ++s.counters.cfl_warnings;
+  }
+  s.time += taken;
+  ++s.steps;
+}
+
+Diagnostics diagnose(const Model& m, const State& s) {
+  Diagnostics d;
+  const Particles& p = s.p;
+  for (size_t k = 0; k < p.size(); ++k) {
+    const bool finite = std::isfinite(p.x[k]) && std::isfinite(p.y[k]) && std::isfinite(p.z[k]) &&
+                        std::isfinite(p.vx[k]) && std::isfinite(p.vy[k]) && std::isfinite(p.vz[k]);
+    if (!finite) {
+      ++d.nan_particles;
+      continue;
+    }
+    if (p.z[k] < m.terrain.height(p.x[k], p.y[k])) ++d.below_terrain;
+    d.volume_alive += particle_volume(p.radius[k]);
+    d.kinetic_energy += 0.5 * p.mass[k] *
+                        (double(p.vx[k]) * p.vx[k] + double(p.vy[k]) * p.vy[k] + double(p.vz[k]) * p.vz[k]);
+    if (p.flags[k] & kFrozen) ++d.frozen;
+  }
+  return d;
+}
+
+}  // namespace rivulet

@@ -1,0 +1,125 @@
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "rivulet/terrain.h"
+
+namespace rivulet {
+
+Heightfield::Heightfield(int nx, int ny, double dx, double dy, double x0, double y0,
+                         std::vector<float> heights)
+    : nx_(nx), ny_(ny), dx_(dx), dy_(dy), x0_(x0), y0_(y0), h_(std::move(heights)) {
+  if (nx < 2 || ny < 2) throw UserError("", "terrain needs at least 2 x 2 samples");
+  if (!(dx > 0) || !(dy > 0)) throw UserError("", "terrain cell size must be > 0");
+  if (h_.size() != static_cast<size_t>(nx) * ny)
+    throw UserError("", "terrain height count does not match its size");
+  finish();
+}
+
+void Heightfield::finish() {
+  // Valid range, then the hole level, then the Lipschitz bound over cell edges:
+  // the bilinear interpolant's partial derivatives are convex combinations of
+  // the edge differences, so the largest edge slope per axis bounds them.
+  float lo = std::numeric_limits<float>::max(), hi = std::numeric_limits<float>::lowest();
+  size_t holes = 0;
+  for (float v : h_) {
+    if (std::isnan(v)) {
+      ++holes;
+      continue;
+    }
+    if (!std::isfinite(v)) throw UserError("", "terrain contains an infinite height");
+    lo = std::min(lo, v);
+    hi = std::max(hi, v);
+  }
+  if (holes == h_.size()) throw UserError("", "terrain has no valid height (all samples are holes)");
+  min_ = lo;
+  max_ = hi;
+  hole_ = lo - std::max(100.0f, hi - lo);
+  for (float& v : h_)
+    if (std::isnan(v)) v = hole_;
+  double sx = 0, sy = 0;
+  for (int j = 0; j < ny_; ++j)
+    for (int i = 0; i + 1 < nx_; ++i) sx = std::max(sx, std::abs(double(at(i + 1, j)) - at(i, j)));
+  for (int j = 0; j + 1 < ny_; ++j)
+    for (int i = 0; i < nx_; ++i) sy = std::max(sy, std::abs(double(at(i, j + 1)) - at(i, j)));
+  sx /= dx_;
+  sy /= dy_;
+  slope_bound_ = static_cast<float>(std::sqrt(sx * sx + sy * sy) * 1.0001);
+}
+
+float Heightfield::height_grad(float x, float y, float& gx, float& gy) const {
+  double u = (x - x0_) / dx_, v = (y - y0_) / dy_;
+  u = std::clamp(u, 0.0, double(nx_ - 1));
+  v = std::clamp(v, 0.0, double(ny_ - 1));
+  int i = std::min(static_cast<int>(u), nx_ - 2);
+  int j = std::min(static_cast<int>(v), ny_ - 2);
+  float fu = static_cast<float>(u - i), fv = static_cast<float>(v - j);
+  const float* r0 = &h_[static_cast<size_t>(j) * nx_ + i];
+  const float* r1 = r0 + nx_;
+  float h00 = r0[0], h10 = r0[1], h01 = r1[0], h11 = r1[1];
+  float a = h00 + (h10 - h00) * fu, b = h01 + (h11 - h01) * fu;
+  gx = static_cast<float>(((h10 - h00) * (1 - fv) + (h11 - h01) * fv) / dx_);
+  gy = static_cast<float>((b - a) / dy_);
+  return a + (b - a) * fv;
+}
+
+float Heightfield::height(float x, float y) const {
+  float gx, gy;
+  return height_grad(x, y, gx, gy);
+}
+
+Vec3 Heightfield::normal(float x, float y) const {
+  float gx, gy;
+  height_grad(x, y, gx, gy);
+  return normalize(Vec3{-gx, -gy, 1.0f});
+}
+
+std::array<float, 2> Heightfield::min_max(float xa, float ya, float xb, float yb) const {
+  auto col = [&](double x) {
+    return std::clamp(static_cast<int>(std::floor((x - x0_) / dx_)), 0, nx_ - 1);
+  };
+  auto row = [&](double y) {
+    return std::clamp(static_cast<int>(std::floor((y - y0_) / dy_)), 0, ny_ - 1);
+  };
+  int i0 = col(std::min(xa, xb)), i1 = std::min(col(std::max(xa, xb)) + 1, nx_ - 1);
+  int j0 = row(std::min(ya, yb)), j1 = std::min(row(std::max(ya, yb)) + 1, ny_ - 1);
+  float lo = std::numeric_limits<float>::max(), hi = std::numeric_limits<float>::lowest();
+  for (int j = j0; j <= j1; ++j)
+    for (int i = i0; i <= i1; ++i) {
+      lo = std::min(lo, at(i, j));
+      hi = std::max(hi, at(i, j));
+    }
+  return {lo, hi};
+}
+
+float Heightfield::first_contact(Vec3 a, Vec3 b, float r, int iterations) const {
+  // Conservative early out: along the segment the clearance g(t) can fall at most
+  // by |dz| + L * |d_horizontal| (L = slope bound), so a large start clearance
+  // proves the path clear without sampling.
+  const Vec3 d = b - a;
+  const float dh = std::sqrt(d.x * d.x + d.y * d.y);
+  const float g0 = clearance(a, r);
+  if (g0 > std::abs(d.z) + slope_bound_ * dh) return -1.0f;
+  // March at a quarter cell so that a ridge cannot be stepped over, then bisect
+  // between the last clear sample and the first one inside.
+  const double step = 0.25 * std::min(dx_, dy_);
+  const int n = std::max(1, static_cast<int>(std::ceil(dh / step)));
+  float t_clear = 0.0f;
+  if (g0 < 0) return 0.0f;
+  for (int k = 1; k <= n; ++k) {
+    float t = static_cast<float>(k) / n;
+    if (clearance(a + t * d, r) < 0) {
+      float lo = t_clear, hi = t;
+      for (int it = 0; it < iterations; ++it) {
+        float mid = 0.5f * (lo + hi);
+        if (clearance(a + mid * d, r) < 0) hi = mid;
+        else lo = mid;
+      }
+      return lo;
+    }
+    t_clear = t;
+  }
+  return -1.0f;
+}
+
+}  // namespace rivulet

@@ -1,0 +1,405 @@
+// rivulet terrain: raster import through GDAL (GeoTIFF, ESRI ASCII grid, netCDF, SRTM .hgt, ...).
+#include <cpl_error.h>
+#include <cpl_string.h>
+#include <gdal.h>
+#include <gdal_priv.h>
+#include <ogr_spatialref.h>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <limits>
+#include <memory>
+#include <mutex>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "rivulet/terrain.h"
+
+namespace rivulet {
+namespace {
+
+/// Mean Earth radius (m) of the local equirectangular mapping.
+constexpr double kEarthRadius = 6371008.8;
+constexpr double kPi = 3.14159265358979323846;
+
+// GDAL's driver registry is process-wide: register once, from any thread.
+void register_gdal() {
+  static std::once_flag once;
+  std::call_once(once, [] { GDALAllRegister(); });
+}
+
+// GDAL's error handler stack is per thread: keep GDAL quiet for the duration of
+// one call and report its last message through UserError instead.
+class QuietGdal {
+ public:
+  QuietGdal() {
+    CPLPushErrorHandler(CPLQuietErrorHandler);
+    CPLErrorReset();
+  }
+  ~QuietGdal() { CPLPopErrorHandler(); }
+  QuietGdal(const QuietGdal&) = delete;
+  QuietGdal& operator=(const QuietGdal&) = delete;
+};
+
+std::string gdal_message() {
+  const char* m = CPLGetLastErrorMsg();
+  return (m && *m) ? std::string(m) : std::string();
+}
+
+// " (GDAL: <message>)" when GDAL left a message, else "".
+std::string gdal_suffix() {
+  std::string m = gdal_message();
+  return m.empty() ? std::string() : " (GDAL: " + m + ")";
+}
+
+std::string fmt(double v) {
+  std::ostringstream o;
+  o.precision(10);
+  o << v;
+  return o.str();
+}
+
+struct DatasetCloser {
+  void operator()(GDALDataset* d) const { GDALClose(GDALDataset::ToHandle(d)); }
+};
+using DatasetPtr = std::unique_ptr<GDALDataset, DatasetCloser>;
+
+// Opens a raster read-only; throws UserError(path, ...) when it is missing, not
+// a raster, or holds no band (a netCDF with several variables lists them).
+DatasetPtr open_raster(const std::string& path) {
+  register_gdal();
+  std::error_code ec;
+  if (!std::filesystem::exists(path, ec) && path.rfind("/vsi", 0) != 0 &&
+      path.find(':') == std::string::npos)
+    throw UserError(path, "raster file not found; expected an existing file GDAL can read");
+  DatasetPtr ds(GDALDataset::FromHandle(
+      GDALOpenEx(path.c_str(), GDAL_OF_RASTER | GDAL_OF_READONLY | GDAL_OF_VERBOSE_ERROR, nullptr,
+                 nullptr, nullptr)));
+  if (!ds)
+    throw UserError(path,
+                    "cannot be read as a raster; expected a height raster GDAL reads "
+                    "(GeoTIFF, ESRI ASCII grid, netCDF, SRTM .hgt, ...)" +
+                        gdal_suffix());
+  if (ds->GetRasterCount() < 1) {
+    std::string what = "has no raster band";
+    char** sub = ds->GetMetadata("SUBDATASETS");
+    if (sub && CSLCount(sub) > 0) {
+      what += "; it holds sub-datasets, name one as the path, e.g.";
+      for (int k = 0; sub[k]; ++k) {
+        std::string kv = sub[k];
+        if (kv.find("_NAME=") != std::string::npos) {
+          what += " " + kv.substr(kv.find('=') + 1);
+          break;
+        }
+      }
+    }
+    throw UserError(path, what);
+  }
+  return ds;
+}
+
+// How source pixel coordinates become metres.
+struct Georef {
+  std::array<double, 6> gt{};  // effective geotransform of the whole raster
+  bool geographic = false;
+  bool has_srs = false;
+  double unit_m = 1;            // projected: metres per linear unit
+  double unit_rad = kPi / 180;  // geographic: radians per angular unit
+  std::string wkt;
+  std::string srs_name;
+};
+
+Georef georef(GDALDataset& ds, const std::string& path) {
+  Georef g;
+  double gt[6];
+  if (ds.GetGeoTransform(gt) == CE_None) {
+    for (int k = 0; k < 6; ++k) g.gt[k] = gt[k];
+  } else {
+    // No georeference (e.g. a plain image): 1 m cells, row 0 at the north, the
+    // raster covering [0, width] x [0, height] metres.
+    g.gt = {0, 1, 0, static_cast<double>(ds.GetRasterYSize()), 0, -1};
+  }
+  CPLErrorReset();
+  if (g.gt[2] != 0 || g.gt[4] != 0)
+    throw UserError(path, "rotated or sheared geotransform (terms " + fmt(g.gt[2]) + ", " +
+                              fmt(g.gt[4]) +
+                              ") is not supported; expected a north-up raster "
+                              "(warp it first, e.g. gdalwarp)");
+  if (!(g.gt[1] != 0) || !(g.gt[5] != 0) || !std::isfinite(g.gt[1]) || !std::isfinite(g.gt[5]))
+    throw UserError(path,
+                    "geotransform has a zero or invalid pixel size; expected a "
+                    "non-zero cell size");
+  const OGRSpatialReference* srs = ds.GetSpatialRef();
+  if (srs && !srs->IsEmpty()) {
+    g.has_srs = true;
+    char* wkt = nullptr;
+    if (srs->exportToWkt(&wkt) == OGRERR_NONE && wkt) g.wkt = wkt;
+    CPLFree(wkt);
+    const char* name = srs->GetName();
+    g.srs_name = (name && *name) ? name : "unnamed";
+    g.geographic = srs->IsGeographic();
+    if (g.geographic) {
+      double u = srs->GetAngularUnits(nullptr);
+      if (u > 0) g.unit_rad = u;
+    } else {
+      double u = srs->GetLinearUnits(nullptr);
+      if (u > 0) g.unit_m = u;
+    }
+  } else {
+    const char* wkt = ds.GetProjectionRef();
+    if (wkt) g.wkt = wkt;
+    g.geographic = std::abs(g.gt[0]) <= 360 && std::abs(g.gt[3]) <= 90 && std::abs(g.gt[1]) < 1 &&
+                   std::abs(g.gt[5]) < 1;
+  }
+  CPLErrorReset();
+  return g;
+}
+
+std::string projection_name(const Georef& g) {
+  if (g.has_srs) return g.srs_name;
+  return g.geographic ? "none (geographic by its geotransform)" : "none";
+}
+
+// Metres per geotransform unit along x and y; a geographic raster uses the local
+// equirectangular mapping about latitude lat0 (in the geotransform's units).
+struct Scale {
+  double mx = 1, my = 1;  // metres per geotransform unit along x and y
+};
+Scale metres_per_unit(const Georef& g, double lat0) {
+  Scale s;
+  if (g.geographic) {
+    s.my = kEarthRadius * g.unit_rad;
+    s.mx = s.my * std::cos(lat0 * g.unit_rad);
+  } else {
+    s.mx = s.my = g.unit_m;
+  }
+  return s;
+}
+
+// The nodata declaration of a band, compared the way GDAL's own nodata mask does.
+struct Nodata {
+  bool has = false;
+  double value = 0;
+  bool is_nan = false;
+  bool as_float = false;  // Float32 band: compare at float precision
+  bool matches(double v) const {
+    if (!has) return false;
+    if (is_nan) return std::isnan(v);
+    if (as_float) return static_cast<float>(v) == static_cast<float>(value);
+    return v == value;
+  }
+};
+
+Nodata band_nodata(GDALRasterBand& b) {
+  Nodata n;
+  int ok = 0;
+  const GDALDataType t = b.GetRasterDataType();
+  if (t == GDT_Int64) {
+    int64_t v = b.GetNoDataValueAsInt64(&ok);
+    n.value = static_cast<double>(v);
+  } else if (t == GDT_UInt64) {
+    uint64_t v = b.GetNoDataValueAsUInt64(&ok);
+    n.value = static_cast<double>(v);
+  } else {
+    n.value = b.GetNoDataValue(&ok);
+  }
+  CPLErrorReset();
+  n.has = ok != 0;
+  n.is_nan = n.has && std::isnan(n.value);
+  n.as_float = t == GDT_Float32;
+  return n;
+}
+
+// Reads `width` samples of source row `row` starting at column `col` as doubles.
+void read_row(GDALRasterBand& b, int col, int row, int width, std::vector<double>& buf,
+              const std::string& path) {
+  buf.resize(static_cast<size_t>(width));
+  if (b.RasterIO(GF_Read, col, row, width, 1, buf.data(), width, 1, GDT_Float64, 0, 0, nullptr) !=
+      CE_None)
+    throw UserError(path, "reading row " + std::to_string(row) +
+                              " failed; the file may be "
+                              "damaged" +
+                              gdal_suffix());
+}
+
+std::string nan_message(int col, int row) {
+  return "raster contains NaN heights (first at column " + std::to_string(col) + ", row " +
+         std::to_string(row) + "); declare a nodata value";
+}
+
+}  // namespace
+
+Heightfield load_raster(const RasterSettings& s) {
+  const std::string& path = s.path;
+  QuietGdal quiet;
+  if (path.empty()) throw UserError("terrain", "raster path is empty; expected a file name");
+  if (s.stride < 1)
+    throw UserError(path, "stride " + std::to_string(s.stride) + " is invalid; expected >= 1");
+  if (!std::isfinite(s.height_scale) || s.height_scale == 0)
+    throw UserError(path, "height_scale " + fmt(s.height_scale) +
+                              " is invalid; expected a finite, non-zero factor");
+  if (!std::isfinite(s.wall_height) || s.wall_height < 0)
+    throw UserError(path, "wall_height " + fmt(s.wall_height) +
+                              " is invalid; expected a finite height >= 0 (m)");
+
+  DatasetPtr ds = open_raster(path);
+  const int W = ds->GetRasterXSize(), H = ds->GetRasterYSize(), nb = ds->GetRasterCount();
+  if (s.band < 1 || s.band > nb)
+    throw UserError(path, "band " + std::to_string(s.band) + " does not exist; expected 1.." +
+                              std::to_string(nb));
+
+  // Crop window in source pixels.
+  const auto& c = s.crop;
+  const std::string crop_text = "crop (col " + std::to_string(c[0]) + ", row " +
+                                std::to_string(c[1]) + ", width " + std::to_string(c[2]) +
+                                ", height " + std::to_string(c[3]) + ")";
+  const std::string size_text =
+      "the raster is " + std::to_string(W) + " x " + std::to_string(H) + " pixels";
+  int col0 = 0, row0 = 0, cw = W, ch = H;
+  if (c[2] == 0) {
+    if (c[0] != 0 || c[1] != 0 || c[3] != 0)
+      throw UserError(path, crop_text +
+                                " has width 0, which means the whole raster; expected "
+                                "col, row and height 0 too, or a width > 0");
+  } else {
+    if (c[0] < 0 || c[1] < 0 || c[2] < 0 || c[3] < 1 || static_cast<long long>(c[0]) + c[2] > W ||
+        static_cast<long long>(c[1]) + c[3] > H)
+      throw UserError(path, crop_text + " lies outside the raster; " + size_text +
+                                ", expected 0 <= col, col + width <= " + std::to_string(W) +
+                                ", 0 <= row, row + height <= " + std::to_string(H));
+    col0 = c[0];
+    row0 = c[1];
+    cw = c[2];
+    ch = c[3];
+  }
+  const int st = s.stride;
+  const int nx = (cw - 1) / st + 1, ny = (ch - 1) / st + 1;
+  if (nx < 2 || ny < 2)
+    throw UserError(path, "window of " + std::to_string(cw) + " x " + std::to_string(ch) +
+                              " pixels with stride " + std::to_string(st) + " leaves " +
+                              std::to_string(nx) + " x " + std::to_string(ny) +
+                              " samples; expected at least 2 x 2 (" + size_text + ")");
+
+  const Georef g = georef(*ds, path);
+  const auto& gt = g.gt;
+
+  // World placement. Sample centre of source pixel (C, R) is at
+  // (gt0 + (C + 1/2) gt1, gt3 + (R + 1/2) gt5). Kept samples are crop-relative
+  // columns/rows 0, st, 2 st, ...; output j runs north, i runs east.
+  const bool flip_rows = gt[5] < 0;  // row 0 north (usual): output row j=0 is the last kept row
+  const bool flip_cols = gt[1] < 0;  // row 0 east (rare): output column 0 is the last kept column
+  auto src_col = [&](int i) { return col0 + (flip_cols ? (nx - 1 - i) : i) * st; };
+  auto src_row = [&](int j) { return row0 + (flip_rows ? (ny - 1 - j) : j) * st; };
+  auto ux = [&](double C) { return gt[0] + (C + 0.5) * gt[1]; };  // gt units
+  auto uy = [&](double R) { return gt[3] + (R + 0.5) * gt[5]; };
+  double lon0 = 0, lat0 = 0;
+  if (g.geographic) {
+    lon0 = gt[0] + (col0 + 0.5 * cw) * gt[1];
+    lat0 = gt[3] + (row0 + 0.5 * ch) * gt[5];
+  }
+  const Scale m = metres_per_unit(g, lat0);
+  const double dx = std::abs(gt[1]) * st * m.mx, dy = std::abs(gt[5]) * st * m.my;
+  const double x0 = (ux(src_col(0)) - lon0) * m.mx, y0 = (uy(src_row(0)) - lat0) * m.my;
+
+  // Read the kept rows, classify each sample, then resolve nodata.
+  GDALRasterBand* band = ds->GetRasterBand(s.band);
+  const Nodata nd = band_nodata(*band);
+  std::vector<double> h(static_cast<size_t>(nx) * ny);
+  std::vector<unsigned char> missing(h.size(), 0);
+  std::vector<double> buf;
+  double hi = -std::numeric_limits<double>::infinity();
+  size_t n_missing = 0;
+  // Rows and columns are visited in source order, so "first" NaN means first in the file.
+  for (int kr = 0; kr < ny; ++kr) {
+    const int j = flip_rows ? ny - 1 - kr : kr, R = row0 + kr * st;
+    read_row(*band, col0, R, cw, buf, path);
+    for (int kc = 0; kc < nx; ++kc) {
+      const int i = flip_cols ? nx - 1 - kc : kc, C = col0 + kc * st;
+      const double v = buf[static_cast<size_t>(kc) * st];
+      const size_t k = static_cast<size_t>(j) * nx + i;
+      if (nd.matches(v)) {
+        missing[k] = 1;
+        ++n_missing;
+        continue;
+      }
+      if (std::isnan(v)) throw UserError(path, nan_message(C, R));
+      h[k] = v * s.height_scale;
+      if (h[k] > hi) hi = h[k];
+    }
+  }
+  if (n_missing == h.size())
+    throw UserError(path, "every sample of band " + std::to_string(s.band) +
+                              (c[2] == 0 ? std::string() : " in the " + crop_text) +
+                              " is nodata (" + fmt(nd.value) +
+                              "); expected at least one valid height");
+
+  const double fill = s.nodata == NodataPolicy::wall ? hi + s.wall_height
+                                                     : std::numeric_limits<double>::quiet_NaN();
+  std::vector<float> heights(h.size());
+  for (size_t k = 0; k < h.size(); ++k) heights[k] = static_cast<float>(missing[k] ? fill : h[k]);
+
+  Heightfield hf;
+  try {
+    hf = Heightfield(nx, ny, dx, dy, x0, y0, std::move(heights));
+  } catch (const UserError& e) {
+    if (!e.where().empty()) throw;
+    throw UserError(path, e.what());
+  }
+  hf.geotransform = {gt[0] + col0 * gt[1], gt[1], 0, gt[3] + row0 * gt[5], 0, gt[5]};
+  hf.projection_wkt = g.wkt;
+  hf.geographic = g.geographic;
+  return hf;
+}
+
+RasterInfo raster_info(const std::string& path) {
+  QuietGdal quiet;
+  if (path.empty()) throw UserError("terrain", "raster path is empty; expected a file name");
+  DatasetPtr ds = open_raster(path);
+  RasterInfo info;
+  GDALDriver* drv = ds->GetDriver();
+  info.driver = (drv && drv->GetDescription()) ? drv->GetDescription() : "unknown";
+  info.width = ds->GetRasterXSize();
+  info.height = ds->GetRasterYSize();
+  info.bands = ds->GetRasterCount();
+
+  const Georef g = georef(*ds, path);
+  info.geotransform = g.gt;
+  info.geographic = g.geographic;
+  info.projection = projection_name(g);
+  const double lat0 = g.gt[3] + 0.5 * info.height * g.gt[5];
+  const Scale m = metres_per_unit(g, g.geographic ? lat0 : 0);
+  info.cell_x_m = std::abs(g.gt[1]) * m.mx;
+  info.cell_y_m = std::abs(g.gt[5]) * m.my;
+
+  // Exact range of band 1 over valid samples (GDAL's statistics may be approximate).
+  GDALRasterBand* band = ds->GetRasterBand(1);
+  const Nodata nd = band_nodata(*band);
+  info.has_nodata = nd.has;
+  info.nodata_value = nd.value;
+  double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+  std::vector<double> buf;
+  for (int r = 0; r < info.height; ++r) {
+    read_row(*band, 0, r, info.width, buf, path);
+    for (double v : buf) {
+      if (nd.matches(v)) {
+        ++info.nodata_count;
+      } else if (std::isnan(v)) {
+        ++info.nan_count;
+      } else {
+        lo = std::min(lo, v);
+        hi = std::max(hi, v);
+      }
+    }
+  }
+  if (lo <= hi) {
+    info.min = lo;
+    info.max = hi;
+  } else {
+    info.min = info.max = std::numeric_limits<double>::quiet_NaN();
+  }
+  return info;
+}
+
+}  // namespace rivulet
