@@ -23,7 +23,7 @@ struct NeighborList {
 struct NeighborScratch {
   std::vector<uint64_t> keys, keys_tmp;
   std::vector<uint32_t> order, order_tmp;
-  std::vector<float> sx, sy, sz;
+  std::vector<float> sx, sy, sz, se;
   std::vector<uint64_t> cell_key;
   std::vector<uint32_t> cell_start;
   std::vector<uint32_t> counts;
@@ -39,8 +39,11 @@ struct PointsView {
 };
 
 /// Builds the neighbour list of all points within `radius` with the chosen method.
+/// With `extra` (n floats, m), the pair (i, j) is listed when closer than
+/// radius + extra[i] + extra[j]: a per-particle skin, so the list stays exact for
+/// `radius` while every particle moves less than its extra.
 void build_neighbors(NeighborMethod method, PointsView pts, float radius, NeighborList& out,
-                     NeighborScratch& scratch);
+                     NeighborScratch& scratch, const float* extra = nullptr);
 
 /// The order that sorts the points by their 64-bit bin id |0|iz|iy|ix| for bins of
 /// edge `cell` (stable; ties keep index order). perm[k] = old index of new index k.

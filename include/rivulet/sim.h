@@ -15,7 +15,7 @@ struct Workspace {
   NeighborList nl;
   NeighborScratch scratch;
   std::vector<float> bx, by, bz;        ///< positions the neighbour list was built at (m)
-  float skin = 0;                       ///< list radius minus h (m)
+  std::vector<float> skin;              ///< per-particle list skin (m)
   std::vector<float> x0, y0, z0, vx0, vy0, vz0;  ///< state at the start of the step
   std::vector<float> xs, ys, zs, vxs, vys, vzs;  ///< stage state
   std::vector<float> ax, ay, az;        ///< acceleration of the last evaluation

@@ -64,6 +64,14 @@ class Heightfield {
   std::array<double, 6> geotransform{0, 1, 0, 0, 0, 1};
   std::string projection_wkt;
   bool geographic = false;  ///< source raster was in degrees (projected here to metres)
+  /// World coordinates are metres from the crop centre: world x = (X - map_origin[0]) *
+  /// map_scale[0] for a map coordinate X in the geotransform's units (likewise y).
+  std::array<double, 2> map_origin{0, 0};
+  std::array<double, 2> map_scale{1, 1};
+  double world_x(double map_x) const { return (map_x - map_origin[0]) * map_scale[0]; }
+  double world_y(double map_y) const { return (map_y - map_origin[1]) * map_scale[1]; }
+  double map_x(double world_x) const { return map_origin[0] + world_x / map_scale[0]; }
+  double map_y(double world_y) const { return map_origin[1] + world_y / map_scale[1]; }
 
  private:
   void finish();

@@ -115,7 +115,7 @@ class Reader {
   std::set<std::string> used_;
 };
 
-const toml::table& sub_table(Reader& r, const toml::table& root, const std::string& k,
+const toml::table& sub_table(Reader& r, const toml::table& /*root*/, const std::string& k,
                              const toml::table& empty) {
   const toml::node* n = r.get(k);
   if (!n) return empty;
@@ -240,7 +240,7 @@ void read_terrain(Reader& top, const toml::table& root, SceneSettings& s,
            "roughness, seed");
 }
 
-void read_springs(Reader& top, const toml::table& root, SceneSettings& s,
+void read_springs(Reader& top, const toml::table& /*root*/, SceneSettings& s,
                   const std::set<std::string>& keys) {
   const toml::node* n = top.get("springs");
   if (!n) return;

@@ -99,15 +99,22 @@ void assemble(size_t n, const std::vector<uint32_t>& order, NeighborScratch& s, 
   }
 }
 
-void build_brute(PointsView pts, float radius, NeighborList& out, NeighborScratch& s) {
-  const float r2 = radius * radius;
+// Pair cut-off: radius + extra_i + extra_j (extra may be null: 0).
+inline float cutoff2(float radius, const float* extra, size_t i, size_t j) {
+  const float c = extra ? radius + extra[i] + extra[j] : radius;
+  return c * c;
+}
+
+void build_brute(PointsView pts, float radius, const float* extra, NeighborList& out,
+                 NeighborScratch& s) {
   s.order.resize(pts.n);
   for (size_t i = 0; i < pts.n; ++i) s.order[i] = static_cast<uint32_t>(i);
   assemble(pts.n, s.order, s, out, [&](size_t i, std::vector<uint32_t>& row, bool) {
     for (size_t j = 0; j < pts.n; ++j) {
       if (j == i) continue;
       const float dx = pts.x[j] - pts.x[i], dy = pts.y[j] - pts.y[i], dz = pts.z[j] - pts.z[i];
-      if (dx * dx + dy * dy + dz * dz < r2) row.push_back(static_cast<uint32_t>(j));
+      if (dx * dx + dy * dy + dz * dz < cutoff2(radius, extra, i, j))
+        row.push_back(static_cast<uint32_t>(j));
     }
   });
 }
@@ -116,17 +123,24 @@ void build_brute(PointsView pts, float radius, NeighborList& out, NeighborScratc
 // (ix-1..ix+1) of one (iy, iz) row contiguous, so the 27-bin neighbourhood of a bin
 // is nine contiguous key ranges of the same list; each is found by binary search
 // over the distinct bin ids, once per bin.
-void build_sorted(PointsView pts, float radius, NeighborList& out, NeighborScratch& s) {
+void build_sorted(PointsView pts, float radius, const float* extra, NeighborList& out,
+                  NeighborScratch& s) {
   const size_t n = pts.n;
-  sort_by_bin(pts, radius, s);
+  float emax = 0;
+  if (extra)
+    for (size_t i = 0; i < n; ++i) emax = std::max(emax, extra[i]);
+  const float cell = radius + 2 * emax;
+  sort_by_bin(pts, cell, s);
   s.sx.resize(n);
   s.sy.resize(n);
   s.sz.resize(n);
+  s.se.resize(n);
 #pragma omp parallel for schedule(static)
   for (size_t k = 0; k < n; ++k) {
     s.sx[k] = pts.x[s.order[k]];
     s.sy[k] = pts.y[s.order[k]];
     s.sz[k] = pts.z[s.order[k]];
+    s.se[k] = extra ? extra[s.order[k]] : 0.0f;
   }
   s.cell_key.clear();
   s.cell_start.clear();
@@ -137,7 +151,6 @@ void build_sorted(PointsView pts, float radius, NeighborList& out, NeighborScrat
     }
   }
   s.cell_start.push_back(static_cast<uint32_t>(n));
-  const float r2 = radius * radius;
   const uint64_t* ck = s.cell_key.data();
   const size_t ncell = s.cell_key.size();
 
@@ -168,11 +181,13 @@ void build_sorted(PointsView pts, float radius, NeighborList& out, NeighborScrat
           ++rg.count;
         }
     }
-    const float px = s.sx[k], py = s.sy[k], pz = s.sz[k];
+    const float px = s.sx[k], py = s.sy[k], pz = s.sz[k], pe = radius + s.se[k];
+    const float* se = s.se.data();
     for (int r = 0; r < rg.count; ++r)
       for (uint32_t m = rg.lo[r]; m < rg.hi[r]; ++m) {
         const float dx = s.sx[m] - px, dy = s.sy[m] - py, dz = s.sz[m] - pz;
-        if (dx * dx + dy * dy + dz * dz < r2 && m != k) row.push_back(s.order[m]);
+        const float c = pe + se[m];
+        if (dx * dx + dy * dy + dz * dz < c * c && m != k) row.push_back(s.order[m]);
       }
   });
 }
@@ -210,7 +225,7 @@ void spatial_order(PointsView pts, float cell, std::vector<uint32_t>& perm,
 }
 
 void build_neighbors(NeighborMethod method, PointsView pts, float radius, NeighborList& out,
-                     NeighborScratch& scratch) {
+                     NeighborScratch& scratch, const float* extra) {
   out.radius = radius;
   if (pts.n == 0) {
     out.start.assign(1, 0);
@@ -219,10 +234,10 @@ void build_neighbors(NeighborMethod method, PointsView pts, float radius, Neighb
   }
   switch (method) {
     case NeighborMethod::brute:
-      build_brute(pts, radius, out, scratch);
+      build_brute(pts, radius, extra, out, scratch);
       break;
     case NeighborMethod::sorted:
-      build_sorted(pts, radius, out, scratch);
+      build_sorted(pts, radius, extra, out, scratch);
       break;
   }
 }

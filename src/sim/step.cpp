@@ -66,30 +66,35 @@ float max_speed(const Particles& p) {
 }
 
 void build_list(const Model& m, Workspace& w, const float* x, const float* y, const float* z,
-                size_t n, float skin) {
-  w.skin = skin;
-  build_neighbors(m.neighbors, PointsView{x, y, z, n}, m.sph.h + skin, w.nl, w.scratch);
+                size_t n) {
+  build_neighbors(m.neighbors, PointsView{x, y, z, n}, m.sph.h, w.nl, w.scratch, w.skin.data());
   w.bx.assign(x, x + n);
   w.by.assign(y, y + n);
   w.bz.assign(z, z + n);
 }
 
-// Keeps the list exact for positions (x, y, z): every pair closer than h is listed
-// while no particle has moved more than skin/2 since the build; otherwise rebuild.
+// Keeps the list exact for positions (x, y, z): a pair closer than h now was
+// closer than h + skin_i + skin_j at the build while no particle has moved more
+// than its skin since; otherwise the skins of the movers grow and the list is rebuilt.
 void ensure_list(const Model& m, State& s, Workspace& w, const float* x, const float* y,
                  const float* z, size_t n) {
-  float d2max = 0;
+  int stale = 0;
   const float* bx = w.bx.data();
   const float* by = w.by.data();
   const float* bz = w.bz.data();
-#pragma omp parallel for reduction(max : d2max) schedule(static)
+  float* skin = w.skin.data();
+#pragma omp parallel for reduction(+ : stale) schedule(static)
   for (size_t k = 0; k < n; ++k) {
     const float dx = x[k] - bx[k], dy = y[k] - by[k], dz = z[k] - bz[k];
-    d2max = std::max(d2max, dx * dx + dy * dy + dz * dz);
+    const float d2 = dx * dx + dy * dy + dz * dz;
+    if (d2 > skin[k] * skin[k]) {
+      skin[k] = 2.0f * std::sqrt(d2);
+      ++stale;
+    }
   }
-  if (4.0f * d2max <= w.skin * w.skin) return;
+  if (stale == 0) return;
   StageTimer t(s, Stage::neighbors);
-  build_list(m, w, x, y, z, n, w.skin);
+  build_list(m, w, x, y, z, n);
 }
 
 // Evaluates the SPH acceleration at the given state into ax, ay, az.
@@ -308,7 +313,6 @@ void step(const Model& m, State& s, Workspace& w) {
   }
   for (auto* v : {&w.ax, &w.ay, &w.az}) v->resize(n);
   const bool adaptive = m.integrator.scheme == Integrator::rk32;
-  const float vmax = max_speed(p);
   const float dt_f = static_cast<float>(s.dt);
   {
     // Reorder the particle arrays along the bin order now and then, so that
@@ -320,11 +324,18 @@ void step(const Model& m, State& s, Workspace& w) {
       p.permute(w.perm);
       w.steps_since_reorder = 0;
     }
-    // A skin of 2 dt vmax also keeps the list valid at the end of the step for the
-    // particle collisions, unless the step accelerates a particle a lot (then
-    // ensure_list rebuilds).
-    const float skin = adaptive ? 0.25f * m.sph.h : 2.1f * dt_f * vmax + 1e-3f * m.sph.h;
-    build_list(m, w, p.x.data(), p.y.data(), p.z.data(), n, skin);
+    // Each particle's skin covers its own motion over the step (1.2 dt |v|), so
+    // the list stays valid at the midpoint and, unless the step accelerates it a
+    // lot (then ensure_list rebuilds), at the end for the particle collisions.
+    w.skin.resize(n);
+    const float floor_skin = 1e-3f * m.sph.h;
+    const float dt_skin = adaptive ? static_cast<float>(m.integrator.dt_max) : dt_f;
+#pragma omp parallel for schedule(static)
+    for (size_t k = 0; k < n; ++k) {
+      const float v = std::sqrt(p.vx[k] * p.vx[k] + p.vy[k] * p.vy[k] + p.vz[k] * p.vz[k]);
+      w.skin[k] = 1.2f * dt_skin * v + floor_skin;
+    }
+    build_list(m, w, p.x.data(), p.y.data(), p.z.data(), n);
   }
   save_start(p, w);
   double taken = s.dt;

@@ -90,7 +90,8 @@ DatasetPtr open_raster(const std::string& path) {
       for (int k = 0; sub[k]; ++k) {
         std::string kv = sub[k];
         if (kv.find("_NAME=") != std::string::npos) {
-          what += " " + kv.substr(kv.find('=') + 1);
+          what.push_back(' ');
+          what.append(kv, kv.find('=') + 1, std::string::npos);
           break;
         }
       }
@@ -294,11 +295,11 @@ Heightfield load_raster(const RasterSettings& s) {
   auto src_row = [&](int j) { return row0 + (flip_rows ? (ny - 1 - j) : j) * st; };
   auto ux = [&](double C) { return gt[0] + (C + 0.5) * gt[1]; };  // gt units
   auto uy = [&](double R) { return gt[3] + (R + 0.5) * gt[5]; };
-  double lon0 = 0, lat0 = 0;
-  if (g.geographic) {
-    lon0 = gt[0] + (col0 + 0.5 * cw) * gt[1];
-    lat0 = gt[3] + (row0 + 0.5 * ch) * gt[5];
-  }
+  // World coordinates are relative to the crop centre, for every raster: map
+  // coordinates (UTM northings near 4e6 m) would leave a float only ~0.5 m of
+  // resolution. The geotransform keeps the georeference for exports.
+  const double lon0 = gt[0] + (col0 + 0.5 * cw) * gt[1];
+  const double lat0 = gt[3] + (row0 + 0.5 * ch) * gt[5];
   const Scale m = metres_per_unit(g, lat0);
   const double dx = std::abs(gt[1]) * st * m.mx, dy = std::abs(gt[5]) * st * m.my;
   const double x0 = (ux(src_col(0)) - lon0) * m.mx, y0 = (uy(src_row(0)) - lat0) * m.my;
@@ -350,6 +351,8 @@ Heightfield load_raster(const RasterSettings& s) {
   hf.geotransform = {gt[0] + col0 * gt[1], gt[1], 0, gt[3] + row0 * gt[5], 0, gt[5]};
   hf.projection_wkt = g.wkt;
   hf.geographic = g.geographic;
+  hf.map_origin = {lon0, lat0};
+  hf.map_scale = {m.mx, m.my};
   return hf;
 }
 

@@ -158,8 +158,8 @@ TEST_F(RasterTest, GeoTiffProjectedPlacesSamplesAndFlipsRowsNorth) {
   EXPECT_DOUBLE_EQ(hf.dx(), 30);
   EXPECT_DOUBLE_EQ(hf.dy(), 30);
   // South-west sample centre: left edge + half a cell, bottom edge + half a cell.
-  EXPECT_DOUBLE_EQ(hf.x0(), 500015);
-  EXPECT_DOUBLE_EQ(hf.y0(), 4200000 - 3.5 * 30);
+  EXPECT_DOUBLE_EQ(hf.map_x(hf.x0()), 500015);
+  EXPECT_DOUBLE_EQ(hf.map_y(hf.y0()), 4200000 - 3.5 * 30);
   EXPECT_FALSE(hf.geographic);
   EXPECT_NE(hf.projection_wkt.find("UTM zone 13N"), std::string::npos);
   const std::array<double, 6> gt{500000, 30, 0, 4200000, 0, -30};
@@ -171,12 +171,20 @@ TEST_F(RasterTest, GeoTiffProjectedPlacesSamplesAndFlipsRowsNorth) {
     for (int c = 0; c < 5; ++c) {
       EXPECT_EQ(hf.at(c, 3 - r), wave(c, r)) << c << "," << r;
       // World point of the pixel centre through the geotransform.
-      const float x = static_cast<float>(500000 + (c + 0.5) * 30);
-      const float y = static_cast<float>(4200000 - (r + 0.5) * 30);
+      const float x = static_cast<float>(hf.world_x(500000 + (c + 0.5) * 30));
+      const float y = static_cast<float>(hf.world_y(4200000 - (r + 0.5) * 30));
       EXPECT_FLOAT_EQ(hf.height(x, y), wave(c, r)) << c << "," << r;
     }
   // North is up: moving north one cell goes one GDAL row up (value - 100).
-  EXPECT_FLOAT_EQ(hf.height(500045.f, 4199925.f) - hf.height(500045.f, 4199895.f), -100.f);
+  const float xe = static_cast<float>(hf.world_x(500045));
+  EXPECT_FLOAT_EQ(hf.height(xe, static_cast<float>(hf.world_y(4199925))) -
+                      hf.height(xe, static_cast<float>(hf.world_y(4199895))),
+                  -100.f);
+  // World coordinates are centred on the crop: 5 x 4 samples 30 m apart.
+  EXPECT_DOUBLE_EQ(hf.x0(), -60);
+  EXPECT_DOUBLE_EQ(hf.y0(), -45);
+  EXPECT_DOUBLE_EQ(hf.x1(), 60);
+  EXPECT_DOUBLE_EQ(hf.y1(), 45);
 }
 
 TEST_F(RasterTest, RasterInfoOnGeoTiff) {
@@ -233,8 +241,8 @@ TEST_F(RasterTest, AsciiGridNodataWallPolicy) {
   ASSERT_EQ(hf.nx(), 4);
   ASSERT_EQ(hf.ny(), 3);
   EXPECT_DOUBLE_EQ(hf.dx(), 10);
-  EXPECT_DOUBLE_EQ(hf.x0(), 1005);
-  EXPECT_DOUBLE_EQ(hf.y0(), 2005);
+  EXPECT_DOUBLE_EQ(hf.map_x(hf.x0()), 1005);
+  EXPECT_DOUBLE_EQ(hf.map_y(hf.y0()), 2005);
   EXPECT_EQ(hf.at(0, 0), 9);   // south-west: last text row, first column
   EXPECT_EQ(hf.at(3, 2), 4);   // north-east: first text row, last column
   EXPECT_EQ(hf.at(1, 1), 62);  // nodata: highest valid (12) + 50
@@ -330,8 +338,8 @@ TEST_F(RasterTest, CropWindowAndStride) {
   ASSERT_EQ(hf.ny(), 4);
   EXPECT_DOUBLE_EQ(hf.dx(), 20);
   EXPECT_DOUBLE_EQ(hf.dy(), 20);
-  EXPECT_DOUBLE_EQ(hf.x0(), 600000 + 3.5 * 10);
-  EXPECT_DOUBLE_EQ(hf.y0(), 4100000 - (2 + 6 + 0.5) * 10);
+  EXPECT_DOUBLE_EQ(hf.map_x(hf.x0()), 600000 + 3.5 * 10);
+  EXPECT_DOUBLE_EQ(hf.map_y(hf.y0()), 4100000 - (2 + 6 + 0.5) * 10);
   const std::array<double, 6> gt{600030, 10, 0, 4099980, 0, -10};
   EXPECT_EQ(hf.geotransform, gt);
   for (int j = 0; j < 4; ++j)
@@ -489,8 +497,8 @@ TEST_F(RasterTest, SouthUpRasterKeepsRowOrder) {
   write_tiff(s.path, t);
   const Heightfield hf = rivulet::load_raster(s);
   EXPECT_FALSE(hf.geographic);
-  EXPECT_DOUBLE_EQ(hf.x0(), 5);
-  EXPECT_DOUBLE_EQ(hf.y0(), 1005);
+  EXPECT_DOUBLE_EQ(hf.map_x(hf.x0()), 5);
+  EXPECT_DOUBLE_EQ(hf.map_y(hf.y0()), 1005);
   EXPECT_DOUBLE_EQ(hf.dy(), 10);
   EXPECT_EQ(hf.at(0, 0), wave(0, 0));
   EXPECT_EQ(hf.at(4, 3), wave(4, 3));
@@ -507,8 +515,8 @@ TEST_F(RasterTest, NoGeotransformMeansMetreCellsNorthUp) {
   EXPECT_FALSE(hf.geographic);
   EXPECT_DOUBLE_EQ(hf.dx(), 1);
   EXPECT_DOUBLE_EQ(hf.dy(), 1);
-  EXPECT_DOUBLE_EQ(hf.x0(), 0.5);
-  EXPECT_DOUBLE_EQ(hf.y0(), 0.5);
+  EXPECT_DOUBLE_EQ(hf.map_x(hf.x0()), 0.5);
+  EXPECT_DOUBLE_EQ(hf.map_y(hf.y0()), 0.5);
   EXPECT_EQ(hf.at(0, 0), wave(0, 3));
   EXPECT_EQ(rivulet::raster_info(s.path).projection, "none");
 }
