@@ -29,7 +29,7 @@ struct CollisionSettings {
   bool particles = true;              ///< resolve particle-particle collisions
   float particle_restitution = 0.3f;  ///< blend: 1 elastic, 0 perfectly inelastic
   float terrain_restitution = 0.1f;   ///< normal speed kept after a terrain bounce (0..1)
-  float terrain_friction = 0.05f;     ///< tangential speed removed per terrain contact (0..1)
+  float terrain_friction = 0.5f;      ///< bed drag rate in contact: v_t *= exp(-friction dt) (1/s)
   int bisection_iterations = 12;      ///< bisection steps locating the contact on the path
   int max_bounces = 4;                ///< terrain contacts resolved per particle and step
   bool frozen = true;                 ///< skip the terrain test for frozen particles

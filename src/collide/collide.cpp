@@ -56,18 +56,19 @@ bool collide_terrain(const CollisionSettings& s, const Heightfield& terrain, Par
   Vec3 v{p.vx[k], p.vy[k], p.vz[k]};
   float remaining = dt;  // time left in this step after the contacts so far (s)
   bool touched = false;
+  const float drag = std::exp(-s.terrain_friction * dt);
   for (int bounce = 0; bounce < s.max_bounces; ++bounce) {
     const float t = terrain.first_contact(a, b, r, s.bisection_iterations);
     if (t < 0) break;
-    touched = true;
     const Vec3 c = a + t * (b - a);
     const Vec3 nrm = terrain.normal(c.x, c.y);
-    // Bounce: the normal part reverses scaled by the restitution, the tangential
-    // part loses the friction fraction.
+    // Bounce: the normal part reverses scaled by the restitution. Bed friction is a
+    // drag rate on the tangential part, applied once per step in contact, so that
+    // it does not depend on the step length: v_t *= exp(-friction * dt).
     const float vn = dot(v, nrm);
-    const Vec3 vt = v - vn * nrm;
-    if (vn < 0) v = (1.0f - s.terrain_friction) * vt - s.terrain_restitution * vn * nrm;
-    else v = (1.0f - s.terrain_friction) * vt + vn * nrm;
+    const Vec3 vt = (touched ? 1.0f : drag) * (v - vn * nrm);
+    v = vn < 0 ? vt - s.terrain_restitution * vn * nrm : vt + vn * nrm;
+    touched = true;
     // The rest of the step is travelled at the new speed from the contact.
     remaining *= (1.0f - t);
     a = c;
@@ -77,11 +78,12 @@ bool collide_terrain(const CollisionSettings& s, const Heightfield& terrain, Par
   // move into it.
   const float g = terrain.clearance(b, r);
   if (g < 0) {
-    touched = true;
     b.z -= g;
     const Vec3 nrm = terrain.normal(b.x, b.y);
     const float vn = dot(v, nrm);
     if (vn < 0) v = v - vn * nrm;
+    if (!touched) v = v + (drag - 1.0f) * (v - dot(v, nrm) * nrm);
+    touched = true;
   }
   if (!touched) return false;
   p.x[k] = b.x;

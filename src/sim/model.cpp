@@ -55,8 +55,8 @@ void validate(const SceneSettings& s) {
         "collision.particle_restitution", "expected a value in [0, 1]");
   check(c.terrain_restitution >= 0 && c.terrain_restitution <= 1,
         "collision.terrain_restitution", "expected a value in [0, 1]");
-  check(c.terrain_friction >= 0 && c.terrain_friction <= 1, "collision.terrain_friction",
-        "expected a value in [0, 1]");
+  check(c.terrain_friction >= 0 && c.terrain_friction <= 1000, "collision.terrain_friction",
+        "expected a bed drag rate in [0, 1000] 1/s");
   check(c.bisection_iterations >= 1 && c.bisection_iterations <= 60,
         "collision.bisection_iterations", "expected an integer in [1, 60]");
   check(c.max_bounces >= 1 && c.max_bounces <= 64, "collision.max_bounces",
