@@ -78,6 +78,9 @@ int cmd_info(const std::string& path) {
   std::printf("heights:     %.3f .. %.3f (raw units)\n", i.min, i.max);
   if (i.has_nodata) std::printf("nodata:      %g (%lld samples)\n", i.nodata_value, i.nodata_count);
   else std::printf("nodata:      none declared\n");
+  if (i.nan_count > 0)
+    std::printf("NaN samples: %lld (a run needs them declared as nodata)\n",
+                static_cast<long long>(i.nan_count));
   return 0;
 }
 
@@ -124,8 +127,9 @@ int main(int argc, char** argv) {
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
-    const int rc = app.exit(e);
-    return rc == 0 ? 0 : 2;
+    if (e.get_exit_code() == 0) return app.exit(e);  // --help, --version
+    std::fprintf(stderr, "rivulet: error: %s (see rivulet --help)\n", e.what());
+    return 2;
   }
   try {
     if (*run) return cmd_run(scene, steps, duration, out, threads, seed, sets, quiet);

@@ -12,7 +12,7 @@ namespace rivulet {
 /// and approaches. Each pair exchanges the impulse of a collision with restitution
 /// e (1 elastic, 0 perfectly inelastic), computed from the velocities before this
 /// call, so momentum is conserved exactly and the result does not depend on order.
-/// Sets kHit on both particles. Returns the number of colliding pairs (each counted twice).
+/// Sets kHit on a particle whose velocity changes by more than frozen_speed. Returns the number of colliding pairs (each counted twice).
 size_t collide_particles(const CollisionSettings& s, Particles& p, const NeighborList& nl);
 
 /// Resolves the motion of particle k from its start position (x0, y0, z0) to its

@@ -13,7 +13,7 @@ namespace rivulet {
 enum ParticleFlag : uint8_t {
   kFrozen = 1u << 0,   ///< terrain test skipped: its motion cannot reach the terrain
   kTouched = 1u << 1,  ///< touched the terrain this step
-  kHit = 1u << 2,      ///< took a particle-particle collision this step
+  kHit = 1u << 2,      ///< a particle-particle collision changed its velocity by > frozen_speed
 };
 
 /// Particle data, one array per field; index k is one particle in all arrays.

@@ -10,6 +10,7 @@ size_t collide_particles(const CollisionSettings& s, Particles& p, const Neighbo
   std::vector<float> dvx(n, 0.0f), dvy(n, 0.0f), dvz(n, 0.0f);
   size_t contacts = 0;
   const float e = s.particle_restitution;
+  const float wake2 = s.frozen_speed * s.frozen_speed;
 #pragma omp parallel for schedule(static) reduction(+ : contacts)
   for (size_t i = 0; i < n; ++i) {
     float ax = 0, ay = 0, az = 0;
@@ -37,7 +38,9 @@ size_t collide_particles(const CollisionSettings& s, Particles& p, const Neighbo
     dvx[i] = ax;
     dvy[i] = ay;
     dvz[i] = az;
-    if (hit) p.flags[i] |= kHit;
+    // A hit that changes the velocity by more than the frozen speed wakes the particle;
+    // the gentle contacts of a resting stack do not.
+    if (hit && ax * ax + ay * ay + az * az > wake2) p.flags[i] |= kHit;
   }
 #pragma omp parallel for schedule(static)
   for (size_t i = 0; i < n; ++i) {

@@ -1,0 +1,163 @@
+#!/usr/bin/env bash
+# The command-line contract: exit statuses, messages, and the files a run writes
+# (or, on bad input, does not write). Usage: cli_test.sh PATH/TO/rivulet
+set -uo pipefail
+BIN=${1:?usage: cli_test.sh PATH/TO/rivulet}
+T=$(mktemp -d)
+trap 'rm -rf "$T"' EXIT
+fails=0
+pass() { printf 'ok   %s\n' "$1"; }
+fail() { printf 'FAIL %s\n' "$1"; fails=$((fails + 1)); }
+
+# expect_error NAME STATUS PATTERN -- ARGS: runs rivulet ARGS with --out $T/NAME,
+# wants exit STATUS, a message matching PATTERN on stderr, and nothing under the
+# output directory.
+expect_error() {
+  local name=$1 want=$2 pattern=$3
+  shift 4
+  local out="$T/out_$name"
+  "$BIN" "$@" --out "$out" -q >"$T/$name.stdout" 2>"$T/$name.stderr"
+  local rc=$?
+  local msg
+  msg=$(cat "$T/$name.stderr")
+  if [ "$rc" -ne "$want" ]; then
+    fail "$name: exit $rc, expected $want ($msg)"
+  elif ! grep -Eq -- "$pattern" "$T/$name.stderr"; then
+    fail "$name: message '$msg' does not match '$pattern'"
+  elif ! grep -q '^rivulet: error: ' "$T/$name.stderr"; then
+    fail "$name: message '$msg' lacks the 'rivulet: error: ' prefix"
+  elif [ -e "$out" ] && [ -n "$(find "$out" -mindepth 1 -print -quit)" ]; then
+    fail "$name: left files behind: $(find "$out" -type f | head -3 | tr '\n' ' ')"
+  else
+    pass "$name: exit $rc: $msg"
+  fi
+}
+
+scene() {  # scene FILE BODY...: a small plane scene with extra TOML appended
+  local f=$1
+  shift
+  {
+    printf 'name = "t"\n[terrain]\ngenerator = "plane"\nsize = [10.0, 10.0]\ncells = [21, 21]\n'
+    printf '[sim]\nduration = 0.2\ndt = 0.005\n'
+    printf '%s\n' "$@"
+  } >"$f"
+}
+
+# --- bad input -------------------------------------------------------------
+expect_error missing_scene 2 'nope\.toml.*(no such|not found|cannot open|does not exist)' -- run "$T/nope.toml"
+expect_error unknown_builtin 2 "no-such-scene" -- run no-such-scene
+
+scene "$T/unknown_key.toml" '[sph]' 'viscosty = 1.0'
+expect_error unknown_key 2 'unknown_key\.toml:10.*viscosty' -- run "$T/unknown_key.toml"
+
+scene "$T/wrong_type.toml" '[sph]' 'h = "big"'
+expect_error wrong_type 2 'wrong_type\.toml:10.*sph\.h' -- run "$T/wrong_type.toml"
+
+scene "$T/radius.toml" '[[springs]]' 'position = [5.0, 5.0]' 'rate = 10.0' 'radius = [0.3, 0.2]'
+expect_error r_min_gt_r_max 2 'radius\.toml:12.*radius' -- run "$T/radius.toml"
+
+scene "$T/rate.toml" '[[springs]]' 'position = [5.0, 5.0]' 'rate = -5.0'
+expect_error negative_rate 2 'rate\.toml:11.*rate' -- run "$T/rate.toml"
+
+expect_error bad_set 2 '--set.*sph\.h' -- run cascade --set sph.h=-1
+expect_error bad_set_key 2 'sph\.nothing' -- run cascade --set sph.nothing=1
+
+scene "$T/noraster.toml"
+sed -i 's|^generator = "plane"|raster = "missing.tif"|; /^size = /d; /^cells = /d' "$T/noraster.toml"
+expect_error missing_raster 2 'missing\.tif' -- run "$T/noraster.toml"
+
+printf 'this is not a raster\n' >"$T/garbage.tif"
+sed 's|missing\.tif|garbage.tif|' "$T/noraster.toml" >"$T/garbage.toml"
+expect_error unreadable_raster 2 'garbage\.tif' -- run "$T/garbage.toml"
+
+# A float32 raster (ESRI .bil with its .hdr) of ones with one NaN height that is
+# not declared as nodata.
+for k in $(seq 12); do
+  if [ "$k" -eq 6 ]; then printf '\x00\x00\xc0\x7f'; else printf '\x00\x00\x80\x3f'; fi
+done >"$T/nan.bil"
+printf 'NROWS 3\nNCOLS 4\nNBITS 32\nPIXELTYPE FLOAT\nBYTEORDER I\nLAYOUT BIL\nULXMAP 5\nULYMAP 25\nXDIM 10\nYDIM 10\n' >"$T/nan.hdr"
+if "$BIN" info "$T/nan.bil" 2>&1 | grep -q 'NaN samples: 1'; then pass "info counts NaN heights"; else fail "info does not count the NaN height"; fi
+sed 's|missing\.tif|nan.bil|' "$T/noraster.toml" >"$T/nan.toml"
+expect_error nan_heights 2 'nan\.bil.*NaN' -- run "$T/nan.toml"
+
+expect_error bad_steps 2 'steps' -- run cascade --steps abc
+expect_error bad_option 2 'frobnicate' -- run cascade --frobnicate
+
+"$BIN" info "$T/garbage.tif" >/dev/null 2>"$T/info.err"
+rc=$?
+if [ $rc -eq 2 ] && grep -q 'garbage\.tif' "$T/info.err"; then pass "info on a non-raster: exit 2"; else fail "info on a non-raster: exit $rc $(cat "$T/info.err")"; fi
+
+# --- good input ------------------------------------------------------------
+if "$BIN" scenes >"$T/scenes.txt" 2>&1 && grep -q '^cascade' "$T/scenes.txt" && grep -q '^canyon' "$T/scenes.txt"; then
+  pass "scenes lists cascade and canyon"
+else
+  fail "scenes: $(cat "$T/scenes.txt")"
+fi
+
+if "$BIN" --help >"$T/help.txt" 2>&1 && grep -q run "$T/help.txt" && grep -q info "$T/help.txt"; then pass "--help"; else fail "--help: $(cat "$T/help.txt")"; fi
+
+TRIN=/usr/share/ncarg/data/cdf/trinidad.nc
+if [ -r "$TRIN" ]; then
+  if "$BIN" info "$TRIN" >"$T/info.txt" 2>&1 && grep -q '2401 x 1201' "$T/info.txt" && grep -q 'netCDF' "$T/info.txt"; then
+    pass "info trinidad.nc"
+  else
+    fail "info trinidad.nc: $(cat "$T/info.txt")"
+  fi
+fi
+
+scene "$T/good.toml" '[[springs]]' 'position = [5.0, 7.0]' 'rate = 400.0' 'radius = [0.1, 0.15]' '[output]' 'interval = 0.1'
+out="$T/good"
+if "$BIN" run "$T/good.toml" --out "$out" --threads 2 --seed 5 -q --set sph.viscosity=2.0 >"$T/good.txt" 2>&1; then
+  s="$out/summary.json"
+  ok=1
+  for key in version scene seed threads steps sim_time_s dt_s wall_s steps_per_s particles emitted alive absorbed left_domain frozen max_alive volume_m3 below_terrain nan_particles timing_ms peak_rss_mb; do
+    grep -q "\"$key\"" "$s" || { fail "summary.json lacks \"$key\""; ok=0; }
+  done
+  grep -q '"seed": 5' "$s" || { fail "summary.json seed is not 5"; ok=0; }
+  grep -q '"threads": 2' "$s" || { fail "summary.json threads is not 2"; ok=0; }
+  grep -q '"steps": 40' "$s" || { fail "summary.json steps is not 40 (0.2 s / 0.005 s)"; ok=0; }
+  num() { grep -o "\"$1\": [0-9]*" "$s" | head -1 | grep -o '[0-9]*$'; }
+  e=$(num emitted) a=$(num alive) b=$(num absorbed) l=$(num left_domain)
+  [ "$e" -gt 0 ] && [ "$e" -eq $((a + b + l)) ] || { fail "invariant: emitted $e alive $a absorbed $b left $l"; ok=0; }
+  [ "$(num below_terrain)" = 0 ] || { fail "below_terrain is not 0"; ok=0; }
+  nvtp=$(find "$out/particles" -name '*.vtp' | wc -l)
+  [ "$nvtp" -ge 2 ] || { fail "expected at least 2 particle files, found $nvtp"; ok=0; }
+  grep -q '<VTKFile type="PolyData"' "$out/particles/000040.vtp" || { fail "000040.vtp is not VTK PolyData"; ok=0; }
+  for arr in velocity radius density pressure flags; do
+    grep -q "Name=\"$arr\"" "$out/particles/000040.vtp" || { fail "vtp lacks array $arr"; ok=0; }
+  done
+  grep -q 'particles/000040.vtp' "$out/particles.pvd" || { fail "particles.pvd does not list the last file"; ok=0; }
+  [ -z "$(find "$out" -name '*.tmp*')" ] || { fail "temporary files left in $out"; ok=0; }
+  [ $ok -eq 1 ] && pass "run writes summary.json, .vtp files and particles.pvd"
+else
+  fail "good run failed: $(cat "$T/good.txt")"
+fi
+
+# --steps wins over the scene duration; a second run with the same seed is identical.
+"$BIN" run "$T/good.toml" --out "$T/r1" --steps 25 -q >/dev/null 2>&1 &&
+  "$BIN" run "$T/good.toml" --out "$T/r2" --steps 25 -q >/dev/null 2>&1
+if grep -q '"steps": 25' "$T/r1/summary.json" && cmp -s "$T/r1/particles/000025.vtp" "$T/r2/particles/000025.vtp"; then
+  pass "--steps and a repeated run give identical particle files"
+else
+  fail "--steps 25 or repeated run differ"
+fi
+
+# SIGINT ends a run cleanly: summary.json is written and marked interrupted.
+"$BIN" run "$T/good.toml" --out "$T/intr" --duration 1000 -q >/dev/null 2>&1 &
+pid=$!
+for _ in $(seq 50); do [ -d "$T/intr/particles" ] && break; sleep 0.1; done
+sleep 0.5
+kill -INT $pid
+wait $pid
+rc=$?
+if [ $rc -eq 130 ] && grep -q '"interrupted": true' "$T/intr/summary.json"; then
+  pass "SIGINT: exit 130, summary.json written and marked interrupted"
+else
+  fail "SIGINT: exit $rc, summary: $(head -c 200 "$T/intr/summary.json" 2>/dev/null)"
+fi
+
+if [ $fails -ne 0 ]; then
+  echo "$fails CLI check(s) failed"
+  exit 1
+fi
+echo "all CLI checks passed"
