@@ -30,7 +30,8 @@ struct CollisionSettings {
   float particle_restitution = 0.3f;  ///< blend: 1 elastic, 0 perfectly inelastic
   float terrain_restitution = 0.1f;   ///< normal speed kept after a terrain bounce (0..1)
   float terrain_friction = 0.5f;      ///< bed drag rate in contact: v_t *= exp(-friction dt) (1/s)
-  int bisection_iterations = 12;      ///< bisection steps locating the contact on the path
+  int bisection_iterations = 12;      ///< most bisection steps locating the contact on the path
+  float contact_tolerance = 0.01f;    ///< bisection stops once the contact is bracketed to this fraction of the radius
   int max_bounces = 4;                ///< terrain contacts resolved per particle and step
   bool frozen = true;                 ///< skip the terrain test for frozen particles
   float frozen_speed = 0.05f;         ///< below this speed a particle may freeze (m/s)

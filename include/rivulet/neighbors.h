@@ -28,6 +28,9 @@ struct NeighborScratch {
   std::vector<uint32_t> cell_start;
   std::vector<uint32_t> counts;
   std::vector<std::vector<uint32_t>> thread_rows;
+  std::vector<uint32_t> wide;                        ///< visit positions searched wide
+  std::vector<std::vector<uint32_t>> wide_rows;      ///< their rows
+  std::vector<std::pair<uint32_t, uint32_t>> wide_pairs;  ///< (narrow visit position, wide index)
 };
 
 /// Positions as three arrays of n floats (m).

@@ -54,9 +54,10 @@ class Heightfield {
   float slope_bound() const { return slope_bound_; }
   /// First contact of a sphere of radius r moving on the segment a -> b with the
   /// surface: returns t in [0, 1] of the last position found clear of the surface
-  /// (within `iterations` bisection steps of the contact), or -1 when the path stays
-  /// clear. Contact means centre height < surface height + r.
-  float first_contact(Vec3 a, Vec3 b, float r, int iterations = 12) const;
+  /// (within `iterations` bisection steps of the contact, fewer once the bracket is
+  /// shorter than `tolerance` m along the path), or -1 when the path stays clear.
+  /// Contact means centre height < surface height + r.
+  float first_contact(Vec3 a, Vec3 b, float r, int iterations = 12, float tolerance = 0) const;
   /// Vertical clearance of a sphere: z - r - height(x, y) (m); negative when inside.
   float clearance(Vec3 p, float r) const { return p.z - r - height(p.x, p.y); }
 
@@ -76,7 +77,7 @@ class Heightfield {
  private:
   void finish();
   int nx_ = 0, ny_ = 0;
-  double dx_ = 1, dy_ = 1, x0_ = 0, y0_ = 0;
+  double dx_ = 1, dy_ = 1, x0_ = 0, y0_ = 0, inv_dx_ = 1, inv_dy_ = 1;
   std::vector<float> h_;
   float min_ = 0, max_ = 0, hole_ = -100, slope_bound_ = 0;
 };

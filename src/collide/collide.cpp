@@ -61,7 +61,7 @@ bool collide_terrain(const CollisionSettings& s, const Heightfield& terrain, Par
   bool touched = false;
   const float drag = std::exp(-s.terrain_friction * dt);
   for (int bounce = 0; bounce < s.max_bounces; ++bounce) {
-    const float t = terrain.first_contact(a, b, r, s.bisection_iterations);
+    const float t = terrain.first_contact(a, b, r, s.bisection_iterations, s.contact_tolerance * r);
     if (t < 0) break;
     const Vec3 c = a + t * (b - a);
     const Vec3 nrm = terrain.normal(c.x, c.y);

@@ -372,11 +372,12 @@ SceneSettings parse_scene(const std::string& text, const std::string& source,
     r.number("terrain_restitution", c.terrain_restitution);
     r.number("terrain_friction", c.terrain_friction);
     r.number("bisection_iterations", c.bisection_iterations);
+    r.number("contact_tolerance", c.contact_tolerance);
     r.number("max_bounces", c.max_bounces);
     r.boolean("frozen", c.frozen);
     r.number("frozen_speed", c.frozen_speed);
     r.finish("particles, particle_restitution, terrain_restitution, terrain_friction, "
-             "bisection_iterations, max_bounces, frozen, frozen_speed");
+             "bisection_iterations, contact_tolerance, max_bounces, frozen, frozen_speed");
   }
   read_springs(top, root, s, keys);
   read_sinks(top, root, s, keys);

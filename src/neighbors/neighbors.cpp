@@ -121,15 +121,30 @@ void build_brute(PointsView pts, float radius, const float* extra, NeighborList&
 
 // The exact sorted-list search. The list sorted by |0|iz|iy|ix| keeps the three bins
 // (ix-1..ix+1) of one (iy, iz) row contiguous, so the 27-bin neighbourhood of a bin
-// is nine contiguous key ranges of the same list; each is found by binary search
-// over the distinct bin ids, once per bin.
+// is nine contiguous key ranges of the same list. Their starts only move forward as
+// the visit walks the list in key order, so each is found by a cursor that advances
+// (amortised O(1)) instead of a search.
+//
+// The bin edge must cover the largest pair cut-off, radius + extra_i + extra_j. A
+// few fast particles with a large skin would inflate every bin, so bins are sized
+// for the skins of most particles (e_cap) and the particles with a larger skin
+// ("wide" ones) are searched separately over as many bins as their cut-off needs;
+// each pair they form is then added to both rows, so every row stays exact.
 void build_sorted(PointsView pts, float radius, const float* extra, NeighborList& out,
                   NeighborScratch& s) {
   const size_t n = pts.n;
-  float emax = 0;
-  if (extra)
+  float emax = 0, ecap = 0;
+  if (extra) {
     for (size_t i = 0; i < n; ++i) emax = std::max(emax, extra[i]);
-  const float cell = radius + 2 * emax;
+    // e_cap: the 99th percentile of the skins, but never so small that the wide
+    // particles would be a large share.
+    s.se.assign(extra, extra + n);
+    const size_t q = std::min(n - 1, n * 99 / 100);
+    std::nth_element(s.se.begin(), s.se.begin() + static_cast<std::ptrdiff_t>(q), s.se.end());
+    ecap = s.se[q];
+    if (emax <= 1.25f * ecap || emax <= 0.02f * radius) ecap = emax;  // no split worth it
+  }
+  const float cell = radius + 2 * ecap;
   sort_by_bin(pts, cell, s);
   s.sx.resize(n);
   s.sy.resize(n);
@@ -152,43 +167,136 @@ void build_sorted(PointsView pts, float radius, const float* extra, NeighborList
   }
   s.cell_start.push_back(static_cast<uint32_t>(n));
   const uint64_t* ck = s.cell_key.data();
+  const uint32_t* cs = s.cell_start.data();
   const size_t ncell = s.cell_key.size();
+  const float* sx = s.sx.data();
+  const float* sy = s.sy.data();
+  const float* sz = s.sz.data();
+  const float* se = s.se.data();
+
+  // Wide particles (visit positions, ascending): their full rows, and for each
+  // narrow partner the wide particle to append to the partner's row.
+  s.wide.clear();
+  if (ecap < emax)
+    for (size_t k = 0; k < n; ++k)
+      if (se[k] > ecap) s.wide.push_back(static_cast<uint32_t>(k));
+  const size_t nw = s.wide.size();
+  s.wide_rows.resize(nw);
+  s.wide_pairs.clear();
+  if (nw > 0) {
+    std::vector<std::vector<std::pair<uint32_t, uint32_t>>> partners(nw);
+#pragma omp parallel for schedule(dynamic, 4)
+    for (size_t w = 0; w < nw; ++w) {
+      const uint32_t k = s.wide[w];
+      auto& row = s.wide_rows[w];
+      row.clear();
+      partners[w].clear();
+      const float reach = radius + se[k] + emax;
+      const int64_t R = static_cast<int64_t>(std::ceil(reach / cell));
+      const uint64_t key = s.keys[k];
+      const int64_t ix = static_cast<int64_t>(key & kAxisMask),
+                    iy = static_cast<int64_t>((key >> kAxisBits) & kAxisMask),
+                    iz = static_cast<int64_t>(key >> (2 * kAxisBits));
+      const int64_t top = static_cast<int64_t>(kAxisMask);
+      for (int64_t z = std::max<int64_t>(0, iz - R); z <= std::min(top, iz + R); ++z)
+        for (int64_t y = std::max<int64_t>(0, iy - R); y <= std::min(top, iy + R); ++y) {
+          const uint64_t lo = pack(z, y, std::max<int64_t>(0, ix - R));
+          const uint64_t hi = pack(z, y, std::min(top, ix + R));
+          for (size_t c = static_cast<size_t>(std::lower_bound(ck, ck + ncell, lo) - ck);
+               c < ncell && ck[c] <= hi; ++c)
+            for (uint32_t m = cs[c]; m < cs[c + 1]; ++m) {
+              const float dx = sx[m] - sx[k], dy = sy[m] - sy[k], dz = sz[m] - sz[k];
+              const float cut = radius + se[k] + se[m];
+              if (m == k || dx * dx + dy * dy + dz * dz >= cut * cut) continue;
+              row.push_back(m);
+              if (se[m] <= ecap) partners[w].emplace_back(m, s.order[k]);
+            }
+        }
+      // Visit order is bin order, not index order: sort to match the narrow rows.
+      std::sort(row.begin(), row.end());
+      for (uint32_t& m : row) m = s.order[m];
+    }
+    for (const auto& pw : partners) s.wide_pairs.insert(s.wide_pairs.end(), pw.begin(), pw.end());
+    // Pairs by narrow visit position, then by wide index: a deterministic order.
+    std::sort(s.wide_pairs.begin(), s.wide_pairs.end());
+  }
 
   // Per visit position k we need the nine ranges of k's bin; they are recomputed only
-  // when the bin changes (visit order is bin order).
+  // when the bin changes.
   struct Ranges {
     uint64_t key = 0;
+    bool valid = false;  // lo/hi hold the ranges of `key` in this build
     int count = 0;
+    size_t cursor[9];
     uint32_t lo[9], hi[9];
+    size_t wide_at = 0;   // next entry of wide_pairs
+    size_t wide_row = 0;  // next entry of wide
   };
+  const auto* wp = s.wide_pairs.data();
+  const size_t nwp = s.wide_pairs.size();
   assemble(n, s.order, s, out, [&](size_t k, std::vector<uint32_t>& row, bool first) {
     thread_local Ranges rg;
     const uint64_t key = s.keys[k];
-    if (first || rg.key != key) {
-      rg.key = key;
-      rg.count = 0;
-      const uint64_t ix = key & kAxisMask, iy = (key >> kAxisBits) & kAxisMask,
-                     iz = key >> (2 * kAxisBits);
-      for (int dz = -1; dz <= 1; ++dz)
-        for (int dy = -1; dy <= 1; ++dy) {
-          const uint64_t lo = pack(iz + dz, iy + dy, ix - 1), hi = pack(iz + dz, iy + dy, ix + 1);
-          size_t c = static_cast<size_t>(std::lower_bound(ck, ck + ncell, lo) - ck);
-          if (c == ncell || ck[c] > hi) continue;
-          size_t e = c;
-          while (e + 1 < ncell && ck[e + 1] <= hi) ++e;
-          rg.lo[rg.count] = s.cell_start[c];
-          rg.hi[rg.count] = s.cell_start[e + 1];
-          ++rg.count;
-        }
+    if (first) {
+      rg.valid = false;
+      // Cursors start at the first bin not below each range, by binary search.
+      for (int r = 0; r < 9; ++r) {
+        const int dz = r / 3 - 1, dy = r % 3 - 1;
+        const uint64_t lo = key + (uint64_t(int64_t(dz)) << (2 * kAxisBits)) +
+                            (uint64_t(int64_t(dy)) << kAxisBits) - 1;
+        rg.cursor[r] = static_cast<size_t>(std::lower_bound(ck, ck + ncell, lo) - ck);
+      }
+      rg.wide_at = static_cast<size_t>(
+          std::lower_bound(wp, wp + nwp, std::pair<uint32_t, uint32_t>(static_cast<uint32_t>(k), 0)) - wp);
+      rg.wide_row = static_cast<size_t>(
+          std::lower_bound(s.wide.begin(), s.wide.end(), static_cast<uint32_t>(k)) - s.wide.begin());
     }
-    const float px = s.sx[k], py = s.sy[k], pz = s.sz[k], pe = radius + s.se[k];
-    const float* se = s.se.data();
+    if (rg.wide_row < nw && s.wide[rg.wide_row] == k) {
+      const auto& wr = s.wide_rows[rg.wide_row++];
+      row.insert(row.end(), wr.begin(), wr.end());
+      return;
+    }
+    if (!rg.valid || rg.key != key) {
+      rg.key = key;
+      rg.valid = true;
+      rg.count = 0;
+      for (int r = 0; r < 9; ++r) {
+        const int dz = r / 3 - 1, dy = r % 3 - 1;
+        // pack(iz + dz, iy + dy, ix -/+ 1): no field borrows, since every index is >= 1
+        // and below the field's top.
+        const uint64_t base = key + (uint64_t(int64_t(dz)) << (2 * kAxisBits)) +
+                              (uint64_t(int64_t(dy)) << kAxisBits);
+        const uint64_t lo = base - 1, hi = base + 1;
+        size_t c = rg.cursor[r];
+        while (c < ncell && ck[c] < lo) ++c;
+        rg.cursor[r] = c;
+        if (c == ncell || ck[c] > hi) continue;
+        size_t e = c;
+        while (e + 1 < ncell && ck[e + 1] <= hi) ++e;
+        rg.lo[rg.count] = cs[c];
+        rg.hi[rg.count] = cs[e + 1];
+        ++rg.count;
+      }
+    }
+    // Candidates are written unconditionally and kept by advancing the write
+    // position: no unpredictable branch per candidate.
+    size_t candidates = 0;
+    for (int r = 0; r < rg.count; ++r) candidates += rg.hi[r] - rg.lo[r];
+    const size_t at = row.size();
+    row.resize(at + candidates);
+    uint32_t* dst = row.data() + at;
+    const uint32_t* ord = s.order.data();
+    size_t kept = 0;
+    const float px = sx[k], py = sy[k], pz = sz[k], pe = radius + se[k];
     for (int r = 0; r < rg.count; ++r)
       for (uint32_t m = rg.lo[r]; m < rg.hi[r]; ++m) {
-        const float dx = s.sx[m] - px, dy = s.sy[m] - py, dz = s.sz[m] - pz;
+        const float dx = sx[m] - px, dy = sy[m] - py, dz = sz[m] - pz;
         const float c = pe + se[m];
-        if (dx * dx + dy * dy + dz * dz < c * c && m != k) row.push_back(s.order[m]);
+        dst[kept] = ord[m];
+        kept += static_cast<size_t>((dx * dx + dy * dy + dz * dz < c * c) & (m != k) & (se[m] <= ecap));
       }
+    row.resize(at + kept);
+    while (rg.wide_at < nwp && wp[rg.wide_at].first == k) row.push_back(wp[rg.wide_at++].second);
   });
 }
 

@@ -59,6 +59,8 @@ void validate(const SceneSettings& s) {
         "expected a bed drag rate in [0, 1000] 1/s");
   check(c.bisection_iterations >= 1 && c.bisection_iterations <= 60,
         "collision.bisection_iterations", "expected an integer in [1, 60]");
+  check(c.contact_tolerance >= 0 && c.contact_tolerance <= 1, "collision.contact_tolerance",
+        "expected a fraction of the particle radius in [0, 1]");
   check(c.max_bounces >= 1 && c.max_bounces <= 64, "collision.max_bounces",
         "expected an integer in [1, 64]");
   check(c.frozen_speed >= 0, "collision.frozen_speed", "expected a speed >= 0 m/s");

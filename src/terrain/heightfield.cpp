@@ -8,7 +8,8 @@ namespace rivulet {
 
 Heightfield::Heightfield(int nx, int ny, double dx, double dy, double x0, double y0,
                          std::vector<float> heights)
-    : nx_(nx), ny_(ny), dx_(dx), dy_(dy), x0_(x0), y0_(y0), h_(std::move(heights)) {
+    : nx_(nx), ny_(ny), dx_(dx), dy_(dy), x0_(x0), y0_(y0), inv_dx_(1.0 / dx), inv_dy_(1.0 / dy),
+      h_(std::move(heights)) {
   if (nx < 2 || ny < 2) throw UserError("", "terrain needs at least 2 x 2 samples");
   if (!(dx > 0) || !(dy > 0)) throw UserError("", "terrain cell size must be > 0");
   if (h_.size() != static_cast<size_t>(nx) * ny)
@@ -48,24 +49,32 @@ void Heightfield::finish() {
 }
 
 float Heightfield::height_grad(float x, float y, float& gx, float& gy) const {
-  double u = (x - x0_) / dx_, v = (y - y0_) / dy_;
+  double u = (x - x0_) * inv_dx_, v = (y - y0_) * inv_dy_;
   u = std::clamp(u, 0.0, double(nx_ - 1));
   v = std::clamp(v, 0.0, double(ny_ - 1));
-  int i = std::min(static_cast<int>(u), nx_ - 2);
-  int j = std::min(static_cast<int>(v), ny_ - 2);
-  float fu = static_cast<float>(u - i), fv = static_cast<float>(v - j);
+  const int i = std::min(static_cast<int>(u), nx_ - 2);
+  const int j = std::min(static_cast<int>(v), ny_ - 2);
+  const float fu = static_cast<float>(u - i), fv = static_cast<float>(v - j);
   const float* r0 = &h_[static_cast<size_t>(j) * nx_ + i];
   const float* r1 = r0 + nx_;
-  float h00 = r0[0], h10 = r0[1], h01 = r1[0], h11 = r1[1];
-  float a = h00 + (h10 - h00) * fu, b = h01 + (h11 - h01) * fu;
-  gx = static_cast<float>(((h10 - h00) * (1 - fv) + (h11 - h01) * fv) / dx_);
-  gy = static_cast<float>((b - a) / dy_);
+  const float h00 = r0[0], h10 = r0[1], h01 = r1[0], h11 = r1[1];
+  const float a = h00 + (h10 - h00) * fu, b = h01 + (h11 - h01) * fu;
+  gx = ((h10 - h00) * (1 - fv) + (h11 - h01) * fv) * static_cast<float>(inv_dx_);
+  gy = (b - a) * static_cast<float>(inv_dy_);
   return a + (b - a) * fv;
 }
 
 float Heightfield::height(float x, float y) const {
-  float gx, gy;
-  return height_grad(x, y, gx, gy);
+  double u = (x - x0_) * inv_dx_, v = (y - y0_) * inv_dy_;
+  u = std::clamp(u, 0.0, double(nx_ - 1));
+  v = std::clamp(v, 0.0, double(ny_ - 1));
+  const int i = std::min(static_cast<int>(u), nx_ - 2);
+  const int j = std::min(static_cast<int>(v), ny_ - 2);
+  const float fu = static_cast<float>(u - i), fv = static_cast<float>(v - j);
+  const float* r0 = &h_[static_cast<size_t>(j) * nx_ + i];
+  const float* r1 = r0 + nx_;
+  const float a = r0[0] + (r0[1] - r0[0]) * fu, b = r1[0] + (r1[1] - r1[0]) * fu;
+  return a + (b - a) * fv;
 }
 
 Vec3 Heightfield::normal(float x, float y) const {
@@ -92,7 +101,7 @@ std::array<float, 2> Heightfield::min_max(float xa, float ya, float xb, float yb
   return {lo, hi};
 }
 
-float Heightfield::first_contact(Vec3 a, Vec3 b, float r, int iterations) const {
+float Heightfield::first_contact(Vec3 a, Vec3 b, float r, int iterations, float tolerance) const {
   // Conservative early out: along the segment the clearance g(t) can fall at most
   // by |dz| + L * |d_horizontal| (L = slope bound), so a large start clearance
   // proves the path clear without sampling.
@@ -100,18 +109,20 @@ float Heightfield::first_contact(Vec3 a, Vec3 b, float r, int iterations) const 
   const float dh = std::sqrt(d.x * d.x + d.y * d.y);
   const float g0 = clearance(a, r);
   if (g0 > std::abs(d.z) + slope_bound_ * dh) return -1.0f;
+  if (g0 < 0) return 0.0f;
   // March at a quarter cell so that a ridge cannot be stepped over, then bisect
-  // between the last clear sample and the first one inside.
+  // between the last clear sample and the first one inside, until the bracket is
+  // shorter than the tolerance along the path or the iterations are spent.
   const double step = 0.25 * std::min(dx_, dy_);
   const int n = std::max(1, static_cast<int>(std::ceil(dh / step)));
+  const float len = std::sqrt(dh * dh + d.z * d.z);
   float t_clear = 0.0f;
-  if (g0 < 0) return 0.0f;
   for (int k = 1; k <= n; ++k) {
-    float t = static_cast<float>(k) / n;
+    const float t = static_cast<float>(k) / n;
     if (clearance(a + t * d, r) < 0) {
       float lo = t_clear, hi = t;
-      for (int it = 0; it < iterations; ++it) {
-        float mid = 0.5f * (lo + hi);
+      for (int it = 0; it < iterations && (hi - lo) * len > tolerance; ++it) {
+        const float mid = 0.5f * (lo + hi);
         if (clearance(a + mid * d, r) < 0) hi = mid;
         else lo = mid;
       }

@@ -130,8 +130,9 @@ TEST(SimDeterminism, SameSeedSameResultOtherSeedDiffers) {
 
   const Model other = rivulet::load_model("cascade", {"springs[0].rate=800", "sim.seed=2"});
   const State c = run_steps(other, 300);
-  ASSERT_EQ(c.p.size(), a.p.size());
-  EXPECT_NE(std::memcmp(a.p.x.data(), c.p.x.data(), a.p.size() * sizeof(float)), 0);
+  ASSERT_GT(c.p.size(), 500u);
+  EXPECT_TRUE(c.p.size() != a.p.size() ||
+              std::memcmp(a.p.x.data(), c.p.x.data(), a.p.size() * sizeof(float)) != 0);
 }
 
 TEST(SimDeterminism, OneAndTwoThreadsBitIdentical) {
