@@ -19,8 +19,10 @@ struct BinGrid {
   double ox = 0, oy = 0, oz = 0;  // origin: one bin below the lowest point, so index >= 1
   double inv = 1;
   uint32_t axis(double v, double o) const {
-    int64_t b = static_cast<int64_t>(std::floor((v - o) * inv));
-    return static_cast<uint32_t>(std::clamp<int64_t>(b, 1, kAxisMax));
+    // Clamped in double before the cast, so far or non-finite values stay defined.
+    const double b = std::floor((v - o) * inv);
+    if (!(b >= 1.0)) return 1;
+    return static_cast<uint32_t>(std::min(b, static_cast<double>(kAxisMax)));
   }
 };
 
@@ -101,7 +103,7 @@ void assemble(size_t n, const std::vector<uint32_t>& order, NeighborScratch& s, 
 
 // Pair cut-off: radius + extra_i + extra_j (extra may be null: 0).
 inline float cutoff2(float radius, const float* extra, size_t i, size_t j) {
-  const float c = extra ? radius + extra[i] + extra[j] : radius;
+  const float c = extra ? radius + (extra[i] + extra[j]) : radius;
   return c * c;
 }
 
@@ -191,8 +193,8 @@ void build_sorted(PointsView pts, float radius, const float* extra, NeighborList
       auto& row = s.wide_rows[w];
       row.clear();
       partners[w].clear();
-      const float reach = radius + se[k] + emax;
-      const int64_t R = static_cast<int64_t>(std::ceil(reach / cell));
+      const float reach = radius + (se[k] + emax);
+      const int64_t R = static_cast<int64_t>(std::ceil(double(reach) / double(cell)));
       const uint64_t key = s.keys[k];
       const int64_t ix = static_cast<int64_t>(key & kAxisMask),
                     iy = static_cast<int64_t>((key >> kAxisBits) & kAxisMask),
@@ -206,7 +208,7 @@ void build_sorted(PointsView pts, float radius, const float* extra, NeighborList
                c < ncell && ck[c] <= hi; ++c)
             for (uint32_t m = cs[c]; m < cs[c + 1]; ++m) {
               const float dx = sx[m] - sx[k], dy = sy[m] - sy[k], dz = sz[m] - sz[k];
-              const float cut = radius + se[k] + se[m];
+              const float cut = radius + (se[k] + se[m]);
               if (m == k || dx * dx + dy * dy + dz * dz >= cut * cut) continue;
               row.push_back(m);
               if (se[m] <= ecap) partners[w].emplace_back(m, s.order[k]);
@@ -287,11 +289,11 @@ void build_sorted(PointsView pts, float radius, const float* extra, NeighborList
     uint32_t* dst = row.data() + at;
     const uint32_t* ord = s.order.data();
     size_t kept = 0;
-    const float px = sx[k], py = sy[k], pz = sz[k], pe = radius + se[k];
+    const float px = sx[k], py = sy[k], pz = sz[k], pe = se[k];
     for (int r = 0; r < rg.count; ++r)
       for (uint32_t m = rg.lo[r]; m < rg.hi[r]; ++m) {
         const float dx = sx[m] - px, dy = sy[m] - py, dz = sz[m] - pz;
-        const float c = pe + se[m];
+        const float c = radius + (pe + se[m]);  // skins summed first: symmetric in (k, m)
         dst[kept] = ord[m];
         kept += static_cast<size_t>((dx * dx + dy * dy + dz * dz < c * c) & (m != k) & (se[m] <= ecap));
       }

@@ -266,6 +266,38 @@ TEST(NeighborSorted, PerParticleExtraMatchesBruteAndOwnOracle) {
   }
 }
 
+TEST(NeighborSorted, FewLargeSkinsAmongSmallOnesMatchBrute) {
+  // Skins with a heavy tail (a few fast particles): pairs between two large skins, between
+  // a large and a small one, and between small ones must all be listed in both rows.
+  Rng rng(57);
+  struct Variant {
+    const char* name;
+    double heavy_share, heavy_lo, heavy_hi, light_hi;
+  };
+  const Variant variants[] = {{"5% heavy", 0.05, 0.5, 3.0, 0.05},
+                              {"12% heavy", 0.12, 0.5, 3.0, 0.05},
+                              {"1 heavy in 2000", 0.0005, 2.0, 4.0, 0.1},
+                              {"all small", 0.0, 0.0, 0.0, 0.015},
+                              {"all equal", 0.0, 0.0, 0.0, 0.0}};
+  for (const Variant& v : variants) {
+    const Cloud c = uniform_box(58, 2000, -4, 4);
+    const float radius = 0.7f;
+    std::vector<float> extra(c.size());
+    for (auto& e : extra) {
+      const bool heavy = rng.uniform() < v.heavy_share;
+      e = static_cast<float>(radius * (heavy ? rng.uniform(v.heavy_lo, v.heavy_hi)
+                                             : rng.uniform(0.0, v.light_hi)));
+    }
+    if (std::string(v.name) == "all equal") std::fill(extra.begin(), extra.end(), 0.1f * radius);
+    compare_methods(c, radius, extra.data(), v.name, nullptr, true);
+  }
+  // Large skins on coincident points inside dense blobs.
+  const Cloud cl = clustered(59);
+  std::vector<float> extra(cl.size(), 0.002f);
+  for (size_t i = cl.size() - 80; i < cl.size(); i += 3) extra[i] = 0.3f;
+  compare_methods(cl, 0.05f, extra.data(), "clustered, large skins on copies");
+}
+
 TEST(NeighborSorted, ZeroExtraEqualsNoExtra) {
   const Cloud c = uniform_box(61, 1500, 0, 6);
   const std::vector<float> zero(c.size(), 0.0f);
@@ -361,13 +393,14 @@ TEST(NeighborSorted, SeveralSeedsAndRadii) {
   }
 }
 
-// Disabled: a known ulp-level gap with tiny skins (see docs/neighbors.md). The bin edge is
-// radius + 2*max(extra) while a pair's cut-off is (radius + extra_i) + extra_j, which can
-// round one ulp higher; a pair two bins apart can then be missed. Enable after the fix.
-TEST(NeighborSorted, DISABLED_UlpLevelSkinsMatchBrute) {
+// Ulp-level skins: the bin edge is radius + 2*e_cap, so a pair's cut-off must never
+// round above it, and it must be the same seen from either particle. Both hold when
+// the cut-off is evaluated as radius + (extra_i + extra_j); evaluated as
+// (radius + extra_i) + extra_j a pair two bins apart is missed, or listed in one row.
+TEST(NeighborSorted, UlpLevelSkinsAreExactAndSymmetric) {
   const float e = 0.6f * std::ldexp(1.0f, -23);
-  for (int a = -40; a <= 40; a += 2)
-    for (int b = -4; b <= 4; ++b) {
+  for (int a = -40; a <= 40; a += 4)
+    for (int b = -2; b <= 2; ++b) {
       Cloud c;
       c.add(-1.0f - std::ldexp(1.0f, -23), 0, 0);
       c.add(-std::ldexp(1.0f, -30) + a * std::ldexp(1.0f, -28), 0, 0);
@@ -375,6 +408,20 @@ TEST(NeighborSorted, DISABLED_UlpLevelSkinsMatchBrute) {
       const float extra[3] = {e, e, e};
       compare_methods(c, 1.0f, extra, "a=" + std::to_string(a) + " b=" + std::to_string(b));
     }
+  // Two skins whose sums round differently in the two orders; the distance lies between.
+  const float ei = 0.0649144053f, ej = 0.0215577018f;
+  ASSERT_NE((1.0f + ei) + ej, (1.0f + ej) + ei);
+  Cloud c;
+  c.add(0, 0, 0);
+  c.add(std::min((1.0f + ei) + ej, (1.0f + ej) + ei), 0, 0);
+  const float extra[2] = {ei, ej};
+  for (NeighborMethod m : {NeighborMethod::brute, NeighborMethod::sorted}) {
+    NeighborList l;
+    NeighborScratch s;
+    build_neighbors(m, c.view(), 1.0f, l, s, extra);
+    EXPECT_EQ(l.start[1] - l.start[0], l.start[2] - l.start[1])
+        << (m == NeighborMethod::brute ? "brute" : "sorted") << ": asymmetric rows";
+  }
 }
 
 TEST(NeighborSpatialOrder, IsAPermutationSortedByBinId) {

@@ -231,29 +231,53 @@ TEST(StaggeredRecall, TableAgainstBruteForce) {
 
 TEST(StaggeredRecall, UniformRecallMatchesGeometricProbability) {
   // Independent of the implementation: the probability that a pair with a uniformly random
-  // offset in the ball of radius `cell`, at a uniformly random position, is found by one of
-  // the three lists (same bins on the two other axes of grid k; any bins on axis k, since
-  // |offset| < cell keeps them adjacent), with grid k shifted by k/3 of a bin.
+  // offset d in the ball of radius `cell` (= 1 here), at a uniformly random position p, is
+  // found by list k: same bins on the two axes other than k in grid k (shifted by k/3 of a
+  // bin); on axis k any bins do, since |d| < cell keeps them adjacent.
   Rng rng(7);
-  size_t n = 0, hit = 0;
+  size_t n = 0, hit = 0, hit0 = 0;
   while (n < 300000) {
     const double d[3] = {rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-1, 1)};
     if (d[0] * d[0] + d[1] * d[1] + d[2] * d[2] >= 1) continue;
     const double p[3] = {rng.uniform(), rng.uniform(), rng.uniform()};
     ++n;
     bool any = false;
-    for (int k = 0; k < 3 && !any; ++k) {
+    for (int k = 0; k < 3; ++k) {
       bool ok = true;
       for (int ax = 0; ax < 3; ++ax)
         if (ax != k) ok = ok && std::floor(p[ax] + k / 3.0) == std::floor(p[ax] + d[ax] + k / 3.0);
-      any = ok;
+      if (k == 0) hit0 += ok;
+      any = any || ok;
     }
     hit += any;
   }
-  const double expected = double(hit) / n;  // about 0.79
+  const double expected = double(hit) / n, expected0 = double(hit0) / n;
+  // List 0 alone: E[(1 - |d_y|)(1 - |d_z|)] over the unit ball = 1/4 + 2/(5 pi) = 0.377.
+  EXPECT_NEAR(expected0, 0.25 + 2 / (5 * M_PI), 0.005);
+  // The 2D situation of the paper's Figure 2 with its two lists: a pair is missed iff it
+  // crosses a y edge of grid 0 and an x edge of grid 1, with probability |d_x| |d_y| for
+  // any stagger; over the unit disc that is 1/(2 pi), so recall = 1 - 1/(2 pi) = 0.841.
+  size_t n2 = 0, hit2 = 0;
+  while (n2 < 300000) {
+    const double dx = rng.uniform(-1, 1), dy = rng.uniform(-1, 1);
+    if (dx * dx + dy * dy >= 1) continue;
+    const double px = rng.uniform(), py = rng.uniform();
+    ++n2;
+    hit2 += std::floor(py) == std::floor(py + dy) ||
+            std::floor(px + 0.5) == std::floor(px + 0.5 + dx);
+  }
+  const double expected2d = double(hit2) / n2;
+  EXPECT_NEAR(expected2d, 1 - 1 / (2 * M_PI), 0.005);
+
   const Study uni = study("uniform box 3", box(5, 4000, 10.0), 1.0f);
-  std::printf("geometric recall %.3f, measured %.3f\n", expected, uni.recall());
+  std::printf(
+      "geometric: recall %.3f (list 0 alone %.3f; 2D, two lists %.3f); measured uniform box: "
+      "recall %.3f (list 0 alone %.3f)\n",
+      expected, expected0, expected2d, uni.recall(), uni.alone_recall(0));
+  // The box walls favour short offsets, which are found more often: measured is a bit higher.
   EXPECT_NEAR(uni.recall(), expected, 0.02);
+  EXPECT_NEAR(uni.alone_recall(0), expected0, 0.04);
+  EXPECT_LT(expected, 0.85);
 }
 
 // Whether paper_staggered_pairs returns the pair (1, 2) of a three-point input whose
