@@ -290,6 +290,14 @@ void remove_particles(const Model& m, State& s, Workspace& w) {
   }
 }
 
+// Fixed steps count time as steps * dt, so that long runs do not drift by rounding;
+// adaptive steps sum what they took.
+void advance_clock(const Model& m, State& s, double taken) {
+  ++s.steps;
+  if (m.integrator.scheme == Integrator::rk32) s.time += taken;
+  else s.time = static_cast<double>(s.steps) * m.integrator.dt;
+}
+
 }  // namespace
 
 State make_state(const Model& m) {
@@ -307,8 +315,7 @@ void step(const Model& m, State& s, Workspace& w) {
   }
   const size_t n = p.size();
   if (n == 0) {
-    s.time += s.dt;
-    ++s.steps;
+    advance_clock(m, s, s.dt);
     return;
   }
   for (auto* v : {&w.ax, &w.ay, &w.az}) v->resize(n);
@@ -367,8 +374,7 @@ void step(const Model& m, State& s, Workspace& w) {
     const float c = std::sqrt(m.sph.stiffness);
     if (taken * std::max(s.max_speed, c) > m.integrator.cfl * m.sph.h) ++s.counters.cfl_warnings;
   }
-  s.time += taken;
-  ++s.steps;
+  advance_clock(m, s, taken);
 }
 
 Diagnostics diagnose(const Model& m, const State& s) {
