@@ -104,7 +104,7 @@ int main(int argc, char** argv) {
   o_steps->excludes(o_dur);
   run->add_option("--out", out, "output directory (default out/NAME)");
   run->add_option("--threads", threads, "worker threads (0: all cores)");
-  run->add_option("--seed", seed, "random seed (overrides sim.seed)");
+  run->add_option("--seed", seed, "random seed (overrides sim.seed)")->check(CLI::NonNegativeNumber);
   run->add_option("--set", sets, "override a scene key: key=value")->allow_extra_args(false);
   run->add_flag("--no-render", no_render, "skip images and video");
   run->add_flag("--quiet,-q", quiet, "no progress bar");

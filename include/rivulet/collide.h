@@ -24,9 +24,10 @@ bool collide_terrain(const CollisionSettings& s, const Heightfield& terrain, Par
                      size_t k, Vec3 start, float dt);
 
 /// The terrain pass over all particles, with the frozen-particle shortcut: a frozen
-/// particle skips the test while the distance it has moved since its last test,
-/// times (1 + slope bound), stays below the clearance it had then; this proves the
-/// path cannot reach the surface, so the shortcut never changes the result.
+/// particle skips the test while the distance it has moved since its last test
+/// stays below its budget, (clearance - 1e-4 m) / (1 + L) with L the terrain's local
+/// slope bound around it; this proves the path cannot reach the surface, so the
+/// shortcut never changes the result.
 /// start_* hold the positions at the start of the step.
 void collide_terrain_all(const Model& m, Particles& p, const float* start_x, const float* start_y,
                          const float* start_z, float dt, Counters& c);

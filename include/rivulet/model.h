@@ -57,7 +57,7 @@ enum class NeighborMethod { brute, sorted };
 struct SpringSettings {
   std::string name;
   Vec3 position{};          ///< centre of the emitting disc (m, world); z NaN: on the terrain
-  float above_terrain = 0.5f;  ///< with z NaN: height of the disc above the terrain (m)
+  float above_terrain = 0.5f;  ///< with z NaN: gap under the largest particle; centre at terrain + r_max + this (m)
   bool at_pixel = false;    ///< position x, y are source-raster column, row (raster terrains)
   float spread = 0.5f;      ///< radius of the horizontal emitting disc (m)
   double rate = 0;          ///< particles per second (used when flow == 0)

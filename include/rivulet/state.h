@@ -24,7 +24,7 @@ struct Particles {
   std::vector<float> mass;        ///< (kg)
   std::vector<float> density;     ///< SPH density at the last evaluation (kg/m^3)
   std::vector<float> pressure;    ///< (Pa)
-  std::vector<float> budget;      ///< frozen: clearance left before a terrain test (m)
+  std::vector<float> budget;      ///< frozen: distance it may travel before a terrain test (m)
   std::vector<uint8_t> flags;     ///< ParticleFlag bits
   std::vector<uint32_t> id;       ///< emission index, unique per run
 

@@ -52,6 +52,10 @@ class Heightfield {
   /// Upper bound of |grad h| over the whole surface (dimensionless): a Lipschitz
   /// constant, so |h(p) - h(q)| <= slope_bound() * |p - q| horizontally.
   float slope_bound() const { return slope_bound_; }
+  /// A Lipschitz constant of the height over the world rectangle [xa, xb] x [ya, yb]
+  /// (any corner order): |h(p) - h(q)| <= bound * |p - q| for p, q in it. Taken over
+  /// tiles of cells, so at most slope_bound() and usually far smaller on gentle ground.
+  float slope_bound(float xa, float ya, float xb, float yb) const;
   /// First contact of a sphere of radius r moving on the segment a -> b with the
   /// surface: returns t in [0, 1] of the last position found clear of the surface
   /// (within `iterations` bisection steps of the contact, fewer once the bracket is
@@ -80,6 +84,9 @@ class Heightfield {
   double dx_ = 1, dy_ = 1, x0_ = 0, y0_ = 0, inv_dx_ = 1, inv_dy_ = 1;
   std::vector<float> h_;
   float min_ = 0, max_ = 0, hole_ = -100, slope_bound_ = 0;
+  static constexpr int kTile = 8;   // cells per slope tile side
+  int tiles_x_ = 0, tiles_y_ = 0;
+  std::vector<float> tile_slope_;   // per tile: the largest cell Lipschitz constant
 };
 
 /// How raster cells without data become terrain.
@@ -117,8 +124,9 @@ struct RasterSettings {
 };
 
 /// Reads a raster with GDAL. Geographic rasters (degrees) are projected to metres
-/// with a local equirectangular mapping about the crop centre. NaN and nodata
-/// samples follow the nodata policy. Throws UserError naming the file on failure.
+/// with a local equirectangular mapping about the crop centre. Declared nodata
+/// samples follow the nodata policy; an undeclared NaN height is an error. Throws
+/// UserError naming the file on failure.
 Heightfield load_raster(const RasterSettings& s);
 
 /// What `rivulet info` prints about a raster.

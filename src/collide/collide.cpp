@@ -102,24 +102,33 @@ bool collide_terrain(const CollisionSettings& s, const Heightfield& terrain, Par
 void collide_terrain_all(const Model& m, Particles& p, const float* start_x, const float* start_y,
                          const float* start_z, float dt, Counters& c) {
   const size_t n = p.size();
-  const float grow = 1.0f + m.terrain.slope_bound();
+  const Heightfield& t = m.terrain;
   uint64_t tests = 0, skipped = 0;
 #pragma omp parallel for schedule(static) reduction(+ : tests, skipped)
   for (size_t k = 0; k < n; ++k) {
     const Vec3 a{start_x[k], start_y[k], start_z[k]};
-    if (m.collision.frozen && (p.flags[k] & kFrozen)) {
-      const float dx = p.x[k] - a.x, dy = p.y[k] - a.y, dz = p.z[k] - a.z;
-      const float used = std::sqrt(dx * dx + dy * dy + dz * dz) * grow;
-      // A margin of 1e-4 m covers rounding in the clearance and the budget.
-      if (used + 1e-4f < p.budget[k]) {
-        p.budget[k] -= used;
-        ++skipped;
-        continue;
-      }
+    const float dx = p.x[k] - a.x, dy = p.y[k] - a.y, dz = p.z[k] - a.z;
+    const float moved = std::sqrt(dx * dx + dy * dy + dz * dz);
+    if (m.collision.frozen && (p.flags[k] & kFrozen) && moved < p.budget[k]) {
+      p.budget[k] -= moved;
+      ++skipped;
+      continue;
     }
     ++tests;
-    collide_terrain(m.collision, m.terrain, p, k, a, dt);
-    p.budget[k] = m.terrain.clearance({p.x[k], p.y[k], p.z[k]}, p.radius[k]);
+    collide_terrain(m.collision, t, p, k, a, dt);
+    // Budget: how far the particle may now travel with no terrain test. Within a
+    // distance g of here (g = clearance) the surface is L-Lipschitz (L from the
+    // tiles around), so after moving s < (g - margin) / (1 + L) the clearance is
+    // still > margin: the path cannot have reached the surface. The margin of
+    // 1e-4 m covers rounding in the clearance.
+    const Vec3 q{p.x[k], p.y[k], p.z[k]};
+    const float g = t.clearance(q, p.radius[k]);
+    if (g > 1e-4f) {
+      const float L = t.slope_bound(q.x - g, q.y - g, q.x + g, q.y + g);
+      p.budget[k] = (g - 1e-4f) / (1.0f + L);
+    } else {
+      p.budget[k] = 0.0f;
+    }
   }
   c.terrain_tests += tests;
   c.terrain_skipped += skipped;
@@ -131,7 +140,7 @@ void classify_frozen(const CollisionSettings& s, Particles& p) {
 #pragma omp parallel for schedule(static)
   for (size_t k = 0; k < n; ++k) {
     const float sp2 = p.vx[k] * p.vx[k] + p.vy[k] * p.vy[k] + p.vz[k] * p.vz[k];
-    const bool frozen = s.frozen && sp2 < v2 && !(p.flags[k] & kHit) && p.budget[k] > 1e-4f;
+    const bool frozen = s.frozen && sp2 < v2 && !(p.flags[k] & kHit) && p.budget[k] > 0.0f;
     p.flags[k] = frozen ? (p.flags[k] | kFrozen) : (p.flags[k] & ~kFrozen);
   }
 }

@@ -42,7 +42,7 @@ RunSummary run_simulation(const Model& m, const RunOptions& o, State* final_stat
   const bool files = !o.out_dir.empty();
   if (files) {
     std::error_code ec;
-    fs::create_directories(fs::path(o.out_dir) / "particles", ec);
+    fs::create_directories(m.output.vtp ? fs::path(o.out_dir) / "particles" : fs::path(o.out_dir), ec);
     if (ec) throw UserError(o.out_dir, "cannot create the output directory: " + ec.message());
   }
   State s = make_state(m);

@@ -18,6 +18,12 @@ namespace {
 
 // Reads one table strictly: every key must be consumed, every value must have the
 // expected type. Records where each key was found for later messages.
+std::string fmt_int(double v) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%.0f", v);
+  return b;
+}
+
 class Reader {
  public:
   Reader(const toml::table& t, std::string prefix, SceneSettings& s, const std::set<std::string>& set_keys)
@@ -53,9 +59,16 @@ class Reader {
     else if (auto f = n->as_floating_point()) v = f->get();
     else fail(*n, k, "expected a number");
     if constexpr (std::is_integral_v<T>) {
-      if (v != std::floor(v) || std::abs(v) > 9e15) fail(*n, k, "expected an integer");
+      // The integer must fit the setting's type (a seed is unsigned, a band an int).
+      const double lo = std::max(static_cast<double>(std::numeric_limits<T>::min()), -9e15);
+      const double hi = std::min(static_cast<double>(std::numeric_limits<T>::max()), 9e15);
+      if (v != std::floor(v) || v < lo || v > hi)
+        fail(*n, k, "expected an integer in [" + fmt_int(lo) + ", " + fmt_int(hi) + "]");
     } else {
       if (!std::isfinite(v)) fail(*n, k, "expected a finite number");
+      if (std::abs(v) > static_cast<double>(std::numeric_limits<T>::max()))
+        fail(*n, k, "expected a number of magnitude below " +
+                        std::to_string(static_cast<double>(std::numeric_limits<T>::max())));
     }
     out = static_cast<T>(v);
   }
@@ -205,8 +218,12 @@ void read_terrain(Reader& top, const toml::table& root, SceneSettings& s,
     s.raster.path = path;
     r.number("band", s.raster.band);
     double crop[4];
-    if (r.numbers("crop", crop, {4}))
+    if (r.numbers("crop", crop, {4})) {
+      for (int q = 0; q < 4; ++q)
+        if (crop[q] != std::floor(crop[q]) || crop[q] < 0 || crop[q] > 1e9)
+          r.fail(*t.get("crop"), "crop", "expected four integer pixel counts >= 0: [col, row, width, height]");
       for (int q = 0; q < 4; ++q) s.raster.crop[q] = static_cast<int>(crop[q]);
+    }
     r.number("height_scale", s.raster.height_scale);
     std::string nodata;
     if (r.string("nodata", nodata)) {

@@ -34,9 +34,11 @@ void validate(const SceneSettings& s) {
     const RasterSettings& r = s.raster;
     check(!r.path.empty(), "terrain.raster", "expected the path of a raster file");
     check(r.band >= 1, "terrain.band", "expected a band number >= 1");
-    check(r.crop[0] >= 0 && r.crop[1] >= 0 && r.crop[2] >= 0 && r.crop[3] >= 0 &&
-              (r.crop[2] == 0) == (r.crop[3] == 0),
-          "terrain.crop", "expected [column, row, width, height] with values >= 0");
+    const bool whole = r.crop[0] == 0 && r.crop[1] == 0 && r.crop[2] == 0 && r.crop[3] == 0;
+    check(whole || (r.crop[0] >= 0 && r.crop[1] >= 0 && r.crop[2] >= 2 && r.crop[3] >= 2),
+          "terrain.crop",
+          "expected [column, row, width, height] with column, row >= 0 and width, height >= 2 "
+          "(or [0, 0, 0, 0] for the whole raster)");
     check(r.height_scale > 0 && std::isfinite(r.height_scale), "terrain.height_scale",
           "expected a factor > 0");
     check(r.stride >= 1, "terrain.stride", "expected an integer >= 1");
@@ -68,6 +70,10 @@ void validate(const SceneSettings& s) {
   check(it.dt > 0 && it.dt <= 1, "sim.dt", "expected a step in (0, 1] s");
   check(it.tolerance > 0, "sim.tolerance", "expected a tolerance > 0 m");
   check(it.dt_min > 0 && it.dt_min <= it.dt_max, "sim.dt_min", "expected 0 < dt_min <= dt_max");
+  if (it.scheme == Integrator::rk32)
+    check(it.dt >= it.dt_min && it.dt <= it.dt_max, "sim.dt",
+          "expected the first rk32 step within [dt_min, dt_max]");
+  check(s.threads >= 0 && s.threads <= 4096, "sim.threads", "expected a thread count in [0, 4096] (0: all cores)");
   check(it.cfl > 0, "sim.cfl", "expected a number > 0");
   check(s.duration >= 0 && std::isfinite(s.duration), "sim.duration",
         "expected a duration >= 0 s");
@@ -86,6 +92,8 @@ void validate(const SceneSettings& s) {
           "expected a rate >= 0 particles/s");
     check(sp.flow >= 0 && std::isfinite(sp.flow), key + ".flow", "expected a flow >= 0 m^3/s");
     check(sp.spread >= 0, key + ".spread", "expected a radius >= 0 m");
+    check(sp.above_terrain >= 0 && std::isfinite(sp.above_terrain), key + ".above_terrain",
+          "expected a height >= 0 m");
     check(finite(sp.velocity), key + ".velocity", "expected three finite components (m/s)");
     check(sp.start >= 0 && sp.start <= sp.stop, key + ".start", "expected 0 <= start <= stop");
     check(sp.max_particles >= -1, key + ".max_particles", "expected -1 (no cap) or a count >= 0");
@@ -106,7 +114,9 @@ Model build_model(const SceneSettings& s) {
   if (s.terrain_from_raster) {
     RasterSettings r = s.raster;
     std::filesystem::path path(r.path);
-    if (path.is_relative()) path = std::filesystem::path(s.source_dir) / path;
+    // A GDAL dataset name with a driver prefix (NETCDF:"file.nc":var) is taken as is.
+    const bool gdal_name = r.path.find(":\"") != std::string::npos;
+    if (path.is_relative() && !gdal_name) path = std::filesystem::path(s.source_dir) / path;
     r.path = path.string();
     m.terrain = load_raster(r);
   } else {
@@ -127,12 +137,14 @@ Model build_model(const SceneSettings& s) {
     const std::string key = "springs[" + std::to_string(k) + "].position";
     if (sp.at_pixel) {
       check(s.terrain_from_raster, key, "a pixel position needs a raster terrain");
-      // Source-raster column/row to world: rows run south in the raster.
+      // Source-raster column/row: the pixel centre through the (crop-adjusted)
+      // geotransform to map coordinates, then to world metres. Any orientation of
+      // the raster and any stride map correctly.
       const RasterSettings& r = s.raster;
-      const double col = (sp.position.x - r.crop[0]) / r.stride;
-      const double row = (sp.position.y - r.crop[1]) / r.stride;
-      sp.position.x = static_cast<float>(t.x0() + col * t.dx());
-      sp.position.y = static_cast<float>(t.y0() + (t.ny() - 1 - row) * t.dy());
+      const auto& gt = t.geotransform;
+      const double col = sp.position.x - r.crop[0] + 0.5, row = sp.position.y - r.crop[1] + 0.5;
+      sp.position.x = static_cast<float>(t.world_x(gt[0] + col * gt[1] + row * gt[2]));
+      sp.position.y = static_cast<float>(t.world_y(gt[3] + col * gt[4] + row * gt[5]));
     }
     check(t.contains(sp.position.x, sp.position.y), key,
           "the spring lies outside the terrain (x in [" + std::to_string(t.x0()) + ", " +

@@ -46,6 +46,37 @@ void Heightfield::finish() {
   sx /= dx_;
   sy /= dy_;
   slope_bound_ = static_cast<float>(std::sqrt(sx * sx + sy * sy) * 1.0001);
+  // The same bound per cell (from its own four edges), then the maximum per tile.
+  tiles_x_ = (nx_ - 2) / kTile + 1;
+  tiles_y_ = (ny_ - 2) / kTile + 1;
+  tile_slope_.assign(static_cast<size_t>(tiles_x_) * tiles_y_, 0.0f);
+  for (int j = 0; j + 1 < ny_; ++j)
+    for (int i = 0; i + 1 < nx_; ++i) {
+      const double cx = std::max(std::abs(double(at(i + 1, j)) - at(i, j)),
+                                 std::abs(double(at(i + 1, j + 1)) - at(i, j + 1))) / dx_;
+      const double cy = std::max(std::abs(double(at(i, j + 1)) - at(i, j)),
+                                 std::abs(double(at(i + 1, j + 1)) - at(i + 1, j))) / dy_;
+      float& t = tile_slope_[static_cast<size_t>(j / kTile) * tiles_x_ + i / kTile];
+      t = std::max(t, static_cast<float>(std::sqrt(cx * cx + cy * cy) * 1.0001));
+    }
+}
+
+float Heightfield::slope_bound(float xa, float ya, float xb, float yb) const {
+  // Cells the rectangle touches (outside the extent the height is clamped to the
+  // border, which only flattens it).
+  const double ua = (std::min(xa, xb) - x0_) * inv_dx_, ub = (std::max(xa, xb) - x0_) * inv_dx_;
+  const double va = (std::min(ya, yb) - y0_) * inv_dy_, vb = (std::max(ya, yb) - y0_) * inv_dy_;
+  if (!(ua == ua && ub == ub && va == va && vb == vb)) return slope_bound_;  // NaN
+  const int i0 = static_cast<int>(std::clamp(std::floor(ua), 0.0, double(nx_ - 2)));
+  const int i1 = static_cast<int>(std::clamp(std::floor(ub), 0.0, double(nx_ - 2)));
+  const int j0 = static_cast<int>(std::clamp(std::floor(va), 0.0, double(ny_ - 2)));
+  const int j1 = static_cast<int>(std::clamp(std::floor(vb), 0.0, double(ny_ - 2)));
+  const int ti0 = i0 / kTile, ti1 = i1 / kTile, tj0 = j0 / kTile, tj1 = j1 / kTile;
+  if ((ti1 - ti0 + 1) * (tj1 - tj0 + 1) > 64) return slope_bound_;
+  float b = 0;
+  for (int tj = tj0; tj <= tj1; ++tj)
+    for (int ti = ti0; ti <= ti1; ++ti) b = std::max(b, tile_slope_[static_cast<size_t>(tj) * tiles_x_ + ti]);
+  return b;
 }
 
 float Heightfield::height_grad(float x, float y, float& gx, float& gy) const {
@@ -108,7 +139,7 @@ float Heightfield::first_contact(Vec3 a, Vec3 b, float r, int iterations, float 
   const Vec3 d = b - a;
   const float dh = std::sqrt(d.x * d.x + d.y * d.y);
   const float g0 = clearance(a, r);
-  if (g0 > std::abs(d.z) + slope_bound_ * dh) return -1.0f;
+  if (g0 > std::abs(d.z) + slope_bound(a.x, a.y, b.x, b.y) * dh) return -1.0f;
   if (g0 < 0) return 0.0f;
   // March at a quarter cell so that a ridge cannot be stepped over, then bisect
   // between the last clear sample and the first one inside, until the bracket is

@@ -325,8 +325,12 @@ TEST(CollideParticles, ResultIndependentOfParticleAndListOrder) {
     const D3 v = d3(vel(a, k));
     EXPECT_LT(dlen({v.x - ref[k].x, v.y - ref[k].y, v.z - ref[k].z}), 2e-5) << k;
     const double dv = dlen({ref[k].x - p.vx[k], ref[k].y - p.vy[k], ref[k].z - p.vz[k]});
-    if (std::abs(dv - wake) > 0.01 * wake) EXPECT_EQ(bool(a.flags[k] & kHit), dv > wake) << k;
-    if (hits[k] == 0) EXPECT_EQ(a.flags[k], 0) << k;
+    if (std::abs(dv - wake) > 0.01 * wake) {
+      EXPECT_EQ(bool(a.flags[k] & kHit), dv > wake) << k;
+    }
+    if (hits[k] == 0) {
+      EXPECT_EQ(a.flags[k], 0) << k;
+    }
   }
 
   // Shuffle the particles and the order of the pairs (so every row is reordered).
@@ -416,13 +420,19 @@ Particles one(Vec3 x, Vec3 v, float r) {
 // answer: contact where the path reaches clearance 0, the normal velocity reversed
 // times the restitution, the tangential one kept minus the friction fraction, and the
 // rest of the step travelled at the new speed from the contact.
+// The contact is located to within 2^-iterations of the path, or to within
+// contact_tolerance * r along it, whichever stops the bisection first; the final
+// position is checked to the matching tolerance.
 void check_plane_bounce(float h0, float sx, float sy, Vec3 a, Vec3 v, float r, float dt,
-                        int iterations, double tol, float friction = CollisionSettings{}.terrain_friction) {
+                        int iterations, float contact_tolerance,
+                        float friction = CollisionSettings{}.terrain_friction) {
   SCOPED_TRACE(testing::Message() << "slope (" << sx << ", " << sy << "), iterations " << iterations
-                                  << ", friction " << friction);
+                                  << ", contact tolerance " << contact_tolerance << ", friction "
+                                  << friction);
   const Heightfield hf = plane(h0, sx, sy);
   CollisionSettings s;
   s.bisection_iterations = iterations;
+  s.contact_tolerance = contact_tolerance;
   s.terrain_friction = friction;
   const Vec3 b = a + dt * v;
   Particles p = one(b, v, r);
@@ -447,6 +457,10 @@ void check_plane_bounce(float h0, float sx, float sy, Vec3 a, Vec3 v, float r, f
   const D3 v1{keep * vt.x - e * vn * n.x, keep * vt.y - e * vn * n.y, keep * vt.z - e * vn * n.z};
   const double rest = dt * (1 - ts);
   const D3 x1{c.x + rest * v1.x, c.y + rest * v1.y, c.z + rest * v1.z};
+  // Error of the contact parameter t, and what it does to the final position.
+  const double len = dlen(d);
+  const double terr = std::max(std::ldexp(1.0, -iterations), double(contact_tolerance) * r / len);
+  const double tol = 1.05 * terr * (len + dt * dlen(v1)) + 2e-6;
 
   EXPECT_NEAR(p.vx[0], v1.x, 1e-4);
   EXPECT_NEAR(p.vy[0], v1.y, 1e-4);
@@ -473,10 +487,11 @@ TEST(CollideTerrain, BounceOnFlatPlaneMatchesAnalyticPath) {
   const float r = 0.25f, dt = 0.1f;
   const Vec3 v{2.0f, 1.0f, -10.0f};
   const Vec3 a{3.0f, 4.0f, 2.0f + r + 0.7f};
-  // 12 iterations (the default) locate t* within 2^-12 of the path (1 m long here).
-  check_plane_bounce(2.0f, 0, 0, a, v, r, dt, 12, 2.0 * std::ldexp(1.0, -12) * 1.1);
-  check_plane_bounce(2.0f, 0, 0, a, v, r, dt, 30, 2e-6);
-  check_plane_bounce(2.0f, 0, 0, a, v, r, dt, 30, 2e-6, 4.0f);  // strong bed friction
+  // The default bisection (12 iterations, 1% of the radius), then a tight one.
+  const CollisionSettings def;
+  check_plane_bounce(2.0f, 0, 0, a, v, r, dt, def.bisection_iterations, def.contact_tolerance);
+  check_plane_bounce(2.0f, 0, 0, a, v, r, dt, 30, 0.0f);
+  check_plane_bounce(2.0f, 0, 0, a, v, r, dt, 30, 0.0f, 4.0f);  // strong bed friction
 
   // Explicitly, for the flat plane: vz reversed times e, vx, vy times exp(-f dt).
   const Heightfield hf = plane(2.0f, 0, 0);
@@ -519,12 +534,15 @@ TEST(CollideTerrain, SlidingFrictionDoesNotDependOnStepLength) {
 
 TEST(CollideTerrain, BounceOnTiltedPlaneUsesSurfaceNormal) {
   const float r = 0.2f;
+  const CollisionSettings def;
   check_plane_bounce(1.0f, 0.4f, -0.25f, {1.0f, -2.0f, 5.0f}, {3.0f, -1.0f, -20.0f}, r, 0.2f, 30,
-                     1e-5);
+                     0.0f);
+  check_plane_bounce(1.0f, 0.4f, -0.25f, {1.0f, -2.0f, 5.0f}, {3.0f, -1.0f, -20.0f}, r, 0.2f,
+                     def.bisection_iterations, def.contact_tolerance);
   check_plane_bounce(1.0f, -0.8f, 0.3f, {-2.0f, 1.0f, 5.0f}, {-6.0f, 4.0f, -9.0f}, r, 0.25f, 30,
-                     1e-5);
-  // Sliding down a slope with a small normal approach: friction only on the tangent.
-  check_plane_bounce(0.0f, 0.5f, 0.0f, {2.0f, 0.0f, 1.3f}, {4.0f, 0.0f, 1.0f}, r, 0.2f, 30, 1e-5);
+                     0.0f, 2.0f);
+  // Sliding up a slope with a small normal approach: friction only on the tangent.
+  check_plane_bounce(0.0f, 0.5f, 0.0f, {2.0f, 0.0f, 1.3f}, {4.0f, 0.0f, 1.0f}, r, 0.2f, 30, 0.0f);
 }
 
 TEST(CollideTerrain, ClearPathIsUntouched) {
@@ -602,7 +620,7 @@ Model rough_model(bool frozen) {
   Model m;
   GeneratorSettings gs;
   gs.kind = "plane";
-  gs.slope = 0.2;
+  gs.slope = 1.5;  // steeper than 1: horizontal motion uses clearance faster than its length
   gs.roughness = 0.4;
   gs.cells_x = gs.cells_y = 61;
   m.terrain = generate_terrain(gs);
@@ -627,7 +645,7 @@ FrozenRun frozen_walk(const Model& m, int steps) {
   for (uint32_t k = 0; k < 3000; ++k) {
     const float rad = 0.2f + 0.1f * u(g);
     Vec3 x{5 + 50 * u(g), 5 + 50 * u(g), 0};
-    x.z = m.terrain.height(x.x, x.y) + rad + 0.002f + 0.05f * u(g);
+    x.z = m.terrain.height(x.x, x.y) + rad + 0.002f + 0.15f * u(g);
     r.p.push(x, {0, 0, 0}, rad, 1.0f, k);
   }
   const size_t n = r.p.size();
@@ -640,9 +658,9 @@ FrozenRun frozen_walk(const Model& m, int steps) {
     z0 = r.p.z;
     for (size_t k = 0; k < n; ++k) {
       // New velocity: half the old one (bounces included) plus a random push,
-      // mostly sideways and down, capped below the frozen speed.
+      // mostly uphill (+y) and slightly down, capped below the frozen speed.
       Vec3 v{0.5f * r.p.vx[k], 0.5f * r.p.vy[k], 0.5f * r.p.vz[k]};
-      v = v + Vec3{vmax * (u(g) - 0.5f), vmax * (u(g) - 0.5f), vmax * (0.35f * u(g) - 0.5f)};
+      v = v + Vec3{vmax * (u(g) - 0.5f), vmax * (u(g) - 0.2f), vmax * (0.2f * u(g) - 0.25f)};
       const float sp = length(v);
       if (sp > vmax) v = (vmax / sp) * v;
       r.p.vx[k] = v.x;
@@ -667,7 +685,7 @@ TEST(CollideTerrainAll, FrozenShortcutGivesSamePositionsAsFullTest) {
   OneThread one_thread;
   const int steps = 300;
   const Model on = rough_model(true), off = rough_model(false);
-  ASSERT_GT(on.terrain.slope_bound(), 0.3f) << "test setup: a rough slope";
+  ASSERT_GT(on.terrain.slope_bound(), 1.5f) << "test setup: a rough slope steeper than 1";
   const FrozenRun a = frozen_walk(on, steps);
   const FrozenRun b = frozen_walk(off, steps);
   const size_t n = a.p.size();
@@ -689,6 +707,9 @@ TEST(CollideTerrainAll, FrozenShortcutGivesSamePositionsAsFullTest) {
     EXPECT_GE(on.terrain.clearance(pos(a.p, k), a.p.radius[k]), -1e-5f) << k;
   }
   EXPECT_EQ(differ, 0u);
+  RecordProperty("touched", static_cast<int>(a.touched));
+  RecordProperty("skipped", static_cast<int>(a.c.terrain_skipped));
+  RecordProperty("tests", static_cast<int>(a.c.terrain_tests));
 }
 
 TEST(CollideTerrainAll, FrozenParticleThatMovesPastItsBudgetIsTested) {
@@ -707,8 +728,8 @@ TEST(CollideTerrainAll, FrozenParticleThatMovesPastItsBudgetIsTested) {
   EXPECT_TRUE(p.flags[0] & kTouched);
   EXPECT_GE(m.terrain.clearance(pos(p, 0), r), -1e-5f);
 
-  // Within its budget it is skipped and its budget shrinks by the distance times
-  // (1 + slope bound).
+  // Within its budget (a distance to travel) it is skipped and its budget shrinks
+  // by the distance moved.
   Particles q = one(a, {0, 0, 0.01f}, r);
   q.budget[0] = 0.5f;
   q.flags[0] = kFrozen;
@@ -717,7 +738,7 @@ TEST(CollideTerrainAll, FrozenParticleThatMovesPastItsBudgetIsTested) {
   collide_terrain_all(m, q, &a.x, &a.y, &a.z, 0.5f, c2);
   EXPECT_EQ(c2.terrain_skipped, 1u);
   EXPECT_EQ(c2.terrain_tests, 0u);
-  EXPECT_NEAR(q.budget[0], 0.5f - 0.01f * (1 + m.terrain.slope_bound()), 1e-5);
+  EXPECT_NEAR(q.budget[0], 0.5f - 0.01f, 1e-5);
   EXPECT_EQ(q.flags[0], kFrozen);
 }
 
