@@ -57,7 +57,9 @@ class Heightfield {
   /// tiles of cells, so at most slope_bound() and usually far smaller on gentle ground.
   float slope_bound(float xa, float ya, float xb, float yb) const;
   /// First contact of a sphere of radius r moving on the segment a -> b with the
-  /// surface: returns t in [0, 1] of the last position found clear of the surface
+  /// surface, exact for the bilinear surface (each piece of the path between grid
+  /// lines is checked where its clearance is lowest), located by bisection:
+  /// returns t in [0, 1] of the last position found clear of the surface
   /// (within `iterations` bisection steps of the contact, fewer once the bracket is
   /// shorter than `tolerance` m along the path), or -1 when the path stays clear.
   /// Contact means centre height < surface height + r.

@@ -11,7 +11,7 @@ size_t collide_particles(const CollisionSettings& s, Particles& p, const Neighbo
   size_t contacts = 0;
   const float e = s.particle_restitution;
   const float wake2 = s.frozen_speed * s.frozen_speed;
-#pragma omp parallel for schedule(static) reduction(+ : contacts)
+#pragma omp parallel for schedule(static, 128) reduction(+ : contacts)
   for (size_t i = 0; i < n; ++i) {
     float ax = 0, ay = 0, az = 0;
     bool hit = false;
@@ -104,7 +104,7 @@ void collide_terrain_all(const Model& m, Particles& p, const float* start_x, con
   const size_t n = p.size();
   const Heightfield& t = m.terrain;
   uint64_t tests = 0, skipped = 0;
-#pragma omp parallel for schedule(static) reduction(+ : tests, skipped)
+#pragma omp parallel for schedule(static, 64) reduction(+ : tests, skipped)
   for (size_t k = 0; k < n; ++k) {
     const Vec3 a{start_x[k], start_y[k], start_z[k]};
     const float dx = p.x[k] - a.x, dy = p.y[k] - a.y, dz = p.z[k] - a.z;

@@ -61,25 +61,27 @@ void sort_by_bin(PointsView pts, float cell, NeighborScratch& s) {
 
 // Assembles a NeighborList from rows produced in "visit order": visit position k
 // belongs to particle order[k]. emit(k, row, first) appends the neighbours of that
-// particle; first is true at the start of each thread's block.
-// Each thread writes its own contiguous block of visit positions, so the rows are
-// identical for any thread count.
+// particle; first is true at the start of each block of visit positions.
+// The visit positions are cut into many more blocks than threads, taken by the
+// threads as they come free (rows differ a lot in cost between a dense lake and
+// a thin stream). A row depends only on its particle, so the list is identical
+// for any blocking and any thread count.
 template <typename Emit>
 void assemble(size_t n, const std::vector<uint32_t>& order, NeighborScratch& s, NeighborList& out,
               Emit emit) {
   const int threads = omp_get_max_threads();
-  s.thread_rows.resize(threads);
+  const size_t blocks = threads == 1 ? 1 : std::clamp<size_t>(n / 256, 1, 16 * static_cast<size_t>(threads));
+  s.thread_rows.resize(blocks);
   s.counts.assign(n, 0);
-  std::vector<size_t> block(threads + 1);
-  for (int t = 0; t <= threads; ++t) block[t] = n * t / threads;
-#pragma omp parallel num_threads(threads)
-  {
-    const int t = omp_get_thread_num();
-    auto& rows = s.thread_rows[t];
+  std::vector<size_t> block(blocks + 1);
+  for (size_t b = 0; b <= blocks; ++b) block[b] = n * b / blocks;
+#pragma omp parallel for schedule(dynamic, 1) num_threads(threads)
+  for (size_t b = 0; b < blocks; ++b) {
+    auto& rows = s.thread_rows[b];
     rows.clear();
-    for (size_t k = block[t]; k < block[t + 1]; ++k) {
+    for (size_t k = block[b]; k < block[b + 1]; ++k) {
       const size_t before = rows.size();
-      emit(k, rows, k == block[t]);
+      emit(k, rows, k == block[b]);
       s.counts[order[k]] = static_cast<uint32_t>(rows.size() - before);
     }
   }
@@ -87,12 +89,11 @@ void assemble(size_t n, const std::vector<uint32_t>& order, NeighborScratch& s, 
   out.start[0] = 0;
   for (size_t i = 0; i < n; ++i) out.start[i + 1] = out.start[i] + s.counts[i];
   out.index.resize(out.start[n]);
-#pragma omp parallel num_threads(threads)
-  {
-    const int t = omp_get_thread_num();
-    const auto& rows = s.thread_rows[t];
+#pragma omp parallel for schedule(static) num_threads(threads)
+  for (size_t b = 0; b < blocks; ++b) {
+    const auto& rows = s.thread_rows[b];
     size_t at = 0;
-    for (size_t k = block[t]; k < block[t + 1]; ++k) {
+    for (size_t k = block[b]; k < block[b + 1]; ++k) {
       const uint32_t i = order[k];
       const uint32_t c = s.counts[i];
       std::copy_n(rows.begin() + at, c, out.index.begin() + out.start[i]);

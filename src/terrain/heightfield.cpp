@@ -133,35 +133,66 @@ std::array<float, 2> Heightfield::min_max(float xa, float ya, float xb, float yb
 }
 
 float Heightfield::first_contact(Vec3 a, Vec3 b, float r, int iterations, float tolerance) const {
-  // Conservative early out: along the segment the clearance g(t) can fall at most
-  // by |dz| + L * |d_horizontal| (L = slope bound), so a large start clearance
-  // proves the path clear without sampling.
   const Vec3 d = b - a;
+  if (!std::isfinite(a.x + a.y + a.z + b.x + b.y + b.z)) return -1.0f;  // removed later
+  // Conservative early out: along the segment the clearance g(t) can fall at most
+  // by |dz| + L * |d_horizontal| (L = the local slope bound), so a large start
+  // clearance proves the path clear without sampling.
   const float dh = std::sqrt(d.x * d.x + d.y * d.y);
   const float g0 = clearance(a, r);
   if (g0 > std::abs(d.z) + slope_bound(a.x, a.y, b.x, b.y) * dh) return -1.0f;
   if (g0 < 0) return 0.0f;
-  // March at a quarter cell so that a ridge cannot be stepped over, then bisect
-  // between the last clear sample and the first one inside, until the bracket is
-  // shorter than the tolerance along the path or the iterations are spent.
-  const double step = 0.25 * std::min(dx_, dy_);
-  const int n = std::max(1, static_cast<int>(std::ceil(dh / step)));
   const float len = std::sqrt(dh * dh + d.z * d.z);
-  float t_clear = 0.0f;
-  for (int k = 1; k <= n; ++k) {
-    const float t = static_cast<float>(k) / n;
-    if (clearance(a + t * d, r) < 0) {
-      float lo = t_clear, hi = t;
-      for (int it = 0; it < iterations && (hi - lo) * len > tolerance; ++it) {
-        const float mid = 0.5f * (lo + hi);
-        if (clearance(a + mid * d, r) < 0) hi = mid;
-        else lo = mid;
-      }
-      return lo;
+  // Bisection between a clear parameter lo and a parameter hi inside, until the
+  // bracket is shorter than the tolerance along the path or the iterations are spent.
+  auto bisect = [&](float lo, float hi) {
+    for (int it = 0; it < iterations && (hi - lo) * len > tolerance; ++it) {
+      const float mid = 0.5f * (lo + hi);
+      if (clearance(a + mid * d, r) < 0) hi = mid;
+      else lo = mid;
     }
-    t_clear = t;
+    return lo;
+  };
+  // Walk the pieces of the path between grid-line crossings. Inside a cell the
+  // bilinear height along a straight line is a quadratic in t, so the clearance on
+  // a piece is a quadratic through its start, middle and end: where it is convex
+  // its minimum is at the vertex, which is checked too. No ridge top between two
+  // samples can be stepped over.
+  auto line_t = [](float p, float dp, double o, double cell, double k) {
+    return dp == 0 ? 2.0f : static_cast<float>((o + k * cell - p) / dp);
+  };
+  const int sx = d.x > 0 ? 1 : -1, sy = d.y > 0 ? 1 : -1;
+  const double ux = (a.x - x0_) * inv_dx_, uy = (a.y - y0_) * inv_dy_;
+  double kx = sx > 0 ? std::floor(ux) + 1 : std::ceil(ux) - 1;
+  double ky = sy > 0 ? std::floor(uy) + 1 : std::ceil(uy) - 1;
+  float tx = line_t(a.x, d.x, x0_, dx_, kx), ty = line_t(a.y, d.y, y0_, dy_, ky);
+  // A path crossing more grid lines than the terrain has leaves it; past that the
+  // walk is capped (heights outside are the clamped border).
+  int budget = 2 * (nx_ + ny_) + 8;
+  float t0 = 0.0f, gs = g0;
+  for (;;) {
+    float t1 = std::min({tx, ty, 1.0f});
+    if (--budget <= 0) t1 = 1.0f;
+    if (tx <= t1) tx = line_t(a.x, d.x, x0_, dx_, kx += sx);
+    if (ty <= t1) ty = line_t(a.y, d.y, y0_, dy_, ky += sy);
+    if (t1 <= t0) continue;
+    const float tm = 0.5f * (t0 + t1), gm = clearance(a + tm * d, r);
+    if (gm < 0) return bisect(t0, tm);
+    const float g1 = clearance(a + t1 * d, r);
+    float t_clear = tm;
+    const float curv = gs - 2 * gm + g1;  // > 0: the clearance is convex on the piece
+    if (curv > 0) {
+      const float tv = tm - 0.25f * (t1 - t0) * (g1 - gs) / curv;
+      if (tv > t0 && tv < t1) {
+        if (clearance(a + tv * d, r) < 0) return bisect(tv < tm ? t0 : tm, tv);
+        if (tv > tm) t_clear = tv;
+      }
+    }
+    if (g1 < 0) return bisect(t_clear, t1);
+    if (t1 >= 1.0f) return -1.0f;
+    t0 = t1;
+    gs = g1;
   }
-  return -1.0f;
 }
 
 }  // namespace rivulet

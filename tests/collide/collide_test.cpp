@@ -588,6 +588,49 @@ TEST(CollideTerrain, FastParticleDoesNotPassThroughThinRidge) {
   EXPECT_EQ(n, 2000);
 }
 
+// A path whose two ends are clear but whose middle cuts through a sharp bilinear
+// crest: sampling the path at fixed steps would miss it; first_contact checks each
+// piece between grid lines where its clearance is lowest.
+TEST(CollideTerrain, PathGrazingACrestTipTouchesIt) {
+  // The thin ridge again: both ends of the path clear, the crest 0.75 m into the
+  // sphere between them.
+  const int nx = 101, ny = 21;
+  std::vector<float> h(static_cast<size_t>(nx) * ny, 0.0f);
+  for (int j = 0; j < ny; ++j) h[static_cast<size_t>(j) * nx + 50] = 10.0f;
+  const Heightfield ridge(nx, ny, 0.1, 0.1, 0.0, 0.0, h);
+  const float r = 0.25f;
+  const Vec3 a{4.96f, 1.0f, 9.5f}, b{5.06f, 1.0f, 9.5f};
+  ASSERT_GT(ridge.clearance(a, r), 0.0f);
+  ASSERT_GT(ridge.clearance(b, r), 0.0f);
+  ASSERT_LT(ridge.clearance({5.0f, 1.0f, 9.5f}, r), -0.5f);
+  EXPECT_GE(ridge.first_contact(a, b, r), 0.0f);
+
+  // Short paths hugging a rough surface: whenever a dense scan finds the path
+  // inside, first_contact reports a contact.
+  GeneratorSettings gs;
+  gs.kind = "plane";
+  gs.roughness = 1.5;
+  gs.cells_x = gs.cells_y = 31;
+  const Heightfield hf = generate_terrain(gs);
+  std::mt19937_64 g(4);
+  std::uniform_real_distribution<float> u(0.0f, 1.0f);
+  int missed = 0, inside = 0;
+  for (int trial = 0; trial < 20000; ++trial) {
+    const float len = 0.2f + 3.0f * u(g), th = 6.2831853f * u(g);
+    Vec3 p{5 + 50 * u(g), 5 + 50 * u(g), 0};
+    Vec3 q{p.x + len * std::cos(th), p.y + len * std::sin(th), 0};
+    p.z = hf.height(p.x, p.y) + r + 0.02f * len * u(g);
+    q.z = hf.height(q.x, q.y) + r + 0.02f * len * u(g);
+    float lo = 1e30f;
+    for (int k = 0; k <= 1000; ++k) lo = std::min(lo, hf.clearance(p + (k / 1000.0f) * (q - p), r));
+    if (lo > -1e-4f) continue;
+    ++inside;
+    if (hf.first_contact(p, q, r) < 0) ++missed;
+  }
+  ASSERT_GT(inside, 100) << "test setup";
+  EXPECT_EQ(missed, 0) << "of " << inside << " paths that enter the terrain";
+}
+
 TEST(CollideTerrain, EndsAboveSurfaceWhenPathEndsFarBelow) {
   // A particle driven far into a rough surface in one step ends on or above it.
   GeneratorSettings gs;
@@ -740,6 +783,21 @@ TEST(CollideTerrainAll, FrozenParticleThatMovesPastItsBudgetIsTested) {
   EXPECT_EQ(c2.terrain_tests, 0u);
   EXPECT_NEAR(q.budget[0], 0.5f - 0.01f, 1e-5);
   EXPECT_EQ(q.flags[0], kFrozen);
+
+  // After a full test the budget is (clearance - 1e-4 m) / (1 + L), L the local
+  // slope bound over the square of half-side `clearance` around the particle.
+  for (float above : {0.3f, 2.0f}) {
+    const Vec3 s0{30.0f, 20.0f, m.terrain.height(30.0f, 20.0f) + r + above};
+    Particles f = one(s0, {0, 0, 0}, r);
+    Counters c3;
+    collide_terrain_all(m, f, &s0.x, &s0.y, &s0.z, 0.5f, c3);
+    EXPECT_EQ(c3.terrain_tests, 1u);
+    const float g = m.terrain.clearance(s0, r);
+    const float L = m.terrain.slope_bound(s0.x - g, s0.y - g, s0.x + g, s0.y + g);
+    EXPECT_GT(L, 1.0f) << "test setup: steep ground";
+    EXPECT_LE(L, m.terrain.slope_bound());
+    EXPECT_NEAR(f.budget[0], (g - 1e-4f) / (1.0f + L), 1e-6) << above;
+  }
 }
 
 TEST(ClassifyFrozen, SetsAndResetsFrozen) {

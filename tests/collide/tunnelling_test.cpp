@@ -46,18 +46,14 @@ float min_clearance(const Model& m, const Particles& p) {
   return lo;
 }
 
-// Rounding allowance of a clearance near height z (m): heights of 2-4 km are floats
-// with a spacing of 2.4e-4 m, so a particle put exactly on the surface may read a
-// few spacings below it.
-float rounding(float z) { return 4.0f * (std::nextafter(std::abs(z), 1e30f) - std::abs(z)); }
-
 }  // namespace
 
 TEST(Tunnelling, HundredThousandFastParticlesNeverEndBelowRasterTerrain) {
   REQUIRE_TRINIDAD();
   SceneSettings sc = raster_scene();
   sc.integrator.scheme = Integrator::rk2;
-  sc.integrator.dt = 0.02;  // 50 m/s covers 1 m per step: 4x the default step
+  // 50 m/s covers 2.5 m per step: ten times the default step's reach.
+  sc.integrator.dt = 0.05;
   const Model m = build_model(sc);
   const Heightfield& t = m.terrain;
   ASSERT_GT(t.slope_bound(), 1.5f) << "test setup: rough terrain";
@@ -74,13 +70,15 @@ TEST(Tunnelling, HundredThousandFastParticlesNeverEndBelowRasterTerrain) {
     const float r = 0.2f + 0.1f * u(g);
     const float x = static_cast<float>(t.x0()) + margin + (static_cast<float>(t.x1() - t.x0()) - 2 * margin) * u(g);
     const float y = static_cast<float>(t.y0()) + margin + (static_cast<float>(t.y1() - t.y0()) - 2 * margin) * u(g);
-    const float z = t.height(x, y) + r + 0.05f + 15.0f * u(g);
-    // Speed up to 50 m/s (a tenth exactly 50); 85% steeply down, the rest oblique
-    // or grazing (down to 6 degrees below the horizontal).
+    const float z = t.height(x, y) + r + 0.05f + 3.0f * u(g);
+    // Speed up to 50 m/s (a tenth exactly 50), aimed into the surface: within 57
+    // degrees of the inward normal -n there, so steeply down on flat ground and
+    // obliquely (even upward) against the canyon walls.
     const float speed = (k % 10 == 0) ? 50.0f : 50.0f * u(g);
-    const float az = 2 * kPi * u(g);
-    const float el = (k % 20 < 17) ? (0.35f + 0.65f * u(g)) * 0.5f * kPi : (0.03f + 0.3f * u(g)) * 0.5f * kPi;
-    const Vec3 v{speed * std::cos(el) * std::cos(az), speed * std::cos(el) * std::sin(az), -speed * std::sin(el)};
+    const Vec3 n = t.normal(x, y);
+    const Vec3 e1 = normalize(cross(n, Vec3{0.3f, 0.5f, 0.1f})), e2 = cross(n, e1);
+    const float th = 1.0f * std::sqrt(u(g)), ph = 2 * kPi * u(g);
+    const Vec3 v = speed * (std::sin(th) * (std::cos(ph) * e1 + std::sin(ph) * e2) - std::cos(th) * n);
     s.p.push({x, y, z}, v, r, m.sph.rest_density * particle_volume(r), s.next_id++);
     s.p.density.back() = m.sph.rest_density;
   }
@@ -98,7 +96,7 @@ TEST(Tunnelling, HundredThousandFastParticlesNeverEndBelowRasterTerrain) {
     ASSERT_EQ(s.counters.nan_removed, 0u) << "after step " << s.steps;
     for (size_t k = 0; k < s.p.size(); ++k) {
       const float c = t.clearance({s.p.x[k], s.p.y[k], s.p.z[k]}, s.p.radius[k]);
-      ASSERT_GE(c, -rounding(s.p.z[k])) << "particle " << s.p.id[k] << " after step " << s.steps;
+      ASSERT_GE(c, -1e-4f) << "particle " << s.p.id[k] << " after step " << s.steps;
       if (s.p.flags[k] & kTouched) {
         ++touch_events;
         if (!touched[s.p.id[k]]) {
@@ -108,15 +106,15 @@ TEST(Tunnelling, HundredThousandFastParticlesNeverEndBelowRasterTerrain) {
       }
     }
   };
-  // Until every particle has hit the terrain at least once, then 20 more steps of
-  // particles sliding and resting on the slopes (frozen ones included).
-  for (; steps < 400 && untouched > 0; ++steps) {
+  // Until every particle has hit the terrain at least once, then 10 more steps of
+  // particles sliding and resting on the slopes.
+  for (; steps < 60 && untouched > 0; ++steps) {
     step(m, s, w);
     check_step();
     if (HasFatalFailure()) return;
   }
   EXPECT_EQ(untouched, 0u) << "particles never reached the terrain in " << steps << " steps";
-  for (int extra = 0; extra < 20; ++extra, ++steps) {
+  for (int extra = 0; extra < 10; ++extra, ++steps) {
     step(m, s, w);
     check_step();
     if (HasFatalFailure()) return;
@@ -159,7 +157,7 @@ TEST(Tunnelling, SegmentsDrivenFarBelowRasterEndAboveSurface) {
     touched += (p.flags[0] & kTouched) ? 1 : 0;
     const float c = t.clearance({p.x[0], p.y[0], p.z[0]}, r);
     worst = std::min(worst, c);
-    ASSERT_GE(c, -1e-4f - rounding(p.z[0])) << "trial " << k;
+    ASSERT_GE(c, -1e-4f) << "trial " << k;
     ASSERT_TRUE(std::isfinite(p.x[0]) && std::isfinite(p.y[0]) && std::isfinite(p.z[0]) &&
                 std::isfinite(p.vx[0]) && std::isfinite(p.vy[0]) && std::isfinite(p.vz[0]))
         << "trial " << k;

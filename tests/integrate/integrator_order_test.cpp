@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <string>
 #include <vector>
 
 #include "rivulet/core.h"
@@ -114,6 +115,8 @@ void check_order(Integrator scheme, double dt, double lo, double hi, const char*
     ASSERT_EQ(r[q].time, T) << name;
     ASSERT_EQ(r[q].steps, static_cast<int64_t>(std::llround(T / h))) << name;
     EXPECT_EQ(r[q].rejected, 0u) << name;
+    testing::Test::RecordProperty(std::string(name) + "_verr_" + std::to_string(q), std::to_string(r[q].verr));
+    testing::Test::RecordProperty(std::string(name) + "_xerr_" + std::to_string(q), std::to_string(r[q].xerr));
   }
   for (int q = 0; q < 2; ++q) {
     const double pv = std::log2(r[q].verr / r[q + 1].verr);
