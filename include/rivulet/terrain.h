@@ -1,6 +1,7 @@
 // rivulet terrain: a regular height field with bilinear queries, generators and raster import.
 #pragma once
 
+#include <algorithm>
 #include <array>
 #include <string>
 #include <vector>
@@ -90,6 +91,36 @@ class Heightfield {
   int tiles_x_ = 0, tiles_y_ = 0;
   std::vector<float> tile_slope_;   // per tile: the largest cell Lipschitz constant
 };
+
+// Bilinear lookups, inline: the collision tests call them many times per particle.
+inline float Heightfield::height_grad(float x, float y, float& gx, float& gy) const {
+  double u = (x - x0_) * inv_dx_, v = (y - y0_) * inv_dy_;
+  u = std::clamp(u, 0.0, double(nx_ - 1));
+  v = std::clamp(v, 0.0, double(ny_ - 1));
+  const int i = std::min(static_cast<int>(u), nx_ - 2);
+  const int j = std::min(static_cast<int>(v), ny_ - 2);
+  const float fu = static_cast<float>(u - i), fv = static_cast<float>(v - j);
+  const float* r0 = &h_[static_cast<size_t>(j) * nx_ + i];
+  const float* r1 = r0 + nx_;
+  const float h00 = r0[0], h10 = r0[1], h01 = r1[0], h11 = r1[1];
+  const float a = h00 + (h10 - h00) * fu, b = h01 + (h11 - h01) * fu;
+  gx = ((h10 - h00) * (1 - fv) + (h11 - h01) * fv) * static_cast<float>(inv_dx_);
+  gy = (b - a) * static_cast<float>(inv_dy_);
+  return a + (b - a) * fv;
+}
+
+inline float Heightfield::height(float x, float y) const {
+  double u = (x - x0_) * inv_dx_, v = (y - y0_) * inv_dy_;
+  u = std::clamp(u, 0.0, double(nx_ - 1));
+  v = std::clamp(v, 0.0, double(ny_ - 1));
+  const int i = std::min(static_cast<int>(u), nx_ - 2);
+  const int j = std::min(static_cast<int>(v), ny_ - 2);
+  const float fu = static_cast<float>(u - i), fv = static_cast<float>(v - j);
+  const float* r0 = &h_[static_cast<size_t>(j) * nx_ + i];
+  const float* r1 = r0 + nx_;
+  const float a = r0[0] + (r0[1] - r0[0]) * fu, b = r1[0] + (r1[1] - r1[0]) * fu;
+  return a + (b - a) * fv;
+}
 
 /// How raster cells without data become terrain.
 enum class NodataPolicy {

@@ -103,6 +103,7 @@ void collide_terrain_all(const Model& m, Particles& p, const float* start_x, con
                          const float* start_z, float dt, Counters& c) {
   const size_t n = p.size();
   const Heightfield& t = m.terrain;
+  const float v2 = m.collision.frozen ? m.collision.frozen_speed * m.collision.frozen_speed : 0.0f;
   uint64_t tests = 0, skipped = 0;
 #pragma omp parallel for schedule(static, 64) reduction(+ : tests, skipped)
   for (size_t k = 0; k < n; ++k) {
@@ -121,8 +122,10 @@ void collide_terrain_all(const Model& m, Particles& p, const float* start_x, con
     // tiles around), so after moving s < (g - margin) / (1 + L) the clearance is
     // still > margin: the path cannot have reached the surface. The margin of
     // 1e-4 m covers rounding in the clearance.
+    // Only a slow particle can freeze (classify_frozen), so only it needs a budget.
     const Vec3 q{p.x[k], p.y[k], p.z[k]};
-    const float g = t.clearance(q, p.radius[k]);
+    const float sp2 = p.vx[k] * p.vx[k] + p.vy[k] * p.vy[k] + p.vz[k] * p.vz[k];
+    const float g = sp2 < v2 ? t.clearance(q, p.radius[k]) : 0.0f;
     if (g > 1e-4f) {
       const float L = t.slope_bound(q.x - g, q.y - g, q.x + g, q.y + g);
       p.budget[k] = (g - 1e-4f) / (1.0f + L);

@@ -79,35 +79,6 @@ float Heightfield::slope_bound(float xa, float ya, float xb, float yb) const {
   return b;
 }
 
-float Heightfield::height_grad(float x, float y, float& gx, float& gy) const {
-  double u = (x - x0_) * inv_dx_, v = (y - y0_) * inv_dy_;
-  u = std::clamp(u, 0.0, double(nx_ - 1));
-  v = std::clamp(v, 0.0, double(ny_ - 1));
-  const int i = std::min(static_cast<int>(u), nx_ - 2);
-  const int j = std::min(static_cast<int>(v), ny_ - 2);
-  const float fu = static_cast<float>(u - i), fv = static_cast<float>(v - j);
-  const float* r0 = &h_[static_cast<size_t>(j) * nx_ + i];
-  const float* r1 = r0 + nx_;
-  const float h00 = r0[0], h10 = r0[1], h01 = r1[0], h11 = r1[1];
-  const float a = h00 + (h10 - h00) * fu, b = h01 + (h11 - h01) * fu;
-  gx = ((h10 - h00) * (1 - fv) + (h11 - h01) * fv) * static_cast<float>(inv_dx_);
-  gy = (b - a) * static_cast<float>(inv_dy_);
-  return a + (b - a) * fv;
-}
-
-float Heightfield::height(float x, float y) const {
-  double u = (x - x0_) * inv_dx_, v = (y - y0_) * inv_dy_;
-  u = std::clamp(u, 0.0, double(nx_ - 1));
-  v = std::clamp(v, 0.0, double(ny_ - 1));
-  const int i = std::min(static_cast<int>(u), nx_ - 2);
-  const int j = std::min(static_cast<int>(v), ny_ - 2);
-  const float fu = static_cast<float>(u - i), fv = static_cast<float>(v - j);
-  const float* r0 = &h_[static_cast<size_t>(j) * nx_ + i];
-  const float* r1 = r0 + nx_;
-  const float a = r0[0] + (r0[1] - r0[0]) * fu, b = r1[0] + (r1[1] - r1[0]) * fu;
-  return a + (b - a) * fv;
-}
-
 Vec3 Heightfield::normal(float x, float y) const {
   float gx, gy;
   height_grad(x, y, gx, gy);
@@ -140,8 +111,10 @@ float Heightfield::first_contact(Vec3 a, Vec3 b, float r, int iterations, float 
   // clearance proves the path clear without sampling.
   const float dh = std::sqrt(d.x * d.x + d.y * d.y);
   const float g0 = clearance(a, r);
-  if (g0 > std::abs(d.z) + slope_bound(a.x, a.y, b.x, b.y) * dh) return -1.0f;
   if (g0 < 0) return 0.0f;
+  const float fall = std::abs(d.z);
+  if (g0 > fall + slope_bound_ * dh) return -1.0f;  // the global bound is free
+  if (g0 > fall && g0 > fall + slope_bound(a.x, a.y, b.x, b.y) * dh) return -1.0f;
   const float len = std::sqrt(dh * dh + d.z * d.z);
   // Bisection between a clear parameter lo and a parameter hi inside, until the
   // bracket is shorter than the tolerance along the path or the iterations are spent.
