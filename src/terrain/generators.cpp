@@ -44,7 +44,9 @@ double cascade(const GeneratorSettings& s, double x, double y) {
   const double d = std::hypot(x - cx, y - cy);
   double ground = 0.02 * std::abs(y - cy) + 0.01 * std::max(0.0, x - cx);
   if (d < lake_r) ground -= s.depth * (1 - (d / lake_r) * (d / lake_r));
-  ground += 1.5 * smoothstep(0.8 * s.size_x, s.size_x, x);  // a low rim on the east
+  // A low rim on the east, north and south: the basin holds what splashes out of the lake.
+  ground += 1.5 * smoothstep(0.8 * s.size_x, s.size_x, x);
+  ground += 1.5 * (smoothstep(0.8 * s.size_y, s.size_y, y) + smoothstep(0.2 * s.size_y, 0.0, y));
   const double groove = 1.0 * std::exp(-((y - cy) * (y - cy)) / (2 * 2.0 * 2.0));
   const double back = 3.0 * smoothstep(0.1 * s.size_x, 0.0, x);  // a wall behind the spring
   const double top = s.cliff_height + 0.12 * (xr - x) + back - groove;
