@@ -67,6 +67,7 @@ struct State {
   double time = 0;    ///< simulated time (s)
   int64_t steps = 0;
   double dt = 0;      ///< step taken last (or next, for rk32) (s)
+  double last_taken = 0;  ///< length of the last step taken (s)
   uint32_t next_id = 0;
   Counters counters;
   std::vector<SpringState> springs;

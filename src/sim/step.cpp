@@ -30,13 +30,15 @@ double mean_volume(float a, float b) {
   return 8.0 * (b4 - a4) / (4.0 * (double(b) - a));
 }
 
-void emit(const Model& m, State& s) {
+// Emits what each spring owes for `span` seconds (the fixed step; with rk32 the
+// step taken last, since the coming one is not known until it is accepted).
+void emit(const Model& m, State& s, double span) {
   for (size_t k = 0; k < m.springs.size(); ++k) {
     const SpringSettings& sp = m.springs[k];
     SpringState& ss = s.springs[k];
     if (s.time < sp.start || s.time >= sp.stop) continue;
     const double rate = sp.flow > 0 ? sp.flow / mean_volume(sp.r_min, sp.r_max) : sp.rate;
-    ss.carry += rate * s.dt;
+    ss.carry += rate * span;
     auto count = static_cast<int64_t>(std::floor(ss.carry));
     ss.carry -= static_cast<double>(count);
     if (sp.max_particles >= 0) count = std::min(count, sp.max_particles - ss.emitted);
@@ -294,6 +296,7 @@ void remove_particles(const Model& m, State& s, Workspace& w) {
 // adaptive steps sum what they took.
 void advance_clock(const Model& m, State& s, double taken) {
   ++s.steps;
+  s.last_taken = taken;
   if (m.integrator.scheme == Integrator::rk32) s.time += taken;
   else s.time = static_cast<double>(s.steps) * m.integrator.dt;
 }
@@ -311,7 +314,7 @@ void step(const Model& m, State& s, Workspace& w) {
   Particles& p = s.p;
   {
     StageTimer t(s, Stage::emit);
-    emit(m, s);
+    emit(m, s, m.integrator.scheme == Integrator::rk32 ? s.last_taken : s.dt);
   }
   const size_t n = p.size();
   if (n == 0) {

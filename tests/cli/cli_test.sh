@@ -142,6 +142,14 @@ else
   fail "--steps 25 or repeated run differ"
 fi
 
+# A step that breaks the CFL condition is reported.
+"$BIN" run "$T/good.toml" --out "$T/cfl" --steps 10 -q --set sim.dt=0.05 >/dev/null 2>"$T/cfl.err"
+if grep -q 'warning: .* broke the CFL condition' "$T/cfl.err" && grep -q '"cfl_warning_steps": [1-9]' "$T/cfl/summary.json"; then
+  pass "CFL warning printed and counted"
+else
+  fail "CFL warning: $(cat "$T/cfl.err")"
+fi
+
 # SIGINT ends a run cleanly: summary.json is written and marked interrupted.
 "$BIN" run "$T/good.toml" --out "$T/intr" --duration 1000 -q >/dev/null 2>&1 &
 pid=$!

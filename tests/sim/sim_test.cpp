@@ -206,4 +206,20 @@ TEST(SimFrozen, OnAndOffAgree) {
               static_cast<double>(worst));
 }
 
+// With adaptive steps a spring emits for the time actually simulated: rejected
+// attempts do not count, so a run of T seconds at rate R emits R T particles, give
+// or take one step's worth.
+TEST(SimRk32, SpringEmitsForTheTimeTaken) {
+  const Model m = model_from(kRunoff, {"sim.integrator=\"rk32\"", "sim.dt=0.02", "sim.dt_max=0.02",
+                                       "sim.tolerance=1e-5", "springs[0].rate=300"});
+  State s = rivulet::make_state(m);
+  Workspace w;
+  while (s.time < 1.0) rivulet::step(m, s, w);
+  ASSERT_GT(s.counters.rejected_steps + static_cast<uint64_t>(s.steps), 0u);
+  const double want = 300.0 * (s.time - s.last_taken);  // the last step's share comes next
+  EXPECT_NEAR(static_cast<double>(s.counters.emitted), want, 1.0)
+      << "steps " << s.steps << ", rejected " << s.counters.rejected_steps;
+  EXPECT_GT(s.counters.rejected_steps, 0u) << "the test needs rejected attempts to mean anything";
+}
+
 }  // namespace
