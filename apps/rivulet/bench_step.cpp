@@ -1,8 +1,10 @@
 #include "bench_step.h"
 
 #include <algorithm>
+#include <array>
 #include <cstdio>
 #include <fstream>
+#include <sstream>
 #include <thread>
 
 #include "rivulet/rivulet.h"
@@ -37,43 +39,65 @@ int bench_step(const BenchStepOptions& o) {
   std::printf("%-10s %7s %9s %10s %10s", "scene", "threads", "particles", "steps/s", "ms/step");
   for (int k = 0; k < static_cast<int>(Stage::count); ++k) std::printf(" %9s", stage_name(static_cast<Stage>(k)));
   std::printf("\n");
-  std::ofstream csv;
-  if (!o.csv.empty()) {
-    csv.open(o.csv);
-    if (!csv) throw UserError(o.csv, "cannot create the CSV file");
+  // The CSV is collected here and written at the end under a temporary name, then
+  // renamed: an interrupted benchmark leaves no half-written file.
+  std::ostringstream csv;
+  const bool want_csv = !o.csv.empty();
+  if (want_csv) {
     csv << "scene,threads,particles,steps_per_s,ms_per_step";
     for (int k = 0; k < static_cast<int>(Stage::count); ++k) csv << ",ms_" << stage_name(static_cast<Stage>(k));
-    csv << ",cpu\n";
+    csv << ",x_paper,cpu\n";
   }
   for (const std::string& name : o.scenes) {
     const Model m = load_model(name);
-    const double warm = release_time(m);
-    for (int t : o.threads) {
-      set_thread_count(t);
-      State s = make_state(m);
+    // Warm up once, until every spring has released its water, then time each
+    // thread count from that same state. Repeats interleave the thread counts, so
+    // that a slow spell of a shared machine hits them alike.
+    State warm_state = make_state(m);
+    {
       Workspace w;
-      while (s.time < warm) step(m, s, w);
-      std::vector<double> rates;
-      const auto before = s.timing_ms;
-      const int chunk = std::max(1, o.steps / std::max(1, o.repeats));
-      for (int r = 0; r < std::max(1, o.repeats); ++r) {
-        Stopwatch sw;
-        for (int q = 0; q < chunk; ++q) step(m, s, w);
-        rates.push_back(chunk / (sw.ms() * 1e-3));
-      }
-      std::sort(rates.begin(), rates.end());
-      const double med = rates[rates.size() / 2];
-      const int timed = chunk * std::max(1, o.repeats);
-      std::printf("%-10s %7d %9zu %10.1f %10.3f", name.c_str(), t, s.p.size(), med, 1000.0 / med);
-      if (csv) csv << name << ',' << t << ',' << s.p.size() << ',' << med << ',' << 1000.0 / med;
-      for (size_t k = 0; k < s.timing_ms.size(); ++k) {
-        const double ms = (s.timing_ms[k] - before[k]) / timed;
-        std::printf(" %9.3f", ms);
-        if (csv) csv << ',' << ms;
-      }
-      std::printf("\n");
-      if (csv) csv << ",\"" << cpu_model() << "\"\n";
+      const double warm = release_time(m);
+      while (warm_state.time < warm) step(m, warm_state, w);
     }
+    const size_t nt = o.threads.size();
+    std::vector<State> states(nt, warm_state);
+    std::vector<Workspace> works(nt);
+    std::vector<std::vector<double>> rates(nt);
+    std::vector<std::array<double, static_cast<size_t>(Stage::count)>> before(nt);
+    const int chunk = std::max(1, o.steps / std::max(1, o.repeats));
+    for (size_t q = 0; q < nt; ++q) {  // one untimed step each: buffers allocated
+      set_thread_count(o.threads[q]);
+      step(m, states[q], works[q]);
+      before[q] = states[q].timing_ms;
+    }
+    for (int r = 0; r < std::max(1, o.repeats); ++r)
+      for (size_t q = 0; q < nt; ++q) {
+        set_thread_count(o.threads[q]);
+        Stopwatch sw;
+        for (int k = 0; k < chunk; ++k) step(m, states[q], works[q]);
+        rates[q].push_back(chunk / (sw.ms() * 1e-3));
+      }
+    const double paper = name == "cascade" ? 68.0 : name == "canyon" ? 26.0 : 0.0;
+    for (size_t q = 0; q < nt; ++q) {
+      const State& s = states[q];
+      std::sort(rates[q].begin(), rates[q].end());
+      const double med = rates[q][rates[q].size() / 2];
+      const int timed = chunk * std::max(1, o.repeats);
+      std::printf("%-10s %7d %9zu %10.1f %10.3f", name.c_str(), o.threads[q], s.p.size(), med, 1000.0 / med);
+      if (want_csv) csv << name << ',' << o.threads[q] << ',' << s.p.size() << ',' << med << ',' << 1000.0 / med;
+      for (size_t k = 0; k < s.timing_ms.size(); ++k) {
+        const double ms = (s.timing_ms[k] - before[q][k]) / timed;
+        std::printf(" %9.3f", ms);
+        if (want_csv) csv << ',' << ms;
+      }
+      if (paper > 0) std::printf("  %5.1fx paper", med / paper);
+      std::printf("\n");
+      if (want_csv) csv << ',' << (paper > 0 ? med / paper : 0.0) << ",\"" << cpu_model() << "\"\n";
+    }
+    if (nt > 1)
+      std::printf("%-10s speed-up %d -> %d threads: %.2fx\n", name.c_str(), o.threads[0], o.threads[nt - 1],
+                  rates[nt - 1][rates[nt - 1].size() / 2] / rates[0][rates[0].size() / 2]);
   }
+  if (want_csv) write_atomic(o.csv, [&](std::ostream& out) { out << csv.str(); });
   return 0;
 }

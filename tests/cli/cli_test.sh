@@ -142,6 +142,15 @@ else
   fail "--steps 25 or repeated run differ"
 fi
 
+# The step benchmark on a small scene: a table and a CSV with one row per thread count.
+if "$BIN" bench step --scenes "$T/good.toml" --threads 1,2 --steps 6 --repeats 2 --csv "$T/bench.csv" >"$T/bench.txt" 2>&1 &&
+  [ "$(wc -l <"$T/bench.csv")" -eq 3 ] && head -1 "$T/bench.csv" | grep -q '^scene,threads,particles,steps_per_s' &&
+  grep -q 'speed-up 1 -> 2 threads' "$T/bench.txt"; then
+  pass "bench step writes its table and CSV"
+else
+  fail "bench step: $(cat "$T/bench.txt") $(cat "$T/bench.csv" 2>/dev/null)"
+fi
+
 # A step that breaks the CFL condition is reported.
 "$BIN" run "$T/good.toml" --out "$T/cfl" --steps 10 -q --set sim.dt=0.05 >/dev/null 2>"$T/cfl.err"
 if grep -q 'warning: .* broke the CFL condition' "$T/cfl.err" && grep -q '"cfl_warning_steps": [1-9]' "$T/cfl/summary.json"; then
