@@ -16,7 +16,7 @@ struct Workspace {
   NeighborScratch scratch;
   std::vector<float> bx, by, bz;        ///< positions the neighbour list was built at (m)
   std::vector<float> skin;              ///< per-particle list skin (m)
-  std::vector<float> x0, y0, z0, vx0, vy0, vz0;  ///< state at the start of the step
+  std::vector<float> x0, y0, z0;        ///< positions at the start of the step (m)
   std::vector<float> xs, ys, zs, vxs, vys, vzs;  ///< stage state
   std::vector<float> ax, ay, az;        ///< acceleration of the last evaluation
   std::vector<float> k1[6], k2[6], k3[6], k4[6];  ///< rk32 stage derivatives

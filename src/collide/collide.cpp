@@ -2,45 +2,58 @@
 
 #include <algorithm>
 #include <cmath>
+#include <vector>
 
 namespace rivulet {
 
 size_t collide_particles(const CollisionSettings& s, Particles& p, const NeighborList& nl) {
   const size_t n = p.size();
-  std::vector<float> dvx(n, 0.0f), dvy(n, 0.0f), dvz(n, 0.0f);
+  thread_local std::vector<float> dv;
+  dv.resize(3 * n);
+  float* dvx = dv.data();
+  float* dvy = dvx + n;
+  float* dvz = dvy + n;
   size_t contacts = 0;
-  const float e = s.particle_restitution;
+  const float e1 = 1.0f + s.particle_restitution;
   const float wake2 = s.frozen_speed * s.frozen_speed;
+  const float* px = p.x.data();
+  const float* py = p.y.data();
+  const float* pz = p.z.data();
+  const float* pvx = p.vx.data();
+  const float* pvy = p.vy.data();
+  const float* pvz = p.vz.data();
+  const float* rad = p.radius.data();
+  const float* mass = p.mass.data();
 #pragma omp parallel for schedule(static, 128) reduction(+ : contacts)
   for (size_t i = 0; i < n; ++i) {
+    const float xi = px[i], yi = py[i], zi = pz[i], ri = rad[i], mi = mass[i];
+    const float vxi = pvx[i], vyi = pvy[i], vzi = pvz[i];
     float ax = 0, ay = 0, az = 0;
-    bool hit = false;
+    size_t hits = 0;
+    // Branch-free over the row: a pair that does not overlap, or separates, gets a
+    // zero impulse. With d = x_j - x_i and vn = (v_j - v_i).d / |d| < 0 (approaching),
+    // i gains (1 + e) m_j / (m_i + m_j) vn d / |d|, so momentum is conserved.
     for (uint32_t q = nl.start[i]; q < nl.start[i + 1]; ++q) {
       const uint32_t j = nl.index[q];
-      const float dx = p.x[j] - p.x[i], dy = p.y[j] - p.y[i], dz = p.z[j] - p.z[i];
-      const float rr = p.radius[i] + p.radius[j];
+      const float dx = px[j] - xi, dy = py[j] - yi, dz = pz[j] - zi;
+      const float rr = ri + rad[j];
       const float d2 = dx * dx + dy * dy + dz * dz;
-      if (d2 >= rr * rr || d2 < 1e-18f) continue;
-      const float d = std::sqrt(d2);
-      const float nx = dx / d, ny = dy / d, nz = dz / d;
-      // Normal relative speed of j seen from i; negative means approaching.
-      const float vn = (p.vx[j] - p.vx[i]) * nx + (p.vy[j] - p.vy[i]) * ny + (p.vz[j] - p.vz[i]) * nz;
-      if (vn >= 0) continue;
-      // Impulse J = (1 + e) m_i m_j / (m_i + m_j) vn along n; i gains J / m_i.
-      const float mi = p.mass[i], mj = p.mass[j];
-      const float k = (1.0f + e) * mj / (mi + mj) * vn;
-      ax += k * nx;
-      ay += k * ny;
-      az += k * nz;
-      hit = true;
-      ++contacts;
+      const float dvn = (pvx[j] - vxi) * dx + (pvy[j] - vyi) * dy + (pvz[j] - vzi) * dz;  // vn |d|
+      const bool on = (d2 < rr * rr) & (d2 > 1e-18f) & (dvn < 0.0f);
+      // k d = (1 + e) m_j / (m_i + m_j) (dvn / d2) d
+      const float k = on ? e1 * mass[j] / (mi + mass[j]) * dvn / d2 : 0.0f;
+      ax += k * dx;
+      ay += k * dy;
+      az += k * dz;
+      hits += on;
     }
     dvx[i] = ax;
     dvy[i] = ay;
     dvz[i] = az;
+    contacts += hits;
     // A hit that changes the velocity by more than the frozen speed wakes the particle;
     // the gentle contacts of a resting stack do not.
-    if (hit && ax * ax + ay * ay + az * az > wake2) p.flags[i] |= kHit;
+    if (hits && ax * ax + ay * ay + az * az > wake2) p.flags[i] |= kHit;
   }
 #pragma omp parallel for schedule(static)
   for (size_t i = 0; i < n; ++i) {
@@ -59,17 +72,31 @@ bool collide_terrain(const CollisionSettings& s, const Heightfield& terrain, Par
   Vec3 v{p.vx[k], p.vy[k], p.vz[k]};
   float remaining = dt;  // time left in this step after the contacts so far (s)
   bool touched = false;
-  const float drag = std::exp(-s.terrain_friction * dt);
+  bool clear_end = false;  // the last path checked ends clear of the surface
+  // exp(-friction dt), computed once per thread for the step length in use.
+  thread_local float drag_key[2] = {-1.0f, -1.0f};
+  thread_local float drag_value = 1.0f;
+  auto drag_factor = [&]() {
+    if (drag_key[0] != s.terrain_friction || drag_key[1] != dt) {
+      drag_key[0] = s.terrain_friction;
+      drag_key[1] = dt;
+      drag_value = std::exp(-s.terrain_friction * dt);
+    }
+    return drag_value;
+  };
   for (int bounce = 0; bounce < s.max_bounces; ++bounce) {
     const float t = terrain.first_contact(a, b, r, s.bisection_iterations, s.contact_tolerance * r);
-    if (t < 0) break;
+    if (t < 0) {
+      clear_end = true;
+      break;
+    }
     const Vec3 c = a + t * (b - a);
     const Vec3 nrm = terrain.normal(c.x, c.y);
     // Bounce: the normal part reverses scaled by the restitution. Bed friction is a
     // drag rate on the tangential part, applied once per step in contact, so that
     // it does not depend on the step length: v_t *= exp(-friction * dt).
     const float vn = dot(v, nrm);
-    const Vec3 vt = (touched ? 1.0f : drag) * (v - vn * nrm);
+    const Vec3 vt = (touched ? 1.0f : drag_factor()) * (v - vn * nrm);
     v = vn < 0 ? vt - s.terrain_restitution * vn * nrm : vt + vn * nrm;
     touched = true;
     // The rest of the step is travelled at the new speed from the contact.
@@ -78,14 +105,14 @@ bool collide_terrain(const CollisionSettings& s, const Heightfield& terrain, Par
     b = c + remaining * v;
   }
   // Whatever the bounces left, the particle ends above the surface and does not
-  // move into it.
-  const float g = terrain.clearance(b, r);
+  // move into it (a path found clear already ends above it).
+  const float g = clear_end ? 0.0f : terrain.clearance(b, r);
   if (g < 0) {
     b.z -= g;
     const Vec3 nrm = terrain.normal(b.x, b.y);
     const float vn = dot(v, nrm);
     if (vn < 0) v = v - vn * nrm;
-    if (!touched) v = v + (drag - 1.0f) * (v - dot(v, nrm) * nrm);
+    if (!touched) v = v + (drag_factor() - 1.0f) * (v - dot(v, nrm) * nrm);
     touched = true;
   }
   if (!touched) return false;

@@ -117,12 +117,14 @@ KinematicView view_of(const Particles& p) {
 }
 
 void save_start(const Particles& p, Workspace& w) {
-  w.x0 = p.x;
-  w.y0 = p.y;
-  w.z0 = p.z;
-  w.vx0 = p.vx;
-  w.vy0 = p.vy;
-  w.vz0 = p.vz;
+  const size_t n = p.size();
+  for (auto* v : {&w.x0, &w.y0, &w.z0}) v->resize(n);
+#pragma omp parallel for schedule(static)
+  for (size_t k = 0; k < n; ++k) {
+    w.x0[k] = p.x[k];
+    w.y0[k] = p.y[k];
+    w.z0[k] = p.z[k];
+  }
 }
 
 void integrate_euler(const Model& m, State& s, Workspace& w, float dt) {
@@ -257,33 +259,48 @@ double integrate_rk32(const Model& m, State& s, Workspace& w) {
 void remove_particles(const Model& m, State& s, Workspace& w) {
   Particles& p = s.p;
   const size_t n = p.size();
-  w.keep.assign(n, 1);
+  // Classify in parallel (0 keep, 1 NaN, 2 left the domain, 3 absorbed), count after.
+  w.keep.resize(n);
+  uint8_t* why = w.keep.data();
   const float floor_z = m.terrain.hole_height() + 1.0f;
-  size_t removed = 0;
+#pragma omp parallel for schedule(static)
   for (size_t k = 0; k < n; ++k) {
     const float x = p.x[k], y = p.y[k], z = p.z[k];
     const bool finite = std::isfinite(x) && std::isfinite(y) && std::isfinite(z) &&
                         std::isfinite(p.vx[k]) && std::isfinite(p.vy[k]) && std::isfinite(p.vz[k]);
+    uint8_t r = 0;
     if (!finite) {
-      ++s.counters.nan_removed;
-      ++s.counters.left_domain;
+      r = 1;
     } else if (!m.terrain.contains(x, y) || z < floor_z) {
-      ++s.counters.left_domain;
+      r = 2;
     } else {
-      bool absorbed = false;
       for (const SinkSettings& sk : m.sinks) {
+        bool absorbed;
         if (sk.radius > 0) {
           const float dx = x - sk.center[0], dy = y - sk.center[1];
           absorbed = dx * dx + dy * dy < sk.radius * sk.radius;
         } else {
           absorbed = x >= sk.box[0] && y >= sk.box[1] && x <= sk.box[2] && y <= sk.box[3];
         }
-        if (absorbed) break;
+        if (absorbed) {
+          r = 3;
+          break;
+        }
       }
-      if (!absorbed) continue;
-      ++s.counters.absorbed;
     }
-    w.keep[k] = 0;
+    why[k] = r;
+  }
+  size_t removed = 0;
+  for (size_t k = 0; k < n; ++k) {
+    const uint8_t r = why[k];
+    if (r == 0) {
+      why[k] = 1;  // keep
+      continue;
+    }
+    if (r == 1) ++s.counters.nan_removed;
+    if (r == 3) ++s.counters.absorbed;
+    else ++s.counters.left_domain;
+    why[k] = 0;
     ++removed;
   }
   if (removed) {
