@@ -118,7 +118,25 @@ float Heightfield::first_contact(Vec3 a, Vec3 b, float r, int iterations, float 
   const float len = std::sqrt(dh * dh + d.z * d.z);
   // Bisection between a clear parameter lo and a parameter hi inside, until the
   // bracket is shorter than the tolerance along the path or the iterations are spent.
+  // Inside one piece the clearance is exactly the quadratic through the piece's
+  // start, middle and end (t0, tm, t1 with values gs, gm, g1), so the bisection
+  // halves on that quadratic; the surface is read again only to confirm the
+  // result is clear (rounding), else the bisection reruns on the surface itself.
+  float q0 = 0, qm = 0, q1 = 0, qa = 0, qw = 1;  // the piece's quadratic
+  auto model = [&](float t) {
+    const float u = (t - qa) * qw;  // 0 at t0, 1 at t1
+    return 2 * (u - 0.5f) * (u - 1) * q0 - 4 * u * (u - 1) * qm + 2 * u * (u - 0.5f) * q1;
+  };
   auto bisect = [&](float lo, float hi) {
+    const float lo0 = lo, hi0 = hi;
+    for (int it = 0; it < iterations && (hi - lo) * len > tolerance; ++it) {
+      const float mid = 0.5f * (lo + hi);
+      if (model(mid) < 0) hi = mid;
+      else lo = mid;
+    }
+    if (lo == lo0 || clearance(a + lo * d, r) >= 0) return lo;  // lo0 is known clear
+    lo = lo0;
+    hi = hi0;
     for (int it = 0; it < iterations && (hi - lo) * len > tolerance; ++it) {
       const float mid = 0.5f * (lo + hi);
       if (clearance(a + mid * d, r) < 0) hi = mid;
@@ -150,8 +168,13 @@ float Heightfield::first_contact(Vec3 a, Vec3 b, float r, int iterations, float 
     if (ty <= t1) ty = line_t(a.y, d.y, y0_, dy_, ky += sy);
     if (t1 <= t0) continue;
     const float tm = 0.5f * (t0 + t1), gm = clearance(a + tm * d, r);
-    if (gm < 0) return bisect(t0, tm);
     const float g1 = clearance(a + t1 * d, r);
+    q0 = gs;
+    qm = gm;
+    q1 = g1;
+    qa = t0;
+    qw = 1.0f / (t1 - t0);
+    if (gm < 0) return bisect(t0, tm);
     float t_clear = tm;
     const float curv = gs - 2 * gm + g1;  // > 0: the clearance is convex on the piece
     if (curv > 0) {
