@@ -52,6 +52,7 @@ struct Counters {
   uint64_t terrain_skipped = 0;  ///< tests skipped for frozen particles
   uint64_t cfl_warnings = 0;   ///< steps that broke the CFL condition
   uint64_t rejected_steps = 0; ///< rk32 steps rejected for their error
+  uint64_t list_rebuilds = 0;  ///< neighbour lists rebuilt within a step (a particle outran its skin)
 };
 
 /// Per-spring emission state.

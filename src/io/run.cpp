@@ -142,6 +142,7 @@ std::string summary_json(const RunSummary& s) {
   j["terrain_tests"] = {{"run", s.counters.terrain_tests}, {"skipped_frozen", s.counters.terrain_skipped}};
   j["cfl_warning_steps"] = s.counters.cfl_warnings;
   j["rejected_steps"] = s.counters.rejected_steps;
+  j["neighbor_list_rebuilds"] = s.counters.list_rebuilds;
   j["kinetic_energy_j"] = s.diag.kinetic_energy;
   return j.dump(2);
 }

@@ -95,6 +95,7 @@ void ensure_list(const Model& m, State& s, Workspace& w, const float* x, const f
     }
   }
   if (stale == 0) return;
+  ++s.counters.list_rebuilds;
   StageTimer t(s, Stage::neighbors);
   build_list(m, w, x, y, z, n);
 }
@@ -354,8 +355,10 @@ void step(const Model& m, State& s, Workspace& w) {
     // Each particle's skin covers its own motion over the step (1.2 dt |v|), so
     // the list stays valid at the midpoint and, unless the step accelerates it a
     // lot (then ensure_list rebuilds), at the end for the particle collisions.
+    // The floor of h/100 covers what a particle at rest gains in one step (a
+    // floor of h/1000 made the canyon rebuild its list in every second step).
     w.skin.resize(n);
-    const float floor_skin = 1e-3f * m.sph.h;
+    const float floor_skin = 1e-2f * m.sph.h;
     const float dt_skin = adaptive ? static_cast<float>(m.integrator.dt_max) : dt_f;
 #pragma omp parallel for schedule(static)
     for (size_t k = 0; k < n; ++k) {
