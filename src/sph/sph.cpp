@@ -41,7 +41,7 @@ void compute_accelerations(const SphSettings& s, KinematicView kin, const float*
   pvol.resize(n);
   float* vo = vol.data();
   float* pv = pvol.data();
-#pragma omp parallel for schedule(static)
+#pragma omp parallel for schedule(static, 128)
   for (size_t j = 0; j < n; ++j) {
     vo[j] = mass[j] / density[j];
     pv[j] = 0.5f * vo[j] * pressure[j];
