@@ -24,7 +24,7 @@ size_t collide_particles(const CollisionSettings& s, Particles& p, const Neighbo
   const float* pvz = p.vz.data();
   const float* rad = p.radius.data();
   const float* mass = p.mass.data();
-#pragma omp parallel for schedule(static, 128) reduction(+ : contacts)
+#pragma omp parallel for schedule(static, loop_chunk(n)) reduction(+ : contacts)
   for (size_t i = 0; i < n; ++i) {
     const float xi = px[i], yi = py[i], zi = pz[i], ri = rad[i], mi = mass[i];
     const float vxi = pvx[i], vyi = pvy[i], vzi = pvz[i];
@@ -55,7 +55,7 @@ size_t collide_particles(const CollisionSettings& s, Particles& p, const Neighbo
     // the gentle contacts of a resting stack do not.
     if (hits && ax * ax + ay * ay + az * az > wake2) p.flags[i] |= kHit;
   }
-#pragma omp parallel for schedule(static, 128)
+#pragma omp parallel for schedule(static, loop_chunk(n))
   for (size_t i = 0; i < n; ++i) {
     p.vx[i] += dvx[i];
     p.vy[i] += dvy[i];
@@ -132,7 +132,7 @@ void collide_terrain_all(const Model& m, Particles& p, const float* start_x, con
   const Heightfield& t = m.terrain;
   const float v2 = m.collision.frozen ? m.collision.frozen_speed * m.collision.frozen_speed : 0.0f;
   uint64_t tests = 0, skipped = 0;
-#pragma omp parallel for schedule(static, 128) reduction(+ : tests, skipped)
+#pragma omp parallel for schedule(static, loop_chunk(n)) reduction(+ : tests, skipped)
   for (size_t k = 0; k < n; ++k) {
     const Vec3 a{start_x[k], start_y[k], start_z[k]};
     const float dx = p.x[k] - a.x, dy = p.y[k] - a.y, dz = p.z[k] - a.z;
@@ -167,7 +167,7 @@ void collide_terrain_all(const Model& m, Particles& p, const float* start_x, con
 void classify_frozen(const CollisionSettings& s, Particles& p) {
   const size_t n = p.size();
   const float v2 = s.frozen_speed * s.frozen_speed;
-#pragma omp parallel for schedule(static, 128)
+#pragma omp parallel for schedule(static, loop_chunk(n))
   for (size_t k = 0; k < n; ++k) {
     const float sp2 = p.vx[k] * p.vx[k] + p.vy[k] * p.vy[k] + p.vz[k] * p.vz[k];
     const bool frozen = s.frozen && sp2 < v2 && !(p.flags[k] & kHit) && p.budget[k] > 0.0f;

@@ -61,7 +61,7 @@ void emit(const Model& m, State& s, double span) {
 float max_speed(const Particles& p) {
   float v2 = 0;
   const size_t n = p.size();
-#pragma omp parallel for reduction(max : v2) schedule(static, 128)
+#pragma omp parallel for reduction(max : v2) schedule(static, loop_chunk(n))
   for (size_t k = 0; k < n; ++k)
     v2 = std::max(v2, p.vx[k] * p.vx[k] + p.vy[k] * p.vy[k] + p.vz[k] * p.vz[k]);
   return std::sqrt(v2);
@@ -85,7 +85,7 @@ void ensure_list(const Model& m, State& s, Workspace& w, const float* x, const f
   const float* by = w.by.data();
   const float* bz = w.bz.data();
   float* skin = w.skin.data();
-#pragma omp parallel for reduction(+ : stale) schedule(static, 128)
+#pragma omp parallel for reduction(+ : stale) schedule(static, loop_chunk(n))
   for (size_t k = 0; k < n; ++k) {
     const float dx = x[k] - bx[k], dy = y[k] - by[k], dz = z[k] - bz[k];
     const float d2 = dx * dx + dy * dy + dz * dz;
@@ -120,7 +120,7 @@ KinematicView view_of(const Particles& p) {
 void save_start(const Particles& p, Workspace& w) {
   const size_t n = p.size();
   for (auto* v : {&w.x0, &w.y0, &w.z0}) v->resize(n);
-#pragma omp parallel for schedule(static, 128)
+#pragma omp parallel for schedule(static, loop_chunk(n))
   for (size_t k = 0; k < n; ++k) {
     w.x0[k] = p.x[k];
     w.y0[k] = p.y[k];
@@ -133,7 +133,7 @@ void integrate_euler(const Model& m, State& s, Workspace& w, float dt) {
   const size_t n = p.size();
   evaluate(m, s, w, view_of(p), n);
   StageTimer t(s, Stage::integrate);
-#pragma omp parallel for schedule(static, 128)
+#pragma omp parallel for schedule(static, loop_chunk(n))
   for (size_t k = 0; k < n; ++k) {
     p.vx[k] += dt * w.ax[k];
     p.vy[k] += dt * w.ay[k];
@@ -153,7 +153,7 @@ void integrate_rk2(const Model& m, State& s, Workspace& w, float dt) {
   {
     StageTimer t(s, Stage::integrate);
     for (auto* v : {&w.xs, &w.ys, &w.zs, &w.vxs, &w.vys, &w.vzs}) v->resize(n);
-#pragma omp parallel for schedule(static, 128)
+#pragma omp parallel for schedule(static, loop_chunk(n))
     for (size_t k = 0; k < n; ++k) {
       w.xs[k] = p.x[k] + h * p.vx[k];
       w.ys[k] = p.y[k] + h * p.vy[k];
@@ -166,7 +166,7 @@ void integrate_rk2(const Model& m, State& s, Workspace& w, float dt) {
   evaluate(m, s, w, {w.xs.data(), w.ys.data(), w.zs.data(), w.vxs.data(), w.vys.data(), w.vzs.data()},
            n);
   StageTimer t(s, Stage::integrate);
-#pragma omp parallel for schedule(static, 128)
+#pragma omp parallel for schedule(static, loop_chunk(n))
   for (size_t k = 0; k < n; ++k) {
     p.x[k] += dt * w.vxs[k];
     p.y[k] += dt * w.vys[k];
@@ -204,7 +204,7 @@ double integrate_rk32(const Model& m, State& s, Workspace& w) {
     for (int c = 0; c < 6; ++c) {
       float* o = out[c]->data();
       const float* b = base[c]->data();
-#pragma omp parallel for schedule(static, 128)
+#pragma omp parallel for schedule(static, loop_chunk(n))
       for (size_t k = 0; k < n; ++k) {
         double acc = 0;
         for (const auto& [coef, kk] : terms) acc += coef * kk[c][k];
@@ -228,7 +228,7 @@ double integrate_rk32(const Model& m, State& s, Workspace& w) {
       StageTimer t(s, Stage::integrate);
       const double e1 = 2.0 / 9 - 7.0 / 24, e2 = 1.0 / 3 - 1.0 / 4, e3 = 4.0 / 9 - 1.0 / 3,
                    e4 = -1.0 / 8;
-#pragma omp parallel for reduction(max : err) schedule(static, 128)
+#pragma omp parallel for reduction(max : err) schedule(static, loop_chunk(n))
       for (size_t k = 0; k < n; ++k) {
         double q = 0;
         for (int c = 0; c < 3; ++c) {
@@ -264,7 +264,7 @@ void remove_particles(const Model& m, State& s, Workspace& w) {
   w.keep.resize(n);
   uint8_t* why = w.keep.data();
   const float floor_z = m.terrain.hole_height() + 1.0f;
-#pragma omp parallel for schedule(static, 128)
+#pragma omp parallel for schedule(static, loop_chunk(n))
   for (size_t k = 0; k < n; ++k) {
     const float x = p.x[k], y = p.y[k], z = p.z[k];
     const bool finite = std::isfinite(x) && std::isfinite(y) && std::isfinite(z) &&
@@ -360,7 +360,7 @@ void step(const Model& m, State& s, Workspace& w) {
     w.skin.resize(n);
     const float floor_skin = 1e-2f * m.sph.h;
     const float dt_skin = adaptive ? static_cast<float>(m.integrator.dt_max) : dt_f;
-#pragma omp parallel for schedule(static, 128)
+#pragma omp parallel for schedule(static, loop_chunk(n))
     for (size_t k = 0; k < n; ++k) {
       const float v = std::sqrt(p.vx[k] * p.vx[k] + p.vy[k] * p.vy[k] + p.vz[k] * p.vz[k]);
       w.skin[k] = 1.2f * dt_skin * v + floor_skin;

@@ -11,7 +11,7 @@ void compute_density(const SphSettings& s, KinematicView kin, const float* mass,
   const Kernels w(s.h);
   const float w0 = w.poly6(0.0f);
   const float h2 = w.h2;
-#pragma omp parallel for schedule(static, 128)
+#pragma omp parallel for schedule(static, loop_chunk(n))
   for (size_t i = 0; i < n; ++i) {
     const float xi = kin.x[i], yi = kin.y[i], zi = kin.z[i];
     // Sum of m_j (h^2 - r^2)^3 over the pairs inside the support (branch-free:
@@ -41,13 +41,13 @@ void compute_accelerations(const SphSettings& s, KinematicView kin, const float*
   pvol.resize(n);
   float* vo = vol.data();
   float* pv = pvol.data();
-#pragma omp parallel for schedule(static, 128)
+#pragma omp parallel for schedule(static, loop_chunk(n))
   for (size_t j = 0; j < n; ++j) {
     vo[j] = mass[j] / density[j];
     pv[j] = 0.5f * vo[j] * pressure[j];
   }
   const float h = w.h, h2 = w.h2, spiky_c = w.spiky_c, visc = s.viscosity * w.visc_c;
-#pragma omp parallel for schedule(static, 128)
+#pragma omp parallel for schedule(static, loop_chunk(n))
   for (size_t i = 0; i < n; ++i) {
     const float xi = kin.x[i], yi = kin.y[i], zi = kin.z[i];
     const float vxi = kin.vx[i], vyi = kin.vy[i], vzi = kin.vz[i];
