@@ -82,6 +82,13 @@ class Heightfield {
   double map_y(double world_y) const { return map_origin[1] + world_y / map_scale[1]; }
 
  private:
+  /// The cell under (x, y), clamped to the extent: its lower-left sample and the
+  /// fractions fu, fv across it.
+  struct Cell {
+    const float* r0;
+    float fu, fv;
+  };
+  Cell cell_at(float x, float y) const;
   void finish();
   int nx_ = 0, ny_ = 0;
   double dx_ = 1, dy_ = 1, x0_ = 0, y0_ = 0, inv_dx_ = 1, inv_dy_ = 1;
@@ -93,33 +100,29 @@ class Heightfield {
 };
 
 // Bilinear lookups, inline: the collision tests call them many times per particle.
-inline float Heightfield::height_grad(float x, float y, float& gx, float& gy) const {
-  double u = (x - x0_) * inv_dx_, v = (y - y0_) * inv_dy_;
-  u = std::clamp(u, 0.0, double(nx_ - 1));
-  v = std::clamp(v, 0.0, double(ny_ - 1));
+inline Heightfield::Cell Heightfield::cell_at(float x, float y) const {
+  const double u = std::clamp((x - x0_) * inv_dx_, 0.0, double(nx_ - 1));
+  const double v = std::clamp((y - y0_) * inv_dy_, 0.0, double(ny_ - 1));
   const int i = std::min(static_cast<int>(u), nx_ - 2);
   const int j = std::min(static_cast<int>(v), ny_ - 2);
-  const float fu = static_cast<float>(u - i), fv = static_cast<float>(v - j);
-  const float* r0 = &h_[static_cast<size_t>(j) * nx_ + i];
-  const float* r1 = r0 + nx_;
-  const float h00 = r0[0], h10 = r0[1], h01 = r1[0], h11 = r1[1];
-  const float a = h00 + (h10 - h00) * fu, b = h01 + (h11 - h01) * fu;
-  gx = ((h10 - h00) * (1 - fv) + (h11 - h01) * fv) * static_cast<float>(inv_dx_);
+  return {&h_[static_cast<size_t>(j) * nx_ + i], static_cast<float>(u - i), static_cast<float>(v - j)};
+}
+
+inline float Heightfield::height_grad(float x, float y, float& gx, float& gy) const {
+  const Cell c = cell_at(x, y);
+  const float* r1 = c.r0 + nx_;
+  const float h00 = c.r0[0], h10 = c.r0[1], h01 = r1[0], h11 = r1[1];
+  const float a = h00 + (h10 - h00) * c.fu, b = h01 + (h11 - h01) * c.fu;
+  gx = ((h10 - h00) * (1 - c.fv) + (h11 - h01) * c.fv) * static_cast<float>(inv_dx_);
   gy = (b - a) * static_cast<float>(inv_dy_);
-  return a + (b - a) * fv;
+  return a + (b - a) * c.fv;
 }
 
 inline float Heightfield::height(float x, float y) const {
-  double u = (x - x0_) * inv_dx_, v = (y - y0_) * inv_dy_;
-  u = std::clamp(u, 0.0, double(nx_ - 1));
-  v = std::clamp(v, 0.0, double(ny_ - 1));
-  const int i = std::min(static_cast<int>(u), nx_ - 2);
-  const int j = std::min(static_cast<int>(v), ny_ - 2);
-  const float fu = static_cast<float>(u - i), fv = static_cast<float>(v - j);
-  const float* r0 = &h_[static_cast<size_t>(j) * nx_ + i];
-  const float* r1 = r0 + nx_;
-  const float a = r0[0] + (r0[1] - r0[0]) * fu, b = r1[0] + (r1[1] - r1[0]) * fu;
-  return a + (b - a) * fv;
+  const Cell c = cell_at(x, y);
+  const float* r1 = c.r0 + nx_;
+  const float a = c.r0[0] + (c.r0[1] - c.r0[0]) * c.fu, b = r1[0] + (r1[1] - r1[0]) * c.fu;
+  return a + (b - a) * c.fv;
 }
 
 /// How raster cells without data become terrain.

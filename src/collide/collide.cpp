@@ -73,16 +73,11 @@ bool collide_terrain(const CollisionSettings& s, const Heightfield& terrain, Par
   float remaining = dt;  // time left in this step after the contacts so far (s)
   bool touched = false;
   bool clear_end = false;  // the last path checked ends clear of the surface
-  // exp(-friction dt), computed once per thread for the step length in use.
-  thread_local float drag_key[2] = {-1.0f, -1.0f};
-  thread_local float drag_value = 1.0f;
+  // exp(-friction dt), needed only on contact, at most once per call.
+  float drag = -1.0f;
   auto drag_factor = [&]() {
-    if (drag_key[0] != s.terrain_friction || drag_key[1] != dt) {
-      drag_key[0] = s.terrain_friction;
-      drag_key[1] = dt;
-      drag_value = std::exp(-s.terrain_friction * dt);
-    }
-    return drag_value;
+    if (drag < 0) drag = std::exp(-s.terrain_friction * dt);
+    return drag;
   };
   for (int bounce = 0; bounce < s.max_bounces; ++bounce) {
     const float t = terrain.first_contact(a, b, r, s.bisection_iterations, s.contact_tolerance * r);
@@ -135,12 +130,14 @@ void collide_terrain_all(const Model& m, Particles& p, const float* start_x, con
 #pragma omp parallel for schedule(static, loop_chunk(n)) reduction(+ : tests, skipped)
   for (size_t k = 0; k < n; ++k) {
     const Vec3 a{start_x[k], start_y[k], start_z[k]};
-    const float dx = p.x[k] - a.x, dy = p.y[k] - a.y, dz = p.z[k] - a.z;
-    const float moved = std::sqrt(dx * dx + dy * dy + dz * dz);
-    if (m.collision.frozen && (p.flags[k] & kFrozen) && moved < p.budget[k]) {
-      p.budget[k] -= moved;
-      ++skipped;
-      continue;
+    if (m.collision.frozen && (p.flags[k] & kFrozen)) {
+      const float dx = p.x[k] - a.x, dy = p.y[k] - a.y, dz = p.z[k] - a.z;
+      const float moved = std::sqrt(dx * dx + dy * dy + dz * dz);
+      if (moved < p.budget[k]) {
+        p.budget[k] -= moved;
+        ++skipped;
+        continue;
+      }
     }
     ++tests;
     collide_terrain(m.collision, t, p, k, a, dt);

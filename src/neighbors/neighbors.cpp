@@ -235,6 +235,13 @@ void build_sorted(PointsView pts, float radius, const float* extra, NeighborList
     size_t wide_at = 0;   // next entry of wide_pairs
     size_t wide_row = 0;  // next entry of wide
   };
+  // Key of bin (ix, iy + dy, iz + dz) for row r = 3 (dz + 1) + (dy + 1) of the 3 x 3
+  // rows around `key`: pack(iz + dz, iy + dy, ix). No field borrows, since every
+  // index is >= 1 and below the field's top, so ix -/+ 1 is base -/+ 1.
+  auto row_base = [](uint64_t key, int r) {
+    const int dz = r / 3 - 1, dy = r % 3 - 1;
+    return key + (uint64_t(int64_t(dz)) << (2 * kAxisBits)) + (uint64_t(int64_t(dy)) << kAxisBits);
+  };
   const auto* wp = s.wide_pairs.data();
   const size_t nwp = s.wide_pairs.size();
   assemble(n, s.order, s, out, [&](size_t k, std::vector<uint32_t>& row, bool first) {
@@ -243,12 +250,8 @@ void build_sorted(PointsView pts, float radius, const float* extra, NeighborList
     if (first) {
       rg.valid = false;
       // Cursors start at the first bin not below each range, by binary search.
-      for (int r = 0; r < 9; ++r) {
-        const int dz = r / 3 - 1, dy = r % 3 - 1;
-        const uint64_t lo = key + (uint64_t(int64_t(dz)) << (2 * kAxisBits)) +
-                            (uint64_t(int64_t(dy)) << kAxisBits) - 1;
-        rg.cursor[r] = static_cast<size_t>(std::lower_bound(ck, ck + ncell, lo) - ck);
-      }
+      for (int r = 0; r < 9; ++r)
+        rg.cursor[r] = static_cast<size_t>(std::lower_bound(ck, ck + ncell, row_base(key, r) - 1) - ck);
       rg.wide_at = static_cast<size_t>(
           std::lower_bound(wp, wp + nwp, std::pair<uint32_t, uint32_t>(static_cast<uint32_t>(k), 0)) - wp);
       rg.wide_row = static_cast<size_t>(
@@ -264,11 +267,7 @@ void build_sorted(PointsView pts, float radius, const float* extra, NeighborList
       rg.valid = true;
       rg.count = 0;
       for (int r = 0; r < 9; ++r) {
-        const int dz = r / 3 - 1, dy = r % 3 - 1;
-        // pack(iz + dz, iy + dy, ix -/+ 1): no field borrows, since every index is >= 1
-        // and below the field's top.
-        const uint64_t base = key + (uint64_t(int64_t(dz)) << (2 * kAxisBits)) +
-                              (uint64_t(int64_t(dy)) << kAxisBits);
+        const uint64_t base = row_base(key, r);
         const uint64_t lo = base - 1, hi = base + 1;
         size_t c = rg.cursor[r];
         while (c < ncell && ck[c] < lo) ++c;

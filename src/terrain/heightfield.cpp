@@ -127,22 +127,18 @@ float Heightfield::first_contact(Vec3 a, Vec3 b, float r, int iterations, float 
     const float u = (t - qa) * qw;  // 0 at t0, 1 at t1
     return 2 * (u - 0.5f) * (u - 1) * q0 - 4 * u * (u - 1) * qm + 2 * u * (u - 0.5f) * q1;
   };
-  auto bisect = [&](float lo, float hi) {
-    const float lo0 = lo, hi0 = hi;
+  auto halve = [&](float lo, float hi, auto&& g) {
     for (int it = 0; it < iterations && (hi - lo) * len > tolerance; ++it) {
       const float mid = 0.5f * (lo + hi);
-      if (model(mid) < 0) hi = mid;
-      else lo = mid;
-    }
-    if (lo == lo0 || clearance(a + lo * d, r) >= 0) return lo;  // lo0 is known clear
-    lo = lo0;
-    hi = hi0;
-    for (int it = 0; it < iterations && (hi - lo) * len > tolerance; ++it) {
-      const float mid = 0.5f * (lo + hi);
-      if (clearance(a + mid * d, r) < 0) hi = mid;
-      else lo = mid;
+      (g(mid) < 0 ? hi : lo) = mid;
     }
     return lo;
+  };
+  auto surface = [&](float t) { return clearance(a + t * d, r); };
+  auto bisect = [&](float lo0, float hi0) {
+    const float lo = halve(lo0, hi0, model);
+    if (lo == lo0 || surface(lo) >= 0) return lo;  // lo0 is known clear
+    return halve(lo0, hi0, surface);
   };
   // Walk the pieces of the path between grid-line crossings. Inside a cell the
   // bilinear height along a straight line is a quadratic in t, so the clearance on
@@ -167,8 +163,8 @@ float Heightfield::first_contact(Vec3 a, Vec3 b, float r, int iterations, float 
     if (tx <= t1) tx = line_t(a.x, d.x, x0_, dx_, kx += sx);
     if (ty <= t1) ty = line_t(a.y, d.y, y0_, dy_, ky += sy);
     if (t1 <= t0) continue;
-    const float tm = 0.5f * (t0 + t1), gm = clearance(a + tm * d, r);
-    const float g1 = clearance(a + t1 * d, r);
+    const float tm = 0.5f * (t0 + t1), gm = surface(tm);
+    const float g1 = surface(t1);
     q0 = gs;
     qm = gm;
     q1 = g1;
@@ -180,7 +176,7 @@ float Heightfield::first_contact(Vec3 a, Vec3 b, float r, int iterations, float 
     if (curv > 0) {
       const float tv = tm - 0.25f * (t1 - t0) * (g1 - gs) / curv;
       if (tv > t0 && tv < t1) {
-        if (clearance(a + tv * d, r) < 0) return bisect(tv < tm ? t0 : tm, tv);
+        if (surface(tv) < 0) return bisect(tv < tm ? t0 : tm, tv);
         if (tv > tm) t_clear = tv;
       }
     }

@@ -11,6 +11,7 @@
 #include <utility>
 #include <vector>
 
+#include "test_support.h"
 #include "rivulet/collide.h"
 #include "rivulet/core.h"
 #include "rivulet/model.h"
@@ -24,10 +25,8 @@ namespace {
 
 // Runs the parallel loops on one thread for the scope: the small problems here
 // would spend their time in thread barriers on a loaded machine.
-struct OneThread {
-  int prev = thread_count();
-  OneThread() { set_thread_count(1); }
-  ~OneThread() { set_thread_count(prev); }
+struct OneThread : test::ThreadScope {
+  OneThread() : test::ThreadScope(1) {}
 };
 
 // A neighbour list with both (i, j) and (j, i) for every given pair; rows hold

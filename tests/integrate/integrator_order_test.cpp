@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "test_support.h"
 #include "rivulet/core.h"
 #include "rivulet/model.h"
 #include "rivulet/sim.h"
@@ -25,10 +26,8 @@ const Vec3 kV0{-5.0f, 2.0f, 12.0f};
 
 // Runs the parallel loops on one thread for the scope: one particle would spend
 // its time in thread barriers on a loaded machine.
-struct OneThread {
-  int prev = thread_count();
-  OneThread() { set_thread_count(1); }
-  ~OneThread() { set_thread_count(prev); }
+struct OneThread : test::ThreadScope {
+  OneThread() : test::ThreadScope(1) {}
 };
 
 // Flat terrain 1 km below the particle, 4 km across: no contact, never leaves.

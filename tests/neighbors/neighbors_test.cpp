@@ -14,21 +14,14 @@
 
 #include "rivulet/core.h"
 #include "rivulet/neighbors.h"
+#include "test_support.h"
 
 using namespace rivulet;
 
 namespace {
 
-struct Cloud {
-  std::vector<float> x, y, z;
-  void add(double px, double py, double pz) {
-    x.push_back(static_cast<float>(px));
-    y.push_back(static_cast<float>(py));
-    z.push_back(static_cast<float>(pz));
-  }
-  size_t size() const { return x.size(); }
-  PointsView view() const { return {x.data(), y.data(), z.data(), x.size()}; }
-};
+using test::Cloud;
+using test::sorted_rows;
 
 // Standard normal deviate (Box-Muller) from the project's generator.
 double gauss(Rng& rng) {
@@ -72,16 +65,6 @@ Cloud river_sheet(uint64_t seed, size_t n, double jitter = 1e-3) {
     c.add(px, py, pz + jitter * rng.uniform(-1, 1));
   }
   return c;
-}
-
-// Rows as sorted vectors.
-std::vector<std::vector<uint32_t>> sorted_rows(const NeighborList& l) {
-  std::vector<std::vector<uint32_t>> rows(l.rows());
-  for (size_t i = 0; i < l.rows(); ++i) {
-    rows[i].assign(l.index.begin() + l.start[i], l.index.begin() + l.start[i + 1]);
-    std::sort(rows[i].begin(), rows[i].end());
-  }
-  return rows;
 }
 
 // Structure of a list: n rows, monotone offsets, indices in range, no self, each once.
@@ -141,11 +124,6 @@ void check_against_own_oracle(const NeighborList& l, const Cloud& c, float radiu
   EXPECT_GT(compared + 1, n * (n - (n > 0 ? 1 : 0)) * 9 / 10) << what << ": too few compared";
 }
 
-// Restores the thread count on scope exit.
-struct ThreadGuard {
-  int saved = thread_count();
-  ~ThreadGuard() { set_thread_count(saved); }
-};
 
 struct Stats {
   size_t pairs = 0;      // directed entries
@@ -157,7 +135,7 @@ struct Stats {
 // methods and identical arrays between thread counts. Returns statistics of the list.
 Stats compare_methods(const Cloud& c, float radius, const float* extra, const std::string& what,
                       NeighborScratch* shared_scratch = nullptr, bool own_oracle = false) {
-  ThreadGuard guard;
+  test::ThreadScope guard;
   NeighborList ref_brute, ref_sorted;
   for (int threads : {1, 2}) {
     set_thread_count(threads);

@@ -13,21 +13,13 @@
 
 #include "rivulet/core.h"
 #include "rivulet/neighbors.h"
+#include "test_support.h"
 
 using namespace rivulet;
 
 namespace {
 
-struct Cloud {
-  std::vector<float> x, y, z;
-  void add(double px, double py, double pz) {
-    x.push_back(static_cast<float>(px));
-    y.push_back(static_cast<float>(py));
-    z.push_back(static_cast<float>(pz));
-  }
-  size_t size() const { return x.size(); }
-  PointsView view() const { return {x.data(), y.data(), z.data(), x.size()}; }
-};
+using test::Cloud;
 
 Cloud box(uint64_t seed, size_t n, double edge) {
   Rng rng(seed);

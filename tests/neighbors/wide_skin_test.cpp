@@ -9,6 +9,7 @@
 
 #include "rivulet/core.h"
 #include "rivulet/neighbors.h"
+#include "test_support.h"
 
 namespace {
 
@@ -17,50 +18,36 @@ using rivulet::NeighborMethod;
 using rivulet::NeighborScratch;
 using rivulet::PointsView;
 
-struct Cloud {
-  std::vector<float> x, y, z, extra;
-  PointsView view() const { return {x.data(), y.data(), z.data(), x.size()}; }
+// Points with a per-particle skin.
+struct SkinCloud : rivulet::test::Cloud {
+  std::vector<float> extra;
 };
 
 // A river-like sheet with skins: most particles small, `wide_share` of them with a
 // skin up to `wide_skin` (m).
-Cloud sheet(size_t n, double wide_share, float wide_skin, unsigned seed) {
+SkinCloud sheet(size_t n, double wide_share, float wide_skin, unsigned seed) {
   std::mt19937 g(seed);
   std::uniform_real_distribution<float> u(0, 1);
-  Cloud c;
+  SkinCloud c;
   const float side = std::sqrt(static_cast<float>(n) / 3.0f) * 0.5f;  // ~3 layers at spacing 0.5
   for (size_t i = 0; i < n; ++i) {
     const float x = side * u(g), y = side * u(g);
-    c.x.push_back(x);
-    c.y.push_back(y);
-    c.z.push_back(0.1f * x + 0.3f * std::sin(y) + 1.5f * u(g));
+    c.add(x, y, 0.1f * x + 0.3f * std::sin(y) + 1.5f * u(g));
     c.extra.push_back(u(g) < wide_share ? wide_skin * u(g) : 0.02f * u(g));
   }
   return c;
 }
 
-std::vector<std::vector<uint32_t>> rows_of(const NeighborList& nl) {
-  std::vector<std::vector<uint32_t>> r(nl.rows());
-  for (size_t i = 0; i < nl.rows(); ++i) {
-    r[i].assign(nl.index.begin() + nl.start[i], nl.index.begin() + nl.start[i + 1]);
-    std::sort(r[i].begin(), r[i].end());
-  }
-  return r;
-}
-
-class ThreadGuard {
- public:
-  ~ThreadGuard() { rivulet::set_thread_count(0); }
-};
+using rivulet::test::sorted_rows;
 
 TEST(NeighborWideSkin, FewFastParticlesMatchBruteAtOneAndTwoThreads) {
-  ThreadGuard guard;
+  rivulet::test::ThreadScope guard;
   struct Case {
     double share;
     float skin;
   };
   for (const Case cs : {Case{0.004, 0.8f}, Case{0.008, 0.4f}, Case{0.002, 3.0f}, Case{0.3, 0.5f}}) {
-    const Cloud c = sheet(6000, cs.share, cs.skin, 11);
+    const SkinCloud c = sheet(6000, cs.share, cs.skin, 11);
     const float radius = 0.9f;
     NeighborList brute, sorted1, sorted2;
     NeighborScratch s0, s1, s2;
@@ -75,8 +62,8 @@ TEST(NeighborWideSkin, FewFastParticlesMatchBruteAtOneAndTwoThreads) {
     if (cs.share < 0.1) {
       EXPECT_GT(s1.wide.size(), 0u);
     }
-    const auto want = rows_of(brute);
-    EXPECT_EQ(rows_of(sorted1), want);
+    const auto want = sorted_rows(brute);
+    EXPECT_EQ(sorted_rows(sorted1), want);
     EXPECT_EQ(sorted1.start, sorted2.start);
     EXPECT_EQ(sorted1.index, sorted2.index);
     size_t total = 0;
@@ -88,8 +75,8 @@ TEST(NeighborWideSkin, FewFastParticlesMatchBruteAtOneAndTwoThreads) {
 // Reusing the scratch between a build with wide particles and one without must
 // not leak rows from the earlier build.
 TEST(NeighborWideSkin, ScratchReuseAcrossWideAndNarrowBuilds) {
-  const Cloud a = sheet(3000, 0.004, 1.0f, 3);
-  Cloud b = sheet(3000, 0.0, 0.0f, 4);
+  const SkinCloud a = sheet(3000, 0.004, 1.0f, 3);
+  SkinCloud b = sheet(3000, 0.0, 0.0f, 4);
   NeighborScratch s;
   NeighborList out, brute;
   NeighborScratch sb;
@@ -98,10 +85,10 @@ TEST(NeighborWideSkin, ScratchReuseAcrossWideAndNarrowBuilds) {
   rivulet::build_neighbors(NeighborMethod::sorted, b.view(), 0.8f, out, s, b.extra.data());
   EXPECT_EQ(s.wide.size(), 0u);
   rivulet::build_neighbors(NeighborMethod::brute, b.view(), 0.8f, brute, sb, b.extra.data());
-  EXPECT_EQ(rows_of(out), rows_of(brute));
+  EXPECT_EQ(sorted_rows(out), sorted_rows(brute));
   rivulet::build_neighbors(NeighborMethod::sorted, a.view(), 0.8f, out, s, a.extra.data());
   rivulet::build_neighbors(NeighborMethod::brute, a.view(), 0.8f, brute, sb, a.extra.data());
-  EXPECT_EQ(rows_of(out), rows_of(brute));
+  EXPECT_EQ(sorted_rows(out), sorted_rows(brute));
 }
 
 }  // namespace

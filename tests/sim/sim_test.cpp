@@ -9,6 +9,7 @@
 #include "rivulet/core.h"
 #include "rivulet/scene.h"
 #include "rivulet/sim.h"
+#include "test_support.h"
 
 namespace {
 
@@ -98,10 +99,6 @@ State run_steps(const Model& m, int steps) {
   return s;
 }
 
-class ThreadGuard {
- public:
-  ~ThreadGuard() { rivulet::set_thread_count(0); }
-};
 
 TEST(SimInvariant, EmittedEqualsAliveAbsorbedLeftEveryStep) {
   const Model m = model_from(kRunoff);
@@ -136,7 +133,7 @@ TEST(SimDeterminism, SameSeedSameResultOtherSeedDiffers) {
 }
 
 TEST(SimDeterminism, OneAndTwoThreadsBitIdentical) {
-  ThreadGuard guard;
+  rivulet::test::ThreadScope guard;
   for (const char* scene : {"cascade", "runoff"}) {
     const Model m = std::string(scene) == "cascade"
                         ? rivulet::load_model("cascade", {"springs[0].rate=800"})
