@@ -36,6 +36,16 @@ endif()
 if(CMAKE_BUILD_TYPE STREQUAL "Release")
   add_compile_options(-O3)
 endif()
+# Code for the CPU that builds it (AVX2/AVX-512 where present): the SPH sums gain
+# about a third. Turn off for a binary that must run on other x86-64 machines.
+option(RIVULET_NATIVE "Compile for the building machine's CPU (-march=native)" ON)
+if(RIVULET_NATIVE)
+  include(CheckCXXCompilerFlag)
+  check_cxx_compiler_flag(-march=native RIVULET_HAS_MARCH_NATIVE)
+  if(RIVULET_HAS_MARCH_NATIVE)
+    add_compile_options(-march=native)
+  endif()
+endif()
 
 # The built-in scenes are compiled into the binary so that `rivulet run NAME` works from anywhere.
 file(GLOB RIVULET_SCENE_FILES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/scenes/*.toml)
