@@ -19,6 +19,57 @@ struct NeighborList {
   size_t rows() const { return start.empty() ? 0 : start.size() - 1; }
 };
 
+/// Positions as three arrays of n floats (m).
+struct PointsView {
+  const float* x;
+  const float* y;
+  const float* z;
+  size_t n;
+};
+
+/// The octree of Vemuri et al. (1998) as the paper used it for its Figure 3: the root
+/// cube is halved down to leaves whose edge is at least the cut-off, references to the
+/// points are kept at the leaves only, and update() moves the references of the points
+/// that changed leaf. Nodes exist only where points have been (a full tree over a
+/// river's bounding cube would hold mostly empty leaves).
+class Octree {
+ public:
+  /// Builds the tree for `pts` with leaves of edge >= `leaf_edge`.
+  void rebuild(const PointsView& pts, float leaf_edge);
+  /// Moves the references of points that left their leaf (same n as the last build).
+  /// Returns false, changing nothing, when a point left the root cube or n changed:
+  /// then rebuild.
+  bool update(const PointsView& pts);
+  /// Appends to `row` every point j != i with |x_i - x_j| < cut (cut <= leaf edge),
+  /// by descending from the root into the nodes whose cube meets the query box.
+  void query(const PointsView& pts, uint32_t i, float cut, std::vector<uint32_t>& row) const;
+  /// Appends every j != i with |x_i - x_j| < radius + extra_i + extra_j (extra may be null).
+  void query(const PointsView& pts, uint32_t i, float radius, const float* extra, float emax,
+             std::vector<uint32_t>& row) const;
+  float leaf_edge() const { return leaf_; }
+  size_t points() const { return leaf_of_.size(); }
+  size_t nodes() const { return nodes_.size(); }
+  size_t leaves() const { return leaf_items_.size(); }
+  int depth() const { return depth_; }
+  size_t bytes() const;  ///< memory held (capacity)
+
+ private:
+  struct Node {
+    int32_t child[8];  ///< -1: none
+    int32_t leaf;      ///< at the leaf level: index into leaf_items_, else -1
+  };
+  int32_t leaf_for(uint32_t cx, uint32_t cy, uint32_t cz);  // creates nodes on the way
+  bool cell_of(const PointsView& pts, size_t i, uint32_t c[3]) const;
+  double ox_ = 0, oy_ = 0, oz_ = 0;  // root cube corner (m)
+  float leaf_ = 1;
+  int depth_ = 0;                    // levels below the root
+  uint32_t cells_ = 1;               // leaves per axis: 2^depth
+  std::vector<Node> nodes_;
+  std::vector<std::vector<uint32_t>> leaf_items_;  // point references per leaf
+  std::vector<uint32_t> leaf_of_, slot_of_;         // per point: its leaf and place there
+  std::vector<uint64_t> cell_key_;                   // per point: packed leaf cell, to spot moves
+};
+
 /// Scratch reused between builds (no allocation after warm-up).
 struct NeighborScratch {
   std::vector<uint64_t> keys, keys_tmp;
@@ -31,15 +82,12 @@ struct NeighborScratch {
   std::vector<uint32_t> wide;                        ///< visit positions searched wide
   std::vector<std::vector<uint32_t>> wide_rows;      ///< their rows
   std::vector<std::pair<uint32_t, uint32_t>> wide_pairs;  ///< (narrow visit position, wide index)
+  Octree octree;                                     ///< kept between builds and updated
+  std::vector<uint64_t> hash_key;                    ///< hashgrid: open-addressing table keys
+  std::vector<uint32_t> hash_cell;                   ///< hashgrid: the cell each slot holds
+  std::vector<std::pair<uint32_t, uint32_t>> pairs;  ///< staggered: the pairs found
 };
 
-/// Positions as three arrays of n floats (m).
-struct PointsView {
-  const float* x;
-  const float* y;
-  const float* z;
-  size_t n;
-};
 
 /// Builds the neighbour list of all points within `radius` with the chosen method.
 /// With `extra` (n floats, m), the pair (i, j) is listed when closer than
@@ -57,6 +105,12 @@ void spatial_order(PointsView pts, float cell, std::vector<uint32_t>& perm,
 /// that vary. keys and values have equal length; tmp arrays are scratch.
 void radix_sort(std::vector<uint64_t>& keys, std::vector<uint32_t>& values,
                 std::vector<uint64_t>& keys_tmp, std::vector<uint32_t>& values_tmp);
+
+/// What a method's list holds compared with the exact one.
+struct NeighborRecall {
+  size_t exact_pairs = 0, found_pairs = 0;
+  double recall() const { return exact_pairs ? double(found_pairs) / exact_pairs : 1.0; }
+};
 
 /// Result of the paper's staggered-list search, for study.
 struct StaggeredResult {

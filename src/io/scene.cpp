@@ -362,9 +362,8 @@ SceneSettings parse_scene(const std::string& text, const std::string& source,
     r.number("dt_max", s.integrator.dt_max);
     r.number("cfl", s.integrator.cfl);
     if (r.string("neighbors", v)) {
-      if (v == "sorted") s.neighbors = NeighborMethod::sorted;
-      else if (v == "brute") s.neighbors = NeighborMethod::brute;
-      else r.fail(*root["sim"]["neighbors"].node(), "neighbors", "expected \"sorted\" or \"brute\"");
+      if (!parse_neighbor_method(v, s.neighbors))
+        r.fail(*root["sim"]["neighbors"].node(), "neighbors", std::string("expected one of ") + neighbor_method_names());
     }
     r.finish("duration, dt, seed, threads, integrator, tolerance, dt_min, dt_max, cfl, neighbors");
   }

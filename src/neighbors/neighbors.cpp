@@ -1,11 +1,13 @@
 #include "rivulet/neighbors.h"
 
+#include "neighbors/assemble.h"
+#include "neighbors/hashgrid.h"
+
 #include <omp.h>
 
 #include <algorithm>
 #include <cmath>
 #include <limits>
-#include <unordered_set>
 
 namespace rivulet {
 
@@ -59,49 +61,6 @@ void sort_by_bin(PointsView pts, float cell, NeighborScratch& s) {
   radix_sort(s.keys, s.order, s.keys_tmp, s.order_tmp);
 }
 
-// Assembles a NeighborList from rows produced in "visit order": visit position k
-// belongs to particle order[k]. emit(k, row, first) appends the neighbours of that
-// particle; first is true at the start of each block of visit positions.
-// The visit positions are cut into many more blocks than threads, taken by the
-// threads as they come free (rows differ a lot in cost between a dense lake and
-// a thin stream). A row depends only on its particle, so the list is identical
-// for any blocking and any thread count.
-template <typename Emit>
-void assemble(size_t n, const std::vector<uint32_t>& order, NeighborScratch& s, NeighborList& out,
-              Emit emit) {
-  const int threads = omp_get_max_threads();
-  const size_t blocks = threads == 1 ? 1 : std::clamp<size_t>(n / 256, 1, 16 * static_cast<size_t>(threads));
-  s.thread_rows.resize(blocks);
-  s.counts.assign(n, 0);
-  std::vector<size_t> block(blocks + 1);
-  for (size_t b = 0; b <= blocks; ++b) block[b] = n * b / blocks;
-#pragma omp parallel for schedule(dynamic, 1) num_threads(threads)
-  for (size_t b = 0; b < blocks; ++b) {
-    auto& rows = s.thread_rows[b];
-    rows.clear();
-    for (size_t k = block[b]; k < block[b + 1]; ++k) {
-      const size_t before = rows.size();
-      emit(k, rows, k == block[b]);
-      s.counts[order[k]] = static_cast<uint32_t>(rows.size() - before);
-    }
-  }
-  out.start.resize(n + 1);
-  out.start[0] = 0;
-  for (size_t i = 0; i < n; ++i) out.start[i + 1] = out.start[i] + s.counts[i];
-  out.index.resize(out.start[n]);
-#pragma omp parallel for schedule(static) num_threads(threads)
-  for (size_t b = 0; b < blocks; ++b) {
-    const auto& rows = s.thread_rows[b];
-    size_t at = 0;
-    for (size_t k = block[b]; k < block[b + 1]; ++k) {
-      const uint32_t i = order[k];
-      const uint32_t c = s.counts[i];
-      std::copy_n(rows.begin() + at, c, out.index.begin() + out.start[i]);
-      at += c;
-    }
-  }
-}
-
 // Pair cut-off: radius + extra_i + extra_j (extra may be null: 0).
 inline float cutoff2(float radius, const float* extra, size_t i, size_t j) {
   const float c = extra ? radius + (extra[i] + extra[j]) : radius;
@@ -112,7 +71,7 @@ void build_brute(PointsView pts, float radius, const float* extra, NeighborList&
                  NeighborScratch& s) {
   s.order.resize(pts.n);
   for (size_t i = 0; i < pts.n; ++i) s.order[i] = static_cast<uint32_t>(i);
-  assemble(pts.n, s.order, s, out, [&](size_t i, std::vector<uint32_t>& row, bool) {
+  detail::assemble(pts.n, s.order, s, out, [&](size_t i, std::vector<uint32_t>& row, bool) {
     for (size_t j = 0; j < pts.n; ++j) {
       if (j == i) continue;
       const float dx = pts.x[j] - pts.x[i], dy = pts.y[j] - pts.y[i], dz = pts.z[j] - pts.z[i];
@@ -244,7 +203,7 @@ void build_sorted(PointsView pts, float radius, const float* extra, NeighborList
   };
   const auto* wp = s.wide_pairs.data();
   const size_t nwp = s.wide_pairs.size();
-  assemble(n, s.order, s, out, [&](size_t k, std::vector<uint32_t>& row, bool first) {
+  detail::assemble(n, s.order, s, out, [&](size_t k, std::vector<uint32_t>& row, bool first) {
     thread_local Ranges rg;
     const uint64_t key = s.keys[k];
     if (first) {
@@ -334,6 +293,142 @@ void spatial_order(PointsView pts, float cell, std::vector<uint32_t>& perm,
   perm = scratch.order;
 }
 
+namespace {
+
+// The paper's three staggered lists. A pair is reported by the first list whose
+// left scan reaches it: list k reaches (a, b) exactly when their keys in grid k differ
+// by at most one (same bins on the two slower axes, adjacent or equal along axis k),
+// so a later list skips a pair an earlier one found by comparing keys, with no set
+// of found pairs. That has the effect of the paper's marking bit: each pair once.
+void staggered_scan(PointsView pts, float cell, float radius, const float* extra,
+                    StaggeredResult& res, NeighborScratch& s) {
+  const size_t n = pts.n;
+  res.pairs.clear();
+  res.found_per_list[0] = res.found_per_list[1] = res.found_per_list[2] = 0;
+  res.duplicates = 0;
+  // keys3[list * n + i]: point i's key in list `list`.
+  std::vector<uint64_t>& keys3 = s.cell_key;
+  keys3.resize(3 * n);
+  for (int list = 0; list < 3; ++list) {
+    const BinGrid g = make_grid(pts, cell, list / 3.0);
+#pragma omp parallel for schedule(static)
+    for (size_t i = 0; i < n; ++i) {
+      const uint64_t ix = g.axis(pts.x[i], g.ox), iy = g.axis(pts.y[i], g.oy),
+                     iz = g.axis(pts.z[i], g.oz);
+      // Axis `list` varies fastest, so a left scan walks along that axis.
+      keys3[list * n + i] = list == 0 ? pack(iz, iy, ix) : list == 1 ? pack(iz, ix, iy) : pack(iy, ix, iz);
+    }
+  }
+  auto reached = [&](int list, uint32_t a, uint32_t b) {
+    const uint64_t ka = keys3[list * n + a], kb = keys3[list * n + b];
+    return (ka > kb ? ka - kb : kb - ka) <= 1;
+  };
+  for (int list = 0; list < 3; ++list) {
+    s.keys.assign(keys3.begin() + list * n, keys3.begin() + (list + 1) * n);
+    s.order.resize(n);
+    for (size_t i = 0; i < n; ++i) s.order[i] = static_cast<uint32_t>(i);
+    radix_sort(s.keys, s.order, s.keys_tmp, s.order_tmp);
+    const uint64_t* keys = s.keys.data();
+    const uint32_t* order = s.order.data();
+    for (size_t q = 0; q < n; ++q) {
+      const uint32_t a = order[q];
+      for (size_t l = q; l-- > 0;) {
+        if (keys[l] + 2 <= keys[q]) break;  // id <= id_self - 2: left the one-neighbourhood
+        const uint32_t b = order[l];
+        const float dx = pts.x[a] - pts.x[b], dy = pts.y[a] - pts.y[b], dz = pts.z[a] - pts.z[b];
+        const float c = extra ? radius + (extra[a] + extra[b]) : radius;
+        if (dx * dx + dy * dy + dz * dz >= c * c) continue;
+        if ((list > 0 && reached(0, a, b)) || (list > 1 && reached(1, a, b))) {
+          ++res.duplicates;
+          continue;
+        }
+        res.pairs.emplace_back(std::min(a, b), std::max(a, b));
+        ++res.found_per_list[list];
+      }
+    }
+  }
+}
+
+void build_staggered(PointsView pts, float radius, const float* extra, NeighborList& out,
+                     NeighborScratch& s) {
+  const size_t n = pts.n;
+  float emax = 0;
+  if (extra)
+    for (size_t i = 0; i < n; ++i) emax = std::max(emax, extra[i]);
+  StaggeredResult res;
+  res.pairs.swap(s.pairs);
+  staggered_scan(pts, radius + 2 * emax, radius, extra, res, s);
+  // Rows from the pairs, in the order the scans found them.
+  s.counts.assign(n + 1, 0);
+  for (const auto& [a, b] : res.pairs) {
+    ++s.counts[a];
+    ++s.counts[b];
+  }
+  out.start.resize(n + 1);
+  out.start[0] = 0;
+  for (size_t i = 0; i < n; ++i) out.start[i + 1] = out.start[i] + s.counts[i];
+  out.index.resize(out.start[n]);
+  for (size_t i = 0; i < n; ++i) s.counts[i] = out.start[i];
+  for (const auto& [a, b] : res.pairs) {
+    out.index[s.counts[a]++] = b;
+    out.index[s.counts[b]++] = a;
+  }
+  s.pairs.swap(res.pairs);
+}
+
+void build_octree(PointsView pts, float radius, const float* extra, NeighborList& out,
+                  NeighborScratch& s) {
+  const size_t n = pts.n;
+  float emax = 0;
+  if (extra)
+    for (size_t i = 0; i < n; ++i) emax = std::max(emax, extra[i]);
+  // Leaves of edge >= the largest cut-off: then a query meets at most 27 leaves.
+  // The tree is kept and updated while its leaf size still fits (within 25 %).
+  const float leaf = radius + 2 * emax;
+  Octree& t = s.octree;
+  const bool fits = t.leaf_edge() >= leaf && t.leaf_edge() <= 1.25f * leaf;
+  if (!fits || !t.update(pts)) t.rebuild(pts, leaf);
+  s.order.resize(n);
+  for (size_t i = 0; i < n; ++i) s.order[i] = static_cast<uint32_t>(i);
+  detail::assemble(n, s.order, s, out, [&](size_t i, std::vector<uint32_t>& row, bool) {
+    t.query(pts, static_cast<uint32_t>(i), radius, extra, emax, row);
+  });
+}
+
+}  // namespace
+
+StaggeredResult paper_staggered_pairs(PointsView pts, float cell) {
+  StaggeredResult res;
+  NeighborScratch s;
+  staggered_scan(pts, cell, cell, nullptr, res, s);
+  return res;
+}
+
+const char* neighbor_method_name(NeighborMethod m) {
+  switch (m) {
+    case NeighborMethod::brute: return "brute";
+    case NeighborMethod::sorted: return "sorted";
+    case NeighborMethod::staggered: return "staggered";
+    case NeighborMethod::octree: return "octree";
+    case NeighborMethod::hashgrid: return "hashgrid";
+  }
+  return "?";
+}
+
+bool parse_neighbor_method(const std::string& name, NeighborMethod& m) {
+  for (NeighborMethod c : {NeighborMethod::sorted, NeighborMethod::brute, NeighborMethod::staggered,
+                           NeighborMethod::octree, NeighborMethod::hashgrid})
+    if (name == neighbor_method_name(c)) {
+      m = c;
+      return true;
+    }
+  return false;
+}
+
+const char* neighbor_method_names() {
+  return "\"sorted\", \"brute\", \"staggered\", \"octree\", \"hashgrid\"";
+}
+
 void build_neighbors(NeighborMethod method, PointsView pts, float radius, NeighborList& out,
                      NeighborScratch& scratch, const float* extra) {
   out.radius = radius;
@@ -349,43 +444,16 @@ void build_neighbors(NeighborMethod method, PointsView pts, float radius, Neighb
     case NeighborMethod::sorted:
       build_sorted(pts, radius, extra, out, scratch);
       break;
+    case NeighborMethod::staggered:
+      build_staggered(pts, radius, extra, out, scratch);
+      break;
+    case NeighborMethod::octree:
+      build_octree(pts, radius, extra, out, scratch);
+      break;
+    case NeighborMethod::hashgrid:
+      detail::build_hashgrid(pts, radius, extra, out, scratch);
+      break;
   }
-}
-
-StaggeredResult paper_staggered_pairs(PointsView pts, float cell) {
-  StaggeredResult res;
-  std::unordered_set<uint64_t> seen;
-  const float c2 = cell * cell;
-  std::vector<uint64_t> keys(pts.n), kt;
-  std::vector<uint32_t> order(pts.n), ot;
-  for (int list = 0; list < 3; ++list) {
-    const BinGrid g = make_grid(pts, cell, list / 3.0);
-    for (size_t i = 0; i < pts.n; ++i) {
-      const uint64_t ix = g.axis(pts.x[i], g.ox), iy = g.axis(pts.y[i], g.oy),
-                     iz = g.axis(pts.z[i], g.oz);
-      // Axis `list` varies fastest, so a left scan walks along that axis.
-      keys[i] = list == 0 ? pack(iz, iy, ix) : list == 1 ? pack(iz, ix, iy) : pack(iy, ix, iz);
-      order[i] = static_cast<uint32_t>(i);
-    }
-    radix_sort(keys, order, kt, ot);
-    for (size_t s = 0; s < pts.n; ++s) {
-      const uint32_t a = order[s];
-      for (size_t l = s; l-- > 0;) {
-        if (keys[l] + 2 <= keys[s]) break;  // id <= id_self - 2: left the one-neighbourhood
-        const uint32_t b = order[l];
-        const float dx = pts.x[a] - pts.x[b], dy = pts.y[a] - pts.y[b], dz = pts.z[a] - pts.z[b];
-        if (dx * dx + dy * dy + dz * dz >= c2) continue;
-        const uint32_t lo = std::min(a, b), hi = std::max(a, b);
-        if (seen.insert((uint64_t(lo) << 32) | hi).second) {
-          res.pairs.emplace_back(lo, hi);
-          ++res.found_per_list[list];
-        } else {
-          ++res.duplicates;
-        }
-      }
-    }
-  }
-  return res;
 }
 
 }  // namespace rivulet

@@ -131,34 +131,47 @@ struct Stats {
   size_t max_row = 0;
 };
 
-// Builds brute and sorted at 1 and 2 threads; requires equal neighbour sets between the
-// methods and identical arrays between thread counts. Returns statistics of the list.
+// The exact methods other than the oracle.
+constexpr NeighborMethod kExact[] = {NeighborMethod::sorted, NeighborMethod::octree,
+                                     NeighborMethod::hashgrid};
+
+// Builds brute and every exact method at 1 and 2 threads; requires equal neighbour
+// sets between the methods and identical arrays between thread counts. Returns
+// statistics of the list.
 Stats compare_methods(const Cloud& c, float radius, const float* extra, const std::string& what,
                       NeighborScratch* shared_scratch = nullptr, bool own_oracle = false) {
   test::ThreadScope guard;
-  NeighborList ref_brute, ref_sorted;
+  NeighborList ref_brute;
+  std::vector<NeighborList> ref(std::size(kExact));
   for (int threads : {1, 2}) {
     set_thread_count(threads);
     const std::string tag = what + " threads=" + std::to_string(threads);
     NeighborScratch local;
     NeighborScratch& s = shared_scratch ? *shared_scratch : local;
-    NeighborList brute, sorted;
+    NeighborList brute;
     build_neighbors(NeighborMethod::brute, c.view(), radius, brute, s, extra);
-    build_neighbors(NeighborMethod::sorted, c.view(), radius, sorted, s, extra);
     check_invariants(brute, c, radius, extra, tag + " brute");
-    check_invariants(sorted, c, radius, extra, tag + " sorted");
-    const auto rb = sorted_rows(brute), rs = sorted_rows(sorted);
-    for (size_t i = 0; i < c.size(); ++i)
-      EXPECT_EQ(rs[i], rb[i]) << tag << ": row " << i << " differs from brute force";
+    const auto rb = sorted_rows(brute);
     if (own_oracle && threads == 1) check_against_own_oracle(brute, c, radius, extra, tag);
-    if (threads == 1) {
-      ref_brute = brute;
-      ref_sorted = sorted;
-    } else {
+    if (threads == 1) ref_brute = brute;
+    else {
       EXPECT_EQ(brute.start, ref_brute.start) << tag << ": brute differs from 1 thread";
       EXPECT_EQ(brute.index, ref_brute.index) << tag << ": brute differs from 1 thread";
-      EXPECT_EQ(sorted.start, ref_sorted.start) << tag << ": sorted differs from 1 thread";
-      EXPECT_EQ(sorted.index, ref_sorted.index) << tag << ": sorted differs from 1 thread";
+    }
+    for (size_t q = 0; q < std::size(kExact); ++q) {
+      const std::string mt = tag + " " + neighbor_method_name(kExact[q]);
+      NeighborList l;
+      build_neighbors(kExact[q], c.view(), radius, l, s, extra);
+      check_invariants(l, c, radius, extra, mt);
+      const auto rs = sorted_rows(l);
+      for (size_t i = 0; i < c.size(); ++i)
+        EXPECT_EQ(rs[i], rb[i]) << mt << ": row " << i << " differs from brute force";
+      if (threads == 1) {
+        ref[q] = l;
+      } else {
+        EXPECT_EQ(l.start, ref[q].start) << mt << ": differs from 1 thread";
+        EXPECT_EQ(l.index, ref[q].index) << mt << ": differs from 1 thread";
+      }
     }
   }
   Stats st;
@@ -287,7 +300,8 @@ TEST(NeighborSorted, ZeroExtraEqualsNoExtra) {
 }
 
 TEST(NeighborSorted, EmptyAndTinyInputs) {
-  for (NeighborMethod m : {NeighborMethod::brute, NeighborMethod::sorted}) {
+  for (NeighborMethod m : {NeighborMethod::brute, NeighborMethod::sorted, NeighborMethod::octree,
+                           NeighborMethod::hashgrid, NeighborMethod::staggered}) {
     NeighborScratch s;
     NeighborList l;
     l.start = {0, 3, 5};  // stale content must be replaced
@@ -393,7 +407,8 @@ TEST(NeighborSorted, UlpLevelSkinsAreExactAndSymmetric) {
   c.add(0, 0, 0);
   c.add(std::min((1.0f + ei) + ej, (1.0f + ej) + ei), 0, 0);
   const float extra[2] = {ei, ej};
-  for (NeighborMethod m : {NeighborMethod::brute, NeighborMethod::sorted}) {
+  for (NeighborMethod m : {NeighborMethod::brute, NeighborMethod::sorted, NeighborMethod::octree,
+                           NeighborMethod::hashgrid, NeighborMethod::staggered}) {
     NeighborList l;
     NeighborScratch s;
     build_neighbors(m, c.view(), 1.0f, l, s, extra);

@@ -1,0 +1,196 @@
+// The octree of Vemuri et al. (1998), the reference structure of the paper's Figure 3.
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "rivulet/neighbors.h"
+
+namespace rivulet {
+
+namespace {
+
+constexpr int kMaxDepth = 20;  // 2^20 leaves per axis; cell coordinates fit 21 bits
+
+inline uint64_t pack_cell(const uint32_t c[3]) {
+  return uint64_t(c[0]) | (uint64_t(c[1]) << 21) | (uint64_t(c[2]) << 42);
+}
+
+}  // namespace
+
+bool Octree::cell_of(const PointsView& pts, size_t i, uint32_t c[3]) const {
+  const double v[3] = {(pts.x[i] - ox_) / leaf_, (pts.y[i] - oy_) / leaf_, (pts.z[i] - oz_) / leaf_};
+  for (int a = 0; a < 3; ++a) {
+    const double f = std::floor(v[a]);
+    if (!(f >= 0.0 && f < double(cells_))) return false;  // outside the root cube, or NaN
+    c[a] = static_cast<uint32_t>(f);
+  }
+  return true;
+}
+
+int32_t Octree::leaf_for(uint32_t cx, uint32_t cy, uint32_t cz) {
+  int32_t node = 0;
+  for (int level = depth_ - 1; level >= 0; --level) {
+    const int oct = int((cx >> level) & 1) | (int((cy >> level) & 1) << 1) | (int((cz >> level) & 1) << 2);
+    int32_t next = nodes_[node].child[oct];
+    if (next < 0) {
+      next = static_cast<int32_t>(nodes_.size());
+      nodes_[node].child[oct] = next;  // before the push_back, which may move nodes_
+      Node fresh;
+      std::fill(std::begin(fresh.child), std::end(fresh.child), -1);
+      fresh.leaf = -1;
+      nodes_.push_back(fresh);
+    }
+    node = next;
+  }
+  if (nodes_[node].leaf < 0) {
+    nodes_[node].leaf = static_cast<int32_t>(leaf_items_.size());
+    leaf_items_.emplace_back();
+  }
+  return nodes_[node].leaf;
+}
+
+void Octree::rebuild(const PointsView& pts, float leaf_edge) {
+  leaf_ = leaf_edge > 0 ? leaf_edge : 1.0f;
+  nodes_.clear();
+  leaf_items_.clear();
+  double lo[3] = {0, 0, 0}, hi[3] = {0, 0, 0};
+  bool any = false;
+  for (size_t i = 0; i < pts.n; ++i) {
+    const double v[3] = {pts.x[i], pts.y[i], pts.z[i]};
+    if (!(std::isfinite(v[0]) && std::isfinite(v[1]) && std::isfinite(v[2]))) continue;
+    for (int a = 0; a < 3; ++a) {
+      lo[a] = any ? std::min(lo[a], v[a]) : v[a];
+      hi[a] = any ? std::max(hi[a], v[a]) : v[a];
+    }
+    any = true;
+  }
+  // A margin of one leaf on every side lets points move a little before the cube
+  // must grow (update() then asks for a rebuild).
+  const double extent = std::max({hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]}) + 2.0 * leaf_;
+  // Past kMaxDepth levels (points spread over more than 2^20 leaves) the leaves grow
+  // instead, so that the cube always covers every point.
+  if (double(leaf_) * double(1u << kMaxDepth) < extent)
+    leaf_ = static_cast<float>(extent / double(1u << kMaxDepth) * (1.0 + 1e-6));
+  depth_ = 0;
+  while (depth_ < kMaxDepth && double(leaf_) * double(1u << depth_) < extent) ++depth_;
+  cells_ = 1u << depth_;
+  ox_ = lo[0] - leaf_;
+  oy_ = lo[1] - leaf_;
+  oz_ = lo[2] - leaf_;
+  Node root;
+  std::fill(std::begin(root.child), std::end(root.child), -1);
+  root.leaf = -1;
+  nodes_.push_back(root);
+  leaf_of_.assign(pts.n, std::numeric_limits<uint32_t>::max());
+  slot_of_.assign(pts.n, 0);
+  cell_key_.assign(pts.n, ~0ull);
+  for (size_t i = 0; i < pts.n; ++i) {
+    uint32_t c[3];
+    if (!cell_of(pts, i, c)) continue;  // non-finite: in no leaf, never a neighbour
+    const int32_t leaf = leaf_for(c[0], c[1], c[2]);
+    leaf_of_[i] = static_cast<uint32_t>(leaf);
+    slot_of_[i] = static_cast<uint32_t>(leaf_items_[leaf].size());
+    leaf_items_[leaf].push_back(static_cast<uint32_t>(i));
+    cell_key_[i] = pack_cell(c);
+  }
+}
+
+bool Octree::update(const PointsView& pts) {
+  if (pts.n != leaf_of_.size() || nodes_.empty()) return false;
+  // First check that every point is still inside the root cube, so that a failed
+  // update leaves the tree as it was.
+  for (size_t i = 0; i < pts.n; ++i) {
+    uint32_t c[3];
+    if (!cell_of(pts, i, c)) return false;
+  }
+  for (size_t i = 0; i < pts.n; ++i) {
+    uint32_t c[3];
+    cell_of(pts, i, c);
+    const uint64_t key = pack_cell(c);
+    if (key == cell_key_[i]) continue;
+    // Remove the reference from the old leaf (swap with the last one there) ...
+    if (leaf_of_[i] != std::numeric_limits<uint32_t>::max()) {
+      auto& items = leaf_items_[leaf_of_[i]];
+      const uint32_t last = items.back();
+      items[slot_of_[i]] = last;
+      slot_of_[last] = slot_of_[i];
+      items.pop_back();
+    }
+    // ... and insert it at its new leaf, descending from the root.
+    const int32_t leaf = leaf_for(c[0], c[1], c[2]);
+    leaf_of_[i] = static_cast<uint32_t>(leaf);
+    slot_of_[i] = static_cast<uint32_t>(leaf_items_[leaf].size());
+    leaf_items_[leaf].push_back(static_cast<uint32_t>(i));
+    cell_key_[i] = key;
+  }
+  return true;
+}
+
+void Octree::query(const PointsView& pts, uint32_t i, float radius, const float* extra, float emax,
+                   std::vector<uint32_t>& row) const {
+  if (nodes_.empty() || leaf_of_[i] == std::numeric_limits<uint32_t>::max()) return;
+  const float ei = extra ? extra[i] : 0.0f;
+  // No partner of i is farther than radius + ei + emax; the margin covers rounding,
+  // since the box only prunes and every pair is tested exactly.
+  const float reach = (radius + (ei + emax)) * 1.0001f + 1e-6f;
+  const float px = pts.x[i], py = pts.y[i], pz = pts.z[i];
+  // The query box in leaf cells, clamped to the cube.
+  auto range = [&](float p, double o, int64_t& a, int64_t& b) {
+    a = static_cast<int64_t>(std::floor((p - reach - o) / leaf_));
+    b = static_cast<int64_t>(std::floor((p + reach - o) / leaf_));
+    a = std::max<int64_t>(a, 0);
+    b = std::min<int64_t>(b, int64_t(cells_) - 1);
+  };
+  int64_t qa[3], qb[3];
+  range(px, ox_, qa[0], qb[0]);
+  range(py, oy_, qa[1], qb[1]);
+  range(pz, oz_, qa[2], qb[2]);
+  // Depth-first descent; a node at `level` (leaves at 0) spans 2^level cells per axis
+  // from its base cell.
+  struct Item {
+    int32_t node;
+    int level;
+    uint32_t base[3];
+  };
+  Item stack[8 * (kMaxDepth + 1)];
+  int top = 0;
+  stack[top++] = {0, depth_, {0, 0, 0}};
+  while (top > 0) {
+    const Item it = stack[--top];
+    const Node& nd = nodes_[it.node];
+    if (it.level == 0) {
+      if (nd.leaf < 0) continue;
+      for (uint32_t j : leaf_items_[nd.leaf]) {
+        if (j == i) continue;
+        const float dx = pts.x[j] - px, dy = pts.y[j] - py, dz = pts.z[j] - pz;
+        const float c = extra ? radius + (ei + extra[j]) : radius;
+        if (dx * dx + dy * dy + dz * dz < c * c) row.push_back(j);
+      }
+      continue;
+    }
+    const int cl = it.level - 1;
+    const uint32_t span = 1u << cl;
+    for (int oct = 7; oct >= 0; --oct) {
+      const int32_t ch = nd.child[oct];
+      if (ch < 0) continue;
+      const uint32_t b[3] = {it.base[0] + ((oct & 1) ? span : 0), it.base[1] + ((oct & 2) ? span : 0),
+                             it.base[2] + ((oct & 4) ? span : 0)};
+      bool meets = true;
+      for (int a = 0; a < 3; ++a) meets &= int64_t(b[a]) <= qb[a] && int64_t(b[a] + span) > qa[a];
+      if (meets) stack[top++] = {ch, cl, {b[0], b[1], b[2]}};
+    }
+  }
+}
+
+void Octree::query(const PointsView& pts, uint32_t i, float cut, std::vector<uint32_t>& row) const {
+  query(pts, i, cut, nullptr, 0.0f, row);
+}
+
+size_t Octree::bytes() const {
+  size_t b = nodes_.capacity() * sizeof(Node) + leaf_items_.capacity() * sizeof(leaf_items_[0]);
+  for (const auto& v : leaf_items_) b += v.capacity() * sizeof(uint32_t);
+  b += (leaf_of_.capacity() + slot_of_.capacity()) * sizeof(uint32_t) + cell_key_.capacity() * sizeof(uint64_t);
+  return b;
+}
+
+}  // namespace rivulet

@@ -1,0 +1,148 @@
+// Tests of the neighbour-search family beyond the shared equality tests in
+// neighbors_test.cpp: the octree's incremental update, the paper's staggered lists as
+// a list (recall, each pair once), and the method names of the scene and CLI.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <set>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "rivulet/core.h"
+#include "rivulet/model.h"
+#include "rivulet/neighbors.h"
+#include "test_support.h"
+
+using namespace rivulet;
+using test::Cloud;
+using test::sorted_rows;
+
+namespace {
+
+Cloud box(uint64_t seed, size_t n, double side) {
+  Rng rng(seed);
+  Cloud c;
+  for (size_t i = 0; i < n; ++i) c.add(rng.uniform(0, side), rng.uniform(0, side), rng.uniform(0, side));
+  return c;
+}
+
+}  // namespace
+
+TEST(Octree, UpdateAfterMotionMatchesBruteAndRebuild) {
+  Cloud c = box(3, 3000, 12.0);
+  Rng rng(4);
+  NeighborScratch s;  // kept: the octree is updated, not rebuilt
+  NeighborList l, ref;
+  NeighborScratch sb;
+  build_neighbors(NeighborMethod::octree, c.view(), 0.9f, l, s);
+  const size_t nodes0 = s.octree.nodes();
+  ASSERT_GT(s.octree.depth(), 0);
+  for (int round = 0; round < 6; ++round) {
+    // Every point moves up to 0.3 (a third of a leaf): many change leaf, none leave the cube.
+    for (size_t i = 0; i < c.size(); ++i) {
+      c.x[i] = std::clamp(c.x[i] + static_cast<float>(rng.uniform(-0.3, 0.3)), 0.0f, 12.0f);
+      c.y[i] = std::clamp(c.y[i] + static_cast<float>(rng.uniform(-0.3, 0.3)), 0.0f, 12.0f);
+      c.z[i] = std::clamp(c.z[i] + static_cast<float>(rng.uniform(-0.3, 0.3)), 0.0f, 12.0f);
+    }
+    ASSERT_TRUE(s.octree.update(c.view())) << "round " << round;
+    build_neighbors(NeighborMethod::octree, c.view(), 0.9f, l, s);
+    build_neighbors(NeighborMethod::brute, c.view(), 0.9f, ref, sb);
+    EXPECT_EQ(sorted_rows(l), sorted_rows(ref)) << "round " << round;
+  }
+  // The tree grew only where points went: no rebuild happened (same root, more or equal nodes).
+  EXPECT_GE(s.octree.nodes(), nodes0);
+  EXPECT_EQ(s.octree.points(), c.size());
+  // A point leaving the root cube makes update() refuse without changing the tree ...
+  c.x[0] = 1e4f;
+  EXPECT_FALSE(s.octree.update(c.view()));
+  // ... and the build then rebuilds: still exact.
+  build_neighbors(NeighborMethod::octree, c.view(), 0.9f, l, s);
+  build_neighbors(NeighborMethod::brute, c.view(), 0.9f, ref, sb);
+  EXPECT_EQ(sorted_rows(l), sorted_rows(ref));
+}
+
+TEST(Octree, LeafEdgeAndQueriesWiderThanALeaf) {
+  const Cloud c = box(5, 1500, 6.0);
+  Octree t;
+  t.rebuild(c.view(), 0.5f);
+  EXPECT_GE(t.leaf_edge(), 0.5f);
+  EXPECT_GE(t.leaf_edge() * double(1u << t.depth()), 6.0);  // the cube covers the points
+  // A cut-off of three leaves: the descent still finds every pair.
+  NeighborList ref;
+  NeighborScratch sb;
+  build_neighbors(NeighborMethod::brute, c.view(), 1.5f, ref, sb);
+  const auto rows = sorted_rows(ref);
+  for (uint32_t i = 0; i < c.size(); i += 37) {
+    std::vector<uint32_t> row;
+    t.query(c.view(), i, 1.5f, row);
+    std::sort(row.begin(), row.end());
+    EXPECT_EQ(row, rows[i]) << "point " << i;
+  }
+}
+
+TEST(Octree, NonFinitePointsAreNobodysNeighbour) {
+  Cloud c = box(6, 500, 3.0);
+  c.add(NAN, 1, 1);
+  c.add(1, INFINITY, 1);
+  NeighborScratch s;
+  NeighborList l;
+  build_neighbors(NeighborMethod::octree, c.view(), 0.6f, l, s);
+  const auto rows = sorted_rows(l);
+  EXPECT_TRUE(rows[500].empty());
+  EXPECT_TRUE(rows[501].empty());
+  for (size_t i = 0; i < 500; ++i)
+    for (uint32_t j : rows[i]) EXPECT_LT(j, 500u);
+}
+
+TEST(Staggered, ListIsASubsetWithEachPairOnceAndReportsItsRecall) {
+  const Cloud c = box(7, 4000, 14.0);
+  test::ThreadScope guard;
+  NeighborList ref, st1, st2;
+  NeighborScratch s;
+  build_neighbors(NeighborMethod::brute, c.view(), 1.0f, ref, s);
+  set_thread_count(1);
+  build_neighbors(NeighborMethod::staggered, c.view(), 1.0f, st1, s);
+  set_thread_count(2);
+  build_neighbors(NeighborMethod::staggered, c.view(), 1.0f, st2, s);
+  EXPECT_EQ(st1.start, st2.start);
+  EXPECT_EQ(st1.index, st2.index);
+  const auto exact = sorted_rows(ref), got = sorted_rows(st1);
+  size_t found = 0;
+  for (size_t i = 0; i < c.size(); ++i) {
+    // Every listed pair is a true pair, listed once, and in both rows.
+    EXPECT_TRUE(std::adjacent_find(got[i].begin(), got[i].end()) == got[i].end()) << i;
+    for (uint32_t j : got[i]) {
+      EXPECT_TRUE(std::binary_search(exact[i].begin(), exact[i].end(), j)) << i << "," << j;
+      EXPECT_TRUE(std::binary_search(got[j].begin(), got[j].end(), uint32_t(i))) << i << "," << j;
+    }
+    found += got[i].size();
+  }
+  const NeighborRecall r{ref.index.size(), found};
+  // In a volume the three axis scans miss the diagonal pairs: recall well below 1,
+  // but most pairs are found.
+  EXPECT_GT(r.recall(), 0.5);
+  EXPECT_LT(r.recall(), 0.95);
+  // The same pairs as the study function, which also counts what each list added.
+  const StaggeredResult sr = paper_staggered_pairs(c.view(), 1.0f);
+  EXPECT_EQ(sr.pairs.size() * 2, found);
+  EXPECT_EQ(sr.found_per_list[0] + sr.found_per_list[1] + sr.found_per_list[2], sr.pairs.size());
+  EXPECT_GT(sr.found_per_list[1], 0u);
+  EXPECT_GT(sr.found_per_list[2], 0u);
+  std::set<std::pair<uint32_t, uint32_t>> uniq(sr.pairs.begin(), sr.pairs.end());
+  EXPECT_EQ(uniq.size(), sr.pairs.size());
+}
+
+TEST(NeighborMethods, NamesRoundTrip) {
+  for (NeighborMethod m : {NeighborMethod::brute, NeighborMethod::sorted, NeighborMethod::staggered,
+                           NeighborMethod::octree, NeighborMethod::hashgrid}) {
+    NeighborMethod back = NeighborMethod::brute;
+    ASSERT_TRUE(parse_neighbor_method(neighbor_method_name(m), back));
+    EXPECT_EQ(back, m);
+    EXPECT_NE(std::string(neighbor_method_names()).find(neighbor_method_name(m)), std::string::npos);
+  }
+  NeighborMethod m = NeighborMethod::sorted;
+  EXPECT_FALSE(parse_neighbor_method("kdtree", m));
+  EXPECT_EQ(m, NeighborMethod::sorted);
+}
