@@ -1,5 +1,7 @@
 #include "bench_step.h"
 
+#include "bench_common.h"
+
 #include <algorithm>
 #include <array>
 #include <cstdio>
@@ -8,16 +10,11 @@
 #include <thread>
 
 #include "rivulet/rivulet.h"
+#include "rivulet/synthetic.h"
 
 namespace {
 
-std::string cpu_model() {
-  std::ifstream in("/proc/cpuinfo");
-  std::string line;
-  while (std::getline(in, line))
-    if (line.rfind("model name", 0) == 0) return line.substr(line.find(':') + 2);
-  return "unknown";
-}
+using bench::cpu_model;
 
 // Simulated time by which every spring has stopped or reached its cap (s), or the
 // scene's duration when that comes first.
@@ -46,15 +43,28 @@ int bench_step(const BenchStepOptions& o) {
   if (want_csv) {
     csv << "scene,threads,particles,steps_per_s,ms_per_step";
     for (int k = 0; k < static_cast<int>(Stage::count); ++k) csv << ",ms_" << stage_name(static_cast<Stage>(k));
-    csv << ",x_paper,cpu\n";
+    csv << ",x_paper,cpu,bytes_per_particle\n";
   }
   for (const std::string& name : o.scenes) {
-    const Model m = load_model(name);
-    // Warm up once, until every spring has released its water, then time each
-    // thread count from that same state. Repeats interleave the thread counts, so
-    // that a slow spell of a shared machine hits them alike.
-    State warm_state = make_state(m);
-    {
+    // A synthetic scene (river-20k, dense-1m, ...) starts with all its particles and
+    // warms up for a few steps; a scene with springs runs until they have released
+    // their water. Then each thread count is timed from that same state. Repeats
+    // interleave the thread counts, so that a slow spell of a shared machine hits
+    // them alike.
+    SyntheticLayout layout;
+    size_t synthetic_n = 0;
+    const bool synthetic = parse_synthetic_name(name, layout, synthetic_n);
+    Model m;
+    State warm_state;
+    if (synthetic) {
+      SyntheticScene sc = make_synthetic_scene(layout, synthetic_n);
+      m = std::move(sc.model);
+      warm_state = std::move(sc.state);
+      Workspace w;
+      for (int k = 0; k < 3; ++k) step(m, warm_state, w);
+    } else {
+      m = load_model(name);
+      warm_state = make_state(m);
       Workspace w;
       const double warm = release_time(m);
       while (warm_state.time < warm) step(m, warm_state, w);
@@ -64,7 +74,10 @@ int bench_step(const BenchStepOptions& o) {
     std::vector<Workspace> works(nt);
     std::vector<std::vector<double>> rates(nt);
     std::vector<std::array<double, static_cast<size_t>(Stage::count)>> before(nt);
-    const int chunk = std::max(1, o.steps / std::max(1, o.repeats));
+    // Large scenes take fewer steps per chunk: about a million particle-steps.
+    const size_t n0 = std::max<size_t>(1, warm_state.p.size());
+    const int chunk = std::clamp(o.steps / std::max(1, o.repeats), 1,
+                                 std::max(1, static_cast<int>(1000000 / n0)));
     for (size_t q = 0; q < nt; ++q) {  // one untimed step each: buffers allocated
       set_thread_count(o.threads[q]);
       step(m, states[q], works[q]);
@@ -90,9 +103,12 @@ int bench_step(const BenchStepOptions& o) {
         std::printf(" %9.3f", ms);
         if (want_csv) csv << ',' << ms;
       }
+      const double bytes = s.p.size() ? double(memory_bytes(s, works[q])) / s.p.size() : 0.0;
+      std::printf(" %7.0f B/particle", bytes);
       if (paper > 0) std::printf("  %5.1fx paper", med / paper);
       std::printf("\n");
-      if (want_csv) csv << ',' << (paper > 0 ? med / paper : 0.0) << ",\"" << cpu_model() << "\"\n";
+      if (want_csv)
+        csv << ',' << (paper > 0 ? med / paper : 0.0) << ",\"" << cpu_model() << "\"," << bytes << "\n";
     }
     if (nt > 1)
       std::printf("%-10s speed-up %d -> %d threads: %.2fx\n", name.c_str(), o.threads[0], o.threads[nt - 1],

@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "bench_neighbors.h"
 #include "bench_step.h"
 #include "rivulet/rivulet.h"
 
@@ -114,15 +115,30 @@ int main(int argc, char** argv) {
   CLI::App* info = app.add_subcommand("info", "describe a raster: size, cell size, georeference, heights");
   info->add_option("raster", raster, "any raster GDAL reads")->required();
 
-  CLI::App* bench = app.add_subcommand("bench", "benchmarks");
+  CLI::App* bench = app.add_subcommand("bench", "benchmarks: step (whole steps), neighbors (the search family)");
   BenchStepOptions bopt;
+  BenchNeighborsOptions nopt;
   std::string what = "step";
-  bench->add_option("what", what, "what to measure: step")->capture_default_str();
-  bench->add_option("--scenes", bopt.scenes, "scenes to measure")->delimiter(',');
-  bench->add_option("--threads", bopt.threads, "thread counts")->delimiter(',');
-  bench->add_option("--steps", bopt.steps, "timed steps per scene")->capture_default_str();
-  bench->add_option("--repeats", bopt.repeats, "timed chunks; the median is reported")->capture_default_str();
+  std::vector<int> bench_threads;
+  int bench_repeats = -1;
+  bench->add_option("what", what, "what to measure: step or neighbors")->capture_default_str();
+  bench->add_option("--scenes", bopt.scenes,
+                    "step: scenes to measure; built-in names, .toml files, or synthetic river-N / dense-N "
+                    "(N like 20k, 1m)")
+      ->delimiter(',');
+  bench->add_option("--threads", bench_threads, "step: thread counts (default 1,2); neighbors: one count (default all cores)")
+      ->delimiter(',');
+  bench->add_option("--steps", bopt.steps, "step: timed steps per scene")->capture_default_str();
+  bench->add_option("--repeats", bench_repeats, "timed repeats; the median is reported (default 5)");
   bench->add_option("--csv", bopt.csv, "CSV file to write");
+  bench->add_option("--sizes", nopt.sizes, "neighbors: point counts")->delimiter(',');
+  bench->add_option("--layouts", nopt.layouts, "neighbors: river, dense")->delimiter(',');
+  bench->add_option("--methods", nopt.methods, "neighbors: staggered, octree, sorted, hashgrid, brute")->delimiter(',');
+  bench->add_option("--brute-max", nopt.brute_max, "neighbors: brute force only up to this many points")
+      ->capture_default_str();
+  bench->add_option("--plot", nopt.plot, "neighbors: PNG of time against particle count");
+  bench->add_option("--points", nopt.points, "neighbors: raw little-endian float32 x, y, z triples to measure on");
+  bench->add_option("--radius", nopt.radius, "neighbors: cut-off radius for --points (m)");
 
   try {
     app.parse(argc, argv);
@@ -136,7 +152,17 @@ int main(int argc, char** argv) {
     if (*scenes) return cmd_scenes();
     if (*info) return cmd_info(raster);
     if (*bench) {
-      if (what != "step") throw rivulet::UserError("bench", "unknown benchmark '" + what + "' (expected: step)");
+      if (what == "neighbors") {
+        if (bench_threads.size() > 1) throw rivulet::UserError("--threads", "bench neighbors takes one thread count");
+        if (!bench_threads.empty()) nopt.threads = bench_threads[0];
+        if (bench_repeats >= 0) nopt.repeats = bench_repeats;
+        nopt.csv = bopt.csv;
+        return bench_neighbors(nopt);
+      }
+      if (what != "step")
+        throw rivulet::UserError("bench", "unknown benchmark '" + what + "' (expected: step, neighbors)");
+      if (!bench_threads.empty()) bopt.threads = bench_threads;
+      if (bench_repeats >= 0) bopt.repeats = bench_repeats;
       return bench_step(bopt);
     }
   } catch (const rivulet::UserError& e) {

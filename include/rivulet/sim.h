@@ -31,6 +31,10 @@ State make_state(const Model& m);
 /// Advances the state by one step (fixed dt, or one accepted rk32 step).
 void step(const Model& m, State& s, Workspace& w);
 
+/// Bytes of memory the particles, the workspace and the neighbour data hold
+/// (vector capacities, including the per-pass scratch of the SPH and collision loops).
+size_t memory_bytes(const State& s, const Workspace& w);
+
 /// Checks of a state that summary.json reports.
 struct Diagnostics {
   uint64_t below_terrain = 0;  ///< alive particles whose centre is under the terrain

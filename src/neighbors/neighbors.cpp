@@ -306,7 +306,7 @@ void staggered_scan(PointsView pts, float cell, float radius, const float* extra
   res.pairs.clear();
   res.found_per_list[0] = res.found_per_list[1] = res.found_per_list[2] = 0;
   res.duplicates = 0;
-  // keys3[list * n + i]: point i's key in list `list`.
+  // keys3[list * n + i]: point i's key in list `list`; each list is sorted on a copy.
   std::vector<uint64_t>& keys3 = s.cell_key;
   keys3.resize(3 * n);
   for (int list = 0; list < 3; ++list) {
@@ -323,29 +323,50 @@ void staggered_scan(PointsView pts, float cell, float radius, const float* extra
     const uint64_t ka = keys3[list * n + a], kb = keys3[list * n + b];
     return (ka > kb ? ka - kb : kb - ka) <= 1;
   };
+  // The three sorts are independent: one per thread as threads allow.
+  thread_local std::vector<uint64_t> kt;
+  thread_local std::vector<uint32_t> ot;
+  std::vector<uint64_t> sorted_keys[3];
+  std::vector<uint32_t> sorted_order[3];
+#pragma omp parallel for schedule(dynamic, 1)
   for (int list = 0; list < 3; ++list) {
-    s.keys.assign(keys3.begin() + list * n, keys3.begin() + (list + 1) * n);
-    s.order.resize(n);
-    for (size_t i = 0; i < n; ++i) s.order[i] = static_cast<uint32_t>(i);
-    radix_sort(s.keys, s.order, s.keys_tmp, s.order_tmp);
-    const uint64_t* keys = s.keys.data();
-    const uint32_t* order = s.order.data();
-    for (size_t q = 0; q < n; ++q) {
-      const uint32_t a = order[q];
-      for (size_t l = q; l-- > 0;) {
-        if (keys[l] + 2 <= keys[q]) break;  // id <= id_self - 2: left the one-neighbourhood
-        const uint32_t b = order[l];
-        const float dx = pts.x[a] - pts.x[b], dy = pts.y[a] - pts.y[b], dz = pts.z[a] - pts.z[b];
-        const float c = extra ? radius + (extra[a] + extra[b]) : radius;
-        if (dx * dx + dy * dy + dz * dz >= c * c) continue;
-        if ((list > 0 && reached(0, a, b)) || (list > 1 && reached(1, a, b))) {
-          ++res.duplicates;
-          continue;
+    sorted_keys[list].assign(keys3.begin() + list * n, keys3.begin() + (list + 1) * n);
+    sorted_order[list].resize(n);
+    for (size_t i = 0; i < n; ++i) sorted_order[list][i] = static_cast<uint32_t>(i);
+    radix_sort(sorted_keys[list], sorted_order[list], kt, ot);
+  }
+  // Left scans in blocks of the sorted list; each block's pairs in its own buffer,
+  // joined in block order, so the result is the same for any thread count.
+  const size_t blocks = std::clamp<size_t>(n / 512, 1, 256);
+  std::vector<std::vector<std::pair<uint32_t, uint32_t>>> found(blocks);
+  for (int list = 0; list < 3; ++list) {
+    const uint64_t* keys = sorted_keys[list].data();
+    const uint32_t* order = sorted_order[list].data();
+    size_t dup = 0;
+#pragma omp parallel for schedule(dynamic, 1) reduction(+ : dup)
+    for (size_t blk = 0; blk < blocks; ++blk) {
+      auto& out = found[blk];
+      out.clear();
+      for (size_t q = n * blk / blocks; q < n * (blk + 1) / blocks; ++q) {
+        const uint32_t a = order[q];
+        for (size_t l = q; l-- > 0;) {
+          if (keys[l] + 2 <= keys[q]) break;  // id <= id_self - 2: left the one-neighbourhood
+          const uint32_t b = order[l];
+          const float dx = pts.x[a] - pts.x[b], dy = pts.y[a] - pts.y[b], dz = pts.z[a] - pts.z[b];
+          const float c = extra ? radius + (extra[a] + extra[b]) : radius;
+          if (dx * dx + dy * dy + dz * dz >= c * c) continue;
+          if ((list > 0 && reached(0, a, b)) || (list > 1 && reached(1, a, b))) {
+            ++dup;
+            continue;
+          }
+          out.emplace_back(std::min(a, b), std::max(a, b));
         }
-        res.pairs.emplace_back(std::min(a, b), std::max(a, b));
-        ++res.found_per_list[list];
       }
     }
+    res.duplicates += dup;
+    const size_t before = res.pairs.size();
+    for (const auto& f : found) res.pairs.insert(res.pairs.end(), f.begin(), f.end());
+    res.found_per_list[list] = res.pairs.size() - before;
   }
 }
 

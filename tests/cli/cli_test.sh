@@ -151,6 +151,56 @@ else
   fail "bench step: $(cat "$T/bench.txt") $(cat "$T/bench.csv" 2>/dev/null)"
 fi
 
+# A synthetic scene in the step benchmark: steps/s and bytes per particle in the CSV.
+if "$BIN" bench step --scenes river-2k --threads 1 --steps 4 --repeats 2 --csv "$T/bsyn.csv" >"$T/bsyn.txt" 2>&1 &&
+  head -1 "$T/bsyn.csv" | grep -q ',bytes_per_particle$' &&
+  awk -F, 'NR == 2 && $1 == "river-2k" && $3 > 1900 && $NF > 50 { ok = 1 } END { exit !ok }' "$T/bsyn.csv"; then
+  pass "bench step runs a synthetic river scene and reports bytes per particle"
+else
+  fail "bench step synthetic: $(cat "$T/bsyn.txt") $(cat "$T/bsyn.csv" 2>/dev/null)"
+fi
+
+# The neighbour benchmark: one CSV row per size and method, a PNG plot, the ratios.
+if "$BIN" bench neighbors --sizes 500,1000 --layouts river --repeats 2 --csv "$T/nb.csv" --plot "$T/nb.png" \
+  >"$T/nb.txt" 2>&1 && [ "$(wc -l <"$T/nb.csv")" -eq 11 ] && [ -s "$T/nb.png" ] &&
+  head -c 8 "$T/nb.png" | grep -q PNG && grep -q 'octree / staggered' "$T/nb.txt"; then
+  pass "bench neighbors writes its table, CSV and plot"
+else
+  fail "bench neighbors: $(cat "$T/nb.txt") $(cat "$T/nb.csv" 2>/dev/null)"
+fi
+
+# --points: four points (0,0,0) (1,0,0) (0,1,0) (5,5,5) as float32; at radius 1.5 the first
+# three are mutual neighbours: 6 list entries, 1.5 per point, for every exact method.
+printf '\0\0\0\0\0\0\0\0\0\0\0\0''\0\0\200\077\0\0\0\0\0\0\0\0''\0\0\0\0\0\0\200\077\0\0\0\0''\0\0\240\100\0\0\240\100\0\0\240\100' >"$T/pts.f32"
+if "$BIN" bench neighbors --points "$T/pts.f32" --radius 1.5 --repeats 1 --csv "$T/pts.csv" >"$T/pts.txt" 2>&1 &&
+  [ "$(awk -F, '$3 != "staggered" && NR > 1 && $8 == 1.5' "$T/pts.csv" | wc -l)" -eq 4 ]; then
+  pass "bench neighbors --points reads float32 triples"
+else
+  fail "bench neighbors --points: $(cat "$T/pts.txt") $(cat "$T/pts.csv" 2>/dev/null)"
+fi
+
+# expect_bench_error NAME PATTERN -- ARGS: exit 2, the message, no CSV left behind.
+expect_bench_error() {
+  local name=$1 pattern=$2
+  shift 3
+  "$BIN" bench "$@" --csv "$T/$name.csv" >"$T/$name.stdout" 2>"$T/$name.stderr"
+  local rc=$?
+  if [ $rc -eq 2 ] && grep -Eq -- "$pattern" "$T/$name.stderr" && [ ! -e "$T/$name.csv" ]; then
+    pass "$name: exit 2: $(cat "$T/$name.stderr")"
+  else
+    fail "$name: exit $rc: $(cat "$T/$name.stderr")"
+  fi
+}
+printf '0123456789' >"$T/short.f32"
+printf '\0\0\300\177\0\0\0\0\0\0\0\0' >"$T/nan.f32"
+expect_bench_error points_size 'short\.f32.*multiple of 12' -- neighbors --points "$T/short.f32" --radius 1
+expect_bench_error points_nan 'nan\.f32.*point 0.*non-finite' -- neighbors --points "$T/nan.f32" --radius 1
+expect_bench_error points_missing 'nope\.f32.*cannot open' -- neighbors --points "$T/nope.f32" --radius 1
+expect_bench_error points_radius 'radius' -- neighbors --points "$T/pts.f32"
+expect_bench_error bad_method 'kdtree.*expected' -- neighbors --methods kdtree --sizes 100
+expect_bench_error bad_bench 'unknown benchmark' -- sideways
+expect_bench_error bad_synthetic 'river-0' -- step --scenes river-0
+
 # A step that breaks the CFL condition is reported.
 "$BIN" run "$T/good.toml" --out "$T/cfl" --steps 10 -q --set sim.dt=0.05 >/dev/null 2>"$T/cfl.err"
 if grep -q 'warning: .* broke the CFL condition' "$T/cfl.err" && grep -q '"cfl_warning_steps": [1-9]' "$T/cfl/summary.json"; then

@@ -1,0 +1,79 @@
+// The benchmark workloads: neighbour counts as documented, and synthetic scenes that
+// step cleanly.
+#include <gtest/gtest.h>
+
+#include "rivulet/rivulet.h"
+#include "rivulet/synthetic.h"
+
+using namespace rivulet;
+
+namespace {
+
+double mean_neighbours(SyntheticLayout l, size_t n) {
+  std::vector<float> x, y, z;
+  synthetic_points(l, n, 1, x, y, z);
+  EXPECT_EQ(x.size(), n);
+  NeighborList nl;
+  NeighborScratch s;
+  build_neighbors(NeighborMethod::sorted, {x.data(), y.data(), z.data(), x.size()}, synthetic_radius(l), nl, s);
+  return double(nl.index.size()) / n;
+}
+
+}  // namespace
+
+TEST(Synthetic, NeighbourCountsMatchTheWorkloads) {
+  // River-like: about 20 neighbours; dense: about 30 (docs/benchmarks.md).
+  for (size_t n : {5000u, 40000u}) {
+    const double river = mean_neighbours(SyntheticLayout::river, n);
+    EXPECT_GT(river, 17) << n;
+    EXPECT_LT(river, 26) << n;
+    const double dense = mean_neighbours(SyntheticLayout::dense, n);
+    EXPECT_GT(dense, 24) << n;
+    EXPECT_LT(dense, 34) << n;
+  }
+}
+
+TEST(Synthetic, RiverLayerIsOneToThreeDeepOnItsBed) {
+  SyntheticScene sc = make_synthetic_scene(SyntheticLayout::river, 6000);
+  const Particles& p = sc.state.p;
+  ASSERT_EQ(p.size(), 6000u);
+  float lo = 1e9f, hi = -1e9f;
+  for (size_t k = 0; k < p.size(); ++k) {
+    const float above = p.z[k] - sc.model.terrain.height(p.x[k], p.y[k]);
+    lo = std::min(lo, above);
+    hi = std::max(hi, above);
+  }
+  EXPECT_GT(lo, p.radius[0]);  // every particle clears the bed
+  EXPECT_LT(hi, 3.3f);         // at most three particles of 1 m deep
+}
+
+TEST(Synthetic, ScenesStepCleanlyAndKeepTheirCount) {
+  for (SyntheticLayout l : {SyntheticLayout::river, SyntheticLayout::dense}) {
+    SyntheticScene sc = make_synthetic_scene(l, 3000);
+    Workspace w;
+    for (int k = 0; k < 40; ++k) step(sc.model, sc.state, w);
+    const Diagnostics d = diagnose(sc.model, sc.state);
+    const Counters& c = sc.state.counters;
+    EXPECT_EQ(d.nan_particles, 0u) << synthetic_layout_name(l);
+    EXPECT_EQ(d.below_terrain, 0u) << synthetic_layout_name(l);
+    EXPECT_EQ(c.emitted, 3000u);
+    EXPECT_EQ(c.emitted, sc.state.p.size() + c.absorbed + c.left_domain);
+    EXPECT_GT(sc.state.p.size(), 2900u) << synthetic_layout_name(l);  // 0.4 s: nothing has left yet
+    EXPECT_GT(memory_bytes(sc.state, w), 3000u * 100u);
+  }
+}
+
+TEST(Synthetic, NamesParse) {
+  SyntheticLayout l;
+  size_t n = 0;
+  EXPECT_TRUE(parse_synthetic_name("river-20k", l, n));
+  EXPECT_EQ(l, SyntheticLayout::river);
+  EXPECT_EQ(n, 20000u);
+  EXPECT_TRUE(parse_synthetic_name("dense-1m", l, n));
+  EXPECT_EQ(l, SyntheticLayout::dense);
+  EXPECT_EQ(n, 1000000u);
+  EXPECT_TRUE(parse_synthetic_name("river-5000", l, n));
+  EXPECT_EQ(n, 5000u);
+  for (const char* bad : {"river", "river-", "river-0", "lake-20k", "river-20q", "river-k", "dense-99999999999"})
+    EXPECT_FALSE(parse_synthetic_name(bad, l, n)) << bad;
+}
