@@ -23,6 +23,7 @@ struct Workspace {
   std::vector<uint32_t> perm;
   std::vector<uint8_t> keep;
   int steps_since_reorder = 1 << 30;
+  int steps_since_build = 0;            ///< steps the neighbour list has been kept
 };
 
 /// A fresh state for the model: no particles, time 0, springs seeded from model.seed.

@@ -11,6 +11,7 @@ namespace rivulet {
 namespace {
 
 constexpr int kReorderEvery = 16;  // steps between spatial reorders of the particle arrays
+constexpr int kListSteps = 2;      // steps a neighbour list is kept (its skin covers them)
 
 class StageTimer {
  public:
@@ -347,25 +348,33 @@ void step(const Model& m, State& s, Workspace& w) {
     // neighbours sit close in memory; then build the list with a skin that covers
     // the midpoint evaluation (every particle moves at most dt/2 * vmax there).
     StageTimer t(s, Stage::neighbors);
-    if (++w.steps_since_reorder >= kReorderEvery) {
+    const bool reorder = ++w.steps_since_reorder >= kReorderEvery;
+    if (reorder) {
       spatial_order(PointsView{p.x.data(), p.y.data(), p.z.data(), n}, m.sph.h, w.perm, w.scratch);
       p.permute(w.perm);
       w.steps_since_reorder = 0;
     }
-    // Each particle's skin covers its own motion over the step (1.2 dt |v|), so
-    // the list stays valid at the midpoint and, unless the step accelerates it a
-    // lot (then ensure_list rebuilds), at the end for the particle collisions.
-    // The floor of h/100 covers what a particle at rest gains in one step (a
-    // floor of h/1000 made the canyon rebuild its list in every second step).
-    w.skin.resize(n);
-    const float floor_skin = 1e-2f * m.sph.h;
-    const float dt_skin = adaptive ? static_cast<float>(m.integrator.dt_max) : dt_f;
+    // The list is kept for kListSteps steps (a Verlet list). Each particle's skin
+    // covers its own motion over that span (1.2 dt |v| per step), so the list stays
+    // valid through the evaluations and the particle collisions unless a particle
+    // accelerates a lot: then ensure_list sees it outrun its skin and rebuilds.
+    // The floor of h/100 per step covers what a particle at rest gains (a floor of
+    // h/1000 made the canyon rebuild its list in every second step). New, removed or
+    // reordered particles always rebuild: the rows follow the indices.
+    const bool fresh = reorder || w.nl.rows() != n || ++w.steps_since_build >= kListSteps;
+    if (fresh) {
+      w.skin.resize(n);
+      const float span = static_cast<float>(kListSteps);
+      const float floor_skin = 1e-2f * m.sph.h * span;
+      const float dt_skin = (adaptive ? static_cast<float>(m.integrator.dt_max) : dt_f) * span;
 #pragma omp parallel for schedule(static, loop_chunk(n))
-    for (size_t k = 0; k < n; ++k) {
-      const float v = std::sqrt(p.vx[k] * p.vx[k] + p.vy[k] * p.vy[k] + p.vz[k] * p.vz[k]);
-      w.skin[k] = 1.2f * dt_skin * v + floor_skin;
+      for (size_t k = 0; k < n; ++k) {
+        const float v = std::sqrt(p.vx[k] * p.vx[k] + p.vy[k] * p.vy[k] + p.vz[k] * p.vz[k]);
+        w.skin[k] = 1.2f * dt_skin * v + floor_skin;
+      }
+      build_list(m, w, p.x.data(), p.y.data(), p.z.data(), n);
+      w.steps_since_build = 0;
     }
-    build_list(m, w, p.x.data(), p.y.data(), p.z.data(), n);
   }
   save_start(p, w);
   double taken = s.dt;
