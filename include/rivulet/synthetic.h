@@ -29,7 +29,8 @@ void synthetic_points(SyntheticLayout l, size_t n, uint64_t seed, std::vector<fl
 
 /// A whole scene of n particles placed as synthetic_points() does, on terrain that
 /// carries them: the river layer flowing down its incline, the block standing on a
-/// flat floor. SPH support h = synthetic_radius(), so the neighbour counts match.
+/// flat floor in a walled basin. SPH support h = synthetic_radius(), so the neighbour
+/// counts match.
 struct SyntheticScene {
   Model model;
   State state;

@@ -50,9 +50,14 @@ void river_points(size_t n, uint64_t seed, Add add) {
     }
 }
 
+constexpr int kDenseLayers = 12;  // the block is at most this many particles tall
+
 template <typename Add>
 void dense_points(size_t n, uint64_t seed, Add add) {
-  const int side = std::max(1, static_cast<int>(std::ceil(std::cbrt(double(n)))));
+  // A cube up to kDenseLayers tall, then a wider slab: hydrostatic pressure grows
+  // with the height, and a tall block would need a stiffer fluid and shorter steps.
+  const double layers = std::min<double>(kDenseLayers, std::cbrt(double(n)));
+  const int side = std::max(1, static_cast<int>(std::ceil(std::sqrt(double(n) / layers))));
   Rng rng(seed);
   size_t made = 0;
   for (int k = 0; made < n; ++k)
@@ -98,19 +103,31 @@ SyntheticScene make_synthetic_scene(SyntheticLayout l, size_t n, uint64_t seed) 
   const double x0 = -margin, y0 = -margin;
   const double x1 = xmax + margin + (l == SyntheticLayout::river ? 0.2 * xmax : 0.0), y1 = ymax + margin;
   const int nx = static_cast<int>(std::ceil(x1 - x0)) + 1, ny = static_cast<int>(std::ceil(y1 - y0)) + 1;
+  // The block stands in a basin that fits it (the walls rise over one cell), whose walls
+  // rise above its top, so that it stays a block of water while it is timed.
+  float zmax = 0;
+  for (float v : pz) zmax = std::max(zmax, v);
+  const float wall = zmax + 3.0f;
   std::vector<float> h(static_cast<size_t>(nx) * ny);
   for (int j = 0; j < ny; ++j)
-    for (int i = 0; i < nx; ++i)
-      h[static_cast<size_t>(j) * nx + i] = l == SyntheticLayout::river ? river_bed(x0 + i, y0 + j) : 0.0f;
+    for (int i = 0; i < nx; ++i) {
+      const double x = x0 + i, y = y0 + j;
+      const bool inside = x >= -1.0 && x <= xmax + 1.0 && y >= -1.0 && y <= ymax + 1.0;
+      h[static_cast<size_t>(j) * nx + i] =
+          l == SyntheticLayout::river ? river_bed(x, y) : inside ? 0.0f : wall;
+    }
   SyntheticScene sc;
   Model& m = sc.model;
   m.name = std::string(synthetic_layout_name(l)) + "-" + std::to_string(px.size());
   m.terrain = Heightfield(nx, ny, 1.0, 1.0, x0, y0, std::move(h));
   m.sph.h = synthetic_radius(l);
-  m.sph.stiffness = 200.0f;
+  // Stiff enough that the hydrostatic pressure of the layer (3 m) or the block
+  // (12 m) compresses the water by about 3 %; steps well inside the CFL limit.
+  const bool river = l == SyntheticLayout::river;
+  m.sph.stiffness = river ? 1000.0f : 4000.0f;
   m.sph.viscosity = 20.0f;
   m.collision.terrain_friction = 0.2f;
-  m.integrator.dt = 0.01;
+  m.integrator.dt = river ? 0.01 : 0.005;
   m.duration = 1e9;
   m.seed = seed;
   m.max_radius = 0.5f * kSpacing;
