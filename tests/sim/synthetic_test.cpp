@@ -4,6 +4,10 @@
 
 #include "rivulet/rivulet.h"
 #include "rivulet/synthetic.h"
+#include "test_support.h"
+
+#include <algorithm>
+#include <cmath>
 
 using namespace rivulet;
 
@@ -76,4 +80,29 @@ TEST(Synthetic, NamesParse) {
   EXPECT_EQ(n, 5000u);
   for (const char* bad : {"river", "river-", "river-0", "lake-20k", "river-20q", "river-k", "dense-99999999999"})
     EXPECT_FALSE(parse_synthetic_name(bad, l, n)) << bad;
+}
+
+TEST(Synthetic, EveryExactNeighbourMethodGivesTheSameFlow) {
+  // Rows come in a different order from each method, so sums round differently:
+  // after 10 steps the positions agree to well under a millimetre, and each method
+  // is bit-identical between 1 and 2 threads.
+  auto run = [](NeighborMethod m, int threads) {
+    rivulet::test::ThreadScope scope(threads);
+    SyntheticScene sc = make_synthetic_scene(SyntheticLayout::river, 2000);
+    sc.model.neighbors = m;
+    Workspace w;
+    for (int k = 0; k < 10; ++k) step(sc.model, sc.state, w);
+    return sc.state.p;
+  };
+  const Particles ref = run(NeighborMethod::sorted, 1);
+  for (NeighborMethod m : {NeighborMethod::octree, NeighborMethod::hashgrid, NeighborMethod::brute}) {
+    const Particles a = run(m, 1), b = run(m, 2);
+    ASSERT_EQ(a.size(), ref.size()) << neighbor_method_name(m);
+    EXPECT_EQ(a.x, b.x) << neighbor_method_name(m);
+    EXPECT_EQ(a.vz, b.vz) << neighbor_method_name(m);
+    float worst = 0;
+    for (size_t k = 0; k < a.size(); ++k)
+      worst = std::max({worst, std::abs(a.x[k] - ref.x[k]), std::abs(a.y[k] - ref.y[k]), std::abs(a.z[k] - ref.z[k])});
+    EXPECT_LT(worst, 1e-3f) << neighbor_method_name(m);
+  }
 }
