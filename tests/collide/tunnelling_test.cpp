@@ -96,7 +96,9 @@ TEST(Tunnelling, HundredThousandFastParticlesNeverEndBelowRasterTerrain) {
     ASSERT_EQ(s.counters.nan_removed, 0u) << "after step " << s.steps;
     for (size_t k = 0; k < s.p.size(); ++k) {
       const float c = t.clearance({s.p.x[k], s.p.y[k], s.p.z[k]}, s.p.radius[k]);
-      ASSERT_GE(c, -1e-4f) << "particle " << s.p.id[k] << " after step " << s.steps;
+      ASSERT_GE(c, -1e-4f) << "particle " << s.p.id[k] << " after step " << s.steps << ", flags "
+                           << int(s.p.flags[k]) << ", z " << s.p.z[k] << ", v " << s.p.vx[k] << " " << s.p.vy[k]
+                           << " " << s.p.vz[k];
       if (s.p.flags[k] & kTouched) {
         ++touch_events;
         if (!touched[s.p.id[k]]) {
