@@ -1,0 +1,114 @@
+// rivulet carpet: the paper's closed, explicit water surface built on the CPU from a
+// max-height quadtree (Kipfer & Westermann, Section 4.1, first approach).
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "rivulet/state.h"
+#include "rivulet/terrain.h"
+
+namespace rivulet {
+
+/// Carpet parameters.
+struct CarpetSettings {
+  float spacing = 1.0f;   ///< distance between carpet vertices (m); the carpet has n x n quads
+  float gravity = 9.81f;  ///< fall acceleration of unsupported carpet (m/s^2)
+  float below = 0.5f;     ///< unsupported carpet stops falling this far under the terrain (m)
+};
+
+/// Class of a carpet vertex, for rendering.
+enum class CarpetClass : uint8_t {
+  none = 0,    ///< under the terrain: not drawn
+  water = 1,   ///< supported by a particle, with supported neighbours: smooth surface
+  border = 2,  ///< above the terrain but unsupported this step: falling, the surface's edge
+  drop = 3,    ///< supported, but none of its eight neighbours is: an isolated drop (foam sprite)
+};
+
+/// A view rectangle in world x, y (m) that limits construction to what is seen; the
+/// paper builds only the visible parts (its Figure 4).
+struct CarpetView {
+  float xmin, ymin, xmax, ymax;
+};
+
+/// The CPU carpet. A regular mesh of n x n quads over the terrain's extent, with a full
+/// quadtree on the quads whose nodes hold the minimum terrain height under them and
+/// the maximum carpet height over them. Each update the carpet falls under gravity
+/// where nothing supports it, the particles push it up to their tops (a max at the
+/// vertex under each particle), the heights are pulled up the tree, and a traversal
+/// emits the quads whose carpet is above the terrain.
+class Carpet {
+ public:
+  Carpet() = default;
+  /// A carpet over the terrain, initially under it everywhere. Throws UserError
+  /// when the spacing is not positive or the carpet would exceed 2^24 vertices.
+  Carpet(const Heightfield& terrain, const CarpetSettings& s);
+
+  /// One construction step of dt seconds: fall, push by the particles, pull up the tree.
+  void update(const Particles& p, float dt);
+  /// The quads to draw, by descending the quadtree: a node whose carpet is below its
+  /// lowest terrain ends the descent. With a view, nodes outside it are skipped too.
+  /// Each quad is its lower-left vertex index.
+  void traverse(std::vector<uint32_t>& quads, const CarpetView* view = nullptr) const;
+  /// The same quads by testing every quad (the reference for traverse()).
+  void scan(std::vector<uint32_t>& quads, const CarpetView* view = nullptr) const;
+  /// Recomputes the tree's minimum terrain heights after the terrain changed.
+  void set_terrain(const Heightfield& terrain);
+
+  int quads_x() const { return nq_; }        ///< quads per side (a power of two)
+  int vertices_x() const { return nq_ + 1; }  ///< vertices per side
+  float spacing() const { return s_.spacing; }
+  float x0() const { return x0_; }
+  float y0() const { return y0_; }
+  /// World position of vertex (i, j) and its carpet height.
+  float vertex_x(int i) const { return x0_ + i * s_.spacing; }
+  float vertex_y(int j) const { return y0_ + j * s_.spacing; }
+  float height(int i, int j) const { return h_[idx(i, j)]; }
+  float terrain_at(int i, int j) const { return t_[idx(i, j)]; }
+  CarpetClass vertex_class(int i, int j) const { return cls_[idx(i, j)]; }
+  /// Horizontal surface velocity at the vertex (m/s): the supporting particle's,
+  /// kept while the carpet falls.
+  std::array<float, 2> velocity(int i, int j) const { return {ux_[idx(i, j)], uy_[idx(i, j)]}; }
+  /// Unit upward normal of the carpet at the vertex (central differences).
+  Vec3 normal(int i, int j) const;
+  /// Carpet height at world (x, y): bilinear over the quad (m).
+  float surface(float x, float y) const;
+
+ private:
+  size_t idx(int i, int j) const { return static_cast<size_t>(j) * (nq_ + 1) + i; }
+  void pull();
+  template <typename Emit>
+  void descend(int level, int qi, int qj, const CarpetView* view, Emit& emit) const;
+  CarpetSettings s_;
+  int nq_ = 0;           // quads per side, a power of two
+  int levels_ = 0;       // tree levels: level 0 = quads, level levels_-1 = root
+  float x0_ = 0, y0_ = 0;
+  std::vector<float> h_, vz_, t_, ux_, uy_;  // per vertex: carpet, fall speed, terrain, velocity
+  std::vector<uint8_t> support_;             // per vertex: pushed this update
+  std::vector<CarpetClass> cls_;
+  // Per level, per node (row-major, (nq >> level)^2 nodes): max carpet, min terrain.
+  std::vector<std::vector<float>> hmax_, tmin_;
+};
+
+/// Coverage of the wet terrain: the share of terrain cells within `wet_radius` of a
+/// particle (horizontally) that a surface closes. `covered(x, y)` says whether the
+/// surface is above the terrain at a cell centre.
+struct Coverage {
+  size_t wet = 0, covered = 0;
+  double fraction() const { return wet ? double(covered) / wet : 1.0; }
+};
+/// The carpet's coverage: covered where its drawn surface is above the terrain.
+Coverage carpet_coverage(const Carpet& c, const Heightfield& t, const Particles& p, float wet_radius,
+                         float cell);
+/// Point splatting's coverage: covered where some particle's disc of its radius lies
+/// over the point (the surface a splat of each particle would draw).
+Coverage splat_coverage(const Heightfield& t, const Particles& p, float wet_radius, float cell);
+
+/// Writes the drawn quads as a triangle mesh (two triangles per quad) with per-vertex
+/// normals: PLY (binary little endian), OBJ, or VTK PolyData (.vtp) with the vertex
+/// class and surface velocity as point arrays; by the extension of `path`. Atomic.
+void write_carpet_mesh(const std::string& path, const Carpet& c, const std::vector<uint32_t>& quads);
+
+}  // namespace rivulet

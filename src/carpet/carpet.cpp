@@ -1,0 +1,385 @@
+#include "rivulet/carpet.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <ostream>
+#include <unordered_map>
+
+#include "rivulet/io.h"
+
+namespace rivulet {
+
+Carpet::Carpet(const Heightfield& terrain, const CarpetSettings& s) : s_(s) {
+  if (!(s.spacing > 0) || !std::isfinite(s.spacing))
+    throw UserError("carpet.spacing", "expected a vertex spacing > 0 (m)");
+  if (!(s.gravity >= 0) || !(s.below >= 0)) throw UserError("carpet", "expected gravity >= 0 and below >= 0");
+  const double ex = terrain.x1() - terrain.x0(), ey = terrain.y1() - terrain.y0();
+  const double need = std::ceil(std::max(ex, ey) / s.spacing);
+  if (need > 4096) throw UserError("carpet.spacing", "the carpet would need more than 4096 x 4096 quads; use a larger spacing");
+  nq_ = 1;
+  while (nq_ < need) nq_ *= 2;
+  levels_ = 1;
+  while ((1 << (levels_ - 1)) < nq_) ++levels_;
+  x0_ = static_cast<float>(terrain.x0());
+  y0_ = static_cast<float>(terrain.y0());
+  const size_t nv = static_cast<size_t>(nq_ + 1) * (nq_ + 1);
+  h_.assign(nv, 0.0f);
+  vz_.assign(nv, 0.0f);
+  ux_.assign(nv, 0.0f);
+  uy_.assign(nv, 0.0f);
+  support_.assign(nv, 0);
+  cls_.assign(nv, CarpetClass::none);
+  hmax_.resize(levels_);
+  tmin_.resize(levels_);
+  for (int l = 0; l < levels_; ++l) {
+    const size_t side = static_cast<size_t>(nq_ >> l);
+    hmax_[l].assign(side * side, 0.0f);
+    tmin_[l].assign(side * side, 0.0f);
+  }
+  set_terrain(terrain);
+  // Initially under the terrain everywhere: each vertex starts where its fall stops.
+  for (size_t v = 0; v < nv; ++v) h_[v] = t_[v] - s_.below;
+  pull();
+}
+
+void Carpet::set_terrain(const Heightfield& terrain) {
+  const int nv = nq_ + 1;
+  t_.resize(static_cast<size_t>(nv) * nv);
+  for (int j = 0; j < nv; ++j)
+    for (int i = 0; i < nv; ++i) t_[idx(i, j)] = terrain.height(vertex_x(i), vertex_y(j));
+  // Level 0: a quad's lowest corner terrain; above: the lowest of the four children.
+  for (int qj = 0; qj < nq_; ++qj)
+    for (int qi = 0; qi < nq_; ++qi)
+      tmin_[0][static_cast<size_t>(qj) * nq_ + qi] =
+          std::min({t_[idx(qi, qj)], t_[idx(qi + 1, qj)], t_[idx(qi, qj + 1)], t_[idx(qi + 1, qj + 1)]});
+  for (int l = 1; l < levels_; ++l) {
+    const int side = nq_ >> l, below = side * 2;
+    for (int j = 0; j < side; ++j)
+      for (int i = 0; i < side; ++i) {
+        const auto& c = tmin_[l - 1];
+        const size_t a = static_cast<size_t>(2 * j) * below + 2 * i;
+        tmin_[l][static_cast<size_t>(j) * side + i] = std::min({c[a], c[a + 1], c[a + below], c[a + below + 1]});
+      }
+  }
+}
+
+void Carpet::update(const Particles& p, float dt) {
+  const size_t nv = h_.size();
+  // 1. Unsupported carpet falls under gravity until it is `below` under the terrain.
+  for (size_t v = 0; v < nv; ++v) {
+    const float floor = t_[v] - s_.below;
+    if (h_[v] > floor) {
+      vz_[v] += s_.gravity * dt;
+      h_[v] = std::max(floor, h_[v] - vz_[v] * dt);
+    } else {
+      vz_[v] = 0.0f;
+    }
+    support_[v] = 0;
+  }
+  // 2. Each particle pushes the vertices under it (within its radius, at least the
+  //    nearest one) to its top: a max over this update's particles, so a vertex sits
+  //    at its topmost particle and follows it down as well as up. Its fall stops.
+  const float inv = 1.0f / s_.spacing;
+  const int nv1 = nq_ + 1;
+  for (size_t k = 0; k < p.size(); ++k) {
+    const float x = p.x[k], y = p.y[k], z = p.z[k], r = p.radius[k];
+    if (!(std::isfinite(x) && std::isfinite(y) && std::isfinite(z))) continue;
+    const float u = (x - x0_) * inv, w = (y - y0_) * inv;
+    const int ci = static_cast<int>(std::lround(u)), cj = static_cast<int>(std::lround(w));
+    const int reach = std::max(0, static_cast<int>(std::floor(r * inv)));
+    for (int j = cj - reach; j <= cj + reach; ++j)
+      for (int i = ci - reach; i <= ci + reach; ++i) {
+        if (i < 0 || j < 0 || i >= nv1 || j >= nv1) continue;
+        const float dx = vertex_x(i) - x, dy = vertex_y(j) - y;
+        const float d2 = dx * dx + dy * dy;
+        const bool nearest = i == ci && j == cj;
+        if (!nearest && d2 >= r * r) continue;
+        const float top = z + std::sqrt(std::max(r * r - d2, 0.0f));
+        const size_t v = idx(i, j);
+        if (!support_[v] || top > h_[v]) {
+          h_[v] = top;
+          ux_[v] = p.vx[k];
+          uy_[v] = p.vy[k];
+        }
+        vz_[v] = 0.0f;
+        support_[v] = 1;
+      }
+  }
+  // 3. Classes: supported vertices are water, or a drop when no neighbour is
+  //    supported; unsupported carpet above the terrain is border.
+  for (int j = 0; j < nv1; ++j)
+    for (int i = 0; i < nv1; ++i) {
+      const size_t v = idx(i, j);
+      if (support_[v]) {
+        bool alone = true;
+        for (int b = -1; b <= 1 && alone; ++b)
+          for (int a = -1; a <= 1; ++a) {
+            if ((a == 0 && b == 0) || i + a < 0 || j + b < 0 || i + a >= nv1 || j + b >= nv1) continue;
+            if (support_[idx(i + a, j + b)]) {
+              alone = false;
+              break;
+            }
+          }
+        cls_[v] = alone ? CarpetClass::drop : CarpetClass::water;
+      } else {
+        cls_[v] = h_[v] > t_[v] ? CarpetClass::border : CarpetClass::none;
+      }
+    }
+  // 4. Heights pulled up the tree.
+  pull();
+}
+
+void Carpet::pull() {
+  for (int qj = 0; qj < nq_; ++qj)
+    for (int qi = 0; qi < nq_; ++qi)
+      hmax_[0][static_cast<size_t>(qj) * nq_ + qi] =
+          std::max({h_[idx(qi, qj)], h_[idx(qi + 1, qj)], h_[idx(qi, qj + 1)], h_[idx(qi + 1, qj + 1)]});
+  for (int l = 1; l < levels_; ++l) {
+    const int side = nq_ >> l, below = side * 2;
+    const auto& c = hmax_[l - 1];
+    for (int j = 0; j < side; ++j)
+      for (int i = 0; i < side; ++i) {
+        const size_t a = static_cast<size_t>(2 * j) * below + 2 * i;
+        hmax_[l][static_cast<size_t>(j) * side + i] = std::max({c[a], c[a + 1], c[a + below], c[a + below + 1]});
+      }
+  }
+}
+
+namespace {
+
+// Whether the world rectangle of quads [qi0, qi1) x [qj0, qj1) meets the view.
+bool meets(const CarpetView* view, float x0, float y0, float sp, int qi0, int qj0, int qi1, int qj1) {
+  if (!view) return true;
+  return x0 + qi0 * sp <= view->xmax && x0 + qi1 * sp >= view->xmin && y0 + qj0 * sp <= view->ymax &&
+         y0 + qj1 * sp >= view->ymin;
+}
+
+}  // namespace
+
+template <typename Emit>
+void Carpet::descend(int level, int qi, int qj, const CarpetView* view, Emit& emit) const {
+  const int side = nq_ >> level;
+  const size_t node = static_cast<size_t>(qj) * side + qi;
+  // The carpet over this node lies entirely under its lowest terrain: nothing to draw.
+  if (hmax_[level][node] <= tmin_[level][node]) return;
+  const int span = 1 << level;
+  if (!meets(view, x0_, y0_, s_.spacing, qi * span, qj * span, (qi + 1) * span, (qj + 1) * span)) return;
+  if (level == 0) {
+    emit(qi, qj);
+    return;
+  }
+  for (int b = 0; b < 2; ++b)
+    for (int a = 0; a < 2; ++a) descend(level - 1, 2 * qi + a, 2 * qj + b, view, emit);
+}
+
+void Carpet::traverse(std::vector<uint32_t>& quads, const CarpetView* view) const {
+  quads.clear();
+  if (nq_ == 0) return;
+  auto emit = [&](int qi, int qj) {
+    // A quad is drawn when its carpet is above the terrain at a corner.
+    const bool up = h_[idx(qi, qj)] > t_[idx(qi, qj)] || h_[idx(qi + 1, qj)] > t_[idx(qi + 1, qj)] ||
+                    h_[idx(qi, qj + 1)] > t_[idx(qi, qj + 1)] || h_[idx(qi + 1, qj + 1)] > t_[idx(qi + 1, qj + 1)];
+    if (up) quads.push_back(static_cast<uint32_t>(idx(qi, qj)));
+  };
+  descend(levels_ - 1, 0, 0, view, emit);
+}
+
+void Carpet::scan(std::vector<uint32_t>& quads, const CarpetView* view) const {
+  quads.clear();
+  for (int qj = 0; qj < nq_; ++qj)
+    for (int qi = 0; qi < nq_; ++qi) {
+      if (!meets(view, x0_, y0_, s_.spacing, qi, qj, qi + 1, qj + 1)) continue;
+      bool up = false;
+      for (int b = 0; b < 2; ++b)
+        for (int a = 0; a < 2; ++a) up |= h_[idx(qi + a, qj + b)] > t_[idx(qi + a, qj + b)];
+      if (up) quads.push_back(static_cast<uint32_t>(idx(qi, qj)));
+    }
+  // traverse() emits in the tree's order; compare as sets by sorting both.
+  std::sort(quads.begin(), quads.end());
+}
+
+Vec3 Carpet::normal(int i, int j) const {
+  const int a = std::max(i - 1, 0), b = std::min(i + 1, nq_), c = std::max(j - 1, 0), d = std::min(j + 1, nq_);
+  const float gx = (h_[idx(b, j)] - h_[idx(a, j)]) / ((b - a) * s_.spacing);
+  const float gy = (h_[idx(i, d)] - h_[idx(i, c)]) / ((d - c) * s_.spacing);
+  return normalize(Vec3{-gx, -gy, 1.0f});
+}
+
+float Carpet::surface(float x, float y) const {
+  const float u = std::clamp((x - x0_) / s_.spacing, 0.0f, float(nq_)), w = std::clamp((y - y0_) / s_.spacing, 0.0f, float(nq_));
+  const int i = std::min(static_cast<int>(u), nq_ - 1), j = std::min(static_cast<int>(w), nq_ - 1);
+  const float fu = u - i, fw = w - j;
+  const float a = h_[idx(i, j)] + (h_[idx(i + 1, j)] - h_[idx(i, j)]) * fu;
+  const float b = h_[idx(i, j + 1)] + (h_[idx(i + 1, j + 1)] - h_[idx(i, j + 1)]) * fu;
+  return a + (b - a) * fw;
+}
+
+namespace {
+
+// Calls f(x, y) for the centres of the cells of edge `cell` that lie within
+// wet_radius of some particle (horizontally): the wet terrain.
+template <typename F>
+void for_wet_cells(const Heightfield& t, const Particles& p, float wet_radius, float cell, F f) {
+  if (p.size() == 0 || !(cell > 0)) return;
+  float xa = std::numeric_limits<float>::max(), ya = xa, xb = -xa, yb = -xa;
+  for (size_t k = 0; k < p.size(); ++k) {
+    xa = std::min(xa, p.x[k]);
+    ya = std::min(ya, p.y[k]);
+    xb = std::max(xb, p.x[k]);
+    yb = std::max(yb, p.y[k]);
+  }
+  xa = std::max(xa - wet_radius, static_cast<float>(t.x0()));
+  ya = std::max(ya - wet_radius, static_cast<float>(t.y0()));
+  xb = std::min(xb + wet_radius, static_cast<float>(t.x1()));
+  yb = std::min(yb + wet_radius, static_cast<float>(t.y1()));
+  const int nx = std::max(0, static_cast<int>((xb - xa) / cell)), ny = std::max(0, static_cast<int>((yb - ya) / cell));
+  // Particles binned by wet_radius so each cell checks the bins around it.
+  const float bin = std::max(wet_radius, cell);
+  const int bx = static_cast<int>((xb - xa) / bin) + 1, by = static_cast<int>((yb - ya) / bin) + 1;
+  std::vector<std::vector<uint32_t>> bins(static_cast<size_t>(bx) * by);
+  for (size_t k = 0; k < p.size(); ++k) {
+    const int i = std::clamp(static_cast<int>((p.x[k] - xa) / bin), 0, bx - 1);
+    const int j = std::clamp(static_cast<int>((p.y[k] - ya) / bin), 0, by - 1);
+    bins[static_cast<size_t>(j) * bx + i].push_back(static_cast<uint32_t>(k));
+  }
+  const float w2 = wet_radius * wet_radius;
+  for (int cj = 0; cj < ny; ++cj)
+    for (int ci = 0; ci < nx; ++ci) {
+      const float x = xa + (ci + 0.5f) * cell, y = ya + (cj + 0.5f) * cell;
+      const int i = std::clamp(static_cast<int>((x - xa) / bin), 0, bx - 1);
+      const int j = std::clamp(static_cast<int>((y - ya) / bin), 0, by - 1);
+      bool wet = false;
+      for (int b = std::max(0, j - 1); b <= std::min(by - 1, j + 1) && !wet; ++b)
+        for (int a = std::max(0, i - 1); a <= std::min(bx - 1, i + 1) && !wet; ++a)
+          for (uint32_t k : bins[static_cast<size_t>(b) * bx + a]) {
+            const float dx = p.x[k] - x, dy = p.y[k] - y;
+            if (dx * dx + dy * dy < w2) {
+              wet = true;
+              break;
+            }
+          }
+      if (wet) f(x, y, bins, bx, by, xa, ya, bin);
+    }
+}
+
+}  // namespace
+
+Coverage carpet_coverage(const Carpet& c, const Heightfield& t, const Particles& p, float wet_radius,
+                         float cell) {
+  std::vector<uint32_t> quads;
+  c.traverse(quads);
+  std::vector<uint8_t> drawn(static_cast<size_t>(c.vertices_x()) * c.vertices_x(), 0);
+  for (uint32_t q : quads) drawn[q] = 1;
+  Coverage cov;
+  for_wet_cells(t, p, wet_radius, cell, [&](float x, float y, auto&&...) {
+    ++cov.wet;
+    const int i = std::clamp(static_cast<int>((x - c.x0()) / c.spacing()), 0, c.quads_x() - 1);
+    const int j = std::clamp(static_cast<int>((y - c.y0()) / c.spacing()), 0, c.quads_x() - 1);
+    if (drawn[static_cast<size_t>(j) * c.vertices_x() + i] && c.surface(x, y) > t.height(x, y)) ++cov.covered;
+  });
+  return cov;
+}
+
+Coverage splat_coverage(const Heightfield& t, const Particles& p, float wet_radius, float cell) {
+  Coverage cov;
+  for_wet_cells(t, p, wet_radius, cell,
+                [&](float x, float y, const std::vector<std::vector<uint32_t>>& bins, int bx, int by, float xa,
+                    float ya, float bin) {
+                  ++cov.wet;
+                  const int i = std::clamp(static_cast<int>((x - xa) / bin), 0, bx - 1);
+                  const int j = std::clamp(static_cast<int>((y - ya) / bin), 0, by - 1);
+                  for (int b = std::max(0, j - 1); b <= std::min(by - 1, j + 1); ++b)
+                    for (int a = std::max(0, i - 1); a <= std::min(bx - 1, i + 1); ++a)
+                      for (uint32_t k : bins[static_cast<size_t>(b) * bx + a]) {
+                        const float dx = p.x[k] - x, dy = p.y[k] - y;
+                        if (dx * dx + dy * dy < p.radius[k] * p.radius[k]) {
+                          ++cov.covered;
+                          return;
+                        }
+                      }
+                });
+  return cov;
+}
+
+void write_carpet_mesh(const std::string& path, const Carpet& c, const std::vector<uint32_t>& quads) {
+  // The vertices the quads use, numbered in order of first use.
+  const int nv1 = c.vertices_x();
+  std::unordered_map<uint32_t, uint32_t> number;
+  std::vector<uint32_t> verts;
+  std::vector<uint32_t> tris;
+  auto use = [&](uint32_t v) {
+    auto [it, fresh] = number.emplace(v, static_cast<uint32_t>(verts.size()));
+    if (fresh) verts.push_back(v);
+    return it->second;
+  };
+  for (uint32_t q : quads) {
+    const uint32_t a = use(q), b = use(q + 1), cc = use(q + nv1 + 1), d = use(q + nv1);
+    tris.insert(tris.end(), {a, b, cc, a, cc, d});
+  }
+  struct V {
+    float x, y, z;
+    Vec3 n;
+    uint8_t cls;
+    std::array<float, 2> u;
+  };
+  std::vector<V> vs;
+  vs.reserve(verts.size());
+  for (uint32_t v : verts) {
+    const int i = static_cast<int>(v % nv1), j = static_cast<int>(v / nv1);
+    vs.push_back({c.vertex_x(i), c.vertex_y(j), c.height(i, j), c.normal(i, j),
+                  static_cast<uint8_t>(c.vertex_class(i, j)), c.velocity(i, j)});
+  }
+  const std::string ext = path.size() >= 4 ? path.substr(path.size() - 4) : "";
+  if (ext == ".ply") {
+    write_atomic(path, [&](std::ostream& out) {
+      out << "ply\nformat binary_little_endian 1.0\ncomment rivulet carpet\n"
+          << "element vertex " << vs.size() << "\nproperty float x\nproperty float y\nproperty float z\n"
+          << "property float nx\nproperty float ny\nproperty float nz\nproperty uchar class\n"
+          << "element face " << tris.size() / 3 << "\nproperty list uchar int vertex_indices\nend_header\n";
+      for (const V& v : vs) {
+        const float f[6] = {v.x, v.y, v.z, v.n.x, v.n.y, v.n.z};
+        out.write(reinterpret_cast<const char*>(f), sizeof(f));
+        out.put(static_cast<char>(v.cls));
+      }
+      for (size_t t = 0; t < tris.size(); t += 3) {
+        out.put(3);
+        const int32_t ix[3] = {int32_t(tris[t]), int32_t(tris[t + 1]), int32_t(tris[t + 2])};
+        out.write(reinterpret_cast<const char*>(ix), sizeof(ix));
+      }
+    }, true);
+  } else if (ext == ".obj") {
+    write_atomic(path, [&](std::ostream& out) {
+      out << "# rivulet carpet: " << vs.size() << " vertices, " << tris.size() / 3 << " triangles\n";
+      for (const V& v : vs) out << "v " << v.x << ' ' << v.y << ' ' << v.z << '\n';
+      for (const V& v : vs) out << "vn " << v.n.x << ' ' << v.n.y << ' ' << v.n.z << '\n';
+      for (size_t t = 0; t < tris.size(); t += 3)
+        out << "f " << tris[t] + 1 << "//" << tris[t] + 1 << ' ' << tris[t + 1] + 1 << "//" << tris[t + 1] + 1 << ' '
+            << tris[t + 2] + 1 << "//" << tris[t + 2] + 1 << '\n';
+    });
+  } else if (ext == ".vtp") {
+    write_atomic(path, [&](std::ostream& out) {
+      out << "<?xml version=\"1.0\"?>\n<VTKFile type=\"PolyData\" version=\"0.1\" byte_order=\"LittleEndian\">\n"
+          << "<PolyData><Piece NumberOfPoints=\"" << vs.size() << "\" NumberOfPolys=\"" << tris.size() / 3 << "\">\n"
+          << "<Points><DataArray type=\"Float32\" NumberOfComponents=\"3\" format=\"ascii\">\n";
+      for (const V& v : vs) out << v.x << ' ' << v.y << ' ' << v.z << '\n';
+      out << "</DataArray></Points>\n<PointData Normals=\"normal\">\n"
+          << "<DataArray type=\"Float32\" Name=\"normal\" NumberOfComponents=\"3\" format=\"ascii\">\n";
+      for (const V& v : vs) out << v.n.x << ' ' << v.n.y << ' ' << v.n.z << '\n';
+      out << "</DataArray>\n<DataArray type=\"UInt8\" Name=\"class\" format=\"ascii\">\n";
+      for (const V& v : vs) out << int(v.cls) << '\n';
+      out << "</DataArray>\n<DataArray type=\"Float32\" Name=\"velocity\" NumberOfComponents=\"2\" format=\"ascii\">\n";
+      for (const V& v : vs) out << v.u[0] << ' ' << v.u[1] << '\n';
+      out << "</DataArray>\n</PointData>\n<Polys><DataArray type=\"Int32\" Name=\"connectivity\" format=\"ascii\">\n";
+      for (size_t t = 0; t < tris.size(); t += 3) out << tris[t] << ' ' << tris[t + 1] << ' ' << tris[t + 2] << '\n';
+      out << "</DataArray>\n<DataArray type=\"Int32\" Name=\"offsets\" format=\"ascii\">\n";
+      for (size_t t = 3; t <= tris.size(); t += 3) out << t << '\n';
+      out << "</DataArray></Polys>\n</Piece></PolyData>\n</VTKFile>\n";
+    });
+  } else {
+    throw UserError(path, "unknown carpet mesh format (expected .ply, .obj or .vtp)");
+  }
+}
+
+}  // namespace rivulet

@@ -1,0 +1,236 @@
+// The CPU carpet: it falls when its support leaves and returns with it, draws nothing
+// under the terrain, the quadtree cut equals a full scan, and a sparse single layer
+// gets a closed surface where point splats leave holes.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <string>
+
+#include "rivulet/carpet.h"
+#include "rivulet/core.h"
+#include "rivulet/synthetic.h"
+
+using namespace rivulet;
+
+namespace {
+
+// A 40 x 40 m plane tilted along x with 0.5 m samples.
+Heightfield tilted_plane() {
+  const int n = 81;
+  std::vector<float> h(n * n);
+  for (int j = 0; j < n; ++j)
+    for (int i = 0; i < n; ++i) h[j * n + i] = 0.05f * (i * 0.5f) + 0.3f * std::sin(0.4f * j * 0.5f);
+  return Heightfield(n, n, 0.5, 0.5, 0.0, 0.0, std::move(h));
+}
+
+Particles one_particle(float x, float y, float z, float r) {
+  Particles p;
+  p.push({x, y, z}, {1.0f, 0.5f, 0.0f}, r, 1.0f, 0);
+  return p;
+}
+
+}  // namespace
+
+TEST(Carpet, StartsUnderTheTerrainAndDrawsNothing) {
+  const Heightfield t = tilted_plane();
+  Carpet c(t, {});
+  std::vector<uint32_t> quads;
+  c.traverse(quads);
+  EXPECT_TRUE(quads.empty());
+  for (int j = 0; j < c.vertices_x(); j += 7)
+    for (int i = 0; i < c.vertices_x(); i += 7) EXPECT_LT(c.height(i, j), c.terrain_at(i, j));
+}
+
+TEST(Carpet, FallsWhenItsSupportLeavesAndReturnsWithIt) {
+  const Heightfield t = tilted_plane();
+  CarpetSettings s;
+  s.spacing = 1.0f;
+  Carpet c(t, s);
+  const float x = 20.0f, y = 20.0f, r = 0.4f;
+  const float z = t.height(x, y) + r + 2.0f;  // 2 m above the bed: a falling drop
+  const Particles p = one_particle(x, y, z, r);
+  const float dt = 0.02f;
+  c.update(p, dt);
+  const int i = 20, j = 20;  // the vertex under the particle
+  EXPECT_FLOAT_EQ(c.height(i, j), z + r);
+  EXPECT_EQ(c.vertex_class(i, j), CarpetClass::drop);  // no supported neighbour
+  EXPECT_FLOAT_EQ(c.velocity(i, j)[0], 1.0f);
+  std::vector<uint32_t> quads;
+  c.traverse(quads);
+  EXPECT_EQ(quads.size(), 4u);  // the four quads around the vertex
+  // The particle leaves: the vertex falls under gravity, h(t) = h0 - g t (t + dt) / 2
+  // for the explicit steps taken (velocity first, then position).
+  const Particles none;
+  const int steps = 10;
+  for (int k = 0; k < steps; ++k) c.update(none, dt);
+  const double fall = 9.81 * dt * dt * steps * (steps + 1) / 2.0;
+  EXPECT_NEAR(c.height(i, j), z + r - fall, 1e-4);
+  EXPECT_EQ(c.vertex_class(i, j), CarpetClass::border);
+  // It keeps falling until it is under the terrain: then nothing is drawn.
+  for (int k = 0; k < 200; ++k) c.update(none, dt);
+  EXPECT_LT(c.height(i, j), c.terrain_at(i, j));
+  EXPECT_EQ(c.vertex_class(i, j), CarpetClass::none);
+  c.traverse(quads);
+  EXPECT_TRUE(quads.empty());
+  // The particle comes back: the carpet is at its top again at once.
+  c.update(p, dt);
+  EXPECT_FLOAT_EQ(c.height(i, j), z + r);
+  c.traverse(quads);
+  EXPECT_EQ(quads.size(), 4u);
+}
+
+TEST(Carpet, FollowsTheTopmostParticleOfAStack) {
+  const Heightfield t = tilted_plane();
+  Carpet c(t, {});
+  Particles p;
+  const float base = t.height(10, 10);
+  p.push({10, 10, base + 0.5f}, {}, 0.3f, 1, 0);
+  p.push({10.1f, 9.9f, base + 1.7f}, {}, 0.3f, 1, 1);
+  p.push({9.9f, 10.1f, base + 1.1f}, {}, 0.3f, 1, 2);
+  c.update(p, 0.01f);
+  EXPECT_NEAR(c.height(10, 10), base + 1.7f + std::sqrt(0.09f - 0.02f), 1e-5);
+  // The stack settles lower: the supported carpet follows it down at once.
+  for (auto& z : p.z) z -= 0.8f;
+  c.update(p, 0.01f);
+  EXPECT_NEAR(c.height(10, 10), base + 0.9f + std::sqrt(0.09f - 0.02f), 1e-5);
+}
+
+TEST(Carpet, QuadtreeCutEqualsFullScanAndDrawsNothingUnderTheTerrain) {
+  const Heightfield t = tilted_plane();
+  for (float spacing : {1.0f, 0.7f, 2.5f}) {
+    CarpetSettings s;
+    s.spacing = spacing;
+    Carpet c(t, s);
+    Rng rng(7);
+    Particles p;
+    for (int k = 0; k < 300; ++k) {
+      const float x = static_cast<float>(rng.uniform(0, 40)), y = static_cast<float>(rng.uniform(0, 40));
+      // Some above the bed, some inside it (the carpet there stays under the terrain).
+      const float z = t.height(x, y) + static_cast<float>(rng.uniform(-1.0, 1.5));
+      p.push({x, y, z}, {}, 0.3f, 1, k);
+    }
+    std::vector<uint32_t> cut, full;
+    for (int round = 0; round < 30; ++round) {
+      if (round % 10 == 9) {  // now and then the particles jump
+        for (auto& x : p.x) x = std::clamp(x + static_cast<float>(rng.uniform(-3, 3)), 0.0f, 40.0f);
+      }
+      c.update(p, 0.03f);
+      c.traverse(cut);
+      c.scan(full);
+      std::sort(cut.begin(), cut.end());
+      ASSERT_EQ(cut, full) << "spacing " << spacing << " round " << round;
+      const CarpetView view{5, 8, 22, 30};
+      c.traverse(cut, &view);
+      c.scan(full, &view);
+      std::sort(cut.begin(), cut.end());
+      ASSERT_EQ(cut, full) << "view, spacing " << spacing << " round " << round;
+      // Every drawn quad has its carpet above the terrain at a corner; every other
+      // quad has it under the terrain at all four.
+      const int n1 = c.vertices_x();
+      std::vector<uint8_t> drawn(static_cast<size_t>(n1) * n1, 0);
+      c.traverse(cut);
+      for (uint32_t q : cut) drawn[q] = 1;
+      for (int j = 0; j < c.quads_x(); ++j)
+        for (int i = 0; i < c.quads_x(); ++i) {
+          bool up = false;
+          for (int b = 0; b < 2; ++b)
+            for (int a = 0; a < 2; ++a) up |= c.height(i + a, j + b) > c.terrain_at(i + a, j + b);
+          ASSERT_EQ(up, drawn[static_cast<size_t>(j) * n1 + i] == 1) << i << "," << j;
+        }
+    }
+    EXPECT_FALSE(cut.empty());
+  }
+}
+
+TEST(Carpet, TerrainChangeUpdatesTheTree) {
+  Heightfield t = tilted_plane();
+  Carpet c(t, {});
+  const Particles p = one_particle(15, 15, t.height(15, 15) + 0.8f, 0.3f);
+  c.update(p, 0.01f);
+  std::vector<uint32_t> quads;
+  c.traverse(quads);
+  ASSERT_FALSE(quads.empty());
+  // The ground rises 5 m: the same carpet is now under it, and nothing is drawn.
+  std::vector<float> h = t.heights();
+  for (float& v : h) v += 5.0f;
+  const Heightfield raised(t.nx(), t.ny(), t.dx(), t.dy(), t.x0(), t.y0(), h);
+  c.set_terrain(raised);
+  c.traverse(quads);
+  EXPECT_TRUE(quads.empty());
+}
+
+TEST(Carpet, SparseSingleLayerIsClosedWhereSplatsLeaveHoles) {
+  // The river layer of the benchmarks thinned to one particle per 2.2 m column: about
+  // a fifth of the ground under the water is under a particle's disc.
+  SyntheticScene sc = make_synthetic_scene(SyntheticLayout::river, 4000);
+  Particles sparse;
+  const Particles& p = sc.state.p;
+  for (size_t k = 0; k < p.size(); ++k) {
+    const bool bottom = p.z[k] - sc.model.terrain.height(p.x[k], p.y[k]) < 1.0f;
+    const int ix = static_cast<int>(std::lround(p.x[k])), iy = static_cast<int>(std::lround(p.y[k]));
+    if (bottom && ix % 2 == 0 && iy % 2 == 0) sparse.push({p.x[k], p.y[k], p.z[k]}, {2, 0, 0}, p.radius[k], 1, k);
+  }
+  ASSERT_GT(sparse.size(), 400u);
+  CarpetSettings s;
+  s.spacing = 2.0f;  // the carpet's resolution: the spacing of the sparse particles
+  Carpet c(sc.model.terrain, s);
+  c.update(sparse, 0.01f);
+  const float wet = 2.0f;  // wet: within 2 m of a particle
+  const Coverage carpet = carpet_coverage(c, sc.model.terrain, sparse, wet, 0.25f);
+  const Coverage splat = splat_coverage(sc.model.terrain, sparse, wet, 0.25f);
+  EXPECT_GT(carpet.wet, 1000u);
+  EXPECT_EQ(carpet.wet, splat.wet);
+  EXPECT_GT(carpet.fraction(), 0.9) << "carpet coverage";
+  EXPECT_LT(splat.fraction(), 0.35) << "splat coverage";
+}
+
+TEST(Carpet, MeshExportsParseAndMatchTheQuads) {
+  const Heightfield t = tilted_plane();
+  Carpet c(t, {});
+  Particles p;
+  for (int k = 0; k < 50; ++k) p.push({10.0f + 0.5f * (k % 10), 10.0f + 0.5f * (k / 10), t.height(12, 11) + 1.0f}, {}, 0.3f, 1, k);
+  c.update(p, 0.01f);
+  std::vector<uint32_t> quads;
+  c.traverse(quads);
+  ASSERT_FALSE(quads.empty());
+  const auto dir = std::filesystem::temp_directory_path() / "rivulet_carpet_test";
+  std::filesystem::create_directories(dir);
+  const std::string obj = (dir / "c.obj").string(), ply = (dir / "c.ply").string(), vtp = (dir / "c.vtp").string();
+  write_carpet_mesh(obj, c, quads);
+  write_carpet_mesh(ply, c, quads);
+  write_carpet_mesh(vtp, c, quads);
+  std::ifstream in(obj);
+  std::string line;
+  size_t v = 0, f = 0;
+  while (std::getline(in, line)) {
+    if (line.rfind("v ", 0) == 0) ++v;
+    if (line.rfind("f ", 0) == 0) ++f;
+  }
+  EXPECT_EQ(f, 2 * quads.size());
+  EXPECT_GE(v, quads.size() + 3);  // shared vertices: fewer than 4 per quad
+  EXPECT_LE(v, 4 * quads.size());
+  std::ifstream pin(ply, std::ios::binary);
+  std::string head;
+  std::getline(pin, head);
+  EXPECT_EQ(head, "ply");
+  std::getline(pin, head);
+  EXPECT_EQ(head, "format binary_little_endian 1.0");
+  std::ifstream vin(vtp);
+  std::string all((std::istreambuf_iterator<char>(vin)), std::istreambuf_iterator<char>());
+  EXPECT_NE(all.find("NumberOfPolys=\"" + std::to_string(2 * quads.size()) + "\""), std::string::npos);
+  EXPECT_THROW(write_carpet_mesh((dir / "c.xyz").string(), c, quads), UserError);
+  EXPECT_FALSE(std::filesystem::exists(dir / "c.xyz"));
+  std::filesystem::remove_all(dir);
+}
+
+TEST(Carpet, BadSettingsAreRefused) {
+  const Heightfield t = tilted_plane();
+  CarpetSettings s;
+  s.spacing = 0;
+  EXPECT_THROW(Carpet(t, s), UserError);
+  s.spacing = 0.001f;  // 40 m at 1 mm: more than 4096 quads a side
+  EXPECT_THROW(Carpet(t, s), UserError);
+}
