@@ -78,7 +78,8 @@ class Carpet {
 
  private:
   size_t idx(int i, int j) const { return static_cast<size_t>(j) * (nq_ + 1) + i; }
-  void pull();
+  void pull();          // every node, from the vertices
+  void pull_dirty();    // the nodes above the vertices this update changed
   template <typename Emit>
   void descend(int level, int qi, int qj, const CarpetView* view, Emit& emit) const;
   CarpetSettings s_;
@@ -88,6 +89,13 @@ class Carpet {
   std::vector<float> h_, vz_, t_, ux_, uy_;  // per vertex: carpet, fall speed, terrain, velocity
   std::vector<uint8_t> support_;             // per vertex: pushed this update
   std::vector<CarpetClass> cls_;
+  // The vertices above their floor (falling or supported): an update touches only
+  // these, the particles' vertices and the tree nodes above them.
+  std::vector<uint32_t> active_, next_active_;
+  std::vector<uint8_t> in_active_;
+  std::vector<uint32_t> dirty_, dirty_next_;         // tree nodes to recompute, per level
+  std::vector<std::vector<uint32_t>> stamp_;         // per level, per node: last update that queued it
+  uint32_t clock_ = 0;
   // Per level, per node (row-major, (nq >> level)^2 nodes): max carpet, min terrain.
   std::vector<std::vector<float>> hmax_, tmin_;
 };

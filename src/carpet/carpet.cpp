@@ -31,17 +31,18 @@ Carpet::Carpet(const Heightfield& terrain, const CarpetSettings& s) : s_(s) {
   uy_.assign(nv, 0.0f);
   support_.assign(nv, 0);
   cls_.assign(nv, CarpetClass::none);
+  in_active_.assign(nv, 0);
   hmax_.resize(levels_);
   tmin_.resize(levels_);
+  stamp_.resize(levels_);
   for (int l = 0; l < levels_; ++l) {
     const size_t side = static_cast<size_t>(nq_ >> l);
     hmax_[l].assign(side * side, 0.0f);
     tmin_[l].assign(side * side, 0.0f);
+    stamp_[l].assign(side * side, 0);
   }
-  set_terrain(terrain);
   // Initially under the terrain everywhere: each vertex starts where its fall stops.
-  for (size_t v = 0; v < nv; ++v) h_[v] = t_[v] - s_.below;
-  pull();
+  set_terrain(terrain);
 }
 
 void Carpet::set_terrain(const Heightfield& terrain) {
@@ -63,30 +64,47 @@ void Carpet::set_terrain(const Heightfield& terrain) {
         tmin_[l][static_cast<size_t>(j) * side + i] = std::min({c[a], c[a + 1], c[a + below], c[a + below + 1]});
       }
   }
+  // Carpet at rest (not active) lies where its fall stops under the new terrain;
+  // active carpet keeps its height and falls from there.
+  for (size_t v = 0; v < h_.size(); ++v)
+    if (!in_active_[v]) h_[v] = t_[v] - s_.below;
+  pull();
 }
 
 void Carpet::update(const Particles& p, float dt) {
-  const size_t nv = h_.size();
-  // 1. Unsupported carpet falls under gravity until it is `below` under the terrain.
-  for (size_t v = 0; v < nv; ++v) {
-    const float floor = t_[v] - s_.below;
-    if (h_[v] > floor) {
-      vz_[v] += s_.gravity * dt;
-      h_[v] = std::max(floor, h_[v] - vz_[v] * dt);
-    } else {
-      vz_[v] = 0.0f;
-    }
+  ++clock_;
+  dirty_.clear();
+  const int nv1 = nq_ + 1;
+  auto mark = [&](uint32_t v) {
+    // The quads around vertex v need their maximum again.
+    const int i = static_cast<int>(v % nv1), j = static_cast<int>(v / nv1);
+    for (int b = j - 1; b <= j; ++b)
+      for (int a = i - 1; a <= i; ++a) {
+        if (a < 0 || b < 0 || a >= nq_ || b >= nq_) continue;
+        const size_t q = static_cast<size_t>(b) * nq_ + a;
+        if (stamp_[0][q] == clock_) continue;
+        stamp_[0][q] = clock_;
+        dirty_.push_back(static_cast<uint32_t>(q));
+      }
+  };
+  // 1. Unsupported carpet falls under gravity until it is `below` under the terrain;
+  //    there it leaves the active set.
+  for (uint32_t v : active_) {
     support_[v] = 0;
+    const float floor = t_[v] - s_.below;
+    vz_[v] += s_.gravity * dt;
+    h_[v] = std::max(floor, h_[v] - vz_[v] * dt);
+    mark(v);
   }
   // 2. Each particle pushes the vertices under it (within its radius, at least the
   //    nearest one) to its top: a max over this update's particles, so a vertex sits
   //    at its topmost particle and follows it down as well as up. Its fall stops.
   const float inv = 1.0f / s_.spacing;
-  const int nv1 = nq_ + 1;
   for (size_t k = 0; k < p.size(); ++k) {
     const float x = p.x[k], y = p.y[k], z = p.z[k], r = p.radius[k];
     if (!(std::isfinite(x) && std::isfinite(y) && std::isfinite(z))) continue;
     const float u = (x - x0_) * inv, w = (y - y0_) * inv;
+    if (!(u > -0.5f && w > -0.5f && u < nq_ + 0.5f && w < nq_ + 0.5f)) continue;
     const int ci = static_cast<int>(std::lround(u)), cj = static_cast<int>(std::lround(w));
     const int reach = std::max(0, static_cast<int>(std::floor(r * inv)));
     for (int j = cj - reach; j <= cj + reach; ++j)
@@ -104,31 +122,71 @@ void Carpet::update(const Particles& p, float dt) {
           uy_[v] = p.vy[k];
         }
         vz_[v] = 0.0f;
-        support_[v] = 1;
+        if (!support_[v]) {
+          support_[v] = 1;
+          mark(static_cast<uint32_t>(v));
+          if (!in_active_[v]) {
+            in_active_[v] = 1;
+            active_.push_back(static_cast<uint32_t>(v));
+          }
+        }
       }
   }
   // 3. Classes: supported vertices are water, or a drop when no neighbour is
-  //    supported; unsupported carpet above the terrain is border.
-  for (int j = 0; j < nv1; ++j)
-    for (int i = 0; i < nv1; ++i) {
-      const size_t v = idx(i, j);
-      if (support_[v]) {
-        bool alone = true;
-        for (int b = -1; b <= 1 && alone; ++b)
-          for (int a = -1; a <= 1; ++a) {
-            if ((a == 0 && b == 0) || i + a < 0 || j + b < 0 || i + a >= nv1 || j + b >= nv1) continue;
-            if (support_[idx(i + a, j + b)]) {
-              alone = false;
-              break;
-            }
+  //    supported; unsupported carpet above the terrain is border. A vertex that
+  //    reached its floor unsupported leaves the active set.
+  next_active_.clear();
+  for (uint32_t v : active_) {
+    const int i = static_cast<int>(v % nv1), j = static_cast<int>(v / nv1);
+    if (support_[v]) {
+      bool alone = true;
+      for (int b = -1; b <= 1 && alone; ++b)
+        for (int a = -1; a <= 1; ++a) {
+          if ((a == 0 && b == 0) || i + a < 0 || j + b < 0 || i + a >= nv1 || j + b >= nv1) continue;
+          if (support_[idx(i + a, j + b)]) {
+            alone = false;
+            break;
           }
-        cls_[v] = alone ? CarpetClass::drop : CarpetClass::water;
-      } else {
-        cls_[v] = h_[v] > t_[v] ? CarpetClass::border : CarpetClass::none;
-      }
+        }
+      cls_[v] = alone ? CarpetClass::drop : CarpetClass::water;
+    } else {
+      cls_[v] = h_[v] > t_[v] ? CarpetClass::border : CarpetClass::none;
     }
-  // 4. Heights pulled up the tree.
-  pull();
+    if (support_[v] || h_[v] > t_[v] - s_.below) {
+      next_active_.push_back(v);
+    } else {
+      in_active_[v] = 0;
+      vz_[v] = 0.0f;
+    }
+  }
+  active_.swap(next_active_);
+  // 4. Heights pulled up the tree, along the changed paths only.
+  pull_dirty();
+}
+
+void Carpet::pull_dirty() {
+  for (uint32_t q : dirty_) {
+    const int qi = static_cast<int>(q % nq_), qj = static_cast<int>(q / nq_);
+    hmax_[0][q] = std::max({h_[idx(qi, qj)], h_[idx(qi + 1, qj)], h_[idx(qi, qj + 1)], h_[idx(qi + 1, qj + 1)]});
+  }
+  for (int l = 1; l < levels_; ++l) {
+    const int side = nq_ >> l, below = side * 2;
+    dirty_next_.clear();
+    for (uint32_t q : dirty_) {
+      const int ci = static_cast<int>(q % below), cj = static_cast<int>(q / below);
+      const size_t node = static_cast<size_t>(cj / 2) * side + ci / 2;
+      if (stamp_[l][node] == clock_) continue;
+      stamp_[l][node] = clock_;
+      dirty_next_.push_back(static_cast<uint32_t>(node));
+    }
+    const auto& c = hmax_[l - 1];
+    for (uint32_t node : dirty_next_) {
+      const int i = static_cast<int>(node % side), j = static_cast<int>(node / side);
+      const size_t a = static_cast<size_t>(2 * j) * below + 2 * i;
+      hmax_[l][node] = std::max({c[a], c[a + 1], c[a + below], c[a + below + 1]});
+    }
+    dirty_.swap(dirty_next_);
+  }
 }
 
 void Carpet::pull() {

@@ -160,6 +160,22 @@ TEST(Carpet, TerrainChangeUpdatesTheTree) {
   c.set_terrain(raised);
   c.traverse(quads);
   EXPECT_TRUE(quads.empty());
+  // The ground sinks 5 m under where it was: the carpet at rest goes down with it
+  // (nothing drawn), and the particle's carpet is drawn again once it pushes.
+  for (float& v : h) v -= 10.0f;
+  const Heightfield sunk(t.nx(), t.ny(), t.dx(), t.dy(), t.x0(), t.y0(), h);
+  c.set_terrain(sunk);
+  Particles none;
+  for (int k = 0; k < 100; ++k) c.update(none, 0.02f);
+  c.traverse(quads);
+  EXPECT_TRUE(quads.empty());
+  std::vector<uint32_t> full;
+  c.scan(full);
+  EXPECT_TRUE(full.empty());
+  const Particles q = one_particle(15, 15, sunk.height(15, 15) + 0.8f, 0.3f);
+  c.update(q, 0.01f);
+  c.traverse(quads);
+  EXPECT_EQ(quads.size(), 4u);
 }
 
 TEST(Carpet, SparseSingleLayerIsClosedWhereSplatsLeaveHoles) {
