@@ -66,7 +66,8 @@ target_compile_definitions(rivulet_lib PUBLIC RIVULET_VERSION="${PROJECT_VERSION
 target_link_libraries(rivulet_lib PUBLIC OpenMP::OpenMP_CXX PRIVATE PkgConfig::TOMLPP fmt::fmt
                       nlohmann_json::nlohmann_json GDAL::GDAL)
 
-add_executable(rivulet apps/rivulet/main.cpp apps/rivulet/bench_step.cpp apps/rivulet/bench_neighbors.cpp)
+add_executable(rivulet apps/rivulet/main.cpp apps/rivulet/bench_step.cpp apps/rivulet/bench_neighbors.cpp
+               apps/rivulet/bench_carpet.cpp)
 target_compile_options(rivulet PRIVATE ${RIVULET_WARNINGS})
 target_link_libraries(rivulet PRIVATE rivulet_lib CLI11::CLI11 fmt::fmt)
 set_target_properties(rivulet PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})

@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "bench_carpet.h"
 #include "bench_neighbors.h"
 #include "bench_step.h"
 #include "rivulet/rivulet.h"
@@ -115,13 +116,13 @@ int main(int argc, char** argv) {
   CLI::App* info = app.add_subcommand("info", "describe a raster: size, cell size, georeference, heights");
   info->add_option("raster", raster, "any raster GDAL reads")->required();
 
-  CLI::App* bench = app.add_subcommand("bench", "benchmarks: step (whole steps), neighbors (the search family)");
+  CLI::App* bench = app.add_subcommand("bench", "benchmarks: step (whole steps), neighbors (the search family), carpet");
   BenchStepOptions bopt;
   BenchNeighborsOptions nopt;
   std::string what = "step";
   std::vector<int> bench_threads;
   int bench_repeats = -1;
-  bench->add_option("what", what, "what to measure: step or neighbors")->capture_default_str();
+  bench->add_option("what", what, "what to measure: step, neighbors or carpet")->capture_default_str();
   bench->add_option("--scenes", bopt.scenes,
                     "step: scenes to measure; built-in names, .toml files, or synthetic river-N / dense-N "
                     "(N like 20k, 1m)")
@@ -139,6 +140,8 @@ int main(int argc, char** argv) {
   bench->add_option("--plot", nopt.plot, "neighbors: PNG of time against particle count");
   bench->add_option("--points", nopt.points, "neighbors: raw little-endian float32 x, y, z triples to measure on");
   bench->add_option("--radius", nopt.radius, "neighbors: cut-off radius for --points (m)");
+  double carpet_spacing = 0;
+  bench->add_option("--spacing", carpet_spacing, "carpet: vertex spacing (m; default twice the largest radius)");
 
   try {
     app.parse(argc, argv);
@@ -159,8 +162,19 @@ int main(int argc, char** argv) {
         nopt.csv = bopt.csv;
         return bench_neighbors(nopt);
       }
+      if (what == "carpet") {
+        BenchCarpetOptions copt;
+        if (bench->count("--scenes")) copt.scenes = bopt.scenes;
+        if (bench->count("--steps")) copt.steps = bopt.steps;
+        if (bench_repeats >= 0) copt.repeats = bench_repeats;
+        if (bench_threads.size() > 1) throw rivulet::UserError("--threads", "bench carpet takes one thread count");
+        if (!bench_threads.empty()) rivulet::set_thread_count(bench_threads[0]);
+        copt.spacing = carpet_spacing;
+        copt.csv = bopt.csv;
+        return bench_carpet(copt);
+      }
       if (what != "step")
-        throw rivulet::UserError("bench", "unknown benchmark '" + what + "' (expected: step, neighbors)");
+        throw rivulet::UserError("bench", "unknown benchmark '" + what + "' (expected: step, neighbors, carpet)");
       if (!bench_threads.empty()) bopt.threads = bench_threads;
       if (bench_repeats >= 0) bopt.repeats = bench_repeats;
       return bench_step(bopt);

@@ -16,7 +16,7 @@ namespace rivulet {
 struct CarpetSettings {
   float spacing = 1.0f;   ///< distance between carpet vertices (m); the carpet has n x n quads
   float gravity = 9.81f;  ///< fall acceleration of unsupported carpet (m/s^2)
-  float below = 0.5f;     ///< unsupported carpet stops falling this far under the terrain (m)
+  float below = 0.5f;     ///< unsupported carpet this far under its terrain comes to rest (m)
 };
 
 /// Class of a carpet vertex, for rendering.
@@ -65,7 +65,10 @@ class Carpet {
   /// World position of vertex (i, j) and its carpet height.
   float vertex_x(int i) const { return x0_ + i * s_.spacing; }
   float vertex_y(int j) const { return y0_ + j * s_.spacing; }
-  float height(int i, int j) const { return h_[idx(i, j)]; }
+  /// Carpet height at the vertex (m). Carpet at rest is drawn just under its own
+  /// terrain (`below` under it), so that the borders of the water reach under the
+  /// ground next to it; internally it lies under all terrain.
+  float height(int i, int j) const { return shown(idx(i, j)); }
   float terrain_at(int i, int j) const { return t_[idx(i, j)]; }
   CarpetClass vertex_class(int i, int j) const { return cls_[idx(i, j)]; }
   /// Horizontal surface velocity at the vertex (m/s): the supporting particle's,
@@ -78,6 +81,7 @@ class Carpet {
 
  private:
   size_t idx(int i, int j) const { return static_cast<size_t>(j) * (nq_ + 1) + i; }
+  float shown(size_t v) const { return in_active_[v] ? h_[v] : t_[v] - s_.below; }
   void pull();          // every node, from the vertices
   void pull_dirty();    // the nodes above the vertices this update changed
   template <typename Emit>
@@ -86,6 +90,7 @@ class Carpet {
   int nq_ = 0;           // quads per side, a power of two
   int levels_ = 0;       // tree levels: level 0 = quads, level levels_-1 = root
   float x0_ = 0, y0_ = 0;
+  float floor_ = 0;      // where carpet at rest lies: under all terrain (m)
   std::vector<float> h_, vz_, t_, ux_, uy_;  // per vertex: carpet, fall speed, terrain, velocity
   std::vector<uint8_t> support_;             // per vertex: pushed this update
   std::vector<CarpetClass> cls_;

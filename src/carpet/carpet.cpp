@@ -64,10 +64,14 @@ void Carpet::set_terrain(const Heightfield& terrain) {
         tmin_[l][static_cast<size_t>(j) * side + i] = std::min({c[a], c[a + 1], c[a + below], c[a + below + 1]});
       }
   }
-  // Carpet at rest (not active) lies where its fall stops under the new terrain;
-  // active carpet keeps its height and falls from there.
+  // Carpet at rest (not active) lies flat under all of the terrain, as the paper's
+  // carpet starts, so that every node without water is pruned at once; active
+  // carpet keeps its height and falls from there.
+  float lo = std::numeric_limits<float>::max();
+  for (float v : t_) lo = std::min(lo, v);
+  floor_ = lo - s_.below - 1.0f;
   for (size_t v = 0; v < h_.size(); ++v)
-    if (!in_active_[v]) h_[v] = t_[v] - s_.below;
+    if (!in_active_[v]) h_[v] = floor_;
   pull();
 }
 
@@ -91,9 +95,11 @@ void Carpet::update(const Particles& p, float dt) {
   //    there it leaves the active set.
   for (uint32_t v : active_) {
     support_[v] = 0;
-    const float floor = t_[v] - s_.below;
     vz_[v] += s_.gravity * dt;
-    h_[v] = std::max(floor, h_[v] - vz_[v] * dt);
+    h_[v] -= vz_[v] * dt;
+    // Fallen `below` under its terrain, the carpet rests at the common floor under
+    // all terrain, where the tree prunes it.
+    if (!(h_[v] > t_[v] - s_.below)) h_[v] = floor_;
     mark(v);
   }
   // 2. Each particle pushes the vertices under it (within its radius, at least the
@@ -152,7 +158,7 @@ void Carpet::update(const Particles& p, float dt) {
     } else {
       cls_[v] = h_[v] > t_[v] ? CarpetClass::border : CarpetClass::none;
     }
-    if (support_[v] || h_[v] > t_[v] - s_.below) {
+    if (support_[v] || h_[v] > floor_) {
       next_active_.push_back(v);
     } else {
       in_active_[v] = 0;
@@ -260,8 +266,8 @@ void Carpet::scan(std::vector<uint32_t>& quads, const CarpetView* view) const {
 
 Vec3 Carpet::normal(int i, int j) const {
   const int a = std::max(i - 1, 0), b = std::min(i + 1, nq_), c = std::max(j - 1, 0), d = std::min(j + 1, nq_);
-  const float gx = (h_[idx(b, j)] - h_[idx(a, j)]) / ((b - a) * s_.spacing);
-  const float gy = (h_[idx(i, d)] - h_[idx(i, c)]) / ((d - c) * s_.spacing);
+  const float gx = (shown(idx(b, j)) - shown(idx(a, j))) / ((b - a) * s_.spacing);
+  const float gy = (shown(idx(i, d)) - shown(idx(i, c))) / ((d - c) * s_.spacing);
   return normalize(Vec3{-gx, -gy, 1.0f});
 }
 
@@ -269,8 +275,8 @@ float Carpet::surface(float x, float y) const {
   const float u = std::clamp((x - x0_) / s_.spacing, 0.0f, float(nq_)), w = std::clamp((y - y0_) / s_.spacing, 0.0f, float(nq_));
   const int i = std::min(static_cast<int>(u), nq_ - 1), j = std::min(static_cast<int>(w), nq_ - 1);
   const float fu = u - i, fw = w - j;
-  const float a = h_[idx(i, j)] + (h_[idx(i + 1, j)] - h_[idx(i, j)]) * fu;
-  const float b = h_[idx(i, j + 1)] + (h_[idx(i + 1, j + 1)] - h_[idx(i, j + 1)]) * fu;
+  const float h00 = shown(idx(i, j)), h10 = shown(idx(i + 1, j)), h01 = shown(idx(i, j + 1)), h11 = shown(idx(i + 1, j + 1));
+  const float a = h00 + (h10 - h00) * fu, b = h01 + (h11 - h01) * fu;
   return a + (b - a) * fw;
 }
 

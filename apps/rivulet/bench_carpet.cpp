@@ -1,0 +1,88 @@
+#include "bench_carpet.h"
+
+#include <cstdio>
+#include <sstream>
+#include <thread>
+
+#include "bench_common.h"
+#include "rivulet/carpet.h"
+#include "rivulet/rivulet.h"
+#include "rivulet/synthetic.h"
+
+int bench_carpet(const BenchCarpetOptions& o) {
+  using namespace rivulet;
+  if (o.steps < 1 || o.repeats < 1) throw UserError("bench carpet", "expected --steps and --repeats >= 1");
+  if (o.spacing < 0) throw UserError("--spacing", "expected a carpet spacing >= 0 (m)");
+  const int threads = thread_count();
+  std::printf("machine: %s, %u hardware threads; simulation on %d thread(s), carpet on one\n",
+              bench::cpu_model().c_str(), std::thread::hardware_concurrency(), threads);
+  std::printf("%-10s %9s %8s %9s %8s %11s %10s %9s %8s %9s %9s\n", "scene", "particles", "spacing", "vertices",
+              "quads", "carpet ms", "builds/s", "step ms", "share", "carpet cov", "splat cov");
+  std::ostringstream csv;
+  csv << "scene,particles,spacing_m,vertices,quads,carpet_ms,builds_per_s,step_ms,carpet_share,carpet_coverage,"
+         "splat_coverage,threads,cpu\n";
+  for (const std::string& name : o.scenes) {
+    SyntheticLayout layout;
+    size_t n = 0;
+    Model m;
+    State s;
+    Workspace w;
+    if (parse_synthetic_name(name, layout, n)) {
+      SyntheticScene sc = make_synthetic_scene(layout, n);
+      m = std::move(sc.model);
+      s = std::move(sc.state);
+      for (int k = 0; k < 3; ++k) step(m, s, w);
+    } else {
+      m = load_model(name);
+      s = make_state(m);
+      // Until the springs have released most of their water (the scene's end at most).
+      double release = 0;
+      for (const auto& sp : m.springs) {
+        double end = sp.stop;
+        if (sp.max_particles >= 0 && sp.rate > 0) end = std::min(end, sp.start + sp.max_particles / sp.rate);
+        release = std::max(release, end);
+      }
+      release = std::min(release, m.duration);
+      while (s.time < release) step(m, s, w);
+    }
+    float rmax = 0;
+    for (float r : s.p.radius) rmax = std::max(rmax, r);
+    CarpetSettings cs;
+    const double extent = std::max(m.terrain.x1() - m.terrain.x0(), m.terrain.y1() - m.terrain.y0());
+    // Twice the largest radius (the paper's bin of edge 2r), but at most 2048 quads a side.
+    cs.spacing = static_cast<float>(o.spacing > 0 ? o.spacing : std::max(2.0 * rmax, extent / 2040.0));
+    Carpet carpet(m.terrain, cs);
+    std::vector<uint32_t> quads;
+    const float dt = static_cast<float>(m.integrator.dt);
+    carpet.update(s.p, dt);  // warm: the carpet reaches the water
+    std::vector<double> carpet_ms, step_ms;
+    const int chunk = std::max(1, o.steps / o.repeats);
+    for (int r = 0; r < o.repeats; ++r) {
+      double cm = 0, sm = 0;
+      for (int k = 0; k < chunk; ++k) {
+        Stopwatch a;
+        step(m, s, w);
+        sm += a.ms();
+        Stopwatch b;
+        carpet.update(s.p, dt);
+        carpet.traverse(quads);
+        cm += b.ms();
+      }
+      carpet_ms.push_back(cm / chunk);
+      step_ms.push_back(sm / chunk);
+    }
+    const double cmed = bench::median(carpet_ms), smed = bench::median(step_ms);
+    const Coverage cc = carpet_coverage(carpet, m.terrain, s.p, cs.spacing, 0.25f * cs.spacing);
+    const Coverage sc = splat_coverage(m.terrain, s.p, cs.spacing, 0.25f * cs.spacing);
+    const size_t verts = static_cast<size_t>(carpet.vertices_x()) * carpet.vertices_x();
+    std::printf("%-10s %9zu %8.2f %9zu %8zu %11.3f %10.0f %9.3f %7.1f%% %9.3f %9.3f\n", name.c_str(), s.p.size(),
+                cs.spacing, verts, quads.size(), cmed, 1000.0 / cmed, smed, 100.0 * cmed / smed, cc.fraction(),
+                sc.fraction());
+    std::fflush(stdout);
+    csv << name << ',' << s.p.size() << ',' << cs.spacing << ',' << verts << ',' << quads.size() << ',' << cmed << ','
+        << 1000.0 / cmed << ',' << smed << ',' << cmed / smed << ',' << cc.fraction() << ',' << sc.fraction() << ','
+        << threads << ",\"" << bench::cpu_model() << "\"\n";
+  }
+  if (!o.csv.empty()) write_atomic(o.csv, [&](std::ostream& out) { out << csv.str(); });
+  return 0;
+}
