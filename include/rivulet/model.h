@@ -94,6 +94,8 @@ struct SinkSettings {
 struct OutputSettings {
   double interval = 0.5;  ///< simulated seconds between particle files (0: final only)
   bool vtp = true;        ///< write particles/NNNNNN.vtp
+  std::vector<std::string> carpet;  ///< carpet mesh formats written per frame: "ply", "obj", "vtp"
+  float carpet_spacing = 0;         ///< carpet vertex spacing (m); 0: twice the largest particle radius
 };
 
 /// Everything a scene file sets, before the terrain is loaded.

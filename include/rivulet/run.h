@@ -33,11 +33,18 @@ struct RunSummary {
   double peak_rss_mb = 0;
   bool interrupted = false;
   std::string integrator;
+  // The carpet, when the scene writes it (output.carpet).
+  bool carpet = false;
+  double carpet_spacing_m = 0, carpet_ms = 0;  ///< vertex spacing; total build time
+  int64_t carpet_frames = 0;                   ///< meshes written per format
+  uint64_t carpet_quads = 0;                   ///< quads drawn at the last frame
 };
 
 /// Runs the model from a fresh state. When out_dir is set, writes
 /// out_dir/particles/NNNNNN.vtp every output interval and at the end,
-/// out_dir/particles.pvd (the time series for ParaView) and out_dir/summary.json.
+/// out_dir/particles.pvd (the time series for ParaView) and out_dir/summary.json;
+/// with output.carpet, the carpet is built every step and written at each frame as
+/// out_dir/carpet/NNNNNN.{ply,obj,vtp}.
 RunSummary run_simulation(const Model& m, const RunOptions& o, State* final_state = nullptr);
 
 /// The summary as the JSON text of summary.json.

@@ -6,9 +6,11 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <memory>
 #include <sstream>
 #include <vector>
 
+#include "rivulet/carpet.h"
 #include "rivulet/io.h"
 
 namespace rivulet {
@@ -47,11 +49,40 @@ RunSummary run_simulation(const Model& m, const RunOptions& o, State* final_stat
   }
   State s = make_state(m);
   Workspace w;
+  // The carpet, built every step (it falls and is pushed incrementally) and written
+  // at each frame.
+  const bool want_carpet = !m.output.carpet.empty();
+  float spacing = m.output.carpet_spacing > 0 ? m.output.carpet_spacing : 2.0f * m.max_radius;
+  if (want_carpet && !(spacing > 0)) spacing = 1.0f;
+  std::unique_ptr<Carpet> carpet;
+  if (want_carpet) {
+    CarpetSettings cs;
+    cs.spacing = spacing;
+    carpet = std::make_unique<Carpet>(m.terrain, cs);
+    if (files) {
+      std::error_code ec;
+      fs::create_directories(fs::path(o.out_dir) / "carpet", ec);
+      if (ec) throw UserError(o.out_dir, "cannot create the carpet directory: " + ec.message());
+    }
+  }
+  double carpet_ms = 0;
+  int64_t carpet_frames = 0;
+  uint64_t carpet_quads = 0;
+  std::vector<uint32_t> quads;
   const double duration = o.duration >= 0 ? o.duration : m.duration;
   const bool by_steps = o.steps >= 0;
   const bool tty = o.progress && ::isatty(2);
   std::vector<std::pair<double, std::string>> frames;
   auto write_frame = [&]() {
+    if (files && carpet) {
+      carpet->traverse(quads);
+      carpet_quads = quads.size();
+      char stem[32];
+      std::snprintf(stem, sizeof stem, "%06lld.", static_cast<long long>(s.steps));
+      for (const std::string& f : m.output.carpet)
+        write_carpet_mesh((fs::path(o.out_dir) / "carpet" / (stem + f)).string(), *carpet, quads);
+      ++carpet_frames;
+    }
     if (!files || !m.output.vtp) return;
     char name[32];
     std::snprintf(name, sizeof name, "%06lld.vtp", static_cast<long long>(s.steps));
@@ -68,6 +99,11 @@ RunSummary run_simulation(const Model& m, const RunOptions& o, State* final_stat
       break;
     }
     step(m, s, w);
+    if (carpet) {
+      Stopwatch cw;
+      carpet->update(s.p, static_cast<float>(s.last_taken));
+      carpet_ms += cw.ms();
+    }
     if (s.time >= next_frame - 1e-9) {
       write_frame();
       while (next_frame <= s.time + 1e-9) next_frame += m.output.interval;
@@ -85,7 +121,7 @@ RunSummary run_simulation(const Model& m, const RunOptions& o, State* final_stat
     draw_progress(1.0, s, s.steps / std::max(wall_s, 1e-9), 0);
     std::fprintf(stderr, "\n");
   }
-  if (frames.empty() || frames.back().first != s.time) write_frame();
+  if (frames.empty() || frames.back().first != s.time || (carpet && carpet_frames == 0)) write_frame();
 
   r.scene = m.name;
   r.seed = m.seed;
@@ -101,6 +137,11 @@ RunSummary run_simulation(const Model& m, const RunOptions& o, State* final_stat
   r.timing_ms = s.timing_ms;
   r.peak_rss_mb = peak_rss_mb();
   r.integrator = integrator_name(m.integrator.scheme);
+  r.carpet = want_carpet;
+  r.carpet_spacing_m = spacing;
+  r.carpet_ms = carpet_ms;
+  r.carpet_frames = carpet_frames;
+  r.carpet_quads = carpet_quads;
   if (files) {
     if (!frames.empty())
       write_atomic((fs::path(o.out_dir) / "particles.pvd").string(), [&](std::ostream& out) {
@@ -144,6 +185,11 @@ std::string summary_json(const RunSummary& s) {
   j["rejected_steps"] = s.counters.rejected_steps;
   j["neighbor_list_rebuilds"] = s.counters.list_rebuilds;
   j["kinetic_energy_j"] = s.diag.kinetic_energy;
+  if (s.carpet)
+    j["carpet"] = {{"spacing_m", s.carpet_spacing_m},
+                   {"frames", s.carpet_frames},
+                   {"quads_last_frame", s.carpet_quads},
+                   {"ms_per_step", s.steps ? s.carpet_ms / s.steps : 0.0}};
   return j.dump(2);
 }
 

@@ -401,7 +401,26 @@ SceneSettings parse_scene(const std::string& text, const std::string& source,
     Reader r(sub_table(top, root, "output", empty), "output", s, keys);
     r.number("interval", s.output.interval);
     r.boolean("vtp", s.output.vtp);
-    r.finish("interval, vtp");
+    std::string formats;
+    if (r.string("carpet", formats)) {
+      // A comma-separated list of mesh formats.
+      s.output.carpet.clear();
+      size_t at = 0;
+      while (at <= formats.size()) {
+        const size_t comma = std::min(formats.find(',', at), formats.size());
+        std::string f = formats.substr(at, comma - at);
+        f.erase(0, f.find_first_not_of(' '));
+        f.erase(f.find_last_not_of(' ') + 1);
+        if (f != "ply" && f != "obj" && f != "vtp")
+          r.fail(*root["output"]["carpet"].node(), "carpet",
+                 "expected a comma-separated list of \"ply\", \"obj\", \"vtp\" (got \"" + f + "\")");
+        if (std::find(s.output.carpet.begin(), s.output.carpet.end(), f) == s.output.carpet.end())
+          s.output.carpet.push_back(f);
+        at = comma + 1;
+      }
+    }
+    r.number("carpet_spacing", s.output.carpet_spacing);
+    r.finish("interval, vtp, carpet, carpet_spacing");
   }
   top.finish("name, description, terrain, sim, sph, collision, springs, sinks, output");
   try {

@@ -78,6 +78,7 @@ void validate(const SceneSettings& s) {
   check(s.duration >= 0 && std::isfinite(s.duration), "sim.duration",
         "expected a duration >= 0 s");
   check(s.output.interval >= 0, "output.interval", "expected an interval >= 0 s");
+  check(s.output.carpet_spacing >= 0, "output.carpet_spacing", "expected a carpet spacing >= 0 m (0: twice the largest radius)");
   for (size_t k = 0; k < s.springs.size(); ++k) {
     const SpringSettings& sp = s.springs[k];
     const std::string key = "springs[" + std::to_string(k) + "]";

@@ -201,6 +201,19 @@ expect_bench_error bad_method 'kdtree.*expected' -- neighbors --methods kdtree -
 expect_bench_error bad_bench 'unknown benchmark' -- sideways
 expect_bench_error bad_synthetic 'river-0' -- step --scenes river-0
 
+# The carpet: meshes per frame under DIR/carpet/ and a "carpet" entry in summary.json.
+"$BIN" run "$T/good.toml" --out "$T/carpet" --steps 40 -q --set output.carpet=ply,vtp --set output.interval=0.05 \
+  >/dev/null 2>"$T/carpet.err"
+if [ "$(ls "$T/carpet/carpet/"*.ply 2>/dev/null | wc -l)" -ge 2 ] &&
+  [ "$(ls "$T/carpet/carpet/"*.ply | wc -l)" -eq "$(ls "$T/carpet/carpet/"*.vtp | wc -l)" ] &&
+  head -c 3 "$(ls "$T/carpet/carpet/"*.ply | head -1)" | grep -q ply &&
+  grep -q '"carpet": {' "$T/carpet/summary.json" && grep -q '"quads_last_frame"' "$T/carpet/summary.json"; then
+  pass "output.carpet writes PLY and VTP meshes per frame and reports the carpet"
+else
+  fail "output.carpet: $(cat "$T/carpet.err") $(ls "$T/carpet" "$T/carpet/carpet" 2>&1 | head -5)"
+fi
+expect_error carpet_format 2 'output\.carpet.*"ply", "obj", "vtp".*stl' -- run "$T/good.toml" --set output.carpet=ply,stl
+
 # A step that breaks the CFL condition is reported.
 "$BIN" run "$T/good.toml" --out "$T/cfl" --steps 10 -q --set sim.dt=0.05 >/dev/null 2>"$T/cfl.err"
 if grep -q 'warning: .* broke the CFL condition' "$T/cfl.err" && grep -q '"cfl_warning_steps": [1-9]' "$T/cfl/summary.json"; then
