@@ -20,6 +20,8 @@ pkg_check_modules(TOMLPP REQUIRED IMPORTED_TARGET tomlplusplus)
 find_package(CLI11 REQUIRED)
 find_package(fmt REQUIRED)
 find_package(nlohmann_json REQUIRED)
+# OpenGL 4.5 through EGL, headless: the GL carpet (Mesa's llvmpipe where there is no GPU).
+find_package(OpenGL REQUIRED COMPONENTS OpenGL EGL)
 find_package(GDAL CONFIG QUIET)
 if(NOT GDAL_FOUND)
   find_package(GDAL REQUIRED)
@@ -64,7 +66,7 @@ target_compile_options(rivulet_lib PRIVATE ${RIVULET_WARNINGS})
 target_compile_definitions(rivulet_lib PUBLIC RIVULET_VERSION="${PROJECT_VERSION}"
                            RIVULET_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 target_link_libraries(rivulet_lib PUBLIC OpenMP::OpenMP_CXX PRIVATE PkgConfig::TOMLPP fmt::fmt
-                      nlohmann_json::nlohmann_json GDAL::GDAL)
+                      nlohmann_json::nlohmann_json GDAL::GDAL OpenGL::OpenGL OpenGL::EGL)
 
 add_executable(rivulet apps/rivulet/main.cpp apps/rivulet/bench_step.cpp apps/rivulet/bench_neighbors.cpp
                apps/rivulet/bench_carpet.cpp)
