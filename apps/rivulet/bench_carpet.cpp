@@ -1,12 +1,14 @@
 #include "bench_carpet.h"
 
 #include <cstdio>
+#include <memory>
 #include <sstream>
 #include <thread>
 
 #include "bench_common.h"
 #include "rivulet/carpet.h"
 #include "rivulet/rivulet.h"
+#include "rivulet/splat_carpet.h"
 #include "rivulet/synthetic.h"
 
 int bench_carpet(const BenchCarpetOptions& o) {
@@ -16,11 +18,14 @@ int bench_carpet(const BenchCarpetOptions& o) {
   const int threads = thread_count();
   std::printf("machine: %s, %u hardware threads; simulation on %d thread(s), carpet on one\n",
               bench::cpu_model().c_str(), std::thread::hardware_concurrency(), threads);
-  std::printf("%-10s %9s %8s %9s %8s %11s %10s %9s %8s %9s %9s\n", "scene", "particles", "spacing", "vertices",
-              "quads", "carpet ms", "builds/s", "step ms", "share", "carpet cov", "splat cov");
+  std::string why;
+  const bool gl_ok = gl_carpet_available(&why);
+  if (!gl_ok) std::printf("GL splat carpet not measured: %s\n", why.c_str());
+  std::printf("%-10s %9s %8s %9s %8s %11s %10s %9s %8s %9s %9s %12s %12s\n", "scene", "particles", "spacing", "vertices",
+              "quads", "carpet ms", "builds/s", "step ms", "share", "carpet cov", "splat cov", "splat cpu/s", "splat gl/s");
   std::ostringstream csv;
   csv << "scene,particles,spacing_m,vertices,quads,carpet_ms,builds_per_s,step_ms,carpet_share,carpet_coverage,"
-         "splat_coverage,threads,cpu\n";
+         "splat_coverage,threads,cpu,splat_cpu_builds_per_s,splat_gl_builds_per_s,gl_renderer\n";
   for (const std::string& name : o.scenes) {
     SyntheticLayout layout;
     size_t n = 0;
@@ -55,7 +60,15 @@ int bench_carpet(const BenchCarpetOptions& o) {
     std::vector<uint32_t> quads;
     const float dt = static_cast<float>(m.integrator.dt);
     carpet.update(s.p, dt);  // warm: the carpet reaches the water
-    std::vector<double> carpet_ms, step_ms;
+    // The splat carpet on the CPU and in GL (llvmpipe without a GPU), on the same
+    // particles, where its whole-domain height image stays small enough.
+    std::unique_ptr<SplatCarpet> splat_cpu;
+    std::unique_ptr<GlCarpet> splat_gl;
+    std::vector<float> readback;
+    const bool splat_fits = extent / cs.spacing < 2048;
+    if (splat_fits) splat_cpu = std::make_unique<SplatCarpet>(m.terrain, cs);
+    if (splat_fits && gl_ok) splat_gl = std::make_unique<GlCarpet>(m.terrain, cs);
+    std::vector<double> carpet_ms, step_ms, splat_cpu_ms, splat_gl_ms;
     const int chunk = std::max(1, o.steps / o.repeats);
     for (int r = 0; r < o.repeats; ++r) {
       double cm = 0, sm = 0;
@@ -67,21 +80,35 @@ int bench_carpet(const BenchCarpetOptions& o) {
         carpet.update(s.p, dt);
         carpet.traverse(quads);
         cm += b.ms();
+        if (splat_cpu) {
+          Stopwatch c;
+          splat_cpu->update(s.p, dt);
+          splat_cpu_ms.push_back(c.ms());
+        }
+        if (splat_gl) {  // timed to the heights read back, so the GPU work is finished
+          Stopwatch g;
+          splat_gl->update(s.p, dt);
+          splat_gl->read_heights(readback);
+          splat_gl_ms.push_back(g.ms());
+        }
       }
       carpet_ms.push_back(cm / chunk);
       step_ms.push_back(sm / chunk);
     }
+    const double scpu = splat_cpu_ms.empty() ? 0.0 : 1000.0 / bench::median(splat_cpu_ms);
+    const double sgl = splat_gl_ms.empty() ? 0.0 : 1000.0 / bench::median(splat_gl_ms);
     const double cmed = bench::median(carpet_ms), smed = bench::median(step_ms);
     const Coverage cc = carpet_coverage(carpet, m.terrain, s.p, cs.spacing, 0.25f * cs.spacing);
     const Coverage sc = splat_coverage(m.terrain, s.p, cs.spacing, 0.25f * cs.spacing);
     const size_t verts = static_cast<size_t>(carpet.vertices_x()) * carpet.vertices_x();
-    std::printf("%-10s %9zu %8.2f %9zu %8zu %11.3f %10.0f %9.3f %7.1f%% %9.3f %9.3f\n", name.c_str(), s.p.size(),
-                cs.spacing, verts, quads.size(), cmed, 1000.0 / cmed, smed, 100.0 * cmed / smed, cc.fraction(),
-                sc.fraction());
+    std::printf("%-10s %9zu %8.2f %9zu %8zu %11.3f %10.0f %9.3f %7.1f%% %9.3f %9.3f %12.0f %12.1f\n", name.c_str(),
+                s.p.size(), cs.spacing, verts, quads.size(), cmed, 1000.0 / cmed, smed, 100.0 * cmed / smed,
+                cc.fraction(), sc.fraction(), scpu, sgl);
     std::fflush(stdout);
     csv << name << ',' << s.p.size() << ',' << cs.spacing << ',' << verts << ',' << quads.size() << ',' << cmed << ','
         << 1000.0 / cmed << ',' << smed << ',' << cmed / smed << ',' << cc.fraction() << ',' << sc.fraction() << ','
-        << threads << ",\"" << bench::cpu_model() << "\"\n";
+        << threads << ",\"" << bench::cpu_model() << "\"," << scpu << ',' << sgl << ",\""
+        << (splat_gl ? splat_gl->renderer() : std::string()) << "\"\n";
   }
   if (!o.csv.empty()) write_atomic(o.csv, [&](std::ostream& out) { out << csv.str(); });
   return 0;

@@ -214,6 +214,15 @@ else
 fi
 expect_error carpet_format 2 'output\.carpet.*"ply", "obj", "vtp".*stl' -- run "$T/good.toml" --set output.carpet=ply,stl
 
+# The carpet benchmark: a CSV row per scene with the carpet's rate and the GL splat carpet's.
+if "$BIN" bench carpet --scenes river-2k --steps 4 --repeats 2 --csv "$T/bc.csv" >"$T/bc.txt" 2>&1 &&
+  [ "$(wc -l <"$T/bc.csv")" -eq 2 ] && head -1 "$T/bc.csv" | grep -q '^scene,particles,spacing_m' &&
+  awk -F, 'NR == 2 && $7 > 0 && $15 > 0 { ok = 1 } END { exit !ok }' "$T/bc.csv"; then
+  pass "bench carpet measures the quadtree carpet and the GL splat carpet"
+else
+  fail "bench carpet: $(cat "$T/bc.txt") $(cat "$T/bc.csv" 2>/dev/null)"
+fi
+
 # A step that breaks the CFL condition is reported.
 "$BIN" run "$T/good.toml" --out "$T/cfl" --steps 10 -q --set sim.dt=0.05 >/dev/null 2>"$T/cfl.err"
 if grep -q 'warning: .* broke the CFL condition' "$T/cfl.err" && grep -q '"cfl_warning_steps": [1-9]' "$T/cfl/summary.json"; then
