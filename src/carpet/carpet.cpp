@@ -5,6 +5,7 @@
 #include <cstring>
 #include <limits>
 #include <ostream>
+#include <sstream>
 #include <unordered_map>
 
 #include "rivulet/io.h"
@@ -441,8 +442,64 @@ void write_carpet_mesh(const std::string& path, const Carpet& c, const std::vect
       for (size_t t = 3; t <= tris.size(); t += 3) out << t << '\n';
       out << "</DataArray></Polys>\n</Piece></PolyData>\n</VTKFile>\n";
     });
+  } else if (ext == ".glb") {
+    // glTF 2.0 binary: a JSON chunk describing one indexed triangle mesh and a BIN
+    // chunk with the positions, normals and indices. glTF is y-up, so the node
+    // turns rivulet's z-up world by -90 degrees about x.
+    std::string bin;
+    auto put = [&bin](const void* p, size_t n) { bin.append(static_cast<const char*>(p), n); };
+    float lo[3] = {0, 0, 0}, hi[3] = {0, 0, 0};
+    for (size_t k = 0; k < vs.size(); ++k) {
+      const float q[3] = {vs[k].x, vs[k].y, vs[k].z};
+      for (int a = 0; a < 3; ++a) {
+        lo[a] = k ? std::min(lo[a], q[a]) : q[a];
+        hi[a] = k ? std::max(hi[a], q[a]) : q[a];
+      }
+      put(q, sizeof q);
+    }
+    const size_t normals_at = bin.size();
+    for (const V& v : vs) {
+      const float q[3] = {v.n.x, v.n.y, v.n.z};
+      put(q, sizeof q);
+    }
+    const size_t indices_at = bin.size();
+    put(tris.data(), tris.size() * sizeof(uint32_t));
+    while (bin.size() % 4) bin.push_back('\0');
+    std::ostringstream js;
+    js.precision(9);  // min/max must bound the stored floats exactly
+    js << "{\"asset\":{\"version\":\"2.0\",\"generator\":\"rivulet\"},\"scene\":0,\"scenes\":[{\"nodes\":[0]}],"
+       << "\"nodes\":[{\"mesh\":0,\"rotation\":[-0.70710678,0,0,0.70710678]}],"
+       << "\"meshes\":[{\"name\":\"carpet\",\"primitives\":[{\"attributes\":{\"POSITION\":0,\"NORMAL\":1},"
+       << "\"indices\":2,\"mode\":4}]}],\"buffers\":[{\"byteLength\":" << bin.size() << "}],"
+       << "\"bufferViews\":[{\"buffer\":0,\"byteOffset\":0,\"byteLength\":" << normals_at << ",\"target\":34962},"
+       << "{\"buffer\":0,\"byteOffset\":" << normals_at << ",\"byteLength\":" << indices_at - normals_at
+       << ",\"target\":34962},{\"buffer\":0,\"byteOffset\":" << indices_at
+       << ",\"byteLength\":" << tris.size() * sizeof(uint32_t) << ",\"target\":34963}],"
+       << "\"accessors\":[{\"bufferView\":0,\"componentType\":5126,\"count\":" << vs.size()
+       << ",\"type\":\"VEC3\",\"min\":[" << lo[0] << ',' << lo[1] << ',' << lo[2] << "],\"max\":[" << hi[0] << ','
+       << hi[1] << ',' << hi[2] << "]},{\"bufferView\":1,\"componentType\":5126,\"count\":" << vs.size()
+       << ",\"type\":\"VEC3\"},{\"bufferView\":2,\"componentType\":5125,\"count\":" << tris.size()
+       << ",\"type\":\"SCALAR\"}]}";
+    std::string json = js.str();
+    while (json.size() % 4) json.push_back(' ');
+    write_atomic(path, [&](std::ostream& out) {
+      auto u32 = [&out](uint32_t v) {
+        const unsigned char b[4] = {static_cast<unsigned char>(v), static_cast<unsigned char>(v >> 8),
+                                    static_cast<unsigned char>(v >> 16), static_cast<unsigned char>(v >> 24)};
+        out.write(reinterpret_cast<const char*>(b), 4);
+      };
+      u32(0x46546C67u);  // "glTF"
+      u32(2);
+      u32(static_cast<uint32_t>(12 + 8 + json.size() + 8 + bin.size()));
+      u32(static_cast<uint32_t>(json.size()));
+      u32(0x4E4F534Au);  // "JSON"
+      out << json;
+      u32(static_cast<uint32_t>(bin.size()));
+      u32(0x004E4942u);  // "BIN"
+      out.write(bin.data(), static_cast<std::streamsize>(bin.size()));
+    }, true);
   } else {
-    throw UserError(path, "unknown carpet mesh format (expected .ply, .obj or .vtp)");
+    throw UserError(path, "unknown carpet mesh format (expected .ply, .obj, .vtp or .glb)");
   }
 }
 

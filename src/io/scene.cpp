@@ -411,9 +411,9 @@ SceneSettings parse_scene(const std::string& text, const std::string& source,
         std::string f = formats.substr(at, comma - at);
         f.erase(0, f.find_first_not_of(' '));
         f.erase(f.find_last_not_of(' ') + 1);
-        if (f != "ply" && f != "obj" && f != "vtp")
+        if (f != "ply" && f != "obj" && f != "vtp" && f != "glb")
           r.fail(*root["output"]["carpet"].node(), "carpet",
-                 "expected a comma-separated list of \"ply\", \"obj\", \"vtp\" (got \"" + f + "\")");
+                 "expected a comma-separated list of \"ply\", \"obj\", \"vtp\", \"glb\" (got \"" + f + "\")");
         if (std::find(s.output.carpet.begin(), s.output.carpet.end(), f) == s.output.carpet.end())
           s.output.carpet.push_back(f);
         at = comma + 1;

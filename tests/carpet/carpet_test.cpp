@@ -237,6 +237,28 @@ TEST(Carpet, MeshExportsParseAndMatchTheQuads) {
   std::ifstream vin(vtp);
   std::string all((std::istreambuf_iterator<char>(vin)), std::istreambuf_iterator<char>());
   EXPECT_NE(all.find("NumberOfPolys=\"" + std::to_string(2 * quads.size()) + "\""), std::string::npos);
+  // glTF binary: header, a JSON chunk naming the accessors, a BIN chunk of the right size.
+  const std::string glb = (dir / "c.glb").string();
+  write_carpet_mesh(glb, c, quads);
+  std::ifstream gin(glb, std::ios::binary);
+  std::string g((std::istreambuf_iterator<char>(gin)), std::istreambuf_iterator<char>());
+  ASSERT_GE(g.size(), 28u);
+  auto u32 = [&g](size_t at) {
+    return uint32_t(uint8_t(g[at])) | uint32_t(uint8_t(g[at + 1])) << 8 | uint32_t(uint8_t(g[at + 2])) << 16 |
+           uint32_t(uint8_t(g[at + 3])) << 24;
+  };
+  EXPECT_EQ(g.substr(0, 4), "glTF");
+  EXPECT_EQ(u32(4), 2u);
+  EXPECT_EQ(u32(8), g.size());
+  const uint32_t json_len = u32(12);
+  EXPECT_EQ(g.substr(16, 4), "JSON");
+  const std::string json = g.substr(20, json_len);
+  EXPECT_NE(json.find("\"POSITION\":0"), std::string::npos);
+  EXPECT_NE(json.find("\"count\":" + std::to_string(6 * quads.size())), std::string::npos);  // indices
+  const uint32_t bin_len = u32(20 + json_len);
+  EXPECT_EQ(g.substr(24 + json_len, 3), "BIN");
+  EXPECT_EQ(28 + json_len + bin_len, g.size());
+  EXPECT_EQ(bin_len, v * 24 + 6 * quads.size() * 4);  // positions and normals, then indices
   EXPECT_THROW(write_carpet_mesh((dir / "c.xyz").string(), c, quads), UserError);
   EXPECT_FALSE(std::filesystem::exists(dir / "c.xyz"));
   std::filesystem::remove_all(dir);

@@ -212,7 +212,7 @@ if [ "$(ls "$T/carpet/carpet/"*.ply 2>/dev/null | wc -l)" -ge 2 ] &&
 else
   fail "output.carpet: $(cat "$T/carpet.err") $(ls "$T/carpet" "$T/carpet/carpet" 2>&1 | head -5)"
 fi
-expect_error carpet_format 2 'output\.carpet.*"ply", "obj", "vtp".*stl' -- run "$T/good.toml" --set output.carpet=ply,stl
+expect_error carpet_format 2 'output\.carpet.*"ply", "obj", "vtp", "glb".*stl' -- run "$T/good.toml" --set output.carpet=ply,stl
 
 # The carpet benchmark: a CSV row per scene with the carpet's rate and the GL splat carpet's.
 if "$BIN" bench carpet --scenes river-2k --steps 4 --repeats 2 --csv "$T/bc.csv" >"$T/bc.txt" 2>&1 &&
