@@ -7,6 +7,7 @@
 
 #include "bench_common.h"
 #include "rivulet/carpet.h"
+#include "rivulet/marching_cubes.h"
 #include "rivulet/rivulet.h"
 #include "rivulet/splat_carpet.h"
 #include "rivulet/synthetic.h"
@@ -21,11 +22,13 @@ int bench_carpet(const BenchCarpetOptions& o) {
   std::string why;
   const bool gl_ok = gl_carpet_available(&why);
   if (!gl_ok) std::printf("GL splat carpet not measured: %s\n", why.c_str());
-  std::printf("%-10s %9s %8s %9s %8s %11s %10s %9s %8s %9s %9s %12s %12s\n", "scene", "particles", "spacing", "vertices",
-              "quads", "carpet ms", "builds/s", "step ms", "share", "carpet cov", "splat cov", "splat cpu/s", "splat gl/s");
+  std::printf("%-10s %9s %8s %9s %8s %11s %10s %9s %8s %9s %9s %12s %12s %9s %9s %8s %9s\n", "scene", "particles",
+              "spacing", "vertices", "quads", "carpet ms", "builds/s", "step ms", "share", "carpet cov", "splat cov",
+              "splat cpu/s", "splat gl/s", "mc ms", "mc tris", "mc cov", "mc/carpet");
   std::ostringstream csv;
   csv << "scene,particles,spacing_m,vertices,quads,carpet_ms,builds_per_s,step_ms,carpet_share,carpet_coverage,"
-         "splat_coverage,threads,cpu,splat_cpu_builds_per_s,splat_gl_builds_per_s,gl_renderer\n";
+         "splat_coverage,threads,cpu,splat_cpu_builds_per_s,splat_gl_builds_per_s,gl_renderer,mc_ms,mc_triangles,"
+         "mc_coverage,carpet_triangles\n";
   for (const std::string& name : o.scenes) {
     SyntheticLayout layout;
     size_t n = 0;
@@ -95,20 +98,35 @@ int bench_carpet(const BenchCarpetOptions& o) {
       carpet_ms.push_back(cm / chunk);
       step_ms.push_back(sm / chunk);
     }
+    // Marching cubes at the carpet's resolution on the final particles (median of
+    // the repeats), against the carpet built from the same particles.
+    MarchingCubesSettings mcs;
+    mcs.cell = cs.spacing;
+    std::vector<double> mc_ms;
+    TriangleMesh mesh;
+    for (int r = 0; r < o.repeats; ++r) {
+      Stopwatch a;
+      mesh = marching_cubes(s.p, mcs);
+      mc_ms.push_back(a.ms());
+    }
+    const double mcmed = bench::median(mc_ms);
+    const Coverage mcc = mesh_coverage(mesh, m.terrain, s.p, cs.spacing, 0.25f * cs.spacing);
     const double scpu = splat_cpu_ms.empty() ? 0.0 : 1000.0 / bench::median(splat_cpu_ms);
     const double sgl = splat_gl_ms.empty() ? 0.0 : 1000.0 / bench::median(splat_gl_ms);
     const double cmed = bench::median(carpet_ms), smed = bench::median(step_ms);
     const Coverage cc = carpet_coverage(carpet, m.terrain, s.p, cs.spacing, 0.25f * cs.spacing);
     const Coverage sc = splat_coverage(m.terrain, s.p, cs.spacing, 0.25f * cs.spacing);
     const size_t verts = static_cast<size_t>(carpet.vertices_x()) * carpet.vertices_x();
-    std::printf("%-10s %9zu %8.2f %9zu %8zu %11.3f %10.0f %9.3f %7.1f%% %9.3f %9.3f %12.0f %12.1f\n", name.c_str(),
-                s.p.size(), cs.spacing, verts, quads.size(), cmed, 1000.0 / cmed, smed, 100.0 * cmed / smed,
-                cc.fraction(), sc.fraction(), scpu, sgl);
+    std::printf("%-10s %9zu %8.2f %9zu %8zu %11.3f %10.0f %9.3f %7.1f%% %9.3f %9.3f %12.0f %12.1f %9.2f %9zu %8.3f %8.1fx\n",
+                name.c_str(), s.p.size(), cs.spacing, verts, quads.size(), cmed, 1000.0 / cmed, smed,
+                100.0 * cmed / smed, cc.fraction(), sc.fraction(), scpu, sgl, mcmed, mesh.triangles(), mcc.fraction(),
+                mcmed / cmed);
     std::fflush(stdout);
     csv << name << ',' << s.p.size() << ',' << cs.spacing << ',' << verts << ',' << quads.size() << ',' << cmed << ','
         << 1000.0 / cmed << ',' << smed << ',' << cmed / smed << ',' << cc.fraction() << ',' << sc.fraction() << ','
         << threads << ",\"" << bench::cpu_model() << "\"," << scpu << ',' << sgl << ",\""
-        << (splat_gl ? splat_gl->renderer() : std::string()) << "\"\n";
+        << (splat_gl ? splat_gl->renderer() : std::string()) << "\"," << mcmed << ',' << mesh.triangles() << ','
+        << mcc.fraction() << ',' << 2 * quads.size() << "\n";
   }
   if (!o.csv.empty()) write_atomic(o.csv, [&](std::ostream& out) { out << csv.str(); });
   return 0;
