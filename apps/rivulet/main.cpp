@@ -23,7 +23,7 @@ std::atomic<bool> g_stop{false};  // set by SIGINT/SIGTERM: the run ends cleanly
 void on_signal(int) { g_stop.store(true); }
 
 int cmd_run(const std::string& scene, int64_t steps, double duration, std::string out, int threads,
-            int64_t seed, const std::vector<std::string>& sets, bool quiet) {
+            int64_t seed, const std::vector<std::string>& sets, bool quiet, bool no_render) {
   using namespace rivulet;
   std::vector<std::string> overrides = sets;
   if (seed >= 0) overrides.push_back("sim.seed=" + std::to_string(seed));
@@ -37,6 +37,7 @@ int cmd_run(const std::string& scene, int64_t steps, double duration, std::strin
   o.out_dir = out;
   o.progress = !quiet;
   o.stop = &g_stop;
+  o.render = !no_render;
   std::signal(SIGINT, on_signal);
   std::signal(SIGTERM, on_signal);
   if (!quiet)
@@ -151,7 +152,7 @@ int main(int argc, char** argv) {
     return 2;
   }
   try {
-    if (*run) return cmd_run(scene, steps, duration, out, threads, seed, sets, quiet);
+    if (*run) return cmd_run(scene, steps, duration, out, threads, seed, sets, quiet, no_render);
     if (*scenes) return cmd_scenes();
     if (*info) return cmd_info(raster);
     if (*bench) {

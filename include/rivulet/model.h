@@ -94,8 +94,16 @@ struct SinkSettings {
 struct OutputSettings {
   double interval = 0.5;  ///< simulated seconds between particle files (0: final only)
   bool vtp = true;        ///< write particles/NNNNNN.vtp
-  std::vector<std::string> carpet;  ///< carpet mesh formats written per frame: "ply", "obj", "vtp"
+  std::vector<std::string> carpet;  ///< carpet mesh formats written per frame: "ply", "obj", "vtp", "glb"
   float carpet_spacing = 0;         ///< carpet vertex spacing (m); 0: twice the largest particle radius
+  bool render = true;               ///< frames, poster and video (unless run with --no-render)
+  double frame_interval = 0.1;      ///< simulated seconds between rendered frames
+  int fps = 25;                     ///< frames per second of the video
+  int width = 960, height = 540;    ///< image size (pixels)
+  bool render_particles = false;    ///< draw the particles (the debug colours) over the water
+  bool camera_set = false;          ///< camera.position and camera.target given
+  Vec3 camera_position{}, camera_target{};
+  float camera_fov = 40.0f;         ///< vertical field of view (degrees)
 };
 
 /// Everything a scene file sets, before the terrain is loaded.

@@ -17,6 +17,7 @@ struct RunOptions {
   std::string out_dir;      ///< where files go; empty writes nothing
   bool progress = false;    ///< draw a progress bar on stderr
   const std::atomic<bool>* stop = nullptr;  ///< set to end the run cleanly
+  bool render = true;       ///< false (--no-render): no frames, poster or video whatever the scene says
 };
 
 /// What summary.json reports (see docs/architecture.md for the schema).
@@ -38,6 +39,11 @@ struct RunSummary {
   double carpet_spacing_m = 0, carpet_ms = 0;  ///< vertex spacing; total build time
   int64_t carpet_frames = 0;                   ///< meshes written per format
   uint64_t carpet_quads = 0;                   ///< quads drawn at the last frame
+  // Rendering, when the run drew frames.
+  bool rendered = false;
+  int64_t frames = 0;
+  double render_ms = 0;           ///< total drawing and PNG writing time
+  std::string video, poster, gl_renderer;  ///< file names under the output directory
 };
 
 /// Runs the model from a fresh state. When out_dir is set, writes

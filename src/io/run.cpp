@@ -12,6 +12,8 @@
 
 #include "rivulet/carpet.h"
 #include "rivulet/io.h"
+#include "rivulet/plot.h"
+#include "rivulet/render.h"
 
 namespace rivulet {
 
@@ -42,6 +44,20 @@ void draw_progress(double frac, const State& s, double steps_per_s, double eta_s
 RunSummary run_simulation(const Model& m, const RunOptions& o, State* final_state) {
   namespace fs = std::filesystem;
   const bool files = !o.out_dir.empty();
+  // The renderer first: without EGL the run stops here, before it writes anything.
+  const bool render = files && o.render && m.output.render;
+  std::unique_ptr<Renderer> renderer;
+  if (render) {
+    RenderSettings rs;
+    rs.width = m.output.width;
+    rs.height = m.output.height;
+    rs.particles = m.output.render_particles;
+    rs.camera.set = m.output.camera_set;
+    rs.camera.position = m.output.camera_position;
+    rs.camera.target = m.output.camera_target;
+    rs.camera.fov_deg = m.output.camera_fov;
+    renderer = std::make_unique<Renderer>(m.terrain, rs);
+  }
   if (files) {
     std::error_code ec;
     fs::create_directories(m.output.vtp ? fs::path(o.out_dir) / "particles" : fs::path(o.out_dir), ec);
@@ -51,7 +67,7 @@ RunSummary run_simulation(const Model& m, const RunOptions& o, State* final_stat
   Workspace w;
   // The carpet, built every step (it falls and is pushed incrementally) and written
   // at each frame.
-  const bool want_carpet = !m.output.carpet.empty();
+  const bool want_carpet = !m.output.carpet.empty() || render;
   float spacing = m.output.carpet_spacing > 0 ? m.output.carpet_spacing : 2.0f * m.max_radius;
   if (want_carpet && !(spacing > 0)) spacing = 1.0f;
   std::unique_ptr<Carpet> carpet;
@@ -59,12 +75,29 @@ RunSummary run_simulation(const Model& m, const RunOptions& o, State* final_stat
     CarpetSettings cs;
     cs.spacing = spacing;
     carpet = std::make_unique<Carpet>(m.terrain, cs);
-    if (files) {
+    if (files && !m.output.carpet.empty()) {
       std::error_code ec;
       fs::create_directories(fs::path(o.out_dir) / "carpet", ec);
       if (ec) throw UserError(o.out_dir, "cannot create the carpet directory: " + ec.message());
     }
   }
+  if (render) {
+    std::error_code ec;
+    fs::create_directories(fs::path(o.out_dir) / "frames", ec);
+    if (ec) throw UserError(o.out_dir, "cannot create the frames directory: " + ec.message());
+  }
+  int64_t frame_count = 0;
+  double render_ms = 0, next_render = 0;
+  std::vector<uint8_t> image;
+  auto render_frame = [&]() {
+    Stopwatch rw;
+    renderer->draw(carpet.get(), s.p, image);
+    char name[32];
+    std::snprintf(name, sizeof name, "%06lld.png", static_cast<long long>(frame_count++));
+    write_png_rgb((fs::path(o.out_dir) / "frames" / name).string(), renderer->width(), renderer->height(),
+                  image.data());
+    render_ms += rw.ms();
+  };
   double carpet_ms = 0;
   int64_t carpet_frames = 0;
   uint64_t carpet_quads = 0;
@@ -74,7 +107,7 @@ RunSummary run_simulation(const Model& m, const RunOptions& o, State* final_stat
   const bool tty = o.progress && ::isatty(2);
   std::vector<std::pair<double, std::string>> frames;
   auto write_frame = [&]() {
-    if (files && carpet) {
+    if (files && carpet && !m.output.carpet.empty()) {
       carpet->traverse(quads);
       carpet_quads = quads.size();
       char stem[32];
@@ -104,6 +137,10 @@ RunSummary run_simulation(const Model& m, const RunOptions& o, State* final_stat
       carpet->update(s.p, static_cast<float>(s.last_taken));
       carpet_ms += cw.ms();
     }
+    if (renderer && s.time >= next_render - 1e-9) {
+      render_frame();
+      while (next_render <= s.time + 1e-9) next_render += m.output.frame_interval;
+    }
     if (s.time >= next_frame - 1e-9) {
       write_frame();
       while (next_frame <= s.time + 1e-9) next_frame += m.output.interval;
@@ -123,6 +160,19 @@ RunSummary run_simulation(const Model& m, const RunOptions& o, State* final_stat
   }
   if (frames.empty() || frames.back().first != s.time || (carpet && carpet_frames == 0)) write_frame();
 
+  if (renderer) {
+    // The last picture is the poster; the frames become the video.
+    render_frame();
+    const std::string poster = m.name + ".png", video = m.name + ".mp4";
+    write_png_rgb((fs::path(o.out_dir) / poster).string(), renderer->width(), renderer->height(), image.data());
+    encode_video((fs::path(o.out_dir) / "frames").string(), m.output.fps, (fs::path(o.out_dir) / video).string());
+    r.rendered = true;
+    r.frames = frame_count;
+    r.render_ms = render_ms;
+    r.poster = poster;
+    r.video = video;
+    r.gl_renderer = renderer->renderer();
+  }
   r.scene = m.name;
   r.seed = m.seed;
   r.threads = thread_count();
@@ -185,6 +235,12 @@ std::string summary_json(const RunSummary& s) {
   j["rejected_steps"] = s.counters.rejected_steps;
   j["neighbor_list_rebuilds"] = s.counters.list_rebuilds;
   j["kinetic_energy_j"] = s.diag.kinetic_energy;
+  if (s.rendered)
+    j["render"] = {{"frames", s.frames},
+                   {"video", s.video},
+                   {"poster", s.poster},
+                   {"ms_per_frame", s.frames ? s.render_ms / s.frames : 0.0},
+                   {"renderer", s.gl_renderer}};
   if (s.carpet)
     j["carpet"] = {{"spacing_m", s.carpet_spacing_m},
                    {"frames", s.carpet_frames},

@@ -420,9 +420,32 @@ SceneSettings parse_scene(const std::string& text, const std::string& source,
       }
     }
     r.number("carpet_spacing", s.output.carpet_spacing);
-    r.finish("interval, vtp, carpet, carpet_spacing");
+    r.boolean("render", s.output.render);
+    r.number("frame_interval", s.output.frame_interval);
+    r.number("fps", s.output.fps);
+    r.number("width", s.output.width);
+    r.number("height", s.output.height);
+    r.boolean("particles", s.output.render_particles);
+    r.finish("interval, vtp, carpet, carpet_spacing, render, frame_interval, fps, width, height, particles");
   }
-  top.finish("name, description, terrain, sim, sph, collision, springs, sinks, output");
+  {
+    Reader r(sub_table(top, root, "camera", empty), "camera", s, keys);
+    bool pos = false, tgt = false;
+    if (root["camera"]["position"]) {
+      r.vec3("position", s.output.camera_position);
+      pos = true;
+    }
+    if (root["camera"]["target"]) {
+      r.vec3("target", s.output.camera_target);
+      tgt = true;
+    }
+    if (pos != tgt) r.fail(*root["camera"][pos ? "position" : "target"].node(), pos ? "position" : "target",
+                           "expected both camera.position and camera.target (or neither, for automatic framing)");
+    s.output.camera_set = pos && tgt;
+    r.number("fov", s.output.camera_fov);
+    r.finish("position, target, fov");
+  }
+  top.finish("name, description, terrain, sim, sph, collision, springs, sinks, output, camera");
   try {
     validate(s);
   } catch (const SettingsError& e) {

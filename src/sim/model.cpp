@@ -78,6 +78,14 @@ void validate(const SceneSettings& s) {
   check(s.duration >= 0 && std::isfinite(s.duration), "sim.duration",
         "expected a duration >= 0 s");
   check(s.output.interval >= 0, "output.interval", "expected an interval >= 0 s");
+  check(s.output.frame_interval > 0, "output.frame_interval", "expected a frame interval > 0 s");
+  check(s.output.fps >= 1 && s.output.fps <= 240, "output.fps", "expected 1 .. 240 frames per second");
+  check(s.output.width >= 16 && s.output.width <= 8192, "output.width", "expected 16 .. 8192 pixels");
+  check(s.output.height >= 16 && s.output.height <= 8192, "output.height", "expected 16 .. 8192 pixels");
+  check(s.output.camera_fov > 1 && s.output.camera_fov < 170, "camera.fov", "expected a field of view in (1, 170) degrees");
+  check(!s.output.camera_set || s.output.camera_position.x != s.output.camera_target.x ||
+            s.output.camera_position.y != s.output.camera_target.y || s.output.camera_position.z != s.output.camera_target.z,
+        "camera.target", "expected a target apart from the camera position");
   check(s.output.carpet_spacing >= 0, "output.carpet_spacing", "expected a carpet spacing >= 0 m (0: twice the largest radius)");
   for (size_t k = 0; k < s.springs.size(); ++k) {
     const SpringSettings& sp = s.springs[k];

@@ -223,6 +223,26 @@ else
   fail "bench carpet: $(cat "$T/bc.txt") $(cat "$T/bc.csv" 2>/dev/null)"
 fi
 
+# Rendering: numbered PNG frames, a poster and an MP4 whose frame count and size match;
+# --no-render writes none of it.
+"$BIN" run "$T/good.toml" --out "$T/render" --steps 40 -q --set output.width=320 --set output.height=180 \
+  >/dev/null 2>"$T/render.err"
+nframes=$(ls "$T/render/frames/"*.png 2>/dev/null | wc -l)
+probe=$(ffprobe -v error -count_frames -show_entries stream=width,height,nb_read_frames -of csv=p=0 "$T/render/t.mp4" 2>&1)
+if [ "$nframes" -ge 2 ] && [ -s "$T/render/t.png" ] && [ "$probe" = "320,180,$nframes" ] &&
+  grep -q '"render": {' "$T/render/summary.json"; then
+  pass "run renders $nframes frames, a poster and a video ($probe)"
+else
+  fail "render: frames $nframes, probe '$probe', $(cat "$T/render.err")"
+fi
+"$BIN" run "$T/good.toml" --out "$T/norender" --steps 10 -q --no-render >/dev/null 2>&1
+if [ ! -e "$T/norender/frames" ] && [ ! -e "$T/norender/t.mp4" ] && [ ! -e "$T/norender/t.png" ] &&
+  [ -s "$T/norender/summary.json" ] && ! grep -q '"render"' "$T/norender/summary.json"; then
+  pass "--no-render: no frames, poster or video"
+else
+  fail "--no-render wrote images: $(ls "$T/norender")"
+fi
+
 # A step that breaks the CFL condition is reported.
 "$BIN" run "$T/good.toml" --out "$T/cfl" --steps 10 -q --set sim.dt=0.05 >/dev/null 2>"$T/cfl.err"
 if grep -q 'warning: .* broke the CFL condition' "$T/cfl.err" && grep -q '"cfl_warning_steps": [1-9]' "$T/cfl/summary.json"; then

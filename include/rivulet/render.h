@@ -1,0 +1,62 @@
+// rivulet renderer: headless pictures of the terrain, the carpet and the particles
+// through OpenGL 4.5 and EGL (Mesa's llvmpipe without a GPU).
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "rivulet/carpet.h"
+#include "rivulet/core.h"
+#include "rivulet/state.h"
+#include "rivulet/terrain.h"
+
+namespace rivulet {
+
+/// A camera; without `set`, the view is framed on the terrain automatically.
+struct CameraSettings {
+  bool set = false;
+  Vec3 position{};
+  Vec3 target{};
+  float fov_deg = 40.0f;  ///< vertical field of view (degrees)
+};
+
+struct RenderSettings {
+  int width = 960, height = 540;  ///< image size (pixels)
+  CameraSettings camera;
+  bool terrain = true, carpet = true;
+  bool particles = false;  ///< the debug view: frozen blue, terrain contact red, others by speed
+};
+
+/// Draws frames offscreen and returns them as RGB bytes (top row first).
+/// - terrain: coloured by elevation, rock grey on steep slopes, hill-shaded by a sun;
+/// - carpet: water coloured by its depth over the terrain, with the sky reflected at
+///   grazing angles (Fresnel) and the sun's highlight; lifted slightly where it nearly
+///   meets the terrain so that it does not flicker through it;
+/// - particles: sprites coloured as the paper's Figure 4.
+class Renderer {
+ public:
+  /// Throws UserError saying why and what to install when there is no EGL/OpenGL 4.5.
+  Renderer(const Heightfield& terrain, const RenderSettings& s);
+  ~Renderer();
+  Renderer(const Renderer&) = delete;
+  Renderer& operator=(const Renderer&) = delete;
+  void draw(const Carpet* carpet, const Particles& p, std::vector<uint8_t>& rgb);
+  /// Projects a world point to pixel coordinates (x right, y down); false when behind.
+  bool project(Vec3 w, float& px, float& py) const;
+  int width() const;
+  int height() const;
+  std::string renderer() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> d_;
+};
+
+/// Encodes numbered PNG frames (DIR/frames/000000.png, ...) into an H.264 MP4 with
+/// ffmpeg, written under a temporary name and renamed. Throws UserError when ffmpeg
+/// is missing or fails.
+void encode_video(const std::string& frames_dir, int fps, const std::string& mp4);
+
+}  // namespace rivulet

@@ -1,0 +1,375 @@
+#include "rivulet/render.h"
+
+#include <unistd.h>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+
+#include "gl/gl_context.h"
+
+namespace rivulet {
+
+namespace {
+
+using Mat4 = std::array<float, 16>;  // column-major
+
+Mat4 multiply(const Mat4& a, const Mat4& b) {
+  Mat4 r{};
+  for (int c = 0; c < 4; ++c)
+    for (int rr = 0; rr < 4; ++rr) {
+      float s = 0;
+      for (int k = 0; k < 4; ++k) s += a[k * 4 + rr] * b[c * 4 + k];
+      r[c * 4 + rr] = s;
+    }
+  return r;
+}
+
+Mat4 look_at(Vec3 eye, Vec3 at, Vec3 up) {
+  const Vec3 f = normalize(at - eye), s = normalize(cross(f, up)), u = cross(s, f);
+  return {s.x, u.x, -f.x, 0, s.y, u.y, -f.y, 0, s.z, u.z, -f.z, 0, -dot(s, eye), -dot(u, eye), dot(f, eye), 1};
+}
+
+Mat4 perspective(float fov_rad, float aspect, float znear, float zfar) {
+  const float f = 1.0f / std::tan(0.5f * fov_rad);
+  return {f / aspect, 0, 0, 0, 0, f, 0, 0, 0, 0, (zfar + znear) / (znear - zfar), -1,
+          0, 0, 2 * zfar * znear / (znear - zfar), 0};
+}
+
+const char* kTerrainVs = R"(#version 450 core
+layout(location = 0) in vec3 pos;
+layout(location = 1) in vec3 nrm;
+uniform mat4 mvp;
+out vec3 v_pos;
+out vec3 v_nrm;
+void main() { v_pos = pos; v_nrm = nrm; gl_Position = mvp * vec4(pos, 1.0); }
+)";
+
+// Elevation ramp (low green, brown, grey rock, snow), steep slopes as rock, hill
+// shading by the sun with a sky ambient.
+const char* kTerrainFs = R"(#version 450 core
+in vec3 v_pos;
+in vec3 v_nrm;
+uniform vec2 zrange;
+uniform vec3 sun;
+out vec4 colour;
+void main() {
+  vec3 n = normalize(v_nrm);
+  float e = clamp((v_pos.z - zrange.x) / max(zrange.y - zrange.x, 1e-3), 0.0, 1.0);
+  vec3 low = vec3(0.33, 0.45, 0.22), mid = vec3(0.52, 0.44, 0.30), high = vec3(0.60, 0.58, 0.55), snow = vec3(0.93);
+  vec3 c = e < 0.45 ? mix(low, mid, e / 0.45) : e < 0.85 ? mix(mid, high, (e - 0.45) / 0.4) : mix(high, snow, (e - 0.85) / 0.15);
+  float steep = smoothstep(0.55, 0.85, 1.0 - n.z);
+  c = mix(c, vec3(0.45, 0.42, 0.40), steep);
+  float light = 0.35 + 0.75 * max(dot(n, sun), 0.0);
+  colour = vec4(c * light, 1.0);
+}
+)";
+
+const char* kWaterVs = R"(#version 450 core
+layout(location = 0) in vec3 pos;
+layout(location = 1) in vec3 nrm;
+layout(location = 2) in vec2 depth_cls;  // depth over the terrain (m), vertex class
+uniform mat4 mvp;
+uniform float lift;
+out vec3 v_pos;
+out vec3 v_nrm;
+out float v_depth;
+void main() {
+  // Lifted a little where it nearly meets the terrain: no flicker through it.
+  float up = lift * (1.0 - smoothstep(0.0, 4.0 * lift, depth_cls.x));
+  v_pos = pos + vec3(0.0, 0.0, up);
+  v_nrm = nrm;
+  v_depth = depth_cls.x;
+  gl_Position = mvp * vec4(v_pos, 1.0);
+}
+)";
+
+const char* kWaterFs = R"(#version 450 core
+in vec3 v_pos;
+in vec3 v_nrm;
+in float v_depth;
+uniform vec3 eye;
+uniform vec3 sun;
+uniform float depth_scale;
+out vec4 colour;
+void main() {
+  if (v_depth <= 0.0) discard;
+  vec3 n = normalize(v_nrm);
+  vec3 view = normalize(eye - v_pos);
+  float k = 1.0 - exp(-v_depth / depth_scale);
+  vec3 water = mix(vec3(0.25, 0.62, 0.68), vec3(0.03, 0.17, 0.36), k);
+  float fresnel = 0.04 + 0.96 * pow(1.0 - max(dot(n, view), 0.0), 5.0);
+  vec3 sky = vec3(0.62, 0.75, 0.90);
+  vec3 h = normalize(view + sun);
+  float spec = pow(max(dot(n, h), 0.0), 120.0);
+  vec3 c = mix(water * (0.55 + 0.45 * max(dot(n, sun), 0.0)), sky, fresnel) + vec3(spec);
+  colour = vec4(c, mix(0.55, 0.92, k));
+}
+)";
+
+const char* kPointVs = R"(#version 450 core
+layout(location = 0) in vec4 pos_r;
+layout(location = 1) in vec4 rgb_;
+uniform mat4 mvp;
+uniform float px_per_m;
+out vec3 v_rgb;
+void main() {
+  gl_Position = mvp * vec4(pos_r.xyz, 1.0);
+  gl_PointSize = clamp(2.0 * pos_r.w * px_per_m / gl_Position.w, 2.0, 32.0);
+  v_rgb = rgb_.rgb;
+}
+)";
+
+const char* kPointFs = R"(#version 450 core
+in vec3 v_rgb;
+out vec4 colour;
+void main() {
+  vec2 d = gl_PointCoord * 2.0 - 1.0;
+  if (dot(d, d) > 1.0) discard;
+  colour = vec4(v_rgb * (0.7 + 0.3 * (1.0 - dot(d, d))), 1.0);
+}
+)";
+
+}  // namespace
+
+struct Renderer::Impl {
+  gl::Context ctx;
+  RenderSettings s;
+  std::string renderer;
+  GLuint fbo = 0, colour = 0, depth = 0, msaa_fbo = 0;
+  GLuint terrain_prog = 0, water_prog = 0, point_prog = 0;
+  GLuint terrain_vao = 0, terrain_vbo = 0, terrain_ibo = 0, water_vao = 0, water_vbo = 0, water_ibo = 0;
+  GLuint point_vao = 0, point_vbo = 0;
+  GLsizei terrain_count = 0;
+  Mat4 mvp{};
+  Vec3 eye{}, sun{};
+  float zlo = 0, zhi = 1, scale = 1;
+  std::vector<float> water_v, point_v;
+  std::vector<uint32_t> water_i, quads;
+};
+
+Renderer::Renderer(const Heightfield& t, const RenderSettings& s) : d_(new Impl) {
+  Impl& d = *d_;
+  if (s.width < 16 || s.height < 16 || s.width > 8192 || s.height > 8192)
+    throw UserError("render", "expected an image size in 16 .. 8192 pixels");
+  if (!d.ctx.open()) throw UserError("render", d.ctx.error + ": " + gl::kInstall + "; or run with --no-render");
+  d.s = s;
+  d.renderer = reinterpret_cast<const char*>(glGetString(GL_RENDERER));
+  // Render target.
+  glCreateTextures(GL_TEXTURE_2D, 1, &d.colour);
+  glTextureStorage2D(d.colour, 1, GL_RGBA8, s.width, s.height);
+  glCreateTextures(GL_TEXTURE_2D, 1, &d.depth);
+  glTextureStorage2D(d.depth, 1, GL_DEPTH_COMPONENT32F, s.width, s.height);
+  glCreateFramebuffers(1, &d.fbo);
+  glNamedFramebufferTexture(d.fbo, GL_COLOR_ATTACHMENT0, d.colour, 0);
+  glNamedFramebufferTexture(d.fbo, GL_DEPTH_ATTACHMENT, d.depth, 0);
+  if (glCheckNamedFramebufferStatus(d.fbo, GL_FRAMEBUFFER) != GL_FRAMEBUFFER_COMPLETE)
+    throw UserError("render", "the framebuffer is not complete on " + d.renderer);
+  d.terrain_prog = gl::program(kTerrainVs, kTerrainFs);
+  d.water_prog = gl::program(kWaterVs, kWaterFs);
+  d.point_prog = gl::program(kPointVs, kPointFs);
+  // The terrain mesh: one vertex per sample, with its normal.
+  const int nx = t.nx(), ny = t.ny();
+  std::vector<float> v;
+  v.reserve(static_cast<size_t>(nx) * ny * 6);
+  d.zlo = t.min_height();
+  d.zhi = t.max_height();
+  for (int j = 0; j < ny; ++j)
+    for (int i = 0; i < nx; ++i) {
+      const float x = static_cast<float>(t.x0() + i * t.dx()), y = static_cast<float>(t.y0() + j * t.dy());
+      const Vec3 n = t.normal(x, y);
+      v.insert(v.end(), {x, y, std::max(t.at(i, j), d.zlo), n.x, n.y, n.z});
+    }
+  std::vector<uint32_t> idx;
+  for (int j = 0; j + 1 < ny; ++j)
+    for (int i = 0; i + 1 < nx; ++i) {
+      const uint32_t a = static_cast<uint32_t>(j * nx + i), b = a + 1, c = a + static_cast<uint32_t>(nx), e = c + 1;
+      idx.insert(idx.end(), {a, b, e, a, e, c});
+    }
+  d.terrain_count = static_cast<GLsizei>(idx.size());
+  auto vao6 = [](GLuint& vao, GLuint& vbo, GLuint& ibo, int extra) {
+    glCreateVertexArrays(1, &vao);
+    glCreateBuffers(1, &vbo);
+    glCreateBuffers(1, &ibo);
+    const int stride = (6 + extra) * sizeof(float);
+    glVertexArrayVertexBuffer(vao, 0, vbo, 0, stride);
+    glVertexArrayElementBuffer(vao, ibo);
+    for (int a = 0; a < (extra ? 3 : 2); ++a) {
+      glEnableVertexArrayAttrib(vao, a);
+      glVertexArrayAttribFormat(vao, a, a == 2 ? extra : 3, GL_FLOAT, GL_FALSE, a * 3 * sizeof(float));
+      glVertexArrayAttribBinding(vao, a, 0);
+    }
+  };
+  vao6(d.terrain_vao, d.terrain_vbo, d.terrain_ibo, 0);
+  glNamedBufferData(d.terrain_vbo, static_cast<GLsizeiptr>(v.size() * sizeof(float)), v.data(), GL_STATIC_DRAW);
+  glNamedBufferData(d.terrain_ibo, static_cast<GLsizeiptr>(idx.size() * sizeof(uint32_t)), idx.data(), GL_STATIC_DRAW);
+  vao6(d.water_vao, d.water_vbo, d.water_ibo, 2);
+  glCreateVertexArrays(1, &d.point_vao);
+  glCreateBuffers(1, &d.point_vbo);
+  glVertexArrayVertexBuffer(d.point_vao, 0, d.point_vbo, 0, 8 * sizeof(float));
+  for (int a = 0; a < 2; ++a) {
+    glEnableVertexArrayAttrib(d.point_vao, a);
+    glVertexArrayAttribFormat(d.point_vao, a, 4, GL_FLOAT, GL_FALSE, a * 4 * sizeof(float));
+    glVertexArrayAttribBinding(d.point_vao, a, 0);
+  }
+  // The camera: as set, or framing the terrain from the south-west at 35 degrees.
+  const float cx = static_cast<float>(0.5 * (t.x0() + t.x1())), cy = static_cast<float>(0.5 * (t.y0() + t.y1()));
+  const float ex = static_cast<float>(t.x1() - t.x0()), ey = static_cast<float>(t.y1() - t.y0());
+  const float radius = 0.5f * std::sqrt(ex * ex + ey * ey + (d.zhi - d.zlo) * (d.zhi - d.zlo));
+  d.scale = radius;
+  const float fov = s.camera.fov_deg * 3.14159265f / 180.0f;
+  Vec3 target{cx, cy, 0.5f * (d.zlo + d.zhi)}, eye;
+  if (s.camera.set) {
+    eye = s.camera.position;
+    target = s.camera.target;
+  } else {
+    const float dist = radius / std::sin(0.5f * fov) * 0.72f;
+    const float el = 35.0f * 3.14159265f / 180.0f, az = -135.0f * 3.14159265f / 180.0f;
+    eye = target + dist * Vec3{std::cos(el) * std::cos(az), std::cos(el) * std::sin(az), std::sin(el)};
+  }
+  d.eye = eye;
+  const float dist = std::sqrt(dot(eye - target, eye - target));
+  const Mat4 view = look_at(eye, target, {0, 0, 1});
+  const Mat4 proj = perspective(fov, float(s.width) / s.height, std::max(0.01f, 0.01f * dist), 10.0f * (dist + radius));
+  d.mvp = multiply(proj, view);
+  d.sun = normalize(Vec3{-0.4f, -0.5f, 0.75f});
+  glEnable(GL_PROGRAM_POINT_SIZE);
+}
+
+Renderer::~Renderer() {
+  Impl& d = *d_;
+  if (d.ctx.context != EGL_NO_CONTEXT) {
+    for (GLuint p : {d.terrain_prog, d.water_prog, d.point_prog}) glDeleteProgram(p);
+    for (GLuint b : {d.terrain_vbo, d.terrain_ibo, d.water_vbo, d.water_ibo, d.point_vbo}) glDeleteBuffers(1, &b);
+    for (GLuint a : {d.terrain_vao, d.water_vao, d.point_vao}) glDeleteVertexArrays(1, &a);
+    glDeleteFramebuffers(1, &d.fbo);
+    glDeleteTextures(1, &d.colour);
+    glDeleteTextures(1, &d.depth);
+  }
+  d.ctx.close();
+}
+
+int Renderer::width() const { return d_->s.width; }
+int Renderer::height() const { return d_->s.height; }
+std::string Renderer::renderer() const { return d_->renderer; }
+
+bool Renderer::project(Vec3 w, float& px, float& py) const {
+  const Mat4& m = d_->mvp;
+  const float x = m[0] * w.x + m[4] * w.y + m[8] * w.z + m[12];
+  const float y = m[1] * w.x + m[5] * w.y + m[9] * w.z + m[13];
+  const float ww = m[3] * w.x + m[7] * w.y + m[11] * w.z + m[15];
+  if (ww <= 0) return false;
+  px = (x / ww * 0.5f + 0.5f) * d_->s.width;
+  py = (1.0f - (y / ww * 0.5f + 0.5f)) * d_->s.height;
+  return true;
+}
+
+void Renderer::draw(const Carpet* carpet, const Particles& p, std::vector<uint8_t>& rgb) {
+  Impl& d = *d_;
+  glBindFramebuffer(GL_FRAMEBUFFER, d.fbo);
+  glViewport(0, 0, d.s.width, d.s.height);
+  // Sky.
+  const float sky[4] = {0.70f, 0.80f, 0.92f, 1.0f};
+  glClearNamedFramebufferfv(d.fbo, GL_COLOR, 0, sky);
+  const float one = 1.0f;
+  glClearNamedFramebufferfv(d.fbo, GL_DEPTH, 0, &one);
+  glEnable(GL_DEPTH_TEST);
+  glDepthFunc(GL_LESS);
+  glDisable(GL_BLEND);
+  if (d.s.terrain) {
+    glUseProgram(d.terrain_prog);
+    glUniformMatrix4fv(glGetUniformLocation(d.terrain_prog, "mvp"), 1, GL_FALSE, d.mvp.data());
+    glUniform2f(glGetUniformLocation(d.terrain_prog, "zrange"), d.zlo, d.zhi);
+    glUniform3f(glGetUniformLocation(d.terrain_prog, "sun"), d.sun.x, d.sun.y, d.sun.z);
+    glBindVertexArray(d.terrain_vao);
+    glDrawElements(GL_TRIANGLES, d.terrain_count, GL_UNSIGNED_INT, nullptr);
+  }
+  if (d.s.particles && p.size() > 0) {
+    d.point_v.clear();
+    for (size_t k = 0; k < p.size(); ++k) {
+      const float sp = std::sqrt(p.vx[k] * p.vx[k] + p.vy[k] * p.vy[k] + p.vz[k] * p.vz[k]);
+      float r = 0.2f + 0.8f * std::min(sp / 10.0f, 1.0f), g = 0.85f, b = 0.3f;  // by speed: green to yellow
+      if (p.flags[k] & kTouched) r = 0.9f, g = 0.15f, b = 0.1f;                // terrain contact: red
+      if (p.flags[k] & kFrozen) r = 0.1f, g = 0.3f, b = 0.95f;                 // frozen: blue
+      d.point_v.insert(d.point_v.end(), {p.x[k], p.y[k], p.z[k], p.radius[k], r, g, b, 1.0f});
+    }
+    glNamedBufferData(d.point_vbo, static_cast<GLsizeiptr>(d.point_v.size() * sizeof(float)), d.point_v.data(),
+                      GL_STREAM_DRAW);
+    glUseProgram(d.point_prog);
+    glUniformMatrix4fv(glGetUniformLocation(d.point_prog, "mvp"), 1, GL_FALSE, d.mvp.data());
+    const float f = 1.0f / std::tan(0.5f * d.s.camera.fov_deg * 3.14159265f / 180.0f);
+    glUniform1f(glGetUniformLocation(d.point_prog, "px_per_m"), 0.5f * d.s.height * f);
+    glBindVertexArray(d.point_vao);
+    glDrawArrays(GL_POINTS, 0, static_cast<GLsizei>(p.size()));
+  }
+  if (d.s.carpet && carpet) {
+    carpet->traverse(d.quads);
+    d.water_v.clear();
+    d.water_i.clear();
+    const int nv1 = carpet->vertices_x();
+    for (uint32_t q : d.quads) {
+      const int i = static_cast<int>(q % nv1), j = static_cast<int>(q / nv1);
+      const uint32_t base = static_cast<uint32_t>(d.water_v.size() / 8);
+      for (int b = 0; b < 2; ++b)
+        for (int a = 0; a < 2; ++a) {
+          const Vec3 n = carpet->normal(i + a, j + b);
+          const float h = carpet->height(i + a, j + b), t = carpet->terrain_at(i + a, j + b);
+          d.water_v.insert(d.water_v.end(), {carpet->vertex_x(i + a), carpet->vertex_y(j + b), h, n.x, n.y, n.z, h - t,
+                                             float(int(carpet->vertex_class(i + a, j + b)))});
+        }
+      d.water_i.insert(d.water_i.end(), {base, base + 1, base + 3, base, base + 3, base + 2});
+    }
+    if (!d.water_i.empty()) {
+      glNamedBufferData(d.water_vbo, static_cast<GLsizeiptr>(d.water_v.size() * sizeof(float)), d.water_v.data(),
+                        GL_STREAM_DRAW);
+      glNamedBufferData(d.water_ibo, static_cast<GLsizeiptr>(d.water_i.size() * sizeof(uint32_t)), d.water_i.data(),
+                        GL_STREAM_DRAW);
+      glEnable(GL_BLEND);
+      glBlendFunc(GL_SRC_ALPHA, GL_ONE_MINUS_SRC_ALPHA);
+      glUseProgram(d.water_prog);
+      glUniformMatrix4fv(glGetUniformLocation(d.water_prog, "mvp"), 1, GL_FALSE, d.mvp.data());
+      glUniform3f(glGetUniformLocation(d.water_prog, "eye"), d.eye.x, d.eye.y, d.eye.z);
+      glUniform3f(glGetUniformLocation(d.water_prog, "sun"), d.sun.x, d.sun.y, d.sun.z);
+      glUniform1f(glGetUniformLocation(d.water_prog, "depth_scale"), 2.0f * carpet->spacing());
+      glUniform1f(glGetUniformLocation(d.water_prog, "lift"), 0.05f * carpet->spacing());
+      glBindVertexArray(d.water_vao);
+      glDrawElements(GL_TRIANGLES, static_cast<GLsizei>(d.water_i.size()), GL_UNSIGNED_INT, nullptr);
+      glDisable(GL_BLEND);
+    }
+  }
+  const int w = d.s.width, h = d.s.height;
+  std::vector<uint8_t> rgba(static_cast<size_t>(w) * h * 4);
+  glPixelStorei(GL_PACK_ALIGNMENT, 1);
+  glReadPixels(0, 0, w, h, GL_RGBA, GL_UNSIGNED_BYTE, rgba.data());
+  rgb.resize(static_cast<size_t>(w) * h * 3);
+  for (int y = 0; y < h; ++y)  // GL's rows run bottom-up
+    for (int x = 0; x < w; ++x)
+      for (int c = 0; c < 3; ++c)
+        rgb[(static_cast<size_t>(y) * w + x) * 3 + c] = rgba[(static_cast<size_t>(h - 1 - y) * w + x) * 4 + c];
+}
+
+void encode_video(const std::string& frames_dir, int fps, const std::string& mp4) {
+  namespace fs = std::filesystem;
+  if (std::system("command -v ffmpeg >/dev/null 2>&1") != 0)
+    throw UserError(mp4, "ffmpeg is not installed (Debian: apt-get install ffmpeg); or run with --no-render");
+  const std::string tmp = mp4 + ".tmp" + std::to_string(::getpid()) + ".mp4";
+  // Even sizes for yuv420p; the frames are numbered from 000000.
+  const std::string cmd = "ffmpeg -hide_banner -loglevel error -y -framerate " + std::to_string(fps) + " -i '" +
+                          frames_dir + "/%06d.png' -vf 'pad=ceil(iw/2)*2:ceil(ih/2)*2' -c:v libx264 -pix_fmt yuv420p '" +
+                          tmp + "'";
+  if (std::system(cmd.c_str()) != 0) {
+    std::error_code ec;
+    fs::remove(tmp, ec);
+    throw UserError(mp4, "ffmpeg failed to encode the frames in " + frames_dir);
+  }
+  std::error_code ec;
+  fs::rename(tmp, mp4, ec);
+  if (ec) {
+    fs::remove(tmp, ec);
+    throw UserError(mp4, "cannot rename the finished video into place");
+  }
+}
+
+}  // namespace rivulet

@@ -1,0 +1,106 @@
+// Headless pictures, checked by what a person would check: water where the particles
+// are and none elsewhere, the debug colours of the particle flags.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "rivulet/carpet.h"
+#include "rivulet/render.h"
+
+using namespace rivulet;
+
+namespace {
+
+Heightfield plane() {
+  const int n = 41;  // 20 x 20 m, gently tilted
+  std::vector<float> h(n * n);
+  for (int j = 0; j < n; ++j)
+    for (int i = 0; i < n; ++i) h[j * n + i] = 0.02f * i;
+  return Heightfield(n, n, 0.5, 0.5, 0.0, 0.0, std::move(h));
+}
+
+bool is_water(const uint8_t* px) { return px[2] > px[0] + 40 && px[2] + 10 >= px[1]; }
+
+RenderSettings top_down(bool particles, bool carpet) {
+  RenderSettings s;
+  s.width = 320;
+  s.height = 240;
+  s.camera.set = true;
+  s.camera.position = {10.0f, 9.99f, 30.0f};
+  s.camera.target = {10.0f, 10.0f, 0.0f};
+  s.camera.fov_deg = 25.0f;  // the terrain fills the view: no sky
+  s.particles = particles;
+  s.carpet = carpet;
+  return s;
+}
+
+}  // namespace
+
+TEST(Render, WaterWhereTheParticlesAreAndNowhereElse) {
+  const Heightfield t = plane();
+  Particles p;
+  // A pool of 3 m radius around (7, 10): a layer of particles.
+  for (float x = 4.2f; x <= 9.8f; x += 0.4f)
+    for (float y = 7.2f; y <= 12.8f; y += 0.4f)
+      if ((x - 7) * (x - 7) + (y - 10) * (y - 10) < 9.0f) p.push({x, y, t.height(x, y) + 0.25f}, {}, 0.2f, 1, 0);
+  CarpetSettings cs;
+  cs.spacing = 0.4f;
+  Carpet c(t, cs);
+  c.update(p, 0.01f);
+  Renderer r(t, top_down(false, true));
+  std::vector<uint8_t> rgb;
+  r.draw(&c, p, rgb);
+  ASSERT_EQ(rgb.size(), 320u * 240u * 3u);
+  auto pixel = [&](Vec3 w) {
+    float x, y;
+    EXPECT_TRUE(r.project(w, x, y));
+    const int i = std::clamp(static_cast<int>(x), 0, 319), j = std::clamp(static_cast<int>(y), 0, 239);
+    return &rgb[(static_cast<size_t>(j) * 320 + i) * 3];
+  };
+  // Inside the pool: water. Far from it: terrain, no water.
+  size_t inside = 0, inside_water = 0, outside = 0, outside_water = 0;
+  for (float x = 2.5f; x <= 17.5f; x += 0.5f)
+    for (float y = 5.0f; y <= 15.0f; y += 0.5f) {
+      const float d2 = (x - 7) * (x - 7) + (y - 10) * (y - 10);
+      const uint8_t* px = pixel({x, y, t.height(x, y)});
+      if (d2 < 4.0f) {
+        ++inside;
+        inside_water += is_water(px);
+      } else if (d2 > 16.0f) {
+        ++outside;
+        outside_water += is_water(px);
+      }
+    }
+  ASSERT_GT(inside, 20u);
+  EXPECT_GT(inside_water, inside * 9 / 10);
+  EXPECT_EQ(outside_water, 0u);
+  // Without the carpet there is no water at all.
+  Renderer bare(t, [] {
+    RenderSettings s = top_down(false, false);
+    return s;
+  }());
+  bare.draw(&c, p, rgb);
+  size_t any = 0;
+  for (size_t k = 0; k < rgb.size(); k += 3) any += is_water(&rgb[k]);
+  EXPECT_EQ(any, 0u);
+}
+
+TEST(Render, DebugColoursFollowTheFlags) {
+  const Heightfield t = plane();
+  Particles p;
+  p.push({6, 10, t.height(6, 10) + 0.6f}, {}, 0.5f, 1, 0);
+  p.flags.back() = kFrozen;
+  p.push({14, 10, t.height(14, 10) + 0.6f}, {}, 0.5f, 1, 1);
+  p.flags.back() = kTouched;
+  Renderer r(t, top_down(true, false));
+  std::vector<uint8_t> rgb;
+  r.draw(nullptr, p, rgb);
+  float x, y;
+  ASSERT_TRUE(r.project({6, 10, p.z[0]}, x, y));
+  const uint8_t* frozen = &rgb[(static_cast<size_t>(y) * 320 + static_cast<size_t>(x)) * 3];
+  EXPECT_GT(frozen[2], frozen[0] + 100) << "frozen: blue";
+  ASSERT_TRUE(r.project({14, 10, p.z[1]}, x, y));
+  const uint8_t* touched = &rgb[(static_cast<size_t>(y) * 320 + static_cast<size_t>(x)) * 3];
+  EXPECT_GT(touched[0], touched[2] + 100) << "terrain contact: red";
+  EXPECT_GT(touched[0], touched[1] + 100);
+}
