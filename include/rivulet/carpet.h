@@ -24,7 +24,8 @@ enum class CarpetClass : uint8_t {
   none = 0,    ///< under the terrain: not drawn
   water = 1,   ///< supported by a particle, with supported neighbours: smooth surface
   border = 2,  ///< above the terrain but unsupported this step: falling, the surface's edge
-  drop = 3,    ///< supported, but none of its eight neighbours is: an isolated drop (foam sprite)
+  drop = 3,    ///< supported, but none of its eight neighbours is, or it stands more than two
+               ///< spacings above all of them: an isolated drop (drawn as a foam sprite)
 };
 
 /// A view rectangle in world x, y (m) that limits construction to what is seen; the

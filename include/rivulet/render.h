@@ -26,14 +26,16 @@ struct RenderSettings {
   int width = 960, height = 540;  ///< image size (pixels)
   CameraSettings camera;
   bool terrain = true, carpet = true;
+  bool streaks = true;     ///< the carpet's surface velocity shown as streaks along the flow
   bool particles = false;  ///< the debug view: frozen blue, terrain contact red, others by speed
 };
 
 /// Draws frames offscreen and returns them as RGB bytes (top row first).
 /// - terrain: coloured by elevation, rock grey on steep slopes, hill-shaded by a sun;
 /// - carpet: water coloured by its depth over the terrain, with the sky reflected at
-///   grazing angles (Fresnel) and the sun's highlight; lifted slightly where it nearly
-///   meets the terrain so that it does not flicker through it;
+///   grazing angles (Fresnel) and the sun's highlight; streaks along its surface
+///   velocity; lifted slightly where it nearly meets the terrain so that it does not
+///   flicker through it;
 /// - particles: sprites coloured as the paper's Figure 4.
 class Renderer {
  public:
@@ -42,9 +44,12 @@ class Renderer {
   ~Renderer();
   Renderer(const Renderer&) = delete;
   Renderer& operator=(const Renderer&) = delete;
-  void draw(const Carpet* carpet, const Particles& p, std::vector<uint8_t>& rgb);
+  /// `time` (s) moves the streaks with the flow from frame to frame.
+  void draw(const Carpet* carpet, const Particles& p, std::vector<uint8_t>& rgb, float time = 0.0f);
   /// Projects a world point to pixel coordinates (x right, y down); false when behind.
   bool project(Vec3 w, float& px, float& py) const;
+  /// Carpet quads drawn in the last frame.
+  size_t last_quads() const;
   int width() const;
   int height() const;
   std::string renderer() const;

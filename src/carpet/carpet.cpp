@@ -146,16 +146,19 @@ void Carpet::update(const Particles& p, float dt) {
   for (uint32_t v : active_) {
     const int i = static_cast<int>(v % nv1), j = static_cast<int>(v / nv1);
     if (support_[v]) {
+      // A drop: no supported neighbour, or a spike standing more than two spacings
+      // above every neighbour (a particle flying over the water's surface).
       bool alone = true;
-      for (int b = -1; b <= 1 && alone; ++b)
+      float top = -std::numeric_limits<float>::max();
+      for (int b = -1; b <= 1; ++b)
         for (int a = -1; a <= 1; ++a) {
           if ((a == 0 && b == 0) || i + a < 0 || j + b < 0 || i + a >= nv1 || j + b >= nv1) continue;
-          if (support_[idx(i + a, j + b)]) {
-            alone = false;
-            break;
-          }
+          const size_t u = idx(i + a, j + b);
+          if (support_[u]) alone = false;
+          top = std::max(top, shown(u));
         }
-      cls_[v] = alone ? CarpetClass::drop : CarpetClass::water;
+      const bool spike = h_[v] > top + 2.0f * s_.spacing;
+      cls_[v] = alone || spike ? CarpetClass::drop : CarpetClass::water;
     } else {
       cls_[v] = h_[v] > t_[v] ? CarpetClass::border : CarpetClass::none;
     }

@@ -71,12 +71,15 @@ const char* kWaterVs = R"(#version 450 core
 layout(location = 0) in vec3 pos;
 layout(location = 1) in vec3 nrm;
 layout(location = 2) in vec2 depth_cls;  // depth over the terrain (m), vertex class
+layout(location = 3) in vec2 vel;        // surface velocity (m/s)
 uniform mat4 mvp;
 uniform float lift;
 out vec3 v_pos;
 out vec3 v_nrm;
 out float v_depth;
+out vec2 v_vel;
 void main() {
+  v_vel = vel;
   // Lifted a little where it nearly meets the terrain: no flicker through it.
   float up = lift * (1.0 - smoothstep(0.0, 4.0 * lift, depth_cls.x));
   v_pos = pos + vec3(0.0, 0.0, up);
@@ -90,10 +93,18 @@ const char* kWaterFs = R"(#version 450 core
 in vec3 v_pos;
 in vec3 v_nrm;
 in float v_depth;
+in vec2 v_vel;
 uniform vec3 eye;
 uniform vec3 sun;
 uniform float depth_scale;
+uniform float streak_scale;  // m; 0: no streaks
+uniform float time;
 out vec4 colour;
+float hash(vec2 p) { return fract(sin(dot(p, vec2(127.1, 311.7))) * 43758.5453); }
+float noise(vec2 p) {
+  vec2 i = floor(p), f = fract(p), u = f * f * (3.0 - 2.0 * f);
+  return mix(mix(hash(i), hash(i + vec2(1, 0)), u.x), mix(hash(i + vec2(0, 1)), hash(i + vec2(1, 1)), u.x), u.y);
+}
 void main() {
   if (v_depth <= 0.0) discard;
   vec3 n = normalize(v_nrm);
@@ -104,7 +115,19 @@ void main() {
   vec3 sky = vec3(0.62, 0.75, 0.90);
   vec3 h = normalize(view + sun);
   float spec = pow(max(dot(n, h), 0.0), 120.0);
-  vec3 c = mix(water * (0.55 + 0.45 * max(dot(n, sun), 0.0)), sky, fresnel) + vec3(spec);
+  vec3 base = water * (0.55 + 0.45 * max(dot(n, sun), 0.0));
+  // Streaks along the surface velocity: noise stretched 16:1 along the flow and
+  // carried with it, so that its grain shows where and how fast the water moves
+  // (line integral convolution of noise along locally straight streamlines).
+  float speed = length(v_vel);
+  if (streak_scale > 0.0 && speed > 1e-3) {
+    vec2 dir = v_vel / speed, perp = vec2(-dir.y, dir.x);
+    float along = (dot(v_pos.xy, dir) - time * speed) / (8.0 * streak_scale);
+    float across = dot(v_pos.xy, perp) / (0.5 * streak_scale);
+    float st = 0.65 * noise(vec2(along, across)) + 0.35 * noise(vec2(2.0 * along, 2.0 * across) + 17.0);
+    base *= mix(1.0, 0.6 + 0.8 * st, smoothstep(0.05, 1.5, speed));
+  }
+  vec3 c = mix(base, sky, fresnel) + vec3(spec);
   colour = vec4(c, mix(0.55, 0.92, k));
 }
 )";
@@ -198,14 +221,18 @@ Renderer::Renderer(const Heightfield& t, const RenderSettings& s) : d_(new Impl)
     glVertexArrayElementBuffer(vao, ibo);
     for (int a = 0; a < (extra ? 3 : 2); ++a) {
       glEnableVertexArrayAttrib(vao, a);
-      glVertexArrayAttribFormat(vao, a, a == 2 ? extra : 3, GL_FLOAT, GL_FALSE, a * 3 * sizeof(float));
+      glVertexArrayAttribFormat(vao, a, a == 2 ? 2 : 3, GL_FLOAT, GL_FALSE, a * 3 * sizeof(float));
       glVertexArrayAttribBinding(vao, a, 0);
     }
   };
   vao6(d.terrain_vao, d.terrain_vbo, d.terrain_ibo, 0);
   glNamedBufferData(d.terrain_vbo, static_cast<GLsizeiptr>(v.size() * sizeof(float)), v.data(), GL_STATIC_DRAW);
   glNamedBufferData(d.terrain_ibo, static_cast<GLsizeiptr>(idx.size() * sizeof(uint32_t)), idx.data(), GL_STATIC_DRAW);
-  vao6(d.water_vao, d.water_vbo, d.water_ibo, 2);
+  vao6(d.water_vao, d.water_vbo, d.water_ibo, 4);
+  // The water's fourth attribute, the surface velocity, follows depth and class.
+  glEnableVertexArrayAttrib(d.water_vao, 3);
+  glVertexArrayAttribFormat(d.water_vao, 3, 2, GL_FLOAT, GL_FALSE, 8 * sizeof(float));
+  glVertexArrayAttribBinding(d.water_vao, 3, 0);
   glCreateVertexArrays(1, &d.point_vao);
   glCreateBuffers(1, &d.point_vbo);
   glVertexArrayVertexBuffer(d.point_vao, 0, d.point_vbo, 0, 8 * sizeof(float));
@@ -214,7 +241,7 @@ Renderer::Renderer(const Heightfield& t, const RenderSettings& s) : d_(new Impl)
     glVertexArrayAttribFormat(d.point_vao, a, 4, GL_FLOAT, GL_FALSE, a * 4 * sizeof(float));
     glVertexArrayAttribBinding(d.point_vao, a, 0);
   }
-  // The camera: as set, or framing the terrain from the south-west at 35 degrees.
+  // The camera: as set, or framing the terrain from the south-south-east at 35 degrees.
   const float cx = static_cast<float>(0.5 * (t.x0() + t.x1())), cy = static_cast<float>(0.5 * (t.y0() + t.y1()));
   const float ex = static_cast<float>(t.x1() - t.x0()), ey = static_cast<float>(t.y1() - t.y0());
   const float radius = 0.5f * std::sqrt(ex * ex + ey * ey + (d.zhi - d.zlo) * (d.zhi - d.zlo));
@@ -226,7 +253,7 @@ Renderer::Renderer(const Heightfield& t, const RenderSettings& s) : d_(new Impl)
     target = s.camera.target;
   } else {
     const float dist = radius / std::sin(0.5f * fov) * 0.72f;
-    const float el = 35.0f * 3.14159265f / 180.0f, az = -135.0f * 3.14159265f / 180.0f;
+    const float el = 35.0f * 3.14159265f / 180.0f, az = -55.0f * 3.14159265f / 180.0f;
     eye = target + dist * Vec3{std::cos(el) * std::cos(az), std::cos(el) * std::sin(az), std::sin(el)};
   }
   d.eye = eye;
@@ -252,6 +279,7 @@ Renderer::~Renderer() {
 }
 
 int Renderer::width() const { return d_->s.width; }
+size_t Renderer::last_quads() const { return d_->quads.size(); }
 int Renderer::height() const { return d_->s.height; }
 std::string Renderer::renderer() const { return d_->renderer; }
 
@@ -266,7 +294,7 @@ bool Renderer::project(Vec3 w, float& px, float& py) const {
   return true;
 }
 
-void Renderer::draw(const Carpet* carpet, const Particles& p, std::vector<uint8_t>& rgb) {
+void Renderer::draw(const Carpet* carpet, const Particles& p, std::vector<uint8_t>& rgb, float time) {
   Impl& d = *d_;
   glBindFramebuffer(GL_FRAMEBUFFER, d.fbo);
   glViewport(0, 0, d.s.width, d.s.height);
@@ -304,20 +332,35 @@ void Renderer::draw(const Carpet* carpet, const Particles& p, std::vector<uint8_
     glBindVertexArray(d.point_vao);
     glDrawArrays(GL_POINTS, 0, static_cast<GLsizei>(p.size()));
   }
+  d.quads.clear();
   if (d.s.carpet && carpet) {
     carpet->traverse(d.quads);
     d.water_v.clear();
     d.water_i.clear();
     const int nv1 = carpet->vertices_x();
+    d.point_v.clear();
     for (uint32_t q : d.quads) {
       const int i = static_cast<int>(q % nv1), j = static_cast<int>(q / nv1);
-      const uint32_t base = static_cast<uint32_t>(d.water_v.size() / 8);
+      // A quad at a drop is not drawn as surface: the drop becomes a foam sprite.
+      bool drop = false;
+      for (int b = 0; b < 2; ++b)
+        for (int a = 0; a < 2; ++a) drop |= carpet->vertex_class(i + a, j + b) == CarpetClass::drop;
+      if (drop) {
+        for (int b = 0; b < 2; ++b)
+          for (int a = 0; a < 2; ++a)
+            if (carpet->vertex_class(i + a, j + b) == CarpetClass::drop && a == 0 && b == 0)
+              d.point_v.insert(d.point_v.end(), {carpet->vertex_x(i), carpet->vertex_y(j), carpet->height(i, j),
+                                                 0.5f * carpet->spacing(), 0.88f, 0.94f, 0.98f, 1.0f});
+        continue;
+      }
+      const uint32_t base = static_cast<uint32_t>(d.water_v.size() / 10);
       for (int b = 0; b < 2; ++b)
         for (int a = 0; a < 2; ++a) {
           const Vec3 n = carpet->normal(i + a, j + b);
           const float h = carpet->height(i + a, j + b), t = carpet->terrain_at(i + a, j + b);
+          const auto u = carpet->velocity(i + a, j + b);
           d.water_v.insert(d.water_v.end(), {carpet->vertex_x(i + a), carpet->vertex_y(j + b), h, n.x, n.y, n.z, h - t,
-                                             float(int(carpet->vertex_class(i + a, j + b)))});
+                                             float(int(carpet->vertex_class(i + a, j + b))), u[0], u[1]});
         }
       d.water_i.insert(d.water_i.end(), {base, base + 1, base + 3, base, base + 3, base + 2});
     }
@@ -334,9 +377,21 @@ void Renderer::draw(const Carpet* carpet, const Particles& p, std::vector<uint8_
       glUniform3f(glGetUniformLocation(d.water_prog, "sun"), d.sun.x, d.sun.y, d.sun.z);
       glUniform1f(glGetUniformLocation(d.water_prog, "depth_scale"), 2.0f * carpet->spacing());
       glUniform1f(glGetUniformLocation(d.water_prog, "lift"), 0.05f * carpet->spacing());
+      glUniform1f(glGetUniformLocation(d.water_prog, "streak_scale"), d.s.streaks ? carpet->spacing() : 0.0f);
+      glUniform1f(glGetUniformLocation(d.water_prog, "time"), time);
       glBindVertexArray(d.water_vao);
       glDrawElements(GL_TRIANGLES, static_cast<GLsizei>(d.water_i.size()), GL_UNSIGNED_INT, nullptr);
       glDisable(GL_BLEND);
+    }
+    if (!d.point_v.empty()) {  // the drops
+      glNamedBufferData(d.point_vbo, static_cast<GLsizeiptr>(d.point_v.size() * sizeof(float)), d.point_v.data(),
+                        GL_STREAM_DRAW);
+      glUseProgram(d.point_prog);
+      glUniformMatrix4fv(glGetUniformLocation(d.point_prog, "mvp"), 1, GL_FALSE, d.mvp.data());
+      const float f = 1.0f / std::tan(0.5f * d.s.camera.fov_deg * 3.14159265f / 180.0f);
+      glUniform1f(glGetUniformLocation(d.point_prog, "px_per_m"), 0.5f * d.s.height * f);
+      glBindVertexArray(d.point_vao);
+      glDrawArrays(GL_POINTS, 0, static_cast<GLsizei>(d.point_v.size() / 8));
     }
   }
   const int w = d.s.width, h = d.s.height;

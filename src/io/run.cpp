@@ -88,10 +88,16 @@ RunSummary run_simulation(const Model& m, const RunOptions& o, State* final_stat
   }
   int64_t frame_count = 0;
   double render_ms = 0, next_render = 0;
-  std::vector<uint8_t> image;
+  std::vector<uint8_t> image, poster_image;
+  size_t poster_quads = 0;
   auto render_frame = [&]() {
     Stopwatch rw;
-    renderer->draw(carpet.get(), s.p, image);
+    renderer->draw(carpet.get(), s.p, image, static_cast<float>(s.time));
+    // The poster is the frame with the most water drawn (the last, on a tie).
+    if (poster_image.empty() || renderer->last_quads() >= poster_quads) {
+      poster_image = image;
+      poster_quads = renderer->last_quads();
+    }
     char name[32];
     std::snprintf(name, sizeof name, "%06lld.png", static_cast<long long>(frame_count++));
     write_png_rgb((fs::path(o.out_dir) / "frames" / name).string(), renderer->width(), renderer->height(),
@@ -161,10 +167,11 @@ RunSummary run_simulation(const Model& m, const RunOptions& o, State* final_stat
   if (frames.empty() || frames.back().first != s.time || (carpet && carpet_frames == 0)) write_frame();
 
   if (renderer) {
-    // The last picture is the poster; the frames become the video.
+    // A last frame of the final state; the frames become the video.
     render_frame();
     const std::string poster = m.name + ".png", video = m.name + ".mp4";
-    write_png_rgb((fs::path(o.out_dir) / poster).string(), renderer->width(), renderer->height(), image.data());
+    write_png_rgb((fs::path(o.out_dir) / poster).string(), renderer->width(), renderer->height(),
+                  poster_image.data());
     encode_video((fs::path(o.out_dir) / "frames").string(), m.output.fps, (fs::path(o.out_dir) / video).string());
     r.rendered = true;
     r.frames = frame_count;

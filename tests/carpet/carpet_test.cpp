@@ -272,3 +272,18 @@ TEST(Carpet, BadSettingsAreRefused) {
   s.spacing = 0.001f;  // 40 m at 1 mm: more than 4096 quads a side
   EXPECT_THROW(Carpet(t, s), UserError);
 }
+
+TEST(Carpet, ASpikeOverTheWaterIsADrop) {
+  const Heightfield t = tilted_plane();
+  Carpet c(t, {});  // 1 m spacing
+  Particles p;
+  for (int i = 10; i <= 20; ++i)
+    for (int j = 10; j <= 20; ++j) p.push({float(i), float(j), t.height(i, j) + 0.4f}, {}, 0.3f, 1, 0);
+  p.z[5 * 11 + 5] += 3.0f;   // (15, 15): a particle 3 m over the layer
+  p.z[2 * 11 + 2] += 0.5f;   // (12, 12): a small bump in the surface
+  c.update(p, 0.01f);
+  EXPECT_EQ(c.vertex_class(15, 15), CarpetClass::drop);
+  EXPECT_EQ(c.vertex_class(12, 12), CarpetClass::water);
+  EXPECT_EQ(c.vertex_class(11, 18), CarpetClass::water);
+  EXPECT_EQ(c.vertex_class(25, 25), CarpetClass::none);
+}

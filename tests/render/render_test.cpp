@@ -104,3 +104,47 @@ TEST(Render, DebugColoursFollowTheFlags) {
   EXPECT_GT(touched[0], touched[2] + 100) << "terrain contact: red";
   EXPECT_GT(touched[0], touched[1] + 100);
 }
+
+TEST(Render, StreaksFollowTheFlow) {
+  // The same pool flowing along x, then along y: seen from above, the streaks make
+  // the water vary less along the flow than across it.
+  const Heightfield t = plane();
+  auto grain = [&](Vec3 v, double& along_x, double& along_y) {
+    Particles p;
+    for (float x = 3.2f; x <= 10.8f; x += 0.4f)
+      for (float y = 6.2f; y <= 13.8f; y += 0.4f)
+        if ((x - 7) * (x - 7) + (y - 10) * (y - 10) < 14.0f) p.push({x, y, t.height(x, y) + 0.25f}, v, 0.2f, 1, 0);
+    CarpetSettings cs;
+    cs.spacing = 0.4f;
+    Carpet c(t, cs);
+    c.update(p, 0.01f);
+    RenderSettings s = top_down(false, true);
+    s.width = s.height = 400;
+    Renderer r(t, s);
+    std::vector<uint8_t> rgb;
+    r.draw(&c, p, rgb, 0.0f);
+    float cx, cy, ex, ey;
+    ASSERT_TRUE(r.project({7, 10, t.height(7, 10)}, cx, cy));
+    ASSERT_TRUE(r.project({9, 10, t.height(9, 10)}, ex, ey));
+    const int half = static_cast<int>(std::abs(ex - cx));  // a 2 m half-width square inside the pool
+    auto lum = [&](int x, int y) {
+      const uint8_t* px = &rgb[(static_cast<size_t>(y) * 400 + x) * 3];
+      return 0.3 * px[0] + 0.6 * px[1] + 0.1 * px[2];
+    };
+    along_x = along_y = 0;
+    for (int y = int(cy) - half; y < int(cy) + half; ++y)
+      for (int x = int(cx) - half; x < int(cx) + half; ++x) {
+        along_x += std::abs(lum(x + 1, y) - lum(x, y));
+        along_y += std::abs(lum(x, y + 1) - lum(x, y));
+      }
+  };
+  double hx, hy, vx, vy;
+  grain({3, 0, 0}, hx, hy);  // flow along world x = image x
+  grain({0, 3, 0}, vx, vy);  // flow along world y = image up
+  EXPECT_LT(hx, 0.7 * hy) << "flow along x: " << hx << " along x, " << hy << " along y";
+  EXPECT_LT(vy, 0.7 * vx) << "flow along y: " << vx << " along x, " << vy << " along y";
+  // Still water has no streaks: no grain either way beyond the flat shading.
+  double sx, sy;
+  grain({0, 0, 0}, sx, sy);
+  EXPECT_LT(sx + sy, 0.3 * (hx + hy));
+}
