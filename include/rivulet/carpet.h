@@ -28,10 +28,13 @@ enum class CarpetClass : uint8_t {
                ///< spacings above all of them: an isolated drop (drawn as a foam sprite)
 };
 
-/// A view rectangle in world x, y (m) that limits construction to what is seen; the
-/// paper builds only the visible parts (its Figure 4).
+/// What is seen, which limits construction to the visible parts (the paper's Figure 4):
+/// a rectangle in world x, y (m), and optionally the planes of a view frustum
+/// (a x + b y + c z + d >= 0 inside each), as Renderer::frustum() gives them.
 struct CarpetView {
-  float xmin, ymin, xmax, ymax;
+  float xmin = -1e30f, ymin = -1e30f, xmax = 1e30f, ymax = 1e30f;
+  int planes = 0;
+  std::array<std::array<float, 4>, 6> plane{};
 };
 
 /// The CPU carpet. A regular mesh of n x n quads over the terrain's extent, with a full
@@ -103,7 +106,7 @@ class Carpet {
   std::vector<std::vector<uint32_t>> stamp_;         // per level, per node: last update that queued it
   uint32_t clock_ = 0;
   // Per level, per node (row-major, (nq >> level)^2 nodes): max carpet, min terrain.
-  std::vector<std::vector<float>> hmax_, tmin_;
+  std::vector<std::vector<float>> hmax_, tmin_, tmax_;
 };
 
 /// Coverage of the wet terrain: the share of terrain cells within `wet_radius` of a

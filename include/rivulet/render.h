@@ -48,6 +48,9 @@ class Renderer {
   void draw(const Carpet* carpet, const Particles& p, std::vector<uint8_t>& rgb, float time = 0.0f);
   /// Projects a world point to pixel coordinates (x right, y down); false when behind.
   bool project(Vec3 w, float& px, float& py) const;
+  /// The camera's view frustum as carpet view planes: the carpet is built only where
+  /// it can be seen.
+  CarpetView frustum() const;
   /// Carpet quads drawn in the last frame.
   size_t last_quads() const;
   int width() const;

@@ -36,10 +36,12 @@ Carpet::Carpet(const Heightfield& terrain, const CarpetSettings& s) : s_(s) {
   hmax_.resize(levels_);
   tmin_.resize(levels_);
   stamp_.resize(levels_);
+  tmax_.resize(levels_);
   for (int l = 0; l < levels_; ++l) {
     const size_t side = static_cast<size_t>(nq_ >> l);
     hmax_[l].assign(side * side, 0.0f);
     tmin_[l].assign(side * side, 0.0f);
+    tmax_[l].assign(side * side, 0.0f);
     stamp_[l].assign(side * side, 0);
   }
   // Initially under the terrain everywhere: each vertex starts where its fall stops.
@@ -53,16 +55,20 @@ void Carpet::set_terrain(const Heightfield& terrain) {
     for (int i = 0; i < nv; ++i) t_[idx(i, j)] = terrain.height(vertex_x(i), vertex_y(j));
   // Level 0: a quad's lowest corner terrain; above: the lowest of the four children.
   for (int qj = 0; qj < nq_; ++qj)
-    for (int qi = 0; qi < nq_; ++qi)
-      tmin_[0][static_cast<size_t>(qj) * nq_ + qi] =
-          std::min({t_[idx(qi, qj)], t_[idx(qi + 1, qj)], t_[idx(qi, qj + 1)], t_[idx(qi + 1, qj + 1)]});
+    for (int qi = 0; qi < nq_; ++qi) {
+      const float a = t_[idx(qi, qj)], b = t_[idx(qi + 1, qj)], c = t_[idx(qi, qj + 1)], e = t_[idx(qi + 1, qj + 1)];
+      tmin_[0][static_cast<size_t>(qj) * nq_ + qi] = std::min({a, b, c, e});
+      tmax_[0][static_cast<size_t>(qj) * nq_ + qi] = std::max({a, b, c, e});
+    }
   for (int l = 1; l < levels_; ++l) {
     const int side = nq_ >> l, below = side * 2;
     for (int j = 0; j < side; ++j)
       for (int i = 0; i < side; ++i) {
         const auto& c = tmin_[l - 1];
+        const auto& x = tmax_[l - 1];
         const size_t a = static_cast<size_t>(2 * j) * below + 2 * i;
         tmin_[l][static_cast<size_t>(j) * side + i] = std::min({c[a], c[a + 1], c[a + below], c[a + below + 1]});
+        tmax_[l][static_cast<size_t>(j) * side + i] = std::max({x[a], x[a + 1], x[a + below], x[a + below + 1]});
       }
   }
   // Carpet at rest (not active) lies flat under all of the terrain, as the paper's
@@ -217,11 +223,20 @@ void Carpet::pull() {
 
 namespace {
 
-// Whether the world rectangle of quads [qi0, qi1) x [qj0, qj1) meets the view.
-bool meets(const CarpetView* view, float x0, float y0, float sp, int qi0, int qj0, int qi1, int qj1) {
+// Whether the box of quads [qi0, qi1) x [qj0, qj1), heights [zlo, zhi], meets the
+// view: it overlaps the rectangle and is not wholly outside any frustum plane.
+bool meets(const CarpetView* view, float x0, float y0, float sp, int qi0, int qj0, int qi1, int qj1, float zlo,
+           float zhi) {
   if (!view) return true;
-  return x0 + qi0 * sp <= view->xmax && x0 + qi1 * sp >= view->xmin && y0 + qj0 * sp <= view->ymax &&
-         y0 + qj1 * sp >= view->ymin;
+  const float xa = x0 + qi0 * sp, xb = x0 + qi1 * sp, ya = y0 + qj0 * sp, yb = y0 + qj1 * sp;
+  if (!(xa <= view->xmax && xb >= view->xmin && ya <= view->ymax && yb >= view->ymin)) return false;
+  for (int k = 0; k < view->planes; ++k) {
+    const auto& p = view->plane[k];
+    // The box's corner farthest along the plane's normal.
+    const float v = p[0] * (p[0] > 0 ? xb : xa) + p[1] * (p[1] > 0 ? yb : ya) + p[2] * (p[2] > 0 ? zhi : zlo) + p[3];
+    if (v < 0) return false;
+  }
+  return true;
 }
 
 }  // namespace
@@ -233,7 +248,11 @@ void Carpet::descend(int level, int qi, int qj, const CarpetView* view, Emit& em
   // The carpet over this node lies entirely under its lowest terrain: nothing to draw.
   if (hmax_[level][node] <= tmin_[level][node]) return;
   const int span = 1 << level;
-  if (!meets(view, x0_, y0_, s_.spacing, qi * span, qj * span, (qi + 1) * span, (qj + 1) * span)) return;
+  // What is drawn here lies between the resting carpet under the lowest terrain and
+  // the higher of the carpet's top and the resting carpet under the highest terrain.
+  if (view && !meets(view, x0_, y0_, s_.spacing, qi * span, qj * span, (qi + 1) * span, (qj + 1) * span,
+                     tmin_[level][node] - s_.below, std::max(hmax_[level][node], tmax_[level][node] - s_.below)))
+    return;
   if (level == 0) {
     emit(qi, qj);
     return;
@@ -258,7 +277,10 @@ void Carpet::scan(std::vector<uint32_t>& quads, const CarpetView* view) const {
   quads.clear();
   for (int qj = 0; qj < nq_; ++qj)
     for (int qi = 0; qi < nq_; ++qi) {
-      if (!meets(view, x0_, y0_, s_.spacing, qi, qj, qi + 1, qj + 1)) continue;
+      const size_t q = static_cast<size_t>(qj) * nq_ + qi;
+      if (view && !meets(view, x0_, y0_, s_.spacing, qi, qj, qi + 1, qj + 1, tmin_[0][q] - s_.below,
+                         std::max(hmax_[0][q], tmax_[0][q] - s_.below)))
+        continue;
       bool up = false;
       for (int b = 0; b < 2; ++b)
         for (int a = 0; a < 2; ++a) up |= h_[idx(qi + a, qj + b)] > t_[idx(qi + a, qj + b)];

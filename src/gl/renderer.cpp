@@ -280,6 +280,24 @@ Renderer::~Renderer() {
 
 int Renderer::width() const { return d_->s.width; }
 size_t Renderer::last_quads() const { return d_->quads.size(); }
+
+CarpetView Renderer::frustum() const {
+  // The planes of clip space, w +/- x, w +/- y, w +/- z, from the rows of the matrix
+  // (Gribb and Hartmann).
+  const Mat4& m = d_->mvp;
+  auto row = [&](int r) { return std::array<float, 4>{m[r], m[4 + r], m[8 + r], m[12 + r]}; };
+  const auto w = row(3);
+  CarpetView v;
+  v.planes = 6;
+  for (int r = 0; r < 3; ++r) {
+    const auto a = row(r);
+    for (int k = 0; k < 4; ++k) {
+      v.plane[2 * r][k] = w[k] + a[k];
+      v.plane[2 * r + 1][k] = w[k] - a[k];
+    }
+  }
+  return v;
+}
 int Renderer::height() const { return d_->s.height; }
 std::string Renderer::renderer() const { return d_->renderer; }
 
@@ -334,7 +352,8 @@ void Renderer::draw(const Carpet* carpet, const Particles& p, std::vector<uint8_
   }
   d.quads.clear();
   if (d.s.carpet && carpet) {
-    carpet->traverse(d.quads);
+    const CarpetView view = frustum();  // only what the camera sees
+    carpet->traverse(d.quads, &view);
     d.water_v.clear();
     d.water_i.clear();
     const int nv1 = carpet->vertices_x();

@@ -122,11 +122,24 @@ TEST(Carpet, QuadtreeCutEqualsFullScanAndDrawsNothingUnderTheTerrain) {
       c.scan(full);
       std::sort(cut.begin(), cut.end());
       ASSERT_EQ(cut, full) << "spacing " << spacing << " round " << round;
-      const CarpetView view{5, 8, 22, 30};
+      CarpetView view;
+      view.xmin = 5;
+      view.ymin = 8;
+      view.xmax = 22;
+      view.ymax = 30;
       c.traverse(cut, &view);
       c.scan(full, &view);
       std::sort(cut.begin(), cut.end());
       ASSERT_EQ(cut, full) << "view, spacing " << spacing << " round " << round;
+      // A frustum-like set of planes: x + y > 30 and z < terrain + 0.5 near the slope.
+      CarpetView planes;
+      planes.planes = 2;
+      planes.plane[0] = {1, 1, 0, -30};
+      planes.plane[1] = {0.05f, 0, -1, 0.5f};
+      c.traverse(cut, &planes);
+      c.scan(full, &planes);
+      std::sort(cut.begin(), cut.end());
+      ASSERT_EQ(cut, full) << "planes, spacing " << spacing << " round " << round;
       // Every drawn quad has its carpet above the terrain at a corner; every other
       // quad has it under the terrain at all four.
       const int n1 = c.vertices_x();

@@ -148,3 +148,30 @@ TEST(Render, StreaksFollowTheFlow) {
   grain({0, 0, 0}, sx, sy);
   EXPECT_LT(sx + sy, 0.3 * (hx + hy));
 }
+
+TEST(Render, OnlyTheVisibleCarpetIsBuilt) {
+  // Water over the whole plane; a camera close over one corner sees a fraction of it,
+  // and the frustum cut builds only the quads it can see.
+  const Heightfield t = plane();
+  Particles p;
+  for (float x = 0.2f; x < 20.0f; x += 0.4f)
+    for (float y = 0.2f; y < 20.0f; y += 0.4f) p.push({x, y, t.height(x, y) + 0.25f}, {}, 0.2f, 1, 0);
+  CarpetSettings cs;
+  cs.spacing = 0.4f;
+  Carpet c(t, cs);
+  c.update(p, 0.01f);
+  std::vector<uint32_t> all;
+  c.traverse(all);
+  RenderSettings s = top_down(false, true);
+  s.camera.position = {4.0f, 3.99f, 6.0f};
+  s.camera.target = {4.0f, 4.0f, 0.0f};
+  Renderer r(t, s);
+  std::vector<uint8_t> rgb;
+  r.draw(&c, p, rgb);
+  EXPECT_GT(r.last_quads(), 50u);
+  EXPECT_LT(r.last_quads(), all.size() / 5);
+  // Still water over every pixel of the view: nothing visible was cut.
+  size_t water = 0;
+  for (size_t k = 0; k < rgb.size(); k += 3) water += is_water(&rgb[k]);
+  EXPECT_GT(water, rgb.size() / 3 * 95 / 100);
+}
