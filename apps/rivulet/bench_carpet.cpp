@@ -22,13 +22,13 @@ int bench_carpet(const BenchCarpetOptions& o) {
   std::string why;
   const bool gl_ok = gl_carpet_available(&why);
   if (!gl_ok) std::printf("GL splat carpet not measured: %s\n", why.c_str());
-  std::printf("%-10s %9s %8s %9s %8s %11s %10s %9s %8s %9s %9s %12s %12s %9s %9s %8s %9s\n", "scene", "particles",
+  std::printf("%-10s %9s %8s %9s %8s %11s %10s %9s %8s %9s %9s %12s %12s %9s %9s %8s %9s %10s %9s\n", "scene", "particles",
               "spacing", "vertices", "quads", "carpet ms", "builds/s", "step ms", "share", "carpet cov", "splat cov",
-              "splat cpu/s", "splat gl/s", "mc ms", "mc tris", "mc cov", "mc/carpet");
+              "splat cpu/s", "splat gl/s", "mc ms", "mc tris", "mc cov", "mc/carpet", "carpet err", "mc err");
   std::ostringstream csv;
   csv << "scene,particles,spacing_m,vertices,quads,carpet_ms,builds_per_s,step_ms,carpet_share,carpet_coverage,"
          "splat_coverage,threads,cpu,splat_cpu_builds_per_s,splat_gl_builds_per_s,gl_renderer,mc_ms,mc_triangles,"
-         "mc_coverage,carpet_triangles\n";
+         "mc_coverage,carpet_triangles,carpet_height_error_m,carpet_missed,mc_height_error_m,mc_missed\n";
   for (const std::string& name : o.scenes) {
     SyntheticLayout layout;
     size_t n = 0;
@@ -111,22 +111,25 @@ int bench_carpet(const BenchCarpetOptions& o) {
     }
     const double mcmed = bench::median(mc_ms);
     const Coverage mcc = mesh_coverage(mesh, m.terrain, s.p, cs.spacing, 0.25f * cs.spacing);
+    const HeightError cerr = carpet_height_error(carpet, s.p, cs.spacing);
+    const HeightError merr = mesh_height_error(mesh, s.p, cs.spacing);
     const double scpu = splat_cpu_ms.empty() ? 0.0 : 1000.0 / bench::median(splat_cpu_ms);
     const double sgl = splat_gl_ms.empty() ? 0.0 : 1000.0 / bench::median(splat_gl_ms);
     const double cmed = bench::median(carpet_ms), smed = bench::median(step_ms);
     const Coverage cc = carpet_coverage(carpet, m.terrain, s.p, cs.spacing, 0.25f * cs.spacing);
     const Coverage sc = splat_coverage(m.terrain, s.p, cs.spacing, 0.25f * cs.spacing);
     const size_t verts = static_cast<size_t>(carpet.vertices_x()) * carpet.vertices_x();
-    std::printf("%-10s %9zu %8.2f %9zu %8zu %11.3f %10.0f %9.3f %7.1f%% %9.3f %9.3f %12.0f %12.1f %9.2f %9zu %8.3f %8.1fx\n",
+    std::printf("%-10s %9zu %8.2f %9zu %8zu %11.3f %10.0f %9.3f %7.1f%% %9.3f %9.3f %12.0f %12.1f %9.2f %9zu %8.3f %8.1fx %10.3f %9.3f\n",
                 name.c_str(), s.p.size(), cs.spacing, verts, quads.size(), cmed, 1000.0 / cmed, smed,
                 100.0 * cmed / smed, cc.fraction(), sc.fraction(), scpu, sgl, mcmed, mesh.triangles(), mcc.fraction(),
-                mcmed / cmed);
+                mcmed / cmed, cerr.mean_abs, merr.mean_abs);
     std::fflush(stdout);
     csv << name << ',' << s.p.size() << ',' << cs.spacing << ',' << verts << ',' << quads.size() << ',' << cmed << ','
         << 1000.0 / cmed << ',' << smed << ',' << cmed / smed << ',' << cc.fraction() << ',' << sc.fraction() << ','
         << threads << ",\"" << bench::cpu_model() << "\"," << scpu << ',' << sgl << ",\""
         << (splat_gl ? splat_gl->renderer() : std::string()) << "\"," << mcmed << ',' << mesh.triangles() << ','
-        << mcc.fraction() << ',' << 2 * quads.size() << "\n";
+        << mcc.fraction() << ',' << 2 * quads.size() << ',' << cerr.mean_abs << ',' << double(cerr.missed) / std::max<size_t>(cerr.points, 1)
+        << ',' << merr.mean_abs << ',' << double(merr.missed) / std::max<size_t>(merr.points, 1) << "\n";
   }
   if (!o.csv.empty()) write_atomic(o.csv, [&](std::ostream& out) { out << csv.str(); });
   return 0;

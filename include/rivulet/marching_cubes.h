@@ -42,6 +42,18 @@ TriangleMesh marching_cubes(const Particles& p, const MarchingCubesSettings& s);
 Coverage mesh_coverage(const TriangleMesh& m, const Heightfield& t, const Particles& p, float wet_radius,
                        float cell);
 
+/// Height error of a surface against the topmost particles: in each cell of edge
+/// `cell` (horizontally) the particle with the highest top z + r, and the surface's
+/// height over its centre. Where the surface has nothing over it, the point is missed.
+struct HeightError {
+  size_t points = 0, missed = 0;
+  double mean_abs = 0, max_abs = 0;  ///< (m), over the points not missed
+};
+/// The topmost particle of each occupied cell, as indices.
+std::vector<uint32_t> topmost_particles(const Particles& p, float cell);
+HeightError carpet_height_error(const Carpet& c, const Particles& p, float cell);
+HeightError mesh_height_error(const TriangleMesh& m, const Particles& p, float cell);
+
 /// The loops of the generated case table for a configuration of inside corners (bit c
 /// set: corner c = x + 2y + 4z is inside), each a list of cube edges; for tests.
 std::vector<std::vector<int>> marching_cubes_case(int mask);

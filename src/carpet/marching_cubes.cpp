@@ -221,4 +221,97 @@ Coverage mesh_coverage(const TriangleMesh& m, const Heightfield& t, const Partic
   return cov;
 }
 
+std::vector<uint32_t> topmost_particles(const Particles& p, float cell) {
+  std::unordered_map<uint64_t, uint32_t> best;
+  for (size_t k = 0; k < p.size(); ++k) {
+    if (!(std::isfinite(p.x[k]) && std::isfinite(p.y[k]) && std::isfinite(p.z[k]))) continue;
+    const int64_t i = static_cast<int64_t>(std::floor(p.x[k] / cell)), j = static_cast<int64_t>(std::floor(p.y[k] / cell));
+    const uint64_t key = (uint64_t(i) << 32) ^ uint64_t(uint32_t(j));
+    auto [it, fresh] = best.emplace(key, static_cast<uint32_t>(k));
+    if (!fresh && p.z[k] + p.radius[k] > p.z[it->second] + p.radius[it->second]) it->second = static_cast<uint32_t>(k);
+  }
+  std::vector<uint32_t> out;
+  out.reserve(best.size());
+  for (const auto& kv : best) out.push_back(kv.second);
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
+namespace {
+
+void add_error(HeightError& e, bool hit, double surface, double top) {
+  ++e.points;
+  if (!hit) {
+    ++e.missed;
+    return;
+  }
+  const double d = std::abs(surface - top);
+  e.mean_abs += d;
+  e.max_abs = std::max(e.max_abs, d);
+}
+
+void finish(HeightError& e) {
+  const size_t n = e.points - e.missed;
+  if (n) e.mean_abs /= double(n);
+}
+
+}  // namespace
+
+HeightError carpet_height_error(const Carpet& c, const Particles& p, float cell) {
+  std::vector<uint32_t> quads;
+  c.traverse(quads);
+  std::vector<uint8_t> drawn(static_cast<size_t>(c.vertices_x()) * c.vertices_x(), 0);
+  for (uint32_t q : quads) drawn[q] = 1;
+  HeightError e;
+  for (uint32_t k : topmost_particles(p, cell)) {
+    const int i = std::clamp(static_cast<int>((p.x[k] - c.x0()) / c.spacing()), 0, c.quads_x() - 1);
+    const int j = std::clamp(static_cast<int>((p.y[k] - c.y0()) / c.spacing()), 0, c.quads_x() - 1);
+    const bool hit = drawn[static_cast<size_t>(j) * c.vertices_x() + i] != 0;
+    add_error(e, hit, c.surface(p.x[k], p.y[k]), p.z[k] + p.radius[k]);
+  }
+  finish(e);
+  return e;
+}
+
+HeightError mesh_height_error(const TriangleMesh& m, const Particles& p, float cell) {
+  const std::vector<uint32_t> pts = topmost_particles(p, cell);
+  // The mesh's top over each point: points binned by cell, each triangle tested
+  // against the points under its projection.
+  std::unordered_map<uint64_t, std::vector<uint32_t>> bins;
+  for (uint32_t q = 0; q < pts.size(); ++q) {
+    const uint32_t k = pts[q];
+    const int64_t i = static_cast<int64_t>(std::floor(p.x[k] / cell)), j = static_cast<int64_t>(std::floor(p.y[k] / cell));
+    bins[(uint64_t(i) << 32) ^ uint64_t(uint32_t(j))].push_back(q);
+  }
+  std::vector<float> top(pts.size(), -std::numeric_limits<float>::infinity());
+  for (size_t t = 0; t + 2 < m.tri.size(); t += 3) {
+    const float* a = &m.xyz[3 * m.tri[t]];
+    const float* b = &m.xyz[3 * m.tri[t + 1]];
+    const float* c = &m.xyz[3 * m.tri[t + 2]];
+    const float det = (b[0] - a[0]) * (c[1] - a[1]) - (c[0] - a[0]) * (b[1] - a[1]);
+    if (std::abs(det) < 1e-12f) continue;
+    const int64_t i0 = static_cast<int64_t>(std::floor(std::min({a[0], b[0], c[0]}) / cell));
+    const int64_t i1 = static_cast<int64_t>(std::floor(std::max({a[0], b[0], c[0]}) / cell));
+    const int64_t j0 = static_cast<int64_t>(std::floor(std::min({a[1], b[1], c[1]}) / cell));
+    const int64_t j1 = static_cast<int64_t>(std::floor(std::max({a[1], b[1], c[1]}) / cell));
+    for (int64_t j = j0; j <= j1; ++j)
+      for (int64_t i = i0; i <= i1; ++i) {
+        auto it = bins.find((uint64_t(i) << 32) ^ uint64_t(uint32_t(j)));
+        if (it == bins.end()) continue;
+        for (uint32_t q : it->second) {
+          const float x = p.x[pts[q]], y = p.y[pts[q]];
+          const float u = ((x - a[0]) * (c[1] - a[1]) - (c[0] - a[0]) * (y - a[1])) / det;
+          const float v = ((b[0] - a[0]) * (y - a[1]) - (x - a[0]) * (b[1] - a[1])) / det;
+          if (u < 0 || v < 0 || u + v > 1) continue;
+          top[q] = std::max(top[q], a[2] + u * (b[2] - a[2]) + v * (c[2] - a[2]));
+        }
+      }
+  }
+  HeightError e;
+  for (uint32_t q = 0; q < pts.size(); ++q)
+    add_error(e, std::isfinite(top[q]), top[q], p.z[pts[q]] + p.radius[pts[q]]);
+  finish(e);
+  return e;
+}
+
 }  // namespace rivulet

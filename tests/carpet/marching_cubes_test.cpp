@@ -85,3 +85,29 @@ TEST(MarchingCubes, SparseLayerLeavesHolesWhereTheCarpetCloses) {
   EXPECT_LT(mc.fraction(), 0.6);
   EXPECT_GT(mc.fraction(), 0.1);  // the blobs themselves are there
 }
+
+TEST(MarchingCubes, HeightErrorAgainstTheTopmostParticles) {
+  // A lone particle: the sphere's top is z + r, so marching cubes is off by at most
+  // about a grid cell's rounding; the carpet's vertex sits at z + r.
+  Particles one;
+  one.push({5.2f, 5.2f, 3.0f}, {}, 0.5f, 1, 0);
+  const TriangleMesh m = marching_cubes(one, {0.1f, 2.0f, 0.421875f});
+  const HeightError me = mesh_height_error(m, one, 1.0f);
+  EXPECT_EQ(me.points, 1u);
+  EXPECT_EQ(me.missed, 0u);
+  EXPECT_LT(me.max_abs, 0.03);
+  // A flat layer over a plane: the carpet is within a few centimetres of the tops;
+  // a layer with a hole in the mesh counts the points it misses.
+  SyntheticScene sc = make_synthetic_scene(SyntheticLayout::river, 3000);
+  CarpetSettings cs;
+  cs.spacing = 1.0f;
+  Carpet c(sc.model.terrain, cs);
+  c.update(sc.state.p, 0.01f);
+  const HeightError ce = carpet_height_error(c, sc.state.p, 1.0f);
+  EXPECT_GT(ce.points, 1000u);
+  EXPECT_LT(double(ce.missed), 0.02 * ce.points);
+  EXPECT_LT(ce.mean_abs, 0.3);
+  const std::vector<uint32_t> top = topmost_particles(sc.state.p, 1.0f);
+  EXPECT_EQ(top.size(), ce.points);
+  EXPECT_EQ(mesh_height_error(TriangleMesh{}, sc.state.p, 1.0f).missed, top.size());
+}
