@@ -101,6 +101,7 @@ struct OutputSettings {
   int fps = 25;                     ///< frames per second of the video
   int width = 960, height = 540;    ///< image size (pixels)
   bool render_particles = false;    ///< draw the particles (the debug colours) over the water
+  bool render_waves = false;        ///< procedural surface waves on the water
   bool camera_set = false;          ///< camera.position and camera.target given
   Vec3 camera_position{}, camera_target{};
   float camera_fov = 40.0f;         ///< vertical field of view (degrees)

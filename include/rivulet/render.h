@@ -27,6 +27,7 @@ struct RenderSettings {
   CameraSettings camera;
   bool terrain = true, carpet = true;
   bool streaks = true;     ///< the carpet's surface velocity shown as streaks along the flow
+  bool waves = false;      ///< procedural gravity waves on the water's shading
   bool particles = false;  ///< the debug view: frozen blue, terrain contact red, others by speed
 };
 

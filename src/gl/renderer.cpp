@@ -99,6 +99,7 @@ uniform vec3 sun;
 uniform float depth_scale;
 uniform float streak_scale;  // m; 0: no streaks
 uniform float time;
+uniform float wave_amp;      // slope of the procedural waves; 0: none
 out vec4 colour;
 float hash(vec2 p) { return fract(sin(dot(p, vec2(127.1, 311.7))) * 43758.5453); }
 float noise(vec2 p) {
@@ -108,6 +109,19 @@ float noise(vec2 p) {
 void main() {
   if (v_depth <= 0.0) discard;
   vec3 n = normalize(v_nrm);
+  if (wave_amp > 0.0) {
+    // Procedural gravity waves: a few trains whose frequencies follow deep-water
+    // dispersion, omega = sqrt(g k), tilting the normal by their slopes.
+    vec2 g = vec2(0.0);
+    for (int w = 0; w < 4; ++w) {
+      float ang = 0.7 + 1.9 * float(w);
+      vec2 d = vec2(cos(ang), sin(ang));
+      float kw = 6.2831853 / (depth_scale * (1.5 + float(w)));
+      float ph = kw * dot(v_pos.xy, d) - sqrt(9.81 * kw) * time;
+      g += d * cos(ph) / (1.0 + float(w));
+    }
+    n = normalize(n + vec3(-wave_amp * g, 0.0));
+  }
   vec3 view = normalize(eye - v_pos);
   float k = 1.0 - exp(-v_depth / depth_scale);
   vec3 water = mix(vec3(0.25, 0.62, 0.68), vec3(0.03, 0.17, 0.36), k);
@@ -398,6 +412,7 @@ void Renderer::draw(const Carpet* carpet, const Particles& p, std::vector<uint8_
       glUniform1f(glGetUniformLocation(d.water_prog, "lift"), 0.05f * carpet->spacing());
       glUniform1f(glGetUniformLocation(d.water_prog, "streak_scale"), d.s.streaks ? carpet->spacing() : 0.0f);
       glUniform1f(glGetUniformLocation(d.water_prog, "time"), time);
+      glUniform1f(glGetUniformLocation(d.water_prog, "wave_amp"), d.s.waves ? 0.15f : 0.0f);
       glBindVertexArray(d.water_vao);
       glDrawElements(GL_TRIANGLES, static_cast<GLsizei>(d.water_i.size()), GL_UNSIGNED_INT, nullptr);
       glDisable(GL_BLEND);

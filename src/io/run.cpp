@@ -52,6 +52,7 @@ RunSummary run_simulation(const Model& m, const RunOptions& o, State* final_stat
     rs.width = m.output.width;
     rs.height = m.output.height;
     rs.particles = m.output.render_particles;
+    rs.waves = m.output.render_waves;
     rs.camera.set = m.output.camera_set;
     rs.camera.position = m.output.camera_position;
     rs.camera.target = m.output.camera_target;

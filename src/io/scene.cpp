@@ -426,7 +426,8 @@ SceneSettings parse_scene(const std::string& text, const std::string& source,
     r.number("width", s.output.width);
     r.number("height", s.output.height);
     r.boolean("particles", s.output.render_particles);
-    r.finish("interval, vtp, carpet, carpet_spacing, render, frame_interval, fps, width, height, particles");
+    r.boolean("waves", s.output.render_waves);
+    r.finish("interval, vtp, carpet, carpet_spacing, render, frame_interval, fps, width, height, particles, waves");
   }
   {
     Reader r(sub_table(top, root, "camera", empty), "camera", s, keys);

@@ -175,3 +175,31 @@ TEST(Render, OnlyTheVisibleCarpetIsBuilt) {
   for (size_t k = 0; k < rgb.size(); k += 3) water += is_water(&rgb[k]);
   EXPECT_GT(water, rgb.size() / 3 * 95 / 100);
 }
+
+TEST(Render, WavesRippleStillWater) {
+  // Still water (no streaks): flat shading without waves, a ripple of the shading
+  // with them, which moves with time.
+  const Heightfield t = plane();
+  Particles p;
+  for (float x = 2.2f; x <= 17.8f; x += 0.4f)
+    for (float y = 2.2f; y <= 17.8f; y += 0.4f) p.push({x, y, t.height(x, y) + 0.25f}, {}, 0.2f, 1, 0);
+  CarpetSettings cs;
+  cs.spacing = 0.4f;
+  Carpet c(t, cs);
+  c.update(p, 0.01f);
+  auto grain = [&](bool waves, float time, std::vector<uint8_t>& rgb) {
+    RenderSettings s = top_down(false, true);
+    s.waves = waves;
+    Renderer r(t, s);
+    r.draw(&c, p, rgb, time);
+    double g = 0;
+    for (int y = 60; y < 180; ++y)
+      for (int x = 100; x < 220; ++x) g += std::abs(int(rgb[(y * 320 + x + 1) * 3 + 1]) - int(rgb[(y * 320 + x) * 3 + 1]));
+    return g;
+  };
+  std::vector<uint8_t> a, b, c2;
+  const double flat = grain(false, 0.0f, a), rippled = grain(true, 0.0f, b);
+  grain(true, 0.7f, c2);
+  EXPECT_GT(rippled, 3.0 * flat + 100.0);
+  EXPECT_NE(b, c2);  // the waves move
+}
