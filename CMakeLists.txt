@@ -69,9 +69,17 @@ target_link_libraries(rivulet_lib PUBLIC OpenMP::OpenMP_CXX PRIVATE PkgConfig::T
                       nlohmann_json::nlohmann_json GDAL::GDAL OpenGL::OpenGL OpenGL::EGL)
 
 add_executable(rivulet apps/rivulet/main.cpp apps/rivulet/bench_step.cpp apps/rivulet/bench_neighbors.cpp
-               apps/rivulet/bench_carpet.cpp)
+               apps/rivulet/bench_carpet.cpp apps/rivulet/view.cpp)
 target_compile_options(rivulet PRIVATE ${RIVULET_WARNINGS})
-target_link_libraries(rivulet PRIVATE rivulet_lib CLI11::CLI11 fmt::fmt)
+# The viewer: GLFW for the window, Dear ImGui (Debian's static library with its
+# GLFW and OpenGL 3 back ends) for the panel.
+pkg_check_modules(GLFW REQUIRED IMPORTED_TARGET glfw3)
+find_library(IMGUI_LIBRARY imgui REQUIRED)
+find_library(STB_LIBRARY stb REQUIRED)  # imgui's font rasteriser
+find_path(IMGUI_INCLUDE imgui.h PATH_SUFFIXES imgui REQUIRED)
+target_include_directories(rivulet PRIVATE ${IMGUI_INCLUDE} ${IMGUI_INCLUDE}/backends)
+target_link_libraries(rivulet PRIVATE rivulet_lib CLI11::CLI11 fmt::fmt ${IMGUI_LIBRARY} ${STB_LIBRARY} PkgConfig::GLFW
+                      OpenGL::OpenGL ${CMAKE_DL_LIBS})
 set_target_properties(rivulet PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
 
 if(RIVULET_TESTS)

@@ -8,7 +8,7 @@ packages=(
   libtomlplusplus-dev libcli11-dev libfmt-dev nlohmann-json3-dev
   libgdal-dev gdal-bin libncarg-data
   libegl-dev libopengl-dev libgl-dev libegl-mesa0 libgl1-mesa-dri
-  ffmpeg
+  ffmpeg libglfw3-dev libimgui-dev libstb-dev xvfb xauth
 )
 missing=()
 for p in "${packages[@]}"; do

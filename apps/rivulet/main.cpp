@@ -14,6 +14,7 @@
 #include "bench_carpet.h"
 #include "bench_neighbors.h"
 #include "bench_step.h"
+#include "view.h"
 #include "rivulet/rivulet.h"
 
 namespace {
@@ -112,6 +113,14 @@ int main(int argc, char** argv) {
   run->add_flag("--no-render", no_render, "skip images and video");
   run->add_flag("--quiet,-q", quiet, "no progress bar");
 
+  CLI::App* view = app.add_subcommand("view", "a window to play with the scene (orbit, springs, wind, toggles)");
+  std::string view_scene = "cascade", script;
+  std::vector<std::string> view_sets;
+  view->add_option("scene", view_scene, "built-in scene name or path to a .toml file")->capture_default_str();
+  view->add_option("--set", view_sets, "override a scene key: key=value")->allow_extra_args(false);
+  view->add_option("--script", script,
+                   "commands separated by ';': step N, run N, pause, spring X Y, toggle NAME, screenshot FILE, quit");
+
   CLI::App* scenes = app.add_subcommand("scenes", "list the built-in scenes");
   std::string raster;
   CLI::App* info = app.add_subcommand("info", "describe a raster: size, cell size, georeference, heights");
@@ -154,6 +163,7 @@ int main(int argc, char** argv) {
   try {
     if (*run) return cmd_run(scene, steps, duration, out, threads, seed, sets, quiet, no_render);
     if (*scenes) return cmd_scenes();
+    if (*view) return cmd_view(view_scene, view_sets, script);
     if (*info) return cmd_info(raster);
     if (*bench) {
       if (what == "neighbors") {

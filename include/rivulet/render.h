@@ -28,6 +28,9 @@ struct RenderSettings {
   bool terrain = true, carpet = true;
   bool streaks = true;     ///< the carpet's surface velocity shown as streaks along the flow
   bool waves = false;      ///< procedural gravity waves on the water's shading
+  /// Draw with the OpenGL 4.5 context current on this thread (a window's) instead of
+  /// opening a headless EGL one.
+  bool use_current_context = false;
   bool particles = false;  ///< the debug view: frozen blue, terrain contact red, others by speed
 };
 
@@ -47,6 +50,14 @@ class Renderer {
   Renderer& operator=(const Renderer&) = delete;
   /// `time` (s) moves the streaks with the flow from frame to frame.
   void draw(const Carpet* carpet, const Particles& p, std::vector<uint8_t>& rgb, float time = 0.0f);
+  /// Moves the camera.
+  void set_camera(Vec3 eye, Vec3 target);
+  Vec3 eye() const;
+  Vec3 target() const;
+  /// The settings; toggles (terrain, carpet, streaks, particles, waves) apply to the next frame.
+  RenderSettings& settings();
+  /// The ray through pixel (px, py): origin and unit direction.
+  bool ray(float px, float py, Vec3& origin, Vec3& dir) const;
   /// Projects a world point to pixel coordinates (x right, y down); false when behind.
   bool project(Vec3 w, float& px, float& py) const;
   /// The camera's view frustum as carpet view planes: the carpet is built only where

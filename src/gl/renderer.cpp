@@ -181,7 +181,7 @@ struct Renderer::Impl {
   GLuint point_vao = 0, point_vbo = 0;
   GLsizei terrain_count = 0;
   Mat4 mvp{};
-  Vec3 eye{}, sun{};
+  Vec3 eye{}, target{}, sun{};
   float zlo = 0, zhi = 1, scale = 1;
   std::vector<float> water_v, point_v;
   std::vector<uint32_t> water_i, quads;
@@ -191,7 +191,8 @@ Renderer::Renderer(const Heightfield& t, const RenderSettings& s) : d_(new Impl)
   Impl& d = *d_;
   if (s.width < 16 || s.height < 16 || s.width > 8192 || s.height > 8192)
     throw UserError("render", "expected an image size in 16 .. 8192 pixels");
-  if (!d.ctx.open()) throw UserError("render", d.ctx.error + ": " + gl::kInstall + "; or run with --no-render");
+  if (!s.use_current_context && !d.ctx.open())
+    throw UserError("render", d.ctx.error + ": " + gl::kInstall + "; or run with --no-render");
   d.s = s;
   d.renderer = reinterpret_cast<const char*>(glGetString(GL_RENDERER));
   // Render target.
@@ -270,18 +271,14 @@ Renderer::Renderer(const Heightfield& t, const RenderSettings& s) : d_(new Impl)
     const float el = 35.0f * 3.14159265f / 180.0f, az = -55.0f * 3.14159265f / 180.0f;
     eye = target + dist * Vec3{std::cos(el) * std::cos(az), std::cos(el) * std::sin(az), std::sin(el)};
   }
-  d.eye = eye;
-  const float dist = std::sqrt(dot(eye - target, eye - target));
-  const Mat4 view = look_at(eye, target, {0, 0, 1});
-  const Mat4 proj = perspective(fov, float(s.width) / s.height, std::max(0.01f, 0.01f * dist), 10.0f * (dist + radius));
-  d.mvp = multiply(proj, view);
   d.sun = normalize(Vec3{-0.4f, -0.5f, 0.75f});
+  set_camera(eye, target);
   glEnable(GL_PROGRAM_POINT_SIZE);
 }
 
 Renderer::~Renderer() {
   Impl& d = *d_;
-  if (d.ctx.context != EGL_NO_CONTEXT) {
+  if (d.ctx.context != EGL_NO_CONTEXT || d.s.use_current_context) {
     for (GLuint p : {d.terrain_prog, d.water_prog, d.point_prog}) glDeleteProgram(p);
     for (GLuint b : {d.terrain_vbo, d.terrain_ibo, d.water_vbo, d.water_ibo, d.point_vbo}) glDeleteBuffers(1, &b);
     for (GLuint a : {d.terrain_vao, d.water_vao, d.point_vao}) glDeleteVertexArrays(1, &a);
@@ -290,6 +287,39 @@ Renderer::~Renderer() {
     glDeleteTextures(1, &d.depth);
   }
   d.ctx.close();
+}
+
+void Renderer::set_camera(Vec3 eye, Vec3 target) {
+  Impl& d = *d_;
+  d.eye = eye;
+  d.target = target;
+  const float dist = std::max(1e-3f, std::sqrt(dot(eye - target, eye - target)));
+  const float fov = d.s.camera.fov_deg * 3.14159265f / 180.0f;
+  // Looking straight down needs another up vector.
+  const Vec3 f = normalize(target - eye);
+  const Vec3 up = std::abs(f.z) > 0.999f ? Vec3{0, 1, 0} : Vec3{0, 0, 1};
+  const Mat4 view = look_at(eye, target, up);
+  const Mat4 proj = perspective(fov, float(d.s.width) / d.s.height, std::max(0.01f, 0.01f * dist), 10.0f * (dist + d.scale));
+  d.mvp = multiply(proj, view);
+}
+
+Vec3 Renderer::eye() const { return d_->eye; }
+Vec3 Renderer::target() const { return d_->target; }
+RenderSettings& Renderer::settings() { return d_->s; }
+
+bool Renderer::ray(float px, float py, Vec3& origin, Vec3& dir) const {
+  // Inverse of the view-projection by solving for two points on the pixel's ray:
+  // the camera position and the point one unit along its direction.
+  const Impl& d = *d_;
+  const float fov = d.s.camera.fov_deg * 3.14159265f / 180.0f;
+  const Vec3 f = normalize(d.target - d.eye);
+  const Vec3 up = std::abs(f.z) > 0.999f ? Vec3{0, 1, 0} : Vec3{0, 0, 1};
+  const Vec3 r = normalize(cross(f, up)), u = cross(r, f);
+  const float t = std::tan(0.5f * fov), aspect = float(d.s.width) / d.s.height;
+  const float nx = (2.0f * px / d.s.width - 1.0f) * t * aspect, ny = (1.0f - 2.0f * py / d.s.height) * t;
+  origin = d.eye;
+  dir = normalize(f + nx * r + ny * u);
+  return true;
 }
 
 int Renderer::width() const { return d_->s.width; }
@@ -328,6 +358,8 @@ bool Renderer::project(Vec3 w, float& px, float& py) const {
 
 void Renderer::draw(const Carpet* carpet, const Particles& p, std::vector<uint8_t>& rgb, float time) {
   Impl& d = *d_;
+  // The context may not be current (a window's context may have been in between).
+  if (!d.s.use_current_context) eglMakeCurrent(d.ctx.display, EGL_NO_SURFACE, EGL_NO_SURFACE, d.ctx.context);
   glBindFramebuffer(GL_FRAMEBUFFER, d.fbo);
   glViewport(0, 0, d.s.width, d.s.height);
   // Sky.

@@ -243,6 +243,30 @@ else
   fail "--no-render wrote images: $(ls "$T/norender")"
 fi
 
+# The viewer under Xvfb, driven by a script: step, place a spring by clicking the
+# terrain, toggle streaks, take a screenshot; the screenshot is checked for size and
+# water, and the spring was placed.
+if command -v xvfb-run >/dev/null 2>&1; then
+  xvfb-run -a -s "-screen 0 1280x720x24" "$BIN" view cascade \
+    --script "step 200; run 10; spring 640 400; run 10; toggle streaks; run 3; screenshot $T/view.png; quit" \
+    >"$T/view.txt" 2>&1
+  rc=$?
+  if [ $rc -eq 0 ] && grep -q '1 springs placed' "$T/view.txt" && [ -s "$T/view.png" ] &&
+    "$BIN" info "$T/view.png" 2>/dev/null | grep -q '1280 x 720 samples, 3 band'; then
+    pass "view: scripted session, spring placed, screenshot taken ($(tail -1 "$T/view.txt"))"
+  else
+    fail "view: exit $rc: $(cat "$T/view.txt")"
+  fi
+  xvfb-run -a "$BIN" view cascade --script "fly away" >"$T/view_bad.txt" 2>&1
+  if [ $? -eq 2 ] && grep -q "unknown command 'fly'" "$T/view_bad.txt"; then
+    pass "view: a bad script command is an error"
+  else
+    fail "view: bad script: $(cat "$T/view_bad.txt")"
+  fi
+else
+  fail "view: xvfb-run is missing (the set-up installs xvfb)"
+fi
+
 # A step that breaks the CFL condition is reported.
 "$BIN" run "$T/good.toml" --out "$T/cfl" --steps 10 -q --set sim.dt=0.05 >/dev/null 2>"$T/cfl.err"
 if grep -q 'warning: .* broke the CFL condition' "$T/cfl.err" && grep -q '"cfl_warning_steps": [1-9]' "$T/cfl/summary.json"; then
