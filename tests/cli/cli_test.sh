@@ -243,6 +243,23 @@ else
   fail "--no-render wrote images: $(ls "$T/norender")"
 fi
 
+# Without EGL (no vendor library found) a rendering run says why and what to install,
+# exits 2 and writes nothing; --no-render still runs.
+__EGL_VENDOR_LIBRARY_FILENAMES=/nonexistent.json "$BIN" run "$T/good.toml" --out "$T/noegl" --steps 5 -q \
+  >/dev/null 2>"$T/noegl.err"
+rc=$?
+if [ $rc -eq 2 ] && grep -q 'rivulet: error: render: .*install.*--no-render' "$T/noegl.err" && [ ! -e "$T/noegl" ]; then
+  pass "no EGL: exit 2 with what to install, nothing written"
+else
+  fail "no EGL: exit $rc: $(cat "$T/noegl.err")"
+fi
+if __EGL_VENDOR_LIBRARY_FILENAMES=/nonexistent.json "$BIN" run "$T/good.toml" --out "$T/noegl2" --steps 5 -q \
+  --no-render >/dev/null 2>&1 && [ -s "$T/noegl2/summary.json" ]; then
+  pass "no EGL: --no-render still runs"
+else
+  fail "no EGL: --no-render failed"
+fi
+
 # The viewer under Xvfb, driven by a script: step, place a spring by clicking the
 # terrain, toggle streaks, take a screenshot; the screenshot is checked for size and
 # water, and the spring was placed.
