@@ -268,11 +268,24 @@ if command -v xvfb-run >/dev/null 2>&1; then
     --script "step 200; run 10; spring 640 400; run 10; toggle streaks; run 3; screenshot $T/view.png; quit" \
     >"$T/view.txt" 2>&1
   rc=$?
+  # Water (blue well over red) around the clicked pixel, terrain far from it.
+  water=0
+  for dx in -6 -3 0 3 6; do
+    for dy in -6 -3 0 3 6; do
+      v=$(gdallocationinfo -valonly "$T/view.png" $((640 + dx)) $((400 + dy)) 2>/dev/null | tr '\n' ' ')
+      set -- $v
+      [ $# -eq 3 ] && [ "$3" -gt $(($1 + 30)) ] && water=$((water + 1))
+    done
+  done
+  far=$(gdallocationinfo -valonly "$T/view.png" 900 600 2>/dev/null | tr '\n' ' ')
+  set -- $far
+  far_water=$([ $# -eq 3 ] && [ "$3" -gt $(($1 + 30)) ] && echo 1 || echo 0)
   if [ $rc -eq 0 ] && grep -q '1 springs placed' "$T/view.txt" && [ -s "$T/view.png" ] &&
-    "$BIN" info "$T/view.png" 2>/dev/null | grep -q '1280 x 720 samples, 3 band'; then
-    pass "view: scripted session, spring placed, screenshot taken ($(tail -1 "$T/view.txt"))"
+    "$BIN" info "$T/view.png" 2>/dev/null | grep -q '1280 x 720 samples, 3 band' &&
+    [ "$water" -ge 13 ] && [ "$far_water" -eq 0 ]; then
+    pass "view: scripted session, spring placed, water at the click in the screenshot ($water/25)"
   else
-    fail "view: exit $rc: $(cat "$T/view.txt")"
+    fail "view: exit $rc, water $water/25 at the click, $far_water far: $(cat "$T/view.txt")"
   fi
   xvfb-run -a "$BIN" view cascade --script "fly away" >"$T/view_bad.txt" 2>&1
   if [ $? -eq 2 ] && grep -q "unknown command 'fly'" "$T/view_bad.txt"; then
