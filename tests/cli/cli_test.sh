@@ -229,11 +229,14 @@ fi
   >/dev/null 2>"$T/render.err"
 nframes=$(ls "$T/render/frames/"*.png 2>/dev/null | wc -l)
 probe=$(ffprobe -v error -count_frames -show_entries stream=width,height,nb_read_frames -of csv=p=0 "$T/render/t.mp4" 2>&1)
-if [ "$nframes" -ge 2 ] && [ -s "$T/render/t.png" ] && [ "$probe" = "320,180,$nframes" ] &&
+# Duration: the frames at 25 frames/s, to within one frame.
+dur=$(ffprobe -v error -show_entries format=duration -of csv=p=0 "$T/render/t.mp4" 2>/dev/null)
+dur_ok=$(awk -v d="$dur" -v n="$nframes" 'BEGIN { print (d != "" && d - n / 25 < 0.041 && n / 25 - d < 0.041) ? 1 : 0 }')
+if [ "$nframes" -ge 2 ] && [ -s "$T/render/t.png" ] && [ "$probe" = "320,180,$nframes" ] && [ "$dur_ok" -eq 1 ] &&
   grep -q '"render": {' "$T/render/summary.json"; then
-  pass "run renders $nframes frames, a poster and a video ($probe)"
+  pass "run renders $nframes frames, a poster and a video ($probe, $dur s)"
 else
-  fail "render: frames $nframes, probe '$probe', $(cat "$T/render.err")"
+  fail "render: frames $nframes, probe '$probe', duration '$dur', $(cat "$T/render.err")"
 fi
 "$BIN" run "$T/good.toml" --out "$T/norender" --steps 10 -q --no-render >/dev/null 2>&1
 if [ ! -e "$T/norender/frames" ] && [ ! -e "$T/norender/t.mp4" ] && [ ! -e "$T/norender/t.png" ] &&
