@@ -6,7 +6,10 @@
 #include <vector>
 
 #include "rivulet/core.h"
+#include <cmath>
+
 #include "rivulet/neighbors.h"
+#include "rivulet/synthetic.h"
 
 namespace rivulet::test {
 
@@ -44,6 +47,20 @@ inline std::vector<std::vector<uint32_t>> sorted_rows(const NeighborList& l) {
     std::sort(rows[i].begin(), rows[i].end());
   }
   return rows;
+}
+
+/// The synthetic river layer thinned to its bottom particles on every second metre
+/// of x and y: a sparse single layer, one particle per 2 m, moving at 2 m/s along x.
+inline Particles sparse_river_layer(const SyntheticScene& sc) {
+  Particles sparse;
+  const Particles& p = sc.state.p;
+  for (size_t k = 0; k < p.size(); ++k) {
+    const bool bottom = p.z[k] - sc.model.terrain.height(p.x[k], p.y[k]) < 1.0f;
+    const int ix = static_cast<int>(std::lround(p.x[k])), iy = static_cast<int>(std::lround(p.y[k]));
+    if (bottom && ix % 2 == 0 && iy % 2 == 0)
+      sparse.push({p.x[k], p.y[k], p.z[k]}, {2, 0, 0}, p.radius[k], 1, static_cast<uint32_t>(k));
+  }
+  return sparse;
 }
 
 }  // namespace rivulet::test

@@ -30,29 +30,10 @@ int bench_carpet(const BenchCarpetOptions& o) {
          "splat_coverage,threads,cpu,splat_cpu_builds_per_s,splat_gl_builds_per_s,gl_renderer,mc_ms,mc_triangles,"
          "mc_coverage,carpet_triangles,carpet_height_error_m,carpet_missed,mc_height_error_m,mc_missed\n";
   for (const std::string& name : o.scenes) {
-    SyntheticLayout layout;
-    size_t n = 0;
     Model m;
     State s;
     Workspace w;
-    if (parse_synthetic_name(name, layout, n)) {
-      SyntheticScene sc = make_synthetic_scene(layout, n);
-      m = std::move(sc.model);
-      s = std::move(sc.state);
-      for (int k = 0; k < 3; ++k) step(m, s, w);
-    } else {
-      m = load_model(name);
-      s = make_state(m);
-      // Until the springs have released most of their water (the scene's end at most).
-      double release = 0;
-      for (const auto& sp : m.springs) {
-        double end = sp.stop;
-        if (sp.max_particles >= 0 && sp.rate > 0) end = std::min(end, sp.start + sp.max_particles / sp.rate);
-        release = std::max(release, end);
-      }
-      release = std::min(release, m.duration);
-      while (s.time < release) step(m, s, w);
-    }
+    bench::warm_scene(name, m, s, w);
     float rmax = 0;
     for (float r : s.p.radius) rmax = std::max(rmax, r);
     CarpetSettings cs;

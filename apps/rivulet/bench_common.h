@@ -6,6 +6,9 @@
 #include <string>
 #include <vector>
 
+#include "rivulet/rivulet.h"
+#include "rivulet/synthetic.h"
+
 namespace bench {
 
 /// The CPU's model name from /proc/cpuinfo ("unknown" elsewhere).
@@ -22,6 +25,37 @@ inline double median(std::vector<double> v) {
   if (v.empty()) return 0;
   std::sort(v.begin(), v.end());
   return v[v.size() / 2];
+}
+
+/// Simulated time by which every spring has stopped or reached its cap (s), or the
+/// scene's duration when that comes first.
+inline double release_time(const rivulet::Model& m) {
+  double t = 0;
+  for (const auto& sp : m.springs) {
+    double end = sp.stop;
+    if (sp.max_particles >= 0 && sp.rate > 0) end = std::min(end, sp.start + sp.max_particles / sp.rate);
+    t = std::max(t, end);
+  }
+  return std::min(t, m.duration);
+}
+
+/// Loads a scene and warms it up for timing: a synthetic one (river-20k, dense-1m, ...)
+/// starts with all its particles and takes 3 steps; a scene with springs runs until
+/// they have released their water.
+inline void warm_scene(const std::string& name, rivulet::Model& m, rivulet::State& s, rivulet::Workspace& w) {
+  rivulet::SyntheticLayout layout;
+  size_t n = 0;
+  if (rivulet::parse_synthetic_name(name, layout, n)) {
+    rivulet::SyntheticScene sc = rivulet::make_synthetic_scene(layout, n);
+    m = std::move(sc.model);
+    s = std::move(sc.state);
+    for (int k = 0; k < 3; ++k) rivulet::step(m, s, w);
+  } else {
+    m = rivulet::load_model(name);
+    s = rivulet::make_state(m);
+    const double warm = release_time(m);
+    while (s.time < warm) rivulet::step(m, s, w);
+  }
 }
 
 }  // namespace bench

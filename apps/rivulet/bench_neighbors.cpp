@@ -60,17 +60,6 @@ PointSet read_points(const std::string& path, double radius) {
   return ps;
 }
 
-// Bytes of the list and of the scratch a build keeps (capacities).
-size_t list_bytes(const NeighborList& l, const NeighborScratch& s) {
-  auto b = [](const auto& v) { return v.capacity() * sizeof(v[0]); };
-  size_t t = b(l.start) + b(l.index) + b(s.keys) + b(s.keys_tmp) + b(s.order) + b(s.order_tmp) + b(s.sx) +
-             b(s.sy) + b(s.sz) + b(s.se) + b(s.cell_key) + b(s.cell_start) + b(s.counts) + b(s.wide) +
-             b(s.wide_pairs) + b(s.hash_key) + b(s.hash_cell) + b(s.pairs) + s.octree.bytes();
-  for (const auto& r : s.thread_rows) t += b(r);
-  for (const auto& r : s.wide_rows) t += b(r);
-  return t;
-}
-
 struct Row {
   std::string layout, method;
   size_t n = 0;
@@ -153,7 +142,7 @@ int bench_neighbors(const BenchNeighborsOptions& o) {
       row.min_ms = *std::min_element(ms[q].begin(), ms[q].end());
       row.neighbours = n ? double(lists[q].index.size()) / n : 0;
       row.recall = exact_pairs ? double(lists[q].index.size()) / exact_pairs : 1.0;
-      row.bytes_per_point = n ? double(list_bytes(lists[q], scratch[q])) / n : 0;
+      row.bytes_per_point = n ? double(neighbor_bytes(lists[q], scratch[q])) / n : 0;
       std::printf("%-7s %9zu %-10s %11.3f %11.3f %10.2f %7.4f %9.1f", row.layout.c_str(), n, row.method.c_str(),
                   row.median_ms, row.min_ms, row.neighbours, row.recall, row.bytes_per_point);
       if (octree_ms > 0) std::printf(" %9.2fx", octree_ms / row.median_ms);

@@ -16,18 +16,6 @@ namespace {
 
 using bench::cpu_model;
 
-// Simulated time by which every spring has stopped or reached its cap (s), or the
-// scene's duration when that comes first.
-double release_time(const rivulet::Model& m) {
-  double t = 0;
-  for (const auto& sp : m.springs) {
-    double end = sp.stop;
-    if (sp.max_particles >= 0 && sp.rate > 0) end = std::min(end, sp.start + sp.max_particles / sp.rate);
-    t = std::max(t, end);
-  }
-  return std::min(t, m.duration);
-}
-
 }  // namespace
 
 int bench_step(const BenchStepOptions& o) {
@@ -46,28 +34,13 @@ int bench_step(const BenchStepOptions& o) {
     csv << ",x_paper,cpu,bytes_per_particle\n";
   }
   for (const std::string& name : o.scenes) {
-    // A synthetic scene (river-20k, dense-1m, ...) starts with all its particles and
-    // warms up for a few steps; a scene with springs runs until they have released
-    // their water. Then each thread count is timed from that same state. Repeats
-    // interleave the thread counts, so that a slow spell of a shared machine hits
-    // them alike.
-    SyntheticLayout layout;
-    size_t synthetic_n = 0;
-    const bool synthetic = parse_synthetic_name(name, layout, synthetic_n);
+    // Each thread count is timed from the same warmed-up state. Repeats interleave
+    // the thread counts, so that a slow spell of a shared machine hits them alike.
     Model m;
     State warm_state;
-    if (synthetic) {
-      SyntheticScene sc = make_synthetic_scene(layout, synthetic_n);
-      m = std::move(sc.model);
-      warm_state = std::move(sc.state);
+    {
       Workspace w;
-      for (int k = 0; k < 3; ++k) step(m, warm_state, w);
-    } else {
-      m = load_model(name);
-      warm_state = make_state(m);
-      Workspace w;
-      const double warm = release_time(m);
-      while (warm_state.time < warm) step(m, warm_state, w);
+      bench::warm_scene(name, m, warm_state, w);
     }
     const size_t nt = o.threads.size();
     std::vector<State> states(nt, warm_state);

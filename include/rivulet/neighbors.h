@@ -96,6 +96,9 @@ struct NeighborScratch {
 void build_neighbors(NeighborMethod method, PointsView pts, float radius, NeighborList& out,
                      NeighborScratch& scratch, const float* extra = nullptr);
 
+/// Bytes the list and the scratch hold (vector capacities, the octree included).
+size_t neighbor_bytes(const NeighborList& l, const NeighborScratch& s);
+
 /// The order that sorts the points by their 64-bit bin id |0|iz|iy|ix| for bins of
 /// edge `cell` (stable; ties keep index order). perm[k] = old index of new index k.
 void spatial_order(PointsView pts, float cell, std::vector<uint32_t>& perm,

@@ -8,6 +8,7 @@
 #include <sstream>
 #include <unordered_map>
 
+#include "carpet/wet_cells.h"
 #include "rivulet/io.h"
 
 namespace rivulet {
@@ -306,56 +307,6 @@ float Carpet::surface(float x, float y) const {
   return a + (b - a) * fw;
 }
 
-namespace {
-
-// Calls f(x, y) for the centres of the cells of edge `cell` that lie within
-// wet_radius of some particle (horizontally): the wet terrain.
-template <typename F>
-void for_wet_cells(const Heightfield& t, const Particles& p, float wet_radius, float cell, F f) {
-  if (p.size() == 0 || !(cell > 0)) return;
-  float xa = std::numeric_limits<float>::max(), ya = xa, xb = -xa, yb = -xa;
-  for (size_t k = 0; k < p.size(); ++k) {
-    xa = std::min(xa, p.x[k]);
-    ya = std::min(ya, p.y[k]);
-    xb = std::max(xb, p.x[k]);
-    yb = std::max(yb, p.y[k]);
-  }
-  xa = std::max(xa - wet_radius, static_cast<float>(t.x0()));
-  ya = std::max(ya - wet_radius, static_cast<float>(t.y0()));
-  xb = std::min(xb + wet_radius, static_cast<float>(t.x1()));
-  yb = std::min(yb + wet_radius, static_cast<float>(t.y1()));
-  const int nx = std::max(0, static_cast<int>((xb - xa) / cell)), ny = std::max(0, static_cast<int>((yb - ya) / cell));
-  // Particles binned by wet_radius so each cell checks the bins around it.
-  const float bin = std::max(wet_radius, cell);
-  const int bx = static_cast<int>((xb - xa) / bin) + 1, by = static_cast<int>((yb - ya) / bin) + 1;
-  std::vector<std::vector<uint32_t>> bins(static_cast<size_t>(bx) * by);
-  for (size_t k = 0; k < p.size(); ++k) {
-    const int i = std::clamp(static_cast<int>((p.x[k] - xa) / bin), 0, bx - 1);
-    const int j = std::clamp(static_cast<int>((p.y[k] - ya) / bin), 0, by - 1);
-    bins[static_cast<size_t>(j) * bx + i].push_back(static_cast<uint32_t>(k));
-  }
-  const float w2 = wet_radius * wet_radius;
-  for (int cj = 0; cj < ny; ++cj)
-    for (int ci = 0; ci < nx; ++ci) {
-      const float x = xa + (ci + 0.5f) * cell, y = ya + (cj + 0.5f) * cell;
-      const int i = std::clamp(static_cast<int>((x - xa) / bin), 0, bx - 1);
-      const int j = std::clamp(static_cast<int>((y - ya) / bin), 0, by - 1);
-      bool wet = false;
-      for (int b = std::max(0, j - 1); b <= std::min(by - 1, j + 1) && !wet; ++b)
-        for (int a = std::max(0, i - 1); a <= std::min(bx - 1, i + 1) && !wet; ++a)
-          for (uint32_t k : bins[static_cast<size_t>(b) * bx + a]) {
-            const float dx = p.x[k] - x, dy = p.y[k] - y;
-            if (dx * dx + dy * dy < w2) {
-              wet = true;
-              break;
-            }
-          }
-      if (wet) f(x, y, bins, bx, by, xa, ya, bin);
-    }
-}
-
-}  // namespace
-
 Coverage carpet_coverage(const Carpet& c, const Heightfield& t, const Particles& p, float wet_radius,
                          float cell) {
   std::vector<uint32_t> quads;
@@ -363,7 +314,7 @@ Coverage carpet_coverage(const Carpet& c, const Heightfield& t, const Particles&
   std::vector<uint8_t> drawn(static_cast<size_t>(c.vertices_x()) * c.vertices_x(), 0);
   for (uint32_t q : quads) drawn[q] = 1;
   Coverage cov;
-  for_wet_cells(t, p, wet_radius, cell, [&](float x, float y, auto&&...) {
+  detail::for_wet_cells(t, p, wet_radius, cell, [&](float x, float y, const detail::ParticleBins&) {
     ++cov.wet;
     const int i = std::clamp(static_cast<int>((x - c.x0()) / c.spacing()), 0, c.quads_x() - 1);
     const int j = std::clamp(static_cast<int>((y - c.y0()) / c.spacing()), 0, c.quads_x() - 1);
@@ -374,22 +325,13 @@ Coverage carpet_coverage(const Carpet& c, const Heightfield& t, const Particles&
 
 Coverage splat_coverage(const Heightfield& t, const Particles& p, float wet_radius, float cell) {
   Coverage cov;
-  for_wet_cells(t, p, wet_radius, cell,
-                [&](float x, float y, const std::vector<std::vector<uint32_t>>& bins, int bx, int by, float xa,
-                    float ya, float bin) {
-                  ++cov.wet;
-                  const int i = std::clamp(static_cast<int>((x - xa) / bin), 0, bx - 1);
-                  const int j = std::clamp(static_cast<int>((y - ya) / bin), 0, by - 1);
-                  for (int b = std::max(0, j - 1); b <= std::min(by - 1, j + 1); ++b)
-                    for (int a = std::max(0, i - 1); a <= std::min(bx - 1, i + 1); ++a)
-                      for (uint32_t k : bins[static_cast<size_t>(b) * bx + a]) {
-                        const float dx = p.x[k] - x, dy = p.y[k] - y;
-                        if (dx * dx + dy * dy < p.radius[k] * p.radius[k]) {
-                          ++cov.covered;
-                          return;
-                        }
-                      }
-                });
+  detail::for_wet_cells(t, p, wet_radius, cell, [&](float x, float y, const detail::ParticleBins& bins) {
+    ++cov.wet;
+    cov.covered += bins.any_near(x, y, [&](uint32_t k) {
+      const float dx = p.x[k] - x, dy = p.y[k] - y;
+      return dx * dx + dy * dy < p.radius[k] * p.radius[k];
+    });
+  });
   return cov;
 }
 

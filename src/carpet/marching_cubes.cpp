@@ -6,6 +6,8 @@
 #include <limits>
 #include <unordered_map>
 
+#include "carpet/wet_cells.h"
+
 namespace rivulet {
 
 namespace {
@@ -150,77 +152,6 @@ TriangleMesh marching_cubes(const Particles& p, const MarchingCubesSettings& s) 
   return mesh;
 }
 
-Coverage mesh_coverage(const TriangleMesh& m, const Heightfield& t, const Particles& p, float wet_radius,
-                       float cell) {
-  // The mesh's top over a grid of cell centres, by rasterising each triangle's
-  // projection (barycentric test at the centres it may cover).
-  float xa = std::numeric_limits<float>::max(), ya = xa, xb = -xa, yb = -xa;
-  for (size_t k = 0; k < p.size(); ++k) {
-    xa = std::min(xa, p.x[k]);
-    ya = std::min(ya, p.y[k]);
-    xb = std::max(xb, p.x[k]);
-    yb = std::max(yb, p.y[k]);
-  }
-  Coverage cov;
-  if (p.size() == 0) return cov;
-  xa = std::max(xa - wet_radius, static_cast<float>(t.x0()));
-  ya = std::max(ya - wet_radius, static_cast<float>(t.y0()));
-  xb = std::min(xb + wet_radius, static_cast<float>(t.x1()));
-  yb = std::min(yb + wet_radius, static_cast<float>(t.y1()));
-  const int nx = std::max(0, static_cast<int>((xb - xa) / cell)), ny = std::max(0, static_cast<int>((yb - ya) / cell));
-  std::vector<float> top(static_cast<size_t>(nx) * ny, -std::numeric_limits<float>::infinity());
-  for (size_t q = 0; q + 2 < m.tri.size(); q += 3) {
-    const float* a = &m.xyz[3 * m.tri[q]];
-    const float* b = &m.xyz[3 * m.tri[q + 1]];
-    const float* c = &m.xyz[3 * m.tri[q + 2]];
-    const float det = (b[0] - a[0]) * (c[1] - a[1]) - (c[0] - a[0]) * (b[1] - a[1]);
-    if (std::abs(det) < 1e-12f) continue;  // seen edge-on from above
-    const int i0 = std::max(0, static_cast<int>(std::floor((std::min({a[0], b[0], c[0]}) - xa) / cell - 0.5f)));
-    const int i1 = std::min(nx - 1, static_cast<int>(std::ceil((std::max({a[0], b[0], c[0]}) - xa) / cell - 0.5f)));
-    const int j0 = std::max(0, static_cast<int>(std::floor((std::min({a[1], b[1], c[1]}) - ya) / cell - 0.5f)));
-    const int j1 = std::min(ny - 1, static_cast<int>(std::ceil((std::max({a[1], b[1], c[1]}) - ya) / cell - 0.5f)));
-    for (int j = j0; j <= j1; ++j)
-      for (int i = i0; i <= i1; ++i) {
-        const float x = xa + (i + 0.5f) * cell, y = ya + (j + 0.5f) * cell;
-        const float u = ((x - a[0]) * (c[1] - a[1]) - (c[0] - a[0]) * (y - a[1])) / det;
-        const float v = ((b[0] - a[0]) * (y - a[1]) - (x - a[0]) * (b[1] - a[1])) / det;
-        if (u < 0 || v < 0 || u + v > 1) continue;
-        float& tp = top[static_cast<size_t>(j) * nx + i];
-        tp = std::max(tp, a[2] + u * (b[2] - a[2]) + v * (c[2] - a[2]));
-      }
-  }
-  // Wet cells as carpet_coverage counts them.
-  const float w2 = wet_radius * wet_radius;
-  const float bin = std::max(wet_radius, cell);
-  const int bx = static_cast<int>((xb - xa) / bin) + 1, by = static_cast<int>((yb - ya) / bin) + 1;
-  std::vector<std::vector<uint32_t>> bins(static_cast<size_t>(bx) * by);
-  for (size_t k = 0; k < p.size(); ++k) {
-    const int i = std::clamp(static_cast<int>((p.x[k] - xa) / bin), 0, bx - 1);
-    const int j = std::clamp(static_cast<int>((p.y[k] - ya) / bin), 0, by - 1);
-    bins[static_cast<size_t>(j) * bx + i].push_back(static_cast<uint32_t>(k));
-  }
-  for (int j = 0; j < ny; ++j)
-    for (int i = 0; i < nx; ++i) {
-      const float x = xa + (i + 0.5f) * cell, y = ya + (j + 0.5f) * cell;
-      const int bi = std::clamp(static_cast<int>((x - xa) / bin), 0, bx - 1);
-      const int bj = std::clamp(static_cast<int>((y - ya) / bin), 0, by - 1);
-      bool wet = false;
-      for (int b = std::max(0, bj - 1); b <= std::min(by - 1, bj + 1) && !wet; ++b)
-        for (int a = std::max(0, bi - 1); a <= std::min(bx - 1, bi + 1) && !wet; ++a)
-          for (uint32_t k : bins[static_cast<size_t>(b) * bx + a]) {
-            const float dx = p.x[k] - x, dy = p.y[k] - y;
-            if (dx * dx + dy * dy < w2) {
-              wet = true;
-              break;
-            }
-          }
-      if (!wet) continue;
-      ++cov.wet;
-      if (top[static_cast<size_t>(j) * nx + i] > t.height(x, y)) ++cov.covered;
-    }
-  return cov;
-}
-
 std::vector<uint32_t> topmost_particles(const Particles& p, float cell) {
   std::unordered_map<uint64_t, uint32_t> best;
   for (size_t k = 0; k < p.size(); ++k) {
@@ -273,42 +204,69 @@ HeightError carpet_height_error(const Carpet& c, const Particles& p, float cell)
   return e;
 }
 
-HeightError mesh_height_error(const TriangleMesh& m, const Particles& p, float cell) {
-  const std::vector<uint32_t> pts = topmost_particles(p, cell);
-  // The mesh's top over each point: points binned by cell, each triangle tested
-  // against the points under its projection.
+namespace {
+
+// The mesh's topmost height over each point (x[q], y[q]), -infinity where nothing is
+// over it: the points binned by `cell`, each triangle's projection tested against
+// the points of the bins it touches.
+std::vector<float> mesh_top(const TriangleMesh& m, const std::vector<float>& x, const std::vector<float>& y,
+                            float cell) {
   std::unordered_map<uint64_t, std::vector<uint32_t>> bins;
-  for (uint32_t q = 0; q < pts.size(); ++q) {
-    const uint32_t k = pts[q];
-    const int64_t i = static_cast<int64_t>(std::floor(p.x[k] / cell)), j = static_cast<int64_t>(std::floor(p.y[k] / cell));
-    bins[(uint64_t(i) << 32) ^ uint64_t(uint32_t(j))].push_back(q);
-  }
-  std::vector<float> top(pts.size(), -std::numeric_limits<float>::infinity());
+  auto key = [](int64_t i, int64_t j) { return (uint64_t(i) << 32) ^ uint64_t(uint32_t(j)); };
+  for (uint32_t q = 0; q < x.size(); ++q)
+    bins[key(static_cast<int64_t>(std::floor(x[q] / cell)), static_cast<int64_t>(std::floor(y[q] / cell)))].push_back(q);
+  std::vector<float> top(x.size(), -std::numeric_limits<float>::infinity());
   for (size_t t = 0; t + 2 < m.tri.size(); t += 3) {
     const float* a = &m.xyz[3 * m.tri[t]];
     const float* b = &m.xyz[3 * m.tri[t + 1]];
     const float* c = &m.xyz[3 * m.tri[t + 2]];
     const float det = (b[0] - a[0]) * (c[1] - a[1]) - (c[0] - a[0]) * (b[1] - a[1]);
-    if (std::abs(det) < 1e-12f) continue;
+    if (std::abs(det) < 1e-12f) continue;  // seen edge-on from above
     const int64_t i0 = static_cast<int64_t>(std::floor(std::min({a[0], b[0], c[0]}) / cell));
     const int64_t i1 = static_cast<int64_t>(std::floor(std::max({a[0], b[0], c[0]}) / cell));
     const int64_t j0 = static_cast<int64_t>(std::floor(std::min({a[1], b[1], c[1]}) / cell));
     const int64_t j1 = static_cast<int64_t>(std::floor(std::max({a[1], b[1], c[1]}) / cell));
     for (int64_t j = j0; j <= j1; ++j)
       for (int64_t i = i0; i <= i1; ++i) {
-        auto it = bins.find((uint64_t(i) << 32) ^ uint64_t(uint32_t(j)));
+        auto it = bins.find(key(i, j));
         if (it == bins.end()) continue;
         for (uint32_t q : it->second) {
-          const float x = p.x[pts[q]], y = p.y[pts[q]];
-          const float u = ((x - a[0]) * (c[1] - a[1]) - (c[0] - a[0]) * (y - a[1])) / det;
-          const float v = ((b[0] - a[0]) * (y - a[1]) - (x - a[0]) * (b[1] - a[1])) / det;
+          const float u = ((x[q] - a[0]) * (c[1] - a[1]) - (c[0] - a[0]) * (y[q] - a[1])) / det;
+          const float v = ((b[0] - a[0]) * (y[q] - a[1]) - (x[q] - a[0]) * (b[1] - a[1])) / det;
           if (u < 0 || v < 0 || u + v > 1) continue;
           top[q] = std::max(top[q], a[2] + u * (b[2] - a[2]) + v * (c[2] - a[2]));
         }
       }
   }
+  return top;
+}
+
+}  // namespace
+
+Coverage mesh_coverage(const TriangleMesh& m, const Heightfield& t, const Particles& p, float wet_radius,
+                       float cell) {
+  std::vector<float> x, y;
+  detail::for_wet_cells(t, p, wet_radius, cell, [&](float cx, float cy, const detail::ParticleBins&) {
+    x.push_back(cx);
+    y.push_back(cy);
+  });
+  const std::vector<float> top = mesh_top(m, x, y, cell);
+  Coverage cov;
+  cov.wet = x.size();
+  for (size_t q = 0; q < x.size(); ++q) cov.covered += top[q] > t.height(x[q], y[q]);
+  return cov;
+}
+
+HeightError mesh_height_error(const TriangleMesh& m, const Particles& p, float cell) {
+  const std::vector<uint32_t> pts = topmost_particles(p, cell);
+  std::vector<float> x, y;
+  for (uint32_t k : pts) {
+    x.push_back(p.x[k]);
+    y.push_back(p.y[k]);
+  }
+  const std::vector<float> top = mesh_top(m, x, y, cell);
   HeightError e;
-  for (uint32_t q = 0; q < pts.size(); ++q)
+  for (size_t q = 0; q < pts.size(); ++q)
     add_error(e, std::isfinite(top[q]), top[q], p.z[pts[q]] + p.radius[pts[q]]);
   finish(e);
   return e;

@@ -370,6 +370,18 @@ void Renderer::draw(const Carpet* carpet, const Particles& p, std::vector<uint8_
   glEnable(GL_DEPTH_TEST);
   glDepthFunc(GL_LESS);
   glDisable(GL_BLEND);
+  // Sprites from d.point_v (position, radius, colour: 8 floats each).
+  auto draw_points = [&d]() {
+    if (d.point_v.empty()) return;
+    glNamedBufferData(d.point_vbo, static_cast<GLsizeiptr>(d.point_v.size() * sizeof(float)), d.point_v.data(),
+                      GL_STREAM_DRAW);
+    glUseProgram(d.point_prog);
+    glUniformMatrix4fv(glGetUniformLocation(d.point_prog, "mvp"), 1, GL_FALSE, d.mvp.data());
+    const float f = 1.0f / std::tan(0.5f * d.s.camera.fov_deg * 3.14159265f / 180.0f);
+    glUniform1f(glGetUniformLocation(d.point_prog, "px_per_m"), 0.5f * d.s.height * f);
+    glBindVertexArray(d.point_vao);
+    glDrawArrays(GL_POINTS, 0, static_cast<GLsizei>(d.point_v.size() / 8));
+  };
   if (d.s.terrain) {
     glUseProgram(d.terrain_prog);
     glUniformMatrix4fv(glGetUniformLocation(d.terrain_prog, "mvp"), 1, GL_FALSE, d.mvp.data());
@@ -387,14 +399,7 @@ void Renderer::draw(const Carpet* carpet, const Particles& p, std::vector<uint8_
       if (p.flags[k] & kFrozen) r = 0.1f, g = 0.3f, b = 0.95f;                 // frozen: blue
       d.point_v.insert(d.point_v.end(), {p.x[k], p.y[k], p.z[k], p.radius[k], r, g, b, 1.0f});
     }
-    glNamedBufferData(d.point_vbo, static_cast<GLsizeiptr>(d.point_v.size() * sizeof(float)), d.point_v.data(),
-                      GL_STREAM_DRAW);
-    glUseProgram(d.point_prog);
-    glUniformMatrix4fv(glGetUniformLocation(d.point_prog, "mvp"), 1, GL_FALSE, d.mvp.data());
-    const float f = 1.0f / std::tan(0.5f * d.s.camera.fov_deg * 3.14159265f / 180.0f);
-    glUniform1f(glGetUniformLocation(d.point_prog, "px_per_m"), 0.5f * d.s.height * f);
-    glBindVertexArray(d.point_vao);
-    glDrawArrays(GL_POINTS, 0, static_cast<GLsizei>(p.size()));
+    draw_points();
   }
   d.quads.clear();
   if (d.s.carpet && carpet) {
@@ -411,11 +416,10 @@ void Renderer::draw(const Carpet* carpet, const Particles& p, std::vector<uint8_
       for (int b = 0; b < 2; ++b)
         for (int a = 0; a < 2; ++a) drop |= carpet->vertex_class(i + a, j + b) == CarpetClass::drop;
       if (drop) {
-        for (int b = 0; b < 2; ++b)
-          for (int a = 0; a < 2; ++a)
-            if (carpet->vertex_class(i + a, j + b) == CarpetClass::drop && a == 0 && b == 0)
-              d.point_v.insert(d.point_v.end(), {carpet->vertex_x(i), carpet->vertex_y(j), carpet->height(i, j),
-                                                 0.5f * carpet->spacing(), 0.88f, 0.94f, 0.98f, 1.0f});
+        // One sprite per drop vertex: from the quad whose lower-left corner it is.
+        if (carpet->vertex_class(i, j) == CarpetClass::drop)
+          d.point_v.insert(d.point_v.end(), {carpet->vertex_x(i), carpet->vertex_y(j), carpet->height(i, j),
+                                             0.5f * carpet->spacing(), 0.88f, 0.94f, 0.98f, 1.0f});
         continue;
       }
       const uint32_t base = static_cast<uint32_t>(d.water_v.size() / 10);
@@ -449,16 +453,7 @@ void Renderer::draw(const Carpet* carpet, const Particles& p, std::vector<uint8_
       glDrawElements(GL_TRIANGLES, static_cast<GLsizei>(d.water_i.size()), GL_UNSIGNED_INT, nullptr);
       glDisable(GL_BLEND);
     }
-    if (!d.point_v.empty()) {  // the drops
-      glNamedBufferData(d.point_vbo, static_cast<GLsizeiptr>(d.point_v.size() * sizeof(float)), d.point_v.data(),
-                        GL_STREAM_DRAW);
-      glUseProgram(d.point_prog);
-      glUniformMatrix4fv(glGetUniformLocation(d.point_prog, "mvp"), 1, GL_FALSE, d.mvp.data());
-      const float f = 1.0f / std::tan(0.5f * d.s.camera.fov_deg * 3.14159265f / 180.0f);
-      glUniform1f(glGetUniformLocation(d.point_prog, "px_per_m"), 0.5f * d.s.height * f);
-      glBindVertexArray(d.point_vao);
-      glDrawArrays(GL_POINTS, 0, static_cast<GLsizei>(d.point_v.size() / 8));
-    }
+    draw_points();  // the drops
   }
   const int w = d.s.width, h = d.s.height;
   std::vector<uint8_t> rgba(static_cast<size_t>(w) * h * 4);

@@ -13,49 +13,25 @@
 #include <cstdlib>
 #include <filesystem>
 #include <memory>
-#include <mutex>
 #include <string>
 #include <string_view>
 #include <utility>
 #include <vector>
 
+#include "core/gdal_support.h"
 #include "rivulet/core.h"
 
 namespace rivulet {
 namespace {
 
+using detail::DatasetPtr;
+using detail::QuietGdal;
+using detail::gdal_suffix;
+using detail::register_gdal;
+
 // ---------------------------------------------------------------------------------------------
 // GDAL plumbing
 
-// GDAL's driver registry is process-wide: register once, from any thread.
-void register_gdal() {
-  static std::once_flag once;
-  std::call_once(once, [] { GDALAllRegister(); });
-}
-
-// GDAL's error handler stack is per thread: keep GDAL quiet for the duration of one call and
-// report its last message through UserError instead.
-class QuietGdal {
- public:
-  QuietGdal() {
-    CPLPushErrorHandler(CPLQuietErrorHandler);
-    CPLErrorReset();
-  }
-  ~QuietGdal() { CPLPopErrorHandler(); }
-  QuietGdal(const QuietGdal&) = delete;
-  QuietGdal& operator=(const QuietGdal&) = delete;
-};
-
-// " (GDAL: <message>)" when GDAL left a message, else "".
-std::string gdal_suffix() {
-  const char* m = CPLGetLastErrorMsg();
-  return (m && *m) ? " (GDAL: " + std::string(m) + ")" : std::string();
-}
-
-struct DatasetCloser {
-  void operator()(GDALDataset* d) const { GDALClose(GDALDataset::ToHandle(d)); }
-};
-using DatasetPtr = std::unique_ptr<GDALDataset, DatasetCloser>;
 
 // ---------------------------------------------------------------------------------------------
 // Bitmap font: printable ASCII 32..126, 5 columns x 8 rows per glyph. Each entry lists the rows

@@ -54,4 +54,30 @@ void assemble(size_t n, const std::vector<uint32_t>& order, NeighborScratch& s, 
   }
 }
 
+/// Appends to `row` the particles of the candidate ranges [lo[r], hi[r]) (positions
+/// in the sorted copies sx, sy, sz with skins se) closer to visit position k than
+/// radius + se[k] + se[m], skipping k itself and candidates whose skin exceeds `ecap`;
+/// each is written as its particle index order[m]. Candidates are written
+/// unconditionally and kept by advancing the write position: no unpredictable branch
+/// per candidate. The cut-off sums the skins first, so it is symmetric in (k, m).
+inline void append_within(std::vector<uint32_t>& row, size_t k, const uint32_t* lo, const uint32_t* hi, int ranges,
+                          const float* sx, const float* sy, const float* sz, const float* se,
+                          const uint32_t* order, float radius, float ecap) {
+  size_t candidates = 0;
+  for (int r = 0; r < ranges; ++r) candidates += hi[r] - lo[r];
+  const size_t at = row.size();
+  row.resize(at + candidates);
+  uint32_t* dst = row.data() + at;
+  size_t kept = 0;
+  const float px = sx[k], py = sy[k], pz = sz[k], pe = se[k];
+  for (int r = 0; r < ranges; ++r)
+    for (uint32_t m = lo[r]; m < hi[r]; ++m) {
+      const float dx = sx[m] - px, dy = sy[m] - py, dz = sz[m] - pz;
+      const float c = radius + (pe + se[m]);
+      dst[kept] = order[m];
+      kept += static_cast<size_t>((dx * dx + dy * dy + dz * dz < c * c) & (m != k) & (se[m] <= ecap));
+    }
+  row.resize(at + kept);
+}
+
 }  // namespace rivulet::detail

@@ -138,24 +138,9 @@ void build_hashgrid(PointsView pts, float radius, const float* extra, NeighborLi
             ++cc.count;
           }
     }
-    // Candidates are written unconditionally and kept by advancing the write
-    // position (no unpredictable branch per candidate), as in the sorted search.
-    size_t candidates = 0;
-    for (int c = 0; c < cc.count; ++c) candidates += cc.hi[c] - cc.lo[c];
-    const size_t at = row.size();
-    row.resize(at + candidates);
-    uint32_t* dst = row.data() + at;
-    const uint32_t* ord = s.order.data();
-    size_t kept = 0;
-    const float px = sx[k], py = sy[k], pz = sz[k], pe = se[k];
-    for (int c = 0; c < cc.count; ++c)
-      for (uint32_t m = cc.lo[c]; m < cc.hi[c]; ++m) {
-        const float dx = sx[m] - px, dy = sy[m] - py, dz = sz[m] - pz;
-        const float cut = radius + (pe + se[m]);
-        dst[kept] = ord[m];
-        kept += static_cast<size_t>((dx * dx + dy * dy + dz * dz < cut * cut) & (m != k));
-      }
-    row.resize(at + kept);
+    // Every skin is at most emax, so no candidate is left to a wide search.
+    append_within(row, k, cc.lo, cc.hi, cc.count, sx, sy, sz, se, s.order.data(), radius,
+                  std::numeric_limits<float>::infinity());
   });
 }
 

@@ -239,24 +239,7 @@ void build_sorted(PointsView pts, float radius, const float* extra, NeighborList
         ++rg.count;
       }
     }
-    // Candidates are written unconditionally and kept by advancing the write
-    // position: no unpredictable branch per candidate.
-    size_t candidates = 0;
-    for (int r = 0; r < rg.count; ++r) candidates += rg.hi[r] - rg.lo[r];
-    const size_t at = row.size();
-    row.resize(at + candidates);
-    uint32_t* dst = row.data() + at;
-    const uint32_t* ord = s.order.data();
-    size_t kept = 0;
-    const float px = sx[k], py = sy[k], pz = sz[k], pe = se[k];
-    for (int r = 0; r < rg.count; ++r)
-      for (uint32_t m = rg.lo[r]; m < rg.hi[r]; ++m) {
-        const float dx = sx[m] - px, dy = sy[m] - py, dz = sz[m] - pz;
-        const float c = radius + (pe + se[m]);  // skins summed first: symmetric in (k, m)
-        dst[kept] = ord[m];
-        kept += static_cast<size_t>((dx * dx + dy * dy + dz * dz < c * c) & (m != k) & (se[m] <= ecap));
-      }
-    row.resize(at + kept);
+    detail::append_within(row, k, rg.lo, rg.hi, rg.count, sx, sy, sz, se, s.order.data(), radius, ecap);
     while (rg.wide_at < nwp && wp[rg.wide_at].first == k) row.push_back(wp[rg.wide_at++].second);
   });
 }
@@ -475,6 +458,16 @@ void build_neighbors(NeighborMethod method, PointsView pts, float radius, Neighb
       detail::build_hashgrid(pts, radius, extra, out, scratch);
       break;
   }
+}
+
+size_t neighbor_bytes(const NeighborList& l, const NeighborScratch& s) {
+  auto b = [](const auto& v) { return v.capacity() * sizeof(v[0]); };
+  size_t t = b(l.start) + b(l.index) + b(s.keys) + b(s.keys_tmp) + b(s.order) + b(s.order_tmp) + b(s.sx) +
+             b(s.sy) + b(s.sz) + b(s.se) + b(s.cell_key) + b(s.cell_start) + b(s.counts) + b(s.wide) +
+             b(s.wide_pairs) + b(s.hash_key) + b(s.hash_cell) + b(s.pairs) + s.octree.bytes();
+  for (const auto& r : s.thread_rows) t += b(r);
+  for (const auto& r : s.wide_rows) t += b(r);
+  return t;
 }
 
 }  // namespace rivulet

@@ -414,16 +414,10 @@ size_t memory_bytes(const State& s, const Workspace& w) {
   const Particles& p = s.p;
   size_t t = b(p.x) + b(p.y) + b(p.z) + b(p.vx) + b(p.vy) + b(p.vz) + b(p.radius) + b(p.mass) +
              b(p.density) + b(p.pressure) + b(p.budget) + b(p.flags) + b(p.id);
-  t += b(w.nl.start) + b(w.nl.index) + b(w.bx) + b(w.by) + b(w.bz) + b(w.skin) + b(w.x0) + b(w.y0) +
-       b(w.z0) + b(w.xs) + b(w.ys) + b(w.zs) + b(w.vxs) + b(w.vys) + b(w.vzs) + b(w.ax) + b(w.ay) +
-       b(w.az) + b(w.perm) + b(w.keep);
+  t += b(w.bx) + b(w.by) + b(w.bz) + b(w.skin) + b(w.x0) + b(w.y0) + b(w.z0) + b(w.xs) + b(w.ys) + b(w.zs) +
+       b(w.vxs) + b(w.vys) + b(w.vzs) + b(w.ax) + b(w.ay) + b(w.az) + b(w.perm) + b(w.keep);
   for (int c = 0; c < 6; ++c) t += b(w.k1[c]) + b(w.k2[c]) + b(w.k3[c]) + b(w.k4[c]);
-  const NeighborScratch& sc = w.scratch;
-  t += b(sc.keys) + b(sc.keys_tmp) + b(sc.order) + b(sc.order_tmp) + b(sc.sx) + b(sc.sy) + b(sc.sz) +
-       b(sc.se) + b(sc.cell_key) + b(sc.cell_start) + b(sc.counts) + b(sc.wide) + b(sc.wide_pairs) +
-       b(sc.hash_key) + b(sc.hash_cell) + b(sc.pairs) + sc.octree.bytes();
-  for (const auto& r : sc.thread_rows) t += b(r);
-  for (const auto& r : sc.wide_rows) t += b(r);
+  t += neighbor_bytes(w.nl, w.scratch);
   // The SPH force pass keeps two floats per particle and the particle collisions
   // three, in scratch of their own (one set: they run outside parallel regions).
   t += 5 * sizeof(float) * p.size();

@@ -10,49 +10,24 @@
 #include <filesystem>
 #include <limits>
 #include <memory>
-#include <mutex>
 #include <sstream>
 #include <string>
 #include <vector>
 
+#include "core/gdal_support.h"
 #include "rivulet/terrain.h"
 
 namespace rivulet {
 namespace {
 
+using detail::DatasetPtr;
+using detail::QuietGdal;
+using detail::gdal_suffix;
+using detail::register_gdal;
+
 /// Mean Earth radius (m) of the local equirectangular mapping.
 constexpr double kEarthRadius = 6371008.8;
 constexpr double kPi = 3.14159265358979323846;
-
-// GDAL's driver registry is process-wide: register once, from any thread.
-void register_gdal() {
-  static std::once_flag once;
-  std::call_once(once, [] { GDALAllRegister(); });
-}
-
-// GDAL's error handler stack is per thread: keep GDAL quiet for the duration of
-// one call and report its last message through UserError instead.
-class QuietGdal {
- public:
-  QuietGdal() {
-    CPLPushErrorHandler(CPLQuietErrorHandler);
-    CPLErrorReset();
-  }
-  ~QuietGdal() { CPLPopErrorHandler(); }
-  QuietGdal(const QuietGdal&) = delete;
-  QuietGdal& operator=(const QuietGdal&) = delete;
-};
-
-std::string gdal_message() {
-  const char* m = CPLGetLastErrorMsg();
-  return (m && *m) ? std::string(m) : std::string();
-}
-
-// " (GDAL: <message>)" when GDAL left a message, else "".
-std::string gdal_suffix() {
-  std::string m = gdal_message();
-  return m.empty() ? std::string() : " (GDAL: " + m + ")";
-}
 
 std::string fmt(double v) {
   std::ostringstream o;
@@ -61,10 +36,6 @@ std::string fmt(double v) {
   return o.str();
 }
 
-struct DatasetCloser {
-  void operator()(GDALDataset* d) const { GDALClose(GDALDataset::ToHandle(d)); }
-};
-using DatasetPtr = std::unique_ptr<GDALDataset, DatasetCloser>;
 
 // Opens a raster read-only; throws UserError(path, ...) when it is missing, not
 // a raster, or holds no band (a netCDF with several variables lists them).

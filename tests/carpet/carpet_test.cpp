@@ -12,6 +12,7 @@
 #include "rivulet/carpet.h"
 #include "rivulet/core.h"
 #include "rivulet/synthetic.h"
+#include "test_support.h"
 
 using namespace rivulet;
 
@@ -195,13 +196,7 @@ TEST(Carpet, SparseSingleLayerIsClosedWhereSplatsLeaveHoles) {
   // The river layer of the benchmarks thinned to one particle per 2.2 m column: about
   // a fifth of the ground under the water is under a particle's disc.
   SyntheticScene sc = make_synthetic_scene(SyntheticLayout::river, 4000);
-  Particles sparse;
-  const Particles& p = sc.state.p;
-  for (size_t k = 0; k < p.size(); ++k) {
-    const bool bottom = p.z[k] - sc.model.terrain.height(p.x[k], p.y[k]) < 1.0f;
-    const int ix = static_cast<int>(std::lround(p.x[k])), iy = static_cast<int>(std::lround(p.y[k]));
-    if (bottom && ix % 2 == 0 && iy % 2 == 0) sparse.push({p.x[k], p.y[k], p.z[k]}, {2, 0, 0}, p.radius[k], 1, k);
-  }
+  const Particles sparse = test::sparse_river_layer(sc);
   ASSERT_GT(sparse.size(), 400u);
   CarpetSettings s;
   s.spacing = 2.0f;  // the carpet's resolution: the spacing of the sparse particles

@@ -11,6 +11,7 @@
 #include "rivulet/core.h"
 #include "rivulet/marching_cubes.h"
 #include "rivulet/synthetic.h"
+#include "test_support.h"
 
 using namespace rivulet;
 
@@ -66,13 +67,7 @@ TEST(MarchingCubes, MeshIsClosedAndALoneParticleIsItsSphere) {
 
 TEST(MarchingCubes, SparseLayerLeavesHolesWhereTheCarpetCloses) {
   SyntheticScene sc = make_synthetic_scene(SyntheticLayout::river, 4000);
-  Particles sparse;
-  const Particles& p = sc.state.p;
-  for (size_t k = 0; k < p.size(); ++k) {
-    const bool bottom = p.z[k] - sc.model.terrain.height(p.x[k], p.y[k]) < 1.0f;
-    const int ix = static_cast<int>(std::lround(p.x[k])), iy = static_cast<int>(std::lround(p.y[k]));
-    if (bottom && ix % 2 == 0 && iy % 2 == 0) sparse.push({p.x[k], p.y[k], p.z[k]}, {2, 0, 0}, p.radius[k], 1, k);
-  }
+  const Particles sparse = test::sparse_river_layer(sc);
   CarpetSettings cs;
   cs.spacing = 2.0f;
   Carpet c(sc.model.terrain, cs);
