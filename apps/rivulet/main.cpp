@@ -46,6 +46,7 @@ int cmd_run(const std::string& scene, int64_t steps, double duration, std::strin
                  m.name.c_str(), m.terrain.nx(), m.terrain.ny(), m.terrain.x1() - m.terrain.x0(),
                  m.terrain.y1() - m.terrain.y0(), thread_count());
   RunSummary r = run_simulation(m, o);
+  if (r.flood) std::printf("%s", flood_text(r).c_str());
   if (r.counters.cfl_warnings > 0)
     std::fprintf(stderr,
                  "rivulet: warning: %llu of %lld steps broke the CFL condition "

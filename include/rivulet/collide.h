@@ -32,6 +32,22 @@ bool collide_terrain(const CollisionSettings& s, const Heightfield& terrain, Par
 void collide_terrain_all(const Model& m, Particles& p, const float* start_x, const float* start_y,
                          const float* start_z, float dt, Counters& c);
 
+/// Height of dam d's wall top at arc length `along` (m from its first vertex) at time
+/// t (s): the crest, lowered inside the breach gap once the breach starts (to
+/// breach.bottom, or below the terrain under the gap), linearly over its duration.
+double dam_top(const DamSettings& d, double along, double t);
+/// Length of the dam's axis (m).
+double dam_length(const DamSettings& d);
+
+/// Keeps particles out of the dams' walls at time t (s): a particle whose sphere
+/// overlaps a wall below its top, or whose path crossed it this step (from its start
+/// position), is put back on the side it came from, touching the wall, and its
+/// velocity into the wall is reflected with the terrain restitution. Closed edges of
+/// the terrain keep particles inside in the same way. A pushed particle loses its
+/// frozen budget. Counts the contacts in c.dam_contacts.
+void collide_walls(const Model& m, Particles& p, const float* start_x, const float* start_y, double t,
+                   Counters& c);
+
 /// Sets or clears kFrozen: slow (speed < frozen_speed), not hit this step and with
 /// clearance left in its budget.
 void classify_frozen(const CollisionSettings& s, Particles& p);

@@ -5,6 +5,9 @@
 #include <ostream>
 #include <string>
 
+#include <vector>
+
+#include "rivulet/scenario.h"
 #include "rivulet/state.h"
 
 namespace rivulet {
@@ -17,5 +20,13 @@ void write_atomic(const std::string& path, const std::function<void(std::ostream
 /// VTK XML PolyData (.vtp) of the particles: points and the arrays velocity, radius,
 /// density, pressure, flags (bit 0 frozen, bit 1 touched the terrain), id.
 void write_vtp(const std::string& path, const Particles& p);
+
+/// Reads places of interest from a GeoJSON file: a FeatureCollection (or one Feature or
+/// geometry) of Point, MultiPoint, LineString, MultiLineString, Polygon and
+/// MultiPolygon geometries (a polygon's outer ring); the name is properties.name, else
+/// "<file stem> <feature index>". Coordinates are taken as `coords`. Throws UserError
+/// naming the file and line on unreadable JSON, an unknown geometry, a ring that does
+/// not close or a coordinate that is not a number pair.
+std::vector<PlaceSettings> read_places_geojson(const std::string& path, Coords coords);
 
 }  // namespace rivulet

@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "rivulet/core.h"
+#include "rivulet/scenario.h"
 #include "rivulet/terrain.h"
 
 namespace rivulet {
@@ -121,6 +122,11 @@ struct SceneSettings {
   NeighborMethod neighbors = NeighborMethod::sorted;
   std::vector<SpringSettings> springs;
   std::vector<SinkSettings> sinks;
+  std::vector<DamSettings> dams;
+  std::vector<HydrographSettings> hydrographs;
+  std::vector<PlaceSettings> places;  ///< from the scene and from flood.places_file
+  EdgeSettings edges;
+  FloodSettings flood;
   OutputSettings output;
   double duration = 10;  ///< simulated time of a run (s)
   uint64_t seed = 1;
@@ -150,10 +156,15 @@ struct Model {
   NeighborMethod neighbors = NeighborMethod::sorted;
   std::vector<SpringSettings> springs;
   std::vector<SinkSettings> sinks;
+  std::vector<DamSettings> dams;              ///< in world coordinates
+  std::vector<HydrographSettings> hydrographs;  ///< in world coordinates
+  std::vector<PlaceSettings> places;          ///< in world coordinates, inside the terrain
+  EdgeSettings edges;
+  FloodSettings flood;
   OutputSettings output;
   double duration = 10;
   uint64_t seed = 1;
-  float max_radius = 0;  ///< largest particle radius any spring emits (m)
+  float max_radius = 0;  ///< largest particle radius any source emits (m)
 };
 
 /// Validates the settings, loads or generates the terrain and builds the Model.

@@ -4,6 +4,7 @@
 #include <atomic>
 #include <string>
 
+#include "rivulet/flood.h"
 #include "rivulet/model.h"
 #include "rivulet/sim.h"
 #include "rivulet/state.h"
@@ -44,7 +45,16 @@ struct RunSummary {
   int64_t frames = 0;
   double render_ms = 0;           ///< total drawing and PNG writing time
   std::string video, poster, gl_renderer;  ///< file names under the output directory
+  // Flood answers, when the scene asks for them (flood.enabled).
+  bool flood = false;
+  FloodReport flood_report;
+  double reservoir_volume_m3 = 0;                 ///< particle volume the reservoirs started with
+  std::vector<std::pair<std::string, std::array<double, 2>>> hydrograph_volumes;  ///< name, (table, delivered) m^3
+  std::vector<std::pair<std::string, double>> breaches;  ///< dam name, breach start (s)
 };
+
+/// The flood report as the text printed at the end of a run.
+std::string flood_text(const RunSummary& s);
 
 /// Runs the model from a fresh state. When out_dir is set, writes
 /// out_dir/particles/NNNNNN.vtp every output interval and at the end,

@@ -53,12 +53,23 @@ struct Counters {
   uint64_t cfl_warnings = 0;   ///< steps that broke the CFL condition
   uint64_t rejected_steps = 0; ///< rk32 steps rejected for their error
   uint64_t list_rebuilds = 0;  ///< neighbour lists rebuilt within a step (a particle outran its skin)
+  std::array<double, 4> outflow_volume{};  ///< volume that left through each edge: west, east, south, north (m^3)
+  uint64_t dam_contacts = 0;   ///< particle-wall contacts resolved
 };
 
 /// Per-spring emission state.
 struct SpringState {
   double carry = 0;   ///< fractional particles owed from earlier steps
   int64_t emitted = 0;
+  Rng rng;
+};
+
+/// Per-hydrograph emission state.
+struct HydrographState {
+  double owed = 0;     ///< volume owed and not yet emitted (m^3)
+  float next_r = -1;   ///< radius of the next particle (drawn ahead; -1: not drawn)
+  int64_t emitted = 0;
+  double volume = 0;   ///< volume emitted (m^3)
   Rng rng;
 };
 
@@ -72,6 +83,8 @@ struct State {
   uint32_t next_id = 0;
   Counters counters;
   std::vector<SpringState> springs;
+  std::vector<HydrographState> hydrographs;
+  double reservoir_volume = 0;  ///< volume of the particles the dams' reservoirs started with (m^3)
   std::array<double, static_cast<size_t>(Stage::count)> timing_ms{};  ///< per stage, summed
   float max_speed = 0;  ///< largest particle speed after the last step (m/s)
 };

@@ -72,6 +72,12 @@ class Heightfield {
   std::array<double, 6> geotransform{0, 1, 0, 0, 0, 1};
   std::string projection_wkt;
   bool geographic = false;  ///< source raster was in degrees (projected here to metres)
+  bool georeferenced = false;  ///< read from a raster: geotransform and projection_wkt hold its georeference
+  int stride = 1;           ///< source pixels per sample (the raster's stride)
+  /// The GDAL geotransform of this height field's own sample grid, north row first:
+  /// sample (i, j) is the pixel whose centre is the sample. From a raster, its
+  /// georeference (crop and stride applied); generated terrains use world metres.
+  std::array<double, 6> grid_geotransform() const;
   /// World coordinates are metres from the crop centre: world x = (X - map_origin[0]) *
   /// map_scale[0] for a map coordinate X in the geotransform's units (likewise y).
   std::array<double, 2> map_origin{0, 0};

@@ -66,6 +66,12 @@ RunSummary run_simulation(const Model& m, const RunOptions& o, State* final_stat
   }
   State s = make_state(m);
   Workspace w;
+  const double duration = o.duration >= 0 ? o.duration : m.duration;
+  std::unique_ptr<FloodRecorder> flood;
+  if (m.flood.enabled) {
+    flood = std::make_unique<FloodRecorder>(m, duration);
+    flood->sample(s.p, s.time);  // the reservoirs at rest
+  }
   // The carpet, built every step (it falls and is pushed incrementally) and written
   // at each frame.
   const bool want_carpet = !m.output.carpet.empty() || render;
@@ -109,7 +115,6 @@ RunSummary run_simulation(const Model& m, const RunOptions& o, State* final_stat
   int64_t carpet_frames = 0;
   uint64_t carpet_quads = 0;
   std::vector<uint32_t> quads;
-  const double duration = o.duration >= 0 ? o.duration : m.duration;
   const bool by_steps = o.steps >= 0;
   const bool tty = o.progress && ::isatty(2);
   std::vector<std::pair<double, std::string>> frames;
@@ -139,6 +144,7 @@ RunSummary run_simulation(const Model& m, const RunOptions& o, State* final_stat
       break;
     }
     step(m, s, w);
+    if (flood) flood->after_step(s.p, s.time);
     if (carpet) {
       Stopwatch cw;
       carpet->update(s.p, static_cast<float>(s.last_taken));
@@ -180,6 +186,17 @@ RunSummary run_simulation(const Model& m, const RunOptions& o, State* final_stat
     r.poster = poster;
     r.video = video;
     r.gl_renderer = renderer->renderer();
+  }
+  if (flood) {
+    flood->sample(s.p, s.time);  // the final state
+    r.flood = true;
+    r.flood_report = files ? flood->write(o.out_dir) : flood->report();
+    r.reservoir_volume_m3 = s.reservoir_volume;
+    for (size_t k = 0; k < m.hydrographs.size(); ++k)
+      r.hydrograph_volumes.push_back(
+          {m.hydrographs[k].name, {m.hydrographs[k].volume(0, s.time), s.hydrographs[k].volume}});
+    for (const DamSettings& d : m.dams)
+      if (d.breach) r.breaches.push_back({d.name, d.breach_time});
   }
   r.scene = m.name;
   r.seed = m.seed;
@@ -254,7 +271,88 @@ std::string summary_json(const RunSummary& s) {
                    {"frames", s.carpet_frames},
                    {"quads_last_frame", s.carpet_quads},
                    {"ms_per_step", s.steps ? s.carpet_ms / s.steps : 0.0}};
+  if (s.flood) {
+    const FloodReport& f = s.flood_report;
+    auto num_or_null = [](double v) { return std::isfinite(v) ? nlohmann::ordered_json(v) : nlohmann::ordered_json(); };
+    nlohmann::ordered_json places = nlohmann::ordered_json::array();
+    for (const PlaceAnswer& a : f.places) {
+      nlohmann::ordered_json p;
+      p["name"] = a.name;
+      p["kind"] = a.kind == PlaceKind::point ? "point" : a.kind == PlaceKind::line ? "line" : "polygon";
+      p["reached"] = a.reached;
+      p["first_arrival_s"] = num_or_null(a.first_arrival_s);
+      p["max_depth_m"] = a.max_depth_m;
+      p["wet_fraction"] = a.wet_fraction;
+      if (a.kind == PlaceKind::line) p["length_m"] = a.size;
+      if (a.kind == PlaceKind::polygon) p["area_m2"] = a.size;
+      places.push_back(p);
+    }
+    nlohmann::ordered_json fl;
+    fl["threshold_m"] = f.threshold_m;
+    fl["samples"] = f.samples;
+    fl["places"] = places;
+    fl["volume_m3"] = {{"particles", f.particle_volume_m3},
+                       {"grid", f.grid_volume_m3},
+                       {"max_relative_difference", f.max_grid_volume_error},
+                       {"reservoirs", s.reservoir_volume_m3}};
+    nlohmann::ordered_json hy = nlohmann::ordered_json::array();
+    for (const auto& [name, v] : s.hydrograph_volumes)
+      hy.push_back({{"name", name}, {"table_m3", v[0]}, {"delivered_m3", v[1]}});
+    fl["hydrographs"] = hy;
+    fl["outflow_m3"] = {{"west", s.counters.outflow_volume[0]},
+                        {"east", s.counters.outflow_volume[1]},
+                        {"south", s.counters.outflow_volume[2]},
+                        {"north", s.counters.outflow_volume[3]}};
+    nlohmann::ordered_json br = nlohmann::ordered_json::array();
+    for (const auto& [name, t] : s.breaches) br.push_back({{"dam", name}, {"time_s", t}});
+    fl["breaches"] = br;
+    fl["dam_contacts"] = s.counters.dam_contacts;
+    fl["max_wet_area_m2"] = f.max_wet_area_m2;
+    fl["ever_wet_area_m2"] = f.ever_wet_area_m2;
+    fl["gauges"] = f.gauges.size();
+    fl["files"] = f.files;
+    j["flood"] = fl;
+  }
   return j.dump(2);
+}
+
+std::string flood_text(const RunSummary& s) {
+  if (!s.flood) return "";
+  const FloodReport& f = s.flood_report;
+  std::string out;
+  char b[256];
+  std::snprintf(b, sizeof b, "flood (wet: depth > %.3g m):\n", f.threshold_m);
+  out += b;
+  size_t w = 5;
+  for (const PlaceAnswer& a : f.places) w = std::max(w, a.name.size());
+  std::snprintf(b, sizeof b, "  %-*s  %-7s  %-7s  %12s  %11s  %9s\n", static_cast<int>(w), "place", "kind", "reached",
+                "first wet (s)", "max depth (m)", "wet share");
+  out += b;
+  for (const PlaceAnswer& a : f.places) {
+    char t[32] = "-";
+    if (a.reached) std::snprintf(t, sizeof t, "%.1f", a.first_arrival_s);
+    std::snprintf(b, sizeof b, "  %-*s  %-7s  %-7s  %12s  %13.3f  %8.0f%%\n", static_cast<int>(w), a.name.c_str(),
+                  a.kind == PlaceKind::point ? "point" : a.kind == PlaceKind::line ? "line" : "polygon",
+                  a.reached ? "yes" : "no", t, a.max_depth_m, 100 * a.wet_fraction);
+    out += b;
+  }
+  std::snprintf(b, sizeof b,
+                "  water on the grid %.6g m^3, in the particles %.6g m^3 (largest difference %.2g); "
+                "wet area at most %.4g km^2, ever %.4g km^2\n",
+                f.grid_volume_m3, f.particle_volume_m3, f.max_grid_volume_error, f.max_wet_area_m2 * 1e-6,
+                f.ever_wet_area_m2 * 1e-6);
+  out += b;
+  for (const auto& [name, v] : s.hydrograph_volumes) {
+    std::snprintf(b, sizeof b, "  hydrograph %s: %.6g m^3 in the table so far, %.6g m^3 delivered\n", name.c_str(), v[0],
+                  v[1]);
+    out += b;
+  }
+  if (!f.files.empty()) {
+    out += "  files:";
+    for (const std::string& fn : f.files) out += " " + fn;
+    out += "\n";
+  }
+  return out;
 }
 
 }  // namespace rivulet

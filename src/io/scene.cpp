@@ -11,6 +11,7 @@
 #include <sstream>
 
 #include "io/builtin_scenes.h"
+#include "rivulet/io.h"
 
 namespace rivulet {
 
@@ -106,6 +107,42 @@ class Reader {
     }
     return a->size();
   }
+
+  // An array of [x, y] pairs with at least `min_count` of them; returns false when absent.
+  bool points(const std::string& k, std::vector<Point2>& out, size_t min_count) {
+    const toml::node* n = get(k);
+    if (!n) return false;
+    const toml::array* a = n->as_array();
+    const std::string expect = "expected an array of at least " + std::to_string(min_count) +
+                               " [x, y] pairs";
+    if (!a || a->size() < min_count) fail(*n, k, expect);
+    out.clear();
+    for (size_t q = 0; q < a->size(); ++q) {
+      const toml::array* e = a->get(q)->as_array();
+      if (!e || e->size() != 2) fail(*n, k, expect + " (item " + std::to_string(q) + " is not a pair)");
+      Point2 pt{};
+      for (size_t c = 0; c < 2; ++c) {
+        const toml::node& v = *e->get(c);
+        if (auto i = v.as_integer()) pt[c] = static_cast<double>(i->get());
+        else if (auto f = v.as_floating_point()) pt[c] = f->get();
+        else fail(*n, k, expect + " (item " + std::to_string(q) + " holds a non-number)");
+        if (!std::isfinite(pt[c])) fail(*n, k, "expected finite coordinates");
+      }
+      out.push_back(pt);
+    }
+    return true;
+  }
+
+  void coords(const std::string& k, Coords& c) {
+    std::string v;
+    if (!string(k, v)) return;
+    if (v == "world") c = Coords::world;
+    else if (v == "pixel") c = Coords::pixel;
+    else if (v == "map") c = Coords::map;
+    else fail(*t_.get(k), k, "expected \"world\", \"pixel\" or \"map\"");
+  }
+
+  const toml::table& table() const { return t_; }
 
   void vec3(const std::string& k, Vec3& v) {
     double a[3];
@@ -322,6 +359,139 @@ void read_sinks(Reader& top, const toml::table& root, SceneSettings& s,
   }
 }
 
+
+// An array of tables [[name]], each read by `one`.
+template <typename F>
+void read_array(Reader& top, const std::string& name, SceneSettings& s, const std::set<std::string>& keys,
+                F one) {
+  const toml::node* n = top.get(name);
+  if (!n) return;
+  const toml::array* a = n->as_array();
+  if (!a) top.fail(*n, name, "expected an array of tables [[" + name + "]]");
+  for (size_t q = 0; q < a->size(); ++q) {
+    const toml::table* t = a->get(q)->as_table();
+    if (!t) top.fail(*a->get(q), name, "expected an array of tables [[" + name + "]]");
+    Reader r(*t, name + "[" + std::to_string(q) + "]", s, keys);
+    one(r, *t, q);
+  }
+}
+
+void read_scenario(Reader& top, const toml::table& root, SceneSettings& s,
+                   const std::set<std::string>& keys) {
+  read_array(top, "dams", s, keys, [&](Reader& r, const toml::table& t, size_t q) {
+    DamSettings d;
+    d.name = "dam" + std::to_string(q);
+    r.string("name", d.name);
+    r.coords("coords", d.coords);
+    if (!r.points("line", d.line, 2)) r.fail(t, "line", "expected the wall's axis: line = [[x, y], [x, y], ...]");
+    const toml::node* crest = t.get("crest");
+    r.number("crest", d.crest);
+    if (!crest) r.fail(t, "crest", "expected the crest elevation: crest = <m>");
+    r.number("thickness", d.thickness);
+    r.number("water_level", d.water_level);
+    double pt[2];
+    if (r.numbers("reservoir", pt, {2})) d.reservoir = {pt[0], pt[1]};
+    r.number("radius", d.radius);
+    r.number("max_particles", d.max_particles);
+    if (const toml::node* b = r.get("breach")) {
+      if (!b->is_table()) r.fail(*b, "breach", "expected a table [dams.breach]");
+      Reader br(*b->as_table(), r.key("breach"), s, keys);
+      d.breach = true;
+      br.number("time", d.breach_time);
+      br.number("duration", d.breach_duration);
+      br.number("width", d.breach_width);
+      br.number("bottom", d.breach_bottom);
+      br.number("at", d.breach_at);
+      br.finish("time, duration, width, bottom, at");
+    }
+    r.finish("name, coords, line, crest, thickness, water_level, reservoir, radius, max_particles, breach");
+    s.dams.push_back(d);
+  });
+  read_array(top, "hydrographs", s, keys, [&](Reader& r, const toml::table& t, size_t q) {
+    HydrographSettings h;
+    h.name = "hydrograph" + std::to_string(q);
+    r.string("name", h.name);
+    r.coords("coords", h.coords);
+    double pt[2];
+    const bool point = r.numbers("point", pt, {2}) > 0;
+    if (point) h.where = {{pt[0], pt[1]}};
+    const bool line = r.points("line", h.where, 2);
+    if (point == line) r.fail(t, "point", "expected exactly one of point = [x, y] or line = [[x, y], [x, y], ...]");
+    if (!r.points("table", h.table, 2))
+      r.fail(t, "table", "expected the inflow: table = [[t, Q], ...] (s, m^3/s), at least two rows");
+    double rr[2];
+    const size_t nr = r.numbers("radius", rr, {1, 2});
+    if (nr == 1) h.r_min = h.r_max = float(rr[0]);
+    if (nr == 2) h.r_min = float(rr[0]), h.r_max = float(rr[1]);
+    r.number("spread", h.spread);
+    r.number("above_terrain", h.above_terrain);
+    r.vec3("velocity", h.velocity);
+    r.finish("name, coords, point, line, table, radius, spread, above_terrain, velocity");
+    s.hydrographs.push_back(h);
+  });
+  read_array(top, "places", s, keys, [&](Reader& r, const toml::table& t, size_t q) {
+    PlaceSettings p;
+    p.name = "place" + std::to_string(q);
+    r.string("name", p.name);
+    r.coords("coords", p.coords);
+    int kinds = 0;
+    double pt[2];
+    if (r.numbers("point", pt, {2})) {
+      p.kind = PlaceKind::point;
+      p.points = {{pt[0], pt[1]}};
+      ++kinds;
+    }
+    std::vector<Point2> v;
+    if (r.points("line", v, 2)) {
+      p.kind = PlaceKind::line;
+      p.points = v;
+      ++kinds;
+    }
+    if (r.points("polygon", v, 1)) {
+      p.kind = PlaceKind::polygon;
+      p.points = v;
+      ++kinds;
+    }
+    if (kinds != 1)
+      r.fail(t, "point", "expected exactly one of point = [x, y], line = [[x, y], ...] or polygon = [[x, y], ...]");
+    const char* key = p.kind == PlaceKind::point ? "point" : p.kind == PlaceKind::line ? "line" : "polygon";
+    p.where = s.where[r.key(key)];
+    r.finish("name, coords, point, line, polygon");
+    s.places.push_back(p);
+  });
+  static const toml::table empty;
+  {
+    Reader r(sub_table(top, root, "boundary", empty), "boundary", s, keys);
+    auto edge = [&](const std::string& k, EdgeKind& e) {
+      std::string v;
+      if (!r.string(k, v)) return;
+      if (v == "open") e = EdgeKind::open;
+      else if (v == "closed") e = EdgeKind::closed;
+      else r.fail(*r.table().get(k), k, "expected \"open\" (outflow) or \"closed\" (a wall)");
+    };
+    EdgeKind all = EdgeKind::open;
+    if (r.table().get("edges")) {
+      edge("edges", all);
+      s.edges.edge = {all, all, all, all};
+    }
+    for (int k = 0; k < 4; ++k) edge(edge_name(k), s.edges.edge[k]);
+    r.finish("edges, west, east, south, north");
+  }
+  {
+    const bool present = root.get("flood") != nullptr;
+    Reader r(sub_table(top, root, "flood", empty), "flood", s, keys);
+    FloodSettings& f = s.flood;
+    f.enabled = present || !s.dams.empty() || !s.hydrographs.empty() || !s.places.empty();
+    r.boolean("enabled", f.enabled);
+    r.number("threshold", f.threshold);
+    r.number("interval", f.interval);
+    r.number("gauge_interval", f.gauge_interval);
+    r.string("places_file", f.places_file);
+    r.coords("places_coords", f.places_coords);
+    r.finish("enabled, threshold, interval, gauge_interval, places_file, places_coords");
+  }
+}
+
 }  // namespace
 
 SceneSettings parse_scene(const std::string& text, const std::string& source,
@@ -397,6 +567,7 @@ SceneSettings parse_scene(const std::string& text, const std::string& source,
   }
   read_springs(top, root, s, keys);
   read_sinks(top, root, s, keys);
+  read_scenario(top, root, s, keys);
   {
     Reader r(sub_table(top, root, "output", empty), "output", s, keys);
     r.number("interval", s.output.interval);
@@ -446,7 +617,13 @@ SceneSettings parse_scene(const std::string& text, const std::string& source,
     r.number("fov", s.output.camera_fov);
     r.finish("position, target, fov");
   }
-  top.finish("name, description, terrain, sim, sph, collision, springs, sinks, output, camera");
+  top.finish("name, description, terrain, sim, sph, collision, springs, sinks, dams, hydrographs, places, "
+             "boundary, flood, output, camera");
+  if (!s.flood.places_file.empty()) {
+    std::filesystem::path pf(s.flood.places_file);
+    if (pf.is_relative()) pf = std::filesystem::path(s.source_dir) / pf;
+    for (PlaceSettings& p : read_places_geojson(pf.string(), s.flood.places_coords)) s.places.push_back(p);
+  }
   try {
     validate(s);
   } catch (const SettingsError& e) {

@@ -1,6 +1,11 @@
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 
+#include <limits>
+
+#include "rivulet/collide.h"
 #include "rivulet/model.h"
 
 namespace rivulet {
@@ -12,6 +17,75 @@ void check(bool ok, const std::string& key, const std::string& what) {
 }
 
 bool finite(Vec3 v) { return std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z); }
+
+std::string num(double v) {
+  char b[48];
+  std::snprintf(b, sizeof b, "%.6g", v);
+  return b;
+}
+
+std::string pair_text(const Point2& p) {
+  char b[64];
+  std::snprintf(b, sizeof b, "(%.6g, %.6g)", p[0], p[1]);
+  return b;
+}
+
+// Checks what a place needs before its coordinates are known: enough vertices, and a
+// polygon that closes.
+void validate_place(const PlaceSettings& p, const std::string& key) {
+  switch (p.kind) {
+    case PlaceKind::point:
+      check(p.points.size() == 1, key + ".point", "expected one point");
+      break;
+    case PlaceKind::line:
+      check(p.points.size() >= 2, key + ".line", "expected a line of at least two vertices");
+      break;
+    case PlaceKind::polygon:
+      check(p.points.size() >= 4, key + ".polygon",
+            "expected a closed polygon of at least three corners, the first repeated at the end "
+            "(got " + std::to_string(p.points.size()) + " vertices)");
+      check(p.points.front() == p.points.back(), key + ".polygon",
+            "the polygon '" + p.name + "' is not closed: its last vertex " + pair_text(p.points.back()) +
+                " differs from its first " + pair_text(p.points.front()) +
+                "; expected the first vertex repeated at the end");
+      break;
+  }
+}
+
+}  // namespace
+
+const char* edge_name(int k) {
+  static const char* names[4] = {"west", "east", "south", "north"};
+  return k >= 0 && k < 4 ? names[k] : "?";
+}
+
+double HydrographSettings::flow(double t) const {
+  if (table.empty() || t < table.front()[0] || t > table.back()[0]) return 0;
+  for (size_t k = 1; k < table.size(); ++k)
+    if (t <= table[k][0]) {
+      const double a = table[k - 1][0], b = table[k][0];
+      const double f = (t - a) / (b - a);
+      return table[k - 1][1] + f * (table[k][1] - table[k - 1][1]);
+    }
+  return 0;
+}
+
+double HydrographSettings::volume(double a, double b) const {
+  // Exact integral of the piecewise-linear Q: trapezoids over the table's pieces
+  // clipped to [a, b].
+  double v = 0;
+  for (size_t k = 1; k < table.size(); ++k) {
+    const double lo = std::max(a, table[k - 1][0]), hi = std::min(b, table[k][0]);
+    if (hi > lo) v += 0.5 * (flow(lo) + flow(hi)) * (hi - lo);
+  }
+  return v;
+}
+
+double HydrographSettings::total_volume() const {
+  return table.empty() ? 0 : volume(table.front()[0], table.back()[0]);
+}
+
+namespace {
 
 }  // namespace
 
@@ -114,6 +188,66 @@ void validate(const SceneSettings& s) {
     check(sk.radius > 0 || (sk.box[2] > sk.box[0] && sk.box[3] > sk.box[1]), key + ".box",
           "expected a radius > 0 or a box [xmin, ymin, xmax, ymax] with xmin < xmax, ymin < ymax");
   }
+  for (size_t k = 0; k < s.dams.size(); ++k) {
+    const DamSettings& d = s.dams[k];
+    const std::string key = "dams[" + std::to_string(k) + "]";
+    check(d.line.size() >= 2, key + ".line", "expected a wall axis of at least two vertices");
+    for (size_t v = 1; v < d.line.size(); ++v)
+      check(d.line[v] != d.line[v - 1], key + ".line",
+            "vertices " + std::to_string(v - 1) + " and " + std::to_string(v) + " coincide; expected a wall of nonzero length");
+    check(std::isfinite(d.crest), key + ".crest", "expected a finite crest elevation (m)");
+    check(d.thickness > 0 && d.thickness < 1e5, key + ".thickness", "expected a wall thickness > 0 m");
+    const bool reservoir = !std::isnan(d.water_level);
+    if (reservoir) {
+      check(std::isfinite(d.water_level), key + ".water_level", "expected a finite elevation (m)");
+      check(d.water_level <= d.crest, key + ".water_level",
+            "expected a water level at or below the crest (" + num(d.crest) + " m)");
+      check(std::isfinite(d.reservoir[0]) && std::isfinite(d.reservoir[1]), key + ".reservoir",
+            "a water level needs a point inside the reservoir: reservoir = [x, y]");
+      check(d.radius > 0, key + ".radius", "expected a particle radius > 0 m");
+      check(2 * d.radius <= p.h, key + ".radius",
+            "expected radius <= sph.h / 2 (collisions are found among SPH neighbours)");
+      check(d.max_particles >= 1, key + ".max_particles", "expected a count >= 1");
+    } else {
+      check(std::isnan(d.reservoir[0]), key + ".reservoir", "a reservoir point needs water_level = <m>");
+    }
+    if (d.breach) {
+      check(d.breach_time >= 0, key + ".breach.time", "expected a time >= 0 s");
+      check(d.breach_duration >= 0, key + ".breach.duration", "expected a duration >= 0 s (0: instant)");
+      check(d.breach_width >= 0, key + ".breach.width", "expected a width >= 0 m (0: the whole wall)");
+      check(d.breach_at >= 0 && d.breach_at <= 1, key + ".breach.at",
+            "expected the gap centre as a fraction of the wall's length in [0, 1]");
+      check(std::isnan(d.breach_bottom) || d.breach_bottom <= d.crest, key + ".breach.bottom",
+            "expected a breach bottom at or below the crest (" + num(d.crest) + " m)");
+    }
+  }
+  for (size_t k = 0; k < s.hydrographs.size(); ++k) {
+    const HydrographSettings& h = s.hydrographs[k];
+    const std::string key = "hydrographs[" + std::to_string(k) + "]";
+    check(h.table.size() >= 2, key + ".table", "expected at least two rows [t, Q]");
+    for (size_t r = 0; r < h.table.size(); ++r) {
+      check(h.table[r][1] >= 0, key + ".table",
+            "row " + std::to_string(r) + " has a negative flow (" + num(h.table[r][1]) +
+                " m^3/s); expected Q >= 0");
+      if (r > 0)
+        check(h.table[r][0] > h.table[r - 1][0], key + ".table",
+              "time goes backwards at row " + std::to_string(r) + " (t = " + num(h.table[r][0]) +
+                  " s after " + num(h.table[r - 1][0]) + " s); expected strictly increasing times");
+    }
+    check(h.table.front()[0] >= 0, key + ".table", "expected times >= 0 s");
+    check(h.r_min > 0 && h.r_min <= h.r_max, key + ".radius", "expected 0 < r_min <= r_max (m)");
+    check(2 * h.r_max <= p.h, key + ".radius",
+          "expected r_max <= sph.h / 2 (collisions are found among SPH neighbours)");
+    check(h.spread >= 0, key + ".spread", "expected a radius >= 0 m");
+    check(h.above_terrain >= 0, key + ".above_terrain", "expected a height >= 0 m");
+    check(finite(h.velocity), key + ".velocity", "expected three finite components (m/s)");
+  }
+  for (size_t k = 0; k < s.places.size(); ++k)
+    if (!s.places[k].from_file) validate_place(s.places[k], "places[" + std::to_string(k) + "]");
+  const FloodSettings& f = s.flood;
+  check(f.threshold > 0 && std::isfinite(f.threshold), "flood.threshold", "expected a depth > 0 m");
+  check(f.interval >= 0, "flood.interval", "expected an interval >= 0 s (0: every step)");
+  check(f.gauge_interval >= 0, "flood.gauge_interval", "expected an interval >= 0 s (0: automatic)");
 }
 
 Model build_model(const SceneSettings& s) {
@@ -163,6 +297,93 @@ Model build_model(const SceneSettings& s) {
       sp.position.z = t.height(sp.position.x, sp.position.y) + sp.r_max + sp.above_terrain;
     m.max_radius = std::max(m.max_radius, sp.r_max);
   }
+  // Scenario points to world metres, each inside the terrain.
+  const std::string extent = "the terrain spans x in [" + num(t.x0()) + ", " + num(t.x1()) + "], y in [" +
+                             num(t.y0()) + ", " + num(t.y1()) + "] m";
+  auto to_world = [&](Coords c, const Point2& q, const std::string& key) -> Point2 {
+    switch (c) {
+      case Coords::world: return q;
+      case Coords::map: return {t.world_x(q[0]), t.world_y(q[1])};
+      case Coords::pixel: {
+        check(s.terrain_from_raster, key, "pixel coordinates need a raster terrain");
+        const auto& gt = t.geotransform;
+        const double col = q[0] - s.raster.crop[0] + 0.5, row = q[1] - s.raster.crop[1] + 0.5;
+        return {t.world_x(gt[0] + col * gt[1] + row * gt[2]), t.world_y(gt[3] + col * gt[4] + row * gt[5])};
+      }
+    }
+    return q;
+  };
+  auto inside = [&](const Point2& q, const std::string& key, const std::string& what) {
+    check(t.contains(static_cast<float>(q[0]), static_cast<float>(q[1])), key,
+          what + " lies outside the terrain, at " + pair_text(q) + " m; " + extent);
+  };
+  m.dams = s.dams;
+  for (size_t k = 0; k < m.dams.size(); ++k) {
+    DamSettings& d = m.dams[k];
+    const std::string key = "dams[" + std::to_string(k) + "]";
+    for (size_t v = 0; v < d.line.size(); ++v) {
+      d.line[v] = to_world(d.coords, d.line[v], key + ".line");
+      inside(d.line[v], key + ".line", "vertex " + std::to_string(v) + " of dam '" + d.name + "'");
+    }
+    if (!std::isnan(d.water_level)) {
+      d.reservoir = to_world(d.coords, d.reservoir, key + ".reservoir");
+      inside(d.reservoir, key + ".reservoir", "the reservoir point of dam '" + d.name + "'");
+      const double ground = t.height(static_cast<float>(d.reservoir[0]), static_cast<float>(d.reservoir[1]));
+      check(ground < d.water_level, key + ".reservoir",
+            "the terrain at the reservoir point (" + num(ground) + " m) is not below the water level (" +
+                num(d.water_level) + " m); expected a point under water");
+      m.max_radius = std::max(m.max_radius, d.radius);
+    }
+    d.coords = Coords::world;
+    // The lowest ground under the breach gap: a gap "down to the terrain" opens to 1 m below it.
+    double along = 0, lowest = std::numeric_limits<double>::infinity();
+    const double len = dam_length(d), step = 0.5 * std::min(t.dx(), t.dy());
+    const double c = d.breach_at * len, w = d.breach_width > 0 ? d.breach_width : 2 * len;
+    for (size_t v = 1; v < d.line.size(); ++v) {
+      const double sx = d.line[v][0] - d.line[v - 1][0], sy = d.line[v][1] - d.line[v - 1][1];
+      const double l = std::hypot(sx, sy);
+      for (double u = 0; u <= l; u += step)
+        if (std::abs(along + u - c) <= 0.5 * w)
+          lowest = std::min(lowest, double(t.height(static_cast<float>(d.line[v - 1][0] + sx * u / l),
+                                                    static_cast<float>(d.line[v - 1][1] + sy * u / l))));
+      along += l;
+    }
+    d.gap_floor = (std::isfinite(lowest) ? lowest : t.min_height()) - 1.0;
+  }
+  m.hydrographs = s.hydrographs;
+  for (size_t k = 0; k < m.hydrographs.size(); ++k) {
+    HydrographSettings& h = m.hydrographs[k];
+    const std::string key = "hydrographs[" + std::to_string(k) + "]";
+    for (size_t v = 0; v < h.where.size(); ++v) {
+      h.where[v] = to_world(h.coords, h.where[v], key + (h.where.size() == 1 ? ".point" : ".line"));
+      inside(h.where[v], key, "hydrograph '" + h.name + "'" +
+                                  (h.where.size() == 1 ? std::string() : " (vertex " + std::to_string(v) + ")"));
+    }
+    h.coords = Coords::world;
+    m.max_radius = std::max(m.max_radius, h.r_max);
+  }
+  m.places = s.places;
+  for (size_t k = 0; k < m.places.size(); ++k) {
+    PlaceSettings& pl = m.places[k];
+    const std::string key = "places[" + std::to_string(k) + "]";
+    for (size_t v = 0; v < pl.points.size(); ++v) {
+      pl.points[v] = to_world(pl.coords, pl.points[v], key);
+      const std::string what = "place '" + pl.name + "'" +
+                               (pl.points.size() == 1 ? std::string() : " (vertex " + std::to_string(v) + ")");
+      if (pl.from_file) {
+        // From a GeoJSON file: name the file and the feature, not a scene key.
+        if (!t.contains(static_cast<float>(pl.points[v][0]), static_cast<float>(pl.points[v][1])))
+          throw UserError(pl.where, what + " lies outside the terrain, at " + pair_text(pl.points[v]) +
+                                        " m (world); " + extent);
+        continue;
+      }
+      const char* kind = pl.kind == PlaceKind::point ? ".point" : pl.kind == PlaceKind::line ? ".line" : ".polygon";
+      inside(pl.points[v], key + kind, what);
+    }
+    pl.coords = Coords::world;
+  }
+  m.edges = s.edges;
+  m.flood = s.flood;
   return m;
 }
 

@@ -4,6 +4,7 @@
 
 #include "rivulet/collide.h"
 #include "rivulet/sim.h"
+#include "rivulet/sources.h"
 #include "rivulet/sph.h"
 
 namespace rivulet {
@@ -57,6 +58,7 @@ void emit(const Model& m, State& s, double span) {
     }
     ss.emitted += count;
   }
+  emit_hydrographs(m, s, span);
 }
 
 float max_speed(const Particles& p) {
@@ -302,6 +304,12 @@ void remove_particles(const Model& m, State& s, Workspace& w) {
     if (r == 1) ++s.counters.nan_removed;
     if (r == 3) ++s.counters.absorbed;
     else ++s.counters.left_domain;
+    if (r == 2 && !m.terrain.contains(p.x[k], p.y[k])) {
+      // Out through an edge: west, east, south, north (the first that applies).
+      const Heightfield& t = m.terrain;
+      const int edge = p.x[k] < t.x0() ? 0 : p.x[k] > t.x1() ? 1 : p.y[k] < t.y0() ? 2 : 3;
+      s.counters.outflow_volume[edge] += particle_volume(p.radius[k]);
+    }
     why[k] = 0;
     ++removed;
   }
@@ -326,6 +334,14 @@ State make_state(const Model& m) {
   State s;
   s.dt = m.integrator.dt;
   for (size_t k = 0; k < m.springs.size(); ++k) s.springs.push_back({0.0, 0, Rng(mix_seed(m.seed, k))});
+  for (size_t k = 0; k < m.hydrographs.size(); ++k) {
+    HydrographState h;
+    h.rng = Rng(mix_seed(m.seed, 1000 + k));
+    s.hydrographs.push_back(h);
+  }
+  for (const DamSettings& d : m.dams)
+    if (!std::isnan(d.water_level)) s.reservoir_volume += fill_reservoir(m, d, s).particle_volume;
+  s.counters.max_alive = s.p.size();
   return s;
 }
 
@@ -388,6 +404,7 @@ void step(const Model& m, State& s, Workspace& w) {
     for (auto& f : p.flags) f &= kFrozen;
     collide_terrain_all(m, p, w.x0.data(), w.y0.data(), w.z0.data(), static_cast<float>(taken),
                         s.counters);
+    collide_walls(m, p, w.x0.data(), w.y0.data(), s.time + taken, s.counters);
   }
   if (m.collision.particles) {
     ensure_list(m, s, w, p.x.data(), p.y.data(), p.z.data(), n);

@@ -187,4 +187,13 @@ float Heightfield::first_contact(Vec3 a, Vec3 b, float r, int iterations, float 
   }
 }
 
+std::array<double, 6> Heightfield::grid_geotransform() const {
+  if (!georeferenced) return {x0_ - 0.5 * dx_, dx_, 0, y1() + 0.5 * dy_, 0, -dy_};
+  // geotransform is the source raster's, with its origin moved to the crop: the first
+  // kept sample is the centre of its pixel, and a sample spans `stride` source pixels.
+  const auto& g = geotransform;
+  const double st = stride;
+  return {g[0] + 0.5 * g[1] * (1 - st), g[1] * st, 0, g[3] + 0.5 * g[5] * (1 - st), 0, g[5] * st};
+}
+
 }  // namespace rivulet

@@ -322,6 +322,8 @@ Heightfield load_raster(const RasterSettings& s) {
   hf.geotransform = {gt[0] + col0 * gt[1], gt[1], 0, gt[3] + row0 * gt[5], 0, gt[5]};
   hf.projection_wkt = g.wkt;
   hf.geographic = g.geographic;
+  hf.georeferenced = true;
+  hf.stride = st;
   hf.map_origin = {lon0, lat0};
   hf.map_scale = {m.mx, m.my};
   return hf;

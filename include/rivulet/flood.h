@@ -1,0 +1,110 @@
+// rivulet flood answers: where the water goes, how deep and how soon. Depth comes
+// from the particles (their volume spread onto the terrain's samples), never from the
+// carpet, which does not conserve volume. docs/flood.md describes the outputs.
+#pragma once
+
+#include <array>
+#include <string>
+#include <vector>
+
+#include "rivulet/model.h"
+#include "rivulet/state.h"
+
+namespace rivulet {
+
+/// The answer for one place of interest.
+struct PlaceAnswer {
+  std::string name;
+  PlaceKind kind = PlaceKind::point;
+  bool reached = false;        ///< its depth rose above the threshold at some sample
+  double first_arrival_s = NAN;  ///< time of the first such sample (s); NaN when not reached
+  double max_depth_m = 0;      ///< largest depth over the place and the run (m)
+  double wet_fraction = 0;     ///< share of its samples (line: length, polygon: area) ever wet
+  double size = 0;             ///< line length (m), polygon area (m^2), 0 for a point
+};
+
+/// One gauge (a point place): depth, surface level and speed over time.
+struct GaugeSeries {
+  std::string name;
+  double x = 0, y = 0;                ///< world position (m)
+  std::vector<double> depth, level, speed;  ///< (m, m, m/s), one per row of times
+};
+
+/// What the flood answers report at the end of a run.
+struct FloodReport {
+  double threshold_m = 0;
+  int64_t samples = 0;
+  std::vector<PlaceAnswer> places;
+  std::vector<double> gauge_times;    ///< (s)
+  std::vector<GaugeSeries> gauges;
+  double particle_volume_m3 = 0;      ///< volume of the particles at the last sample
+  double grid_volume_m3 = 0;          ///< depth x cell area summed over the grid at the last sample
+  double max_grid_volume_error = 0;   ///< largest |grid - particles| / particles over the samples
+  double max_wet_area_m2 = 0;         ///< largest wet area at one sample (m^2)
+  double ever_wet_area_m2 = 0;        ///< area wet at some sample (m^2)
+  std::vector<std::string> files;     ///< written under DIR/flood/, relative to DIR
+};
+
+/// Records the depth field of a run and answers for its places. Cells are the
+/// terrain's samples (cell area dx * dy); each particle's volume and momentum are
+/// spread over the four samples around it with bilinear weights, which conserves
+/// volume exactly: depth = volume / area.
+class FloodRecorder {
+ public:
+  /// duration: the run's length (s), for the automatic gauge interval.
+  FloodRecorder(const Model& m, double duration);
+
+  /// Call after every step: samples when the flood interval has passed.
+  void after_step(const Particles& p, double t);
+  /// Samples the particles at time t now (s).
+  void sample(const Particles& p, double t);
+
+  /// Per-sample rasters on the terrain's samples, j * nx + i (j north):
+  const std::vector<float>& depth() const { return depth_; }          ///< at the last sample (m)
+  const std::vector<float>& max_depth() const { return max_depth_; }  ///< (m)
+  const std::vector<float>& arrival() const { return arrival_; }      ///< first time wet (s); NaN: never
+  const std::vector<float>& max_depth_time() const { return max_time_; }  ///< (s); NaN: never wet
+  const std::vector<float>& wet_duration() const { return wet_time_; }  ///< (s)
+  const std::vector<float>& max_speed() const { return max_speed_; }  ///< while wet (m/s)
+
+  /// The report so far (places, gauges, volumes).
+  FloodReport report() const;
+
+  /// Writes DIR/flood/: max_depth.tif, arrival_time.tif, max_depth_time.tif,
+  /// wet_duration.tif, max_speed.tif (GeoTIFF on the terrain's grid and georeference),
+  /// gauges.csv and gauges.png (when there are point places) and max_depth.png (a map).
+  /// Returns the report with the files listed.
+  FloodReport write(const std::string& dir) const;
+
+ private:
+  struct PlaceCells {
+    std::vector<uint32_t> cells;   // samples the place covers
+    std::vector<float> weights;    // point: bilinear weights of its 4 samples
+  };
+  double point_value(const std::vector<float>& field, const PlaceCells& pc) const;
+
+  const Model& m_;
+  int nx_, ny_;
+  double area_;
+  double interval_, gauge_interval_;
+  double next_sample_ = 0, next_gauge_ = 0, last_t_ = 0;
+  bool sampled_ = false;
+  std::vector<double> vol_, mx_, my_;  // per sample deposit: volume (m^3), momentum / rho (m^4/s)
+  std::vector<uint32_t> touched_, prev_;
+  std::vector<uint8_t> mark_;
+  std::vector<float> depth_, max_depth_, arrival_, max_time_, wet_time_, max_speed_;
+  std::vector<PlaceCells> place_cells_;
+  std::vector<PlaceAnswer> answers_;
+  std::vector<double> gauge_times_;
+  std::vector<GaugeSeries> gauges_;
+  std::vector<size_t> gauge_place_;
+  double particle_volume_ = 0, grid_volume_ = 0, max_error_ = 0, max_wet_area_ = 0;
+  int64_t samples_ = 0;
+};
+
+/// Writes one Float32 band as a GeoTIFF on the terrain's grid and georeference
+/// (values j * nx + i, j north; NaN written as `nodata`). Atomic: temp name, then rename.
+void write_geotiff(const std::string& path, const Heightfield& grid, const std::vector<float>& values,
+                   double nodata);
+
+}  // namespace rivulet

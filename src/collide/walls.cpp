@@ -1,0 +1,122 @@
+// Dams as vertical walls along polylines, and the closed edges of the terrain.
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "rivulet/collide.h"
+
+namespace rivulet {
+
+double dam_length(const DamSettings& d) {
+  double l = 0;
+  for (size_t v = 1; v < d.line.size(); ++v)
+    l += std::hypot(d.line[v][0] - d.line[v - 1][0], d.line[v][1] - d.line[v - 1][1]);
+  return l;
+}
+
+double dam_top(const DamSettings& d, double along, double t) {
+  if (!d.breach || t < d.breach_time) return d.crest;
+  const double len = dam_length(d);
+  if (d.breach_width > 0 && std::abs(along - d.breach_at * len) > 0.5 * d.breach_width) return d.crest;
+  const double f = d.breach_duration > 0 ? std::clamp((t - d.breach_time) / d.breach_duration, 0.0, 1.0) : 1.0;
+  // Without a given bottom the gap opens below all terrain: nothing is held there.
+  const double bottom = std::isnan(d.breach_bottom) ? d.gap_floor : d.breach_bottom;
+  return d.crest - f * (d.crest - bottom);
+}
+
+namespace {
+
+struct Segment {
+  double ax, ay, ex, ey, len, along0;  // start, unit direction, length, arc length at the start
+  const DamSettings* dam;
+};
+
+}  // namespace
+
+void collide_walls(const Model& m, Particles& p, const float* start_x, const float* start_y, double t,
+                   Counters& c) {
+  std::vector<Segment> segs;
+  for (const DamSettings& d : m.dams) {
+    double along = 0;
+    for (size_t v = 1; v < d.line.size(); ++v) {
+      const double dx = d.line[v][0] - d.line[v - 1][0], dy = d.line[v][1] - d.line[v - 1][1];
+      const double l = std::hypot(dx, dy);
+      segs.push_back({d.line[v - 1][0], d.line[v - 1][1], dx / l, dy / l, l, along, &d});
+      along += l;
+    }
+  }
+  const bool edges = m.edges.any_closed();
+  if (segs.empty() && !edges) return;
+  const Heightfield& tr = m.terrain;
+  const float e = m.collision.terrain_restitution;
+  const size_t n = p.size();
+  uint64_t contacts = 0;
+#pragma omp parallel for schedule(static, loop_chunk(n)) reduction(+ : contacts)
+  for (size_t k = 0; k < n; ++k) {
+    const double r = p.radius[k];
+    bool pushed = false;
+    for (const Segment& s : segs) {
+      const double half = 0.5 * s.dam->thickness + r;
+      const double px = p.x[k] - s.ax, py = p.y[k] - s.ay;
+      const double qx = start_x[k] - s.ax, qy = start_y[k] - s.ay;
+      // Along the segment (u) and across it (signed distance, + on the left).
+      const double u = px * s.ex + py * s.ey, sd = -px * s.ey + py * s.ex;
+      const double u0 = qx * s.ex + qy * s.ey, sd0 = -qx * s.ey + qy * s.ex;
+      const bool crossed = (sd0 > 0) != (sd > 0) && sd0 != sd &&
+                           [&] {
+                             const double f = sd0 / (sd0 - sd);
+                             const double uc = u0 + f * (u - u0);
+                             return uc >= 0 && uc <= s.len;
+                           }();
+      const bool overlap = std::abs(sd) < half && u >= 0 && u <= s.len;
+      if (!crossed && !overlap) continue;
+      const double top = dam_top(*s.dam, s.along0 + std::clamp(u, 0.0, s.len), t);
+      if (p.z[k] - r >= top) continue;  // above the wall (overtopping)
+      // Back to the side it came from, touching the wall face.
+      const double side = sd0 != 0 ? (sd0 > 0 ? 1.0 : -1.0) : (sd >= 0 ? 1.0 : -1.0);
+      const double uu = std::clamp(u, 0.0, s.len);
+      const double nx = -s.ey * side, ny = s.ex * side;  // outward normal of the face
+      p.x[k] = static_cast<float>(s.ax + uu * s.ex + nx * half);
+      p.y[k] = static_cast<float>(s.ay + uu * s.ey + ny * half);
+      const double vn = p.vx[k] * nx + p.vy[k] * ny;
+      if (vn < 0) {
+        p.vx[k] -= static_cast<float>((1 + e) * vn * nx);
+        p.vy[k] -= static_cast<float>((1 + e) * vn * ny);
+      }
+      pushed = true;
+      ++contacts;
+    }
+    if (edges) {
+      const float lo[2] = {static_cast<float>(tr.x0()), static_cast<float>(tr.y0())};
+      const float hi[2] = {static_cast<float>(tr.x1()), static_cast<float>(tr.y1())};
+      float* pos[2] = {&p.x[k], &p.y[k]};
+      float* vel[2] = {&p.vx[k], &p.vy[k]};
+      const float rf = static_cast<float>(r);
+      for (int a = 0; a < 2; ++a) {
+        if (m.edges.edge[2 * a] == EdgeKind::closed && *pos[a] < lo[a] + rf) {
+          *pos[a] = std::min(lo[a] + rf, hi[a]);
+          if (*vel[a] < 0) *vel[a] = -e * *vel[a];
+          pushed = true;
+          ++contacts;
+        }
+        if (m.edges.edge[2 * a + 1] == EdgeKind::closed && *pos[a] > hi[a] - rf) {
+          *pos[a] = std::max(hi[a] - rf, lo[a]);
+          if (*vel[a] > 0) *vel[a] = -e * *vel[a];
+          pushed = true;
+          ++contacts;
+        }
+      }
+    }
+    if (pushed) {
+      // The move is not on the path the terrain test saw: no frozen shortcut next step.
+      p.budget[k] = 0;
+      p.flags[k] &= static_cast<uint8_t>(~kFrozen);
+      // A push sideways can put the sphere into rising ground: lift it clear.
+      const float g = tr.clearance({p.x[k], p.y[k], p.z[k]}, p.radius[k]);
+      if (g < 0) p.z[k] -= g;
+    }
+  }
+  c.dam_contacts += contacts;
+}
+
+}  // namespace rivulet

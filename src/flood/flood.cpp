@@ -1,0 +1,440 @@
+#include "rivulet/flood.h"
+
+#include <unistd.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <limits>
+
+#include "core/gdal_support.h"
+#include "rivulet/io.h"
+#include "rivulet/plot.h"
+
+namespace rivulet {
+
+namespace {
+
+constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
+
+// Even-odd rule: is (x, y) inside the closed ring?
+bool inside_ring(const std::vector<Point2>& ring, double x, double y) {
+  bool in = false;
+  for (size_t a = 0, b = ring.size() - 1; a < ring.size(); b = a++) {
+    const double xa = ring[a][0], ya = ring[a][1], xb = ring[b][0], yb = ring[b][1];
+    if ((ya > y) != (yb > y) && x < xa + (y - ya) * (xb - xa) / (yb - ya)) in = !in;
+  }
+  return in;
+}
+
+double ring_area(const std::vector<Point2>& ring) {
+  double a = 0;
+  for (size_t k = 1; k < ring.size(); ++k) a += ring[k - 1][0] * ring[k][1] - ring[k][0] * ring[k - 1][1];
+  return 0.5 * std::abs(a);
+}
+
+double line_length(const std::vector<Point2>& l) {
+  double s = 0;
+  for (size_t k = 1; k < l.size(); ++k) s += std::hypot(l[k][0] - l[k - 1][0], l[k][1] - l[k - 1][1]);
+  return s;
+}
+
+}  // namespace
+
+FloodRecorder::FloodRecorder(const Model& m, double duration)
+    : m_(m), nx_(m.terrain.nx()), ny_(m.terrain.ny()), area_(m.terrain.dx() * m.terrain.dy()) {
+  const Heightfield& t = m.terrain;
+  interval_ = m.flood.interval;
+  gauge_interval_ = m.flood.gauge_interval > 0 ? m.flood.gauge_interval
+                                               : std::max(duration / 400.0, m.integrator.dt);
+  const size_t n = static_cast<size_t>(nx_) * ny_;
+  vol_.assign(n, 0);
+  mx_.assign(n, 0);
+  my_.assign(n, 0);
+  mark_.assign(n, 0);
+  depth_.assign(n, 0);
+  max_depth_.assign(n, 0);
+  arrival_.assign(n, kNaN);
+  max_time_.assign(n, kNaN);
+  wet_time_.assign(n, 0);
+  max_speed_.assign(n, 0);
+  auto node = [&](int i, int j) { return static_cast<uint32_t>(j * nx_ + i); };
+  auto nearest = [&](double x, double y) {
+    const int i = std::clamp(static_cast<int>(std::lround((x - t.x0()) / t.dx())), 0, nx_ - 1);
+    const int j = std::clamp(static_cast<int>(std::lround((y - t.y0()) / t.dy())), 0, ny_ - 1);
+    return node(i, j);
+  };
+  for (const PlaceSettings& p : m.places) {
+    PlaceCells pc;
+    PlaceAnswer a;
+    a.name = p.name;
+    a.kind = p.kind;
+    if (p.kind == PlaceKind::point) {
+      // Bilinear weights of the four samples around the point.
+      const double u = std::clamp((p.points[0][0] - t.x0()) / t.dx(), 0.0, nx_ - 1.0);
+      const double v = std::clamp((p.points[0][1] - t.y0()) / t.dy(), 0.0, ny_ - 1.0);
+      const int i = std::min(static_cast<int>(u), nx_ - 2), j = std::min(static_cast<int>(v), ny_ - 2);
+      const float fu = static_cast<float>(u - i), fv = static_cast<float>(v - j);
+      pc.cells = {node(i, j), node(i + 1, j), node(i, j + 1), node(i + 1, j + 1)};
+      pc.weights = {(1 - fu) * (1 - fv), fu * (1 - fv), (1 - fu) * fv, fu * fv};
+      GaugeSeries g;
+      g.name = p.name;
+      g.x = p.points[0][0];
+      g.y = p.points[0][1];
+      gauges_.push_back(g);
+      gauge_place_.push_back(answers_.size());
+    } else if (p.kind == PlaceKind::line) {
+      // The samples nearest to points every half cell along the line.
+      const double step = 0.5 * std::min(t.dx(), t.dy());
+      for (size_t k = 1; k < p.points.size(); ++k) {
+        const double ex = p.points[k][0] - p.points[k - 1][0], ey = p.points[k][1] - p.points[k - 1][1];
+        const double l = std::hypot(ex, ey);
+        for (double s = 0; s <= l; s += step) pc.cells.push_back(nearest(p.points[k - 1][0] + ex * s / l,
+                                                                         p.points[k - 1][1] + ey * s / l));
+        pc.cells.push_back(nearest(p.points[k][0], p.points[k][1]));
+      }
+      a.size = line_length(p.points);
+    } else {
+      double xa = 1e300, xb = -1e300, ya = 1e300, yb = -1e300;
+      for (const Point2& q : p.points) {
+        xa = std::min(xa, q[0]), xb = std::max(xb, q[0]), ya = std::min(ya, q[1]), yb = std::max(yb, q[1]);
+      }
+      const int i0 = std::max(0, static_cast<int>(std::floor((xa - t.x0()) / t.dx())));
+      const int i1 = std::min(nx_ - 1, static_cast<int>(std::ceil((xb - t.x0()) / t.dx())));
+      const int j0 = std::max(0, static_cast<int>(std::floor((ya - t.y0()) / t.dy())));
+      const int j1 = std::min(ny_ - 1, static_cast<int>(std::ceil((yb - t.y0()) / t.dy())));
+      for (int j = j0; j <= j1; ++j)
+        for (int i = i0; i <= i1; ++i)
+          if (inside_ring(p.points, t.x0() + i * t.dx(), t.y0() + j * t.dy())) pc.cells.push_back(node(i, j));
+      // A polygon smaller than a cell still answers, for the sample nearest its vertices' mean.
+      if (pc.cells.empty()) {
+        double cx = 0, cy = 0;
+        for (size_t k = 0 ; k + 1 < p.points.size(); ++k) cx += p.points[k][0], cy += p.points[k][1];
+        const double c = static_cast<double>(p.points.size() - 1);
+        pc.cells.push_back(nearest(cx / c, cy / c));
+      }
+      a.size = ring_area(p.points);
+    }
+    if (p.kind != PlaceKind::point) {
+      std::sort(pc.cells.begin(), pc.cells.end());
+      pc.cells.erase(std::unique(pc.cells.begin(), pc.cells.end()), pc.cells.end());
+    }
+    place_cells_.push_back(std::move(pc));
+    answers_.push_back(a);
+  }
+}
+
+double FloodRecorder::point_value(const std::vector<float>& field, const PlaceCells& pc) const {
+  double v = 0;
+  for (size_t q = 0; q < pc.cells.size(); ++q) v += pc.weights[q] * field[pc.cells[q]];
+  return v;
+}
+
+void FloodRecorder::after_step(const Particles& p, double t) {
+  if (!sampled_ || t >= next_sample_ - 1e-9) sample(p, t);
+}
+
+void FloodRecorder::sample(const Particles& p, double t) {
+  const Heightfield& tr = m_.terrain;
+  const double dt = sampled_ ? t - last_t_ : 0.0;
+  // Clear the last sample's cells, then deposit every particle.
+  for (uint32_t c : touched_) {
+    vol_[c] = mx_[c] = my_[c] = 0;
+    depth_[c] = 0;
+    mark_[c] = 0;
+  }
+  touched_.clear();
+  const double ix = 1.0 / tr.dx(), iy = 1.0 / tr.dy();
+  double pv = 0;
+  for (size_t k = 0; k < p.size(); ++k) {
+    const double v = particle_volume(p.radius[k]);
+    pv += v;
+    const double u = std::clamp((p.x[k] - tr.x0()) * ix, 0.0, nx_ - 1.0);
+    const double w = std::clamp((p.y[k] - tr.y0()) * iy, 0.0, ny_ - 1.0);
+    const int i = std::min(static_cast<int>(u), nx_ - 2), j = std::min(static_cast<int>(w), ny_ - 2);
+    const double fu = u - i, fv = w - j;
+    const uint32_t c0 = static_cast<uint32_t>(j * nx_ + i);
+    const uint32_t cells[4] = {c0, c0 + 1, c0 + static_cast<uint32_t>(nx_), c0 + static_cast<uint32_t>(nx_) + 1};
+    const double wt[4] = {(1 - fu) * (1 - fv), fu * (1 - fv), (1 - fu) * fv, fu * fv};
+    for (int q = 0; q < 4; ++q) {
+      const uint32_t c = cells[q];
+      if (wt[q] <= 0) continue;
+      if (!mark_[c]) {
+        mark_[c] = 1;
+        touched_.push_back(c);
+      }
+      vol_[c] += v * wt[q];
+      mx_[c] += v * wt[q] * p.vx[k];
+      my_[c] += v * wt[q] * p.vy[k];
+    }
+  }
+  // Per-cell answers: first arrival, maximum depth and its time, time wet, speed.
+  const double thr = m_.flood.threshold;
+  double gv = 0;
+  size_t wet = 0;
+  for (uint32_t c : touched_) {
+    gv += vol_[c];
+    const double d = vol_[c] / area_;
+    depth_[c] = static_cast<float>(d);
+    if (d > thr) {
+      ++wet;
+      if (std::isnan(arrival_[c])) arrival_[c] = static_cast<float>(t);
+      wet_time_[c] += static_cast<float>(dt);
+      const double speed = std::hypot(mx_[c], my_[c]) / vol_[c];
+      max_speed_[c] = std::max(max_speed_[c], static_cast<float>(speed));
+    }
+    if (d > max_depth_[c]) {
+      max_depth_[c] = static_cast<float>(d);
+      max_time_[c] = static_cast<float>(t);
+    }
+  }
+  particle_volume_ = pv;
+  grid_volume_ = gv;
+  if (pv > 0) max_error_ = std::max(max_error_, std::abs(gv - pv) / pv);
+  max_wet_area_ = std::max(max_wet_area_, static_cast<double>(wet) * area_);
+  // Places: the depth at a point, the deepest of a line's or polygon's samples.
+  for (size_t k = 0; k < answers_.size(); ++k) {
+    PlaceAnswer& a = answers_[k];
+    const PlaceCells& pc = place_cells_[k];
+    double d = 0;
+    if (a.kind == PlaceKind::point) {
+      d = point_value(depth_, pc);
+    } else {
+      for (uint32_t c : pc.cells) d = std::max(d, static_cast<double>(depth_[c]));
+    }
+    if (d > thr && !a.reached) {
+      a.reached = true;
+      a.first_arrival_s = t;
+    }
+    a.max_depth_m = std::max(a.max_depth_m, d);
+  }
+  // Gauges, at their own interval.
+  if (!gauges_.empty() && (!sampled_ || t >= next_gauge_ - 1e-9)) {
+    gauge_times_.push_back(t);
+    for (size_t g = 0; g < gauges_.size(); ++g) {
+      const PlaceCells& pc = place_cells_[gauge_place_[g]];
+      const double d = point_value(depth_, pc);
+      double v = 0, qx = 0, qy = 0;
+      for (size_t q = 0; q < pc.cells.size(); ++q) {
+        v += pc.weights[q] * vol_[pc.cells[q]];
+        qx += pc.weights[q] * mx_[pc.cells[q]];
+        qy += pc.weights[q] * my_[pc.cells[q]];
+      }
+      GaugeSeries& s = gauges_[g];
+      s.depth.push_back(d);
+      s.level.push_back(tr.height(static_cast<float>(s.x), static_cast<float>(s.y)) + d);
+      s.speed.push_back(v > 0 ? std::hypot(qx, qy) / v : 0.0);
+    }
+    while (next_gauge_ <= t + 1e-9) next_gauge_ += gauge_interval_;
+  }
+  if (interval_ > 0)
+    while (next_sample_ <= t + 1e-9) next_sample_ += interval_;
+  last_t_ = t;
+  sampled_ = true;
+  ++samples_;
+}
+
+FloodReport FloodRecorder::report() const {
+  FloodReport r;
+  r.threshold_m = m_.flood.threshold;
+  r.samples = samples_;
+  r.places = answers_;
+  // Wet share of each line or polygon: its samples that were ever wet.
+  for (size_t k = 0; k < r.places.size(); ++k) {
+    const PlaceCells& pc = place_cells_[k];
+    if (r.places[k].kind == PlaceKind::point) {
+      r.places[k].wet_fraction = r.places[k].reached ? 1 : 0;
+      continue;
+    }
+    size_t wet = 0;
+    for (uint32_t c : pc.cells) wet += !std::isnan(arrival_[c]);
+    r.places[k].wet_fraction = pc.cells.empty() ? 0 : double(wet) / double(pc.cells.size());
+  }
+  r.gauge_times = gauge_times_;
+  r.gauges = gauges_;
+  r.particle_volume_m3 = particle_volume_;
+  r.grid_volume_m3 = grid_volume_;
+  r.max_grid_volume_error = max_error_;
+  r.max_wet_area_m2 = max_wet_area_;
+  size_t ever = 0;
+  for (float a : arrival_) ever += !std::isnan(a);
+  r.ever_wet_area_m2 = static_cast<double>(ever) * area_;
+  return r;
+}
+
+void write_geotiff(const std::string& path, const Heightfield& grid, const std::vector<float>& values,
+                   double nodata) {
+  using namespace detail;
+  register_gdal();
+  QuietGdal quiet;
+  GDALDriver* drv = GetGDALDriverManager()->GetDriverByName("GTiff");
+  if (!drv) throw UserError(path, "this GDAL build lacks the GTiff driver");
+  const int nx = grid.nx(), ny = grid.ny();
+  const auto gt = grid.grid_geotransform();
+  // Rows in the file run from gt[3] along gt[5]: north first when gt[5] < 0.
+  const bool flip_rows = gt[5] < 0, flip_cols = gt[1] < 0;
+  std::vector<float> rows(values.size());
+  for (int r = 0; r < ny; ++r)
+    for (int c = 0; c < nx; ++c) {
+      const int j = flip_rows ? ny - 1 - r : r, i = flip_cols ? nx - 1 - c : c;
+      const float v = values[static_cast<size_t>(j) * nx + i];
+      rows[static_cast<size_t>(r) * nx + c] = std::isnan(v) ? static_cast<float>(nodata) : v;
+    }
+  const std::string tmp = path + ".tmp" + std::to_string(::getpid());
+  char** opts = nullptr;
+  opts = CSLSetNameValue(opts, "COMPRESS", "DEFLATE");
+  DatasetPtr ds(drv->Create(tmp.c_str(), nx, ny, 1, GDT_Float32, opts));
+  CSLDestroy(opts);
+  auto fail = [&](const std::string& what) {
+    const std::string why = gdal_suffix();
+    ds.reset();
+    std::error_code ec;
+    std::filesystem::remove(tmp, ec);
+    throw UserError(path, what + why);
+  };
+  if (!ds) fail("cannot create the GeoTIFF; expected a writable directory");
+  double g[6] = {gt[0], gt[1], gt[2], gt[3], gt[4], gt[5]};
+  ds->SetGeoTransform(g);
+  if (!grid.projection_wkt.empty()) ds->SetProjection(grid.projection_wkt.c_str());
+  GDALRasterBand* b = ds->GetRasterBand(1);
+  b->SetNoDataValue(nodata);
+  if (b->RasterIO(GF_Write, 0, 0, nx, ny, rows.data(), nx, ny, GDT_Float32, 0, 0, nullptr) != CE_None)
+    fail("cannot write the GeoTIFF's pixels");
+  ds.reset();  // closes and flushes
+  if (CPLGetLastErrorType() == CE_Failure || CPLGetLastErrorType() == CE_Fatal) fail("writing the GeoTIFF failed");
+  std::error_code ec;
+  std::filesystem::rename(tmp, path, ec);
+  if (ec) {
+    std::filesystem::remove(tmp, ec);
+    throw UserError(path, "cannot move the GeoTIFF into place: " + ec.message());
+  }
+}
+
+namespace {
+
+// A map of the maximum depth over a hill-shaded terrain, with the places drawn.
+void write_depth_map(const std::string& path, const Model& m, const std::vector<float>& depth,
+                     const std::vector<PlaceAnswer>& answers) {
+  const Heightfield& t = m.terrain;
+  const int nx = t.nx(), ny = t.ny();
+  const int scale = std::max(1, std::min(8, 900 / std::max(nx, ny)));
+  const int W = nx * scale, H = ny * scale;
+  std::vector<uint8_t> img(static_cast<size_t>(W) * H * 3);
+  float dmax = 0;
+  for (float d : depth) dmax = std::max(dmax, d);
+  const double thr = m.flood.threshold;
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x) {
+      const int i = x / scale, j = ny - 1 - y / scale;
+      const float wx = static_cast<float>(t.x0() + i * t.dx()), wy = static_cast<float>(t.y0() + j * t.dy());
+      const Vec3 nrm = t.normal(wx, wy);
+      const double shade = std::clamp(0.35 + 0.65 * (-0.5 * nrm.x + 0.5 * nrm.y + 0.7 * nrm.z), 0.0, 1.0);
+      double r = 200 * shade + 30, g = 190 * shade + 30, b = 170 * shade + 30;
+      const double d = depth[static_cast<size_t>(j) * nx + i];
+      if (d > thr && dmax > thr) {
+        // Light to deep blue on a log scale from the threshold to the deepest cell.
+        const double f = std::log(d / thr) / std::max(std::log(dmax / thr), 1e-9);
+        const double cr = 160 - 150 * f, cg = 210 - 150 * f, cb = 255 - 100 * f;
+        r = 0.25 * r + 0.75 * cr, g = 0.25 * g + 0.75 * cg, b = 0.25 * b + 0.75 * cb;
+      }
+      uint8_t* px = &img[(static_cast<size_t>(y) * W + x) * 3];
+      px[0] = static_cast<uint8_t>(std::clamp(r, 0.0, 255.0));
+      px[1] = static_cast<uint8_t>(std::clamp(g, 0.0, 255.0));
+      px[2] = static_cast<uint8_t>(std::clamp(b, 0.0, 255.0));
+    }
+  auto to_px = [&](const Point2& q, double& px, double& py) {
+    px = ((q[0] - t.x0()) / t.dx() + 0.5) * scale;
+    py = H - ((q[1] - t.y0()) / t.dy() + 0.5) * scale;
+  };
+  auto dot = [&](int x, int y, uint32_t rgb) {
+    if (x < 0 || y < 0 || x >= W || y >= H) return;
+    uint8_t* px = &img[(static_cast<size_t>(y) * W + x) * 3];
+    px[0] = rgb >> 16, px[1] = (rgb >> 8) & 255, px[2] = rgb & 255;
+  };
+  auto line = [&](const Point2& a, const Point2& b, uint32_t rgb) {
+    double ax, ay, bx, by;
+    to_px(a, ax, ay);
+    to_px(b, bx, by);
+    const int n = static_cast<int>(std::max(std::abs(bx - ax), std::abs(by - ay))) + 1;
+    for (int k = 0; k <= n; ++k) {
+      const double f = static_cast<double>(k) / n;
+      const int x = static_cast<int>(ax + f * (bx - ax)), y = static_cast<int>(ay + f * (by - ay));
+      dot(x, y, rgb), dot(x + 1, y, rgb), dot(x, y + 1, rgb);
+    }
+  };
+  for (size_t k = 0; k < m.places.size(); ++k) {
+    const PlaceSettings& p = m.places[k];
+    const uint32_t rgb = answers[k].reached ? 0xd01010 : 0x108010;  // red: reached, green: dry
+    if (p.kind == PlaceKind::point) {
+      double px, py;
+      to_px(p.points[0], px, py);
+      for (int d = -5; d <= 5; ++d) {
+        dot(static_cast<int>(px) + d, static_cast<int>(py), rgb);
+        dot(static_cast<int>(px), static_cast<int>(py) + d, rgb);
+      }
+    } else {
+      for (size_t v = 1; v < p.points.size(); ++v) line(p.points[v - 1], p.points[v], rgb);
+    }
+  }
+  for (const DamSettings& d : m.dams)
+    for (size_t v = 1; v < d.line.size(); ++v) line(d.line[v - 1], d.line[v], 0x303030);
+  write_png_rgb(path, W, H, img.data());
+}
+
+}  // namespace
+
+FloodReport FloodRecorder::write(const std::string& dir) const {
+  namespace fs = std::filesystem;
+  const fs::path fd = fs::path(dir) / "flood";
+  std::error_code ec;
+  fs::create_directories(fd, ec);
+  if (ec) throw UserError(fd.string(), "cannot create the flood directory: " + ec.message());
+  FloodReport r = report();
+  const double nodata = -9999;
+  auto tif = [&](const char* name, const std::vector<float>& v) {
+    write_geotiff((fd / name).string(), m_.terrain, v, nodata);
+    r.files.push_back(std::string("flood/") + name);
+  };
+  tif("max_depth.tif", max_depth_);
+  tif("arrival_time.tif", arrival_);
+  tif("max_depth_time.tif", max_time_);
+  tif("wet_duration.tif", wet_time_);
+  tif("max_speed.tif", max_speed_);
+  write_depth_map((fd / "max_depth.png").string(), m_, max_depth_, r.places);
+  r.files.push_back("flood/max_depth.png");
+  if (!gauges_.empty()) {
+    write_atomic((fd / "gauges.csv").string(), [&](std::ostream& out) {
+      out << "time_s";
+      for (const GaugeSeries& g : gauges_) out << ',' << g.name << "_depth_m," << g.name << "_level_m," << g.name << "_speed_m_s";
+      out << '\n';
+      char b[64];
+      for (size_t k = 0; k < gauge_times_.size(); ++k) {
+        std::snprintf(b, sizeof b, "%.4f", gauge_times_[k]);
+        out << b;
+        for (const GaugeSeries& g : gauges_) {
+          std::snprintf(b, sizeof b, ",%.5f,%.4f,%.4f", g.depth[k], g.level[k], g.speed[k]);
+          out << b;
+        }
+        out << '\n';
+      }
+    });
+    r.files.push_back("flood/gauges.csv");
+    PlotSpec ps;
+    ps.title = m_.name + ": depth at the gauges";
+    ps.x_label = "time (s)";
+    ps.y_label = "depth (m)";
+    for (const GaugeSeries& g : gauges_) {
+      PlotSeries s;
+      s.label = g.name;
+      s.x = gauge_times_;
+      s.y = g.depth;
+      ps.series.push_back(std::move(s));
+    }
+    write_line_plot_png(ps, (fd / "gauges.png").string());
+    r.files.push_back("flood/gauges.png");
+  }
+  return r;
+}
+
+}  // namespace rivulet

@@ -1,0 +1,178 @@
+#include "rivulet/sources.h"
+
+#include <algorithm>
+#include <cmath>
+#include <queue>
+#include <string>
+
+namespace rivulet {
+
+namespace {
+
+// True when the segment p -> q crosses segment a -> b (proper or touching).
+bool crosses(double px, double py, double qx, double qy, const Point2& a, const Point2& b) {
+  auto orient = [](double ax, double ay, double bx, double by, double cx, double cy) {
+    const double v = (bx - ax) * (cy - ay) - (by - ay) * (cx - ax);
+    return (v > 0) - (v < 0);
+  };
+  const int o1 = orient(px, py, qx, qy, a[0], a[1]), o2 = orient(px, py, qx, qy, b[0], b[1]);
+  const int o3 = orient(a[0], a[1], b[0], b[1], px, py), o4 = orient(a[0], a[1], b[0], b[1], qx, qy);
+  return o1 != o2 && o3 != o4;
+}
+
+bool crosses_any_wall(const Model& m, double px, double py, double qx, double qy) {
+  for (const DamSettings& d : m.dams)
+    for (size_t v = 1; v < d.line.size(); ++v)
+      if (crosses(px, py, qx, qy, d.line[v - 1], d.line[v])) return true;
+  return false;
+}
+
+// Distance from (x, y) to the nearest wall axis (m) and that wall's half thickness.
+double wall_clearance(const Model& m, double x, double y) {
+  double best = std::numeric_limits<double>::infinity();
+  for (const DamSettings& d : m.dams)
+    for (size_t v = 1; v < d.line.size(); ++v) {
+      const double ax = d.line[v - 1][0], ay = d.line[v - 1][1];
+      const double ex = d.line[v][0] - ax, ey = d.line[v][1] - ay;
+      const double f = std::clamp(((x - ax) * ex + (y - ay) * ey) / (ex * ex + ey * ey), 0.0, 1.0);
+      best = std::min(best, std::hypot(x - ax - f * ex, y - ay - f * ey) - 0.5 * d.thickness);
+    }
+  return best;
+}
+
+}  // namespace
+
+ReservoirFill fill_reservoir(const Model& m, const DamSettings& d, State& s) {
+  const Heightfield& t = m.terrain;
+  const int nx = t.nx(), ny = t.ny();
+  const double level = d.water_level;
+  auto node_x = [&](int i) { return t.x0() + i * t.dx(); };
+  auto node_y = [&](int j) { return t.y0() + j * t.dy(); };
+  // Flood fill over the terrain's samples: below the level and not across a wall.
+  std::vector<uint8_t> in(static_cast<size_t>(nx) * ny, 0);
+  const double fi = (d.reservoir[0] - t.x0()) / t.dx(), fj = (d.reservoir[1] - t.y0()) / t.dy();
+  int si = -1, sj = -1;
+  double lowest = level;
+  for (int j = static_cast<int>(std::floor(fj)); j <= static_cast<int>(std::floor(fj)) + 1; ++j)
+    for (int i = static_cast<int>(std::floor(fi)); i <= static_cast<int>(std::floor(fi)) + 1; ++i)
+      if (i >= 0 && j >= 0 && i < nx && j < ny && t.at(i, j) < lowest &&
+          !crosses_any_wall(m, d.reservoir[0], d.reservoir[1], node_x(i), node_y(j))) {
+        lowest = t.at(i, j);
+        si = i, sj = j;
+      }
+  ReservoirFill out;
+  if (si < 0) return out;
+  std::queue<std::pair<int, int>> todo;
+  todo.push({si, sj});
+  in[static_cast<size_t>(sj) * nx + si] = 1;
+  int i0 = si, i1 = si, j0 = sj, j1 = sj;
+  while (!todo.empty()) {
+    const auto [i, j] = todo.front();
+    todo.pop();
+    i0 = std::min(i0, i), i1 = std::max(i1, i), j0 = std::min(j0, j), j1 = std::max(j1, j);
+    const int di[4] = {1, -1, 0, 0}, dj[4] = {0, 0, 1, -1};
+    for (int q = 0; q < 4; ++q) {
+      const int a = i + di[q], b = j + dj[q];
+      if (a < 0 || b < 0 || a >= nx || b >= ny) continue;
+      uint8_t& c = in[static_cast<size_t>(b) * nx + a];
+      if (c || t.at(a, b) >= level) continue;
+      if (crosses_any_wall(m, node_x(i), node_y(j), node_x(a), node_y(b))) continue;
+      c = 1;
+      todo.push({a, b});
+    }
+  }
+  // A cubic lattice of touching particles over the filled samples' cells.
+  const double r = d.radius, dd = 2 * r;
+  const double xa = node_x(std::max(i0 - 1, 0)), xb = node_x(std::min(i1 + 1, nx - 1));
+  const double ya = node_y(std::max(j0 - 1, 0)), yb = node_y(std::min(j1 + 1, ny - 1));
+  const float vol = particle_volume(d.radius);
+  const float mass = m.sph.rest_density * vol;
+  std::vector<Vec3> pts;
+  for (double y = ya + r; y <= yb - r; y += dd)
+    for (double x = xa + r; x <= xb - r; x += dd) {
+      const int i = std::clamp(static_cast<int>(std::lround((x - t.x0()) / t.dx())), 0, nx - 1);
+      const int j = std::clamp(static_cast<int>(std::lround((y - t.y0()) / t.dy())), 0, ny - 1);
+      if (!in[static_cast<size_t>(j) * nx + i]) continue;
+      if (crosses_any_wall(m, node_x(i), node_y(j), x, y)) continue;
+      if (wall_clearance(m, x, y) < r) continue;
+      const double ground = t.height(static_cast<float>(x), static_cast<float>(y));
+      if (ground >= level) continue;
+      // The stack stands on the highest ground under the particle's footprint.
+      const auto mm = t.min_max(static_cast<float>(x - r), static_cast<float>(y - r), static_cast<float>(x + r),
+                                static_cast<float>(y + r));
+      const double base = std::max<double>(mm[1], ground) + r + 1e-3;
+      const auto count = static_cast<int64_t>(std::floor((level - (base - r)) / dd + 0.5));
+      if (count <= 0) continue;
+      out.geometric_volume += (level - ground) * dd * dd;
+      out.area += dd * dd;
+      for (int64_t q = 0; q < count; ++q)
+        pts.push_back({static_cast<float>(x), static_cast<float>(y), static_cast<float>(base + q * dd)});
+      if (static_cast<int64_t>(pts.size()) > d.max_particles)
+        throw UserError("", "dams: the reservoir of '" + d.name + "' needs more than " +
+                                std::to_string(d.max_particles) +
+                                " particles (max_particles); expected a larger radius, a lower "
+                                "water_level or a higher max_particles");
+    }
+  for (const Vec3& q : pts) {
+    s.p.push(q, {0, 0, 0}, d.radius, mass, s.next_id++);
+    s.p.density.back() = m.sph.rest_density;
+    s.counters.volume_emitted += vol;
+    ++s.counters.emitted;
+  }
+  out.particles = pts.size();
+  out.particle_volume = static_cast<double>(pts.size()) * vol;
+  return out;
+}
+
+void emit_hydrographs(const Model& m, State& s, double span) {
+  for (size_t k = 0; k < m.hydrographs.size(); ++k) {
+    const HydrographSettings& h = m.hydrographs[k];
+    HydrographState& hs = s.hydrographs[k];
+    hs.owed += h.volume(s.time, s.time + span);
+    // Arc lengths of the line, to place particles uniformly along it.
+    double len = 0;
+    for (size_t v = 1; v < h.where.size(); ++v)
+      len += std::hypot(h.where[v][0] - h.where[v - 1][0], h.where[v][1] - h.where[v - 1][1]);
+    for (;;) {
+      if (hs.next_r < 0) hs.next_r = static_cast<float>(hs.rng.uniform(h.r_min, h.r_max));
+      const float vol = particle_volume(hs.next_r);
+      if (hs.owed < vol) break;
+      double x = h.where[0][0], y = h.where[0][1];
+      if (h.where.size() == 1) {
+        const double rho = h.spread * std::sqrt(hs.rng.uniform());
+        const double th = 2.0 * 3.14159265358979323846 * hs.rng.uniform();
+        x += rho * std::cos(th);
+        y += rho * std::sin(th);
+      } else {
+        double at = hs.rng.uniform() * len;
+        const double side = (2 * hs.rng.uniform() - 1) * h.spread;
+        for (size_t v = 1; v < h.where.size(); ++v) {
+          const double ex = h.where[v][0] - h.where[v - 1][0], ey = h.where[v][1] - h.where[v - 1][1];
+          const double l = std::hypot(ex, ey);
+          if (at <= l || v + 1 == h.where.size()) {
+            const double f = std::min(at / l, 1.0);
+            x = h.where[v - 1][0] + f * ex - side * ey / l;
+            y = h.where[v - 1][1] + f * ey + side * ex / l;
+            break;
+          }
+          at -= l;
+        }
+      }
+      const Heightfield& t = m.terrain;
+      x = std::clamp(x, t.x0(), t.x1());
+      y = std::clamp(y, t.y0(), t.y1());
+      const float z = t.height(static_cast<float>(x), static_cast<float>(y)) + h.r_max + h.above_terrain;
+      s.p.push({static_cast<float>(x), static_cast<float>(y), z}, h.velocity, hs.next_r,
+               m.sph.rest_density * vol, s.next_id++);
+      s.p.density.back() = m.sph.rest_density;
+      s.counters.volume_emitted += vol;
+      ++s.counters.emitted;
+      hs.owed -= vol;
+      hs.volume += vol;
+      ++hs.emitted;
+      hs.next_r = -1;
+    }
+  }
+}
+
+}  // namespace rivulet
