@@ -49,6 +49,7 @@ struct RunSummary {
   bool flood = false;
   FloodReport flood_report;
   double reservoir_volume_m3 = 0;                 ///< particle volume the reservoirs started with
+  double reservoir_geometric_m3 = 0;              ///< their volume between terrain and water level
   std::vector<std::pair<std::string, std::array<double, 2>>> hydrograph_volumes;  ///< name, (table, delivered) m^3
   std::vector<std::pair<std::string, double>> breaches;  ///< dam name, breach start (s)
 };

@@ -192,6 +192,7 @@ RunSummary run_simulation(const Model& m, const RunOptions& o, State* final_stat
     r.flood = true;
     r.flood_report = files ? flood->write(o.out_dir) : flood->report();
     r.reservoir_volume_m3 = s.reservoir_volume;
+    r.reservoir_geometric_m3 = s.reservoir_geometric_volume;
     for (size_t k = 0; k < m.hydrographs.size(); ++k)
       r.hydrograph_volumes.push_back(
           {m.hydrographs[k].name, {m.hydrographs[k].volume(0, s.time), s.hydrographs[k].volume}});
@@ -294,7 +295,8 @@ std::string summary_json(const RunSummary& s) {
     fl["volume_m3"] = {{"particles", f.particle_volume_m3},
                        {"grid", f.grid_volume_m3},
                        {"max_relative_difference", f.max_grid_volume_error},
-                       {"reservoirs", s.reservoir_volume_m3}};
+                       {"reservoirs", s.reservoir_volume_m3},
+                       {"reservoirs_geometric", s.reservoir_geometric_m3}};
     nlohmann::ordered_json hy = nlohmann::ordered_json::array();
     for (const auto& [name, v] : s.hydrograph_volumes)
       hy.push_back({{"name", name}, {"table_m3", v[0]}, {"delivered_m3", v[1]}});

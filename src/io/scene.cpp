@@ -419,10 +419,15 @@ void read_scenario(Reader& top, const toml::table& root, SceneSettings& s,
     if (point == line) r.fail(t, "point", "expected exactly one of point = [x, y] or line = [[x, y], [x, y], ...]");
     if (!r.points("table", h.table, 2))
       r.fail(t, "table", "expected the inflow: table = [[t, Q], ...] (s, m^3/s), at least two rows");
-    double rr[2];
-    const size_t nr = r.numbers("radius", rr, {1, 2});
-    if (nr == 1) h.r_min = h.r_max = float(rr[0]);
-    if (nr == 2) h.r_min = float(rr[0]), h.r_max = float(rr[1]);
+    if (const toml::node* rn = t.get("radius"); rn && !rn->is_array()) {
+      r.number("radius", h.r_min);  // one radius for every particle
+      h.r_max = h.r_min;
+    } else {
+      double rr[2];
+      const size_t nr = r.numbers("radius", rr, {1, 2});
+      if (nr == 1) h.r_min = h.r_max = float(rr[0]);
+      if (nr == 2) h.r_min = float(rr[0]), h.r_max = float(rr[1]);
+    }
     r.number("spread", h.spread);
     r.number("above_terrain", h.above_terrain);
     r.vec3("velocity", h.velocity);

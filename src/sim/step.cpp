@@ -340,7 +340,11 @@ State make_state(const Model& m) {
     s.hydrographs.push_back(h);
   }
   for (const DamSettings& d : m.dams)
-    if (!std::isnan(d.water_level)) s.reservoir_volume += fill_reservoir(m, d, s).particle_volume;
+    if (!std::isnan(d.water_level)) {
+      const ReservoirFill f = fill_reservoir(m, d, s);
+      s.reservoir_volume += f.particle_volume;
+      s.reservoir_geometric_volume += f.geometric_volume;
+    }
   s.counters.max_alive = s.p.size();
   return s;
 }

@@ -80,6 +80,22 @@ if "$BIN" info "$T/nan.bil" 2>&1 | grep -q 'NaN samples: 1'; then pass "info cou
 sed 's|missing\.tif|nan.bil|' "$T/noraster.toml" >"$T/nan.toml"
 expect_error nan_heights 2 'nan\.bil.*NaN' -- run "$T/nan.toml"
 
+# Flood scenario inputs.
+scene "$T/poly.toml" '[[places]]' 'name = "town"' 'polygon = [[1.0, 1.0], [4.0, 1.0], [4.0, 4.0], [1.0, 4.0]]'
+expect_error polygon_not_closed 2 'poly\.toml:11: places\[0\]\.polygon: the polygon .town. is not closed' -- run "$T/poly.toml"
+scene "$T/hydro.toml" '[sph]' 'h = 0.8' '[[hydrographs]]' 'point = [5.0, 5.0]' 'radius = 0.3' \
+  'table = [[0.0, 1.0], [10.0, 2.0], [5.0, 0.0]]'
+expect_error hydrograph_backwards 2 'hydro\.toml:14: hydrographs\[0\]\.table: time goes backwards at row 2' -- run "$T/hydro.toml"
+printf '{"type": "FeatureCollection",\n "features": [\n  {"type": }\n]}\n' >"$T/broken.geojson"
+scene "$T/gj.toml" '[flood]' 'places_file = "broken.geojson"'
+expect_error geojson_parse 2 'broken\.geojson:3: not valid GeoJSON' -- run "$T/gj.toml"
+scene "$T/far.toml" '[[places]]' 'name = "far"' 'point = [50.0, 5.0]'
+expect_error place_outside 2 "far\.toml:11: places\[0\]\.point: place 'far' lies outside the terrain" -- run "$T/far.toml"
+printf '{"type": "Feature", "properties": {"name": "far"}, "geometry": {"type": "Point", "coordinates": [5.0, 50.0]}}\n' \
+  >"$T/far.geojson"
+scene "$T/gjfar.toml" '[flood]' 'places_file = "far.geojson"' 'places_coords = "world"'
+expect_error geojson_place_outside 2 "far\.geojson: feature 0 .*lies outside the terrain" -- run "$T/gjfar.toml"
+
 expect_error bad_steps 2 'steps' -- run cascade --steps abc
 expect_error bad_option 2 'frobnicate' -- run cascade --frobnicate
 

@@ -1,0 +1,436 @@
+// Flood scenarios and answers: a reservoir held by its dam and released into a closed
+// basin keeps its volume, a hydrograph delivers its table's volume, arrival times grow
+// downstream, a place above the water is not reached, the rasters carry the input's
+// georeference, and GeoJSON places are read (or refused) with clear messages.
+#include <gtest/gtest.h>
+#include <gdal_priv.h>
+#include <ogr_spatialref.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <string>
+
+#include "rivulet/collide.h"
+#include "rivulet/flood.h"
+#include "rivulet/io.h"
+#include "rivulet/run.h"
+#include "rivulet/scene.h"
+#include "rivulet/sim.h"
+
+namespace {
+
+namespace fs = std::filesystem;
+using rivulet::Model;
+
+Model model_from(const std::string& toml, const std::vector<std::string>& sets = {}, const std::string& dir = ".") {
+  return rivulet::build_model(rivulet::parse_scene(toml, "test.toml", dir, sets));
+}
+
+class TempDir {
+ public:
+  explicit TempDir(const std::string& tag)
+      : path_(fs::temp_directory_path() / ("rivulet_flood_" + tag + "_" + std::to_string(::getpid()))) {
+    fs::remove_all(path_);
+    fs::create_directories(path_);
+  }
+  ~TempDir() {
+    std::error_code ec;
+    fs::remove_all(path_, ec);
+  }
+  std::string str() const { return path_.string(); }
+  fs::path operator/(const std::string& s) const { return path_ / s; }
+
+ private:
+  fs::path path_;
+};
+
+// A channel 50 m long falling 0.1 m per metre toward -y, all edges closed: a dam at
+// y = 38 holds about 170 m^3 (1.7 m deep at the wall) and breaks at 0.5 s. Gauges
+// stand 4, 10 and 16 m below the wall; a hilltop lies above the water level.
+const char* kBasin = R"(
+name = "basin"
+[terrain]
+generator = "channel"
+size = [20.0, 50.0]
+cells = [41, 101]
+slope = 0.1
+depth = 3.0
+bank_width = 4.0
+bed_width = 6.0
+[sim]
+duration = 8.0
+dt = 0.005
+[sph]
+h = 0.8
+stiffness = 400.0
+viscosity = 4.0
+[[dams]]
+name = "wall"
+line = [[0.0, 38.0], [20.0, 38.0]]
+crest = 7.0
+thickness = 0.6
+water_level = 6.5
+reservoir = [10.0, 44.0]
+radius = 0.3
+[dams.breach]
+time = 0.5
+[[places]]
+name = "g1"
+point = [10.0, 34.0]
+[[places]]
+name = "g2"
+point = [10.0, 28.0]
+[[places]]
+name = "g3"
+point = [10.0, 22.0]
+[[places]]
+name = "hill"
+point = [1.0, 49.0]
+[[places]]
+name = "road"
+line = [[2.0, 30.0], [18.0, 30.0]]
+[[places]]
+name = "town"
+polygon = [[6.0, 2.0], [14.0, 2.0], [14.0, 6.0], [6.0, 6.0], [6.0, 2.0]]
+[boundary]
+edges = "closed"
+[output]
+render = false
+vtp = false
+)";
+
+TEST(Dam, HoldsItsReservoirUntilTheBreach) {
+  // No breach within the run: after 3 s every particle is still behind the wall.
+  const Model m = model_from(kBasin, {"dams[0].breach.time=100.0"});
+  rivulet::State s = rivulet::make_state(m);
+  rivulet::Workspace w;
+  const size_t n0 = s.p.size();
+  ASSERT_GT(n0, 500u);
+  for (int k = 0; k < 600; ++k) rivulet::step(m, s, w);
+  ASSERT_EQ(s.p.size(), n0);
+  float lowest = 1e9f;
+  for (size_t k = 0; k < s.p.size(); ++k) lowest = std::min(lowest, s.p.y[k] - s.p.radius[k]);
+  EXPECT_GE(lowest, 38.0f + 0.3f - 1e-3f) << "a particle got through the wall";
+  EXPECT_GT(s.counters.dam_contacts, 0u);
+}
+
+TEST(Dam, TopFallsOverTheBreachDuration) {
+  rivulet::DamSettings d;
+  d.line = {{0, 0}, {100, 0}};
+  d.crest = 10;
+  d.breach = true;
+  d.breach_time = 5;
+  d.breach_duration = 10;
+  d.breach_width = 20;
+  d.breach_bottom = 4;
+  EXPECT_DOUBLE_EQ(rivulet::dam_top(d, 50, 4.9), 10);   // before
+  EXPECT_DOUBLE_EQ(rivulet::dam_top(d, 50, 10), 7);     // halfway down
+  EXPECT_DOUBLE_EQ(rivulet::dam_top(d, 50, 30), 4);     // open
+  EXPECT_DOUBLE_EQ(rivulet::dam_top(d, 30, 30), 10);    // outside the 20 m gap
+  EXPECT_DOUBLE_EQ(rivulet::dam_top(d, 59, 30), 4);     // inside it
+}
+
+TEST(Flood, ClosedBasinKeepsTheReservoirsVolume) {
+  const Model m = model_from(kBasin);
+  rivulet::RunOptions o;
+  rivulet::State end;
+  const rivulet::RunSummary r = rivulet::run_simulation(m, o, &end);
+  ASSERT_TRUE(r.flood);
+  // Nothing leaves a closed basin: the particles keep the volume the reservoir started with.
+  EXPECT_EQ(r.counters.left_domain, 0u);
+  EXPECT_EQ(r.alive, r.counters.emitted);
+  ASSERT_GT(r.reservoir_volume_m3, 100.0);
+  EXPECT_NEAR(r.diag.volume_alive, r.reservoir_volume_m3, 1e-9 * r.reservoir_volume_m3);
+  // The depth raster holds the particles' volume (bilinear spreading conserves it).
+  const rivulet::FloodReport& f = r.flood_report;
+  EXPECT_NEAR(f.grid_volume_m3, r.reservoir_volume_m3, 1e-9 * r.reservoir_volume_m3);
+  EXPECT_LT(f.max_grid_volume_error, 1e-9);
+  // The particle lattice approximates the reservoir's volume between terrain and level.
+  EXPECT_NEAR(r.reservoir_volume_m3, r.reservoir_geometric_m3, 0.2 * r.reservoir_geometric_m3);
+  // The water left the reservoir: most of it is below the wall now.
+  double below = 0;
+  for (size_t k = 0; k < end.p.size(); ++k)
+    if (end.p.y[k] < 38) below += rivulet::particle_volume(end.p.radius[k]);
+  EXPECT_GT(below, 0.5 * r.reservoir_volume_m3);
+}
+
+TEST(Flood, ArrivalTimesGrowDownstreamAndHighGroundStaysDry) {
+  const Model m = model_from(kBasin);
+  const rivulet::RunSummary r = rivulet::run_simulation(m, {});
+  const auto& p = r.flood_report.places;
+  ASSERT_EQ(p.size(), 6u);
+  ASSERT_TRUE(p[0].reached && p[1].reached && p[2].reached);
+  EXPECT_GT(p[0].first_arrival_s, 0.5);  // not before the breach
+  EXPECT_LT(p[0].first_arrival_s, p[1].first_arrival_s);
+  EXPECT_LT(p[1].first_arrival_s, p[2].first_arrival_s);
+  EXPECT_GT(p[0].max_depth_m, 0.2);
+  // The hilltop is above the reservoir's level: never reached.
+  EXPECT_FALSE(p[3].reached);
+  EXPECT_TRUE(std::isnan(p[3].first_arrival_s));
+  EXPECT_EQ(p[3].max_depth_m, 0.0);
+  // The road across the channel below the wall is wet along part of its length.
+  EXPECT_TRUE(p[4].reached);
+  EXPECT_GT(p[4].wet_fraction, 0.1);
+  EXPECT_LT(p[4].wet_fraction, 0.9);
+  EXPECT_NEAR(p[4].size, 16.0, 1e-9);
+  EXPECT_NEAR(p[5].size, 32.0, 1e-9);
+  // The gauges recorded the rise at the first gauge.
+  ASSERT_EQ(r.flood_report.gauges.size(), 4u);
+  const auto& g1 = r.flood_report.gauges[0];
+  ASSERT_EQ(g1.depth.size(), r.flood_report.gauge_times.size());
+  EXPECT_EQ(g1.depth.front(), 0.0);
+  double peak = 0;
+  for (double d : g1.depth) peak = std::max(peak, d);
+  EXPECT_GT(peak, 0.2);
+}
+
+// A closed bowl fed by a hydrograph: Q rises to 4 m^3/s at 1 s and falls to 0 at 2 s.
+const char* kInflow = R"(
+name = "inflow"
+[terrain]
+generator = "bowl"
+size = [12.0, 12.0]
+cells = [49, 49]
+depth = 3.0
+[sim]
+duration = 3.0
+dt = 0.004
+[sph]
+h = 0.6
+[[hydrographs]]
+name = "storm"
+point = [6.0, 6.0]
+spread = 1.0
+table = [[0.0, 0.0], [1.0, 4.0], [2.0, 0.0]]
+radius = [0.12, 0.15]
+[boundary]
+edges = "closed"
+[output]
+render = false
+vtp = false
+)";
+
+TEST(Hydrograph, VolumeIsTheExactIntegralOfTheTable) {
+  rivulet::HydrographSettings h;
+  h.table = {{1, 0}, {3, 4}, {4, 4}, {6, 0}};
+  EXPECT_DOUBLE_EQ(h.total_volume(), 4 + 4 + 4);
+  EXPECT_DOUBLE_EQ(h.flow(0.5), 0);
+  EXPECT_DOUBLE_EQ(h.flow(2), 2);
+  EXPECT_DOUBLE_EQ(h.flow(5), 2);
+  EXPECT_DOUBLE_EQ(h.flow(7), 0);
+  EXPECT_DOUBLE_EQ(h.volume(0, 2), 1);      // 0.5 * 1 s * 2 m^3/s
+  EXPECT_DOUBLE_EQ(h.volume(2, 3.5), 3 + 2);
+  EXPECT_DOUBLE_EQ(h.volume(5, 10), 1);
+  // Any split of the time line sums to the total.
+  double sum = 0;
+  for (double t = 0; t < 7; t += 0.013) sum += h.volume(t, t + 0.013);
+  EXPECT_NEAR(sum, 12, 1e-9);
+}
+
+TEST(Hydrograph, DeliversItsVolume) {
+  const Model m = model_from(kInflow);
+  const rivulet::RunSummary r = rivulet::run_simulation(m, {});
+  ASSERT_EQ(r.hydrograph_volumes.size(), 1u);
+  const double table = r.hydrograph_volumes[0].second[0], delivered = r.hydrograph_volumes[0].second[1];
+  EXPECT_DOUBLE_EQ(table, 4.0);
+  // Whole particles: never more than the table, short of it by less than one particle.
+  const double largest = rivulet::particle_volume(0.15f);
+  EXPECT_LE(delivered, 4.0 + 1e-9);
+  EXPECT_GT(delivered, 4.0 - largest);
+  EXPECT_NEAR(r.counters.volume_emitted, delivered, 1e-6);
+  // All of it is still in the closed bowl, and on the depth grid.
+  EXPECT_EQ(r.counters.left_domain, 0u);
+  EXPECT_NEAR(r.diag.volume_alive, delivered, 1e-6);
+  EXPECT_NEAR(r.flood_report.grid_volume_m3, r.diag.volume_alive, 1e-9 * delivered);
+}
+
+TEST(Edges, OpenEdgesCountTheOutflowPerEdge) {
+  // The basin with its south edge open and the dam broken at once: water leaves south only.
+  const Model m = model_from(kBasin, {"boundary.south=open", "dams[0].breach.time=0.0", "sim.duration=14.0"});
+  const rivulet::RunSummary r = rivulet::run_simulation(m, {});
+  ASSERT_GT(r.counters.left_domain, 0u);
+  const auto& out = r.counters.outflow_volume;
+  EXPECT_GT(out[2], 0.0);
+  EXPECT_EQ(out[0] + out[1] + out[3], 0.0);
+  EXPECT_NEAR(out[2] + r.diag.volume_alive, r.reservoir_volume_m3, 1e-6 * r.reservoir_volume_m3);
+}
+
+// Writes a projected Float32 GeoTIFF (UTM zone 13 N, 1 m pixels, north up): a
+// channel falling toward the south.
+std::string write_dem(const fs::path& path, double x_origin, double y_origin) {
+  GDALAllRegister();
+  GDALDriver* drv = GetGDALDriverManager()->GetDriverByName("GTiff");
+  const int W = 40, H = 60;
+  GDALDataset* ds = drv->Create(path.string().c_str(), W, H, 1, GDT_Float32, nullptr);
+  double gt[6] = {x_origin, 1.0, 0, y_origin, 0, -1.0};
+  ds->SetGeoTransform(gt);
+  OGRSpatialReference srs;
+  srs.importFromEPSG(32613);
+  char* wkt = nullptr;
+  srs.exportToWkt(&wkt);
+  ds->SetProjection(wkt);
+  std::string out = wkt;
+  CPLFree(wkt);
+  std::vector<float> h(W * H);
+  for (int r = 0; r < H; ++r)
+    for (int c = 0; c < W; ++c) h[r * W + c] = 0.1f * (H - r) + 0.3f * std::abs(c - 20.0f);
+  const CPLErr io = ds->GetRasterBand(1)->RasterIO(GF_Write, 0, 0, W, H, h.data(), W, H, GDT_Float32, 0, 0, nullptr);
+  EXPECT_EQ(io, CE_None);
+  GDALClose(GDALDataset::ToHandle(ds));
+  return out;
+}
+
+TEST(FloodRasters, CarryTheInputsGeoreference) {
+  TempDir dir("geo");
+  const double X0 = 500000.0, Y0 = 4100000.0;
+  const std::string wkt = write_dem(dir / "dem.tif", X0, Y0);
+  // A crop of the DEM; the hydrograph and the gauge are given in pixels and map metres.
+  const std::string toml = R"(
+name = "geo"
+[terrain]
+raster = "dem.tif"
+crop = [4, 6, 32, 50]
+[sim]
+duration = 4.0
+dt = 0.005
+[sph]
+h = 0.8
+[[hydrographs]]
+coords = "pixel"
+point = [20, 12]
+spread = 1.0
+table = [[0.0, 2.0], [4.0, 2.0]]
+radius = 0.3
+[[places]]
+name = "gauge"
+coords = "map"
+point = [500020.5, 4099980.5]
+[output]
+render = false
+vtp = false
+)";
+  const Model m = model_from(toml, {}, dir.str());
+  rivulet::RunOptions o;
+  o.out_dir = (dir / "out").string();
+  const rivulet::RunSummary r = rivulet::run_simulation(m, o);
+  ASSERT_TRUE(r.flood);
+  EXPECT_TRUE(r.flood_report.places[0].reached);
+  for (const char* name : {"max_depth.tif", "arrival_time.tif", "max_depth_time.tif", "wet_duration.tif", "max_speed.tif"}) {
+    const std::string path = (dir / "out" / "flood" / name).string();
+    GDALDataset* ds = GDALDataset::Open(path.c_str(), GDAL_OF_RASTER | GDAL_OF_READONLY);
+    ASSERT_NE(ds, nullptr) << path;
+    EXPECT_EQ(ds->GetRasterXSize(), 32);
+    EXPECT_EQ(ds->GetRasterYSize(), 50);
+    double gt[6];
+    ASSERT_EQ(ds->GetGeoTransform(gt), CE_None);
+    EXPECT_DOUBLE_EQ(gt[0], X0 + 4);  // the crop's top-left corner
+    EXPECT_DOUBLE_EQ(gt[3], Y0 - 6);
+    EXPECT_DOUBLE_EQ(gt[1], 1.0);
+    EXPECT_DOUBLE_EQ(gt[5], -1.0);
+    OGRSpatialReference a, b;
+    a.importFromWkt(wkt.c_str());
+    ASSERT_NE(ds->GetProjectionRef(), nullptr);
+    b.importFromWkt(ds->GetProjectionRef());
+    EXPECT_TRUE(a.IsSame(&b)) << name;
+    int has = 0;
+    EXPECT_EQ(ds->GetRasterBand(1)->GetNoDataValue(&has), -9999.0);
+    EXPECT_TRUE(has);
+    GDALClose(GDALDataset::ToHandle(ds));
+  }
+  // The wettest pixel of max_depth.tif is where the recorder saw it: rows run north first.
+  GDALDataset* ds = GDALDataset::Open((dir / "out/flood/max_depth.tif").string().c_str(), GDAL_OF_RASTER);
+  std::vector<float> px(32 * 50);
+  ASSERT_EQ(ds->GetRasterBand(1)->RasterIO(GF_Read, 0, 0, 32, 50, px.data(), 32, 50, GDT_Float32, 0, 0, nullptr), CE_None);
+  GDALClose(GDALDataset::ToHandle(ds));
+  double file_sum = 0;
+  for (float v : px) file_sum += v;
+  EXPECT_GT(file_sum, 0.0);
+  // The inflow entered at source pixel (20, 12) = crop pixel (16, 6): wet there.
+  EXPECT_GT(px[6 * 32 + 16], 0.01f);
+  // Dry far downstream in the corner.
+  EXPECT_EQ(px[49 * 32 + 0], 0.0f);
+}
+
+TEST(GeoJson, ReadsPointsLinesAndPolygons) {
+  TempDir dir("json");
+  const fs::path f = dir / "places.geojson";
+  std::ofstream(f) << R"({"type": "FeatureCollection", "features": [
+    {"type": "Feature", "properties": {"name": "bridge"}, "geometry": {"type": "Point", "coordinates": [1.5, 2.5]}},
+    {"type": "Feature", "properties": {}, "geometry": {"type": "LineString", "coordinates": [[0, 0], [3, 4]]}},
+    {"type": "Feature", "properties": {"name": "town"}, "geometry": {"type": "Polygon",
+      "coordinates": [[[0, 0], [2, 0], [2, 2], [0, 0]]]}}]})";
+  const auto places = rivulet::read_places_geojson(f.string(), rivulet::Coords::map);
+  ASSERT_EQ(places.size(), 3u);
+  EXPECT_EQ(places[0].name, "bridge");
+  EXPECT_EQ(places[0].kind, rivulet::PlaceKind::point);
+  EXPECT_EQ(places[0].points[0], (rivulet::Point2{1.5, 2.5}));
+  EXPECT_EQ(places[1].name, "places 1");
+  EXPECT_EQ(places[1].kind, rivulet::PlaceKind::line);
+  EXPECT_EQ(places[2].kind, rivulet::PlaceKind::polygon);
+  EXPECT_EQ(places[2].points.size(), 4u);
+}
+
+std::string geojson_error(const std::string& text) {
+  TempDir dir("bad");
+  const fs::path f = dir / "bad.geojson";
+  std::ofstream(f) << text;
+  try {
+    rivulet::read_places_geojson(f.string(), rivulet::Coords::map);
+  } catch (const rivulet::UserError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+TEST(GeoJson, RefusesBrokenFilesWithTheirLine) {
+  const std::string parse = geojson_error("{\"type\": \"FeatureCollection\",\n \"features\": [\n  {\"type\": }]}");
+  EXPECT_NE(parse.find("bad.geojson:3"), std::string::npos) << parse;
+  EXPECT_NE(parse.find("not valid GeoJSON"), std::string::npos) << parse;
+  const std::string open = geojson_error(R"({"type": "Feature", "geometry": {"type": "Polygon",
+      "coordinates": [[[0, 0], [2, 0], [2, 2], [0, 1]]]}})");
+  EXPECT_NE(open.find("not closed"), std::string::npos) << open;
+  const std::string kind = geojson_error(R"({"type": "Feature", "geometry": {"type": "Circle", "coordinates": [0, 0]}})");
+  EXPECT_NE(kind.find("unsupported geometry type 'Circle'"), std::string::npos) << kind;
+  const std::string pos = geojson_error(R"({"type": "Feature", "geometry": {"type": "Point", "coordinates": ["a", 0]}})");
+  EXPECT_NE(pos.find("expected a position"), std::string::npos) << pos;
+}
+
+// The message `rivulet run` would print for a scene file holding `toml`.
+std::string scene_error(const std::string& toml) {
+  TempDir dir("scene");
+  const fs::path f = dir / "test.toml";
+  std::ofstream(f) << toml;
+  try {
+    rivulet::load_model(f.string());
+  } catch (const rivulet::UserError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+TEST(ScenarioInput, BadValuesNameTheirKey) {
+  const std::string base = R"(
+[terrain]
+generator = "plane"
+size = [20.0, 20.0]
+cells = [21, 21]
+[sph]
+h = 0.8
+)";
+  const std::string open = scene_error(base + "[[places]]\nname = \"town\"\npolygon = [[1.0, 1.0], [5.0, 1.0], [5.0, 5.0], [1.0, 5.0]]\n");
+  EXPECT_NE(open.find("test.toml:10: places[0].polygon: the polygon 'town' is not closed"), std::string::npos) << open;
+  const std::string back = scene_error(base + "[[hydrographs]]\npoint = [5.0, 5.0]\ntable = [[0.0, 1.0], [10.0, 2.0], [5.0, 0.0]]\nradius = 0.3\n");
+  EXPECT_NE(back.find("hydrographs[0].table: time goes backwards at row 2"), std::string::npos) << back;
+  const std::string outside = scene_error(base + "[[places]]\nname = \"far\"\npoint = [50.0, 5.0]\n");
+  EXPECT_NE(outside.find("places[0].point: place 'far' lies outside the terrain"), std::string::npos) << outside;
+  const std::string level = scene_error(base + "[[dams]]\nline = [[0.0, 10.0], [20.0, 10.0]]\ncrest = 3.0\nwater_level = 4.0\nreservoir = [10.0, 15.0]\n");
+  EXPECT_NE(level.find("dams[0].water_level: expected a water level at or below the crest"), std::string::npos) << level;
+  const std::string nocrest = scene_error(base + "[[dams]]\nline = [[0.0, 10.0], [20.0, 10.0]]\n");
+  EXPECT_NE(nocrest.find("crest"), std::string::npos) << nocrest;
+  const std::string edge = scene_error(base + "[boundary]\nwest = \"wall\"\n");
+  EXPECT_NE(edge.find("boundary.west: expected \"open\""), std::string::npos) << edge;
+}
+
+}  // namespace
