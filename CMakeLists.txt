@@ -68,7 +68,7 @@ target_compile_definitions(rivulet_lib PUBLIC RIVULET_VERSION="${PROJECT_VERSION
 target_link_libraries(rivulet_lib PUBLIC OpenMP::OpenMP_CXX PRIVATE PkgConfig::TOMLPP fmt::fmt
                       nlohmann_json::nlohmann_json GDAL::GDAL OpenGL::OpenGL OpenGL::EGL)
 
-add_executable(rivulet apps/rivulet/main.cpp apps/rivulet/bench_step.cpp apps/rivulet/bench_neighbors.cpp
+add_executable(rivulet apps/rivulet/main.cpp apps/rivulet/bench_step.cpp apps/rivulet/bench_neighbors.cpp apps/rivulet/bench_paper.cpp
                apps/rivulet/bench_carpet.cpp apps/rivulet/view.cpp)
 target_compile_options(rivulet PRIVATE ${RIVULET_WARNINGS})
 # The viewer: GLFW for the window, Dear ImGui (Debian's static library with its

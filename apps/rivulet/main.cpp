@@ -13,6 +13,7 @@
 
 #include "bench_carpet.h"
 #include "bench_neighbors.h"
+#include "bench_paper.h"
 #include "bench_step.h"
 #include "view.h"
 #include "rivulet/rivulet.h"
@@ -127,13 +128,13 @@ int main(int argc, char** argv) {
   CLI::App* info = app.add_subcommand("info", "describe a raster: size, cell size, georeference, heights");
   info->add_option("raster", raster, "any raster GDAL reads")->required();
 
-  CLI::App* bench = app.add_subcommand("bench", "benchmarks: step (whole steps), neighbors (the search family), carpet");
+  CLI::App* bench = app.add_subcommand("bench", "benchmarks: step (whole steps), neighbors (the search family), carpet, paper (the three results in frames/s)");
   BenchStepOptions bopt;
   BenchNeighborsOptions nopt;
   std::string what = "step";
   std::vector<int> bench_threads;
   int bench_repeats = -1;
-  bench->add_option("what", what, "what to measure: step, neighbors or carpet")->capture_default_str();
+  bench->add_option("what", what, "what to measure: step, neighbors, carpet or paper")->capture_default_str();
   bench->add_option("--scenes", bopt.scenes,
                     "step: scenes to measure; built-in names, .toml files, or synthetic river-N / dense-N "
                     "(N like 20k, 1m)")
@@ -185,8 +186,18 @@ int main(int argc, char** argv) {
         copt.csv = bopt.csv;
         return bench_carpet(copt);
       }
+      if (what == "paper") {
+        BenchPaperOptions popt;
+        if (bench->count("--scenes")) popt.scenes = bopt.scenes;
+        if (bench->count("--steps")) popt.frames = bopt.steps;
+        if (bench_repeats >= 0) popt.repeats = bench_repeats;
+        if (bench_threads.size() > 1) throw rivulet::UserError("--threads", "bench paper takes one thread count");
+        if (!bench_threads.empty()) rivulet::set_thread_count(bench_threads[0]);
+        popt.csv = bopt.csv;
+        return bench_paper(popt);
+      }
       if (what != "step")
-        throw rivulet::UserError("bench", "unknown benchmark '" + what + "' (expected: step, neighbors, carpet)");
+        throw rivulet::UserError("bench", "unknown benchmark '" + what + "' (expected: step, neighbors, carpet, paper)");
       if (!bench_threads.empty()) bopt.threads = bench_threads;
       if (bench_repeats >= 0) bopt.repeats = bench_repeats;
       return bench_step(bopt);

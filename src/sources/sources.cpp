@@ -97,10 +97,13 @@ ReservoirFill fill_reservoir(const Model& m, const DamSettings& d, State& s) {
       if (wall_clearance(m, x, y) < r) continue;
       const double ground = t.height(static_cast<float>(x), static_cast<float>(y));
       if (ground >= level) continue;
-      // The stack stands on the highest ground under the particle's footprint.
-      const auto mm = t.min_max(static_cast<float>(x - r), static_cast<float>(y - r), static_cast<float>(x + r),
-                                static_cast<float>(y + r));
-      const double base = std::max<double>(mm[1], ground) + r + 1e-3;
+      // The stack stands on the highest ground under the particle's footprint (the
+      // bilinear surface over a square inside one cell peaks at a corner).
+      double high = ground;
+      for (int c = 0; c < 4; ++c)
+        high = std::max<double>(high, t.height(static_cast<float>(x + (c & 1 ? r : -r)),
+                                               static_cast<float>(y + (c & 2 ? r : -r))));
+      const double base = high + r + 1e-3;
       const auto count = static_cast<int64_t>(std::floor((level - (base - r)) / dd + 0.5));
       if (count <= 0) continue;
       out.geometric_volume += (level - ground) * dd * dd;

@@ -324,6 +324,34 @@ else
   fail "CFL warning: $(cat "$T/cfl.err")"
 fi
 
+# A flood run writes its answers: five GeoTIFFs, gauges, a map, the report in
+# summary.json and on stdout.
+scene "$T/flood.toml" '[sph]' 'h = 0.8' \
+  '[[hydrographs]]' 'point = [5.0, 8.0]' 'radius = 0.3' 'spread = 1.0' 'table = [[0.0, 2.0], [0.2, 2.0]]' \
+  '[[places]]' 'name = "gauge"' 'point = [5.0, 4.0]' \
+  '[[places]]' 'name = "peak"' 'point = [9.5, 9.5]' '[output]' 'render = false'
+if "$BIN" run "$T/flood.toml" --out "$T/fl" -q >"$T/flood.txt" 2>&1; then
+  missing=""
+  for f in max_depth.tif arrival_time.tif max_depth_time.tif wet_duration.tif max_speed.tif gauges.csv gauges.png max_depth.png; do
+    [ -s "$T/fl/flood/$f" ] || missing="$missing $f"
+  done
+  if [ -n "$missing" ]; then
+    fail "flood run: missing$missing"
+  elif ! grep -q '"flood"' "$T/fl/summary.json" || ! grep -q '"reached"' "$T/fl/summary.json"; then
+    fail "flood run: summary.json lacks the flood report"
+  elif ! grep -Eq '^  gauge +point' "$T/flood.txt"; then
+    fail "flood run: no report on stdout: $(head -c 300 "$T/flood.txt")"
+  elif ! gdalinfo "$T/fl/flood/max_depth.tif" >/dev/null 2>&1; then
+    fail "flood run: gdalinfo cannot read max_depth.tif"
+  elif [ "$(head -1 "$T/fl/flood/gauges.csv")" != "time_s,gauge_depth_m,gauge_level_m,gauge_speed_m_s,peak_depth_m,peak_level_m,peak_speed_m_s" ]; then
+    fail "flood run: gauges.csv header: $(head -1 "$T/fl/flood/gauges.csv")"
+  else
+    pass "flood run: rasters, gauges, map and report written"
+  fi
+else
+  fail "flood run failed: $(tail -3 "$T/flood.txt")"
+fi
+
 # SIGINT ends a run cleanly: summary.json is written and marked interrupted.
 "$BIN" run "$T/good.toml" --out "$T/intr" --duration 1000 -q >/dev/null 2>&1 &
 pid=$!
