@@ -70,6 +70,7 @@ int bench_paper(const BenchPaperOptions& o) {
         carpet.update(s.p, static_cast<float>(s.last_taken));
         carpet_ms += b.ms();
         Stopwatch c;
+        if (!m.dams.empty()) renderer.set_walls(m.dams, s.time);
         renderer.draw(&carpet, s.p, image, static_cast<float>(s.time));
         render_ms += c.ms();
       }

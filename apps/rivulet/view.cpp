@@ -238,6 +238,7 @@ int cmd_view(const std::string& scene, const std::vector<std::string>& sets, con
       single = false;
     }
     // Draw the scene offscreen, then show it in the window with the panel over it.
+    if (!m.dams.empty()) renderer.set_walls(m.dams, s.time);
     renderer.draw(&carpet, s.p, rgb, static_cast<float>(s.time));
     glTextureSubImage2D(tex, 0, 0, 0, W, H, GL_RGB, GL_UNSIGNED_BYTE, rgb.data());
     glBindFramebuffer(GL_FRAMEBUFFER, 0);

@@ -9,6 +9,7 @@
 
 #include "rivulet/carpet.h"
 #include "rivulet/core.h"
+#include "rivulet/scenario.h"
 #include "rivulet/state.h"
 #include "rivulet/terrain.h"
 
@@ -56,6 +57,9 @@ class Renderer {
   Vec3 target() const;
   /// The settings; toggles (terrain, carpet, streaks, particles, waves) apply to the next frame.
   RenderSettings& settings();
+  /// The dams' walls as drawn from now on, at time t (s): a breach gap lowers as it
+  /// opens. Boxes of the wall's thickness from under the terrain to the wall's top.
+  void set_walls(const std::vector<DamSettings>& dams, double t);
   /// The ray through pixel (px, py): origin and unit direction.
   bool ray(float px, float py, Vec3& origin, Vec3& dir) const;
   /// Projects a world point to pixel coordinates (x right, y down); false when behind.

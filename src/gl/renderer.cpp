@@ -9,6 +9,7 @@
 #include <filesystem>
 
 #include "gl/gl_context.h"
+#include "rivulet/collide.h"
 
 namespace rivulet {
 
@@ -179,7 +180,9 @@ struct Renderer::Impl {
   GLuint terrain_prog = 0, water_prog = 0, point_prog = 0;
   GLuint terrain_vao = 0, terrain_vbo = 0, terrain_ibo = 0, water_vao = 0, water_vbo = 0, water_ibo = 0;
   GLuint point_vao = 0, point_vbo = 0;
-  GLsizei terrain_count = 0;
+  GLuint wall_vao = 0, wall_vbo = 0, wall_ibo = 0;
+  GLsizei terrain_count = 0, wall_count = 0;
+  const Heightfield* terrain = nullptr;
   Mat4 mvp{};
   Vec3 eye{}, target{}, sun{};
   float zlo = 0, zhi = 1, scale = 1;
@@ -243,6 +246,8 @@ Renderer::Renderer(const Heightfield& t, const RenderSettings& s) : d_(new Impl)
   vao6(d.terrain_vao, d.terrain_vbo, d.terrain_ibo, 0);
   glNamedBufferData(d.terrain_vbo, static_cast<GLsizeiptr>(v.size() * sizeof(float)), v.data(), GL_STATIC_DRAW);
   glNamedBufferData(d.terrain_ibo, static_cast<GLsizeiptr>(idx.size() * sizeof(uint32_t)), idx.data(), GL_STATIC_DRAW);
+  vao6(d.wall_vao, d.wall_vbo, d.wall_ibo, 0);
+  d.terrain = &t;
   vao6(d.water_vao, d.water_vbo, d.water_ibo, 4);
   // The water's fourth attribute, the surface velocity, follows depth and class.
   glEnableVertexArrayAttrib(d.water_vao, 3);
@@ -280,8 +285,8 @@ Renderer::~Renderer() {
   Impl& d = *d_;
   if (d.ctx.context != EGL_NO_CONTEXT || d.s.use_current_context) {
     for (GLuint p : {d.terrain_prog, d.water_prog, d.point_prog}) glDeleteProgram(p);
-    for (GLuint b : {d.terrain_vbo, d.terrain_ibo, d.water_vbo, d.water_ibo, d.point_vbo}) glDeleteBuffers(1, &b);
-    for (GLuint a : {d.terrain_vao, d.water_vao, d.point_vao}) glDeleteVertexArrays(1, &a);
+    for (GLuint b : {d.terrain_vbo, d.terrain_ibo, d.water_vbo, d.water_ibo, d.point_vbo, d.wall_vbo, d.wall_ibo}) glDeleteBuffers(1, &b);
+    for (GLuint a : {d.terrain_vao, d.water_vao, d.point_vao, d.wall_vao}) glDeleteVertexArrays(1, &a);
     glDeleteFramebuffers(1, &d.fbo);
     glDeleteTextures(1, &d.colour);
     glDeleteTextures(1, &d.depth);
@@ -356,6 +361,57 @@ bool Renderer::project(Vec3 w, float& px, float& py) const {
   return true;
 }
 
+void Renderer::set_walls(const std::vector<DamSettings>& dams, double t) {
+  Impl& d = *d_;
+  if (!d.s.use_current_context) eglMakeCurrent(d.ctx.display, EGL_NO_SURFACE, EGL_NO_SURFACE, d.ctx.context);
+  const Heightfield& tr = *d.terrain;
+  std::vector<float> v;
+  std::vector<uint32_t> idx;
+  // One box per piece of each segment: pieces short enough to follow the ground and to
+  // show a breach gap's edges.
+  const float piece = static_cast<float>(0.5 * std::min(tr.dx(), tr.dy()));
+  auto quad = [&](Vec3 a, Vec3 b, Vec3 c, Vec3 e, Vec3 n) {
+    const uint32_t base = static_cast<uint32_t>(v.size() / 6);
+    for (const Vec3& q : {a, b, c, e}) v.insert(v.end(), {q.x, q.y, q.z, n.x, n.y, n.z});
+    idx.insert(idx.end(), {base, base + 1, base + 2, base, base + 2, base + 3});
+  };
+  for (const DamSettings& dam : dams) {
+    double along = 0;
+    const float half = static_cast<float>(0.5 * dam.thickness);
+    for (size_t s = 1; s < dam.line.size(); ++s) {
+      const float ax = static_cast<float>(dam.line[s - 1][0]), ay = static_cast<float>(dam.line[s - 1][1]);
+      const float ex = static_cast<float>(dam.line[s][0]) - ax, ey = static_cast<float>(dam.line[s][1]) - ay;
+      const float len = std::sqrt(ex * ex + ey * ey);
+      const float ux = ex / len, uy = ey / len, nx = -uy * half, ny = ux * half;
+      int pieces = std::max(1, static_cast<int>(std::ceil(len / piece)));
+      if (dam.breach && dam.breach_width > 0)
+        pieces = std::max(pieces, static_cast<int>(std::ceil(4 * len / dam.breach_width)));
+      for (int k = 0; k < pieces; ++k) {
+        const float u0 = len * k / pieces, u1 = len * (k + 1) / pieces;
+        const float top = static_cast<float>(dam_top(dam, along + 0.5 * (u0 + u1), t));
+        const float x0 = ax + ux * u0, y0 = ay + uy * u0, x1 = ax + ux * u1, y1 = ay + uy * u1;
+        float ground = std::min(tr.height(x0, y0), tr.height(x1, y1));
+        ground = std::min({ground, tr.height(x0 + nx, y0 + ny), tr.height(x0 - nx, y0 - ny),
+                           tr.height(x1 + nx, y1 + ny), tr.height(x1 - nx, y1 - ny)}) - 1.0f;
+        if (top <= ground + 1.0f) continue;  // open down to the ground here
+        const Vec3 p00{x0 - nx, y0 - ny, ground}, p01{x0 + nx, y0 + ny, ground};
+        const Vec3 p10{x1 - nx, y1 - ny, ground}, p11{x1 + nx, y1 + ny, ground};
+        auto up = [&](Vec3 q) { return Vec3{q.x, q.y, top}; };
+        const Vec3 side{-uy, ux, 0}, back{uy, -ux, 0}, fwd{ux, uy, 0}, rev{-ux, -uy, 0};
+        quad(up(p00), up(p10), up(p11), up(p01), {0, 0, 1});  // top
+        quad(p01, p11, up(p11), up(p01), side);
+        quad(p10, p00, up(p00), up(p10), back);
+        quad(p11, p10, up(p10), up(p11), fwd);
+        quad(p00, p01, up(p01), up(p00), rev);
+      }
+      along += len;
+    }
+  }
+  glNamedBufferData(d.wall_vbo, static_cast<GLsizeiptr>(v.size() * sizeof(float)), v.data(), GL_DYNAMIC_DRAW);
+  glNamedBufferData(d.wall_ibo, static_cast<GLsizeiptr>(idx.size() * sizeof(uint32_t)), idx.data(), GL_DYNAMIC_DRAW);
+  d.wall_count = static_cast<GLsizei>(idx.size());
+}
+
 void Renderer::draw(const Carpet* carpet, const Particles& p, std::vector<uint8_t>& rgb, float time) {
   Impl& d = *d_;
   // The context may not be current (a window's context may have been in between).
@@ -389,6 +445,10 @@ void Renderer::draw(const Carpet* carpet, const Particles& p, std::vector<uint8_
     glUniform3f(glGetUniformLocation(d.terrain_prog, "sun"), d.sun.x, d.sun.y, d.sun.z);
     glBindVertexArray(d.terrain_vao);
     glDrawElements(GL_TRIANGLES, d.terrain_count, GL_UNSIGNED_INT, nullptr);
+    if (d.wall_count > 0) {
+      glBindVertexArray(d.wall_vao);
+      glDrawElements(GL_TRIANGLES, d.wall_count, GL_UNSIGNED_INT, nullptr);
+    }
   }
   if (d.s.particles && p.size() > 0) {
     d.point_v.clear();

@@ -99,6 +99,7 @@ RunSummary run_simulation(const Model& m, const RunOptions& o, State* final_stat
   size_t poster_quads = 0;
   auto render_frame = [&]() {
     Stopwatch rw;
+    if (!m.dams.empty()) renderer->set_walls(m.dams, s.time);
     renderer->draw(carpet.get(), s.p, image, static_cast<float>(s.time));
     // The poster is the frame with the most water drawn (the last, on a tie).
     if (poster_image.empty() || renderer->last_quads() >= poster_quads) {

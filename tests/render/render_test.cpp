@@ -203,3 +203,41 @@ TEST(Render, WavesRippleStillWater) {
   EXPECT_GT(rippled, 3.0 * flat + 100.0);
   EXPECT_NE(b, c2);  // the waves move
 }
+
+TEST(Render, DamWallsAreDrawnAndTheirBreachOpens) {
+  const Heightfield t = plane();
+  DamSettings d;
+  d.line = {{2.0, 10.0}, {18.0, 10.0}};
+  d.crest = 3.0;
+  d.thickness = 1.0;
+  d.breach = true;
+  d.breach_time = 1.0;
+  d.breach_width = 6.0;
+  d.breach_at = 0.5;
+  d.gap_floor = -2.0;
+  // Seen from the south at a slant, so the wall's face shows against the terrain.
+  RenderSettings s = top_down(false, false);
+  s.camera.position = {10.0f, -8.0f, 14.0f};
+  s.camera.target = {10.0f, 10.0f, 0.0f};
+  s.camera.fov_deg = 40.0f;
+  Renderer r(t, s);
+  std::vector<uint8_t> bare, intact, breached;
+  r.draw(nullptr, {}, bare);
+  r.set_walls({d}, 0.0);
+  r.draw(nullptr, {}, intact);
+  r.set_walls({d}, 2.0);
+  r.draw(nullptr, {}, breached);
+  auto differs = [&](const std::vector<uint8_t>& a, const std::vector<uint8_t>& b, Vec3 w) {
+    float x, y;
+    EXPECT_TRUE(r.project(w, x, y));
+    const size_t k = (static_cast<size_t>(y) * 320 + static_cast<size_t>(x)) * 3;
+    return std::abs(a[k] - b[k]) + std::abs(a[k + 1] - b[k + 1]) + std::abs(a[k + 2] - b[k + 2]) > 12;
+  };
+  // Halfway up the wall's southern face, at the middle and beside the gap.
+  const Vec3 middle{10.0f, 9.5f, 0.5f * (t.height(10, 10) + 3.0f)};
+  const Vec3 side{4.0f, 9.5f, 0.5f * (t.height(4, 10) + 3.0f)};
+  EXPECT_TRUE(differs(bare, intact, middle)) << "the wall is not drawn";
+  EXPECT_TRUE(differs(bare, intact, side));
+  EXPECT_FALSE(differs(bare, breached, middle)) << "the gap should show the terrain behind";
+  EXPECT_TRUE(differs(bare, breached, side)) << "the wall beside the gap stands";
+}
