@@ -59,12 +59,13 @@ RunSummary run_simulation(const Model& m, const RunOptions& o, State* final_stat
     rs.camera.fov_deg = m.output.camera_fov;
     renderer = std::make_unique<Renderer>(m.terrain, rs);
   }
+  // The first state before any directory: a reservoir that cannot be filled stops here.
+  State s = make_state(m);
   if (files) {
     std::error_code ec;
     fs::create_directories(m.output.vtp ? fs::path(o.out_dir) / "particles" : fs::path(o.out_dir), ec);
     if (ec) throw UserError(o.out_dir, "cannot create the output directory: " + ec.message());
   }
-  State s = make_state(m);
   Workspace w;
   const double duration = o.duration >= 0 ? o.duration : m.duration;
   std::unique_ptr<FloodRecorder> flood;

@@ -96,6 +96,9 @@ printf '{"type": "Feature", "properties": {"name": "far"}, "geometry": {"type": 
 scene "$T/gjfar.toml" '[flood]' 'places_file = "far.geojson"' 'places_coords = "world"'
 expect_error geojson_place_outside 2 "far\.geojson: feature 0 .*lies outside the terrain" -- run "$T/gjfar.toml"
 
+scene "$T/big.toml" '[sph]' 'h = 0.8' '[[dams]]' 'line = [[0.0, 5.0], [10.0, 5.0]]' 'crest = 9.0' \
+  'water_level = 8.0' 'reservoir = [5.0, 8.0]' 'radius = 0.1' 'max_particles = 1000'
+expect_error reservoir_too_big 2 "reservoir of 'dam0' needs more than 1000 particles" -- run "$T/big.toml"
 expect_error bad_steps 2 'steps' -- run cascade --steps abc
 expect_error bad_option 2 'frobnicate' -- run cascade --frobnicate
 
