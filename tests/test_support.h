@@ -1,17 +1,57 @@
-// Helpers the test files share: thread-count scopes, point clouds, sorted rows.
+// Helpers the test files share: thread-count scopes, point clouds, sorted rows,
+// scenes from TOML text, temporary directories.
 #pragma once
 
+#include <unistd.h>
+
 #include <algorithm>
+#include <atomic>
+#include <cmath>
 #include <cstdint>
+#include <filesystem>
+#include <string>
 #include <vector>
 
 #include "rivulet/core.h"
-#include <cmath>
-
 #include "rivulet/neighbors.h"
+#include "rivulet/scene.h"
 #include "rivulet/synthetic.h"
 
 namespace rivulet::test {
+
+/// The model of a scene given as TOML text ("test.toml"), with --set overrides;
+/// relative paths resolve against dir.
+inline Model model_from(const std::string& toml, const std::vector<std::string>& sets = {},
+                        const std::string& dir = ".") {
+  return build_model(parse_scene(toml, "test.toml", dir, sets));
+}
+
+/// A fresh directory under the system's temporary directory, removed with everything
+/// in it when the object goes.
+class TempDir {
+ public:
+  explicit TempDir(const std::string& tag) {
+    static std::atomic<int> counter{0};
+    path_ = std::filesystem::temp_directory_path() /
+            ("rivulet_" + tag + "_" + std::to_string(::getpid()) + "_" + std::to_string(counter++));
+    std::filesystem::remove_all(path_);
+    std::filesystem::create_directories(path_);
+  }
+  ~TempDir() {
+    std::error_code ec;
+    std::filesystem::remove_all(path_, ec);
+  }
+  TempDir(const TempDir&) = delete;
+  TempDir& operator=(const TempDir&) = delete;
+  const std::filesystem::path& path() const { return path_; }
+  std::string str() const { return path_.string(); }
+  std::filesystem::path operator/(const std::string& name) const { return path_ / name; }
+  /// The path of a file in the directory, as a string.
+  std::string file(const std::string& name) const { return (path_ / name).string(); }
+
+ private:
+  std::filesystem::path path_;
+};
 
 /// Restores the thread count on scope exit; with threads > 0 sets it for the scope.
 class ThreadScope {

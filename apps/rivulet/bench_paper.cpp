@@ -42,17 +42,10 @@ int bench_paper(const BenchPaperOptions& o) {
     for (const DamSettings& d : m.dams)
       if (d.breach)
         while (s.time < std::min(d.breach_time + std::max(d.breach_duration, 10.0), m.duration)) step(m, s, w);
-    RenderSettings rs;
-    rs.width = m.output.width;
-    rs.height = m.output.height;
-    rs.waves = m.output.render_waves;
-    rs.camera.set = m.output.camera_set;
-    rs.camera.position = m.output.camera_position;
-    rs.camera.target = m.output.camera_target;
-    rs.camera.fov_deg = m.output.camera_fov;
+    const RenderSettings rs = render_settings(m.output);
     Renderer renderer(m.terrain, rs);
     CarpetSettings cs;
-    cs.spacing = m.output.carpet_spacing > 0 ? m.output.carpet_spacing : 2.0f * m.max_radius;
+    cs.spacing = carpet_spacing(m);
     Carpet carpet(m.terrain, cs);
     // The carpet starts from the warmed state, as it would have grown with it.
     for (int k = 0; k < 20; ++k) carpet.update(s.p, static_cast<float>(s.dt));

@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -168,9 +169,14 @@ int main(int argc, char** argv) {
     if (*view) return cmd_view(view_scene, view_sets, script);
     if (*info) return cmd_info(raster);
     if (*bench) {
+      // The benchmarks that run in one thread count: the count given, if one was.
+      auto one_thread_count = [&](const std::string& name) -> std::optional<int> {
+        if (bench_threads.size() > 1) throw rivulet::UserError("--threads", "bench " + name + " takes one thread count");
+        if (bench_threads.empty()) return std::nullopt;
+        return bench_threads[0];
+      };
       if (what == "neighbors") {
-        if (bench_threads.size() > 1) throw rivulet::UserError("--threads", "bench neighbors takes one thread count");
-        if (!bench_threads.empty()) nopt.threads = bench_threads[0];
+        if (auto t = one_thread_count(what)) nopt.threads = *t;
         if (bench_repeats >= 0) nopt.repeats = bench_repeats;
         nopt.csv = bopt.csv;
         return bench_neighbors(nopt);
@@ -180,8 +186,7 @@ int main(int argc, char** argv) {
         if (bench->count("--scenes")) copt.scenes = bopt.scenes;
         if (bench->count("--steps")) copt.steps = bopt.steps;
         if (bench_repeats >= 0) copt.repeats = bench_repeats;
-        if (bench_threads.size() > 1) throw rivulet::UserError("--threads", "bench carpet takes one thread count");
-        if (!bench_threads.empty()) rivulet::set_thread_count(bench_threads[0]);
+        if (auto t = one_thread_count(what)) rivulet::set_thread_count(*t);
         copt.spacing = carpet_spacing;
         copt.csv = bopt.csv;
         return bench_carpet(copt);
@@ -191,8 +196,7 @@ int main(int argc, char** argv) {
         if (bench->count("--scenes")) popt.scenes = bopt.scenes;
         if (bench->count("--steps")) popt.frames = bopt.steps;
         if (bench_repeats >= 0) popt.repeats = bench_repeats;
-        if (bench_threads.size() > 1) throw rivulet::UserError("--threads", "bench paper takes one thread count");
-        if (!bench_threads.empty()) rivulet::set_thread_count(bench_threads[0]);
+        if (auto t = one_thread_count(what)) rivulet::set_thread_count(*t);
         popt.csv = bopt.csv;
         return bench_paper(popt);
       }

@@ -77,10 +77,7 @@ int cmd_view(const std::string& scene, const std::vector<std::string>& sets, con
   RenderSettings rs;
   rs.width = W;
   rs.height = H;
-  rs.camera.set = m.output.camera_set;
-  rs.camera.position = m.output.camera_position;
-  rs.camera.target = m.output.camera_target;
-  rs.camera.fov_deg = m.output.camera_fov;
+  rs.camera = camera_settings(m.output);
   rs.use_current_context = true;  // the window's context, current from here on
   glfwMakeContextCurrent(win);
   Renderer renderer(m.terrain, rs);

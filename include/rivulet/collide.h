@@ -36,8 +36,6 @@ void collide_terrain_all(const Model& m, Particles& p, const float* start_x, con
 /// t (s): the crest, lowered inside the breach gap once the breach starts (to
 /// breach.bottom, or below the terrain under the gap), linearly over its duration.
 double dam_top(const DamSettings& d, double along, double t);
-/// Length of the dam's axis (m).
-double dam_length(const DamSettings& d);
 
 /// Keeps particles out of the dams' walls at time t (s): a particle whose sphere
 /// overlaps a wall below its top, or whose path crossed it this step (from its start

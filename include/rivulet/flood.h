@@ -58,6 +58,8 @@ class FloodRecorder {
   void after_step(const Particles& p, double t);
   /// Samples the particles at time t now (s).
   void sample(const Particles& p, double t);
+  /// The end of the run: samples the final state unless the last sample was of it.
+  void finish(const Particles& p, double t);
 
   /// Per-sample rasters on the terrain's samples, j * nx + i (j north):
   const std::vector<float>& depth() const { return depth_; }          ///< at the last sample (m)

@@ -167,6 +167,10 @@ struct Model {
   float max_radius = 0;  ///< largest particle radius any source emits (m)
 };
 
+/// The carpet's vertex spacing for a run of the model (m): output.carpet_spacing, else
+/// twice the largest particle radius, else (no sources) 1 m.
+float carpet_spacing(const Model& m);
+
 /// Validates the settings, loads or generates the terrain and builds the Model.
 /// Throws SettingsError or UserError.
 Model build_model(const SceneSettings& s);

@@ -9,6 +9,7 @@
 
 #include "rivulet/carpet.h"
 #include "rivulet/core.h"
+#include "rivulet/model.h"
 #include "rivulet/scenario.h"
 #include "rivulet/state.h"
 #include "rivulet/terrain.h"
@@ -77,6 +78,11 @@ class Renderer {
   struct Impl;
   std::unique_ptr<Impl> d_;
 };
+
+/// The camera a scene asks for (`[camera]`), or automatic framing.
+CameraSettings camera_settings(const OutputSettings& o);
+/// What `rivulet run` draws for a scene: its image size, camera, waves and particles.
+RenderSettings render_settings(const OutputSettings& o);
 
 /// Encodes numbered PNG frames (DIR/frames/000000.png, ...) into an H.264 MP4 with
 /// ffmpeg, written under a temporary name and renamed. Throws UserError when ffmpeg

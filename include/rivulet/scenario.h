@@ -23,6 +23,25 @@ enum class Coords {
 /// A 2-D point (x, y).
 using Point2 = std::array<double, 2>;
 
+/// Length of a polyline (m).
+double polyline_length(const std::vector<Point2>& line);
+/// The point at arc length `along` from the first vertex (clamped to the line); with
+/// `dir`, also the unit direction of the segment it lies on.
+Point2 polyline_point(const std::vector<Point2>& line, double along, Point2* dir = nullptr);
+/// Calls f(x, y, along) at arc lengths 0, step, 2 step, ... along each segment, then
+/// at the last vertex: no two successive points farther apart than `step` (> 0).
+template <typename F>
+void walk_polyline(const std::vector<Point2>& line, double step, F f) {
+  double along = 0;
+  for (size_t v = 1; v < line.size(); ++v) {
+    const double ex = line[v][0] - line[v - 1][0], ey = line[v][1] - line[v - 1][1];
+    const double l = std::hypot(ex, ey);
+    for (double u = 0; u < l; u += step) f(line[v - 1][0] + ex * u / l, line[v - 1][1] + ey * u / l, along + u);
+    along += l;
+  }
+  if (!line.empty()) f(line.back()[0], line.back()[1], along);
+}
+
 /// A dam: a vertical wall along a polyline, standing on the terrain up to its crest,
 /// optionally holding a reservoir filled with particles and breaking at a given time.
 struct DamSettings {
@@ -77,8 +96,8 @@ struct PlaceSettings {
   PlaceKind kind = PlaceKind::point;
   Coords coords = Coords::world;
   std::vector<Point2> points;   ///< vertices (world m once built)
-  std::string where;            ///< "file:line" it came from, for messages
   bool from_file = false;       ///< read from flood.places_file (GeoJSON)
+  std::string where;            ///< from a file: "FILE: feature K", for messages
 };
 
 /// What happens to water at one edge of the terrain.

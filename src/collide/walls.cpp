@@ -7,16 +7,11 @@
 
 namespace rivulet {
 
-double dam_length(const DamSettings& d) {
-  double l = 0;
-  for (size_t v = 1; v < d.line.size(); ++v)
-    l += std::hypot(d.line[v][0] - d.line[v - 1][0], d.line[v][1] - d.line[v - 1][1]);
-  return l;
-}
+namespace {
 
-double dam_top(const DamSettings& d, double along, double t) {
+// dam_top with the dam's length given.
+double top_of(const DamSettings& d, double len, double along, double t) {
   if (!d.breach || t < d.breach_time) return d.crest;
-  const double len = dam_length(d);
   if (d.breach_width > 0 && std::abs(along - d.breach_at * len) > 0.5 * d.breach_width) return d.crest;
   const double f = d.breach_duration > 0 ? std::clamp((t - d.breach_time) / d.breach_duration, 0.0, 1.0) : 1.0;
   // Without a given bottom the gap opens below all terrain: nothing is held there.
@@ -24,24 +19,28 @@ double dam_top(const DamSettings& d, double along, double t) {
   return d.crest - f * (d.crest - bottom);
 }
 
-namespace {
-
 struct Segment {
   double ax, ay, ex, ey, len, along0;  // start, unit direction, length, arc length at the start
   const DamSettings* dam;
+  double dam_len;  // length of the whole wall
 };
 
 }  // namespace
+
+double dam_top(const DamSettings& d, double along, double t) {
+  return top_of(d, polyline_length(d.line), along, t);
+}
 
 void collide_walls(const Model& m, Particles& p, const float* start_x, const float* start_y, double t,
                    Counters& c) {
   std::vector<Segment> segs;
   for (const DamSettings& d : m.dams) {
+    const double dam_len = polyline_length(d.line);
     double along = 0;
     for (size_t v = 1; v < d.line.size(); ++v) {
       const double dx = d.line[v][0] - d.line[v - 1][0], dy = d.line[v][1] - d.line[v - 1][1];
       const double l = std::hypot(dx, dy);
-      segs.push_back({d.line[v - 1][0], d.line[v - 1][1], dx / l, dy / l, l, along, &d});
+      segs.push_back({d.line[v - 1][0], d.line[v - 1][1], dx / l, dy / l, l, along, &d, dam_len});
       along += l;
     }
   }
@@ -70,7 +69,7 @@ void collide_walls(const Model& m, Particles& p, const float* start_x, const flo
                            }();
       const bool overlap = std::abs(sd) < half && u >= 0 && u <= s.len;
       if (!crossed && !overlap) continue;
-      const double top = dam_top(*s.dam, s.along0 + std::clamp(u, 0.0, s.len), t);
+      const double top = top_of(*s.dam, s.dam_len, s.along0 + std::clamp(u, 0.0, s.len), t);
       if (p.z[k] - r >= top) continue;  // above the wall (overtopping)
       // Back to the side it came from, touching the wall face.
       const double side = sd0 != 0 ? (sd0 > 0 ? 1.0 : -1.0) : (sd >= 0 ? 1.0 : -1.0);

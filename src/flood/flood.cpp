@@ -34,12 +34,6 @@ double ring_area(const std::vector<Point2>& ring) {
   return 0.5 * std::abs(a);
 }
 
-double line_length(const std::vector<Point2>& l) {
-  double s = 0;
-  for (size_t k = 1; k < l.size(); ++k) s += std::hypot(l[k][0] - l[k - 1][0], l[k][1] - l[k - 1][1]);
-  return s;
-}
-
 }  // namespace
 
 FloodRecorder::FloodRecorder(const Model& m, double duration)
@@ -86,15 +80,9 @@ FloodRecorder::FloodRecorder(const Model& m, double duration)
       gauge_place_.push_back(answers_.size());
     } else if (p.kind == PlaceKind::line) {
       // The samples nearest to points every half cell along the line.
-      const double step = 0.5 * std::min(t.dx(), t.dy());
-      for (size_t k = 1; k < p.points.size(); ++k) {
-        const double ex = p.points[k][0] - p.points[k - 1][0], ey = p.points[k][1] - p.points[k - 1][1];
-        const double l = std::hypot(ex, ey);
-        for (double s = 0; s <= l; s += step) pc.cells.push_back(nearest(p.points[k - 1][0] + ex * s / l,
-                                                                         p.points[k - 1][1] + ey * s / l));
-        pc.cells.push_back(nearest(p.points[k][0], p.points[k][1]));
-      }
-      a.size = line_length(p.points);
+      walk_polyline(p.points, 0.5 * std::min(t.dx(), t.dy()),
+                    [&](double x, double y, double) { pc.cells.push_back(nearest(x, y)); });
+      a.size = polyline_length(p.points);
     } else {
       double xa = 1e300, xb = -1e300, ya = 1e300, yb = -1e300;
       for (const Point2& q : p.points) {
@@ -133,6 +121,10 @@ double FloodRecorder::point_value(const std::vector<float>& field, const PlaceCe
 
 void FloodRecorder::after_step(const Particles& p, double t) {
   if (!sampled_ || t >= next_sample_ - 1e-9) sample(p, t);
+}
+
+void FloodRecorder::finish(const Particles& p, double t) {
+  if (!sampled_ || t > last_t_) sample(p, t);
 }
 
 void FloodRecorder::sample(const Particles& p, double t) {

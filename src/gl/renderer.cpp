@@ -526,6 +526,25 @@ void Renderer::draw(const Carpet* carpet, const Particles& p, std::vector<uint8_
         rgb[(static_cast<size_t>(y) * w + x) * 3 + c] = rgba[(static_cast<size_t>(h - 1 - y) * w + x) * 4 + c];
 }
 
+CameraSettings camera_settings(const OutputSettings& o) {
+  CameraSettings c;
+  c.set = o.camera_set;
+  c.position = o.camera_position;
+  c.target = o.camera_target;
+  c.fov_deg = o.camera_fov;
+  return c;
+}
+
+RenderSettings render_settings(const OutputSettings& o) {
+  RenderSettings rs;
+  rs.width = o.width;
+  rs.height = o.height;
+  rs.particles = o.render_particles;
+  rs.waves = o.render_waves;
+  rs.camera = camera_settings(o);
+  return rs;
+}
+
 void encode_video(const std::string& frames_dir, int fps, const std::string& mp4) {
   namespace fs = std::filesystem;
   if (std::system("command -v ffmpeg >/dev/null 2>&1") != 0)

@@ -48,16 +48,7 @@ RunSummary run_simulation(const Model& m, const RunOptions& o, State* final_stat
   const bool render = files && o.render && m.output.render;
   std::unique_ptr<Renderer> renderer;
   if (render) {
-    RenderSettings rs;
-    rs.width = m.output.width;
-    rs.height = m.output.height;
-    rs.particles = m.output.render_particles;
-    rs.waves = m.output.render_waves;
-    rs.camera.set = m.output.camera_set;
-    rs.camera.position = m.output.camera_position;
-    rs.camera.target = m.output.camera_target;
-    rs.camera.fov_deg = m.output.camera_fov;
-    renderer = std::make_unique<Renderer>(m.terrain, rs);
+    renderer = std::make_unique<Renderer>(m.terrain, render_settings(m.output));
   }
   // The first state before any directory: a reservoir that cannot be filled stops here.
   State s = make_state(m);
@@ -76,8 +67,7 @@ RunSummary run_simulation(const Model& m, const RunOptions& o, State* final_stat
   // The carpet, built every step (it falls and is pushed incrementally) and written
   // at each frame.
   const bool want_carpet = !m.output.carpet.empty() || render;
-  float spacing = m.output.carpet_spacing > 0 ? m.output.carpet_spacing : 2.0f * m.max_radius;
-  if (want_carpet && !(spacing > 0)) spacing = 1.0f;
+  const float spacing = carpet_spacing(m);
   std::unique_ptr<Carpet> carpet;
   if (want_carpet) {
     CarpetSettings cs;
@@ -190,7 +180,7 @@ RunSummary run_simulation(const Model& m, const RunOptions& o, State* final_stat
     r.gl_renderer = renderer->renderer();
   }
   if (flood) {
-    flood->sample(s.p, s.time);  // the final state
+    flood->finish(s.p, s.time);
     r.flood = true;
     r.flood_report = files ? flood->write(o.out_dir) : flood->report();
     r.reservoir_volume_m3 = s.reservoir_volume;

@@ -133,6 +133,34 @@ class Reader {
     return true;
   }
 
+  // Exactly one of point = [x, y], line = [[x, y], ...] and, with `polygon`,
+  // polygon = [[x, y], ...]: returns the kind given and puts its vertices in out.
+  PlaceKind geometry(bool polygon, std::vector<Point2>& out) {
+    int kinds = 0;
+    PlaceKind kind = PlaceKind::point;
+    double pt[2];
+    if (numbers("point", pt, {2})) {
+      out = {{pt[0], pt[1]}};
+      ++kinds;
+    }
+    std::vector<Point2> v;
+    if (points("line", v, 2)) {
+      kind = PlaceKind::line;
+      out = v;
+      ++kinds;
+    }
+    if (polygon && points("polygon", v, 1)) {
+      kind = PlaceKind::polygon;
+      out = v;
+      ++kinds;
+    }
+    if (kinds != 1)
+      fail(t_, "point",
+           polygon ? "expected exactly one of point = [x, y], line = [[x, y], ...] or polygon = [[x, y], ...]"
+                   : "expected exactly one of point = [x, y] or line = [[x, y], [x, y], ...]");
+    return kind;
+  }
+
   void coords(const std::string& k, Coords& c) {
     std::string v;
     if (!string(k, v)) return;
@@ -412,11 +440,7 @@ void read_scenario(Reader& top, const toml::table& root, SceneSettings& s,
     h.name = "hydrograph" + std::to_string(q);
     r.string("name", h.name);
     r.coords("coords", h.coords);
-    double pt[2];
-    const bool point = r.numbers("point", pt, {2}) > 0;
-    if (point) h.where = {{pt[0], pt[1]}};
-    const bool line = r.points("line", h.where, 2);
-    if (point == line) r.fail(t, "point", "expected exactly one of point = [x, y] or line = [[x, y], [x, y], ...]");
+    r.geometry(false, h.where);
     if (!r.points("table", h.table, 2))
       r.fail(t, "table", "expected the inflow: table = [[t, Q], ...] (s, m^3/s), at least two rows");
     if (const toml::node* rn = t.get("radius"); rn && !rn->is_array()) {
@@ -434,33 +458,12 @@ void read_scenario(Reader& top, const toml::table& root, SceneSettings& s,
     r.finish("name, coords, point, line, table, radius, spread, above_terrain, velocity");
     s.hydrographs.push_back(h);
   });
-  read_array(top, "places", s, keys, [&](Reader& r, const toml::table& t, size_t q) {
+  read_array(top, "places", s, keys, [&](Reader& r, const toml::table&, size_t q) {
     PlaceSettings p;
     p.name = "place" + std::to_string(q);
     r.string("name", p.name);
     r.coords("coords", p.coords);
-    int kinds = 0;
-    double pt[2];
-    if (r.numbers("point", pt, {2})) {
-      p.kind = PlaceKind::point;
-      p.points = {{pt[0], pt[1]}};
-      ++kinds;
-    }
-    std::vector<Point2> v;
-    if (r.points("line", v, 2)) {
-      p.kind = PlaceKind::line;
-      p.points = v;
-      ++kinds;
-    }
-    if (r.points("polygon", v, 1)) {
-      p.kind = PlaceKind::polygon;
-      p.points = v;
-      ++kinds;
-    }
-    if (kinds != 1)
-      r.fail(t, "point", "expected exactly one of point = [x, y], line = [[x, y], ...] or polygon = [[x, y], ...]");
-    const char* key = p.kind == PlaceKind::point ? "point" : p.kind == PlaceKind::line ? "line" : "polygon";
-    p.where = s.where[r.key(key)];
+    p.kind = r.geometry(true, p.points);
     r.finish("name, coords, point, line, polygon");
     s.places.push_back(p);
   });

@@ -80,4 +80,31 @@ inline void append_within(std::vector<uint32_t>& row, size_t k, const uint32_t* 
   row.resize(at + kept);
 }
 
+// After a sort of the points by cell key (s.keys ascending, s.order the permutation):
+// copies the coordinates and the per-point extra (0 without one) into sorted order,
+// and lists the occupied cells, each key once with the sorted index where its points
+// start (cell_start ends with n).
+inline void gather_sorted_cells(const PointsView& pts, const float* extra, NeighborScratch& s) {
+  const size_t n = pts.n;
+  s.sx.resize(n);
+  s.sy.resize(n);
+  s.sz.resize(n);
+  s.se.resize(n);
+#pragma omp parallel for schedule(static)
+  for (size_t k = 0; k < n; ++k) {
+    s.sx[k] = pts.x[s.order[k]];
+    s.sy[k] = pts.y[s.order[k]];
+    s.sz[k] = pts.z[s.order[k]];
+    s.se[k] = extra ? extra[s.order[k]] : 0.0f;
+  }
+  s.cell_key.clear();
+  s.cell_start.clear();
+  for (size_t k = 0; k < n; ++k)
+    if (k == 0 || s.keys[k] != s.keys[k - 1]) {
+      s.cell_key.push_back(s.keys[k]);
+      s.cell_start.push_back(static_cast<uint32_t>(k));
+    }
+  s.cell_start.push_back(static_cast<uint32_t>(n));
+}
+
 }  // namespace rivulet::detail

@@ -68,26 +68,8 @@ void build_hashgrid(PointsView pts, float radius, const float* extra, NeighborLi
     s.order[i] = static_cast<uint32_t>(i);
   }
   radix_sort(s.keys, s.order, s.keys_tmp, s.order_tmp);
-  s.sx.resize(n);
-  s.sy.resize(n);
-  s.sz.resize(n);
-  s.se.resize(n);
-#pragma omp parallel for schedule(static)
-  for (size_t k = 0; k < n; ++k) {
-    s.sx[k] = pts.x[s.order[k]];
-    s.sy[k] = pts.y[s.order[k]];
-    s.sz[k] = pts.z[s.order[k]];
-    s.se[k] = extra ? extra[s.order[k]] : 0.0f;
-  }
-  // The compact cell list (one entry per occupied cell) and its hash table.
-  s.cell_key.clear();
-  s.cell_start.clear();
-  for (size_t k = 0; k < n; ++k)
-    if (k == 0 || s.keys[k] != s.keys[k - 1]) {
-      s.cell_key.push_back(s.keys[k]);
-      s.cell_start.push_back(static_cast<uint32_t>(k));
-    }
-  s.cell_start.push_back(static_cast<uint32_t>(n));
+  // The compact cell list (one entry per occupied cell), then its hash table.
+  detail::gather_sorted_cells(pts, extra, s);
   const size_t ncell = s.cell_key.size();
   size_t cap = 16;
   while (cap < 2 * ncell) cap *= 2;

@@ -108,26 +108,7 @@ void build_sorted(PointsView pts, float radius, const float* extra, NeighborList
   }
   const float cell = radius + 2 * ecap;
   sort_by_bin(pts, cell, s);
-  s.sx.resize(n);
-  s.sy.resize(n);
-  s.sz.resize(n);
-  s.se.resize(n);
-#pragma omp parallel for schedule(static)
-  for (size_t k = 0; k < n; ++k) {
-    s.sx[k] = pts.x[s.order[k]];
-    s.sy[k] = pts.y[s.order[k]];
-    s.sz[k] = pts.z[s.order[k]];
-    s.se[k] = extra ? extra[s.order[k]] : 0.0f;
-  }
-  s.cell_key.clear();
-  s.cell_start.clear();
-  for (size_t k = 0; k < n; ++k) {
-    if (k == 0 || s.keys[k] != s.keys[k - 1]) {
-      s.cell_key.push_back(s.keys[k]);
-      s.cell_start.push_back(static_cast<uint32_t>(k));
-    }
-  }
-  s.cell_start.push_back(static_cast<uint32_t>(n));
+  detail::gather_sorted_cells(pts, extra, s);
   const uint64_t* ck = s.cell_key.data();
   const uint32_t* cs = s.cell_start.data();
   const size_t ncell = s.cell_key.size();

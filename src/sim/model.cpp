@@ -59,6 +59,27 @@ const char* edge_name(int k) {
   return k >= 0 && k < 4 ? names[k] : "?";
 }
 
+double polyline_length(const std::vector<Point2>& line) {
+  double l = 0;
+  for (size_t v = 1; v < line.size(); ++v) l += std::hypot(line[v][0] - line[v - 1][0], line[v][1] - line[v - 1][1]);
+  return l;
+}
+
+Point2 polyline_point(const std::vector<Point2>& line, double along, Point2* dir) {
+  for (size_t v = 1; v < line.size(); ++v) {
+    const double ex = line[v][0] - line[v - 1][0], ey = line[v][1] - line[v - 1][1];
+    const double l = std::hypot(ex, ey);
+    if (along <= l || v + 1 == line.size()) {
+      const double f = std::clamp(along / l, 0.0, 1.0);
+      if (dir) *dir = {ex / l, ey / l};
+      return {line[v - 1][0] + f * ex, line[v - 1][1] + f * ey};
+    }
+    along -= l;
+  }
+  if (dir) *dir = {1, 0};
+  return line.empty() ? Point2{0, 0} : line[0];
+}
+
 double HydrographSettings::flow(double t) const {
   if (table.empty() || t < table.front()[0] || t > table.back()[0]) return 0;
   for (size_t k = 1; k < table.size(); ++k)
@@ -250,6 +271,11 @@ void validate(const SceneSettings& s) {
   check(f.gauge_interval >= 0, "flood.gauge_interval", "expected an interval >= 0 s (0: automatic)");
 }
 
+float carpet_spacing(const Model& m) {
+  const float s = m.output.carpet_spacing > 0 ? m.output.carpet_spacing : 2.0f * m.max_radius;
+  return s > 0 ? s : 1.0f;
+}
+
 Model build_model(const SceneSettings& s) {
   validate(s);
   Model m;
@@ -313,9 +339,15 @@ Model build_model(const SceneSettings& s) {
     }
     return q;
   };
+  // What is wrong with a point outside the terrain ("" inside).
+  auto outside = [&](const Point2& q, const std::string& what) {
+    return t.contains(static_cast<float>(q[0]), static_cast<float>(q[1]))
+               ? std::string()
+               : what + " lies outside the terrain, at " + pair_text(q) + " m (world); " + extent;
+  };
   auto inside = [&](const Point2& q, const std::string& key, const std::string& what) {
-    check(t.contains(static_cast<float>(q[0]), static_cast<float>(q[1])), key,
-          what + " lies outside the terrain, at " + pair_text(q) + " m; " + extent);
+    const std::string why = outside(q, what);
+    check(why.empty(), key, why);
   };
   m.dams = s.dams;
   for (size_t k = 0; k < m.dams.size(); ++k) {
@@ -336,18 +368,13 @@ Model build_model(const SceneSettings& s) {
     }
     d.coords = Coords::world;
     // The lowest ground under the breach gap: a gap "down to the terrain" opens to 1 m below it.
-    double along = 0, lowest = std::numeric_limits<double>::infinity();
-    const double len = dam_length(d), step = 0.5 * std::min(t.dx(), t.dy());
-    const double c = d.breach_at * len, w = d.breach_width > 0 ? d.breach_width : 2 * len;
-    for (size_t v = 1; v < d.line.size(); ++v) {
-      const double sx = d.line[v][0] - d.line[v - 1][0], sy = d.line[v][1] - d.line[v - 1][1];
-      const double l = std::hypot(sx, sy);
-      for (double u = 0; u <= l; u += step)
-        if (std::abs(along + u - c) <= 0.5 * w)
-          lowest = std::min(lowest, double(t.height(static_cast<float>(d.line[v - 1][0] + sx * u / l),
-                                                    static_cast<float>(d.line[v - 1][1] + sy * u / l))));
-      along += l;
-    }
+    const double c = d.breach_at * polyline_length(d.line);
+    const double w = d.breach_width > 0 ? d.breach_width : std::numeric_limits<double>::infinity();
+    double lowest = std::numeric_limits<double>::infinity();
+    walk_polyline(d.line, 0.5 * std::min(t.dx(), t.dy()), [&](double x, double y, double along) {
+      if (std::abs(along - c) <= 0.5 * w)
+        lowest = std::min(lowest, double(t.height(static_cast<float>(x), static_cast<float>(y))));
+    });
     d.gap_floor = (std::isfinite(lowest) ? lowest : t.min_height()) - 1.0;
   }
   m.hydrographs = s.hydrographs;
@@ -372,9 +399,8 @@ Model build_model(const SceneSettings& s) {
                                (pl.points.size() == 1 ? std::string() : " (vertex " + std::to_string(v) + ")");
       if (pl.from_file) {
         // From a GeoJSON file: name the file and the feature, not a scene key.
-        if (!t.contains(static_cast<float>(pl.points[v][0]), static_cast<float>(pl.points[v][1])))
-          throw UserError(pl.where, what + " lies outside the terrain, at " + pair_text(pl.points[v]) +
-                                        " m (world); " + extent);
+        const std::string why = outside(pl.points[v], what);
+        if (!why.empty()) throw UserError(pl.where, why);
         continue;
       }
       const char* kind = pl.kind == PlaceKind::point ? ".point" : pl.kind == PlaceKind::line ? ".line" : ".polygon";

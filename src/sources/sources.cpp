@@ -132,10 +132,7 @@ void emit_hydrographs(const Model& m, State& s, double span) {
     const HydrographSettings& h = m.hydrographs[k];
     HydrographState& hs = s.hydrographs[k];
     hs.owed += h.volume(s.time, s.time + span);
-    // Arc lengths of the line, to place particles uniformly along it.
-    double len = 0;
-    for (size_t v = 1; v < h.where.size(); ++v)
-      len += std::hypot(h.where[v][0] - h.where[v - 1][0], h.where[v][1] - h.where[v - 1][1]);
+    const double len = polyline_length(h.where);  // to place particles uniformly along a line
     for (;;) {
       if (hs.next_r < 0) hs.next_r = static_cast<float>(hs.rng.uniform(h.r_min, h.r_max));
       const float vol = particle_volume(hs.next_r);
@@ -147,19 +144,12 @@ void emit_hydrographs(const Model& m, State& s, double span) {
         x += rho * std::cos(th);
         y += rho * std::sin(th);
       } else {
-        double at = hs.rng.uniform() * len;
+        const double at = hs.rng.uniform() * len;
         const double side = (2 * hs.rng.uniform() - 1) * h.spread;
-        for (size_t v = 1; v < h.where.size(); ++v) {
-          const double ex = h.where[v][0] - h.where[v - 1][0], ey = h.where[v][1] - h.where[v - 1][1];
-          const double l = std::hypot(ex, ey);
-          if (at <= l || v + 1 == h.where.size()) {
-            const double f = std::min(at / l, 1.0);
-            x = h.where[v - 1][0] + f * ex - side * ey / l;
-            y = h.where[v - 1][1] + f * ey + side * ex / l;
-            break;
-          }
-          at -= l;
-        }
+        Point2 dir;
+        const Point2 q = polyline_point(h.where, at, &dir);
+        x = q[0] - side * dir[1];
+        y = q[1] + side * dir[0];
       }
       const Heightfield& t = m.terrain;
       x = std::clamp(x, t.x0(), t.x1());

@@ -220,8 +220,7 @@ TEST(Carpet, MeshExportsParseAndMatchTheQuads) {
   std::vector<uint32_t> quads;
   c.traverse(quads);
   ASSERT_FALSE(quads.empty());
-  const auto dir = std::filesystem::temp_directory_path() / "rivulet_carpet_test";
-  std::filesystem::create_directories(dir);
+  const rivulet::test::TempDir dir("carpet_test");
   const std::string obj = (dir / "c.obj").string(), ply = (dir / "c.ply").string(), vtp = (dir / "c.vtp").string();
   write_carpet_mesh(obj, c, quads);
   write_carpet_mesh(ply, c, quads);
@@ -269,7 +268,6 @@ TEST(Carpet, MeshExportsParseAndMatchTheQuads) {
   EXPECT_EQ(bin_len, v * 24 + 6 * quads.size() * 4);  // positions and normals, then indices
   EXPECT_THROW(write_carpet_mesh((dir / "c.xyz").string(), c, quads), UserError);
   EXPECT_FALSE(std::filesystem::exists(dir / "c.xyz"));
-  std::filesystem::remove_all(dir);
 }
 
 TEST(Carpet, BadSettingsAreRefused) {

@@ -5,7 +5,6 @@
 #include <gtest/gtest.h>
 #include <gdal_priv.h>
 #include <ogr_spatialref.h>
-#include <unistd.h>
 
 #include <cmath>
 #include <filesystem>
@@ -18,33 +17,15 @@
 #include "rivulet/run.h"
 #include "rivulet/scene.h"
 #include "rivulet/sim.h"
+#include "test_support.h"
 
 namespace {
 
 namespace fs = std::filesystem;
 using rivulet::Model;
 
-Model model_from(const std::string& toml, const std::vector<std::string>& sets = {}, const std::string& dir = ".") {
-  return rivulet::build_model(rivulet::parse_scene(toml, "test.toml", dir, sets));
-}
-
-class TempDir {
- public:
-  explicit TempDir(const std::string& tag)
-      : path_(fs::temp_directory_path() / ("rivulet_flood_" + tag + "_" + std::to_string(::getpid()))) {
-    fs::remove_all(path_);
-    fs::create_directories(path_);
-  }
-  ~TempDir() {
-    std::error_code ec;
-    fs::remove_all(path_, ec);
-  }
-  std::string str() const { return path_.string(); }
-  fs::path operator/(const std::string& s) const { return path_ / s; }
-
- private:
-  fs::path path_;
-};
+using rivulet::test::model_from;
+using rivulet::test::TempDir;
 
 // A channel 50 m long falling 0.1 m per metre toward -y, all edges closed: a dam at
 // y = 38 holds about 170 m^3 (1.7 m deep at the wall) and breaks at 0.5 s. Gauges

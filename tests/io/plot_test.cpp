@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "rivulet/core.h"
+#include "test_support.h"
 
 namespace fs = std::filesystem;
 using rivulet::PlotSeries;
@@ -88,20 +89,9 @@ PlotSpec two_series_spec() {
 
 class PlotTest : public ::testing::Test {
  protected:
-  void SetUp() override {
-    static std::atomic<int> counter{0};
-    std::random_device rd;
-    dir_ = fs::temp_directory_path() /
-           ("rivulet_plot_test_" + std::to_string(rd()) + "_" + std::to_string(counter++));
-    fs::create_directories(dir_);
-  }
-  void TearDown() override {
-    std::error_code ec;
-    fs::remove_all(dir_, ec);
-  }
-  std::string file(const std::string& name) const { return (dir_ / name).string(); }
+  std::string file(const std::string& name) const { return dir_.file(name); }
 
-  fs::path dir_;
+  rivulet::test::TempDir dir_{"plot_test"};
 };
 
 TEST_F(PlotTest, LogLogPlotHasSizeBandsAndSeriesInTheRightPlaces) {
@@ -139,7 +129,7 @@ TEST_F(PlotTest, LogLogPlotHasSizeBandsAndSeriesInTheRightPlaces) {
   EXPECT_LT(white_fraction, 0.995);  // something besides background was drawn
 
   // No temporary file is left beside the result.
-  EXPECT_EQ(entries_starting_with(dir_, "loglog.png"), std::vector<std::string>{"loglog.png"});
+  EXPECT_EQ(entries_starting_with(dir_.path(), "loglog.png"), std::vector<std::string>{"loglog.png"});
 }
 
 TEST_F(PlotTest, InvalidPointsAreSkippedAndPaletteColoursApply) {
@@ -171,7 +161,7 @@ TEST_F(PlotTest, NothingToPlotThrowsAndWritesNoFile) {
   spec.log_x = true;
   spec.series.push_back(PlotSeries{"neg", {-1, 0}, {1, 2}, 0, false});
   EXPECT_THROW(rivulet::write_line_plot_png(spec, path), UserError);
-  EXPECT_TRUE(entries_starting_with(dir_, "empty.png").empty());
+  EXPECT_TRUE(entries_starting_with(dir_.path(), "empty.png").empty());
 }
 
 TEST_F(PlotTest, BadSizesAndMismatchedSeriesThrow) {
@@ -185,7 +175,7 @@ TEST_F(PlotTest, BadSizesAndMismatchedSeriesThrow) {
   spec.height = 480;
   spec.series[1].y.pop_back();
   EXPECT_THROW(rivulet::write_line_plot_png(spec, path), UserError);
-  EXPECT_TRUE(entries_starting_with(dir_, "bad.png").empty());
+  EXPECT_TRUE(entries_starting_with(dir_.path(), "bad.png").empty());
 }
 
 TEST_F(PlotTest, PngIntoMissingDirectoryThrowsAndLeavesNoTemporaryFile) {
@@ -202,7 +192,7 @@ TEST_F(PlotTest, PngIntoMissingDirectoryThrowsAndLeavesNoTemporaryFile) {
   }
   EXPECT_EQ(where, path);
   EXPECT_FALSE(fs::exists(missing));
-  EXPECT_TRUE(entries_starting_with(dir_, "").empty());
+  EXPECT_TRUE(entries_starting_with(dir_.path(), "").empty());
 }
 
 TEST_F(PlotTest, FailedRenameRemovesTheTemporaryFile) {
@@ -212,7 +202,7 @@ TEST_F(PlotTest, FailedRenameRemovesTheTemporaryFile) {
   const int w = 4, h = 3;
   std::vector<uint8_t> rgb(w * h * 3, 200);
   EXPECT_THROW(rivulet::write_png_rgb(target.string(), w, h, rgb.data()), UserError);
-  EXPECT_EQ(entries_starting_with(dir_, "taken.png"), std::vector<std::string>{"taken.png"});
+  EXPECT_EQ(entries_starting_with(dir_.path(), "taken.png"), std::vector<std::string>{"taken.png"});
   EXPECT_TRUE(fs::is_directory(target));
 }
 

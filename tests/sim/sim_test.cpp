@@ -17,9 +17,7 @@ using rivulet::Model;
 using rivulet::State;
 using rivulet::Workspace;
 
-Model model_from(const std::string& toml, const std::vector<std::string>& sets = {}) {
-  return rivulet::build_model(rivulet::parse_scene(toml, "test.toml", ".", sets));
-}
+using rivulet::test::model_from;
 
 // A 20 m plane falling toward -y: water runs off its southern edge; a sink on the
 // way absorbs part of it.

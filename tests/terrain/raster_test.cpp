@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "rivulet/terrain.h"
+#include "test_support.h"
 
 namespace fs = std::filesystem;
 using rivulet::Heightfield;
@@ -110,18 +111,7 @@ std::string user_error(F&& f, std::string* where = nullptr) {
 
 class RasterTest : public ::testing::Test {
  protected:
-  void SetUp() override {
-    static std::atomic<int> counter{0};
-    std::random_device rd;
-    dir_ = fs::temp_directory_path() /
-           ("rivulet_raster_test_" + std::to_string(rd()) + "_" + std::to_string(counter++));
-    fs::create_directories(dir_);
-  }
-  void TearDown() override {
-    std::error_code ec;
-    fs::remove_all(dir_, ec);
-  }
-  std::string file(const std::string& name) const { return (dir_ / name).string(); }
+  std::string file(const std::string& name) const { return dir_.file(name); }
 
   // The 5 x 4 UTM zone 13N GeoTIFF of wave() values, 30 m cells.
   std::string utm_tiff(std::optional<double> nodata = std::nullopt, std::vector<float> band1 = {}) {
@@ -145,7 +135,7 @@ class RasterTest : public ::testing::Test {
     return p;
   }
 
-  fs::path dir_;
+  rivulet::test::TempDir dir_{"raster_test"};
 };
 
 TEST_F(RasterTest, GeoTiffProjectedPlacesSamplesAndFlipsRowsNorth) {
