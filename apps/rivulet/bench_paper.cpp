@@ -44,8 +44,7 @@ int bench_paper(const BenchPaperOptions& o) {
         while (s.time < std::min(d.breach_time + std::max(d.breach_duration, 10.0), m.duration)) step(m, s, w);
     const RenderSettings rs = render_settings(m.output);
     Renderer renderer(m.terrain, rs);
-    CarpetSettings cs;
-    cs.spacing = carpet_spacing(m);
+    const CarpetSettings cs = carpet_settings(m);
     Carpet carpet(m.terrain, cs);
     // The carpet starts from the warmed state, as it would have grown with it.
     for (int k = 0; k < 20; ++k) carpet.update(s.p, static_cast<float>(s.dt));

@@ -81,8 +81,9 @@ int cmd_view(const std::string& scene, const std::vector<std::string>& sets, con
   rs.use_current_context = true;  // the window's context, current from here on
   glfwMakeContextCurrent(win);
   Renderer renderer(m.terrain, rs);
-  CarpetSettings cs;
-  cs.spacing = m.output.carpet_spacing > 0 ? m.output.carpet_spacing : 2.0f * std::max(m.max_radius, 0.05f);
+  CarpetSettings cs = carpet_settings(m);
+  // Springs placed by clicking may come later: at least a 0.1 m spacing by default.
+  if (!(m.output.carpet_spacing > 0)) cs.spacing = 2.0f * std::max(m.max_radius, 0.05f);
   Carpet carpet(m.terrain, cs);
   // The orbit starts where the renderer framed the scene.
   Orbit orbit;

@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "rivulet/model.h"
 #include "rivulet/state.h"
 #include "rivulet/terrain.h"
 
@@ -17,7 +18,16 @@ struct CarpetSettings {
   float spacing = 1.0f;   ///< distance between carpet vertices (m); the carpet has n x n quads
   float gravity = 9.81f;  ///< fall acceleration of unsupported carpet (m/s^2)
   float below = 0.5f;     ///< unsupported carpet this far under its terrain comes to rest (m)
+  /// Vertices per carpet leaf side (k, 1 to 4; the paper's 4:1 mapping is 2). With k > 1
+  /// each leaf's configuration of supported vertices picks its shape from a
+  /// precomputed table (Carpet::leaf_fill): a gap between supported vertices is held
+  /// up at their mean height, a smooth surface instead of a hole.
+  int leaf = 1;
 };
+
+/// The carpet a run of the model builds: spacing output.carpet_spacing, else twice
+/// the largest particle radius, else (no sources) 1 m; leaves of output.carpet_leaf.
+CarpetSettings carpet_settings(const Model& m);
 
 /// Class of a carpet vertex, for rendering.
 enum class CarpetClass : uint8_t {
@@ -50,8 +60,13 @@ class Carpet {
   /// when the spacing is not positive or the carpet would exceed 2^24 vertices.
   Carpet(const Heightfield& terrain, const CarpetSettings& s);
 
-  /// One construction step of dt seconds: fall, push by the particles, pull up the tree.
+  /// One construction step of dt seconds: fall, push by the particles, fill the leaves'
+  /// gaps (leaf > 1), pull up the tree.
   void update(const Particles& p, float dt);
+  /// The configuration table of k x k leaves: for the supported vertices `mask` of a
+  /// leaf (bit j * k + i for vertex (i, j) of the leaf), the unsupported vertices that
+  /// are held up, those with at least two supported neighbours (of four) in the leaf.
+  static uint32_t leaf_fill(int k, uint32_t mask);
   /// The quads to draw, by descending the quadtree: a node whose carpet is below its
   /// lowest terrain ends the descent. With a view, nodes outside it are skipped too.
   /// Each quad is its lower-left vertex index.
@@ -96,7 +111,9 @@ class Carpet {
   float x0_ = 0, y0_ = 0;
   float floor_ = 0;      // where carpet at rest lies: under all terrain (m)
   std::vector<float> h_, vz_, t_, ux_, uy_;  // per vertex: carpet, fall speed, terrain, velocity
-  std::vector<uint8_t> support_;             // per vertex: pushed this update
+  std::vector<uint8_t> support_;             // per vertex: pushed (or held by its leaf) this update
+  std::vector<uint16_t> fill_table_;         // leaf > 1: leaf_fill for every mask
+  std::vector<uint32_t> leaf_stamp_;         // leaf > 1: per leaf, the last update that shaped it
   std::vector<CarpetClass> cls_;
   // The vertices above their floor (falling or supported): an update touches only
   // these, the particles' vertices and the tree nodes above them.

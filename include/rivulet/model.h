@@ -97,6 +97,7 @@ struct OutputSettings {
   bool vtp = true;        ///< write particles/NNNNNN.vtp
   std::vector<std::string> carpet;  ///< carpet mesh formats written per frame: "ply", "obj", "vtp", "glb"
   float carpet_spacing = 0;         ///< carpet vertex spacing (m); 0: twice the largest particle radius
+  int carpet_leaf = 1;              ///< carpet vertices per leaf side whose gaps the configuration table fills (1: none)
   bool render = true;               ///< frames, poster and video (unless run with --no-render)
   double frame_interval = 0.1;      ///< simulated seconds between rendered frames
   int fps = 25;                     ///< frames per second of the video
@@ -166,10 +167,6 @@ struct Model {
   uint64_t seed = 1;
   float max_radius = 0;  ///< largest particle radius any source emits (m)
 };
-
-/// The carpet's vertex spacing for a run of the model (m): output.carpet_spacing, else
-/// twice the largest particle radius, else (no sources) 1 m.
-float carpet_spacing(const Model& m);
 
 /// Validates the settings, loads or generates the terrain and builds the Model.
 /// Throws SettingsError or UserError.

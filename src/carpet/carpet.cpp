@@ -17,6 +17,7 @@ Carpet::Carpet(const Heightfield& terrain, const CarpetSettings& s) : s_(s) {
   if (!(s.spacing > 0) || !std::isfinite(s.spacing))
     throw UserError("carpet.spacing", "expected a vertex spacing > 0 (m)");
   if (!(s.gravity >= 0) || !(s.below >= 0)) throw UserError("carpet", "expected gravity >= 0 and below >= 0");
+  if (s.leaf < 1 || s.leaf > 4) throw UserError("carpet.leaf", "expected 1 to 4 vertices per leaf side");
   const double ex = terrain.x1() - terrain.x0(), ey = terrain.y1() - terrain.y0();
   const double need = std::ceil(std::max(ex, ey) / s.spacing);
   if (need > 4096) throw UserError("carpet.spacing", "the carpet would need more than 4096 x 4096 quads; use a larger spacing");
@@ -34,6 +35,12 @@ Carpet::Carpet(const Heightfield& terrain, const CarpetSettings& s) : s_(s) {
   support_.assign(nv, 0);
   cls_.assign(nv, CarpetClass::none);
   in_active_.assign(nv, 0);
+  if (s.leaf > 1) {
+    const int k = s.leaf, leaves = (nq_ + 1 + k - 1) / k;
+    fill_table_.resize(size_t(1) << (k * k));
+    for (uint32_t m = 0; m < fill_table_.size(); ++m) fill_table_[m] = static_cast<uint16_t>(leaf_fill(k, m));
+    leaf_stamp_.assign(static_cast<size_t>(leaves) * leaves, 0);
+  }
   hmax_.resize(levels_);
   tmin_.resize(levels_);
   stamp_.resize(levels_);
@@ -81,6 +88,27 @@ void Carpet::set_terrain(const Heightfield& terrain) {
   for (size_t v = 0; v < h_.size(); ++v)
     if (!in_active_[v]) h_[v] = floor_;
   pull();
+}
+
+CarpetSettings carpet_settings(const Model& m) {
+  CarpetSettings cs;
+  const float s = m.output.carpet_spacing > 0 ? m.output.carpet_spacing : 2.0f * m.max_radius;
+  cs.spacing = s > 0 ? s : 1.0f;
+  cs.leaf = m.output.carpet_leaf;
+  return cs;
+}
+
+uint32_t Carpet::leaf_fill(int k, uint32_t mask) {
+  uint32_t fill = 0;
+  for (int j = 0; j < k; ++j)
+    for (int i = 0; i < k; ++i) {
+      const int b = j * k + i;
+      if (mask >> b & 1u) continue;
+      const int n = (i > 0 && (mask >> (b - 1) & 1u)) + (i + 1 < k && (mask >> (b + 1) & 1u)) +
+                    (j > 0 && (mask >> (b - k) & 1u)) + (j + 1 < k && (mask >> (b + k) & 1u));
+      if (n >= 2) fill |= 1u << b;
+    }
+  return fill;
 }
 
 void Carpet::update(const Particles& p, float dt) {
@@ -145,6 +173,54 @@ void Carpet::update(const Particles& p, float dt) {
           }
         }
       }
+  }
+  // 2b. Leaves of k x k vertices take their shape from the configuration table: each
+  //     gap the table fills is held at the mean of its supported neighbours in the
+  //     leaf (height and velocity), a smooth surface across it, as surface tension
+  //     would hold it. The table reads only the particles' support, so the order of
+  //     the leaves does not matter.
+  if (s_.leaf > 1) {
+    const int k = s_.leaf, leaves = (nv1 + k - 1) / k;
+    const size_t pushed = active_.size();
+    for (size_t a = 0; a < pushed; ++a) {
+      const uint32_t v0 = active_[a];
+      if (support_[v0] != 1) continue;
+      const int li = static_cast<int>(v0 % nv1) / k, lj = static_cast<int>(v0 / nv1) / k;
+      uint32_t& stamp = leaf_stamp_[static_cast<size_t>(lj) * leaves + li];
+      if (stamp == clock_) continue;
+      stamp = clock_;
+      uint32_t mask = 0;
+      for (int b = 0; b < k * k; ++b) {
+        const int i = li * k + b % k, j = lj * k + b / k;
+        if (i < nv1 && j < nv1 && support_[idx(i, j)] == 1) mask |= 1u << b;
+      }
+      const uint32_t fill = fill_table_[mask];
+      for (int b = 0; b < k * k; ++b) {
+        if (!(fill >> b & 1u)) continue;
+        const int i = li * k + b % k, j = lj * k + b / k;
+        if (i >= nv1 || j >= nv1) continue;
+        float hs = 0, us = 0, vs = 0;
+        int n = 0;
+        for (int q : {b - 1, b + 1, b - k, b + k}) {
+          const bool inside = q >= 0 && q < k * k && (q / k == b / k || q % k == b % k);
+          if (!inside || !(mask >> q & 1u)) continue;
+          const size_t u = idx(li * k + q % k, lj * k + q / k);
+          hs += h_[u], us += ux_[u], vs += uy_[u];
+          ++n;
+        }
+        const size_t v = idx(i, j);
+        h_[v] = hs / n;
+        ux_[v] = us / n;
+        uy_[v] = vs / n;
+        vz_[v] = 0.0f;
+        support_[v] = 2;
+        mark(static_cast<uint32_t>(v));
+        if (!in_active_[v]) {
+          in_active_[v] = 1;
+          active_.push_back(static_cast<uint32_t>(v));
+        }
+      }
+    }
   }
   // 3. Classes: supported vertices are water, or a drop when no neighbour is
   //    supported; unsupported carpet above the terrain is border. A vertex that

@@ -67,11 +67,10 @@ RunSummary run_simulation(const Model& m, const RunOptions& o, State* final_stat
   // The carpet, built every step (it falls and is pushed incrementally) and written
   // at each frame.
   const bool want_carpet = !m.output.carpet.empty() || render;
-  const float spacing = carpet_spacing(m);
+  const CarpetSettings cs = carpet_settings(m);
+  const float spacing = cs.spacing;
   std::unique_ptr<Carpet> carpet;
   if (want_carpet) {
-    CarpetSettings cs;
-    cs.spacing = spacing;
     carpet = std::make_unique<Carpet>(m.terrain, cs);
     if (files && !m.output.carpet.empty()) {
       std::error_code ec;

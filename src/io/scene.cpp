@@ -599,6 +599,7 @@ SceneSettings parse_scene(const std::string& text, const std::string& source,
       }
     }
     r.number("carpet_spacing", s.output.carpet_spacing);
+    r.number("carpet_leaf", s.output.carpet_leaf);
     r.boolean("render", s.output.render);
     r.number("frame_interval", s.output.frame_interval);
     r.number("fps", s.output.fps);
@@ -606,7 +607,7 @@ SceneSettings parse_scene(const std::string& text, const std::string& source,
     r.number("height", s.output.height);
     r.boolean("particles", s.output.render_particles);
     r.boolean("waves", s.output.render_waves);
-    r.finish("interval, vtp, carpet, carpet_spacing, render, frame_interval, fps, width, height, particles, waves");
+    r.finish("interval, vtp, carpet, carpet_spacing, carpet_leaf, render, frame_interval, fps, width, height, particles, waves");
   }
   {
     Reader r(sub_table(top, root, "camera", empty), "camera", s, keys);

@@ -181,6 +181,8 @@ void validate(const SceneSettings& s) {
   check(!s.output.camera_set || s.output.camera_position.x != s.output.camera_target.x ||
             s.output.camera_position.y != s.output.camera_target.y || s.output.camera_position.z != s.output.camera_target.z,
         "camera.target", "expected a target apart from the camera position");
+  check(s.output.carpet_leaf >= 1 && s.output.carpet_leaf <= 4, "output.carpet_leaf",
+        "expected 1 to 4 carpet vertices per leaf side (1: no leaf shapes)");
   check(s.output.carpet_spacing >= 0, "output.carpet_spacing", "expected a carpet spacing >= 0 m (0: twice the largest radius)");
   for (size_t k = 0; k < s.springs.size(); ++k) {
     const SpringSettings& sp = s.springs[k];
@@ -269,11 +271,6 @@ void validate(const SceneSettings& s) {
   check(f.threshold > 0 && std::isfinite(f.threshold), "flood.threshold", "expected a depth > 0 m");
   check(f.interval >= 0, "flood.interval", "expected an interval >= 0 s (0: every step)");
   check(f.gauge_interval >= 0, "flood.gauge_interval", "expected an interval >= 0 s (0: automatic)");
-}
-
-float carpet_spacing(const Model& m) {
-  const float s = m.output.carpet_spacing > 0 ? m.output.carpet_spacing : 2.0f * m.max_radius;
-  return s > 0 ? s : 1.0f;
 }
 
 Model build_model(const SceneSettings& s) {

@@ -293,3 +293,66 @@ TEST(Carpet, ASpikeOverTheWaterIsADrop) {
   EXPECT_EQ(c.vertex_class(11, 18), CarpetClass::water);
   EXPECT_EQ(c.vertex_class(25, 25), CarpetClass::none);
 }
+
+TEST(CarpetLeaf, TableFillsGapsBetweenSupportedVertices) {
+  // 2 x 2 leaves, bit j * 2 + i: a lone vertex, a side and a full leaf keep their shape;
+  // a diagonal pair closes the leaf, three corners fill the fourth.
+  EXPECT_EQ(Carpet::leaf_fill(2, 0b0001), 0u);
+  EXPECT_EQ(Carpet::leaf_fill(2, 0b0011), 0u);
+  EXPECT_EQ(Carpet::leaf_fill(2, 0b1111), 0u);
+  EXPECT_EQ(Carpet::leaf_fill(2, 0b0110), 0b1001u);
+  EXPECT_EQ(Carpet::leaf_fill(2, 0b0111), 0b1000u);
+  // 3 x 3: the four corners fill the edge midpoints, not the centre (no supported
+  // neighbour of its own).
+  EXPECT_EQ(Carpet::leaf_fill(3, 0b101000101), 0b010101010u);
+  // A leaf's rows do not wrap: (2, 0) and (0, 1) are not neighbours of each other's gaps.
+  EXPECT_EQ(Carpet::leaf_fill(3, 0b000001100), 0u);
+}
+
+TEST(CarpetLeaf, AGapHeldAtTheMeanOfItsNeighbours) {
+  const Heightfield t = tilted_plane();
+  // Particles over vertices (20, 20), (21, 20) and (20, 21) of a 1 m carpet, one
+  // leaf of 2 x 2 vertices; vertex (21, 21) has none.
+  Particles p;
+  const float r = 0.3f;
+  const float z[3] = {t.height(20, 20) + 1.0f, t.height(21, 20) + 1.2f, t.height(20, 21) + 1.4f};
+  p.push({20, 20, z[0]}, {1, 0, 0}, r, 1, 0);
+  p.push({21, 20, z[1]}, {2, 0, 0}, r, 1, 1);
+  p.push({20, 21, z[2]}, {3, 0, 0}, r, 1, 2);
+  for (int leaf : {1, 2}) {
+    CarpetSettings s;
+    s.spacing = 1.0f;
+    s.leaf = leaf;
+    Carpet c(t, s);
+    c.update(p, 0.01f);
+    const float held = 0.5f * ((z[1] + r) + (z[2] + r));
+    if (leaf == 1) {
+      EXPECT_LT(c.height(21, 21), c.terrain_at(21, 21)) << "without leaves the gap stays a hole";
+    } else {
+      EXPECT_FLOAT_EQ(c.height(21, 21), held);
+      EXPECT_EQ(c.vertex_class(21, 21), CarpetClass::water);
+      EXPECT_FLOAT_EQ(c.velocity(21, 21)[0], 2.5f);
+    }
+  }
+}
+
+TEST(CarpetLeaf, ClosesACheckerboardLayer) {
+  // Particles on every second vertex (a checkerboard) of a 1 m carpet: with 2 x 2
+  // leaves the diagonal pairs close their leaves.
+  const Heightfield t = tilted_plane();
+  Particles p;
+  for (int j = 10; j < 30; ++j)
+    for (int i = 10; i < 30; ++i)
+      if ((i + j) % 2 == 0) p.push({float(i), float(j), t.height(float(i), float(j)) + 0.35f}, {}, 0.3f, 1, 0);
+  double cover[2];
+  for (int leaf : {1, 2}) {
+    CarpetSettings s;
+    s.spacing = 1.0f;
+    s.leaf = leaf;
+    Carpet c(t, s);
+    c.update(p, 0.01f);
+    cover[leaf - 1] = carpet_coverage(c, t, p, 0.8f, 0.25f).fraction();
+  }
+  EXPECT_GT(cover[1], cover[0] + 0.1) << cover[0] << " vs " << cover[1];
+  EXPECT_GT(cover[1], 0.9);
+}
