@@ -142,6 +142,7 @@ void Carpet::update(const Particles& p, float dt) {
   //    nearest one) to its top: a max over this update's particles, so a vertex sits
   //    at its topmost particle and follows it down as well as up. Its fall stops.
   const float inv = 1.0f / s_.spacing;
+  const size_t kept = active_.size();  // active_ is in index order up to here
   for (size_t k = 0; k < p.size(); ++k) {
     const float x = p.x[k], y = p.y[k], z = p.z[k], r = p.radius[k];
     if (!(std::isfinite(x) && std::isfinite(y) && std::isfinite(z))) continue;
@@ -222,6 +223,10 @@ void Carpet::update(const Particles& p, float dt) {
       }
     }
   }
+  // The vertices that joined, merged into index order: the passes over the active
+  // carpet then walk memory forward.
+  std::sort(active_.begin() + static_cast<std::ptrdiff_t>(kept), active_.end());
+  std::inplace_merge(active_.begin(), active_.begin() + static_cast<std::ptrdiff_t>(kept), active_.end());
   // 3. Classes: supported vertices are water, or a drop when no neighbour is
   //    supported; unsupported carpet above the terrain is border. A vertex that
   //    reached its floor unsupported leaves the active set.
