@@ -294,6 +294,20 @@ TEST(Carpet, ASpikeOverTheWaterIsADrop) {
   EXPECT_EQ(c.vertex_class(25, 25), CarpetClass::none);
 }
 
+namespace {
+
+// A 1 m carpet with leaves of `leaf` x `leaf` vertices, after one update with p.
+Carpet leaf_carpet(const Heightfield& t, int leaf, const Particles& p) {
+  CarpetSettings s;
+  s.spacing = 1.0f;
+  s.leaf = leaf;
+  Carpet c(t, s);
+  c.update(p, 0.01f);
+  return c;
+}
+
+}  // namespace
+
 TEST(CarpetLeaf, TableFillsGapsBetweenSupportedVertices) {
   // 2 x 2 leaves, bit j * 2 + i: a lone vertex, a side and a full leaf keep their shape;
   // a diagonal pair closes the leaf, three corners fill the fourth.
@@ -320,11 +334,7 @@ TEST(CarpetLeaf, AGapHeldAtTheMeanOfItsNeighbours) {
   p.push({21, 20, z[1]}, {2, 0, 0}, r, 1, 1);
   p.push({20, 21, z[2]}, {3, 0, 0}, r, 1, 2);
   for (int leaf : {1, 2}) {
-    CarpetSettings s;
-    s.spacing = 1.0f;
-    s.leaf = leaf;
-    Carpet c(t, s);
-    c.update(p, 0.01f);
+    const Carpet c = leaf_carpet(t, leaf, p);
     const float held = 0.5f * ((z[1] + r) + (z[2] + r));
     if (leaf == 1) {
       EXPECT_LT(c.height(21, 21), c.terrain_at(21, 21)) << "without leaves the gap stays a hole";
@@ -346,11 +356,7 @@ TEST(CarpetLeaf, ClosesACheckerboardLayer) {
       if ((i + j) % 2 == 0) p.push({float(i), float(j), t.height(float(i), float(j)) + 0.35f}, {}, 0.3f, 1, 0);
   double cover[2];
   for (int leaf : {1, 2}) {
-    CarpetSettings s;
-    s.spacing = 1.0f;
-    s.leaf = leaf;
-    Carpet c(t, s);
-    c.update(p, 0.01f);
+    const Carpet c = leaf_carpet(t, leaf, p);
     cover[leaf - 1] = carpet_coverage(c, t, p, 0.8f, 0.25f).fraction();
   }
   EXPECT_GT(cover[1], cover[0] + 0.1) << cover[0] << " vs " << cover[1];
