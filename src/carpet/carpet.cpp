@@ -129,10 +129,12 @@ void Carpet::update(const Particles& p, float dt) {
   };
   // 1. Unsupported carpet falls under gravity until it is `below` under the terrain;
   //    there it leaves the active set.
+  //    A drop leaves no surface behind: the carpet under a particle in flight goes
+  //    straight to the floor when the particle moves on.
   for (uint32_t v : active_) {
     support_[v] = 0;
     vz_[v] += s_.gravity * dt;
-    h_[v] -= vz_[v] * dt;
+    h_[v] = cls_[v] == CarpetClass::drop ? floor_ : h_[v] - vz_[v] * dt;
     // Fallen `below` under its terrain, the carpet rests at the common floor under
     // all terrain, where the tree prunes it.
     if (!(h_[v] > t_[v] - s_.below)) h_[v] = floor_;
@@ -234,19 +236,24 @@ void Carpet::update(const Particles& p, float dt) {
   for (uint32_t v : active_) {
     const int i = static_cast<int>(v % nv1), j = static_cast<int>(v / nv1);
     if (support_[v]) {
-      // A drop: no supported neighbour, or a spike standing more than two spacings
-      // above every neighbour (a particle flying over the water's surface).
-      bool alone = true;
+      // A drop: no supported neighbour; a spike standing more than two spacings
+      // above every neighbour (a particle flying over the water's surface); or spray,
+      // a vertex more than two spacings above the terrain with fewer than five of its
+      // eight neighbours supported (a few particles in flight, not a body of water,
+      // whose edge has five).
+      int supported = 0;
       float top = -std::numeric_limits<float>::max();
       for (int b = -1; b <= 1; ++b)
         for (int a = -1; a <= 1; ++a) {
           if ((a == 0 && b == 0) || i + a < 0 || j + b < 0 || i + a >= nv1 || j + b >= nv1) continue;
           const size_t u = idx(i + a, j + b);
-          if (support_[u]) alone = false;
+          supported += support_[u] != 0;
           top = std::max(top, shown(u));
         }
-      const bool spike = h_[v] > top + 2.0f * s_.spacing;
-      cls_[v] = alone || spike ? CarpetClass::drop : CarpetClass::water;
+      const float lift = 2.0f * s_.spacing;
+      const bool spike = h_[v] > top + lift;
+      const bool spray = supported < 5 && h_[v] > t_[v] + lift;
+      cls_[v] = supported == 0 || spike || spray ? CarpetClass::drop : CarpetClass::water;
     } else {
       cls_[v] = h_[v] > t_[v] ? CarpetClass::border : CarpetClass::none;
     }

@@ -50,25 +50,33 @@ TEST(Carpet, FallsWhenItsSupportLeavesAndReturnsWithIt) {
   CarpetSettings s;
   s.spacing = 1.0f;
   Carpet c(t, s);
-  const float x = 20.0f, y = 20.0f, r = 0.4f;
-  const float z = t.height(x, y) + r + 2.0f;  // 2 m above the bed: a falling drop
-  const Particles p = one_particle(x, y, z, r);
+  // A 3 x 3 patch of water, one particle over each vertex around (20, 20), 0.5 m above
+  // the bed: the middle vertex is water with all its neighbours supported.
+  const float r = 0.4f;
+  Particles p;
+  for (int b = -1; b <= 1; ++b)
+    for (int a = -1; a <= 1; ++a) {
+      const float x = 20.0f + a, y = 20.0f + b;
+      p.push({x, y, t.height(x, y) + r + 0.5f}, {1.0f, 0.5f, 0.0f}, r, 1.0f, 0);
+    }
+  const int i = 20, j = 20;  // the vertex under the middle particle
+  const float top = t.height(20.0f, 20.0f) + 2.0f * r + 0.5f;
   const float dt = 0.02f;
   c.update(p, dt);
-  const int i = 20, j = 20;  // the vertex under the particle
-  EXPECT_FLOAT_EQ(c.height(i, j), z + r);
-  EXPECT_EQ(c.vertex_class(i, j), CarpetClass::drop);  // no supported neighbour
+  EXPECT_FLOAT_EQ(c.height(i, j), top);
+  EXPECT_EQ(c.vertex_class(i, j), CarpetClass::water);
   EXPECT_FLOAT_EQ(c.velocity(i, j)[0], 1.0f);
   std::vector<uint32_t> quads;
   c.traverse(quads);
-  EXPECT_EQ(quads.size(), 4u);  // the four quads around the vertex
-  // The particle leaves: the vertex falls under gravity, h(t) = h0 - g t (t + dt) / 2
+  EXPECT_EQ(quads.size(), 16u);  // the 4 x 4 quads around the patch
+  // The water leaves: the vertex falls under gravity, h(t) = h0 - g t (t + dt) / 2
   // for the explicit steps taken (velocity first, then position).
   const Particles none;
   const int steps = 10;
   for (int k = 0; k < steps; ++k) c.update(none, dt);
   const double fall = 9.81 * dt * dt * steps * (steps + 1) / 2.0;
-  EXPECT_NEAR(c.height(i, j), z + r - fall, 1e-4);
+  ASSERT_LT(fall, 0.5);  // still above the bed
+  EXPECT_NEAR(c.height(i, j), top - fall, 1e-4);
   EXPECT_EQ(c.vertex_class(i, j), CarpetClass::border);
   // It keeps falling until it is under the terrain: then nothing is drawn.
   for (int k = 0; k < 200; ++k) c.update(none, dt);
@@ -76,11 +84,67 @@ TEST(Carpet, FallsWhenItsSupportLeavesAndReturnsWithIt) {
   EXPECT_EQ(c.vertex_class(i, j), CarpetClass::none);
   c.traverse(quads);
   EXPECT_TRUE(quads.empty());
-  // The particle comes back: the carpet is at its top again at once.
+  // The water comes back: the carpet is at its top again at once.
   c.update(p, dt);
-  EXPECT_FLOAT_EQ(c.height(i, j), z + r);
+  EXPECT_FLOAT_EQ(c.height(i, j), top);
   c.traverse(quads);
-  EXPECT_EQ(quads.size(), 4u);
+  EXPECT_EQ(quads.size(), 16u);
+}
+
+TEST(Carpet, ADropLeavesNoSurfaceBehind) {
+  const Heightfield t = tilted_plane();
+  CarpetSettings s;
+  s.spacing = 1.0f;
+  Carpet c(t, s);
+  const float x = 20.0f, y = 20.0f, r = 0.4f;
+  const float z = t.height(x, y) + r + 2.0f;  // 2 m above the bed: a falling drop
+  const Particles p = one_particle(x, y, z, r);
+  c.update(p, 0.02f);
+  EXPECT_FLOAT_EQ(c.height(20, 20), z + r);
+  EXPECT_EQ(c.vertex_class(20, 20), CarpetClass::drop);  // no supported neighbour
+  // The drop moves on: no falling curtain where it was, the carpet is under the bed.
+  c.update(one_particle(x + 5.0f, y, z, r), 0.02f);
+  EXPECT_LT(c.height(20, 20), c.terrain_at(20, 20));
+  EXPECT_EQ(c.vertex_class(20, 20), CarpetClass::none);
+  EXPECT_EQ(c.vertex_class(25, 20), CarpetClass::drop);
+}
+
+TEST(Carpet, AFewParticlesInFlightAreSprayAndABodyOfWaterIsNot) {
+  const Heightfield t = tilted_plane();
+  CarpetSettings s;
+  s.spacing = 1.0f;
+  const float r = 0.4f;
+  // Three particles side by side, 5 m above the bed: each vertex has at most two
+  // supported neighbours, more than two spacings above the terrain: spray.
+  {
+    Carpet c(t, s);
+    Particles p;
+    for (int a = -1; a <= 1; ++a) p.push({20.0f + a, 20.0f, t.height(20.0f + a, 20.0f) + 5.0f}, {}, r, 1.0f, 0);
+    c.update(p, 0.02f);
+    for (int a = -1; a <= 1; ++a) EXPECT_EQ(c.vertex_class(20 + a, 20), CarpetClass::drop) << a;
+  }
+  // The same three as part of a 5 x 5 sheet as high: the middle is water, the corners
+  // (three supported neighbours) spray.
+  {
+    Carpet c(t, s);
+    Particles p;
+    for (int b = -2; b <= 2; ++b)
+      for (int a = -2; a <= 2; ++a) p.push({20.0f + a, 20.0f + b, t.height(20.0f + a, 20.0f + b) + 5.0f}, {}, r, 1.0f, 0);
+    c.update(p, 0.02f);
+    EXPECT_EQ(c.vertex_class(20, 20), CarpetClass::water);
+    EXPECT_EQ(c.vertex_class(22, 20), CarpetClass::water);  // an edge: five neighbours
+    EXPECT_EQ(c.vertex_class(22, 22), CarpetClass::drop);
+  }
+  // Two particles side by side resting on the bed are water: spray is water in the
+  // air, and these touch the terrain.
+  {
+    Carpet c(t, s);
+    Particles p;
+    for (int a = 0; a <= 1; ++a) p.push({20.0f + a, 20.0f, t.height(20.0f + a, 20.0f) + r}, {}, r, 1.0f, 0);
+    c.update(p, 0.02f);
+    EXPECT_EQ(c.vertex_class(20, 20), CarpetClass::water);
+    EXPECT_EQ(c.vertex_class(21, 20), CarpetClass::water);
+  }
 }
 
 TEST(Carpet, FollowsTheTopmostParticleOfAStack) {

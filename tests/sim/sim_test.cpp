@@ -117,13 +117,13 @@ TEST(SimInvariant, EmittedEqualsAliveAbsorbedLeftEveryStep) {
 }
 
 TEST(SimDeterminism, SameSeedSameResultOtherSeedDiffers) {
-  const Model m = rivulet::load_model("cascade", {"springs[0].rate=800"});
+  const Model m = rivulet::load_model("rock", {"springs[0].rate=800"});
   const State a = run_steps(m, 300);
   const State b = run_steps(m, 300);
   ASSERT_GT(a.p.size(), 500u);
   expect_same_particles(a, b);
 
-  const Model other = rivulet::load_model("cascade", {"springs[0].rate=800", "sim.seed=2"});
+  const Model other = rivulet::load_model("rock", {"springs[0].rate=800", "sim.seed=2"});
   const State c = run_steps(other, 300);
   ASSERT_GT(c.p.size(), 500u);
   EXPECT_TRUE(c.p.size() != a.p.size() ||
@@ -132,9 +132,9 @@ TEST(SimDeterminism, SameSeedSameResultOtherSeedDiffers) {
 
 TEST(SimDeterminism, OneAndTwoThreadsBitIdentical) {
   rivulet::test::ThreadScope guard;
-  for (const char* scene : {"cascade", "runoff"}) {
-    const Model m = std::string(scene) == "cascade"
-                        ? rivulet::load_model("cascade", {"springs[0].rate=800"})
+  for (const char* scene : {"rock", "runoff"}) {
+    const Model m = std::string(scene) == "rock"
+                        ? rivulet::load_model("rock", {"springs[0].rate=800"})
                         : model_from(kRunoff);
     rivulet::set_thread_count(1);
     ASSERT_EQ(rivulet::thread_count(), 1);
