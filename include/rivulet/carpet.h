@@ -76,6 +76,8 @@ class Carpet {
   /// Recomputes the tree's minimum terrain heights after the terrain changed.
   void set_terrain(const Heightfield& terrain);
 
+  /// Vertices the last update kept active: supported, or falling above their floor.
+  size_t active_vertices() const { return active_.size(); }
   int quads_x() const { return nq_; }        ///< quads per side (a power of two)
   int vertices_x() const { return nq_ + 1; }  ///< vertices per side
   float spacing() const { return s_.spacing; }

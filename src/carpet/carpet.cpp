@@ -115,8 +115,27 @@ void Carpet::update(const Particles& p, float dt) {
   ++clock_;
   dirty_.clear();
   const int nv1 = nq_ + 1;
+  // The tree's maxima are upper bounds of the carpet under each node, kept so
+  // cheaply: a vertex pushed up raises the nodes above it at once (raise); carpet
+  // that falls leaves them high, which only lets the traversal look closer, until it
+  // comes to rest and its quads get their exact maximum again (mark, then
+  // pull_dirty).
+  auto raise = [&](uint32_t v) {
+    const int i = static_cast<int>(v % nv1), j = static_cast<int>(v / nv1);
+    const float z = h_[v];
+    for (int b = j - 1; b <= j; ++b)
+      for (int a = i - 1; a <= i; ++a) {
+        if (a < 0 || b < 0 || a >= nq_ || b >= nq_) continue;
+        int qi = a, qj = b;
+        for (int l = 0; l < levels_; ++l, qi >>= 1, qj >>= 1) {
+          float& m = hmax_[l][static_cast<size_t>(qj) * (nq_ >> l) + qi];
+          if (m >= z) break;
+          m = z;
+        }
+      }
+  };
   auto mark = [&](uint32_t v) {
-    // The quads around vertex v need their maximum again.
+    // The quads around vertex v need their exact maximum again.
     const int i = static_cast<int>(v % nv1), j = static_cast<int>(v / nv1);
     for (int b = j - 1; b <= j; ++b)
       for (int a = i - 1; a <= i; ++a) {
@@ -138,7 +157,6 @@ void Carpet::update(const Particles& p, float dt) {
     // Fallen `below` under its terrain, the carpet rests at the common floor under
     // all terrain, where the tree prunes it.
     if (!(h_[v] > t_[v] - s_.below)) h_[v] = floor_;
-    mark(v);
   }
   // 2. Each particle pushes the vertices under it (within its radius, at least the
   //    nearest one) to its top: a max over this update's particles, so a vertex sits
@@ -167,9 +185,9 @@ void Carpet::update(const Particles& p, float dt) {
           uy_[v] = p.vy[k];
         }
         vz_[v] = 0.0f;
+        raise(static_cast<uint32_t>(v));
         if (!support_[v]) {
           support_[v] = 1;
-          mark(static_cast<uint32_t>(v));
           if (!in_active_[v]) {
             in_active_[v] = 1;
             active_.push_back(static_cast<uint32_t>(v));
@@ -217,7 +235,7 @@ void Carpet::update(const Particles& p, float dt) {
         uy_[v] = vs / n;
         vz_[v] = 0.0f;
         support_[v] = 2;
-        mark(static_cast<uint32_t>(v));
+        raise(static_cast<uint32_t>(v));
         if (!in_active_[v]) {
           in_active_[v] = 1;
           active_.push_back(static_cast<uint32_t>(v));
@@ -262,10 +280,11 @@ void Carpet::update(const Particles& p, float dt) {
     } else {
       in_active_[v] = 0;
       vz_[v] = 0.0f;
+      mark(v);
     }
   }
   active_.swap(next_active_);
-  // 4. Heights pulled up the tree, along the changed paths only.
+  // 4. Where carpet came to rest, the exact maxima pulled up the tree.
   pull_dirty();
 }
 
