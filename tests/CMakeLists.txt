@@ -7,8 +7,12 @@ target_compile_options(rivulet_tests PRIVATE ${RIVULET_WARNINGS})
 target_include_directories(rivulet_tests PRIVATE ${CMAKE_SOURCE_DIR}/src ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(rivulet_tests PRIVATE rivulet_lib GTest::gtest GTest::gtest_main GDAL::GDAL)
 target_compile_definitions(rivulet_tests PRIVATE RIVULET_BINARY="$<TARGET_FILE:rivulet>")
-gtest_discover_tests(rivulet_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+# ctest runs tests side by side (-j), each with its own OpenMP team: threads that
+# spin while they wait would take the cores from the others (a whole run 92 s -> 32 s
+# on 2 cores with passive waiting).
+set(RIVULET_TEST_ENV "OMP_WAIT_POLICY=PASSIVE")
+gtest_discover_tests(rivulet_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600 ENVIRONMENT ${RIVULET_TEST_ENV})
 
 # The command-line contract: exit statuses, messages, files written or not.
 add_test(NAME cli COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/cli_test.sh $<TARGET_FILE:rivulet>)
-set_tests_properties(cli PROPERTIES TIMEOUT 600)
+set_tests_properties(cli PROPERTIES TIMEOUT 600 ENVIRONMENT ${RIVULET_TEST_ENV})
