@@ -22,13 +22,16 @@ int bench_carpet(const BenchCarpetOptions& o) {
   std::string why;
   const bool gl_ok = gl_carpet_available(&why);
   if (!gl_ok) std::printf("GL splat carpet not measured: %s\n", why.c_str());
-  std::printf("%-10s %9s %8s %9s %8s %11s %10s %9s %8s %9s %9s %12s %12s %9s %9s %8s %9s %10s %9s\n", "scene", "particles",
+  std::printf("%-10s %9s %8s %9s %8s %11s %10s %9s %8s %9s %9s %12s %12s %9s %9s %8s %9s %10s %9s %10s %12s %9s %8s\n",
+              "scene", "particles",
               "spacing", "vertices", "quads", "carpet ms", "builds/s", "step ms", "share", "carpet cov", "splat cov",
-              "splat cpu/s", "splat gl/s", "mc ms", "mc tris", "mc cov", "mc/carpet", "carpet err", "mc err");
+              "splat cpu/s", "splat gl/s", "mc ms", "mc tris", "mc cov", "mc/carpet", "carpet err", "mc err", "update ms", "traverse ms", "upd share",
+              "active");
   std::ostringstream csv;
   csv << "scene,particles,spacing_m,vertices,quads,carpet_ms,builds_per_s,step_ms,carpet_share,carpet_coverage,"
          "splat_coverage,threads,cpu,splat_cpu_builds_per_s,splat_gl_builds_per_s,gl_renderer,mc_ms,mc_triangles,"
-         "mc_coverage,carpet_triangles,carpet_height_error_m,carpet_missed,mc_height_error_m,mc_missed\n";
+         "mc_coverage,carpet_triangles,carpet_height_error_m,carpet_missed,mc_height_error_m,mc_missed,"
+         "update_ms,traverse_ms,update_share,active_vertices\n";
   for (const std::string& name : o.scenes) {
     Model m;
     State s;
@@ -52,18 +55,20 @@ int bench_carpet(const BenchCarpetOptions& o) {
     const bool splat_fits = extent / cs.spacing < 2048;
     if (splat_fits) splat_cpu = std::make_unique<SplatCarpet>(m.terrain, cs);
     if (splat_fits && gl_ok) splat_gl = std::make_unique<GlCarpet>(m.terrain, cs);
-    std::vector<double> carpet_ms, step_ms, splat_cpu_ms, splat_gl_ms;
+    std::vector<double> carpet_ms, update_ms, traverse_ms, step_ms, splat_cpu_ms, splat_gl_ms;
     const int chunk = std::max(1, o.steps / o.repeats);
     for (int r = 0; r < o.repeats; ++r) {
-      double cm = 0, sm = 0;
+      double cm = 0, um = 0, sm = 0;
       for (int k = 0; k < chunk; ++k) {
         Stopwatch a;
         step(m, s, w);
         sm += a.ms();
         Stopwatch b;
         carpet.update(s.p, dt);
+        const double u = b.ms();
         carpet.traverse(quads);
         cm += b.ms();
+        um += u;
         if (splat_cpu) {
           Stopwatch c;
           splat_cpu->update(s.p, dt);
@@ -77,6 +82,8 @@ int bench_carpet(const BenchCarpetOptions& o) {
         }
       }
       carpet_ms.push_back(cm / chunk);
+      update_ms.push_back(um / chunk);
+      traverse_ms.push_back((cm - um) / chunk);
       step_ms.push_back(sm / chunk);
     }
     // Marching cubes at the carpet's resolution on the final particles (median of
@@ -100,17 +107,20 @@ int bench_carpet(const BenchCarpetOptions& o) {
     const Coverage cc = carpet_coverage(carpet, m.terrain, s.p, cs.spacing, 0.25f * cs.spacing);
     const Coverage sc = splat_coverage(m.terrain, s.p, cs.spacing, 0.25f * cs.spacing);
     const size_t verts = static_cast<size_t>(carpet.vertices_x()) * carpet.vertices_x();
-    std::printf("%-10s %9zu %8.2f %9zu %8zu %11.3f %10.0f %9.3f %7.1f%% %9.3f %9.3f %12.0f %12.1f %9.2f %9zu %8.3f %8.1fx %10.3f %9.3f\n",
+    const double umed = bench::median(update_ms), tmed = bench::median(traverse_ms);
+    std::printf("%-10s %9zu %8.2f %9zu %8zu %11.3f %10.0f %9.3f %7.1f%% %9.3f %9.3f %12.0f %12.1f %9.2f %9zu %8.3f %8.1fx %10.3f %9.3f "
+                "%10.3f %12.3f %8.1f%% %8zu\n",
                 name.c_str(), s.p.size(), cs.spacing, verts, quads.size(), cmed, 1000.0 / cmed, smed,
                 100.0 * cmed / smed, cc.fraction(), sc.fraction(), scpu, sgl, mcmed, mesh.triangles(), mcc.fraction(),
-                mcmed / cmed, cerr.mean_abs, merr.mean_abs);
+                mcmed / cmed, cerr.mean_abs, merr.mean_abs, umed, tmed, 100.0 * umed / smed, carpet.active_vertices());
     std::fflush(stdout);
     csv << name << ',' << s.p.size() << ',' << cs.spacing << ',' << verts << ',' << quads.size() << ',' << cmed << ','
         << 1000.0 / cmed << ',' << smed << ',' << cmed / smed << ',' << cc.fraction() << ',' << sc.fraction() << ','
         << threads << ",\"" << bench::cpu_model() << "\"," << scpu << ',' << sgl << ",\""
         << (splat_gl ? splat_gl->renderer() : std::string()) << "\"," << mcmed << ',' << mesh.triangles() << ','
         << mcc.fraction() << ',' << 2 * quads.size() << ',' << cerr.mean_abs << ',' << double(cerr.missed) / std::max<size_t>(cerr.points, 1)
-        << ',' << merr.mean_abs << ',' << double(merr.missed) / std::max<size_t>(merr.points, 1) << "\n";
+        << ',' << merr.mean_abs << ',' << double(merr.missed) / std::max<size_t>(merr.points, 1) << ',' << umed << ','
+        << tmed << ',' << umed / smed << ',' << carpet.active_vertices() << "\n";
   }
   if (!o.csv.empty()) write_atomic(o.csv, [&](std::ostream& out) { out << csv.str(); });
   return 0;
