@@ -17,7 +17,7 @@ int bench_carpet(const BenchCarpetOptions& o) {
   if (o.steps < 1 || o.repeats < 1) throw UserError("bench carpet", "expected --steps and --repeats >= 1");
   if (o.spacing < 0) throw UserError("--spacing", "expected a carpet spacing >= 0 (m)");
   const int threads = thread_count();
-  std::printf("machine: %s, %u hardware threads; simulation on %d thread(s), carpet on one\n",
+  std::printf("machine: %s, %u hardware threads; simulation and carpet on %d thread(s)\n",
               bench::cpu_model().c_str(), std::thread::hardware_concurrency(), threads);
   std::string why;
   const bool gl_ok = gl_carpet_available(&why);

@@ -122,6 +122,13 @@ class Carpet {
   std::vector<uint32_t> active_, next_active_;
   std::vector<uint8_t> in_active_;
   std::vector<uint32_t> dirty_, dirty_next_;         // tree nodes to recompute, per level
+  // Per thread of an update (a stripe of vertex rows): the vertices it pushed, those
+  // that joined the active set, those that stay active and those that came to rest.
+  struct Lane {
+    std::vector<uint32_t> pushed, joined, next, rest;
+  };
+  std::vector<Lane> lanes_;
+  std::vector<int> row_of_, row_count_, stripe_;  // per particle its nearest row; per row; stripe bounds
   std::vector<std::vector<uint32_t>> stamp_;         // per level, per node: last update that queued it
   uint32_t clock_ = 0;
   // Per level, per node (row-major, (nq >> level)^2 nodes): max carpet, min terrain.

@@ -1,9 +1,11 @@
 #include "rivulet/carpet.h"
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstring>
 #include <limits>
+#include <omp.h>
 #include <ostream>
 #include <sstream>
 #include <unordered_map>
@@ -115,11 +117,46 @@ void Carpet::update(const Particles& p, float dt) {
   ++clock_;
   dirty_.clear();
   const int nv1 = nq_ + 1;
+  // The work is split by stripes of vertex rows, one per thread, so that each vertex
+  // is written by one thread only and sees the particles in their order: the carpet
+  // is the same for any thread count. Stripes hold whole leaves.
+  const int threads = std::max(1, std::min(omp_get_max_threads(), nv1 / (4 * s_.leaf)));
+  const int k = s_.leaf;
+  const float inv = 1.0f / s_.spacing;
+  // Stripes of about equal particle counts (the split changes only the speed): each
+  // particle's nearest vertex row, and where the running count passes each share.
+  row_of_.resize(p.size());
+  row_count_.assign(static_cast<size_t>(nv1) + 1, 0);
+  float rmax = 0;
+  for (size_t q = 0; q < p.size(); ++q) {
+    rmax = std::max(rmax, p.radius[q]);
+    const float w = (p.y[q] - y0_) * inv;
+    const int cj = std::clamp(static_cast<int>(std::lround(w)), 0, nv1 - 1);
+    row_of_[q] = cj;
+    ++row_count_[cj];
+  }
+  stripe_.assign(static_cast<size_t>(threads) + 1, nv1);
+  stripe_[0] = 0;
+  {
+    size_t seen = 0;
+    int t = 1;
+    for (int j = 0; j < nv1 && t < threads; ++j) {
+      seen += row_count_[j];
+      while (t < threads && seen * threads >= p.size() * static_cast<size_t>(t)) {
+        stripe_[t] = std::max(stripe_[t - 1], std::min(nv1, (j + 1 + k - 1) / k * k));
+        ++t;
+      }
+    }
+  }
+  const int reach_rows = std::max(0, static_cast<int>(std::floor(rmax * inv)));
+  lanes_.resize(threads);
   // The tree's maxima are upper bounds of the carpet under each node, kept so
-  // cheaply: a vertex pushed up raises the nodes above it at once (raise); carpet
-  // that falls leaves them high, which only lets the traversal look closer, until it
+  // cheaply: a vertex pushed up raises the nodes above it (raise); carpet that
+  // falls leaves them high, which only lets the traversal look closer, until it
   // comes to rest and its quads get their exact maximum again (mark, then
   // pull_dirty).
+  //    The threads raise concurrently: a max does not depend on the order, and a
+  //    node found high enough has its ancestors raised by whoever raised it.
   auto raise = [&](uint32_t v) {
     const int i = static_cast<int>(v % nv1), j = static_cast<int>(v / nv1);
     const float z = h_[v];
@@ -128,9 +165,11 @@ void Carpet::update(const Particles& p, float dt) {
         if (a < 0 || b < 0 || a >= nq_ || b >= nq_) continue;
         int qi = a, qj = b;
         for (int l = 0; l < levels_; ++l, qi >>= 1, qj >>= 1) {
-          float& m = hmax_[l][static_cast<size_t>(qj) * (nq_ >> l) + qi];
-          if (m >= z) break;
-          m = z;
+          std::atomic_ref<float> m(hmax_[l][static_cast<size_t>(qj) * (nq_ >> l) + qi]);
+          float seen = m.load(std::memory_order_relaxed);
+          while (seen < z && !m.compare_exchange_weak(seen, z, std::memory_order_relaxed)) {
+          }
+          if (seen >= z) break;
         }
       }
   };
@@ -146,144 +185,169 @@ void Carpet::update(const Particles& p, float dt) {
         dirty_.push_back(static_cast<uint32_t>(q));
       }
   };
-  // 1. Unsupported carpet falls under gravity until it is `below` under the terrain;
-  //    there it leaves the active set.
-  //    A drop leaves no surface behind: the carpet under a particle in flight goes
-  //    straight to the floor when the particle moves on.
-  for (uint32_t v : active_) {
-    support_[v] = 0;
-    vz_[v] += s_.gravity * dt;
-    h_[v] = cls_[v] == CarpetClass::drop ? floor_ : h_[v] - vz_[v] * dt;
-    // Fallen `below` under its terrain, the carpet rests at the common floor under
-    // all terrain, where the tree prunes it.
-    if (!(h_[v] > t_[v] - s_.below)) h_[v] = floor_;
-  }
-  // 2. Each particle pushes the vertices under it (within its radius, at least the
-  //    nearest one) to its top: a max over this update's particles, so a vertex sits
-  //    at its topmost particle and follows it down as well as up. Its fall stops.
-  const float inv = 1.0f / s_.spacing;
-  const size_t kept = active_.size();  // active_ is in index order up to here
-  for (size_t k = 0; k < p.size(); ++k) {
-    const float x = p.x[k], y = p.y[k], z = p.z[k], r = p.radius[k];
-    if (!(std::isfinite(x) && std::isfinite(y) && std::isfinite(z))) continue;
-    const float u = (x - x0_) * inv, w = (y - y0_) * inv;
-    if (!(u > -0.5f && w > -0.5f && u < nq_ + 0.5f && w < nq_ + 0.5f)) continue;
-    const int ci = static_cast<int>(std::lround(u)), cj = static_cast<int>(std::lround(w));
-    const int reach = std::max(0, static_cast<int>(std::floor(r * inv)));
-    for (int j = cj - reach; j <= cj + reach; ++j)
-      for (int i = ci - reach; i <= ci + reach; ++i) {
-        if (i < 0 || j < 0 || i >= nv1 || j >= nv1) continue;
-        const float dx = vertex_x(i) - x, dy = vertex_y(j) - y;
-        const float d2 = dx * dx + dy * dy;
-        const bool nearest = i == ci && j == cj;
-        if (!nearest && d2 >= r * r) continue;
-        const float top = z + std::sqrt(std::max(r * r - d2, 0.0f));
-        const size_t v = idx(i, j);
-        if (!support_[v] || top > h_[v]) {
-          h_[v] = top;
-          ux_[v] = p.vx[k];
-          uy_[v] = p.vy[k];
-        }
-        vz_[v] = 0.0f;
-        raise(static_cast<uint32_t>(v));
-        if (!support_[v]) {
-          support_[v] = 1;
-          if (!in_active_[v]) {
-            in_active_[v] = 1;
-            active_.push_back(static_cast<uint32_t>(v));
+  const size_t kept = active_.size();  // active_ is in index order
+#pragma omp parallel num_threads(threads)
+  {
+    const int t = omp_get_thread_num();
+    Lane& lane = lanes_[t];
+    lane.pushed.clear();
+    lane.joined.clear();
+    lane.next.clear();
+    lane.rest.clear();
+    const int j0 = stripe_[t], j1 = stripe_[t + 1];
+    // 1. Unsupported carpet falls under gravity until it is `below` under the terrain;
+    //    there it rests at the common floor under all terrain, where the tree prunes
+    //    it. A drop leaves no surface behind: the carpet under a particle in flight
+    //    goes straight to the floor when the particle moves on.
+#pragma omp for schedule(static)
+    for (size_t a = 0; a < kept; ++a) {
+      const uint32_t v = active_[a];
+      support_[v] = 0;
+      vz_[v] += s_.gravity * dt;
+      h_[v] = cls_[v] == CarpetClass::drop ? floor_ : h_[v] - vz_[v] * dt;
+      if (!(h_[v] > t_[v] - s_.below)) h_[v] = floor_;
+    }
+    // 2. Each particle pushes the vertices under it (within its radius, at least the
+    //    nearest one) to its top: a max over this update's particles, so a vertex sits
+    //    at its topmost particle and follows it down as well as up. Its fall stops.
+    //    Each thread takes the vertices of its stripe.
+    if (j0 < j1) {
+      for (size_t q = 0; q < p.size(); ++q) {
+        // A particle reaches at most its radius from its nearest row.
+        if (row_of_[q] + reach_rows < j0 || row_of_[q] - reach_rows >= j1) continue;
+        const float x = p.x[q], y = p.y[q], z = p.z[q], r = p.radius[q];
+        const float u = (x - x0_) * inv, w = (y - y0_) * inv;
+        if (!(u > -0.5f && w > -0.5f && u < nq_ + 0.5f && w < nq_ + 0.5f)) continue;
+        const int ci = static_cast<int>(std::lround(u)), cj = static_cast<int>(std::lround(w));
+        const int reach = std::max(0, static_cast<int>(std::floor(r * inv)));
+        const int ja = std::max(cj - reach, j0), jb = std::min(cj + reach, j1 - 1);
+        for (int j = ja; j <= jb; ++j)
+          for (int i = ci - reach; i <= ci + reach; ++i) {
+            if (i < 0 || i >= nv1) continue;
+            const float dx = vertex_x(i) - x, dy = vertex_y(j) - y;
+            const float d2 = dx * dx + dy * dy;
+            const bool nearest = i == ci && j == cj;
+            if (!nearest && d2 >= r * r) continue;
+            const float top = z + std::sqrt(std::max(r * r - d2, 0.0f));
+            const size_t v = idx(i, j);
+            if (!support_[v] || top > h_[v]) {
+              h_[v] = top;
+              ux_[v] = p.vx[q];
+              uy_[v] = p.vy[q];
+            }
+            vz_[v] = 0.0f;
+            if (!support_[v]) {
+              support_[v] = 1;
+              lane.pushed.push_back(static_cast<uint32_t>(v));
+              if (!in_active_[v]) {
+                in_active_[v] = 1;
+                lane.joined.push_back(static_cast<uint32_t>(v));
+              }
+            }
+          }
+      }
+      // 2b. Leaves of k x k vertices take their shape from the configuration table:
+      //     each gap the table fills is held at the mean of its supported neighbours in
+      //     the leaf (height and velocity), a smooth surface across it, as surface
+      //     tension would hold it. The table reads only the particles' support, so the
+      //     order of the leaves does not matter.
+      if (k > 1) {
+        const int leaves = (nv1 + k - 1) / k;
+        const size_t pushed = lane.pushed.size();
+        for (size_t a = 0; a < pushed; ++a) {
+          const uint32_t v0 = lane.pushed[a];
+          const int li = static_cast<int>(v0 % nv1) / k, lj = static_cast<int>(v0 / nv1) / k;
+          uint32_t& stamp = leaf_stamp_[static_cast<size_t>(lj) * leaves + li];
+          if (stamp == clock_) continue;
+          stamp = clock_;
+          uint32_t mask = 0;
+          for (int b = 0; b < k * k; ++b) {
+            const int i = li * k + b % k, j = lj * k + b / k;
+            if (i < nv1 && j < nv1 && support_[idx(i, j)] == 1) mask |= 1u << b;
+          }
+          const uint32_t fill = fill_table_[mask];
+          for (int b = 0; b < k * k; ++b) {
+            if (!(fill >> b & 1u)) continue;
+            const int i = li * k + b % k, j = lj * k + b / k;
+            if (i >= nv1 || j >= nv1) continue;
+            float hs = 0, us = 0, vs = 0;
+            int n = 0;
+            for (int c : {b - 1, b + 1, b - k, b + k}) {
+              const bool inside = c >= 0 && c < k * k && (c / k == b / k || c % k == b % k);
+              if (!inside || !(mask >> c & 1u)) continue;
+              const size_t e = idx(li * k + c % k, lj * k + c / k);
+              hs += h_[e], us += ux_[e], vs += uy_[e];
+              ++n;
+            }
+            const size_t v = idx(i, j);
+            h_[v] = hs / n;
+            ux_[v] = us / n;
+            uy_[v] = vs / n;
+            vz_[v] = 0.0f;
+            support_[v] = 2;
+            lane.pushed.push_back(static_cast<uint32_t>(v));
+            if (!in_active_[v]) {
+              in_active_[v] = 1;
+              lane.joined.push_back(static_cast<uint32_t>(v));
+            }
           }
         }
       }
-  }
-  // 2b. Leaves of k x k vertices take their shape from the configuration table: each
-  //     gap the table fills is held at the mean of its supported neighbours in the
-  //     leaf (height and velocity), a smooth surface across it, as surface tension
-  //     would hold it. The table reads only the particles' support, so the order of
-  //     the leaves does not matter.
-  if (s_.leaf > 1) {
-    const int k = s_.leaf, leaves = (nv1 + k - 1) / k;
-    const size_t pushed = active_.size();
-    for (size_t a = 0; a < pushed; ++a) {
-      const uint32_t v0 = active_[a];
-      if (support_[v0] != 1) continue;
-      const int li = static_cast<int>(v0 % nv1) / k, lj = static_cast<int>(v0 / nv1) / k;
-      uint32_t& stamp = leaf_stamp_[static_cast<size_t>(lj) * leaves + li];
-      if (stamp == clock_) continue;
-      stamp = clock_;
-      uint32_t mask = 0;
-      for (int b = 0; b < k * k; ++b) {
-        const int i = li * k + b % k, j = lj * k + b / k;
-        if (i < nv1 && j < nv1 && support_[idx(i, j)] == 1) mask |= 1u << b;
+    }
+    for (uint32_t v : lane.pushed) raise(v);
+#pragma omp barrier
+#pragma omp single
+    {
+      // The vertices that joined, merged into index order (the lanes' stripes are in
+      // order): the passes over the active carpet then walk memory forward.
+      for (const Lane& l : lanes_) active_.insert(active_.end(), l.joined.begin(), l.joined.end());
+      std::sort(active_.begin() + static_cast<std::ptrdiff_t>(kept), active_.end());
+      std::inplace_merge(active_.begin(), active_.begin() + static_cast<std::ptrdiff_t>(kept), active_.end());
+    }
+    // 3. Classes: supported vertices are water, or a drop; unsupported carpet above
+    //    the terrain is border. A vertex that reached its floor unsupported leaves the
+    //    active set (after all classes are found: they read the state before).
+#pragma omp for schedule(static) nowait
+    for (size_t a = 0; a < active_.size(); ++a) {
+      const uint32_t v = active_[a];
+      const int i = static_cast<int>(v % nv1), j = static_cast<int>(v / nv1);
+      if (support_[v]) {
+        // A drop: no supported neighbour; a spike standing more than two spacings
+        // above every neighbour (a particle flying over the water's surface); or
+        // spray, a vertex more than two spacings above the terrain with fewer than
+        // five of its eight neighbours supported (a few particles in flight, not a
+        // body of water, whose edge has five).
+        int supported = 0;
+        float top = -std::numeric_limits<float>::max();
+        for (int b = -1; b <= 1; ++b)
+          for (int a2 = -1; a2 <= 1; ++a2) {
+            if ((a2 == 0 && b == 0) || i + a2 < 0 || j + b < 0 || i + a2 >= nv1 || j + b >= nv1) continue;
+            const size_t u = idx(i + a2, j + b);
+            supported += support_[u] != 0;
+            top = std::max(top, shown(u));
+          }
+        const float lift = 2.0f * s_.spacing;
+        const bool spike = h_[v] > top + lift;
+        const bool spray = supported < 5 && h_[v] > t_[v] + lift;
+        cls_[v] = supported == 0 || spike || spray ? CarpetClass::drop : CarpetClass::water;
+      } else {
+        cls_[v] = h_[v] > t_[v] ? CarpetClass::border : CarpetClass::none;
       }
-      const uint32_t fill = fill_table_[mask];
-      for (int b = 0; b < k * k; ++b) {
-        if (!(fill >> b & 1u)) continue;
-        const int i = li * k + b % k, j = lj * k + b / k;
-        if (i >= nv1 || j >= nv1) continue;
-        float hs = 0, us = 0, vs = 0;
-        int n = 0;
-        for (int q : {b - 1, b + 1, b - k, b + k}) {
-          const bool inside = q >= 0 && q < k * k && (q / k == b / k || q % k == b % k);
-          if (!inside || !(mask >> q & 1u)) continue;
-          const size_t u = idx(li * k + q % k, lj * k + q / k);
-          hs += h_[u], us += ux_[u], vs += uy_[u];
-          ++n;
-        }
-        const size_t v = idx(i, j);
-        h_[v] = hs / n;
-        ux_[v] = us / n;
-        uy_[v] = vs / n;
-        vz_[v] = 0.0f;
-        support_[v] = 2;
-        raise(static_cast<uint32_t>(v));
-        if (!in_active_[v]) {
-          in_active_[v] = 1;
-          active_.push_back(static_cast<uint32_t>(v));
-        }
-      }
+      if (support_[v] || h_[v] > floor_) lane.next.push_back(v);
+      else lane.rest.push_back(v);
     }
   }
-  // The vertices that joined, merged into index order: the passes over the active
-  // carpet then walk memory forward.
-  std::sort(active_.begin() + static_cast<std::ptrdiff_t>(kept), active_.end());
-  std::inplace_merge(active_.begin(), active_.begin() + static_cast<std::ptrdiff_t>(kept), active_.end());
-  // 3. Classes: supported vertices are water, or a drop when no neighbour is
-  //    supported; unsupported carpet above the terrain is border. A vertex that
-  //    reached its floor unsupported leaves the active set.
+  // Both lists in index order: the lanes took consecutive chunks of active_.
   next_active_.clear();
-  for (uint32_t v : active_) {
-    const int i = static_cast<int>(v % nv1), j = static_cast<int>(v / nv1);
-    if (support_[v]) {
-      // A drop: no supported neighbour; a spike standing more than two spacings
-      // above every neighbour (a particle flying over the water's surface); or spray,
-      // a vertex more than two spacings above the terrain with fewer than five of its
-      // eight neighbours supported (a few particles in flight, not a body of water,
-      // whose edge has five).
-      int supported = 0;
-      float top = -std::numeric_limits<float>::max();
-      for (int b = -1; b <= 1; ++b)
-        for (int a = -1; a <= 1; ++a) {
-          if ((a == 0 && b == 0) || i + a < 0 || j + b < 0 || i + a >= nv1 || j + b >= nv1) continue;
-          const size_t u = idx(i + a, j + b);
-          supported += support_[u] != 0;
-          top = std::max(top, shown(u));
-        }
-      const float lift = 2.0f * s_.spacing;
-      const bool spike = h_[v] > top + lift;
-      const bool spray = supported < 5 && h_[v] > t_[v] + lift;
-      cls_[v] = supported == 0 || spike || spray ? CarpetClass::drop : CarpetClass::water;
-    } else {
-      cls_[v] = h_[v] > t_[v] ? CarpetClass::border : CarpetClass::none;
-    }
-    if (support_[v] || h_[v] > floor_) {
-      next_active_.push_back(v);
-    } else {
+  for (const Lane& l : lanes_) next_active_.insert(next_active_.end(), l.next.begin(), l.next.end());
+  active_.swap(next_active_);
+  for (const Lane& l : lanes_) {
+    for (uint32_t v : l.rest) {
       in_active_[v] = 0;
       vz_[v] = 0.0f;
       mark(v);
     }
   }
-  active_.swap(next_active_);
   // 4. Where carpet came to rest, the exact maxima pulled up the tree.
   pull_dirty();
 }

@@ -426,3 +426,57 @@ TEST(CarpetLeaf, ClosesACheckerboardLayer) {
   EXPECT_GT(cover[1], cover[0] + 0.1) << cover[0] << " vs " << cover[1];
   EXPECT_GT(cover[1], 0.9);
 }
+
+TEST(CarpetThreads, TheSameCarpetForOneToFourThreads) {
+  // Water that moves, jumps, falls and comes to rest over 40 updates, with 1 x 1 and
+  // 2 x 2 leaves: heights, velocities, classes and the drawn quads are identical
+  // whatever the thread count (each vertex sees its particles in their order).
+  rivulet::test::ThreadScope guard;
+  const Heightfield t = tilted_plane();
+  for (int leaf : {1, 2}) {
+    std::vector<float> ref_h, ref_u;
+    std::vector<CarpetClass> ref_c;
+    std::vector<uint32_t> ref_q;
+    for (int threads : {1, 2, 3, 4}) {
+      rivulet::set_thread_count(threads);
+      CarpetSettings s;
+      s.spacing = 0.5f;
+      s.leaf = leaf;
+      Carpet c(t, s);
+      Rng rng(11);
+      Particles p;
+      for (int k = 0; k < 2000; ++k) {
+        const float x = static_cast<float>(rng.uniform(5, 35)), y = static_cast<float>(rng.uniform(0, 40));
+        p.push({x, y, t.height(x, y) + static_cast<float>(rng.uniform(0.0, 2.0))},
+               {static_cast<float>(rng.uniform(-1, 1)), static_cast<float>(rng.uniform(-1, 1)), 0}, 0.3f, 1, k);
+      }
+      for (int round = 0; round < 40; ++round) {
+        for (size_t k = 0; k < p.size(); ++k) {
+          p.x[k] = std::clamp(p.x[k] + 0.1f * p.vx[k], 0.0f, 40.0f);
+          p.y[k] = std::clamp(p.y[k] + 0.1f * p.vy[k], 0.0f, 40.0f);
+        }
+        if (round == 20) p.resize(p.size() / 2);  // half the water leaves: carpet falls
+        c.update(p, 0.03f);
+      }
+      std::vector<float> h, u;
+      std::vector<CarpetClass> cl;
+      for (int j = 0; j < c.vertices_x(); ++j)
+        for (int i = 0; i < c.vertices_x(); ++i) {
+          h.push_back(c.height(i, j));
+          u.push_back(c.velocity(i, j)[0]);
+          cl.push_back(c.vertex_class(i, j));
+        }
+      std::vector<uint32_t> q;
+      c.traverse(q);
+      if (threads == 1) {
+        ref_h = h, ref_u = u, ref_c = cl, ref_q = q;
+        ASSERT_GT(q.size(), 1000u);
+        continue;
+      }
+      EXPECT_EQ(h, ref_h) << threads << " threads, leaf " << leaf;
+      EXPECT_EQ(u, ref_u) << threads << " threads, leaf " << leaf;
+      EXPECT_TRUE(cl == ref_c) << threads << " threads, leaf " << leaf;
+      EXPECT_EQ(q, ref_q) << threads << " threads, leaf " << leaf;
+    }
+  }
+}
