@@ -11,6 +11,15 @@
 
 namespace rivulet::detail {
 
+// Resizes v to n, growing its capacity by an eighth over n when it must grow, not by
+// the doubling of std::vector: the neighbour arrays are most of the memory, and their
+// size changes little between builds.
+template <typename V>
+inline void grow_to(V& v, size_t n) {
+  if (n > v.capacity()) v.reserve(n + n / 8);
+  v.resize(n);
+}
+
 // Assembles a NeighborList from rows produced in "visit order": visit position k
 // belongs to particle order[k]. emit(k, row, first) appends the neighbours of that
 // particle; first is true at the start of each block of visit positions.
@@ -40,7 +49,7 @@ void assemble(size_t n, const std::vector<uint32_t>& order, NeighborScratch& s, 
   out.start.resize(n + 1);
   out.start[0] = 0;
   for (size_t i = 0; i < n; ++i) out.start[i + 1] = out.start[i] + s.counts[i];
-  out.index.resize(out.start[n]);
+  grow_to(out.index, out.start[n]);
 #pragma omp parallel for schedule(static) num_threads(threads)
   for (size_t b = 0; b < blocks; ++b) {
     const auto& rows = s.thread_rows[b];
@@ -66,7 +75,7 @@ inline void append_within(std::vector<uint32_t>& row, size_t k, const uint32_t* 
   size_t candidates = 0;
   for (int r = 0; r < ranges; ++r) candidates += hi[r] - lo[r];
   const size_t at = row.size();
-  row.resize(at + candidates);
+  grow_to(row, at + candidates);
   uint32_t* dst = row.data() + at;
   size_t kept = 0;
   const float px = sx[k], py = sy[k], pz = sz[k], pe = se[k];

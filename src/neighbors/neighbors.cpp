@@ -352,7 +352,7 @@ void build_staggered(PointsView pts, float radius, const float* extra, NeighborL
   out.start.resize(n + 1);
   out.start[0] = 0;
   for (size_t i = 0; i < n; ++i) out.start[i + 1] = out.start[i] + s.counts[i];
-  out.index.resize(out.start[n]);
+  detail::grow_to(out.index, out.start[n]);
   for (size_t i = 0; i < n; ++i) s.counts[i] = out.start[i];
   for (const auto& [a, b] : res.pairs) {
     out.index[s.counts[a]++] = b;
