@@ -15,6 +15,18 @@
 
 namespace rivulet {
 
+namespace {
+
+// std::lround for |w| < 2^24, inline: the nearest integer, halves away from zero
+// (the library call costs more than the rest of a particle's push).
+inline int nearest(float w) {
+  const int t = static_cast<int>(w);
+  const float f = w - static_cast<float>(t);
+  return t + (f >= 0.5f) - (f <= -0.5f);
+}
+
+}  // namespace
+
 Carpet::Carpet(const Heightfield& terrain, const CarpetSettings& s) : s_(s) {
   if (!(s.spacing > 0) || !std::isfinite(s.spacing))
     throw UserError("carpet.spacing", "expected a vertex spacing > 0 (m)");
@@ -131,7 +143,7 @@ void Carpet::update(const Particles& p, float dt) {
   for (size_t q = 0; q < p.size(); ++q) {
     rmax = std::max(rmax, p.radius[q]);
     const float w = (p.y[q] - y0_) * inv;
-    const int cj = std::clamp(static_cast<int>(std::lround(w)), 0, nv1 - 1);
+    const int cj = std::clamp(nearest(std::clamp(w, -1.0f, static_cast<float>(nv1))), 0, nv1 - 1);
     row_of_[q] = cj;
     ++row_count_[cj];
   }
@@ -218,7 +230,7 @@ void Carpet::update(const Particles& p, float dt) {
         const float x = p.x[q], y = p.y[q], z = p.z[q], r = p.radius[q];
         const float u = (x - x0_) * inv, w = (y - y0_) * inv;
         if (!(u > -0.5f && w > -0.5f && u < nq_ + 0.5f && w < nq_ + 0.5f)) continue;
-        const int ci = static_cast<int>(std::lround(u)), cj = static_cast<int>(std::lround(w));
+        const int ci = nearest(u), cj = nearest(w);
         const int reach = std::max(0, static_cast<int>(std::floor(r * inv)));
         const int ja = std::max(cj - reach, j0), jb = std::min(cj + reach, j1 - 1);
         for (int j = ja; j <= jb; ++j)
