@@ -79,11 +79,32 @@ struct Cloud {
   PointsView view() const { return {x.data(), y.data(), z.data(), x.size()}; }
 };
 
+/// The rows of a neighbour list as they are, in order: equal for two lists that hold
+/// the same rows, wherever their parts keep them.
+inline std::vector<std::vector<uint32_t>> rows_of(const NeighborList& l) {
+  std::vector<std::vector<uint32_t>> rows(l.rows());
+  for (size_t i = 0; i < l.rows(); ++i) rows[i].assign(l.begin(i), l.end(i));
+  return rows;
+}
+
+/// A neighbour list holding the given rows, in one part.
+inline NeighborList list_from_rows(const std::vector<std::vector<uint32_t>>& rows) {
+  NeighborList l;
+  l.parts.resize(1);
+  for (const auto& r : rows) {
+    l.offset.push_back(static_cast<uint32_t>(l.parts[0].size()));
+    l.count.push_back(static_cast<uint32_t>(r.size()));
+    l.part.push_back(0);
+    l.parts[0].insert(l.parts[0].end(), r.begin(), r.end());
+  }
+  return l;
+}
+
 /// The rows of a neighbour list, each sorted: the neighbour sets.
 inline std::vector<std::vector<uint32_t>> sorted_rows(const NeighborList& l) {
   std::vector<std::vector<uint32_t>> rows(l.rows());
   for (size_t i = 0; i < l.rows(); ++i) {
-    rows[i].assign(l.index.begin() + l.start[i], l.index.begin() + l.start[i + 1]);
+    rows[i].assign(l.begin(i), l.end(i));
     std::sort(rows[i].begin(), rows[i].end());
   }
   return rows;

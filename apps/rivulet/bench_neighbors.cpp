@@ -119,7 +119,7 @@ int bench_neighbors(const BenchNeighborsOptions& o) {
       const PointsView pv{x.data(), y.data(), z.data(), n};
       if (r == o.repeats) {  // the exact pair count at the last positions, for recall
         build_neighbors(NeighborMethod::sorted, pv, ps.radius, exact, exact_scratch);
-        exact_pairs = exact.index.size();
+        exact_pairs = exact.entries();
       }
       for (size_t q = 0; q < methods.size(); ++q) {
         if (methods[q] == NeighborMethod::brute && static_cast<long long>(n) > o.brute_max) continue;
@@ -140,8 +140,8 @@ int bench_neighbors(const BenchNeighborsOptions& o) {
       row.n = n;
       row.median_ms = bench::median(ms[q]);
       row.min_ms = *std::min_element(ms[q].begin(), ms[q].end());
-      row.neighbours = n ? double(lists[q].index.size()) / n : 0;
-      row.recall = exact_pairs ? double(lists[q].index.size()) / exact_pairs : 1.0;
+      row.neighbours = n ? double(lists[q].entries()) / n : 0;
+      row.recall = exact_pairs ? double(lists[q].entries()) / exact_pairs : 1.0;
       row.bytes_per_point = n ? double(neighbor_bytes(lists[q], scratch[q])) / n : 0;
       std::printf("%-7s %9zu %-10s %11.3f %11.3f %10.2f %7.4f %9.1f", row.layout.c_str(), n, row.method.c_str(),
                   row.median_ms, row.min_ms, row.neighbours, row.recall, row.bytes_per_point);

@@ -10,13 +10,26 @@
 
 namespace rivulet {
 
-/// Neighbours of every particle in compressed rows: the neighbours of particle i are
-/// index[start[i] .. start[i+1]), every j != i with |x_i - x_j| < radius, each once.
+/// Neighbours of every particle in rows: the neighbours of particle i are
+/// [begin(i), end(i)), every j != i with |x_i - x_j| < radius, each once, in an order
+/// that depends only on the points. The rows live in parts, one per thread of the
+/// build that wrote them, where they were written: which part holds a row may change
+/// with the thread count and the scheduling, its content does not.
 struct NeighborList {
-  std::vector<uint32_t> start;  ///< n + 1 row offsets
-  std::vector<uint32_t> index;  ///< neighbour indices
-  float radius = 0;             ///< cut-off the list was built with (m)
-  size_t rows() const { return start.empty() ? 0 : start.size() - 1; }
+  std::vector<std::vector<uint32_t>> parts;  ///< neighbour indices, row after row
+  std::vector<uint32_t> offset;              ///< per particle: where its row starts in its part
+  std::vector<uint32_t> count;               ///< per particle: its row's length
+  std::vector<uint16_t> part;                ///< per particle: the part holding its row
+  float radius = 0;                          ///< cut-off the list was built with (m)
+  size_t rows() const { return count.size(); }
+  const uint32_t* begin(size_t i) const { return parts[part[i]].data() + offset[i]; }
+  const uint32_t* end(size_t i) const { return begin(i) + count[i]; }
+  /// Neighbour entries in all rows.
+  size_t entries() const {
+    size_t t = 0;
+    for (uint32_t c : count) t += c;
+    return t;
+  }
 };
 
 /// Positions as three arrays of n floats (m).
@@ -78,7 +91,6 @@ struct NeighborScratch {
   std::vector<uint64_t> cell_key;
   std::vector<uint32_t> cell_start;
   std::vector<uint32_t> counts;
-  std::vector<std::vector<uint32_t>> thread_rows;
   std::vector<uint32_t> wide;                        ///< visit positions searched wide
   std::vector<std::vector<uint32_t>> wide_rows;      ///< their rows
   std::vector<std::pair<uint32_t, uint32_t>> wide_pairs;  ///< (narrow visit position, wide index)
@@ -103,6 +115,11 @@ size_t neighbor_bytes(const NeighborList& l, const NeighborScratch& s);
 /// edge `cell` (stable; ties keep index order). perm[k] = old index of new index k.
 void spatial_order(PointsView pts, float cell, std::vector<uint32_t>& perm,
                    NeighborScratch& scratch);
+
+/// The bin edge the exact sorted-list search uses for this cut-off and these skins:
+/// points put in spatial_order() with it are visited by that search in index order,
+/// so its rows are written in particle order.
+float sorted_list_cell(float radius, const float* extra, size_t n, NeighborScratch& scratch);
 
 /// Stable LSD radix sort of 64-bit keys with a 32-bit payload, on the key bits
 /// that vary. keys and values have equal length; tmp arrays are scratch.

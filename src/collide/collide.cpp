@@ -33,8 +33,8 @@ size_t collide_particles(const CollisionSettings& s, Particles& p, const Neighbo
     // Branch-free over the row: a pair that does not overlap, or separates, gets a
     // zero impulse. With d = x_j - x_i and vn = (v_j - v_i).d / |d| < 0 (approaching),
     // i gains (1 + e) m_j / (m_i + m_j) vn d / |d|, so momentum is conserved.
-    for (uint32_t q = nl.start[i]; q < nl.start[i + 1]; ++q) {
-      const uint32_t j = nl.index[q];
+    for (const uint32_t *q = nl.begin(i), *stop = nl.end(i); q != stop; ++q) {
+      const uint32_t j = *q;
       const float dx = px[j] - xi, dy = py[j] - yi, dz = pz[j] - zi;
       const float rr = ri + rad[j];
       const float d2 = dx * dx + dy * dy + dz * dz;

@@ -25,41 +25,34 @@ inline void grow_to(V& v, size_t n) {
 // particle; first is true at the start of each block of visit positions.
 // The visit positions are cut into many more blocks than threads, taken by the
 // threads as they come free (rows differ a lot in cost between a dense lake and
-// a thin stream). A row depends only on its particle, so the list is identical
-// for any blocking and any thread count.
+// a thin stream). Each thread appends its rows to its own part of the list, where
+// they stay: no second copy. A row depends only on its particle, so every row is
+// identical for any blocking and any thread count.
 template <typename Emit>
-void assemble(size_t n, const std::vector<uint32_t>& order, NeighborScratch& s, NeighborList& out,
-              Emit emit) {
+void assemble(size_t n, const std::vector<uint32_t>& order, NeighborScratch&, NeighborList& out, Emit emit) {
   const int threads = omp_get_max_threads();
   const size_t blocks = threads == 1 ? 1 : std::clamp<size_t>(n / 256, 1, 16 * static_cast<size_t>(threads));
-  s.thread_rows.resize(blocks);
-  s.counts.assign(n, 0);
   std::vector<size_t> block(blocks + 1);
   for (size_t b = 0; b <= blocks; ++b) block[b] = n * b / blocks;
-#pragma omp parallel for schedule(dynamic, 1) num_threads(threads)
-  for (size_t b = 0; b < blocks; ++b) {
-    auto& rows = s.thread_rows[b];
+  out.parts.resize(static_cast<size_t>(threads));
+  out.offset.resize(n);
+  out.count.resize(n);
+  out.part.resize(n);
+#pragma omp parallel num_threads(threads)
+  {
+    const int t = omp_get_thread_num();
+    auto& rows = out.parts[static_cast<size_t>(t)];
     rows.clear();
-    for (size_t k = block[b]; k < block[b + 1]; ++k) {
-      const size_t before = rows.size();
-      emit(k, rows, k == block[b]);
-      s.counts[order[k]] = static_cast<uint32_t>(rows.size() - before);
-    }
-  }
-  out.start.resize(n + 1);
-  out.start[0] = 0;
-  for (size_t i = 0; i < n; ++i) out.start[i + 1] = out.start[i] + s.counts[i];
-  grow_to(out.index, out.start[n]);
-#pragma omp parallel for schedule(static) num_threads(threads)
-  for (size_t b = 0; b < blocks; ++b) {
-    const auto& rows = s.thread_rows[b];
-    size_t at = 0;
-    for (size_t k = block[b]; k < block[b + 1]; ++k) {
-      const uint32_t i = order[k];
-      const uint32_t c = s.counts[i];
-      std::copy_n(rows.begin() + at, c, out.index.begin() + out.start[i]);
-      at += c;
-    }
+#pragma omp for schedule(dynamic, 1)
+    for (size_t b = 0; b < blocks; ++b)
+      for (size_t k = block[b]; k < block[b + 1]; ++k) {
+        const size_t before = rows.size();
+        emit(k, rows, k == block[b]);
+        const uint32_t i = order[k];
+        out.offset[i] = static_cast<uint32_t>(before);
+        out.count[i] = static_cast<uint32_t>(rows.size() - before);
+        out.part[i] = static_cast<uint16_t>(t);
+      }
   }
 }
 

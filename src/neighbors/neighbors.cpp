@@ -92,20 +92,27 @@ void build_brute(PointsView pts, float radius, const float* extra, NeighborList&
 // for the skins of most particles (e_cap) and the particles with a larger skin
 // ("wide" ones) are searched separately over as many bins as their cut-off needs;
 // each pair they form is then added to both rows, so every row stays exact.
-void build_sorted(PointsView pts, float radius, const float* extra, NeighborList& out,
-                  NeighborScratch& s) {
-  const size_t n = pts.n;
+// e_cap: the 99th percentile of the skins, but never so small that the wide
+// particles would be a large share.
+float skin_cap(float radius, const float* extra, size_t n, NeighborScratch& s, float* emax_out) {
   float emax = 0, ecap = 0;
-  if (extra) {
+  if (extra && n) {
     for (size_t i = 0; i < n; ++i) emax = std::max(emax, extra[i]);
-    // e_cap: the 99th percentile of the skins, but never so small that the wide
-    // particles would be a large share.
     s.se.assign(extra, extra + n);
     const size_t q = std::min(n - 1, n * 99 / 100);
     std::nth_element(s.se.begin(), s.se.begin() + static_cast<std::ptrdiff_t>(q), s.se.end());
     ecap = s.se[q];
     if (emax <= 1.25f * ecap || emax <= 0.02f * radius) ecap = emax;  // no split worth it
   }
+  if (emax_out) *emax_out = emax;
+  return ecap;
+}
+
+void build_sorted(PointsView pts, float radius, const float* extra, NeighborList& out,
+                  NeighborScratch& s) {
+  const size_t n = pts.n;
+  float emax = 0;
+  const float ecap = skin_cap(radius, extra, n, s, &emax);
   const float cell = radius + 2 * ecap;
   sort_by_bin(pts, cell, s);
   detail::gather_sorted_cells(pts, extra, s);
@@ -257,6 +264,10 @@ void spatial_order(PointsView pts, float cell, std::vector<uint32_t>& perm,
   perm = scratch.order;
 }
 
+float sorted_list_cell(float radius, const float* extra, size_t n, NeighborScratch& scratch) {
+  return radius + 2 * skin_cap(radius, extra, n, scratch, nullptr);
+}
+
 namespace {
 
 // The paper's three staggered lists. A pair is reported by the first list whose
@@ -349,14 +360,23 @@ void build_staggered(PointsView pts, float radius, const float* extra, NeighborL
     ++s.counts[a];
     ++s.counts[b];
   }
-  out.start.resize(n + 1);
-  out.start[0] = 0;
-  for (size_t i = 0; i < n; ++i) out.start[i + 1] = out.start[i] + s.counts[i];
-  detail::grow_to(out.index, out.start[n]);
-  for (size_t i = 0; i < n; ++i) s.counts[i] = out.start[i];
+  // One part, the rows one after the other in particle order.
+  out.parts.resize(1);
+  out.offset.resize(n);
+  out.count.resize(n);
+  out.part.assign(n, 0);
+  uint32_t at = 0;
+  for (size_t i = 0; i < n; ++i) {
+    out.offset[i] = at;
+    out.count[i] = s.counts[i];
+    at += s.counts[i];
+  }
+  auto& index = out.parts[0];
+  detail::grow_to(index, at);
+  for (size_t i = 0; i < n; ++i) s.counts[i] = out.offset[i];
   for (const auto& [a, b] : res.pairs) {
-    out.index[s.counts[a]++] = b;
-    out.index[s.counts[b]++] = a;
+    index[s.counts[a]++] = b;
+    index[s.counts[b]++] = a;
   }
   s.pairs.swap(res.pairs);
 }
@@ -418,8 +438,10 @@ void build_neighbors(NeighborMethod method, PointsView pts, float radius, Neighb
                      NeighborScratch& scratch, const float* extra) {
   out.radius = radius;
   if (pts.n == 0) {
-    out.start.assign(1, 0);
-    out.index.clear();
+    out.parts.clear();
+    out.offset.clear();
+    out.count.clear();
+    out.part.clear();
     return;
   }
   switch (method) {
@@ -443,10 +465,10 @@ void build_neighbors(NeighborMethod method, PointsView pts, float radius, Neighb
 
 size_t neighbor_bytes(const NeighborList& l, const NeighborScratch& s) {
   auto b = [](const auto& v) { return v.capacity() * sizeof(v[0]); };
-  size_t t = b(l.start) + b(l.index) + b(s.keys) + b(s.keys_tmp) + b(s.order) + b(s.order_tmp) + b(s.sx) +
+  size_t t = b(l.offset) + b(l.count) + b(l.part) + b(s.keys) + b(s.keys_tmp) + b(s.order) + b(s.order_tmp) + b(s.sx) +
              b(s.sy) + b(s.sz) + b(s.se) + b(s.cell_key) + b(s.cell_start) + b(s.counts) + b(s.wide) +
              b(s.wide_pairs) + b(s.hash_key) + b(s.hash_cell) + b(s.pairs) + s.octree.bytes();
-  for (const auto& r : s.thread_rows) t += b(r);
+  for (const auto& r : l.parts) t += b(r);
   for (const auto& r : s.wide_rows) t += b(r);
   return t;
 }

@@ -368,7 +368,9 @@ void step(const Model& m, State& s, Workspace& w) {
     // neighbours sit close in memory; then build the list with a skin that covers
     // the midpoint evaluation (every particle moves at most dt/2 * vmax there).
     StageTimer t(s, Stage::neighbors);
-    const bool reorder = ++w.steps_since_reorder >= kReorderEvery;
+    // The exact sorted search reorders at each build instead, along its own bins.
+    const bool aligned = m.neighbors == NeighborMethod::sorted;
+    const bool reorder = !aligned && ++w.steps_since_reorder >= kReorderEvery;
     if (reorder) {
       spatial_order(PointsView{p.x.data(), p.y.data(), p.z.data(), n}, m.sph.h, w.perm, w.scratch);
       p.permute(w.perm);
@@ -391,6 +393,17 @@ void step(const Model& m, State& s, Workspace& w) {
       for (size_t k = 0; k < n; ++k) {
         const float v = std::sqrt(p.vx[k] * p.vx[k] + p.vy[k] * p.vy[k] + p.vz[k] * p.vz[k]);
         w.skin[k] = 1.2f * dt_skin * v + floor_skin;
+      }
+      if (aligned) {
+        // The particles in the order the search will visit them (its bins, from the
+        // same skins): the rows come out in particle order, and the SPH passes
+        // stream through them. The skins follow the particles.
+        const float cell = sorted_list_cell(m.sph.h, w.skin.data(), n, w.scratch);
+        spatial_order(PointsView{p.x.data(), p.y.data(), p.z.data(), n}, cell, w.perm, w.scratch);
+        p.permute(w.perm);
+        w.bx.resize(n);
+        for (size_t k = 0; k < n; ++k) w.bx[k] = w.skin[w.perm[k]];
+        w.skin.swap(w.bx);
       }
       build_list(m, w, p.x.data(), p.y.data(), p.z.data(), n);
       w.steps_since_build = 0;

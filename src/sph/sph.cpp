@@ -17,8 +17,8 @@ void compute_density(const SphSettings& s, KinematicView kin, const float* mass,
     // Sum of m_j (h^2 - r^2)^3 over the pairs inside the support (branch-free:
     // listed pairs beyond h, from the list's skin, contribute zero).
     float sum = 0;
-    for (uint32_t e = nl.start[i]; e < nl.start[i + 1]; ++e) {
-      const uint32_t j = nl.index[e];
+    for (const uint32_t *e = nl.begin(i), *stop = nl.end(i); e != stop; ++e) {
+      const uint32_t j = *e;
       const float dx = kin.x[j] - xi, dy = kin.y[j] - yi, dz = kin.z[j] - zi;
       const float d = std::max(h2 - (dx * dx + dy * dy + dz * dz), 0.0f);
       sum += mass[j] * (d * d * d);
@@ -53,8 +53,8 @@ void compute_accelerations(const SphSettings& s, KinematicView kin, const float*
     const float vxi = kin.vx[i], vyi = kin.vy[i], vzi = kin.vz[i];
     const float half_pi = 0.5f * pressure[i];
     float fx = 0, fy = 0, fz = 0;
-    for (uint32_t e = nl.start[i]; e < nl.start[i + 1]; ++e) {
-      const uint32_t j = nl.index[e];
+    for (const uint32_t *e = nl.begin(i), *stop = nl.end(i); e != stop; ++e) {
+      const uint32_t j = *e;
       // r_vec = x_i - x_j; grad W points along r_vec scaled by spiky_grad(r) < 0.
       const float rx = xi - kin.x[j], ry = yi - kin.y[j], rz = zi - kin.z[j];
       const float r2 = std::min(rx * rx + ry * ry + rz * rz, h2);

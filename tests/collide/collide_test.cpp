@@ -37,13 +37,7 @@ NeighborList list_of(size_t n, const std::vector<std::pair<uint32_t, uint32_t>>&
     rows[i].push_back(j);
     rows[j].push_back(i);
   }
-  NeighborList nl;
-  nl.start.assign(1, 0);
-  for (auto& r : rows) {
-    nl.index.insert(nl.index.end(), r.begin(), r.end());
-    nl.start.push_back(static_cast<uint32_t>(nl.index.size()));
-  }
-  return nl;
+  return rivulet::test::list_from_rows(rows);
 }
 
 // All pairs closer than cut (brute force), i < j.

@@ -106,8 +106,7 @@ TEST(Staggered, ListIsASubsetWithEachPairOnceAndReportsItsRecall) {
   build_neighbors(NeighborMethod::staggered, c.view(), 1.0f, st1, s);
   set_thread_count(2);
   build_neighbors(NeighborMethod::staggered, c.view(), 1.0f, st2, s);
-  EXPECT_EQ(st1.start, st2.start);
-  EXPECT_EQ(st1.index, st2.index);
+  EXPECT_EQ(test::rows_of(st1), test::rows_of(st2));
   const auto exact = sorted_rows(ref), got = sorted_rows(st1);
   size_t found = 0;
   for (size_t i = 0; i < c.size(); ++i) {
@@ -119,7 +118,7 @@ TEST(Staggered, ListIsASubsetWithEachPairOnceAndReportsItsRecall) {
     }
     found += got[i].size();
   }
-  const NeighborRecall r{ref.index.size(), found};
+  const NeighborRecall r{ref.entries(), found};
   // In a volume the three axis scans miss the diagonal pairs: recall well below 1,
   // but most pairs are found.
   EXPECT_GT(r.recall(), 0.5);

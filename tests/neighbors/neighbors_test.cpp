@@ -72,11 +72,20 @@ Cloud river_sheet(uint64_t seed, size_t n, double jitter = 1e-3) {
 void check_invariants(const NeighborList& l, const Cloud& c, float radius, const float* extra,
                       const std::string& what) {
   const size_t n = c.size();
-  ASSERT_EQ(l.start.size(), n + 1) << what;
   ASSERT_EQ(l.rows(), n) << what;
-  ASSERT_EQ(l.start[0], 0u) << what;
-  for (size_t i = 0; i < n; ++i) ASSERT_LE(l.start[i], l.start[i + 1]) << what;
-  ASSERT_EQ(l.start[n], l.index.size()) << what;
+  ASSERT_EQ(l.offset.size(), n) << what;
+  ASSERT_EQ(l.part.size(), n) << what;
+  // Every row lies inside its part, and the rows of a part do not overlap.
+  std::vector<std::vector<std::pair<uint32_t, uint32_t>>> spans(l.parts.size());
+  for (size_t i = 0; i < n; ++i) {
+    ASSERT_LT(l.part[i], l.parts.size()) << what;
+    ASSERT_LE(size_t(l.offset[i]) + l.count[i], l.parts[l.part[i]].size()) << what;
+    if (l.count[i]) spans[l.part[i]].push_back({l.offset[i], l.offset[i] + l.count[i]});
+  }
+  for (auto& sp : spans) {
+    std::sort(sp.begin(), sp.end());
+    for (size_t k = 1; k < sp.size(); ++k) ASSERT_LE(sp[k - 1].second, sp[k].first) << what;
+  }
   EXPECT_EQ(l.radius, radius) << what;
   const auto rows = sorted_rows(l);
   for (size_t i = 0; i < n; ++i) {
@@ -155,8 +164,7 @@ Stats compare_methods(const Cloud& c, float radius, const float* extra, const st
     if (own_oracle && threads == 1) check_against_own_oracle(brute, c, radius, extra, tag);
     if (threads == 1) ref_brute = brute;
     else {
-      EXPECT_EQ(brute.start, ref_brute.start) << tag << ": brute differs from 1 thread";
-      EXPECT_EQ(brute.index, ref_brute.index) << tag << ": brute differs from 1 thread";
+      EXPECT_EQ(rivulet::test::rows_of(brute), rivulet::test::rows_of(ref_brute)) << tag << ": brute differs from 1 thread";
     }
     for (size_t q = 0; q < std::size(kExact); ++q) {
       const std::string mt = tag + " " + neighbor_method_name(kExact[q]);
@@ -169,16 +177,15 @@ Stats compare_methods(const Cloud& c, float radius, const float* extra, const st
       if (threads == 1) {
         ref[q] = l;
       } else {
-        EXPECT_EQ(l.start, ref[q].start) << mt << ": differs from 1 thread";
-        EXPECT_EQ(l.index, ref[q].index) << mt << ": differs from 1 thread";
+        EXPECT_EQ(rivulet::test::rows_of(l), rivulet::test::rows_of(ref[q])) << mt << ": differs from 1 thread";
       }
     }
   }
   Stats st;
-  st.pairs = ref_brute.index.size();
+  st.pairs = ref_brute.entries();
   st.mean_row = c.size() ? double(st.pairs) / c.size() : 0;
   for (size_t i = 0; i < ref_brute.rows(); ++i)
-    st.max_row = std::max<size_t>(st.max_row, ref_brute.start[i + 1] - ref_brute.start[i]);
+    st.max_row = std::max<size_t>(st.max_row, ref_brute.count[i]);
   return st;
 }
 
@@ -250,7 +257,7 @@ TEST(NeighborSorted, PerParticleExtraMatchesBruteAndOwnOracle) {
     NeighborList plain;
     NeighborScratch s;
     build_neighbors(NeighborMethod::brute, c.view(), radius, plain, s);
-    EXPECT_GT(st.pairs, plain.index.size()) << what;
+    EXPECT_GT(st.pairs, plain.entries()) << what;
     if (variant == 1) {
       EXPECT_GT(st.max_row, 100u) << what;  // the particle with the big skin
     }
@@ -304,13 +311,11 @@ TEST(NeighborSorted, EmptyAndTinyInputs) {
                            NeighborMethod::hashgrid, NeighborMethod::staggered}) {
     NeighborScratch s;
     NeighborList l;
-    l.start = {0, 3, 5};  // stale content must be replaced
-    l.index = {1, 2, 3, 4, 5};
+    l = rivulet::test::list_from_rows({{1, 2, 3}, {4, 5}});  // stale content must be replaced
     Cloud empty;
     build_neighbors(m, empty.view(), 1.0f, l, s);
     EXPECT_EQ(l.rows(), 0u);
-    EXPECT_EQ(l.start, std::vector<uint32_t>{0});
-    EXPECT_TRUE(l.index.empty());
+    EXPECT_EQ(l.entries(), 0u);
     EXPECT_EQ(l.radius, 1.0f);
   }
   Cloud one;
@@ -412,7 +417,7 @@ TEST(NeighborSorted, UlpLevelSkinsAreExactAndSymmetric) {
     NeighborList l;
     NeighborScratch s;
     build_neighbors(m, c.view(), 1.0f, l, s, extra);
-    EXPECT_EQ(l.start[1] - l.start[0], l.start[2] - l.start[1])
+    EXPECT_EQ(l.count[0], l.count[1])
         << (m == NeighborMethod::brute ? "brute" : "sorted") << ": asymmetric rows";
   }
 }

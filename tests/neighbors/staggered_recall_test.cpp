@@ -54,8 +54,8 @@ std::vector<uint64_t> true_pairs(const Cloud& c, float cut) {
   build_neighbors(NeighborMethod::brute, c.view(), cut, l, s);
   std::vector<uint64_t> keys;
   for (uint32_t i = 0; i < l.rows(); ++i)
-    for (uint32_t k = l.start[i]; k < l.start[i + 1]; ++k)
-      if (i < l.index[k]) keys.push_back(pair_key(i, l.index[k]));
+    for (const uint32_t* k = l.begin(i); k != l.end(i); ++k)
+      if (i < *k) keys.push_back(pair_key(i, *k));
   std::sort(keys.begin(), keys.end());
   return keys;
 }
@@ -284,8 +284,8 @@ bool staggered_finds(Vec3 a, Vec3 b) {
   NeighborScratch scratch;
   build_neighbors(NeighborMethod::brute, c.view(), 1.0f, l, scratch);
   // Brute force: 1 and 2 are neighbours, 0 is no one's.
-  EXPECT_EQ(l.start[1] - l.start[0], 0u);
-  EXPECT_EQ(l.start[2] - l.start[1], 1u);
+  EXPECT_EQ(l.count[0], 0u);
+  EXPECT_EQ(l.count[1], 1u);
   const StaggeredResult r = paper_staggered_pairs(c.view(), 1.0f);
   bool found = false;
   for (const auto& p : r.pairs) {

@@ -64,8 +64,7 @@ TEST(NeighborWideSkin, FewFastParticlesMatchBruteAtOneAndTwoThreads) {
     }
     const auto want = sorted_rows(brute);
     EXPECT_EQ(sorted_rows(sorted1), want);
-    EXPECT_EQ(sorted1.start, sorted2.start);
-    EXPECT_EQ(sorted1.index, sorted2.index);
+    EXPECT_EQ(rivulet::test::rows_of(sorted1), rivulet::test::rows_of(sorted2));
     size_t total = 0;
     for (const auto& r : want) total += r.size();
     EXPECT_GT(total, 6000u * 10);  // a meaningful neighbourhood: > 10 per particle

@@ -20,7 +20,7 @@ double mean_neighbours(SyntheticLayout l, size_t n) {
   NeighborList nl;
   NeighborScratch s;
   build_neighbors(NeighborMethod::sorted, {x.data(), y.data(), z.data(), x.size()}, synthetic_radius(l), nl, s);
-  return double(nl.index.size()) / n;
+  return double(nl.entries()) / n;
 }
 
 }  // namespace
@@ -100,9 +100,14 @@ TEST(Synthetic, EveryExactNeighbourMethodGivesTheSameFlow) {
     ASSERT_EQ(a.size(), ref.size()) << neighbor_method_name(m);
     EXPECT_EQ(a.x, b.x) << neighbor_method_name(m);
     EXPECT_EQ(a.vz, b.vz) << neighbor_method_name(m);
+    // Methods may keep the particles in different orders: match them by id.
+    std::vector<size_t> at(ref.size());
+    for (size_t k = 0; k < ref.size(); ++k) at[ref.id[k]] = k;
     float worst = 0;
-    for (size_t k = 0; k < a.size(); ++k)
-      worst = std::max({worst, std::abs(a.x[k] - ref.x[k]), std::abs(a.y[k] - ref.y[k]), std::abs(a.z[k] - ref.z[k])});
+    for (size_t k = 0; k < a.size(); ++k) {
+      const size_t r = at[a.id[k]];
+      worst = std::max({worst, std::abs(a.x[k] - ref.x[r]), std::abs(a.y[k] - ref.y[r]), std::abs(a.z[k] - ref.z[r])});
+    }
     EXPECT_LT(worst, 1e-3f) << neighbor_method_name(m);
   }
 }

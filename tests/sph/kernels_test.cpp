@@ -3,6 +3,7 @@
 #include <cmath>
 
 #include "rivulet/sph.h"
+#include "test_support.h"
 
 using namespace rivulet;
 
@@ -65,9 +66,7 @@ TEST(Kernels, PressureForcesAreAntisymmetric) {
   float x[2] = {0.1f, 0.5f}, y[2] = {0.2f, -0.1f}, z[2] = {0.0f, 0.3f};
   float v[2] = {0, 0};
   float mass[2] = {2.0f, 2.0f}, rho[2], p[2], ax[2], ay[2], az[2];
-  NeighborList nl;
-  nl.start = {0, 1, 2};
-  nl.index = {1, 0};
+  const NeighborList nl = rivulet::test::list_from_rows({{1}, {0}});
   s.rest_density = 0.5f;  // makes pressures positive
   compute_density(s, {x, y, z, v, v, v}, mass, nl, rho, p, 2);
   EXPECT_FLOAT_EQ(rho[0], rho[1]);
