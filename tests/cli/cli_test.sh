@@ -286,7 +286,9 @@ fi
 # terrain, toggle streaks, take a screenshot; the screenshot is checked for size and
 # water, and the spring was placed.
 if command -v xvfb-run >/dev/null 2>&1; then
-  xvfb-run -a -s "-screen 0 1280x720x24" "$BIN" view cascade \
+  # A narrow spring (a placed spring copies the scene's first), so that its water
+  # is dense at the click after ten steps.
+  xvfb-run -a -s "-screen 0 1280x720x24" "$BIN" view cascade --set 'springs[0].spread=2.5' \
     --script "step 200; run 10; spring 640 400; run 10; toggle streaks; run 3; screenshot $T/view.png; quit" \
     >"$T/view.txt" 2>&1
   rc=$?
