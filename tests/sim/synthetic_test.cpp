@@ -111,3 +111,22 @@ TEST(Synthetic, EveryExactNeighbourMethodGivesTheSameFlow) {
     EXPECT_LT(worst, 1e-3f) << neighbor_method_name(m);
   }
 }
+
+TEST(Synthetic, SortedSearchWritesTheRowsInParticleOrder) {
+  // With the sorted search the particles are put in its bin order at each build, so
+  // the rows come out one after the other in particle order: only the block
+  // boundaries of the parallel build break the run. Misaligned bins would scatter
+  // them (same results, slower SPH passes), which this would catch.
+  for (int threads : {1, 2}) {
+    rivulet::test::ThreadScope scope(threads);
+    SyntheticScene sc = make_synthetic_scene(SyntheticLayout::river, 4000);
+    Workspace w;
+    for (int k = 0; k < 6; ++k) step(sc.model, sc.state, w);
+    const auto& l = w.nl;
+    ASSERT_EQ(l.rows(), sc.state.p.size());
+    size_t breaks = 0;
+    for (size_t i = 1; i < l.rows(); ++i)
+      breaks += !(l.part[i] == l.part[i - 1] && l.offset[i] == l.offset[i - 1] + l.count[i - 1]);
+    EXPECT_LE(breaks, 40u) << threads << " threads: " << breaks << " breaks in " << l.rows() << " rows";
+  }
+}
