@@ -104,9 +104,11 @@ struct NeighborScratch {
 /// Builds the neighbour list of all points within `radius` with the chosen method.
 /// With `extra` (n floats, m), the pair (i, j) is listed when closer than
 /// radius + extra[i] + extra[j]: a per-particle skin, so the list stays exact for
-/// `radius` while every particle moves less than its extra.
+/// `radius` while every particle moves less than its extra. `skin_cap`, for the
+/// sorted search, is sorted_skin_cap() of these skins when the caller has it already
+/// (negative: the search finds it).
 void build_neighbors(NeighborMethod method, PointsView pts, float radius, NeighborList& out,
-                     NeighborScratch& scratch, const float* extra = nullptr);
+                     NeighborScratch& scratch, const float* extra = nullptr, float skin_cap = -1);
 
 /// Bytes the list and the scratch hold (vector capacities, the octree included).
 size_t neighbor_bytes(const NeighborList& l, const NeighborScratch& s);
@@ -116,10 +118,13 @@ size_t neighbor_bytes(const NeighborList& l, const NeighborScratch& s);
 void spatial_order(PointsView pts, float cell, std::vector<uint32_t>& perm,
                    NeighborScratch& scratch);
 
-/// The bin edge the exact sorted-list search uses for this cut-off and these skins:
-/// points put in spatial_order() with it are visited by that search in index order,
-/// so its rows are written in particle order.
-float sorted_list_cell(float radius, const float* extra, size_t n, NeighborScratch& scratch);
+/// The skin cap of the exact sorted-list search for these skins (n floats): their
+/// 99th percentile, or the largest when splitting off the wider ones is not worth it.
+float sorted_skin_cap(float radius, const float* extra, size_t n, NeighborScratch& scratch);
+/// The bin edge of the sorted search for a cut-off and a skin cap: points put in
+/// spatial_order() with it are visited by that search in index order, so its rows
+/// are written in particle order.
+inline float sorted_list_cell(float radius, float skin_cap) { return radius + 2 * skin_cap; }
 
 /// Stable LSD radix sort of 64-bit keys with a 32-bit payload, on the key bits
 /// that vary. keys and values have equal length; tmp arrays are scratch.

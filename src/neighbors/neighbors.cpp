@@ -92,28 +92,19 @@ void build_brute(PointsView pts, float radius, const float* extra, NeighborList&
 // for the skins of most particles (e_cap) and the particles with a larger skin
 // ("wide" ones) are searched separately over as many bins as their cut-off needs;
 // each pair they form is then added to both rows, so every row stays exact.
-// e_cap: the 99th percentile of the skins, but never so small that the wide
-// particles would be a large share.
-float skin_cap(float radius, const float* extra, size_t n, NeighborScratch& s, float* emax_out) {
-  float emax = 0, ecap = 0;
-  if (extra && n) {
+float largest(const float* extra, size_t n) {
+  float emax = 0;
+  if (extra)
     for (size_t i = 0; i < n; ++i) emax = std::max(emax, extra[i]);
-    s.se.assign(extra, extra + n);
-    const size_t q = std::min(n - 1, n * 99 / 100);
-    std::nth_element(s.se.begin(), s.se.begin() + static_cast<std::ptrdiff_t>(q), s.se.end());
-    ecap = s.se[q];
-    if (emax <= 1.25f * ecap || emax <= 0.02f * radius) ecap = emax;  // no split worth it
-  }
-  if (emax_out) *emax_out = emax;
-  return ecap;
+  return emax;
 }
 
-void build_sorted(PointsView pts, float radius, const float* extra, NeighborList& out,
-                  NeighborScratch& s) {
+void build_sorted(PointsView pts, float radius, const float* extra, NeighborList& out, NeighborScratch& s,
+                  float skin_cap) {
   const size_t n = pts.n;
-  float emax = 0;
-  const float ecap = skin_cap(radius, extra, n, s, &emax);
-  const float cell = radius + 2 * ecap;
+  const float emax = largest(extra, n);
+  const float ecap = skin_cap >= 0 ? skin_cap : sorted_skin_cap(radius, extra, n, s);
+  const float cell = sorted_list_cell(radius, ecap);
   sort_by_bin(pts, cell, s);
   detail::gather_sorted_cells(pts, extra, s);
   const uint64_t* ck = s.cell_key.data();
@@ -264,8 +255,17 @@ void spatial_order(PointsView pts, float cell, std::vector<uint32_t>& perm,
   perm = scratch.order;
 }
 
-float sorted_list_cell(float radius, const float* extra, size_t n, NeighborScratch& scratch) {
-  return radius + 2 * skin_cap(radius, extra, n, scratch, nullptr);
+// e_cap: the 99th percentile of the skins, but never so small that the wide
+// particles would be a large share.
+float sorted_skin_cap(float radius, const float* extra, size_t n, NeighborScratch& s) {
+  if (!extra || n == 0) return 0;
+  float emax = 0;
+  for (size_t i = 0; i < n; ++i) emax = std::max(emax, extra[i]);
+  s.se.assign(extra, extra + n);
+  const size_t q = std::min(n - 1, n * 99 / 100);
+  std::nth_element(s.se.begin(), s.se.begin() + static_cast<std::ptrdiff_t>(q), s.se.end());
+  const float ecap = s.se[q];
+  return emax <= 1.25f * ecap || emax <= 0.02f * radius ? emax : ecap;  // emax: no split worth it
 }
 
 namespace {
@@ -435,7 +435,7 @@ const char* neighbor_method_names() {
 }
 
 void build_neighbors(NeighborMethod method, PointsView pts, float radius, NeighborList& out,
-                     NeighborScratch& scratch, const float* extra) {
+                     NeighborScratch& scratch, const float* extra, float skin_cap) {
   out.radius = radius;
   if (pts.n == 0) {
     out.parts.clear();
@@ -449,7 +449,7 @@ void build_neighbors(NeighborMethod method, PointsView pts, float radius, Neighb
       build_brute(pts, radius, extra, out, scratch);
       break;
     case NeighborMethod::sorted:
-      build_sorted(pts, radius, extra, out, scratch);
+      build_sorted(pts, radius, extra, out, scratch, skin_cap);
       break;
     case NeighborMethod::staggered:
       build_staggered(pts, radius, extra, out, scratch);

@@ -70,9 +70,9 @@ float max_speed(const Particles& p) {
   return std::sqrt(v2);
 }
 
-void build_list(const Model& m, Workspace& w, const float* x, const float* y, const float* z,
-                size_t n) {
-  build_neighbors(m.neighbors, PointsView{x, y, z, n}, m.sph.h, w.nl, w.scratch, w.skin.data());
+void build_list(const Model& m, Workspace& w, const float* x, const float* y, const float* z, size_t n,
+                float skin_cap = -1) {
+  build_neighbors(m.neighbors, PointsView{x, y, z, n}, m.sph.h, w.nl, w.scratch, w.skin.data(), skin_cap);
   w.bx.assign(x, x + n);
   w.by.assign(y, y + n);
   w.bz.assign(z, z + n);
@@ -389,23 +389,26 @@ void step(const Model& m, State& s, Workspace& w) {
       const float span = static_cast<float>(kListSteps);
       const float floor_skin = 1e-2f * m.sph.h * span;
       const float dt_skin = (adaptive ? static_cast<float>(m.integrator.dt_max) : dt_f) * span;
+      auto fill_skins = [&] {
 #pragma omp parallel for schedule(static, loop_chunk(n))
-      for (size_t k = 0; k < n; ++k) {
-        const float v = std::sqrt(p.vx[k] * p.vx[k] + p.vy[k] * p.vy[k] + p.vz[k] * p.vz[k]);
-        w.skin[k] = 1.2f * dt_skin * v + floor_skin;
-      }
+        for (size_t k = 0; k < n; ++k) {
+          const float v = std::sqrt(p.vx[k] * p.vx[k] + p.vy[k] * p.vy[k] + p.vz[k] * p.vz[k]);
+          w.skin[k] = 1.2f * dt_skin * v + floor_skin;
+        }
+      };
+      fill_skins();
+      float skin_cap = -1;
       if (aligned) {
         // The particles in the order the search will visit them (its bins, from the
         // same skins): the rows come out in particle order, and the SPH passes
-        // stream through them. The skins follow the particles.
-        const float cell = sorted_list_cell(m.sph.h, w.skin.data(), n, w.scratch);
-        spatial_order(PointsView{p.x.data(), p.y.data(), p.z.data(), n}, cell, w.perm, w.scratch);
+        // stream through them. The skins, a function of the velocities, follow.
+        skin_cap = sorted_skin_cap(m.sph.h, w.skin.data(), n, w.scratch);
+        spatial_order(PointsView{p.x.data(), p.y.data(), p.z.data(), n}, sorted_list_cell(m.sph.h, skin_cap), w.perm,
+                      w.scratch);
         p.permute(w.perm);
-        w.bx.resize(n);
-        for (size_t k = 0; k < n; ++k) w.bx[k] = w.skin[w.perm[k]];
-        w.skin.swap(w.bx);
+        fill_skins();
       }
-      build_list(m, w, p.x.data(), p.y.data(), p.z.data(), n);
+      build_list(m, w, p.x.data(), p.y.data(), p.z.data(), n, skin_cap);
       w.steps_since_build = 0;
     }
   }
