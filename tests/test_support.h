@@ -102,11 +102,8 @@ inline NeighborList list_from_rows(const std::vector<std::vector<uint32_t>>& row
 
 /// The rows of a neighbour list, each sorted: the neighbour sets.
 inline std::vector<std::vector<uint32_t>> sorted_rows(const NeighborList& l) {
-  std::vector<std::vector<uint32_t>> rows(l.rows());
-  for (size_t i = 0; i < l.rows(); ++i) {
-    rows[i].assign(l.begin(i), l.end(i));
-    std::sort(rows[i].begin(), rows[i].end());
-  }
+  std::vector<std::vector<uint32_t>> rows = rows_of(l);
+  for (auto& r : rows) std::sort(r.begin(), r.end());
   return rows;
 }
 

@@ -137,19 +137,20 @@ void Carpet::update(const Particles& p, float dt) {
   const float inv = 1.0f / s_.spacing;
   // Stripes of about equal particle counts (the split changes only the speed): each
   // particle's nearest vertex row, and where the running count passes each share.
-  row_of_.resize(p.size());
-  row_count_.assign(static_cast<size_t>(nv1) + 1, 0);
-  float rmax = 0;
-  for (size_t q = 0; q < p.size(); ++q) {
-    rmax = std::max(rmax, p.radius[q]);
-    const float w = (p.y[q] - y0_) * inv;
-    const int cj = std::clamp(nearest(std::clamp(w, -1.0f, static_cast<float>(nv1))), 0, nv1 - 1);
-    row_of_[q] = cj;
-    ++row_count_[cj];
-  }
+  // One thread takes every row and needs none of it.
   stripe_.assign(static_cast<size_t>(threads) + 1, nv1);
   stripe_[0] = 0;
-  {
+  float rmax = 0;
+  if (threads > 1) {
+    row_of_.resize(p.size());
+    row_count_.assign(static_cast<size_t>(nv1), 0);
+    for (size_t q = 0; q < p.size(); ++q) {
+      rmax = std::max(rmax, p.radius[q]);
+      const float w = (p.y[q] - y0_) * inv;
+      const int cj = std::clamp(nearest(std::clamp(w, -1.0f, static_cast<float>(nv1))), 0, nv1 - 1);
+      row_of_[q] = cj;
+      ++row_count_[cj];
+    }
     size_t seen = 0;
     int t = 1;
     for (int j = 0; j < nv1 && t < threads; ++j) {
@@ -166,9 +167,8 @@ void Carpet::update(const Particles& p, float dt) {
   // cheaply: a vertex pushed up raises the nodes above it (raise); carpet that
   // falls leaves them high, which only lets the traversal look closer, until it
   // comes to rest and its quads get their exact maximum again (mark, then
-  // pull_dirty).
-  //    The threads raise concurrently: a max does not depend on the order, and a
-  //    node found high enough has its ancestors raised by whoever raised it.
+  // pull_dirty). The threads raise concurrently: a max does not depend on the
+  // order, and a node found high enough has its ancestors raised by whoever raised it.
   auto raise = [&](uint32_t v) {
     const int i = static_cast<int>(v % nv1), j = static_cast<int>(v / nv1);
     const float z = h_[v];
@@ -226,7 +226,7 @@ void Carpet::update(const Particles& p, float dt) {
     if (j0 < j1) {
       for (size_t q = 0; q < p.size(); ++q) {
         // A particle reaches at most its radius from its nearest row.
-        if (row_of_[q] + reach_rows < j0 || row_of_[q] - reach_rows >= j1) continue;
+        if (threads > 1 && (row_of_[q] + reach_rows < j0 || row_of_[q] - reach_rows >= j1)) continue;
         const float x = p.x[q], y = p.y[q], z = p.z[q], r = p.radius[q];
         const float u = (x - x0_) * inv, w = (y - y0_) * inv;
         if (!(u > -0.5f && w > -0.5f && u < nq_ + 0.5f && w < nq_ + 0.5f)) continue;
