@@ -29,7 +29,7 @@ inline void grow_to(V& v, size_t n) {
 // they stay: no second copy. A row depends only on its particle, so every row is
 // identical for any blocking and any thread count.
 template <typename Emit>
-void assemble(size_t n, const std::vector<uint32_t>& order, NeighborScratch&, NeighborList& out, Emit emit) {
+void assemble(size_t n, const std::vector<uint32_t>& order, NeighborList& out, Emit emit) {
   const int threads = omp_get_max_threads();
   const size_t blocks = threads == 1 ? 1 : std::clamp<size_t>(n / 256, 1, 16 * static_cast<size_t>(threads));
   std::vector<size_t> block(blocks + 1);
