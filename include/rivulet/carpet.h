@@ -105,11 +105,15 @@ class Carpet {
   float shown(size_t v) const { return in_active_[v] ? h_[v] : t_[v] - s_.below; }
   void pull();          // every node, from the vertices
   void pull_dirty();    // the nodes above the vertices this update changed
+  float quad_max(int qi, int qj) const;                 // the max of a quad's corners
+  float node_max(int level, size_t node) const;         // a node's bound (a quad's max at level 0)
+  float node_from_children(int level, size_t node) const;  // a node's exact max from the level below
   template <typename Emit>
   void descend(int level, int qi, int qj, const CarpetView* view, Emit& emit) const;
   CarpetSettings s_;
   int nq_ = 0;           // quads per side, a power of two
   int levels_ = 0;       // tree levels: level 0 = quads, level levels_-1 = root
+  int base_ = 0;         // the lowest level whose maxima are stored (1, or 0 for a one-quad carpet)
   float x0_ = 0, y0_ = 0;
   float floor_ = 0;      // where carpet at rest lies: under all terrain (m)
   std::vector<float> h_, vz_, t_, ux_, uy_;  // per vertex: carpet, fall speed, terrain, velocity
@@ -131,7 +135,8 @@ class Carpet {
   std::vector<int> row_of_, row_count_, stripe_;  // per particle its nearest row; per row; stripe bounds
   std::vector<std::vector<uint32_t>> stamp_;         // per level, per node: last update that queued it
   uint32_t clock_ = 0;
-  // Per level, per node (row-major, (nq >> level)^2 nodes): max carpet, min terrain.
+  // Per level, per node (row-major, (nq >> level)^2 nodes): max carpet (upper bounds,
+  // from level base_ up), min and max terrain.
   std::vector<std::vector<float>> hmax_, tmin_, tmax_;
 };
 

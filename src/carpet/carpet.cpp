@@ -59,9 +59,14 @@ Carpet::Carpet(const Heightfield& terrain, const CarpetSettings& s) : s_(s) {
   tmin_.resize(levels_);
   stamp_.resize(levels_);
   tmax_.resize(levels_);
+  // The quads' own maxima are not stored: a quad's is the max of its four corners,
+  // read where the descent reaches it. The bounds start one level up (where the tree
+  // has more than its root), a quarter of the memory, and a push raises one to four
+  // nodes there instead of four quads.
+  base_ = levels_ > 1 ? 1 : 0;
   for (int l = 0; l < levels_; ++l) {
     const size_t side = static_cast<size_t>(nq_ >> l);
-    hmax_[l].assign(side * side, 0.0f);
+    if (l >= base_) hmax_[l].assign(side * side, 0.0f);
     tmin_[l].assign(side * side, 0.0f);
     tmax_[l].assign(side * side, 0.0f);
     stamp_[l].assign(side * side, 0);
@@ -172,11 +177,15 @@ void Carpet::update(const Particles& p, float dt) {
   auto raise = [&](uint32_t v) {
     const int i = static_cast<int>(v % nv1), j = static_cast<int>(v / nv1);
     const float z = h_[v];
-    for (int b = j - 1; b <= j; ++b)
-      for (int a = i - 1; a <= i; ++a) {
-        if (a < 0 || b < 0 || a >= nq_ || b >= nq_) continue;
+    // The quads around the vertex, (i-1 .. i) x (j-1 .. j), inside the carpet, and
+    // the distinct nodes above them at the first stored level.
+    const int sh = base_;
+    const int ia = std::max(i - 1, 0) >> sh, ib = std::min(i, nq_ - 1) >> sh;
+    const int ja = std::max(j - 1, 0) >> sh, jb = std::min(j, nq_ - 1) >> sh;
+    for (int b = ja; b <= jb; ++b)
+      for (int a = ia; a <= ib; ++a) {
         int qi = a, qj = b;
-        for (int l = 0; l < levels_; ++l, qi >>= 1, qj >>= 1) {
+        for (int l = base_; l < levels_; ++l, qi >>= 1, qj >>= 1) {
           std::atomic_ref<float> m(hmax_[l][static_cast<size_t>(qj) * (nq_ >> l) + qi]);
           float seen = m.load(std::memory_order_relaxed);
           while (seen < z && !m.compare_exchange_weak(seen, z, std::memory_order_relaxed)) {
@@ -250,7 +259,7 @@ void Carpet::update(const Particles& p, float dt) {
             vz_[v] = 0.0f;
             if (!support_[v]) {
               support_[v] = 1;
-              lane.pushed.push_back(static_cast<uint32_t>(v));
+              if (k > 1) lane.pushed.push_back(static_cast<uint32_t>(v));
               if (!in_active_[v]) {
                 in_active_[v] = 1;
                 lane.joined.push_back(static_cast<uint32_t>(v));
@@ -306,7 +315,6 @@ void Carpet::update(const Particles& p, float dt) {
         }
       }
     }
-    for (uint32_t v : lane.pushed) raise(v);
 #pragma omp barrier
 #pragma omp single
     {
@@ -324,24 +332,34 @@ void Carpet::update(const Particles& p, float dt) {
       const uint32_t v = active_[a];
       const int i = static_cast<int>(v % nv1), j = static_cast<int>(v / nv1);
       if (support_[v]) {
+        // Its nodes' bounds raised here rather than at the push: the class pass walks
+        // the vertices in index order, so the tree is read in order too.
+        raise(v);
         // A drop: no supported neighbour; a spike standing more than two spacings
         // above every neighbour (a particle flying over the water's surface); or
         // spray, a vertex more than two spacings above the terrain with fewer than
         // five of its eight neighbours supported (a few particles in flight, not a
         // body of water, whose edge has five).
+        const int ia = std::max(i - 1, 0), ib = std::min(i + 1, nv1 - 1);
+        const int ja = std::max(j - 1, 0), jb = std::min(j + 1, nv1 - 1);
         int supported = 0;
-        float top = -std::numeric_limits<float>::max();
-        for (int b = -1; b <= 1; ++b)
-          for (int a2 = -1; a2 <= 1; ++a2) {
-            if ((a2 == 0 && b == 0) || i + a2 < 0 || j + b < 0 || i + a2 >= nv1 || j + b >= nv1) continue;
-            const size_t u = idx(i + a2, j + b);
-            supported += support_[u] != 0;
-            top = std::max(top, shown(u));
-          }
-        const float lift = 2.0f * s_.spacing;
-        const bool spike = h_[v] > top + lift;
-        const bool spray = supported < 5 && h_[v] > t_[v] + lift;
-        cls_[v] = supported == 0 || spike || spray ? CarpetClass::drop : CarpetClass::water;
+        for (int b = ja; b <= jb; ++b)
+          for (int a2 = ia; a2 <= ib; ++a2) supported += support_[idx(a2, b)] != 0;
+        --supported;  // itself
+        const float lift = 2.0f * s_.spacing, z = h_[v];
+        bool drop = supported == 0 || (supported < 5 && z > t_[v] + lift);
+        if (!drop) {
+          // A spike unless some neighbour stands within `lift` of it (the first one
+          // looked at, nearly always).
+          drop = true;
+          for (int b = ja; b <= jb && drop; ++b)
+            for (int a2 = ia; a2 <= ib; ++a2)
+              if ((a2 != i || b != j) && shown(idx(a2, b)) + lift >= z) {
+                drop = false;
+                break;
+              }
+        }
+        cls_[v] = drop ? CarpetClass::drop : CarpetClass::water;
       } else {
         cls_[v] = h_[v] > t_[v] ? CarpetClass::border : CarpetClass::none;
       }
@@ -365,9 +383,8 @@ void Carpet::update(const Particles& p, float dt) {
 }
 
 void Carpet::pull_dirty() {
-  for (uint32_t q : dirty_) {
-    const int qi = static_cast<int>(q % nq_), qj = static_cast<int>(q / nq_);
-    hmax_[0][q] = std::max({h_[idx(qi, qj)], h_[idx(qi + 1, qj)], h_[idx(qi, qj + 1)], h_[idx(qi + 1, qj + 1)]});
+  if (base_ == 0) {
+    for (uint32_t q : dirty_) hmax_[0][q] = quad_max(static_cast<int>(q % nq_), static_cast<int>(q / nq_));
   }
   for (int l = 1; l < levels_; ++l) {
     const int side = nq_ >> l, below = side * 2;
@@ -379,30 +396,45 @@ void Carpet::pull_dirty() {
       stamp_[l][node] = clock_;
       dirty_next_.push_back(static_cast<uint32_t>(node));
     }
-    const auto& c = hmax_[l - 1];
-    for (uint32_t node : dirty_next_) {
-      const int i = static_cast<int>(node % side), j = static_cast<int>(node / side);
-      const size_t a = static_cast<size_t>(2 * j) * below + 2 * i;
-      hmax_[l][node] = std::max({c[a], c[a + 1], c[a + below], c[a + below + 1]});
-    }
+    for (uint32_t node : dirty_next_) hmax_[l][node] = node_from_children(l, node);
     dirty_.swap(dirty_next_);
   }
 }
 
 void Carpet::pull() {
-  for (int qj = 0; qj < nq_; ++qj)
-    for (int qi = 0; qi < nq_; ++qi)
-      hmax_[0][static_cast<size_t>(qj) * nq_ + qi] =
-          std::max({h_[idx(qi, qj)], h_[idx(qi + 1, qj)], h_[idx(qi, qj + 1)], h_[idx(qi + 1, qj + 1)]});
-  for (int l = 1; l < levels_; ++l) {
-    const int side = nq_ >> l, below = side * 2;
-    const auto& c = hmax_[l - 1];
-    for (int j = 0; j < side; ++j)
-      for (int i = 0; i < side; ++i) {
-        const size_t a = static_cast<size_t>(2 * j) * below + 2 * i;
-        hmax_[l][static_cast<size_t>(j) * side + i] = std::max({c[a], c[a + 1], c[a + below], c[a + below + 1]});
-      }
+  if (base_ == 0) {
+    for (int qj = 0; qj < nq_; ++qj)
+      for (int qi = 0; qi < nq_; ++qi) hmax_[0][static_cast<size_t>(qj) * nq_ + qi] = quad_max(qi, qj);
   }
+  for (int l = 1; l < levels_; ++l) {
+    const size_t side = static_cast<size_t>(nq_ >> l);
+    for (size_t node = 0; node < side * side; ++node) hmax_[l][node] = node_from_children(l, node);
+  }
+}
+
+float Carpet::quad_max(int qi, int qj) const {
+  return std::max({h_[idx(qi, qj)], h_[idx(qi + 1, qj)], h_[idx(qi, qj + 1)], h_[idx(qi + 1, qj + 1)]});
+}
+
+float Carpet::node_max(int level, size_t node) const {
+  if (level >= base_) return hmax_[level][node];
+  const int side = nq_ >> level;
+  return quad_max(static_cast<int>(node % side), static_cast<int>(node / side));
+}
+
+float Carpet::node_from_children(int level, size_t node) const {
+  const int side = nq_ >> level, below = side * 2;
+  const int i = static_cast<int>(node % side), j = static_cast<int>(node / side);
+  if (level - 1 >= base_) {
+    const auto& c = hmax_[level - 1];
+    const size_t a = static_cast<size_t>(2 * j) * below + 2 * i;
+    return std::max({c[a], c[a + 1], c[a + below], c[a + below + 1]});
+  }
+  // The children are quads: the max over the node's 3 x 3 vertices.
+  float m = -std::numeric_limits<float>::max();
+  for (int b = 0; b <= 2; ++b)
+    for (int a = 0; a <= 2; ++a) m = std::max(m, h_[idx(2 * i + a, 2 * j + b)]);
+  return m;
 }
 
 namespace {
@@ -429,13 +461,19 @@ template <typename Emit>
 void Carpet::descend(int level, int qi, int qj, const CarpetView* view, Emit& emit) const {
   const int side = nq_ >> level;
   const size_t node = static_cast<size_t>(qj) * side + qi;
+  // A quad's own test is the one emit makes at its corners.
+  if (level == 0 && !view) {
+    emit(qi, qj);
+    return;
+  }
   // The carpet over this node lies entirely under its lowest terrain: nothing to draw.
-  if (hmax_[level][node] <= tmin_[level][node]) return;
+  const float top = node_max(level, node);
+  if (top <= tmin_[level][node]) return;
   const int span = 1 << level;
   // What is drawn here lies between the resting carpet under the lowest terrain and
   // the higher of the carpet's top and the resting carpet under the highest terrain.
   if (view && !meets(view, x0_, y0_, s_.spacing, qi * span, qj * span, (qi + 1) * span, (qj + 1) * span,
-                     tmin_[level][node] - s_.below, std::max(hmax_[level][node], tmax_[level][node] - s_.below)))
+                     tmin_[level][node] - s_.below, std::max(top, tmax_[level][node] - s_.below)))
     return;
   if (level == 0) {
     emit(qi, qj);
@@ -463,7 +501,7 @@ void Carpet::scan(std::vector<uint32_t>& quads, const CarpetView* view) const {
     for (int qi = 0; qi < nq_; ++qi) {
       const size_t q = static_cast<size_t>(qj) * nq_ + qi;
       if (view && !meets(view, x0_, y0_, s_.spacing, qi, qj, qi + 1, qj + 1, tmin_[0][q] - s_.below,
-                         std::max(hmax_[0][q], tmax_[0][q] - s_.below)))
+                         std::max(quad_max(qi, qj), tmax_[0][q] - s_.below)))
         continue;
       bool up = false;
       for (int b = 0; b < 2; ++b)
