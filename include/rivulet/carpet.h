@@ -77,7 +77,7 @@ class Carpet {
   void set_terrain(const Heightfield& terrain);
 
   /// Vertices the last update kept active: supported, or falling above their floor.
-  size_t active_vertices() const { return active_.size(); }
+  size_t active_vertices() const { return active_count_; }
   int quads_x() const { return nq_; }        ///< quads per side (a power of two)
   int vertices_x() const { return nq_ + 1; }  ///< vertices per side
   float spacing() const { return s_.spacing; }
@@ -105,15 +105,18 @@ class Carpet {
   float shown(size_t v) const { return in_active_[v] ? h_[v] : t_[v] - s_.below; }
   void pull();          // every node, from the vertices
   void pull_dirty();    // the nodes above the vertices this update changed
-  float quad_max(int qi, int qj) const;                 // the max of a quad's corners
-  float node_max(int level, size_t node) const;         // a node's bound (a quad's max at level 0)
-  float node_from_children(int level, size_t node) const;  // a node's exact max from the level below
-  template <typename Emit>
-  void descend(int level, int qi, int qj, const CarpetView* view, Emit& emit) const;
+  float quad_max(int qi, int qj) const;       // the max of a quad's corners
+  float tile_node_max(uint32_t node) const;   // a tile node's exact max, over its (B + 1)^2 vertices
+  bool quad_drawn(int qi, int qj, const CarpetView* view) const;
+  void descend(int level, int qi, int qj, const CarpetView* view, std::vector<uint32_t>& quads) const;
   CarpetSettings s_;
   int nq_ = 0;           // quads per side, a power of two
   int levels_ = 0;       // tree levels: level 0 = quads, level levels_-1 = root
-  int base_ = 0;         // the lowest level whose maxima are stored (1, or 0 for a one-quad carpet)
+  // The update walks the active carpet by tiles of B x B vertices (B = 2^tile_log_,
+  // 8 but for carpets of fewer quads), and the tree's nodes stop at the tiles' level:
+  // there the descent tests a tile's quads one by one.
+  int tile_log_ = 0, tile_ = 1;
+  int nt_ = 0;           // tiles per side: (nq + 1) / B rounded up
   float x0_ = 0, y0_ = 0;
   float floor_ = 0;      // where carpet at rest lies: under all terrain (m)
   std::vector<float> h_, vz_, t_, ux_, uy_;  // per vertex: carpet, fall speed, terrain, velocity
@@ -121,22 +124,27 @@ class Carpet {
   std::vector<uint16_t> fill_table_;         // leaf > 1: leaf_fill for every mask
   std::vector<uint32_t> leaf_stamp_;         // leaf > 1: per leaf, the last update that shaped it
   std::vector<CarpetClass> cls_;
-  // The vertices above their floor (falling or supported): an update touches only
-  // these, the particles' vertices and the tree nodes above them.
-  std::vector<uint32_t> active_, next_active_;
+  // The vertices above their floor (falling or supported), and the tiles that hold
+  // one (in index order): an update touches only these, the particles' vertices and
+  // the tree nodes above them.
   std::vector<uint8_t> in_active_;
+  std::vector<uint32_t> tiles_, next_tiles_;
+  std::vector<uint8_t> tile_on_;
+  size_t active_count_ = 0;
   std::vector<uint32_t> dirty_, dirty_next_;         // tree nodes to recompute, per level
-  // Per thread of an update (a stripe of vertex rows): the vertices it pushed, those
-  // that joined the active set, those that stay active and those that came to rest.
+  // Per thread of an update (a stripe of vertex rows for the pushes, a run of tiles
+  // after): the vertices it pushed, the tiles that joined, stay active and went off,
+  // the vertices that came to rest, and how many stay active.
   struct Lane {
-    std::vector<uint32_t> pushed, joined, next, rest;
+    std::vector<uint32_t> pushed, joined, next, off, rest;
+    size_t active = 0;
   };
   std::vector<Lane> lanes_;
-  std::vector<int> row_of_, row_count_, stripe_;  // per particle its nearest row; per row; stripe bounds
+  std::vector<int> row_count_, stripe_;  // per row, sampled particles; stripe bounds
   std::vector<std::vector<uint32_t>> stamp_;         // per level, per node: last update that queued it
   uint32_t clock_ = 0;
-  // Per level, per node (row-major, (nq >> level)^2 nodes): max carpet (upper bounds,
-  // from level base_ up), min and max terrain.
+  // Per level from the tiles' up, per node (row-major, (nq >> level)^2 nodes): max
+  // carpet (an upper bound), min and max terrain.
   std::vector<std::vector<float>> hmax_, tmin_, tmax_;
 };
 

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstring>
 #include <limits>
+#include <numeric>
 #include <omp.h>
 #include <ostream>
 #include <sstream>
@@ -39,6 +40,10 @@ Carpet::Carpet(const Heightfield& terrain, const CarpetSettings& s) : s_(s) {
   while (nq_ < need) nq_ *= 2;
   levels_ = 1;
   while ((1 << (levels_ - 1)) < nq_) ++levels_;
+  // Tiles of 8 x 8 vertices, the nodes of level 3 (smaller for a carpet of fewer quads).
+  tile_log_ = std::min(3, levels_ - 1);
+  tile_ = 1 << tile_log_;
+  nt_ = (nq_ + 1 + tile_ - 1) / tile_;
   x0_ = static_cast<float>(terrain.x0());
   y0_ = static_cast<float>(terrain.y0());
   const size_t nv = static_cast<size_t>(nq_ + 1) * (nq_ + 1);
@@ -49,6 +54,7 @@ Carpet::Carpet(const Heightfield& terrain, const CarpetSettings& s) : s_(s) {
   support_.assign(nv, 0);
   cls_.assign(nv, CarpetClass::none);
   in_active_.assign(nv, 0);
+  tile_on_.assign(static_cast<size_t>(nt_) * nt_, 0);
   if (s.leaf > 1) {
     const int k = s.leaf, leaves = (nq_ + 1 + k - 1) / k;
     fill_table_.resize(size_t(1) << (k * k));
@@ -59,14 +65,9 @@ Carpet::Carpet(const Heightfield& terrain, const CarpetSettings& s) : s_(s) {
   tmin_.resize(levels_);
   stamp_.resize(levels_);
   tmax_.resize(levels_);
-  // The quads' own maxima are not stored: a quad's is the max of its four corners,
-  // read where the descent reaches it. The bounds start one level up (where the tree
-  // has more than its root), a quarter of the memory, and a push raises one to four
-  // nodes there instead of four quads.
-  base_ = levels_ > 1 ? 1 : 0;
-  for (int l = 0; l < levels_; ++l) {
+  for (int l = tile_log_; l < levels_; ++l) {
     const size_t side = static_cast<size_t>(nq_ >> l);
-    if (l >= base_) hmax_[l].assign(side * side, 0.0f);
+    hmax_[l].assign(side * side, 0.0f);
     tmin_[l].assign(side * side, 0.0f);
     tmax_[l].assign(side * side, 0.0f);
     stamp_[l].assign(side * side, 0);
@@ -80,14 +81,21 @@ void Carpet::set_terrain(const Heightfield& terrain) {
   t_.resize(static_cast<size_t>(nv) * nv);
   for (int j = 0; j < nv; ++j)
     for (int i = 0; i < nv; ++i) t_[idx(i, j)] = terrain.height(vertex_x(i), vertex_y(j));
-  // Level 0: a quad's lowest corner terrain; above: the lowest of the four children.
-  for (int qj = 0; qj < nq_; ++qj)
-    for (int qi = 0; qi < nq_; ++qi) {
-      const float a = t_[idx(qi, qj)], b = t_[idx(qi + 1, qj)], c = t_[idx(qi, qj + 1)], e = t_[idx(qi + 1, qj + 1)];
-      tmin_[0][static_cast<size_t>(qj) * nq_ + qi] = std::min({a, b, c, e});
-      tmax_[0][static_cast<size_t>(qj) * nq_ + qi] = std::max({a, b, c, e});
+  // The tiles' nodes: the lowest and highest terrain of their (8 + 1)^2 vertices; above,
+  // the lowest and highest of the four children.
+  const int lb = tile_log_, B = tile_, side0 = nq_ >> lb;
+  for (int nj = 0; nj < side0; ++nj)
+    for (int ni = 0; ni < side0; ++ni) {
+      float lo = std::numeric_limits<float>::max(), hi = -lo;
+      for (int j = nj * B; j <= nj * B + B; ++j)
+        for (int i = ni * B; i <= ni * B + B; ++i) {
+          lo = std::min(lo, t_[idx(i, j)]);
+          hi = std::max(hi, t_[idx(i, j)]);
+        }
+      tmin_[lb][static_cast<size_t>(nj) * side0 + ni] = lo;
+      tmax_[lb][static_cast<size_t>(nj) * side0 + ni] = hi;
     }
-  for (int l = 1; l < levels_; ++l) {
+  for (int l = lb + 1; l < levels_; ++l) {
     const int side = nq_ >> l, below = side * 2;
     for (int j = 0; j < side; ++j)
       for (int i = 0; i < side; ++i) {
@@ -131,82 +139,89 @@ uint32_t Carpet::leaf_fill(int k, uint32_t mask) {
 }
 
 void Carpet::update(const Particles& p, float dt) {
+  if (nq_ == 0) return;
   ++clock_;
   dirty_.clear();
   const int nv1 = nq_ + 1;
-  // The work is split by stripes of vertex rows, one per thread, so that each vertex
-  // is written by one thread only and sees the particles in their order: the carpet
-  // is the same for any thread count. Stripes hold whole leaves.
-  const int threads = std::max(1, std::min(omp_get_max_threads(), nv1 / (4 * s_.leaf)));
-  const int k = s_.leaf;
+  const int k = s_.leaf, B = tile_, lb = tile_log_, side0 = nq_ >> lb;
+  // The pushes are split by stripes of vertex rows, one per thread, so that each
+  // vertex is written by one thread only and sees the particles in their order: the
+  // carpet is the same for any thread count. Stripes hold whole leaves and whole tiles.
+  const int unit = std::lcm(B, k);
+  const int threads = std::max(1, std::min(omp_get_max_threads(), nv1 / (4 * unit)));
   const float inv = 1.0f / s_.spacing;
-  // Stripes of about equal particle counts (the split changes only the speed): each
-  // particle's nearest vertex row, and where the running count passes each share.
-  // One thread takes every row and needs none of it.
+  // Stripes of about equal particle counts (the split changes only the speed): the
+  // nearest vertex rows of a sample of the particles, and where their running count
+  // passes each share. One thread takes every row.
   stripe_.assign(static_cast<size_t>(threads) + 1, nv1);
   stripe_[0] = 0;
-  float rmax = 0;
   if (threads > 1) {
-    row_of_.resize(p.size());
     row_count_.assign(static_cast<size_t>(nv1), 0);
-    for (size_t q = 0; q < p.size(); ++q) {
-      rmax = std::max(rmax, p.radius[q]);
+    const size_t stride = std::max<size_t>(1, p.size() / 1024);
+    size_t sampled = 0;
+    for (size_t q = 0; q < p.size(); q += stride, ++sampled) {
       const float w = (p.y[q] - y0_) * inv;
-      const int cj = std::clamp(nearest(std::clamp(w, -1.0f, static_cast<float>(nv1))), 0, nv1 - 1);
-      row_of_[q] = cj;
-      ++row_count_[cj];
+      ++row_count_[std::clamp(nearest(std::clamp(w, -1.0f, static_cast<float>(nv1))), 0, nv1 - 1)];
     }
     size_t seen = 0;
     int t = 1;
     for (int j = 0; j < nv1 && t < threads; ++j) {
       seen += row_count_[j];
-      while (t < threads && seen * threads >= p.size() * static_cast<size_t>(t)) {
-        stripe_[t] = std::max(stripe_[t - 1], std::min(nv1, (j + 1 + k - 1) / k * k));
+      while (t < threads && seen * threads >= sampled * static_cast<size_t>(t)) {
+        stripe_[t] = std::max(stripe_[t - 1], std::min(nv1, (j + 1 + unit - 1) / unit * unit));
         ++t;
       }
     }
   }
-  const int reach_rows = std::max(0, static_cast<int>(std::floor(rmax * inv)));
   lanes_.resize(threads);
   // The tree's maxima are upper bounds of the carpet under each node, kept so
-  // cheaply: a vertex pushed up raises the nodes above it (raise); carpet that
+  // cheaply: a tile's supported carpet raises the nodes over it (raise); carpet that
   // falls leaves them high, which only lets the traversal look closer, until it
-  // comes to rest and its quads get their exact maximum again (mark, then
+  // comes to rest and its nodes get their exact maximum again (mark, then
   // pull_dirty). The threads raise concurrently: a max does not depend on the
   // order, and a node found high enough has its ancestors raised by whoever raised it.
-  auto raise = [&](uint32_t v) {
-    const int i = static_cast<int>(v % nv1), j = static_cast<int>(v / nv1);
-    const float z = h_[v];
-    // The quads around the vertex, (i-1 .. i) x (j-1 .. j), inside the carpet, and
-    // the distinct nodes above them at the first stored level.
-    const int sh = base_;
-    const int ia = std::max(i - 1, 0) >> sh, ib = std::min(i, nq_ - 1) >> sh;
-    const int ja = std::max(j - 1, 0) >> sh, jb = std::min(j, nq_ - 1) >> sh;
-    for (int b = ja; b <= jb; ++b)
-      for (int a = ia; a <= ib; ++a) {
-        int qi = a, qj = b;
-        for (int l = base_; l < levels_; ++l, qi >>= 1, qj >>= 1) {
-          std::atomic_ref<float> m(hmax_[l][static_cast<size_t>(qj) * (nq_ >> l) + qi]);
-          float seen = m.load(std::memory_order_relaxed);
-          while (seen < z && !m.compare_exchange_weak(seen, z, std::memory_order_relaxed)) {
-          }
-          if (seen >= z) break;
-        }
+  auto raise = [&](int qi, int qj, float z) {
+    if (qi < 0 || qj < 0 || qi >= side0 || qj >= side0) return;
+    for (int l = lb; l < levels_; ++l, qi >>= 1, qj >>= 1) {
+      std::atomic_ref<float> m(hmax_[l][static_cast<size_t>(qj) * (nq_ >> l) + qi]);
+      float seen = m.load(std::memory_order_relaxed);
+      while (seen < z && !m.compare_exchange_weak(seen, z, std::memory_order_relaxed)) {
       }
+      if (seen >= z) break;
+    }
   };
-  auto mark = [&](uint32_t v) {
-    // The quads around vertex v need their exact maximum again.
-    const int i = static_cast<int>(v % nv1), j = static_cast<int>(v / nv1);
-    for (int b = j - 1; b <= j; ++b)
-      for (int a = i - 1; a <= i; ++a) {
-        if (a < 0 || b < 0 || a >= nq_ || b >= nq_) continue;
-        const size_t q = static_cast<size_t>(b) * nq_ + a;
-        if (stamp_[0][q] == clock_) continue;
-        stamp_[0][q] = clock_;
-        dirty_.push_back(static_cast<uint32_t>(q));
-      }
+  // A vertex that joins the active carpet switches its tile on.
+  // Plain pointers and values for the loops below: a byte store to the flags may
+  // alias any member, and would make the compiler load them again after each.
+  float* const H = h_.data();
+  float* const VZ = vz_.data();
+  const float* const T = t_.data();
+  float* const UX = ux_.data();
+  float* const UY = uy_.data();
+  uint8_t* const SUP = support_.data();
+  uint8_t* const ACT = in_active_.data();
+  uint8_t* const TON = tile_on_.data();
+  CarpetClass* const CLS = cls_.data();
+  const float* const PX = p.x.data();
+  const float* const PY = p.y.data();
+  const float* const PZ = p.z.data();
+  const float* const PR = p.radius.data();
+  const float* const PVX = p.vx.data();
+  const float* const PVY = p.vy.data();
+  const float lo = floor_, below = s_.below, g = s_.gravity, sp = s_.spacing, x0 = x0_, y0 = y0_;
+  const int nt = nt_, nqs = nq_;
+  auto at = [nv1](int i, int j) { return static_cast<size_t>(j) * nv1 + i; };
+  auto join = [&](Lane& lane, int i, int j, size_t v) {
+    if (ACT[v]) return;
+    ACT[v] = 1;
+    const size_t tile = static_cast<size_t>(j / B) * nt + i / B;
+    if (!TON[tile]) {
+      TON[tile] = 1;
+      lane.joined.push_back(static_cast<uint32_t>(tile));
+    }
   };
-  const size_t kept = active_.size();  // active_ is in index order
+  const uint32_t* const TL = tiles_.data();
+  const size_t kept = tiles_.size();  // tiles_ is in index order
 #pragma omp parallel num_threads(threads)
   {
     const int t = omp_get_thread_num();
@@ -215,18 +230,25 @@ void Carpet::update(const Particles& p, float dt) {
     lane.joined.clear();
     lane.next.clear();
     lane.rest.clear();
+    lane.active = 0;
     const int j0 = stripe_[t], j1 = stripe_[t + 1];
     // 1. Unsupported carpet falls under gravity until it is `below` under the terrain;
     //    there it rests at the common floor under all terrain, where the tree prunes
     //    it. A drop leaves no surface behind: the carpet under a particle in flight
-    //    goes straight to the floor when the particle moves on.
+    //    goes straight to the floor when the particle moves on. The active tiles are
+    //    walked row by row.
 #pragma omp for schedule(static)
     for (size_t a = 0; a < kept; ++a) {
-      const uint32_t v = active_[a];
-      support_[v] = 0;
-      vz_[v] += s_.gravity * dt;
-      h_[v] = cls_[v] == CarpetClass::drop ? floor_ : h_[v] - vz_[v] * dt;
-      if (!(h_[v] > t_[v] - s_.below)) h_[v] = floor_;
+      const int ti = static_cast<int>(TL[a] % nt), tj = static_cast<int>(TL[a] / nt);
+      const int ie = std::min(ti * B + B, nv1), je = std::min(tj * B + B, nv1);
+      for (int j = tj * B; j < je; ++j)
+        for (size_t v = at(ti * B, j), e = at(ie, j); v < e; ++v) {
+          if (!ACT[v]) continue;
+          SUP[v] = 0;
+          VZ[v] += g * dt;
+          H[v] = CLS[v] == CarpetClass::drop ? lo : H[v] - VZ[v] * dt;
+          if (!(H[v] > T[v] - below)) H[v] = lo;
+        }
     }
     // 2. Each particle pushes the vertices under it (within its radius, at least the
     //    nearest one) to its top: a max over this update's particles, so a vertex sits
@@ -234,36 +256,33 @@ void Carpet::update(const Particles& p, float dt) {
     //    Each thread takes the vertices of its stripe.
     if (j0 < j1) {
       for (size_t q = 0; q < p.size(); ++q) {
-        // A particle reaches at most its radius from its nearest row.
-        if (threads > 1 && (row_of_[q] + reach_rows < j0 || row_of_[q] - reach_rows >= j1)) continue;
-        const float x = p.x[q], y = p.y[q], z = p.z[q], r = p.radius[q];
-        const float u = (x - x0_) * inv, w = (y - y0_) * inv;
-        if (!(u > -0.5f && w > -0.5f && u < nq_ + 0.5f && w < nq_ + 0.5f)) continue;
+        // A particle reaches its radius from its nearest vertex: rows outside the
+        // stripe are left to their thread.
+        const float x = PX[q], y = PY[q], z = PZ[q], r = PR[q];
+        const float u = (x - x0) * inv, w = (y - y0) * inv;
+        if (!(u > -0.5f && w > -0.5f && u < nqs + 0.5f && w < nqs + 0.5f)) continue;
         const int ci = nearest(u), cj = nearest(w);
         const int reach = std::max(0, static_cast<int>(std::floor(r * inv)));
         const int ja = std::max(cj - reach, j0), jb = std::min(cj + reach, j1 - 1);
         for (int j = ja; j <= jb; ++j)
           for (int i = ci - reach; i <= ci + reach; ++i) {
             if (i < 0 || i >= nv1) continue;
-            const float dx = vertex_x(i) - x, dy = vertex_y(j) - y;
+            const float dx = (x0 + i * sp) - x, dy = (y0 + j * sp) - y;
             const float d2 = dx * dx + dy * dy;
             const bool nearest = i == ci && j == cj;
             if (!nearest && d2 >= r * r) continue;
             const float top = z + std::sqrt(std::max(r * r - d2, 0.0f));
-            const size_t v = idx(i, j);
-            if (!support_[v] || top > h_[v]) {
-              h_[v] = top;
-              ux_[v] = p.vx[q];
-              uy_[v] = p.vy[q];
+            const size_t v = at(i, j);
+            if (!SUP[v] || top > H[v]) {
+              H[v] = top;
+              UX[v] = PVX[q];
+              UY[v] = PVY[q];
             }
-            vz_[v] = 0.0f;
-            if (!support_[v]) {
-              support_[v] = 1;
+            VZ[v] = 0.0f;
+            if (!SUP[v]) {
+              SUP[v] = 1;
               if (k > 1) lane.pushed.push_back(static_cast<uint32_t>(v));
-              if (!in_active_[v]) {
-                in_active_[v] = 1;
-                lane.joined.push_back(static_cast<uint32_t>(v));
-              }
+              join(lane, i, j, v);
             }
           }
       }
@@ -284,7 +303,7 @@ void Carpet::update(const Particles& p, float dt) {
           uint32_t mask = 0;
           for (int b = 0; b < k * k; ++b) {
             const int i = li * k + b % k, j = lj * k + b / k;
-            if (i < nv1 && j < nv1 && support_[idx(i, j)] == 1) mask |= 1u << b;
+            if (i < nv1 && j < nv1 && SUP[at(i, j)] == 1) mask |= 1u << b;
           }
           const uint32_t fill = fill_table_[mask];
           for (int b = 0; b < k * k; ++b) {
@@ -296,21 +315,17 @@ void Carpet::update(const Particles& p, float dt) {
             for (int c : {b - 1, b + 1, b - k, b + k}) {
               const bool inside = c >= 0 && c < k * k && (c / k == b / k || c % k == b % k);
               if (!inside || !(mask >> c & 1u)) continue;
-              const size_t e = idx(li * k + c % k, lj * k + c / k);
-              hs += h_[e], us += ux_[e], vs += uy_[e];
+              const size_t e = at(li * k + c % k, lj * k + c / k);
+              hs += H[e], us += UX[e], vs += UY[e];
               ++n;
             }
-            const size_t v = idx(i, j);
-            h_[v] = hs / n;
-            ux_[v] = us / n;
-            uy_[v] = vs / n;
-            vz_[v] = 0.0f;
-            support_[v] = 2;
-            lane.pushed.push_back(static_cast<uint32_t>(v));
-            if (!in_active_[v]) {
-              in_active_[v] = 1;
-              lane.joined.push_back(static_cast<uint32_t>(v));
-            }
+            const size_t v = at(i, j);
+            H[v] = hs / n;
+            UX[v] = us / n;
+            UY[v] = vs / n;
+            VZ[v] = 0.0f;
+            SUP[v] = 2;
+            join(lane, i, j, v);
           }
         }
       }
@@ -318,64 +333,104 @@ void Carpet::update(const Particles& p, float dt) {
 #pragma omp barrier
 #pragma omp single
     {
-      // The vertices that joined, merged into index order (the lanes' stripes are in
+      // The tiles that joined, merged into index order (the lanes' stripes are in
       // order): the passes over the active carpet then walk memory forward.
-      for (const Lane& l : lanes_) active_.insert(active_.end(), l.joined.begin(), l.joined.end());
-      std::sort(active_.begin() + static_cast<std::ptrdiff_t>(kept), active_.end());
-      std::inplace_merge(active_.begin(), active_.begin() + static_cast<std::ptrdiff_t>(kept), active_.end());
+      for (const Lane& l : lanes_) tiles_.insert(tiles_.end(), l.joined.begin(), l.joined.end());
+      std::sort(tiles_.begin() + static_cast<std::ptrdiff_t>(kept), tiles_.end());
+      std::inplace_merge(tiles_.begin(), tiles_.begin() + static_cast<std::ptrdiff_t>(kept), tiles_.end());
     }
+    const uint32_t* const TL2 = tiles_.data();
+    const size_t ntl = tiles_.size();
     // 3. Classes: supported vertices are water, or a drop; unsupported carpet above
     //    the terrain is border. A vertex that reached its floor unsupported leaves the
-    //    active set (after all classes are found: they read the state before).
+    //    active set (after all classes are found: they read the state before). Each
+    //    tile's supported carpet raises the bounds of the nodes that hold it.
 #pragma omp for schedule(static) nowait
-    for (size_t a = 0; a < active_.size(); ++a) {
-      const uint32_t v = active_[a];
-      const int i = static_cast<int>(v % nv1), j = static_cast<int>(v / nv1);
-      if (support_[v]) {
-        // Its nodes' bounds raised here rather than at the push: the class pass walks
-        // the vertices in index order, so the tree is read in order too.
-        raise(v);
-        // A drop: no supported neighbour; a spike standing more than two spacings
-        // above every neighbour (a particle flying over the water's surface); or
-        // spray, a vertex more than two spacings above the terrain with fewer than
-        // five of its eight neighbours supported (a few particles in flight, not a
-        // body of water, whose edge has five).
-        const int ia = std::max(i - 1, 0), ib = std::min(i + 1, nv1 - 1);
-        const int ja = std::max(j - 1, 0), jb = std::min(j + 1, nv1 - 1);
-        int supported = 0;
-        for (int b = ja; b <= jb; ++b)
-          for (int a2 = ia; a2 <= ib; ++a2) supported += support_[idx(a2, b)] != 0;
-        --supported;  // itself
-        const float lift = 2.0f * s_.spacing, z = h_[v];
-        bool drop = supported == 0 || (supported < 5 && z > t_[v] + lift);
-        if (!drop) {
-          // A spike unless some neighbour stands within `lift` of it (the first one
-          // looked at, nearly always).
-          drop = true;
-          for (int b = ja; b <= jb && drop; ++b)
-            for (int a2 = ia; a2 <= ib; ++a2)
-              if ((a2 != i || b != j) && shown(idx(a2, b)) + lift >= z) {
-                drop = false;
-                break;
-              }
+    for (size_t a = 0; a < ntl; ++a) {
+      const int ti = static_cast<int>(TL2[a] % nt), tj = static_cast<int>(TL2[a] / nt);
+      const int i0 = ti * B, j0t = tj * B, ie = std::min(i0 + B, nv1), je = std::min(j0t + B, nv1);
+      // The highest supported carpet of the tile, of its first column, of its first
+      // row and at its first vertex: the node over the tile holds all of it, the
+      // nodes to the left, below and diagonally below hold those.
+      constexpr float none = -std::numeric_limits<float>::max();
+      float top_all = none, top_col = none, top_row = none, top_corner = none;
+      size_t active = 0;
+      for (int j = j0t; j < je; ++j)
+        for (int i = i0; i < ie; ++i) {
+          const size_t v = at(i, j);
+          if (!ACT[v]) continue;
+          if (SUP[v]) {
+            // A drop: no supported neighbour; a spike standing more than two spacings
+            // above every neighbour (a particle flying over the water's surface); or
+            // spray, a vertex more than two spacings above the terrain with fewer than
+            // five of its eight neighbours supported (a few particles in flight, not a
+            // body of water, whose edge has five).
+            const int ia = std::max(i - 1, 0), ib = std::min(i + 1, nv1 - 1);
+            const int ja = std::max(j - 1, 0), jb = std::min(j + 1, nv1 - 1);
+            int supported = 0;
+            for (int b = ja; b <= jb; ++b)
+              for (int a2 = ia; a2 <= ib; ++a2) supported += SUP[at(a2, b)] != 0;
+            --supported;  // itself
+            const float lift = 2.0f * s_.spacing, z = H[v];
+            bool drop = supported == 0 || (supported < 5 && z > T[v] + lift);
+            if (!drop) {
+              // A spike unless some neighbour stands within `lift` of it (the first one
+              // looked at, nearly always).
+              drop = true;
+              for (int b = ja; b <= jb && drop; ++b)
+                for (int a2 = ia; a2 <= ib; ++a2)
+                  if ((a2 != i || b != j) && (ACT[at(a2, b)] ? H[at(a2, b)] : T[at(a2, b)] - below) + lift >= z) {
+                    drop = false;
+                    break;
+                  }
+            }
+            CLS[v] = drop ? CarpetClass::drop : CarpetClass::water;
+            top_all = std::max(top_all, z);
+            if (i == i0) top_col = std::max(top_col, z);
+            if (j == j0t) top_row = std::max(top_row, z);
+            if (i == i0 && j == j0t) top_corner = z;
+            ++active;
+          } else {
+            CLS[v] = H[v] > T[v] ? CarpetClass::border : CarpetClass::none;
+            if (H[v] > lo) ++active;
+            else lane.rest.push_back(static_cast<uint32_t>(v));
+          }
         }
-        cls_[v] = drop ? CarpetClass::drop : CarpetClass::water;
-      } else {
-        cls_[v] = h_[v] > t_[v] ? CarpetClass::border : CarpetClass::none;
-      }
-      if (support_[v] || h_[v] > floor_) lane.next.push_back(v);
-      else lane.rest.push_back(v);
+      if (active) lane.next.push_back(TL2[a]);
+      else lane.off.push_back(TL2[a]);
+      lane.active += active;
+      raise(ti, tj, top_all);
+      raise(ti - 1, tj, top_col);
+      raise(ti, tj - 1, top_row);
+      raise(ti - 1, tj - 1, top_corner);
     }
   }
-  // Both lists in index order: the lanes took consecutive chunks of active_.
-  next_active_.clear();
-  for (const Lane& l : lanes_) next_active_.insert(next_active_.end(), l.next.begin(), l.next.end());
-  active_.swap(next_active_);
+  // The tiles still active, in index order: the lanes took consecutive chunks.
+  next_tiles_.clear();
+  active_count_ = 0;
+  for (Lane& l : lanes_) {
+    next_tiles_.insert(next_tiles_.end(), l.next.begin(), l.next.end());
+    for (uint32_t tile : l.off) tile_on_[tile] = 0;
+    l.off.clear();
+    active_count_ += l.active;
+  }
+  tiles_.swap(next_tiles_);
+  // Carpet that came to rest: its nodes need their exact maximum again.
   for (const Lane& l : lanes_) {
     for (uint32_t v : l.rest) {
       in_active_[v] = 0;
       vz_[v] = 0.0f;
-      mark(v);
+      const int i = static_cast<int>(v % nv1), j = static_cast<int>(v / nv1);
+      // The nodes whose (B + 1)^2 vertices hold it: one to four.
+      const int na = (i & (B - 1)) == 0 ? (i >> lb) - 1 : i >> lb, nb = i >> lb;
+      const int ma = (j & (B - 1)) == 0 ? (j >> lb) - 1 : j >> lb, mb = j >> lb;
+      for (int nj = std::max(ma, 0); nj <= std::min(mb, side0 - 1); ++nj)
+        for (int ni = std::max(na, 0); ni <= std::min(nb, side0 - 1); ++ni) {
+          const size_t node = static_cast<size_t>(nj) * side0 + ni;
+          if (stamp_[lb][node] == clock_) continue;
+          stamp_[lb][node] = clock_;
+          dirty_.push_back(static_cast<uint32_t>(node));
+        }
     }
   }
   // 4. Where carpet came to rest, the exact maxima pulled up the tree.
@@ -383,10 +438,9 @@ void Carpet::update(const Particles& p, float dt) {
 }
 
 void Carpet::pull_dirty() {
-  if (base_ == 0) {
-    for (uint32_t q : dirty_) hmax_[0][q] = quad_max(static_cast<int>(q % nq_), static_cast<int>(q / nq_));
-  }
-  for (int l = 1; l < levels_; ++l) {
+  const int lb = tile_log_;
+  for (uint32_t node : dirty_) hmax_[lb][node] = tile_node_max(node);
+  for (int l = lb + 1; l < levels_; ++l) {
     const int side = nq_ >> l, below = side * 2;
     dirty_next_.clear();
     for (uint32_t q : dirty_) {
@@ -396,45 +450,42 @@ void Carpet::pull_dirty() {
       stamp_[l][node] = clock_;
       dirty_next_.push_back(static_cast<uint32_t>(node));
     }
-    for (uint32_t node : dirty_next_) hmax_[l][node] = node_from_children(l, node);
+    const auto& c = hmax_[l - 1];
+    for (uint32_t node : dirty_next_) {
+      const int i = static_cast<int>(node % side), j = static_cast<int>(node / side);
+      const size_t a = static_cast<size_t>(2 * j) * below + 2 * i;
+      hmax_[l][node] = std::max({c[a], c[a + 1], c[a + below], c[a + below + 1]});
+    }
     dirty_.swap(dirty_next_);
   }
 }
 
 void Carpet::pull() {
-  if (base_ == 0) {
-    for (int qj = 0; qj < nq_; ++qj)
-      for (int qi = 0; qi < nq_; ++qi) hmax_[0][static_cast<size_t>(qj) * nq_ + qi] = quad_max(qi, qj);
+  const int lb = tile_log_;
+  const size_t side0 = static_cast<size_t>(nq_ >> lb);
+  for (size_t node = 0; node < side0 * side0; ++node) hmax_[lb][node] = tile_node_max(static_cast<uint32_t>(node));
+  for (int l = lb + 1; l < levels_; ++l) {
+    const int side = nq_ >> l, below = side * 2;
+    const auto& c = hmax_[l - 1];
+    for (int j = 0; j < side; ++j)
+      for (int i = 0; i < side; ++i) {
+        const size_t a = static_cast<size_t>(2 * j) * below + 2 * i;
+        hmax_[l][static_cast<size_t>(j) * side + i] = std::max({c[a], c[a + 1], c[a + below], c[a + below + 1]});
+      }
   }
-  for (int l = 1; l < levels_; ++l) {
-    const size_t side = static_cast<size_t>(nq_ >> l);
-    for (size_t node = 0; node < side * side; ++node) hmax_[l][node] = node_from_children(l, node);
-  }
+}
+
+float Carpet::tile_node_max(uint32_t node) const {
+  const int side0 = nq_ >> tile_log_, B = tile_;
+  const int ni = static_cast<int>(node % side0), nj = static_cast<int>(node / side0);
+  float m = -std::numeric_limits<float>::max();
+  for (int j = nj * B; j <= nj * B + B; ++j)
+    for (size_t v = idx(ni * B, j), e = idx(ni * B + B, j); v <= e; ++v) m = std::max(m, h_[v]);
+  return m;
 }
 
 float Carpet::quad_max(int qi, int qj) const {
   return std::max({h_[idx(qi, qj)], h_[idx(qi + 1, qj)], h_[idx(qi, qj + 1)], h_[idx(qi + 1, qj + 1)]});
-}
-
-float Carpet::node_max(int level, size_t node) const {
-  if (level >= base_) return hmax_[level][node];
-  const int side = nq_ >> level;
-  return quad_max(static_cast<int>(node % side), static_cast<int>(node / side));
-}
-
-float Carpet::node_from_children(int level, size_t node) const {
-  const int side = nq_ >> level, below = side * 2;
-  const int i = static_cast<int>(node % side), j = static_cast<int>(node / side);
-  if (level - 1 >= base_) {
-    const auto& c = hmax_[level - 1];
-    const size_t a = static_cast<size_t>(2 * j) * below + 2 * i;
-    return std::max({c[a], c[a + 1], c[a + below], c[a + below + 1]});
-  }
-  // The children are quads: the max over the node's 3 x 3 vertices.
-  float m = -std::numeric_limits<float>::max();
-  for (int b = 0; b <= 2; ++b)
-    for (int a = 0; a <= 2; ++a) m = std::max(m, h_[idx(2 * i + a, 2 * j + b)]);
-  return m;
 }
 
 namespace {
@@ -457,57 +508,51 @@ bool meets(const CarpetView* view, float x0, float y0, float sp, int qi0, int qj
 
 }  // namespace
 
-template <typename Emit>
-void Carpet::descend(int level, int qi, int qj, const CarpetView* view, Emit& emit) const {
+bool Carpet::quad_drawn(int qi, int qj, const CarpetView* view) const {
+  const size_t a = idx(qi, qj), b = a + 1, c = a + nq_ + 1, d = c + 1;
+  // Drawn when its carpet is above the terrain at a corner...
+  if (!(h_[a] > t_[a] || h_[b] > t_[b] || h_[c] > t_[c] || h_[d] > t_[d])) return false;
+  if (!view) return true;
+  // ... and its box, from the resting carpet under its lowest terrain to the higher
+  // of its carpet and the resting carpet under its highest terrain, meets the view.
+  const float tlo = std::min({t_[a], t_[b], t_[c], t_[d]}), thi = std::max({t_[a], t_[b], t_[c], t_[d]});
+  return meets(view, x0_, y0_, s_.spacing, qi, qj, qi + 1, qj + 1, tlo - s_.below,
+               std::max(quad_max(qi, qj), thi - s_.below));
+}
+
+void Carpet::descend(int level, int qi, int qj, const CarpetView* view, std::vector<uint32_t>& quads) const {
   const int side = nq_ >> level;
   const size_t node = static_cast<size_t>(qj) * side + qi;
-  // A quad's own test is the one emit makes at its corners.
-  if (level == 0 && !view) {
-    emit(qi, qj);
-    return;
-  }
   // The carpet over this node lies entirely under its lowest terrain: nothing to draw.
-  const float top = node_max(level, node);
-  if (top <= tmin_[level][node]) return;
+  if (hmax_[level][node] <= tmin_[level][node]) return;
   const int span = 1 << level;
   // What is drawn here lies between the resting carpet under the lowest terrain and
   // the higher of the carpet's top and the resting carpet under the highest terrain.
   if (view && !meets(view, x0_, y0_, s_.spacing, qi * span, qj * span, (qi + 1) * span, (qj + 1) * span,
-                     tmin_[level][node] - s_.below, std::max(top, tmax_[level][node] - s_.below)))
+                     tmin_[level][node] - s_.below, std::max(hmax_[level][node], tmax_[level][node] - s_.below)))
     return;
-  if (level == 0) {
-    emit(qi, qj);
+  if (level == tile_log_) {
+    // A tile's node: its quads are tested one by one.
+    for (int b = qj * span; b < (qj + 1) * span; ++b)
+      for (int a = qi * span; a < (qi + 1) * span; ++a)
+        if (quad_drawn(a, b, view)) quads.push_back(static_cast<uint32_t>(idx(a, b)));
     return;
   }
   for (int b = 0; b < 2; ++b)
-    for (int a = 0; a < 2; ++a) descend(level - 1, 2 * qi + a, 2 * qj + b, view, emit);
+    for (int a = 0; a < 2; ++a) descend(level - 1, 2 * qi + a, 2 * qj + b, view, quads);
 }
 
 void Carpet::traverse(std::vector<uint32_t>& quads, const CarpetView* view) const {
   quads.clear();
   if (nq_ == 0) return;
-  auto emit = [&](int qi, int qj) {
-    // A quad is drawn when its carpet is above the terrain at a corner.
-    const bool up = h_[idx(qi, qj)] > t_[idx(qi, qj)] || h_[idx(qi + 1, qj)] > t_[idx(qi + 1, qj)] ||
-                    h_[idx(qi, qj + 1)] > t_[idx(qi, qj + 1)] || h_[idx(qi + 1, qj + 1)] > t_[idx(qi + 1, qj + 1)];
-    if (up) quads.push_back(static_cast<uint32_t>(idx(qi, qj)));
-  };
-  descend(levels_ - 1, 0, 0, view, emit);
+  descend(levels_ - 1, 0, 0, view, quads);
 }
 
 void Carpet::scan(std::vector<uint32_t>& quads, const CarpetView* view) const {
   quads.clear();
   for (int qj = 0; qj < nq_; ++qj)
-    for (int qi = 0; qi < nq_; ++qi) {
-      const size_t q = static_cast<size_t>(qj) * nq_ + qi;
-      if (view && !meets(view, x0_, y0_, s_.spacing, qi, qj, qi + 1, qj + 1, tmin_[0][q] - s_.below,
-                         std::max(quad_max(qi, qj), tmax_[0][q] - s_.below)))
-        continue;
-      bool up = false;
-      for (int b = 0; b < 2; ++b)
-        for (int a = 0; a < 2; ++a) up |= h_[idx(qi + a, qj + b)] > t_[idx(qi + a, qj + b)];
-      if (up) quads.push_back(static_cast<uint32_t>(idx(qi, qj)));
-    }
+    for (int qi = 0; qi < nq_; ++qi)
+      if (quad_drawn(qi, qj, view)) quads.push_back(static_cast<uint32_t>(idx(qi, qj)));
   // traverse() emits in the tree's order; compare as sets by sorting both.
   std::sort(quads.begin(), quads.end());
 }
