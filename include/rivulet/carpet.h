@@ -120,7 +120,7 @@ class Carpet {
   float x0_ = 0, y0_ = 0;
   float floor_ = 0;      // where carpet at rest lies: under all terrain (m)
   std::vector<float> h_, vz_, t_, ux_, uy_;  // per vertex: carpet, fall speed, terrain, velocity
-  std::vector<uint8_t> support_;             // per vertex: pushed (or held by its leaf) this update
+  std::vector<uint8_t> support_;             // per vertex: the mark of the update that pushed it or held it up
   std::vector<uint16_t> fill_table_;         // leaf > 1: leaf_fill for every mask
   std::vector<uint32_t> leaf_stamp_;         // leaf > 1: per leaf, the last update that shaped it
   std::vector<CarpetClass> cls_;
@@ -129,14 +129,14 @@ class Carpet {
   // the tree nodes above them.
   std::vector<uint8_t> in_active_;
   std::vector<uint32_t> tiles_, next_tiles_;
-  std::vector<uint8_t> tile_on_;
+  std::vector<uint64_t> tile_mask_;  // per tile, its active vertices (bit j * B + i)
   size_t active_count_ = 0;
   std::vector<uint32_t> dirty_, dirty_next_;         // tree nodes to recompute, per level
   // Per thread of an update (a stripe of vertex rows for the pushes, a run of tiles
   // after): the vertices it pushed, the tiles that joined, stay active and went off,
-  // the vertices that came to rest, and how many stay active.
+  // the vertices that came to rest or hold a stale mark, and how many stay active.
   struct Lane {
-    std::vector<uint32_t> pushed, joined, next, off, rest;
+    std::vector<uint32_t> pushed, joined, next, off, rest, stale;
     size_t active = 0;
   };
   std::vector<Lane> lanes_;

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <bit>
 #include <cmath>
 #include <cstring>
 #include <limits>
@@ -54,7 +55,7 @@ Carpet::Carpet(const Heightfield& terrain, const CarpetSettings& s) : s_(s) {
   support_.assign(nv, 0);
   cls_.assign(nv, CarpetClass::none);
   in_active_.assign(nv, 0);
-  tile_on_.assign(static_cast<size_t>(nt_) * nt_, 0);
+  tile_mask_.assign(static_cast<size_t>(nt_) * nt_, 0);
   if (s.leaf > 1) {
     const int k = s.leaf, leaves = (nq_ + 1 + k - 1) / k;
     fill_table_.resize(size_t(1) << (k * k));
@@ -200,7 +201,7 @@ void Carpet::update(const Particles& p, float dt) {
   float* const UY = uy_.data();
   uint8_t* const SUP = support_.data();
   uint8_t* const ACT = in_active_.data();
-  uint8_t* const TON = tile_on_.data();
+  uint64_t* const TM = tile_mask_.data();
   CarpetClass* const CLS = cls_.data();
   const float* const PX = p.x.data();
   const float* const PY = p.y.data();
@@ -212,16 +213,17 @@ void Carpet::update(const Particles& p, float dt) {
   const int nt = nt_, nqs = nq_;
   auto at = [nv1](int i, int j) { return static_cast<size_t>(j) * nv1 + i; };
   auto join = [&](Lane& lane, int i, int j, size_t v) {
-    if (ACT[v]) return;
     ACT[v] = 1;
-    const size_t tile = static_cast<size_t>(j / B) * nt + i / B;
-    if (!TON[tile]) {
-      TON[tile] = 1;
-      lane.joined.push_back(static_cast<uint32_t>(tile));
-    }
+    const size_t tile = static_cast<size_t>(j >> lb) * nt + (i >> lb);
+    if (!TM[tile]) lane.joined.push_back(static_cast<uint32_t>(tile));
+    TM[tile] |= uint64_t{1} << (((j & (B - 1)) << lb) | (i & (B - 1)));
   };
-  const uint32_t* const TL = tiles_.data();
   const size_t kept = tiles_.size();  // tiles_ is in index order
+  // This update's marks of the pushed vertices and of those their leaf holds up: a
+  // vertex is supported when it carries one of them. Other marks are stale, from the
+  // update before, and are cleared at the end of the update that finds them, so none
+  // survives the 127 updates after which the marks come round again.
+  const uint8_t mark_pushed = static_cast<uint8_t>(2 + 2 * (clock_ % 127)), mark_held = mark_pushed + 1;
 #pragma omp parallel num_threads(threads)
   {
     const int t = omp_get_thread_num();
@@ -230,27 +232,10 @@ void Carpet::update(const Particles& p, float dt) {
     lane.joined.clear();
     lane.next.clear();
     lane.rest.clear();
+    lane.stale.clear();
     lane.active = 0;
     const int j0 = stripe_[t], j1 = stripe_[t + 1];
-    // 1. Unsupported carpet falls under gravity until it is `below` under the terrain;
-    //    there it rests at the common floor under all terrain, where the tree prunes
-    //    it. A drop leaves no surface behind: the carpet under a particle in flight
-    //    goes straight to the floor when the particle moves on. The active tiles are
-    //    walked row by row.
-#pragma omp for schedule(static)
-    for (size_t a = 0; a < kept; ++a) {
-      const int ti = static_cast<int>(TL[a] % nt), tj = static_cast<int>(TL[a] / nt);
-      const int ie = std::min(ti * B + B, nv1), je = std::min(tj * B + B, nv1);
-      for (int j = tj * B; j < je; ++j)
-        for (size_t v = at(ti * B, j), e = at(ie, j); v < e; ++v) {
-          if (!ACT[v]) continue;
-          SUP[v] = 0;
-          VZ[v] += g * dt;
-          H[v] = CLS[v] == CarpetClass::drop ? lo : H[v] - VZ[v] * dt;
-          if (!(H[v] > T[v] - below)) H[v] = lo;
-        }
-    }
-    // 2. Each particle pushes the vertices under it (within its radius, at least the
+    // 1. Each particle pushes the vertices under it (within its radius, at least the
     //    nearest one) to its top: a max over this update's particles, so a vertex sits
     //    at its topmost particle and follows it down as well as up. Its fall stops.
     //    Each thread takes the vertices of its stripe.
@@ -273,17 +258,17 @@ void Carpet::update(const Particles& p, float dt) {
             if (!nearest && d2 >= r * r) continue;
             const float top = z + std::sqrt(std::max(r * r - d2, 0.0f));
             const size_t v = at(i, j);
-            if (!SUP[v] || top > H[v]) {
-              H[v] = top;
-              UX[v] = PVX[q];
-              UY[v] = PVY[q];
-            }
+            // Selects rather than branches: whether another particle pushed the
+            // vertex already is a coin toss.
+            const bool marked = SUP[v] == mark_pushed;
+            const bool take = !marked || top > H[v];
+            H[v] = take ? top : H[v];
+            UX[v] = take ? PVX[q] : UX[v];
+            UY[v] = take ? PVY[q] : UY[v];
             VZ[v] = 0.0f;
-            if (!SUP[v]) {
-              SUP[v] = 1;
-              if (k > 1) lane.pushed.push_back(static_cast<uint32_t>(v));
-              join(lane, i, j, v);
-            }
+            SUP[v] = mark_pushed;
+            if (k > 1 && !marked) lane.pushed.push_back(static_cast<uint32_t>(v));
+            if (!ACT[v]) join(lane, i, j, v);
           }
       }
       // 2b. Leaves of k x k vertices take their shape from the configuration table:
@@ -303,7 +288,7 @@ void Carpet::update(const Particles& p, float dt) {
           uint32_t mask = 0;
           for (int b = 0; b < k * k; ++b) {
             const int i = li * k + b % k, j = lj * k + b / k;
-            if (i < nv1 && j < nv1 && SUP[at(i, j)] == 1) mask |= 1u << b;
+            if (i < nv1 && j < nv1 && SUP[at(i, j)] == mark_pushed) mask |= 1u << b;
           }
           const uint32_t fill = fill_table_[mask];
           for (int b = 0; b < k * k; ++b) {
@@ -324,8 +309,8 @@ void Carpet::update(const Particles& p, float dt) {
             UX[v] = us / n;
             UY[v] = vs / n;
             VZ[v] = 0.0f;
-            SUP[v] = 2;
-            join(lane, i, j, v);
+            SUP[v] = mark_held;
+            if (!ACT[v]) join(lane, i, j, v);
           }
         }
       }
@@ -341,61 +326,78 @@ void Carpet::update(const Particles& p, float dt) {
     }
     const uint32_t* const TL2 = tiles_.data();
     const size_t ntl = tiles_.size();
-    // 3. Classes: supported vertices are water, or a drop; unsupported carpet above
-    //    the terrain is border. A vertex that reached its floor unsupported leaves the
-    //    active set (after all classes are found: they read the state before). Each
-    //    tile's supported carpet raises the bounds of the nodes that hold it.
+    // 2. Unsupported carpet falls under gravity until it is `below` under the terrain;
+    //    there it rests at the common floor under all terrain, where the tree prunes
+    //    it. A drop leaves no surface behind: the carpet under a particle in flight
+    //    goes straight to the floor when the particle moves on.
+    //    Then the classes: supported vertices are water, or a drop; unsupported carpet
+    //    above the terrain is border. A vertex that reached its floor unsupported
+    //    leaves the active set (after all classes are found). Each tile's supported
+    //    carpet raises the bounds of the nodes that hold it.
+    //    The pass reads only the supported neighbours' heights and the marks, which it
+    //    does not change (the stale marks it finds are cleared after it).
+    constexpr float none = -std::numeric_limits<float>::max();
+    auto supported_at = [&](size_t u) { return static_cast<uint8_t>(SUP[u] - mark_pushed) < 2; };
+    // The eight neighbours of a vertex inside the carpet.
+    const std::ptrdiff_t n1 = nv1;
+    const std::ptrdiff_t around[8] = {-n1 - 1, -n1, -n1 + 1, -1, 1, n1 - 1, n1, n1 + 1};
 #pragma omp for schedule(static) nowait
     for (size_t a = 0; a < ntl; ++a) {
       const int ti = static_cast<int>(TL2[a] % nt), tj = static_cast<int>(TL2[a] / nt);
-      const int i0 = ti * B, j0t = tj * B, ie = std::min(i0 + B, nv1), je = std::min(j0t + B, nv1);
+      const int i0 = ti * B, j0t = tj * B;
       // The highest supported carpet of the tile, of its first column, of its first
       // row and at its first vertex: the node over the tile holds all of it, the
       // nodes to the left, below and diagonally below hold those.
-      constexpr float none = -std::numeric_limits<float>::max();
       float top_all = none, top_col = none, top_row = none, top_corner = none;
       size_t active = 0;
-      for (int j = j0t; j < je; ++j)
-        for (int i = i0; i < ie; ++i) {
-          const size_t v = at(i, j);
-          if (!ACT[v]) continue;
-          if (SUP[v]) {
-            // A drop: no supported neighbour; a spike standing more than two spacings
-            // above every neighbour (a particle flying over the water's surface); or
-            // spray, a vertex more than two spacings above the terrain with fewer than
-            // five of its eight neighbours supported (a few particles in flight, not a
-            // body of water, whose edge has five).
-            const int ia = std::max(i - 1, 0), ib = std::min(i + 1, nv1 - 1);
-            const int ja = std::max(j - 1, 0), jb = std::min(j + 1, nv1 - 1);
-            int supported = 0;
-            for (int b = ja; b <= jb; ++b)
-              for (int a2 = ia; a2 <= ib; ++a2) supported += SUP[at(a2, b)] != 0;
-            --supported;  // itself
-            const float lift = 2.0f * s_.spacing, z = H[v];
-            bool drop = supported == 0 || (supported < 5 && z > T[v] + lift);
-            if (!drop) {
-              // A spike unless some neighbour stands within `lift` of it (the first one
-              // looked at, nearly always).
-              drop = true;
-              for (int b = ja; b <= jb && drop; ++b)
-                for (int a2 = ia; a2 <= ib; ++a2)
-                  if ((a2 != i || b != j) && (ACT[at(a2, b)] ? H[at(a2, b)] : T[at(a2, b)] - below) + lift >= z) {
-                    drop = false;
-                    break;
-                  }
+      // The tile's active vertices, from its mask.
+      for (uint64_t bits = TM[TL2[a]]; bits; bits &= bits - 1) {
+        const int bit = std::countr_zero(bits);
+        const int i = i0 + (bit & (B - 1)), j = j0t + (bit >> lb);
+        const size_t v = at(i, j);
+        if (supported_at(v)) {
+          // A drop: no supported neighbour; a spike standing more than two spacings
+          // above every supported neighbour (a particle flying over the water's
+          // surface); or spray, a vertex more than two spacings above the terrain
+          // with fewer than five of its eight neighbours supported (a few particles
+          // in flight, not a body of water, whose edge has five). Without branches
+          // on the neighbours: water's edges make them unpredictable.
+          int supported = 0;
+          float top = none;  // the highest supported neighbour
+          if (i > 0 && j > 0 && i < nv1 - 1 && j < nv1 - 1) {
+            for (std::ptrdiff_t o : around) {
+              const size_t u = v + o;
+              const bool su = supported_at(u);
+              supported += su;
+              top = std::max(top, su ? H[u] : none);
             }
-            CLS[v] = drop ? CarpetClass::drop : CarpetClass::water;
-            top_all = std::max(top_all, z);
-            if (i == i0) top_col = std::max(top_col, z);
-            if (j == j0t) top_row = std::max(top_row, z);
-            if (i == i0 && j == j0t) top_corner = z;
-            ++active;
           } else {
-            CLS[v] = H[v] > T[v] ? CarpetClass::border : CarpetClass::none;
-            if (H[v] > lo) ++active;
-            else lane.rest.push_back(static_cast<uint32_t>(v));
+            for (int b = std::max(j - 1, 0); b <= std::min(j + 1, nv1 - 1); ++b)
+              for (int a2 = std::max(i - 1, 0); a2 <= std::min(i + 1, nv1 - 1); ++a2) {
+                const size_t u = at(a2, b);
+                const bool su = u != v && supported_at(u);
+                supported += su;
+                top = std::max(top, su ? H[u] : none);
+              }
           }
+          const float lift = 2.0f * s_.spacing, z = H[v];
+          const bool drop = (supported == 0) | ((supported < 5) & (z > T[v] + lift)) | !(top + lift >= z);
+          CLS[v] = drop ? CarpetClass::drop : CarpetClass::water;
+          top_all = std::max(top_all, z);
+          top_col = std::max(top_col, i == i0 ? z : none);
+          top_row = std::max(top_row, j == j0t ? z : none);
+          top_corner = i == i0 && j == j0t ? z : top_corner;
+          ++active;
+        } else {
+          if (SUP[v]) lane.stale.push_back(static_cast<uint32_t>(v));
+          VZ[v] += g * dt;
+          H[v] = CLS[v] == CarpetClass::drop ? lo : H[v] - VZ[v] * dt;
+          if (!(H[v] > T[v] - below)) H[v] = lo;
+          CLS[v] = H[v] > T[v] ? CarpetClass::border : CarpetClass::none;
+          if (H[v] > lo) ++active;
+          else lane.rest.push_back(static_cast<uint32_t>(v));
         }
+      }
       if (active) lane.next.push_back(TL2[a]);
       else lane.off.push_back(TL2[a]);
       lane.active += active;
@@ -410,17 +412,18 @@ void Carpet::update(const Particles& p, float dt) {
   active_count_ = 0;
   for (Lane& l : lanes_) {
     next_tiles_.insert(next_tiles_.end(), l.next.begin(), l.next.end());
-    for (uint32_t tile : l.off) tile_on_[tile] = 0;
     l.off.clear();
     active_count_ += l.active;
   }
   tiles_.swap(next_tiles_);
   // Carpet that came to rest: its nodes need their exact maximum again.
   for (const Lane& l : lanes_) {
+    for (uint32_t v : l.stale) support_[v] = 0;
     for (uint32_t v : l.rest) {
       in_active_[v] = 0;
       vz_[v] = 0.0f;
       const int i = static_cast<int>(v % nv1), j = static_cast<int>(v / nv1);
+      tile_mask_[static_cast<size_t>(j >> lb) * nt_ + (i >> lb)] &= ~(uint64_t{1} << (((j & (B - 1)) << lb) | (i & (B - 1))));
       // The nodes whose (B + 1)^2 vertices hold it: one to four.
       const int na = (i & (B - 1)) == 0 ? (i >> lb) - 1 : i >> lb, nb = i >> lb;
       const int ma = (j & (B - 1)) == 0 ? (j >> lb) - 1 : j >> lb, mb = j >> lb;
