@@ -123,6 +123,10 @@ class Carpet {
   std::vector<uint8_t> support_;             // per vertex: the mark of the update that pushed it or held it up
   std::vector<uint16_t> fill_table_;         // leaf > 1: leaf_fill for every mask
   std::vector<uint32_t> leaf_stamp_;         // leaf > 1: per leaf, the last update that shaped it
+  // leaf > 1: cell b of a leaf is vertex (cell_di_[b], cell_dj_[b]) from its corner;
+  // cell_near_[b], the cells beside it in the leaf (bits).
+  std::array<uint8_t, 16> cell_di_{}, cell_dj_{};
+  std::array<uint16_t, 16> cell_near_{};
   std::vector<CarpetClass> cls_;
   // The vertices above their floor (falling or supported), and the tiles that hold
   // one (in index order): an update touches only these, the particles' vertices and

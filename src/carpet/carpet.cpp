@@ -61,6 +61,13 @@ Carpet::Carpet(const Heightfield& terrain, const CarpetSettings& s) : s_(s) {
     fill_table_.resize(size_t(1) << (k * k));
     for (uint32_t m = 0; m < fill_table_.size(); ++m) fill_table_[m] = static_cast<uint16_t>(leaf_fill(k, m));
     leaf_stamp_.assign(static_cast<size_t>(leaves) * leaves, 0);
+    for (int b = 0; b < k * k; ++b) {
+      const int i = b % k, j = b / k;
+      cell_di_[b] = static_cast<uint8_t>(i);
+      cell_dj_[b] = static_cast<uint8_t>(j);
+      cell_near_[b] = static_cast<uint16_t>((i > 0 ? 1u << (b - 1) : 0u) | (i + 1 < k ? 1u << (b + 1) : 0u) |
+                                            (j > 0 ? 1u << (b - k) : 0u) | (j + 1 < k ? 1u << (b + k) : 0u));
+    }
   }
   hmax_.resize(levels_);
   tmin_.resize(levels_);
@@ -212,11 +219,15 @@ void Carpet::update(const Particles& p, float dt) {
   const float lo = floor_, below = s_.below, g = s_.gravity, sp = s_.spacing, x0 = x0_, y0 = y0_;
   const int nt = nt_, nqs = nq_;
   auto at = [nv1](int i, int j) { return static_cast<size_t>(j) * nv1 + i; };
+  // A vertex joins the active carpet: its bit in its tile's mask (the small mask
+  // array, not the flags, is what a push reads), its tile into the list if new.
   auto join = [&](Lane& lane, int i, int j, size_t v) {
-    ACT[v] = 1;
     const size_t tile = static_cast<size_t>(j >> lb) * nt + (i >> lb);
+    const uint64_t bit = uint64_t{1} << (((j & (B - 1)) << lb) | (i & (B - 1)));
+    if (TM[tile] & bit) return;
+    ACT[v] = 1;
     if (!TM[tile]) lane.joined.push_back(static_cast<uint32_t>(tile));
-    TM[tile] |= uint64_t{1} << (((j & (B - 1)) << lb) | (i & (B - 1)));
+    TM[tile] |= bit;
   };
   const size_t kept = tiles_.size();  // tiles_ is in index order
   // This update's marks of the pushed vertices and of those their leaf holds up: a
@@ -265,10 +276,9 @@ void Carpet::update(const Particles& p, float dt) {
             H[v] = take ? top : H[v];
             UX[v] = take ? PVX[q] : UX[v];
             UY[v] = take ? PVY[q] : UY[v];
-            VZ[v] = 0.0f;
             SUP[v] = mark_pushed;
-            if (k > 1 && !marked) lane.pushed.push_back(static_cast<uint32_t>(v));
-            if (!ACT[v]) join(lane, i, j, v);
+            if (k > 1 && !marked) lane.pushed.push_back(static_cast<uint32_t>((j / k) << 16 | (i / k)));
+            join(lane, i, j, v);
           }
       }
       // 2b. Leaves of k x k vertices take their shape from the configuration table:
@@ -280,27 +290,26 @@ void Carpet::update(const Particles& p, float dt) {
         const int leaves = (nv1 + k - 1) / k;
         const size_t pushed = lane.pushed.size();
         for (size_t a = 0; a < pushed; ++a) {
-          const uint32_t v0 = lane.pushed[a];
-          const int li = static_cast<int>(v0 % nv1) / k, lj = static_cast<int>(v0 / nv1) / k;
+          // The leaf's cells (i, j) = its corner + (cell_di, cell_dj)[b]; no divisions.
+          const int li = static_cast<int>(lane.pushed[a] & 0xFFFFu), lj = static_cast<int>(lane.pushed[a] >> 16);
           uint32_t& stamp = leaf_stamp_[static_cast<size_t>(lj) * leaves + li];
           if (stamp == clock_) continue;
           stamp = clock_;
+          const int ci = li * k, cj = lj * k;
           uint32_t mask = 0;
           for (int b = 0; b < k * k; ++b) {
-            const int i = li * k + b % k, j = lj * k + b / k;
+            const int i = ci + cell_di_[b], j = cj + cell_dj_[b];
             if (i < nv1 && j < nv1 && SUP[at(i, j)] == mark_pushed) mask |= 1u << b;
           }
-          const uint32_t fill = fill_table_[mask];
-          for (int b = 0; b < k * k; ++b) {
-            if (!(fill >> b & 1u)) continue;
-            const int i = li * k + b % k, j = lj * k + b / k;
+          for (uint32_t fill = fill_table_[mask]; fill; fill &= fill - 1) {
+            const int b = std::countr_zero(fill);
+            const int i = ci + cell_di_[b], j = cj + cell_dj_[b];
             if (i >= nv1 || j >= nv1) continue;
             float hs = 0, us = 0, vs = 0;
             int n = 0;
-            for (int c : {b - 1, b + 1, b - k, b + k}) {
-              const bool inside = c >= 0 && c < k * k && (c / k == b / k || c % k == b % k);
-              if (!inside || !(mask >> c & 1u)) continue;
-              const size_t e = at(li * k + c % k, lj * k + c / k);
+            for (uint32_t near = mask & cell_near_[b]; near; near &= near - 1) {
+              const int c = std::countr_zero(near);
+              const size_t e = at(ci + cell_di_[c], cj + cell_dj_[c]);
               hs += H[e], us += UX[e], vs += UY[e];
               ++n;
             }
@@ -308,9 +317,8 @@ void Carpet::update(const Particles& p, float dt) {
             H[v] = hs / n;
             UX[v] = us / n;
             UY[v] = vs / n;
-            VZ[v] = 0.0f;
             SUP[v] = mark_held;
-            if (!ACT[v]) join(lane, i, j, v);
+            join(lane, i, j, v);
           }
         }
       }
@@ -383,6 +391,7 @@ void Carpet::update(const Particles& p, float dt) {
           const float lift = 2.0f * s_.spacing, z = H[v];
           const bool drop = (supported == 0) | ((supported < 5) & (z > T[v] + lift)) | !(top + lift >= z);
           CLS[v] = drop ? CarpetClass::drop : CarpetClass::water;
+          VZ[v] = 0.0f;  // its fall stops
           top_all = std::max(top_all, z);
           top_col = std::max(top_col, i == i0 ? z : none);
           top_row = std::max(top_row, j == j0t ? z : none);
