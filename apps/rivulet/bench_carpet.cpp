@@ -22,16 +22,16 @@ int bench_carpet(const BenchCarpetOptions& o) {
   std::string why;
   const bool gl_ok = gl_carpet_available(&why);
   if (!gl_ok) std::printf("GL splat carpet not measured: %s\n", why.c_str());
-  std::printf("%-10s %9s %8s %9s %8s %11s %10s %9s %8s %9s %9s %12s %12s %9s %9s %8s %9s %10s %9s %10s %12s %9s %8s\n",
+  std::printf("%-10s %9s %8s %9s %8s %11s %10s %9s %8s %9s %9s %12s %12s %9s %9s %8s %9s %10s %9s %10s %12s %9s %8s %4s\n",
               "scene", "particles",
               "spacing", "vertices", "quads", "carpet ms", "builds/s", "step ms", "share", "carpet cov", "splat cov",
               "splat cpu/s", "splat gl/s", "mc ms", "mc tris", "mc cov", "mc/carpet", "carpet err", "mc err", "update ms", "traverse ms", "upd share",
-              "active");
+              "active", "leaf");
   std::ostringstream csv;
   csv << "scene,particles,spacing_m,vertices,quads,carpet_ms,builds_per_s,step_ms,carpet_share,carpet_coverage,"
          "splat_coverage,threads,cpu,splat_cpu_builds_per_s,splat_gl_builds_per_s,gl_renderer,mc_ms,mc_triangles,"
          "mc_coverage,carpet_triangles,carpet_height_error_m,carpet_missed,mc_height_error_m,mc_missed,"
-         "update_ms,traverse_ms,update_share,active_vertices\n";
+         "update_ms,traverse_ms,update_share,active_vertices,leaf\n";
   for (const std::string& name : o.scenes) {
     Model m;
     State s;
@@ -39,10 +39,13 @@ int bench_carpet(const BenchCarpetOptions& o) {
     bench::warm_scene(name, m, s, w);
     float rmax = 0;
     for (float r : s.p.radius) rmax = std::max(rmax, r);
-    CarpetSettings cs;
+    // The carpet the scene's run builds (its spacing, by default twice the largest
+    // radius, the paper's bin of edge 2r, and its leaves), but at most 2048 quads a
+    // side; --spacing overrides the spacing.
+    CarpetSettings cs = carpet_settings(m);
     const double extent = std::max(m.terrain.x1() - m.terrain.x0(), m.terrain.y1() - m.terrain.y0());
-    // Twice the largest radius (the paper's bin of edge 2r), but at most 2048 quads a side.
-    cs.spacing = static_cast<float>(o.spacing > 0 ? o.spacing : std::max(2.0 * rmax, extent / 2040.0));
+    if (m.output.carpet_spacing <= 0 && rmax > 0) cs.spacing = 2.0f * rmax;
+    cs.spacing = static_cast<float>(o.spacing > 0 ? o.spacing : std::max<double>(cs.spacing, extent / 2040.0));
     Carpet carpet(m.terrain, cs);
     std::vector<uint32_t> quads;
     const float dt = static_cast<float>(m.integrator.dt);
@@ -109,10 +112,10 @@ int bench_carpet(const BenchCarpetOptions& o) {
     const size_t verts = static_cast<size_t>(carpet.vertices_x()) * carpet.vertices_x();
     const double umed = bench::median(update_ms), tmed = bench::median(traverse_ms);
     std::printf("%-10s %9zu %8.2f %9zu %8zu %11.3f %10.0f %9.3f %7.1f%% %9.3f %9.3f %12.0f %12.1f %9.2f %9zu %8.3f %8.1fx %10.3f %9.3f "
-                "%10.3f %12.3f %8.1f%% %8zu\n",
+                "%10.3f %12.3f %8.1f%% %8zu %4d\n",
                 name.c_str(), s.p.size(), cs.spacing, verts, quads.size(), cmed, 1000.0 / cmed, smed,
                 100.0 * cmed / smed, cc.fraction(), sc.fraction(), scpu, sgl, mcmed, mesh.triangles(), mcc.fraction(),
-                mcmed / cmed, cerr.mean_abs, merr.mean_abs, umed, tmed, 100.0 * umed / smed, carpet.active_vertices());
+                mcmed / cmed, cerr.mean_abs, merr.mean_abs, umed, tmed, 100.0 * umed / smed, carpet.active_vertices(), cs.leaf);
     std::fflush(stdout);
     csv << name << ',' << s.p.size() << ',' << cs.spacing << ',' << verts << ',' << quads.size() << ',' << cmed << ','
         << 1000.0 / cmed << ',' << smed << ',' << cmed / smed << ',' << cc.fraction() << ',' << sc.fraction() << ','
@@ -120,7 +123,7 @@ int bench_carpet(const BenchCarpetOptions& o) {
         << (splat_gl ? splat_gl->renderer() : std::string()) << "\"," << mcmed << ',' << mesh.triangles() << ','
         << mcc.fraction() << ',' << 2 * quads.size() << ',' << cerr.mean_abs << ',' << double(cerr.missed) / std::max<size_t>(cerr.points, 1)
         << ',' << merr.mean_abs << ',' << double(merr.missed) / std::max<size_t>(merr.points, 1) << ',' << umed << ','
-        << tmed << ',' << umed / smed << ',' << carpet.active_vertices() << "\n";
+        << tmed << ',' << umed / smed << ',' << carpet.active_vertices() << ',' << cs.leaf << "\n";
   }
   if (!o.csv.empty()) write_atomic(o.csv, [&](std::ostream& out) { out << csv.str(); });
   return 0;

@@ -122,7 +122,8 @@ class Carpet {
   std::vector<float> h_, vz_, t_, ux_, uy_;  // per vertex: carpet, fall speed, terrain, velocity
   std::vector<uint8_t> support_;             // per vertex: the mark of the update that pushed it or held it up
   std::vector<uint16_t> fill_table_;         // leaf > 1: leaf_fill for every mask
-  std::vector<uint32_t> leaf_stamp_;         // leaf > 1: per leaf, the last update that shaped it
+  std::vector<uint8_t> leaf_seen_;           // leaf > 1: per leaf, shaped in this update (reset after)
+  std::vector<uint16_t> leaf_of_;            // leaf > 1: per vertex row or column, its leaf's
   // leaf > 1: cell b of a leaf is vertex (cell_di_[b], cell_dj_[b]) from its corner;
   // cell_near_[b], the cells beside it in the leaf (bits).
   std::array<uint8_t, 16> cell_di_{}, cell_dj_{};

@@ -60,7 +60,9 @@ Carpet::Carpet(const Heightfield& terrain, const CarpetSettings& s) : s_(s) {
     const int k = s.leaf, leaves = (nq_ + 1 + k - 1) / k;
     fill_table_.resize(size_t(1) << (k * k));
     for (uint32_t m = 0; m < fill_table_.size(); ++m) fill_table_[m] = static_cast<uint16_t>(leaf_fill(k, m));
-    leaf_stamp_.assign(static_cast<size_t>(leaves) * leaves, 0);
+    leaf_seen_.assign(static_cast<size_t>(leaves) * leaves, 0);
+    leaf_of_.resize(static_cast<size_t>(nq_) + 1);
+    for (int i = 0; i <= nq_; ++i) leaf_of_[i] = static_cast<uint16_t>(i / k);
     for (int b = 0; b < k * k; ++b) {
       const int i = b % k, j = b / k;
       cell_di_[b] = static_cast<uint8_t>(i);
@@ -216,6 +218,7 @@ void Carpet::update(const Particles& p, float dt) {
   const float* const PR = p.radius.data();
   const float* const PVX = p.vx.data();
   const float* const PVY = p.vy.data();
+  const uint16_t* const LO = leaf_of_.data();
   const float lo = floor_, below = s_.below, g = s_.gravity, sp = s_.spacing, x0 = x0_, y0 = y0_;
   const int nt = nt_, nqs = nq_;
   auto at = [nv1](int i, int j) { return static_cast<size_t>(j) * nv1 + i; };
@@ -277,7 +280,7 @@ void Carpet::update(const Particles& p, float dt) {
             UX[v] = take ? PVX[q] : UX[v];
             UY[v] = take ? PVY[q] : UY[v];
             SUP[v] = mark_pushed;
-            if (k > 1 && !marked) lane.pushed.push_back(static_cast<uint32_t>((j / k) << 16 | (i / k)));
+            if (k > 1 && !marked) lane.pushed.push_back(static_cast<uint32_t>(LO[j]) << 16 | LO[i]);
             join(lane, i, j, v);
           }
       }
@@ -292,9 +295,9 @@ void Carpet::update(const Particles& p, float dt) {
         for (size_t a = 0; a < pushed; ++a) {
           // The leaf's cells (i, j) = its corner + (cell_di, cell_dj)[b]; no divisions.
           const int li = static_cast<int>(lane.pushed[a] & 0xFFFFu), lj = static_cast<int>(lane.pushed[a] >> 16);
-          uint32_t& stamp = leaf_stamp_[static_cast<size_t>(lj) * leaves + li];
-          if (stamp == clock_) continue;
-          stamp = clock_;
+          uint8_t& seen = leaf_seen_[static_cast<size_t>(lj) * leaves + li];
+          if (seen) continue;
+          seen = 1;
           const int ci = li * k, cj = lj * k;
           uint32_t mask = 0;
           for (int b = 0; b < k * k; ++b) {
@@ -321,6 +324,7 @@ void Carpet::update(const Particles& p, float dt) {
             join(lane, i, j, v);
           }
         }
+        for (uint32_t leaf : lane.pushed) leaf_seen_[static_cast<size_t>(leaf >> 16) * leaves + (leaf & 0xFFFFu)] = 0;
       }
     }
 #pragma omp barrier
