@@ -34,8 +34,10 @@ enum class CarpetClass : uint8_t {
   none = 0,    ///< under the terrain: not drawn
   water = 1,   ///< supported by a particle, with supported neighbours: smooth surface
   border = 2,  ///< above the terrain but unsupported this step: falling, the surface's edge
-  drop = 3,    ///< supported, but none of its eight neighbours is, or it stands more than two
-               ///< spacings above all of them: an isolated drop (drawn as a foam sprite)
+  drop = 3,    ///< supported, but none of its eight neighbours is, it stands more than two
+               ///< spacings above all of those that are, or it is spray (more than two
+               ///< spacings above the terrain with fewer than five supported neighbours):
+               ///< an isolated drop (drawn as a foam sprite)
 };
 
 /// What is seen, which limits construction to the visible parts (the paper's Figure 4):
@@ -48,11 +50,12 @@ struct CarpetView {
 };
 
 /// The CPU carpet. A regular mesh of n x n quads over the terrain's extent, with a full
-/// quadtree on the quads whose nodes hold the minimum terrain height under them and
-/// the maximum carpet height over them. Each update the carpet falls under gravity
-/// where nothing supports it, the particles push it up to their tops (a max at the
-/// vertex under each particle), the heights are pulled up the tree, and a traversal
-/// emits the quads whose carpet is above the terrain.
+/// quadtree whose nodes hold the minimum terrain height under them and the maximum
+/// carpet height over them, down to tiles of 8 x 8 quads (the traversal tests a tile's
+/// quads one by one). Each update the particles push the carpet up to their tops (a
+/// max at the vertices under each particle), the carpet falls under gravity where
+/// nothing supports it, the heights are pulled up the tree, and a traversal emits the
+/// quads whose carpet is above the terrain.
 class Carpet {
  public:
   Carpet() = default;
@@ -60,8 +63,8 @@ class Carpet {
   /// when the spacing is not positive or the carpet would exceed 2^24 vertices.
   Carpet(const Heightfield& terrain, const CarpetSettings& s);
 
-  /// One construction step of dt seconds: fall, push by the particles, fill the leaves'
-  /// gaps (leaf > 1), pull up the tree.
+  /// One construction step of dt seconds: push by the particles, fill the leaves' gaps
+  /// (leaf > 1), fall where unsupported, classes, pull up the tree.
   void update(const Particles& p, float dt);
   /// The configuration table of k x k leaves: for the supported vertices `mask` of a
   /// leaf (bit j * k + i for vertex (i, j) of the leaf), the unsupported vertices that

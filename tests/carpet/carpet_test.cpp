@@ -163,9 +163,37 @@ TEST(Carpet, FollowsTheTopmostParticleOfAStack) {
   EXPECT_NEAR(c.height(10, 10), base + 0.9f + std::sqrt(0.09f - 0.02f), 1e-5);
 }
 
+TEST(Carpet, UnsupportedCarpetStaysBorderForHundredsOfUpdates) {
+  // A vertex keeps the mark of the update that last pushed it; the marks come round
+  // every 127 updates, so a stale one must be cleared or the carpet would count as
+  // supported again. Here a 3 x 3 patch of water pushes the carpet once, 3 m above the
+  // bed, and leaves; its middle falls for 300 updates of 0.1 ms (4 mm in all).
+  const Heightfield t = tilted_plane();
+  CarpetSettings s;
+  s.spacing = 1.0f;
+  Carpet c(t, s);
+  const float bed = t.height(20.0f, 20.0f);
+  Particles patch;
+  for (int b = -1; b <= 1; ++b)
+    for (int a = -1; a <= 1; ++a) patch.push({20.0f + a, 20.0f + b, bed + 3.0f}, {}, 0.4f, 1.0f, 0);
+  c.update(patch, 1e-4f);
+  ASSERT_EQ(c.vertex_class(20, 20), CarpetClass::water);
+  const float top = c.height(20, 20);
+  EXPECT_NEAR(top, bed + 3.4f, 1e-4);
+  const Particles none;
+  for (int k = 0; k < 300; ++k) {
+    c.update(none, 1e-4f);
+    ASSERT_EQ(c.vertex_class(20, 20), CarpetClass::border) << "update " << k;
+  }
+  EXPECT_LT(c.height(20, 20), top);
+  EXPECT_NEAR(c.height(20, 20), top - 0.5f * 9.81f * 0.03f * 0.03f, 2e-3);
+}
+
 TEST(Carpet, QuadtreeCutEqualsFullScanAndDrawsNothingUnderTheTerrain) {
   const Heightfield t = tilted_plane();
-  for (float spacing : {1.0f, 0.7f, 2.5f}) {
+  // 1 m to 2.5 m: tiles of 8 x 8 vertices; 12 m and 40 m: carpets of 4 and 1 quads
+  // a side, whose tiles are smaller.
+  for (float spacing : {1.0f, 0.7f, 2.5f, 12.0f, 40.0f}) {
     CarpetSettings s;
     s.spacing = spacing;
     Carpet c(t, s);
