@@ -11,6 +11,9 @@
 #include <ostream>
 #include <sstream>
 #include <unordered_map>
+#if defined(__SSE__)
+#include <immintrin.h>
+#endif
 
 #include "carpet/wet_cells.h"
 #include "rivulet/io.h"
@@ -25,6 +28,17 @@ inline int nearest(float w) {
   const int t = static_cast<int>(w);
   const float f = w - static_cast<float>(t);
   return t + (f >= 0.5f) - (f <= -0.5f);
+}
+
+// sqrt(max(x, 0)) without branches. Written plainly, the compiler skips the root when
+// the max is 0, a branch on whether the particle's nearest vertex lies within its
+// radius: a coin toss that cost more than the rest of a push.
+inline float root(float x) {
+#if defined(__SSE__)
+  return _mm_cvtss_f32(_mm_sqrt_ss(_mm_max_ss(_mm_set_ss(x), _mm_setzero_ps())));
+#else
+  return std::sqrt(std::max(x, 0.0f));
+#endif
 }
 
 }  // namespace
@@ -270,7 +284,7 @@ void Carpet::update(const Particles& p, float dt) {
             const float d2 = dx * dx + dy * dy;
             const bool nearest = i == ci && j == cj;
             if (!nearest && d2 >= r * r) continue;
-            const float top = z + std::sqrt(std::max(r * r - d2, 0.0f));
+            const float top = z + root(r * r - d2);
             const size_t v = at(i, j);
             // Selects rather than branches: whether another particle pushed the
             // vertex already is a coin toss.
