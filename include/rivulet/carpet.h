@@ -50,17 +50,19 @@ struct CarpetView {
 };
 
 /// The CPU carpet. A regular mesh of n x n quads over the terrain's extent, with a full
-/// quadtree whose nodes hold the minimum terrain height under them and the maximum
-/// carpet height over them, down to tiles of 8 x 8 quads (the traversal tests a tile's
-/// quads one by one). Each update the particles push the carpet up to their tops (a
-/// max at the vertices under each particle), the carpet falls under gravity where
-/// nothing supports it, the heights are pulled up the tree, and a traversal emits the
-/// quads whose carpet is above the terrain.
+/// quadtree whose nodes hold the minimum terrain height under them and a bound on the
+/// carpet height over them, down to tiles of 8 x 8 quads (fewer on carpets of fewer
+/// quads; the traversal tests a tile's quads one by one). Each update the particles
+/// push the carpet up to their tops (a max at the vertices under each particle), the
+/// carpet falls under gravity where nothing supports it, the supported carpet raises
+/// the bounds of the nodes over it and carpet that came to rest gets exact ones again,
+/// and a traversal emits the quads whose carpet is above the terrain.
 class Carpet {
  public:
   Carpet() = default;
   /// A carpet over the terrain, initially under it everywhere. Throws UserError
-  /// when the spacing is not positive or the carpet would exceed 2^24 vertices.
+  /// when the spacing is not positive or the carpet would need more than 4096 x 4096
+  /// quads.
   Carpet(const Heightfield& terrain, const CarpetSettings& s);
 
   /// One construction step of dt seconds: push by the particles, fill the leaves' gaps
@@ -141,10 +143,10 @@ class Carpet {
   size_t active_count_ = 0;
   std::vector<uint32_t> dirty_, dirty_next_;         // tree nodes to recompute, per level
   // Per thread of an update (a stripe of vertex rows for the pushes, a run of tiles
-  // after): the vertices it pushed, the tiles that joined, stay active and went off,
+  // after): the leaves it pushed, the tiles that joined and those that stay active,
   // the vertices that came to rest or hold a stale mark, and how many stay active.
   struct Lane {
-    std::vector<uint32_t> pushed, joined, next, off, rest, stale;
+    std::vector<uint32_t> pushed, joined, next, rest, stale;
     size_t active = 0;
   };
   std::vector<Lane> lanes_;

@@ -105,7 +105,7 @@ void Carpet::set_terrain(const Heightfield& terrain) {
   t_.resize(static_cast<size_t>(nv) * nv);
   for (int j = 0; j < nv; ++j)
     for (int i = 0; i < nv; ++i) t_[idx(i, j)] = terrain.height(vertex_x(i), vertex_y(j));
-  // The tiles' nodes: the lowest and highest terrain of their (8 + 1)^2 vertices; above,
+  // The tiles' nodes: the lowest and highest terrain of their (B + 1)^2 vertices; above,
   // the lowest and highest of the four children.
   const int lb = tile_log_, B = tile_, side0 = nq_ >> lb;
   for (int nj = 0; nj < side0; ++nj)
@@ -214,7 +214,6 @@ void Carpet::update(const Particles& p, float dt) {
       if (seen >= z) break;
     }
   };
-  // A vertex that joins the active carpet switches its tile on.
   // Plain pointers and values for the loops below: a byte store to the flags may
   // alias any member, and would make the compiler load them again after each.
   float* const H = h_.data();
@@ -252,93 +251,99 @@ void Carpet::update(const Particles& p, float dt) {
   // update before, and are cleared at the end of the update that finds them, so none
   // survives the 127 updates after which the marks come round again.
   const uint8_t mark_pushed = static_cast<uint8_t>(2 + 2 * (clock_ % 127)), mark_held = mark_pushed + 1;
+  for (Lane& l : lanes_) {
+    l.pushed.clear();
+    l.joined.clear();
+    l.next.clear();
+    l.rest.clear();
+    l.stale.clear();
+    l.active = 0;
+  }
 #pragma omp parallel num_threads(threads)
   {
-    const int t = omp_get_thread_num();
-    Lane& lane = lanes_[t];
-    lane.pushed.clear();
-    lane.joined.clear();
-    lane.next.clear();
-    lane.rest.clear();
-    lane.stale.clear();
-    lane.active = 0;
-    const int j0 = stripe_[t], j1 = stripe_[t + 1];
-    // 1. Each particle pushes the vertices under it (within its radius, at least the
-    //    nearest one) to its top: a max over this update's particles, so a vertex sits
-    //    at its topmost particle and follows it down as well as up. Its fall stops.
-    //    Each thread takes the vertices of its stripe.
-    if (j0 < j1) {
-      for (size_t q = 0; q < p.size(); ++q) {
-        // A particle reaches its radius from its nearest vertex: rows outside the
-        // stripe are left to their thread.
-        const float x = PX[q], y = PY[q], z = PZ[q], r = PR[q];
-        const float u = (x - x0) * inv, w = (y - y0) * inv;
-        if (!(u > -0.5f && w > -0.5f && u < nqs + 0.5f && w < nqs + 0.5f)) continue;
-        const int ci = nearest(u), cj = nearest(w);
-        const int reach = std::max(0, static_cast<int>(std::floor(r * inv)));
-        const int ja = std::max(cj - reach, j0), jb = std::min(cj + reach, j1 - 1);
-        for (int j = ja; j <= jb; ++j)
-          for (int i = ci - reach; i <= ci + reach; ++i) {
-            if (i < 0 || i >= nv1) continue;
-            const float dx = (x0 + i * sp) - x, dy = (y0 + j * sp) - y;
-            const float d2 = dx * dx + dy * dy;
-            const bool nearest = i == ci && j == cj;
-            if (!nearest && d2 >= r * r) continue;
-            const float top = z + root(r * r - d2);
-            const size_t v = at(i, j);
-            // Selects rather than branches: whether another particle pushed the
-            // vertex already is a coin toss.
-            const bool marked = SUP[v] == mark_pushed;
-            const bool take = !marked || top > H[v];
-            H[v] = take ? top : H[v];
-            UX[v] = take ? PVX[q] : UX[v];
-            UY[v] = take ? PVY[q] : UY[v];
-            SUP[v] = mark_pushed;
-            if (k > 1 && !marked) lane.pushed.push_back(static_cast<uint32_t>(LO[j]) << 16 | LO[i]);
-            join(lane, i, j, v);
-          }
-      }
-      // 2b. Leaves of k x k vertices take their shape from the configuration table:
-      //     each gap the table fills is held at the mean of its supported neighbours in
-      //     the leaf (height and velocity), a smooth surface across it, as surface
-      //     tension would hold it. The table reads only the particles' support, so the
-      //     order of the leaves does not matter.
-      if (k > 1) {
-        const int leaves = (nv1 + k - 1) / k;
-        const size_t pushed = lane.pushed.size();
-        for (size_t a = 0; a < pushed; ++a) {
-          // The leaf's cells (i, j) = its corner + (cell_di, cell_dj)[b]; no divisions.
-          const int li = static_cast<int>(lane.pushed[a] & 0xFFFFu), lj = static_cast<int>(lane.pushed[a] >> 16);
-          uint8_t& seen = leaf_seen_[static_cast<size_t>(lj) * leaves + li];
-          if (seen) continue;
-          seen = 1;
-          const int ci = li * k, cj = lj * k;
-          uint32_t mask = 0;
-          for (int b = 0; b < k * k; ++b) {
-            const int i = ci + cell_di_[b], j = cj + cell_dj_[b];
-            if (i < nv1 && j < nv1 && SUP[at(i, j)] == mark_pushed) mask |= 1u << b;
-          }
-          for (uint32_t fill = fill_table_[mask]; fill; fill &= fill - 1) {
-            const int b = std::countr_zero(fill);
-            const int i = ci + cell_di_[b], j = cj + cell_dj_[b];
-            if (i >= nv1 || j >= nv1) continue;
-            float hs = 0, us = 0, vs = 0;
-            int n = 0;
-            for (uint32_t near = mask & cell_near_[b]; near; near &= near - 1) {
-              const int c = std::countr_zero(near);
-              const size_t e = at(ci + cell_di_[c], cj + cell_dj_[c]);
-              hs += H[e], us += UX[e], vs += UY[e];
-              ++n;
+    // A team smaller than asked for (a thread limit, or a call from inside a parallel
+    // region) takes the stripes in turns.
+    const int t = omp_get_thread_num(), team = omp_get_num_threads();
+    for (int stripe = t; stripe < threads; stripe += team) {
+      Lane& lane = lanes_[stripe];
+      const int j0 = stripe_[stripe], j1 = stripe_[stripe + 1];
+      // 1. Each particle pushes the vertices under it (within its radius, at least the
+      //    nearest one) to its top: a max over this update's particles, so a vertex sits
+      //    at its topmost particle and follows it down as well as up. Its fall stops.
+      //    Each thread takes the vertices of its stripe.
+      if (j0 < j1) {
+        for (size_t q = 0; q < p.size(); ++q) {
+          // A particle reaches its radius from its nearest vertex: rows outside the
+          // stripe are left to their thread.
+          const float x = PX[q], y = PY[q], z = PZ[q], r = PR[q];
+          const float u = (x - x0) * inv, w = (y - y0) * inv;
+          if (!(u > -0.5f && w > -0.5f && u < nqs + 0.5f && w < nqs + 0.5f)) continue;
+          const int ci = nearest(u), cj = nearest(w);
+          const int reach = std::max(0, static_cast<int>(std::floor(r * inv)));
+          const int ja = std::max(cj - reach, j0), jb = std::min(cj + reach, j1 - 1);
+          for (int j = ja; j <= jb; ++j)
+            for (int i = ci - reach; i <= ci + reach; ++i) {
+              if (i < 0 || i >= nv1) continue;
+              const float dx = (x0 + i * sp) - x, dy = (y0 + j * sp) - y;
+              const float d2 = dx * dx + dy * dy;
+              const bool nearest = i == ci && j == cj;
+              if (!nearest && d2 >= r * r) continue;
+              const float top = z + root(r * r - d2);
+              const size_t v = at(i, j);
+              // Selects rather than branches: whether another particle pushed the
+              // vertex already is a coin toss.
+              const bool marked = SUP[v] == mark_pushed;
+              const bool take = !marked || top > H[v];
+              H[v] = take ? top : H[v];
+              UX[v] = take ? PVX[q] : UX[v];
+              UY[v] = take ? PVY[q] : UY[v];
+              SUP[v] = mark_pushed;
+              if (k > 1 && !marked) lane.pushed.push_back(static_cast<uint32_t>(LO[j]) << 16 | LO[i]);
+              join(lane, i, j, v);
             }
-            const size_t v = at(i, j);
-            H[v] = hs / n;
-            UX[v] = us / n;
-            UY[v] = vs / n;
-            SUP[v] = mark_held;
-            join(lane, i, j, v);
-          }
         }
-        for (uint32_t leaf : lane.pushed) leaf_seen_[static_cast<size_t>(leaf >> 16) * leaves + (leaf & 0xFFFFu)] = 0;
+        // 1b. Leaves of k x k vertices take their shape from the configuration table:
+        //     each gap the table fills is held at the mean of its supported neighbours in
+        //     the leaf (height and velocity), a smooth surface across it, as surface
+        //     tension would hold it. The table reads only the particles' support, so the
+        //     order of the leaves does not matter.
+        if (k > 1) {
+          const int leaves = (nv1 + k - 1) / k;
+          const size_t pushed = lane.pushed.size();
+          for (size_t a = 0; a < pushed; ++a) {
+            // The leaf's cells (i, j) = its corner + (cell_di, cell_dj)[b]; no divisions.
+            const int li = static_cast<int>(lane.pushed[a] & 0xFFFFu), lj = static_cast<int>(lane.pushed[a] >> 16);
+            uint8_t& seen = leaf_seen_[static_cast<size_t>(lj) * leaves + li];
+            if (seen) continue;
+            seen = 1;
+            const int ci = li * k, cj = lj * k;
+            uint32_t mask = 0;
+            for (int b = 0; b < k * k; ++b) {
+              const int i = ci + cell_di_[b], j = cj + cell_dj_[b];
+              if (i < nv1 && j < nv1 && SUP[at(i, j)] == mark_pushed) mask |= 1u << b;
+            }
+            for (uint32_t fill = fill_table_[mask]; fill; fill &= fill - 1) {
+              const int b = std::countr_zero(fill);
+              const int i = ci + cell_di_[b], j = cj + cell_dj_[b];
+              if (i >= nv1 || j >= nv1) continue;
+              float hs = 0, us = 0, vs = 0;
+              int n = 0;
+              for (uint32_t near = mask & cell_near_[b]; near; near &= near - 1) {
+                const int c = std::countr_zero(near);
+                const size_t e = at(ci + cell_di_[c], cj + cell_dj_[c]);
+                hs += H[e], us += UX[e], vs += UY[e];
+                ++n;
+              }
+              const size_t v = at(i, j);
+              H[v] = hs / n;
+              UX[v] = us / n;
+              UY[v] = vs / n;
+              SUP[v] = mark_held;
+              join(lane, i, j, v);
+            }
+          }
+          for (uint32_t leaf : lane.pushed) leaf_seen_[static_cast<size_t>(leaf >> 16) * leaves + (leaf & 0xFFFFu)] = 0;
+        }
       }
     }
 #pragma omp barrier
@@ -350,6 +355,7 @@ void Carpet::update(const Particles& p, float dt) {
       std::sort(tiles_.begin() + static_cast<std::ptrdiff_t>(kept), tiles_.end());
       std::inplace_merge(tiles_.begin(), tiles_.begin() + static_cast<std::ptrdiff_t>(kept), tiles_.end());
     }
+    Lane& own = lanes_[t];  // this thread's, for the class pass
     const uint32_t* const TL2 = tiles_.data();
     const size_t ntl = tiles_.size();
     // 2. Unsupported carpet falls under gravity until it is `below` under the terrain;
@@ -416,18 +422,17 @@ void Carpet::update(const Particles& p, float dt) {
           top_corner = i == i0 && j == j0t ? z : top_corner;
           ++active;
         } else {
-          if (SUP[v]) lane.stale.push_back(static_cast<uint32_t>(v));
+          if (SUP[v]) own.stale.push_back(static_cast<uint32_t>(v));
           VZ[v] += g * dt;
           H[v] = CLS[v] == CarpetClass::drop ? lo : H[v] - VZ[v] * dt;
           if (!(H[v] > T[v] - below)) H[v] = lo;
           CLS[v] = H[v] > T[v] ? CarpetClass::border : CarpetClass::none;
           if (H[v] > lo) ++active;
-          else lane.rest.push_back(static_cast<uint32_t>(v));
+          else own.rest.push_back(static_cast<uint32_t>(v));
         }
       }
-      if (active) lane.next.push_back(TL2[a]);
-      else lane.off.push_back(TL2[a]);
-      lane.active += active;
+      if (active) own.next.push_back(TL2[a]);
+      own.active += active;
       raise(ti, tj, top_all);
       raise(ti - 1, tj, top_col);
       raise(ti, tj - 1, top_row);
@@ -437,9 +442,8 @@ void Carpet::update(const Particles& p, float dt) {
   // The tiles still active, in index order: the lanes took consecutive chunks.
   next_tiles_.clear();
   active_count_ = 0;
-  for (Lane& l : lanes_) {
+  for (const Lane& l : lanes_) {
     next_tiles_.insert(next_tiles_.end(), l.next.begin(), l.next.end());
-    l.off.clear();
     active_count_ += l.active;
   }
   tiles_.swap(next_tiles_);
@@ -463,7 +467,7 @@ void Carpet::update(const Particles& p, float dt) {
         }
     }
   }
-  // 4. Where carpet came to rest, the exact maxima pulled up the tree.
+  // 3. Where carpet came to rest, the exact maxima pulled up the tree.
   pull_dirty();
 }
 

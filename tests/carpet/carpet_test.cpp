@@ -9,6 +9,8 @@
 #include <fstream>
 #include <string>
 
+#include <omp.h>
+
 #include "rivulet/carpet.h"
 #include "rivulet/core.h"
 #include "rivulet/synthetic.h"
@@ -456,19 +458,23 @@ TEST(CarpetLeaf, ClosesACheckerboardLayer) {
 }
 
 TEST(CarpetThreads, TheSameCarpetForOneToFourThreads) {
-  // Water that moves, jumps, falls and comes to rest over 40 updates, with 1 x 1 and
-  // 2 x 2 leaves: heights, velocities, classes and the drawn quads are identical
-  // whatever the thread count (each vertex sees its particles in their order).
+  // Water that moves, jumps, falls and comes to rest over 40 updates, with 1 x 1 to
+  // 4 x 4 leaves: heights, velocities, classes and the drawn quads are identical
+  // whatever the thread count (each vertex sees its particles in their order). The
+  // 3 x 3 and 4 x 4 leaves on a finer carpet (513 vertices a side), so that their
+  // stripes of whole leaves and tiles still make four; a last run makes the update
+  // inside a parallel region, where its team has one thread for four stripes.
   rivulet::test::ThreadScope guard;
   const Heightfield t = tilted_plane();
-  for (int leaf : {1, 2}) {
+  for (int leaf : {1, 2, 3, 4}) {
     std::vector<float> ref_h, ref_u;
     std::vector<CarpetClass> ref_c;
     std::vector<uint32_t> ref_q;
-    for (int threads : {1, 2, 3, 4}) {
-      rivulet::set_thread_count(threads);
+    for (int threads : {1, 2, 3, 4, 0}) {
+      const bool nested = threads == 0;  // 4 stripes, a team of one
+      rivulet::set_thread_count(nested ? 4 : threads);
       CarpetSettings s;
-      s.spacing = 0.5f;
+      s.spacing = leaf > 2 ? 0.125f : 0.5f;
       s.leaf = leaf;
       Carpet c(t, s);
       Rng rng(11);
@@ -484,7 +490,14 @@ TEST(CarpetThreads, TheSameCarpetForOneToFourThreads) {
           p.y[k] = std::clamp(p.y[k] + 0.1f * p.vy[k], 0.0f, 40.0f);
         }
         if (round == 20) p.resize(p.size() / 2);  // half the water leaves: carpet falls
-        c.update(p, 0.03f);
+        if (nested) {
+#pragma omp parallel num_threads(2)
+          {
+            if (omp_get_thread_num() == 0) c.update(p, 0.03f);
+          }
+        } else {
+          c.update(p, 0.03f);
+        }
       }
       std::vector<float> h, u;
       std::vector<CarpetClass> cl;
