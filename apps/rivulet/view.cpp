@@ -132,16 +132,7 @@ int cmd_view(const std::string& scene, const std::vector<std::string>& sets, con
     Vec3 o, d, at;
     renderer.ray(static_cast<float>(px), static_cast<float>(py), o, d);
     if (!hit_terrain(m.terrain, o, d, at)) return false;
-    SpringSettings sp = m.springs.empty() ? SpringSettings{} : m.springs.front();
-    sp.name = "placed " + std::to_string(++added);
-    sp.at_pixel = false;
-    sp.start = s.time;
-    sp.stop = 1e30;
-    sp.rate = sp.rate > 0 ? sp.rate : 50.0;
-    sp.flow = 0;
-    sp.max_particles = 2000;
-    sp.velocity = {};
-    sp.position = {at.x, at.y, at.z + sp.r_max + 0.5f};
+    const SpringSettings sp = placed_spring(m, at, s.time, "placed " + std::to_string(++added));
     m.springs.push_back(sp);
     m.max_radius = std::max(m.max_radius, sp.r_max);
     s.springs.push_back({0.0, 0, Rng(mix_seed(m.seed, m.springs.size() - 1))});

@@ -9,6 +9,7 @@
 #include "rivulet/run.h"
 #include "rivulet/scene.h"
 #include "rivulet/sim.h"
+#include "rivulet/sources.h"
 #include "rivulet/sph.h"
 #include "rivulet/state.h"
 #include "rivulet/terrain.h"

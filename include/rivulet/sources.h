@@ -29,4 +29,11 @@ ReservoirFill fill_reservoir(const Model& m, const DamSettings& d, State& s);
 /// total delivered never lags the table by more than one particle).
 void emit_hydrographs(const Model& m, State& s, double span);
 
+/// A spring placed at `at` on the terrain (a click in `rivulet view`): the particles,
+/// rate and spread of the model's first spring (the defaults when it has none), from a
+/// disc just above the ground, emitting downhill (along the terrain's slope at `at`)
+/// at the first spring's speed, or at 1 m/s when that spring's water starts at rest;
+/// at rest on flat ground. It starts at `time` and gives at most 2000 particles.
+SpringSettings placed_spring(const Model& m, Vec3 at, double time, const std::string& name);
+
 }  // namespace rivulet

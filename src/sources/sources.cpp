@@ -168,4 +168,24 @@ void emit_hydrographs(const Model& m, State& s, double span) {
   }
 }
 
+SpringSettings placed_spring(const Model& m, Vec3 at, double time, const std::string& name) {
+  SpringSettings sp = m.springs.empty() ? SpringSettings{} : m.springs.front();
+  sp.name = name;
+  sp.at_pixel = false;
+  sp.start = time;
+  sp.stop = 1e30;
+  sp.rate = sp.rate > 0 ? sp.rate : 50.0;
+  sp.flow = 0;
+  sp.max_particles = 2000;
+  // Downhill: the horizontal part of the terrain's normal points down the slope. A
+  // spring copied with its velocity would throw the water wherever the scene's first
+  // spring points; copied at rest, a fast spring's particles pile up where they start.
+  const float speed = std::max(1.0f, length(sp.velocity));
+  const Vec3 n = m.terrain.normal(at.x, at.y);
+  const float slope = std::sqrt(n.x * n.x + n.y * n.y);
+  sp.velocity = slope > 1e-3f ? Vec3{speed * n.x / slope, speed * n.y / slope, 0.0f} : Vec3{};
+  sp.position = {at.x, at.y, at.z + sp.r_max + 0.5f};
+  return sp;
+}
+
 }  // namespace rivulet

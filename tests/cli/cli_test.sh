@@ -286,10 +286,10 @@ fi
 # terrain, toggle streaks, take a screenshot; the screenshot is checked for size and
 # water, and the spring was placed.
 if command -v xvfb-run >/dev/null 2>&1; then
-  # A narrow spring (a placed spring copies the scene's first), so that its water
-  # is dense at the click after ten steps.
-  xvfb-run -a -s "-screen 0 1280x720x24" "$BIN" view cascade --set 'springs[0].spread=2.5' \
-    --script "step 200; run 10; spring 640 400; run 10; toggle streaks; run 3; screenshot $T/view.png; quit" \
+  # The placed spring (the scene's first spring's water, emitted downhill) has run
+  # 100 steps, 1 s, when the screenshot is taken.
+  xvfb-run -a -s "-screen 0 1280x720x24" "$BIN" view cascade \
+    --script "step 200; run 10; spring 640 400; run 50; toggle streaks; run 3; screenshot $T/view.png; quit" \
     >"$T/view.txt" 2>&1
   rc=$?
   # Water (blue well over red) around the clicked pixel, terrain far from it.
