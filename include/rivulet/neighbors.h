@@ -3,6 +3,9 @@
 #pragma once
 
 #include <cstdint>
+#include <memory>
+#include <new>
+#include <type_traits>
 #include <utility>
 #include <vector>
 
@@ -10,13 +13,38 @@
 
 namespace rivulet {
 
+/// An allocator whose resize() leaves new elements of trivial types unwritten: a
+/// search sizes its part for every candidate of a row, then writes the neighbours it
+/// keeps, and zeroing the candidates first would cost more than writing them.
+template <typename T>
+struct UninitializedAllocator : std::allocator<T> {
+  template <typename U>
+  struct rebind {
+    using other = UninitializedAllocator<U>;
+  };
+  UninitializedAllocator() noexcept = default;
+  template <typename U>
+  UninitializedAllocator(const UninitializedAllocator<U>&) noexcept {}
+  template <typename U>
+  void construct(U* p) noexcept(std::is_nothrow_default_constructible_v<U>) {
+    ::new (static_cast<void*>(p)) U;
+  }
+  template <typename U, typename... A>
+  void construct(U* p, A&&... a) {
+    ::new (static_cast<void*>(p)) U(std::forward<A>(a)...);
+  }
+};
+
+/// A part of a neighbour list: rows of neighbour indices, one after the other.
+using NeighborRow = std::vector<uint32_t, UninitializedAllocator<uint32_t>>;
+
 /// Neighbours of every particle in rows: the neighbours of particle i are
 /// [begin(i), end(i)), every j != i with |x_i - x_j| < radius, each once, in an order
-/// that depends only on the points. The rows live in parts, one per thread of the
-/// build that wrote them, where they were written: which part holds a row may change
-/// with the thread count and the scheduling, its content does not.
+/// that depends only on the points. The rows live in parts, one per block of the
+/// particles the build cut its work into, where they were written: which part holds a
+/// row may change with the thread count, its content does not.
 struct NeighborList {
-  std::vector<std::vector<uint32_t>> parts;  ///< neighbour indices, row after row
+  std::vector<NeighborRow> parts;            ///< neighbour indices, row after row
   std::vector<uint32_t> offset;              ///< per particle: where its row starts in its part
   std::vector<uint32_t> count;               ///< per particle: its row's length
   std::vector<uint16_t> part;                ///< per particle: the part holding its row
@@ -55,10 +83,10 @@ class Octree {
   bool update(const PointsView& pts);
   /// Appends to `row` every point j != i with |x_i - x_j| < cut (cut <= leaf edge),
   /// by descending from the root into the nodes whose cube meets the query box.
-  void query(const PointsView& pts, uint32_t i, float cut, std::vector<uint32_t>& row) const;
+  void query(const PointsView& pts, uint32_t i, float cut, NeighborRow& row) const;
   /// Appends every j != i with |x_i - x_j| < radius + extra_i + extra_j (extra may be null).
   void query(const PointsView& pts, uint32_t i, float radius, const float* extra, float emax,
-             std::vector<uint32_t>& row) const;
+             NeighborRow& row) const;
   float leaf_edge() const { return leaf_; }
   size_t points() const { return leaf_of_.size(); }
   size_t nodes() const { return nodes_.size(); }

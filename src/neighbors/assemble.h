@@ -25,34 +25,34 @@ inline void grow_to(V& v, size_t n) {
 // particle; first is true at the start of each block of visit positions.
 // The visit positions are cut into many more blocks than threads, taken by the
 // threads as they come free (rows differ a lot in cost between a dense lake and
-// a thin stream). Each thread appends its rows to its own part of the list, where
-// they stay: no second copy. A row depends only on its particle, so every row is
-// identical for any blocking and any thread count.
+// a thin stream). Each block appends its rows to its own part of the list, where
+// they stay: no second copy. A block holds the same visit positions whichever thread
+// takes it, so its part keeps about the same size from one build to the next and
+// seldom has to grow (a part per thread grew, and was copied, whenever the
+// scheduling gave its thread more rows than the build before). A row depends only on
+// its particle, so every row is identical for any blocking and any thread count.
 template <typename Emit>
 void assemble(size_t n, const std::vector<uint32_t>& order, NeighborList& out, Emit emit) {
   const int threads = omp_get_max_threads();
   const size_t blocks = threads == 1 ? 1 : std::clamp<size_t>(n / 256, 1, 16 * static_cast<size_t>(threads));
   std::vector<size_t> block(blocks + 1);
   for (size_t b = 0; b <= blocks; ++b) block[b] = n * b / blocks;
-  out.parts.resize(static_cast<size_t>(threads));
+  out.parts.resize(blocks);
   out.offset.resize(n);
   out.count.resize(n);
   out.part.resize(n);
-#pragma omp parallel num_threads(threads)
-  {
-    const int t = omp_get_thread_num();
-    auto& rows = out.parts[static_cast<size_t>(t)];
+#pragma omp parallel for num_threads(threads) schedule(dynamic, 1)
+  for (size_t b = 0; b < blocks; ++b) {
+    auto& rows = out.parts[b];
     rows.clear();
-#pragma omp for schedule(dynamic, 1)
-    for (size_t b = 0; b < blocks; ++b)
-      for (size_t k = block[b]; k < block[b + 1]; ++k) {
-        const size_t before = rows.size();
-        emit(k, rows, k == block[b]);
-        const uint32_t i = order[k];
-        out.offset[i] = static_cast<uint32_t>(before);
-        out.count[i] = static_cast<uint32_t>(rows.size() - before);
-        out.part[i] = static_cast<uint16_t>(t);
-      }
+    for (size_t k = block[b]; k < block[b + 1]; ++k) {
+      const size_t before = rows.size();
+      emit(k, rows, k == block[b]);
+      const uint32_t i = order[k];
+      out.offset[i] = static_cast<uint32_t>(before);
+      out.count[i] = static_cast<uint32_t>(rows.size() - before);
+      out.part[i] = static_cast<uint16_t>(b);
+    }
   }
 }
 
@@ -62,7 +62,7 @@ void assemble(size_t n, const std::vector<uint32_t>& order, NeighborList& out, E
 /// each is written as its particle index order[m]. Candidates are written
 /// unconditionally and kept by advancing the write position: no unpredictable branch
 /// per candidate. The cut-off sums the skins first, so it is symmetric in (k, m).
-inline void append_within(std::vector<uint32_t>& row, size_t k, const uint32_t* lo, const uint32_t* hi, int ranges,
+inline void append_within(NeighborRow& row, size_t k, const uint32_t* lo, const uint32_t* hi, int ranges,
                           const float* sx, const float* sy, const float* sz, const float* se,
                           const uint32_t* order, float radius, float ecap) {
   size_t candidates = 0;

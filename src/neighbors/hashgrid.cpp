@@ -101,7 +101,7 @@ void build_hashgrid(PointsView pts, float radius, const float* extra, NeighborLi
     int count = 0;
     uint32_t lo[27], hi[27];
   };
-  assemble(n, s.order, out, [&](size_t k, std::vector<uint32_t>& row, bool first) {
+  assemble(n, s.order, out, [&](size_t k, NeighborRow& row, bool first) {
     thread_local Cells cc;
     if (first) cc.valid = false;
     if (!cc.valid || cc.key != s.keys[k]) {

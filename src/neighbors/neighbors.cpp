@@ -71,7 +71,7 @@ void build_brute(PointsView pts, float radius, const float* extra, NeighborList&
                  NeighborScratch& s) {
   s.order.resize(pts.n);
   for (size_t i = 0; i < pts.n; ++i) s.order[i] = static_cast<uint32_t>(i);
-  detail::assemble(pts.n, s.order, out, [&](size_t i, std::vector<uint32_t>& row, bool) {
+  detail::assemble(pts.n, s.order, out, [&](size_t i, NeighborRow& row, bool) {
     for (size_t j = 0; j < pts.n; ++j) {
       if (j == i) continue;
       const float dx = pts.x[j] - pts.x[i], dy = pts.y[j] - pts.y[i], dz = pts.z[j] - pts.z[i];
@@ -182,7 +182,7 @@ void build_sorted(PointsView pts, float radius, const float* extra, NeighborList
   };
   const auto* wp = s.wide_pairs.data();
   const size_t nwp = s.wide_pairs.size();
-  detail::assemble(n, s.order, out, [&](size_t k, std::vector<uint32_t>& row, bool first) {
+  detail::assemble(n, s.order, out, [&](size_t k, NeighborRow& row, bool first) {
     thread_local Ranges rg;
     const uint64_t key = s.keys[k];
     if (first) {
@@ -395,7 +395,7 @@ void build_octree(PointsView pts, float radius, const float* extra, NeighborList
   if (!fits || !t.update(pts)) t.rebuild(pts, leaf);
   s.order.resize(n);
   for (size_t i = 0; i < n; ++i) s.order[i] = static_cast<uint32_t>(i);
-  detail::assemble(n, s.order, out, [&](size_t i, std::vector<uint32_t>& row, bool) {
+  detail::assemble(n, s.order, out, [&](size_t i, NeighborRow& row, bool) {
     t.query(pts, static_cast<uint32_t>(i), radius, extra, emax, row);
   });
 }

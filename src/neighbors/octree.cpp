@@ -127,7 +127,7 @@ bool Octree::update(const PointsView& pts) {
 }
 
 void Octree::query(const PointsView& pts, uint32_t i, float radius, const float* extra, float emax,
-                   std::vector<uint32_t>& row) const {
+                   NeighborRow& row) const {
   if (nodes_.empty() || leaf_of_[i] == std::numeric_limits<uint32_t>::max()) return;
   const float ei = extra ? extra[i] : 0.0f;
   // No partner of i is farther than radius + ei + emax; the margin covers rounding,
@@ -182,7 +182,7 @@ void Octree::query(const PointsView& pts, uint32_t i, float radius, const float*
   }
 }
 
-void Octree::query(const PointsView& pts, uint32_t i, float cut, std::vector<uint32_t>& row) const {
+void Octree::query(const PointsView& pts, uint32_t i, float cut, NeighborRow& row) const {
   query(pts, i, cut, nullptr, 0.0f, row);
 }
 

@@ -75,8 +75,9 @@ TEST(Octree, LeafEdgeAndQueriesWiderThanALeaf) {
   build_neighbors(NeighborMethod::brute, c.view(), 1.5f, ref, sb);
   const auto rows = sorted_rows(ref);
   for (uint32_t i = 0; i < c.size(); i += 37) {
-    std::vector<uint32_t> row;
-    t.query(c.view(), i, 1.5f, row);
+    NeighborRow found;
+    t.query(c.view(), i, 1.5f, found);
+    std::vector<uint32_t> row(found.begin(), found.end());
     std::sort(row.begin(), row.end());
     EXPECT_EQ(row, rows[i]) << "point " << i;
   }
