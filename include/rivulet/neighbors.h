@@ -116,6 +116,10 @@ struct NeighborScratch {
   std::vector<uint64_t> keys, keys_tmp;
   std::vector<uint32_t> order, order_tmp;
   std::vector<float> sx, sy, sz, se;
+  /// The last sort found the points in order already (as the step leaves them for the
+  /// sorted search): the sorted copies are then the points themselves and sx, sy, sz
+  /// stay empty (se holds zeros when there is no extra).
+  bool in_order = false;
   std::vector<uint64_t> cell_key;
   std::vector<uint32_t> cell_start;
   std::vector<uint32_t> counts;
@@ -155,8 +159,9 @@ float sorted_skin_cap(float radius, const float* extra, size_t n, NeighborScratc
 inline float sorted_list_cell(float radius, float skin_cap) { return radius + 2 * skin_cap; }
 
 /// Stable LSD radix sort of 64-bit keys with a 32-bit payload, on the key bits
-/// that vary. keys and values have equal length; tmp arrays are scratch.
-void radix_sort(std::vector<uint64_t>& keys, std::vector<uint32_t>& values,
+/// that vary. keys and values have equal length; tmp arrays are scratch. Returns true
+/// when the keys were in order already (nothing moved, the tmp arrays untouched).
+bool radix_sort(std::vector<uint64_t>& keys, std::vector<uint32_t>& values,
                 std::vector<uint64_t>& keys_tmp, std::vector<uint32_t>& values_tmp);
 
 /// What a method's list holds compared with the exact one.

@@ -84,20 +84,25 @@ inline void append_within(NeighborRow& row, size_t k, const uint32_t* lo, const 
 
 // After a sort of the points by cell key (s.keys ascending, s.order the permutation):
 // copies the coordinates and the per-point extra (0 without one) into sorted order,
-// and lists the occupied cells, each key once with the sorted index where its points
-// start (cell_start ends with n).
+// unless the points were in order already (s.in_order: the searches read the points
+// themselves, and an absent extra as zeros in se), and lists the occupied cells, each
+// key once with the sorted index where its points start (cell_start ends with n).
 inline void gather_sorted_cells(const PointsView& pts, const float* extra, NeighborScratch& s) {
   const size_t n = pts.n;
-  s.sx.resize(n);
-  s.sy.resize(n);
-  s.sz.resize(n);
-  s.se.resize(n);
+  if (s.in_order) {
+    if (!extra) s.se.assign(n, 0.0f);
+  } else {
+    s.sx.resize(n);
+    s.sy.resize(n);
+    s.sz.resize(n);
+    s.se.resize(n);
 #pragma omp parallel for schedule(static)
-  for (size_t k = 0; k < n; ++k) {
-    s.sx[k] = pts.x[s.order[k]];
-    s.sy[k] = pts.y[s.order[k]];
-    s.sz[k] = pts.z[s.order[k]];
-    s.se[k] = extra ? extra[s.order[k]] : 0.0f;
+    for (size_t k = 0; k < n; ++k) {
+      s.sx[k] = pts.x[s.order[k]];
+      s.sy[k] = pts.y[s.order[k]];
+      s.sz[k] = pts.z[s.order[k]];
+      s.se[k] = extra ? extra[s.order[k]] : 0.0f;
+    }
   }
   s.cell_key.clear();
   s.cell_start.clear();

@@ -67,7 +67,7 @@ void build_hashgrid(PointsView pts, float radius, const float* extra, NeighborLi
     s.keys[i] = morton(coord(pts.x[i], ox), coord(pts.y[i], oy), coord(pts.z[i], oz));
     s.order[i] = static_cast<uint32_t>(i);
   }
-  radix_sort(s.keys, s.order, s.keys_tmp, s.order_tmp);
+  s.in_order = radix_sort(s.keys, s.order, s.keys_tmp, s.order_tmp);
   // The compact cell list (one entry per occupied cell), then its hash table.
   detail::gather_sorted_cells(pts, extra, s);
   const size_t ncell = s.cell_key.size();
@@ -91,10 +91,10 @@ void build_hashgrid(PointsView pts, float radius, const float* extra, NeighborLi
       if (hk[h] == kEmpty) return -1;
     }
   };
-  const float* sx = s.sx.data();
-  const float* sy = s.sy.data();
-  const float* sz = s.sz.data();
-  const float* se = s.se.data();
+  const float* sx = s.in_order ? pts.x : s.sx.data();
+  const float* sy = s.in_order ? pts.y : s.sy.data();
+  const float* sz = s.in_order ? pts.z : s.sz.data();
+  const float* se = s.in_order && extra ? extra : s.se.data();
   struct Cells {
     uint64_t key = 0;
     bool valid = false;

@@ -58,7 +58,7 @@ void sort_by_bin(PointsView pts, float cell, NeighborScratch& s) {
     s.keys[i] = pack(g.axis(pts.z[i], g.oz), g.axis(pts.y[i], g.oy), g.axis(pts.x[i], g.ox));
     s.order[i] = static_cast<uint32_t>(i);
   }
-  radix_sort(s.keys, s.order, s.keys_tmp, s.order_tmp);
+  s.in_order = radix_sort(s.keys, s.order, s.keys_tmp, s.order_tmp);
 }
 
 // Pair cut-off: radius + extra_i + extra_j (extra may be null: 0).
@@ -110,10 +110,10 @@ void build_sorted(PointsView pts, float radius, const float* extra, NeighborList
   const uint64_t* ck = s.cell_key.data();
   const uint32_t* cs = s.cell_start.data();
   const size_t ncell = s.cell_key.size();
-  const float* sx = s.sx.data();
-  const float* sy = s.sy.data();
-  const float* sz = s.sz.data();
-  const float* se = s.se.data();
+  const float* sx = s.in_order ? pts.x : s.sx.data();
+  const float* sy = s.in_order ? pts.y : s.sy.data();
+  const float* sz = s.in_order ? pts.z : s.sz.data();
+  const float* se = s.in_order && extra ? extra : s.se.data();
 
   // Wide particles (visit positions, ascending): their full rows, and for each
   // narrow partner the wide particle to append to the partner's row.
@@ -225,13 +225,19 @@ void build_sorted(PointsView pts, float radius, const float* extra, NeighborList
 
 }  // namespace
 
-void radix_sort(std::vector<uint64_t>& keys, std::vector<uint32_t>& values,
+bool radix_sort(std::vector<uint64_t>& keys, std::vector<uint32_t>& values,
                 std::vector<uint64_t>& keys_tmp, std::vector<uint32_t>& values_tmp) {
   const size_t n = keys.size();
-  if (n < 2) return;
-  // Only the bits that differ between keys need passes.
+  if (n < 2) return true;
+  // Only the bits that differ between keys need passes; keys in order need none (a
+  // stable sort leaves them as they are).
   uint64_t diff = 0;
-  for (size_t i = 1; i < n; ++i) diff |= keys[i] ^ keys[0];
+  bool in_order = true;
+  for (size_t i = 1; i < n; ++i) {
+    diff |= keys[i] ^ keys[0];
+    in_order &= keys[i - 1] <= keys[i];
+  }
+  if (in_order) return true;
   keys_tmp.resize(n);
   values_tmp.resize(n);
   for (int shift = 0; shift < 64 && (diff >> shift) != 0; shift += 8) {
@@ -247,6 +253,7 @@ void radix_sort(std::vector<uint64_t>& keys, std::vector<uint32_t>& values,
     keys.swap(keys_tmp);
     values.swap(values_tmp);
   }
+  return false;
 }
 
 void spatial_order(PointsView pts, float cell, std::vector<uint32_t>& perm,

@@ -527,3 +527,53 @@ TEST(NeighborRadixSort, PayloadFollowsKeysAndTinyInputs) {
   radix_sort(hi, hi_v, kt, vt);
   EXPECT_EQ(hi_v, (std::vector<uint32_t>{2, 1, 0, 3}));
 }
+
+TEST(NeighborSorted, PointsAlreadyInBinOrderAreSearchedInPlace) {
+  // Points put in the search's own bin order (as the step puts the particles before
+  // each build): the search sorts nothing, copies nothing, and finds the same pairs as
+  // brute force, with skins and without.
+  for (int with_extra = 0; with_extra < 2; ++with_extra) {
+    const Cloud raw = river_sheet(61, 3000);
+    const float radius = 0.3f;
+    std::vector<float> skin(raw.size(), 0.0f);
+    Rng rng(62);
+    for (auto& e : skin) e = with_extra ? static_cast<float>(rng.uniform(0.0, 0.05)) : 0.0f;
+    NeighborScratch s;
+    const float cap = with_extra ? sorted_skin_cap(radius, skin.data(), raw.size(), s) : 0.0f;
+    std::vector<uint32_t> perm;
+    spatial_order(raw.view(), sorted_list_cell(radius, cap), perm, s);
+    Cloud c;
+    std::vector<float> e;
+    for (uint32_t k : perm) {
+      c.add(raw.x[k], raw.y[k], raw.z[k]);
+      e.push_back(skin[k]);
+    }
+    const float* extra = with_extra ? e.data() : nullptr;
+    NeighborList got, ref;
+    NeighborScratch fresh, sb;
+    build_neighbors(NeighborMethod::sorted, c.view(), radius, got, fresh, extra, with_extra ? cap : -1.0f);
+    EXPECT_TRUE(fresh.in_order) << with_extra;
+    EXPECT_TRUE(fresh.sx.empty() && fresh.sy.empty() && fresh.sz.empty()) << with_extra;
+    build_neighbors(NeighborMethod::brute, c.view(), radius, ref, sb, extra);
+    EXPECT_EQ(sorted_rows(got), sorted_rows(ref)) << with_extra;
+    EXPECT_GT(ref.entries(), 5 * c.size()) << with_extra;
+    // The same points shuffled are sorted and copied, with the same pairs.
+    NeighborScratch again;
+    Cloud shuffled;
+    std::vector<uint32_t> back(c.size());
+    for (size_t k = 0; k < c.size(); ++k) back[k] = static_cast<uint32_t>(c.size() - 1 - k);
+    for (uint32_t k : back) shuffled.add(c.x[k], c.y[k], c.z[k]);
+    std::vector<float> es;
+    for (uint32_t k : back) es.push_back(e[k]);
+    NeighborList rev;
+    build_neighbors(NeighborMethod::sorted, shuffled.view(), radius, rev, again, with_extra ? es.data() : nullptr);
+    EXPECT_FALSE(again.in_order) << with_extra;
+    const auto rrows = sorted_rows(rev), frows = sorted_rows(got);
+    for (size_t k = 0; k < c.size(); ++k) {
+      std::vector<uint32_t> mapped;
+      for (uint32_t m : rrows[k]) mapped.push_back(back[m]);
+      std::sort(mapped.begin(), mapped.end());
+      ASSERT_EQ(mapped, frows[back[k]]) << with_extra << " point " << k;
+    }
+  }
+}
