@@ -17,7 +17,7 @@ struct Workspace {
   std::vector<float> bx, by, bz;        ///< positions the neighbour list was built at (m)
   std::vector<float> skin;              ///< per-particle list skin (m)
   std::vector<float> x0, y0, z0;        ///< positions at the start of the step (m)
-  std::vector<float> xs, ys, zs, vxs, vys, vzs;  ///< stage state
+  std::vector<float> xs, ys, zs, vxs, vys, vzs;  ///< rk32: stage state; rk2: start velocities in vxs, vys, vzs
   std::vector<float> ax, ay, az;        ///< acceleration of the last evaluation
   std::vector<float> k1[6], k2[6], k3[6], k4[6];  ///< rk32 stage derivatives
   std::vector<uint32_t> perm;
