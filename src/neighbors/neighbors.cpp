@@ -301,10 +301,6 @@ void staggered_scan(PointsView pts, float cell, float radius, const float* extra
       keys3[list * n + i] = list == 0 ? pack(iz, iy, ix) : list == 1 ? pack(iz, ix, iy) : pack(iy, ix, iz);
     }
   }
-  auto reached = [&](int list, uint32_t a, uint32_t b) {
-    const uint64_t ka = keys3[list * n + a], kb = keys3[list * n + b];
-    return (ka > kb ? ka - kb : kb - ka) <= 1;
-  };
   // The three sorts are independent: one per thread as threads allow.
   thread_local std::vector<uint64_t> kt;
   thread_local std::vector<uint32_t> ot;
@@ -321,9 +317,35 @@ void staggered_scan(PointsView pts, float cell, float radius, const float* extra
   // joined in block order, so the result is the same for any thread count.
   const size_t blocks = std::clamp<size_t>(n / 512, 1, 256);
   std::vector<std::vector<std::pair<uint32_t, uint32_t>>> found(blocks);
+  // Each scan reads the points in its list's order: their coordinates, skins and
+  // keys in the earlier lists are gathered into that order first, so the scan walks
+  // memory forward instead of jumping through the permutation.
+  std::vector<float>&gx = s.sx, &gy = s.sy, &gz = s.sz, &ge = s.se;
+  std::vector<uint64_t>& gk = s.keys_tmp;  // keys in lists 0 and 1, interleaved
   for (int list = 0; list < 3; ++list) {
     const uint64_t* keys = sorted_keys[list].data();
     const uint32_t* order = sorted_order[list].data();
+    gx.resize(n);
+    gy.resize(n);
+    gz.resize(n);
+    ge.resize(n);
+    gk.resize(2 * n);
+#pragma omp parallel for schedule(static)
+    for (size_t q = 0; q < n; ++q) {
+      const uint32_t a = order[q];
+      gx[q] = pts.x[a];
+      gy[q] = pts.y[a];
+      gz[q] = pts.z[a];
+      ge[q] = extra ? extra[a] : 0.0f;
+      gk[2 * q] = list > 0 ? keys3[a] : 0;
+      gk[2 * q + 1] = list > 1 ? keys3[n + a] : 0;
+    }
+    const float* px = gx.data();
+    const float* py = gy.data();
+    const float* pz = gz.data();
+    const float* pe = ge.data();
+    const uint64_t* pk = gk.data();
+    auto near = [](uint64_t ka, uint64_t kb) { return (ka > kb ? ka - kb : kb - ka) <= 1; };
     size_t dup = 0;
 #pragma omp parallel for schedule(dynamic, 1) reduction(+ : dup)
     for (size_t blk = 0; blk < blocks; ++blk) {
@@ -333,14 +355,14 @@ void staggered_scan(PointsView pts, float cell, float radius, const float* extra
         const uint32_t a = order[q];
         for (size_t l = q; l-- > 0;) {
           if (keys[l] + 2 <= keys[q]) break;  // id <= id_self - 2: left the one-neighbourhood
-          const uint32_t b = order[l];
-          const float dx = pts.x[a] - pts.x[b], dy = pts.y[a] - pts.y[b], dz = pts.z[a] - pts.z[b];
-          const float c = extra ? radius + (extra[a] + extra[b]) : radius;
+          const float dx = px[q] - px[l], dy = py[q] - py[l], dz = pz[q] - pz[l];
+          const float c = extra ? radius + (pe[q] + pe[l]) : radius;
           if (dx * dx + dy * dy + dz * dz >= c * c) continue;
-          if ((list > 0 && reached(0, a, b)) || (list > 1 && reached(1, a, b))) {
+          if ((list > 0 && near(pk[2 * q], pk[2 * l])) || (list > 1 && near(pk[2 * q + 1], pk[2 * l + 1]))) {
             ++dup;
             continue;
           }
+          const uint32_t b = order[l];
           out.emplace_back(std::min(a, b), std::max(a, b));
         }
       }
