@@ -37,14 +37,11 @@ int bench_carpet(const BenchCarpetOptions& o) {
     State s;
     Workspace w;
     bench::warm_scene(name, m, s, w);
-    float rmax = 0;
-    for (float r : s.p.radius) rmax = std::max(rmax, r);
     // The carpet the scene's run builds (its spacing, by default twice the largest
     // radius, the paper's bin of edge 2r, and its leaves), but at most 2048 quads a
     // side; --spacing overrides the spacing.
     CarpetSettings cs = carpet_settings(m);
     const double extent = std::max(m.terrain.x1() - m.terrain.x0(), m.terrain.y1() - m.terrain.y0());
-    if (m.output.carpet_spacing <= 0 && rmax > 0) cs.spacing = 2.0f * rmax;
     cs.spacing = static_cast<float>(o.spacing > 0 ? o.spacing : std::max<double>(cs.spacing, extent / 2040.0));
     Carpet carpet(m.terrain, cs);
     std::vector<uint32_t> quads;

@@ -238,8 +238,8 @@ void Carpet::update(const Particles& p, float dt) {
   // A vertex joins the active carpet: its bit in its tile's mask (the small mask
   // array, not the flags, is what a push reads), its tile into the list if new.
   auto join = [&](Lane& lane, int i, int j, size_t v) {
-    const size_t tile = static_cast<size_t>(j >> lb) * nt + (i >> lb);
-    const uint64_t bit = uint64_t{1} << (((j & (B - 1)) << lb) | (i & (B - 1)));
+    const size_t tile = tile_of(i, j);
+    const uint64_t bit = tile_bit(i, j);
     if (TM[tile] & bit) return;
     ACT[v] = 1;
     if (!TM[tile]) lane.joined.push_back(static_cast<uint32_t>(tile));
@@ -454,7 +454,7 @@ void Carpet::update(const Particles& p, float dt) {
       in_active_[v] = 0;
       vz_[v] = 0.0f;
       const int i = static_cast<int>(v % nv1), j = static_cast<int>(v / nv1);
-      tile_mask_[static_cast<size_t>(j >> lb) * nt_ + (i >> lb)] &= ~(uint64_t{1} << (((j & (B - 1)) << lb) | (i & (B - 1))));
+      tile_mask_[tile_of(i, j)] &= ~tile_bit(i, j);
       // The nodes whose (B + 1)^2 vertices hold it: one to four.
       const int na = (i & (B - 1)) == 0 ? (i >> lb) - 1 : i >> lb, nb = i >> lb;
       const int ma = (j & (B - 1)) == 0 ? (j >> lb) - 1 : j >> lb, mb = j >> lb;
@@ -484,12 +484,7 @@ void Carpet::pull_dirty() {
       stamp_[l][node] = clock_;
       dirty_next_.push_back(static_cast<uint32_t>(node));
     }
-    const auto& c = hmax_[l - 1];
-    for (uint32_t node : dirty_next_) {
-      const int i = static_cast<int>(node % side), j = static_cast<int>(node / side);
-      const size_t a = static_cast<size_t>(2 * j) * below + 2 * i;
-      hmax_[l][node] = std::max({c[a], c[a + 1], c[a + below], c[a + below + 1]});
-    }
+    for (uint32_t node : dirty_next_) hmax_[l][node] = children_max(l, node);
     dirty_.swap(dirty_next_);
   }
 }
@@ -499,14 +494,17 @@ void Carpet::pull() {
   const size_t side0 = static_cast<size_t>(nq_ >> lb);
   for (size_t node = 0; node < side0 * side0; ++node) hmax_[lb][node] = tile_node_max(static_cast<uint32_t>(node));
   for (int l = lb + 1; l < levels_; ++l) {
-    const int side = nq_ >> l, below = side * 2;
-    const auto& c = hmax_[l - 1];
-    for (int j = 0; j < side; ++j)
-      for (int i = 0; i < side; ++i) {
-        const size_t a = static_cast<size_t>(2 * j) * below + 2 * i;
-        hmax_[l][static_cast<size_t>(j) * side + i] = std::max({c[a], c[a + 1], c[a + below], c[a + below + 1]});
-      }
+    const size_t side = static_cast<size_t>(nq_ >> l);
+    for (size_t node = 0; node < side * side; ++node) hmax_[l][node] = children_max(l, static_cast<uint32_t>(node));
   }
+}
+
+float Carpet::children_max(int level, uint32_t node) const {
+  const int side = nq_ >> level, below = side * 2;
+  const int i = static_cast<int>(node % side), j = static_cast<int>(node / side);
+  const auto& c = hmax_[level - 1];
+  const size_t a = static_cast<size_t>(2 * j) * below + 2 * i;
+  return std::max({c[a], c[a + 1], c[a + below], c[a + below + 1]});
 }
 
 float Carpet::tile_node_max(uint32_t node) const {

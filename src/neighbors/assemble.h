@@ -82,12 +82,18 @@ inline void append_within(NeighborRow& row, size_t k, const uint32_t* lo, const 
   row.resize(at + kept);
 }
 
+// The points in sorted order as a search reads them: coordinates and extra.
+struct SortedPoints {
+  const float *x, *y, *z, *e;
+};
+
 // After a sort of the points by cell key (s.keys ascending, s.order the permutation):
 // copies the coordinates and the per-point extra (0 without one) into sorted order,
 // unless the points were in order already (s.in_order: the searches read the points
 // themselves, and an absent extra as zeros in se), and lists the occupied cells, each
 // key once with the sorted index where its points start (cell_start ends with n).
-inline void gather_sorted_cells(const PointsView& pts, const float* extra, NeighborScratch& s) {
+// Returns where the sorted points are.
+inline SortedPoints gather_sorted_cells(const PointsView& pts, const float* extra, NeighborScratch& s) {
   const size_t n = pts.n;
   if (s.in_order) {
     if (!extra) s.se.assign(n, 0.0f);
@@ -112,6 +118,8 @@ inline void gather_sorted_cells(const PointsView& pts, const float* extra, Neigh
       s.cell_start.push_back(static_cast<uint32_t>(k));
     }
   s.cell_start.push_back(static_cast<uint32_t>(n));
+  if (s.in_order) return {pts.x, pts.y, pts.z, extra ? extra : s.se.data()};
+  return {s.sx.data(), s.sy.data(), s.sz.data(), s.se.data()};
 }
 
 }  // namespace rivulet::detail

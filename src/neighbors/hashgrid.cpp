@@ -69,7 +69,7 @@ void build_hashgrid(PointsView pts, float radius, const float* extra, NeighborLi
   }
   s.in_order = radix_sort(s.keys, s.order, s.keys_tmp, s.order_tmp);
   // The compact cell list (one entry per occupied cell), then its hash table.
-  detail::gather_sorted_cells(pts, extra, s);
+  const detail::SortedPoints sorted = detail::gather_sorted_cells(pts, extra, s);
   const size_t ncell = s.cell_key.size();
   size_t cap = 16;
   while (cap < 2 * ncell) cap *= 2;
@@ -91,10 +91,7 @@ void build_hashgrid(PointsView pts, float radius, const float* extra, NeighborLi
       if (hk[h] == kEmpty) return -1;
     }
   };
-  const float* sx = s.in_order ? pts.x : s.sx.data();
-  const float* sy = s.in_order ? pts.y : s.sy.data();
-  const float* sz = s.in_order ? pts.z : s.sz.data();
-  const float* se = s.in_order && extra ? extra : s.se.data();
+  const float *sx = sorted.x, *sy = sorted.y, *sz = sorted.z, *se = sorted.e;
   struct Cells {
     uint64_t key = 0;
     bool valid = false;

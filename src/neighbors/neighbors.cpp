@@ -106,14 +106,11 @@ void build_sorted(PointsView pts, float radius, const float* extra, NeighborList
   const float ecap = skin_cap >= 0 ? skin_cap : sorted_skin_cap(radius, extra, n, s);
   const float cell = sorted_list_cell(radius, ecap);
   sort_by_bin(pts, cell, s);
-  detail::gather_sorted_cells(pts, extra, s);
+  const detail::SortedPoints sorted = detail::gather_sorted_cells(pts, extra, s);
   const uint64_t* ck = s.cell_key.data();
   const uint32_t* cs = s.cell_start.data();
   const size_t ncell = s.cell_key.size();
-  const float* sx = s.in_order ? pts.x : s.sx.data();
-  const float* sy = s.in_order ? pts.y : s.sy.data();
-  const float* sz = s.in_order ? pts.z : s.sz.data();
-  const float* se = s.in_order && extra ? extra : s.se.data();
+  const float *sx = sorted.x, *sy = sorted.y, *sz = sorted.z, *se = sorted.e;
 
   // Wide particles (visit positions, ascending): their full rows, and for each
   // narrow partner the wide particle to append to the partner's row.
