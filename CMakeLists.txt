@@ -38,6 +38,9 @@ endif()
 if(CMAKE_BUILD_TYPE STREQUAL "Release")
   add_compile_options(-O3)
 endif()
+# Nothing reads errno after a math call: without it sqrt is one instruction, and the
+# loops that call it vectorize.
+add_compile_options(-fno-math-errno)
 # Code for the CPU that builds it (AVX2/AVX-512 where present): the SPH sums gain
 # about a third. Turn off for a binary that must run on other x86-64 machines.
 option(RIVULET_NATIVE "Compile for the building machine's CPU (-march=native)" ON)

@@ -69,6 +69,21 @@ int bench_carpet(const BenchCarpetOptions& o) {
         carpet.traverse(quads);
         cm += b.ms();
         um += u;
+      }
+      carpet_ms.push_back(cm / chunk);
+      update_ms.push_back(um / chunk);
+      traverse_ms.push_back((cm - um) / chunk);
+      step_ms.push_back(sm / chunk);
+    }
+    // The splat carpets, on as many further steps, timed in a loop of their own: a run
+    // builds one carpet, and the other two would leave the step and the quadtree
+    // carpet a colder cache (and llvmpipe's threads) than a run has. The quadtree
+    // carpet follows, untimed, so that all three meet the final particles.
+    if (splat_cpu || splat_gl) {
+      for (int r = 0; r < o.repeats * chunk; ++r) {
+        step(m, s, w);
+        carpet.update(s.p, dt);
+        carpet.traverse(quads);
         if (splat_cpu) {
           Stopwatch c;
           splat_cpu->update(s.p, dt);
@@ -81,10 +96,6 @@ int bench_carpet(const BenchCarpetOptions& o) {
           splat_gl_ms.push_back(g.ms());
         }
       }
-      carpet_ms.push_back(cm / chunk);
-      update_ms.push_back(um / chunk);
-      traverse_ms.push_back((cm - um) / chunk);
-      step_ms.push_back(sm / chunk);
     }
     // Marching cubes at the carpet's resolution on the final particles (median of
     // the repeats), against the carpet built from the same particles.

@@ -133,12 +133,7 @@ class Carpet {
   std::vector<float> h_, vz_, t_, ux_, uy_;  // per vertex: carpet, fall speed, terrain, velocity
   std::vector<uint8_t> support_;             // per vertex: the mark of the update that pushed it or held it up
   std::vector<uint16_t> fill_table_;         // leaf > 1: leaf_fill for every mask
-  std::vector<uint8_t> leaf_seen_;           // leaf > 1: per leaf, shaped in this update (reset after)
   std::vector<uint16_t> leaf_of_;            // leaf > 1: per vertex row or column, its leaf's
-  // leaf > 1: cell b of a leaf is vertex (cell_di_[b], cell_dj_[b]) from its corner;
-  // cell_near_[b], the cells beside it in the leaf (bits).
-  std::array<uint8_t, 16> cell_di_{}, cell_dj_{};
-  std::array<uint16_t, 16> cell_near_{};
   std::vector<CarpetClass> cls_;
   // The vertices above their floor (falling or supported), and the tiles that hold
   // one (in index order): an update touches only these, the particles' vertices and
@@ -156,7 +151,10 @@ class Carpet {
     size_t active = 0;
   };
   std::vector<Lane> lanes_;
-  std::vector<int> row_count_, stripe_;  // per row, sampled particles; stripe bounds
+  std::vector<size_t> row_count_;  // per row, the weight of its pushes (for the stripes)
+  std::vector<int> stripe_;        // stripe bounds (vertex rows)
+  std::vector<uint32_t> push_ij_;        // per particle, its nearest vertex (packed) or why none
+  std::vector<float> push_top_;          // per particle, its top at that vertex
   std::vector<std::vector<uint32_t>> stamp_;         // per level, per node: last update that queued it
   uint32_t clock_ = 0;
   // Per level from the tiles' up, per node (row-major, (nq >> level)^2 nodes): max

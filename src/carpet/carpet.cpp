@@ -10,10 +10,8 @@
 #include <omp.h>
 #include <ostream>
 #include <sstream>
+#include <type_traits>
 #include <unordered_map>
-#if defined(__SSE__)
-#include <immintrin.h>
-#endif
 
 #include "carpet/wet_cells.h"
 #include "rivulet/io.h"
@@ -22,23 +20,87 @@ namespace rivulet {
 
 namespace {
 
-// std::lround for |w| < 2^24, inline: the nearest integer, halves away from zero
-// (the library call costs more than the rest of a particle's push).
-inline int nearest(float w) {
-  const int t = static_cast<int>(w);
-  const float f = w - static_cast<float>(t);
-  return t + (f >= 0.5f) - (f <= -0.5f);
+// The nearest integer to w (|w| < 2^23), halves away from zero, inline and without
+// branches, so that the loops over particles vectorize (std::lround is a library call
+// that costs more than the rest of a particle's push). A float within an ulp of a half
+// may round either way.
+inline int nearest(float w) { return static_cast<int>(w + std::copysign(0.5f, w)); }
+
+// The cells beside cell b of a k x k leaf (cell b is vertex (b % k, b / k) from the
+// leaf's corner), as bits.
+constexpr uint32_t leaf_near(int k, int b) {
+  const int i = b % k, j = b / k;
+  return (i > 0 ? 1u << (b - 1) : 0u) | (i + 1 < k ? 1u << (b + 1) : 0u) | (j > 0 ? 1u << (b - k) : 0u) |
+         (j + 1 < k ? 1u << (b + k) : 0u);
 }
 
-// sqrt(max(x, 0)) without branches. Written plainly, the compiler skips the root when
-// the max is 0, a branch on whether the particle's nearest vertex lies within its
-// radius: a coin toss that cost more than the rest of a push.
-inline float root(float x) {
-#if defined(__SSE__)
-  return _mm_cvtss_f32(_mm_sqrt_ss(_mm_max_ss(_mm_set_ss(x), _mm_setzero_ps())));
-#else
-  return std::sqrt(std::max(x, 0.0f));
-#endif
+// Each particle's nearest vertex (i, j), packed as j << 16 | i, and its top there, z
+// plus the cap of its sphere over the vertex; 0xFFFFFFFE for a particle of a radius of
+// a spacing or more (it reaches past its nearest vertex), 0xFFFFFFFF off the carpet of
+// nq x nq quads. A loop without branches, so that it vectorizes.
+void nearest_vertices(const float* __restrict px, const float* __restrict py, const float* __restrict pz,
+                      const float* __restrict pr, size_t n, float x0, float y0, float sp, int nq,
+                      uint32_t* __restrict ij, float* __restrict top) {
+  const float inv = 1.0f / sp, hi = static_cast<float>(nq) + 0.5f;
+  for (size_t q = 0; q < n; ++q) {
+    const float u = (px[q] - x0) * inv, w = (py[q] - y0) * inv;
+    const bool in = (u > -0.5f) & (w > -0.5f) & (u < hi) & (w < hi);
+    const uint32_t at = static_cast<uint32_t>(nearest(in ? w : 0.0f)) << 16 | static_cast<uint32_t>(nearest(in ? u : 0.0f));
+    ij[q] = in ? (pr[q] * inv >= 1.0f ? 0xFFFFFFFEu : at) : 0xFFFFFFFFu;
+  }
+  // (Two loops: one of them both would not vectorize.) Off the carpet, or wide, the
+  // top is not used.
+  for (size_t q = 0; q < n; ++q) {
+    const int ci = static_cast<int>(ij[q] & 0xFFFFu), cj = static_cast<int>(ij[q] >> 16);
+    const float dx = (x0 + ci * sp) - px[q], dy = (y0 + cj * sp) - py[q], r = pr[q];
+    const float d2 = dx * dx + dy * dy;
+    top[q] = pz[q] + std::sqrt(std::max(r * r - d2, 0.0f));
+  }
+}
+
+// A supported vertex at z over terrain t is a drop: no supported neighbour; a spike
+// standing more than `lift` (two spacings) above every supported neighbour, the highest
+// of which is at `top` (a particle flying over the water's surface); or spray, more
+// than `lift` above the terrain with fewer than five of its eight neighbours supported
+// (a few particles in flight, not a body of water, whose edge has five).
+// For one vertex (int, float: a bool) or eight (Int8, Float8: a mask).
+template <class I, class F>
+inline auto is_drop(I supported, F top, F z, F t, float lift) {
+  return (supported == 0) | ((supported < 5) & (z > t + lift)) | !(top + lift >= z);
+}
+
+// Eight lanes, in the compiler's vector types (SIMD where the CPU has it).
+using Float8 = float __attribute__((vector_size(32)));
+using Int8 = int32_t __attribute__((vector_size(32)));
+using Byte8 = uint8_t __attribute__((vector_size(8)));
+constexpr Int8 lanes8 = {0, 1, 2, 3, 4, 5, 6, 7};
+inline Float8 load8(const float* p) {
+  Float8 x;
+  std::memcpy(&x, p, sizeof x);
+  return x;
+}
+inline void store8(float* p, Float8 x) { std::memcpy(p, &x, sizeof x); }
+// Bit l set where lane l of the mask is.
+inline uint32_t lane_bits(Int8 m) {
+  uint32_t b = 0;
+  for (int l = 0; l < 8; ++l) b |= static_cast<uint32_t>(m[l] != 0) << l;
+  return b;
+}
+// -1 where the vertex carries this update's mark, pushed (even) or held (odd).
+inline Int8 supported8(const uint8_t* marks, uint8_t pushed) {
+  Byte8 b;
+  std::memcpy(&b, marks, sizeof b);
+  return __builtin_convertvector((b - pushed) < 2, Int8);
+}
+
+// Unsupported carpet at h, falling at vz, after dt: it falls under gravity g until it is
+// `below` under its terrain t, and there goes to `lo`, the floor under all terrain; a
+// drop's carpet goes there at once. For one vertex (float, bool) or eight (Float8, Int8).
+template <class F, class M>
+inline F fall(F h, F& vz, F t, M was_drop, float g, float dt, float below, float lo) {
+  vz += g * dt;
+  const F next = was_drop ? F{} + lo : h - vz * dt;
+  return next > t - below ? next : F{} + lo;
 }
 
 }  // namespace
@@ -71,19 +133,11 @@ Carpet::Carpet(const Heightfield& terrain, const CarpetSettings& s) : s_(s) {
   in_active_.assign(nv, 0);
   tile_mask_.assign(static_cast<size_t>(nt_) * nt_, 0);
   if (s.leaf > 1) {
-    const int k = s.leaf, leaves = (nq_ + 1 + k - 1) / k;
+    const int k = s.leaf;
     fill_table_.resize(size_t(1) << (k * k));
     for (uint32_t m = 0; m < fill_table_.size(); ++m) fill_table_[m] = static_cast<uint16_t>(leaf_fill(k, m));
-    leaf_seen_.assign(static_cast<size_t>(leaves) * leaves, 0);
     leaf_of_.resize(static_cast<size_t>(nq_) + 1);
     for (int i = 0; i <= nq_; ++i) leaf_of_[i] = static_cast<uint16_t>(i / k);
-    for (int b = 0; b < k * k; ++b) {
-      const int i = b % k, j = b / k;
-      cell_di_[b] = static_cast<uint8_t>(i);
-      cell_dj_[b] = static_cast<uint8_t>(j);
-      cell_near_[b] = static_cast<uint16_t>((i > 0 ? 1u << (b - 1) : 0u) | (i + 1 < k ? 1u << (b + 1) : 0u) |
-                                            (j > 0 ? 1u << (b - k) : 0u) | (j + 1 < k ? 1u << (b + k) : 0u));
-    }
   }
   hmax_.resize(levels_);
   tmin_.resize(levels_);
@@ -151,14 +205,8 @@ CarpetSettings carpet_settings(const Model& m) {
 
 uint32_t Carpet::leaf_fill(int k, uint32_t mask) {
   uint32_t fill = 0;
-  for (int j = 0; j < k; ++j)
-    for (int i = 0; i < k; ++i) {
-      const int b = j * k + i;
-      if (mask >> b & 1u) continue;
-      const int n = (i > 0 && (mask >> (b - 1) & 1u)) + (i + 1 < k && (mask >> (b + 1) & 1u)) +
-                    (j > 0 && (mask >> (b - k) & 1u)) + (j + 1 < k && (mask >> (b + k) & 1u));
-      if (n >= 2) fill |= 1u << b;
-    }
+  for (int b = 0; b < k * k; ++b)
+    if (!(mask >> b & 1u) && std::popcount(mask & leaf_near(k, b)) >= 2) fill |= 1u << b;
   return fill;
 }
 
@@ -174,24 +222,31 @@ void Carpet::update(const Particles& p, float dt) {
   const int unit = std::lcm(B, k);
   const int threads = std::max(1, std::min(omp_get_max_threads(), nv1 / (4 * unit)));
   const float inv = 1.0f / s_.spacing;
-  // Stripes of about equal particle counts (the split changes only the speed): the
-  // nearest vertex rows of a sample of the particles, and where their running count
-  // passes each share. One thread takes every row.
+  // Stripes of about equal work (the split changes only the speed): a push costs per
+  // particle and, more, per vertex it reaches first, which the carpet active in the
+  // update before tells. So each row weighs its particles (from a sample) and its
+  // active vertices, and the stripes end where the running weight passes each share.
+  // One thread takes every row.
   stripe_.assign(static_cast<size_t>(threads) + 1, nv1);
   stripe_[0] = 0;
   if (threads > 1) {
     row_count_.assign(static_cast<size_t>(nv1), 0);
-    const size_t stride = std::max<size_t>(1, p.size() / 1024);
-    size_t sampled = 0;
-    for (size_t q = 0; q < p.size(); q += stride, ++sampled) {
+    const size_t stride = std::max<size_t>(1, p.size() / 256);
+    for (size_t q = 0; q < p.size(); q += stride) {
       const float w = (p.y[q] - y0_) * inv;
-      ++row_count_[std::clamp(nearest(std::clamp(w, -1.0f, static_cast<float>(nv1))), 0, nv1 - 1)];
+      row_count_[std::clamp(nearest(std::clamp(w, -1.0f, static_cast<float>(nv1))), 0, nv1 - 1)] += stride;
     }
+    for (uint32_t tile : tiles_)
+      for (int r = 0; r < B; ++r) {
+        const int j = static_cast<int>(tile / nt_) * B + r;
+        if (j < nv1) row_count_[j] += std::popcount(tile_mask_[tile] >> (r * B) & ((uint64_t{1} << B) - 1));
+      }
+    const size_t total = std::accumulate(row_count_.begin(), row_count_.end(), size_t{0});
     size_t seen = 0;
     int t = 1;
     for (int j = 0; j < nv1 && t < threads; ++j) {
       seen += row_count_[j];
-      while (t < threads && seen * threads >= sampled * static_cast<size_t>(t)) {
+      while (t < threads && seen * threads >= total * static_cast<size_t>(t)) {
         stripe_[t] = std::max(stripe_[t - 1], std::min(nv1, (j + 1 + unit - 1) / unit * unit));
         ++t;
       }
@@ -259,8 +314,75 @@ void Carpet::update(const Particles& p, float dt) {
     l.stale.clear();
     l.active = 0;
   }
+  // Each particle's nearest vertex, packed as j << 16 | i (wide: the particle reaches
+  // past it; out: off the carpet), and its top there: found once, by all threads, so
+  // that a stripe's pass over the particles is a compare for those outside it.
+  constexpr uint32_t wide = 0xFFFFFFFEu;
+  const size_t np = p.size();
+  push_ij_.resize(np);
+  push_top_.resize(np);
+  uint32_t* const PIJ = push_ij_.data();
+  float* const PTOP = push_top_.data();
+  // A particle pushes vertex (i, j) to its top: a max over this update's particles,
+  // so a vertex sits at its topmost particle and follows it down as well as up.
+  auto push = [&](Lane& lane, int i, int j, float top, size_t q) {
+    const size_t v = at(i, j);
+    // Selects rather than branches: whether another particle pushed the vertex
+    // already is a coin toss.
+    const bool marked = SUP[v] == mark_pushed;
+    const bool take = !marked || top > H[v];
+    H[v] = take ? top : H[v];
+    UX[v] = take ? PVX[q] : UX[v];
+    UY[v] = take ? PVY[q] : UY[v];
+    SUP[v] = mark_pushed;
+    if (k > 1 && !marked) lane.pushed.push_back(static_cast<uint32_t>(LO[j]) << 16 | LO[i]);
+    join(lane, i, j, v);
+  };
+  // The leaves of K x K vertices that a stripe pushed take their shape. A leaf is
+  // listed once for each of its vertices pushed first: shaping it again gives the same
+  // shape (the mask counts only the pushed vertices, which shaping does not change),
+  // and costs less than telling the repeats.
+  const uint16_t* const FILL = fill_table_.data();
+  auto shape_leaves = [&](Lane& lane, auto side) {
+    constexpr int K = decltype(side)::value;
+    for (const uint32_t leaf : lane.pushed) {
+      // Cell b of the leaf is vertex (ci + b % K, cj + b / K).
+      const int ci = static_cast<int>(leaf & 0xFFFFu) * K, cj = static_cast<int>(leaf >> 16) * K;
+      uint32_t mask = 0;
+      for (int b = 0; b < K * K; ++b) {  // without branches: pushed is a coin toss
+        const int i = ci + b % K, j = cj + b / K;
+        const bool in = (i < nv1) & (j < nv1);
+        mask |= static_cast<uint32_t>(in & (SUP[at(std::min(i, nv1 - 1), std::min(j, nv1 - 1))] == mark_pushed)) << b;
+      }
+      for (uint32_t fill = FILL[mask]; fill; fill &= fill - 1) {
+        const int b = std::countr_zero(fill);
+        const int i = ci + b % K, j = cj + b / K;
+        if (i >= nv1 || j >= nv1) continue;
+        float hs = 0, us = 0, vs = 0;
+        int n = 0;
+        for (uint32_t near = mask & leaf_near(K, b); near; near &= near - 1) {
+          const int c = std::countr_zero(near);
+          const size_t e = at(ci + c % K, cj + c / K);
+          hs += H[e], us += UX[e], vs += UY[e];
+          ++n;
+        }
+        const size_t v = at(i, j);
+        H[v] = hs / n;
+        UX[v] = us / n;
+        UY[v] = vs / n;
+        SUP[v] = mark_held;
+        join(lane, i, j, v);
+      }
+    }
+  };
 #pragma omp parallel num_threads(threads)
   {
+    {
+      const int t = omp_get_thread_num(), team = omp_get_num_threads();
+      const size_t a = np * t / team, b = np * (t + 1) / team;
+      nearest_vertices(PX + a, PY + a, PZ + a, PR + a, b - a, x0, y0, sp, nqs, PIJ + a, PTOP + a);
+    }
+#pragma omp barrier
     // A team smaller than asked for (a thread limit, or a call from inside a parallel
     // region) takes the stripes in turns.
     const int t = omp_get_thread_num(), team = omp_get_num_threads();
@@ -268,38 +390,29 @@ void Carpet::update(const Particles& p, float dt) {
       Lane& lane = lanes_[stripe];
       const int j0 = stripe_[stripe], j1 = stripe_[stripe + 1];
       // 1. Each particle pushes the vertices under it (within its radius, at least the
-      //    nearest one) to its top: a max over this update's particles, so a vertex sits
-      //    at its topmost particle and follows it down as well as up. Its fall stops.
-      //    Each thread takes the vertices of its stripe.
+      //    nearest one) to its top. Their fall stops. Each thread takes the vertices
+      //    of its stripe.
       if (j0 < j1) {
-        for (size_t q = 0; q < p.size(); ++q) {
-          // A particle reaches its radius from its nearest vertex: rows outside the
-          // stripe are left to their thread.
+        const uint32_t span = static_cast<uint32_t>(j1 - j0);
+        for (size_t q = 0; q < np; ++q) {
+          const uint32_t ij = PIJ[q];
+          if ((ij >> 16) - static_cast<uint32_t>(j0) < span) {
+            push(lane, static_cast<int>(ij & 0xFFFFu), static_cast<int>(ij >> 16), PTOP[q], q);
+            continue;
+          }
+          if (ij != wide) continue;
+          // A particle of a radius over a spacing reaches the vertices within it
+          // around its nearest: rows outside the stripe are left to their thread.
           const float x = PX[q], y = PY[q], z = PZ[q], r = PR[q];
-          const float u = (x - x0) * inv, w = (y - y0) * inv;
-          if (!(u > -0.5f && w > -0.5f && u < nqs + 0.5f && w < nqs + 0.5f)) continue;
-          const int ci = nearest(u), cj = nearest(w);
-          const int reach = std::max(0, static_cast<int>(std::floor(r * inv)));
+          const int ci = nearest((x - x0) * inv), cj = nearest((y - y0) * inv);
+          const int reach = static_cast<int>(std::floor(r * inv));
           const int ja = std::max(cj - reach, j0), jb = std::min(cj + reach, j1 - 1);
           for (int j = ja; j <= jb; ++j)
-            for (int i = ci - reach; i <= ci + reach; ++i) {
-              if (i < 0 || i >= nv1) continue;
+            for (int i = std::max(ci - reach, 0); i <= std::min(ci + reach, nv1 - 1); ++i) {
               const float dx = (x0 + i * sp) - x, dy = (y0 + j * sp) - y;
               const float d2 = dx * dx + dy * dy;
-              const bool nearest = i == ci && j == cj;
-              if (!nearest && d2 >= r * r) continue;
-              const float top = z + root(r * r - d2);
-              const size_t v = at(i, j);
-              // Selects rather than branches: whether another particle pushed the
-              // vertex already is a coin toss.
-              const bool marked = SUP[v] == mark_pushed;
-              const bool take = !marked || top > H[v];
-              H[v] = take ? top : H[v];
-              UX[v] = take ? PVX[q] : UX[v];
-              UY[v] = take ? PVY[q] : UY[v];
-              SUP[v] = mark_pushed;
-              if (k > 1 && !marked) lane.pushed.push_back(static_cast<uint32_t>(LO[j]) << 16 | LO[i]);
-              join(lane, i, j, v);
+              if ((i != ci || j != cj) && d2 >= r * r) continue;
+              push(lane, i, j, z + std::sqrt(std::max(r * r - d2, 0.0f)), q);
             }
         }
         // 1b. Leaves of k x k vertices take their shape from the configuration table:
@@ -307,42 +420,11 @@ void Carpet::update(const Particles& p, float dt) {
         //     the leaf (height and velocity), a smooth surface across it, as surface
         //     tension would hold it. The table reads only the particles' support, so the
         //     order of the leaves does not matter.
-        if (k > 1) {
-          const int leaves = (nv1 + k - 1) / k;
-          const size_t pushed = lane.pushed.size();
-          for (size_t a = 0; a < pushed; ++a) {
-            // The leaf's cells (i, j) = its corner + (cell_di, cell_dj)[b]; no divisions.
-            const int li = static_cast<int>(lane.pushed[a] & 0xFFFFu), lj = static_cast<int>(lane.pushed[a] >> 16);
-            uint8_t& seen = leaf_seen_[static_cast<size_t>(lj) * leaves + li];
-            if (seen) continue;
-            seen = 1;
-            const int ci = li * k, cj = lj * k;
-            uint32_t mask = 0;
-            for (int b = 0; b < k * k; ++b) {
-              const int i = ci + cell_di_[b], j = cj + cell_dj_[b];
-              if (i < nv1 && j < nv1 && SUP[at(i, j)] == mark_pushed) mask |= 1u << b;
-            }
-            for (uint32_t fill = fill_table_[mask]; fill; fill &= fill - 1) {
-              const int b = std::countr_zero(fill);
-              const int i = ci + cell_di_[b], j = cj + cell_dj_[b];
-              if (i >= nv1 || j >= nv1) continue;
-              float hs = 0, us = 0, vs = 0;
-              int n = 0;
-              for (uint32_t near = mask & cell_near_[b]; near; near &= near - 1) {
-                const int c = std::countr_zero(near);
-                const size_t e = at(ci + cell_di_[c], cj + cell_dj_[c]);
-                hs += H[e], us += UX[e], vs += UY[e];
-                ++n;
-              }
-              const size_t v = at(i, j);
-              H[v] = hs / n;
-              UX[v] = us / n;
-              UY[v] = vs / n;
-              SUP[v] = mark_held;
-              join(lane, i, j, v);
-            }
-          }
-          for (uint32_t leaf : lane.pushed) leaf_seen_[static_cast<size_t>(leaf >> 16) * leaves + (leaf & 0xFFFFu)] = 0;
+        switch (k) {  // the leaf's side known to the compiler: its loops unroll
+          case 2: shape_leaves(lane, std::integral_constant<int, 2>{}); break;
+          case 3: shape_leaves(lane, std::integral_constant<int, 3>{}); break;
+          case 4: shape_leaves(lane, std::integral_constant<int, 4>{}); break;
+          default: break;
         }
       }
     }
@@ -373,7 +455,11 @@ void Carpet::update(const Particles& p, float dt) {
     // The eight neighbours of a vertex inside the carpet.
     const std::ptrdiff_t n1 = nv1;
     const std::ptrdiff_t around[8] = {-n1 - 1, -n1, -n1 + 1, -1, 1, n1 - 1, n1, n1 + 1};
-#pragma omp for schedule(static) nowait
+    // (a) The supported vertices: their classes, and the bounds of the nodes over
+    //     them. Nothing writes a height in this pass, so a vertex reads its
+    //     neighbours' while other threads read theirs.
+    const float lift = 2.0f * s_.spacing;
+#pragma omp for schedule(static)
     for (size_t a = 0; a < ntl; ++a) {
       const int ti = static_cast<int>(TL2[a] % nt), tj = static_cast<int>(TL2[a] / nt);
       const int i0 = ti * B, j0t = tj * B;
@@ -381,51 +467,111 @@ void Carpet::update(const Particles& p, float dt) {
       // row and at its first vertex: the node over the tile holds all of it, the
       // nodes to the left, below and diagonally below hold those.
       float top_all = none, top_col = none, top_row = none, top_corner = none;
-      size_t active = 0;
-      // The tile's active vertices, from its mask.
-      for (uint64_t bits = TM[TL2[a]]; bits; bits &= bits - 1) {
-        const int bit = std::countr_zero(bits);
-        const int i = i0 + (bit & (B - 1)), j = j0t + (bit >> lb);
-        const size_t v = at(i, j);
-        if (supported_at(v)) {
-          // A drop: no supported neighbour; a spike standing more than two spacings
-          // above every supported neighbour (a particle flying over the water's
-          // surface); or spray, a vertex more than two spacings above the terrain
-          // with fewer than five of its eight neighbours supported (a few particles
-          // in flight, not a body of water, whose edge has five). Without branches
-          // on the neighbours: water's edges make them unpredictable.
+      auto classify = [&](size_t v, int i, int j, bool drop) {
+        CLS[v] = drop ? CarpetClass::drop : CarpetClass::water;
+        VZ[v] = 0.0f;  // its fall stops
+        const float z = H[v];
+        top_all = std::max(top_all, z);
+        top_col = i == i0 ? std::max(top_col, z) : top_col;
+        top_row = j == j0t ? std::max(top_row, z) : top_row;
+        top_corner = i == i0 && j == j0t ? z : top_corner;
+      };
+      const uint64_t tile_bits = TM[TL2[a]];
+      if (B == 8 && i0 > 0 && j0t > 0 && i0 + B < nv1 && j0t + B < nv1) {
+        // A tile inside the carpet, row by row: eight vertices and their neighbours
+        // at once.
+        for (int r = 0; r < B; ++r) {
+          const uint32_t row = static_cast<uint32_t>(tile_bits >> (r * B)) & 0xFFu;
+          if (!row) continue;
+          const size_t v0 = at(i0, j0t + r);
+          const Int8 s = supported8(SUP + v0, mark_pushed) & (((Int8{} + static_cast<int>(row)) >> lanes8) & 1);
+          const uint32_t srow = lane_bits(s);
+          if (!srow) continue;
+          Int8 supported{};
+          Float8 top = Float8{} + none;  // the highest supported neighbour
+          for (std::ptrdiff_t o : around) {
+            const Int8 su = supported8(SUP + v0 + o, mark_pushed);
+            const Float8 hu = load8(H + v0 + o);
+            supported -= su;  // su is -1 where supported
+            top = (su != 0) & (hu > top) ? hu : top;
+          }
+          const Int8 drop = is_drop(supported, top, load8(H + v0), load8(T + v0), lift);
+          for (uint32_t b = srow; b; b &= b - 1) {
+            const int l = std::countr_zero(b);
+            classify(v0 + l, i0 + l, j0t + r, drop[l] != 0);
+          }
+        }
+      } else {
+        for (uint64_t bits = tile_bits; bits; bits &= bits - 1) {
+          const int bit = std::countr_zero(bits);
+          const int i = i0 + (bit & (B - 1)), j = j0t + (bit >> lb);
+          const size_t v = at(i, j);
+          if (!supported_at(v)) continue;
+          // Its supported neighbours, without branches: water's edges make them
+          // unpredictable.
           int supported = 0;
           float top = none;  // the highest supported neighbour
-          if (i > 0 && j > 0 && i < nv1 - 1 && j < nv1 - 1) {
-            for (std::ptrdiff_t o : around) {
-              const size_t u = v + o;
-              const bool su = supported_at(u);
+          for (int b = std::max(j - 1, 0); b <= std::min(j + 1, nv1 - 1); ++b)
+            for (int a2 = std::max(i - 1, 0); a2 <= std::min(i + 1, nv1 - 1); ++a2) {
+              const size_t u = at(a2, b);
+              const bool su = u != v && supported_at(u);
               supported += su;
               top = std::max(top, su ? H[u] : none);
             }
-          } else {
-            for (int b = std::max(j - 1, 0); b <= std::min(j + 1, nv1 - 1); ++b)
-              for (int a2 = std::max(i - 1, 0); a2 <= std::min(i + 1, nv1 - 1); ++a2) {
-                const size_t u = at(a2, b);
-                const bool su = u != v && supported_at(u);
-                supported += su;
-                top = std::max(top, su ? H[u] : none);
-              }
+          classify(v, i, j, is_drop(supported, top, H[v], T[v], lift));
+        }
+      }
+      raise(ti, tj, top_all);
+      raise(ti - 1, tj, top_col);
+      raise(ti, tj - 1, top_row);
+      raise(ti - 1, tj - 1, top_corner);
+    }
+    // (b) The unsupported carpet falls, each thread over the tiles it took in (a).
+#pragma omp for schedule(static) nowait
+    for (size_t a = 0; a < ntl; ++a) {
+      const int i0 = static_cast<int>(TL2[a] % nt) * B, j0t = static_cast<int>(TL2[a] / nt) * B;
+      size_t active = 0;
+      const uint64_t tile_bits = TM[TL2[a]];
+      if (B == 8 && i0 + B <= nv1) {
+        // Row by row, eight vertices at once; the supported and the inactive ones are
+        // written back unchanged.
+        for (int r = 0; r < B; ++r) {
+          const uint32_t row = static_cast<uint32_t>(tile_bits >> (r * B)) & 0xFFu;
+          if (!row) continue;
+          const size_t v0 = at(i0, j0t + r);
+          const Int8 falling = ((((Int8{} + static_cast<int>(row)) >> lanes8) & 1) != 0) & ~supported8(SUP + v0, mark_pushed);
+          const uint32_t frow = lane_bits(falling);
+          active += std::popcount(row & ~frow);
+          if (!frow) continue;
+          Byte8 marks, cls;
+          std::memcpy(&marks, SUP + v0, sizeof marks);
+          std::memcpy(&cls, CLS + v0, sizeof cls);
+          const Float8 h = load8(H + v0), t = load8(T + v0), vz0 = load8(VZ + v0);
+          Float8 vz = vz0;
+          const Int8 was_drop = __builtin_convertvector(cls == static_cast<uint8_t>(CarpetClass::drop), Int8);
+          const Float8 hf = fall(h, vz, t, was_drop, g, dt, below, lo);
+          store8(H + v0, falling ? hf : h);
+          store8(VZ + v0, falling ? vz : vz0);
+          const Byte8 fb = __builtin_convertvector(falling, Byte8);
+          const Byte8 border = __builtin_convertvector(hf > t, Byte8) & static_cast<uint8_t>(CarpetClass::border);
+          cls = (cls & ~fb) | (border & fb);
+          std::memcpy(CLS + v0, &cls, sizeof cls);
+          const uint32_t rest = frow & ~lane_bits(hf > lo);
+          const uint32_t stale = frow & lane_bits(__builtin_convertvector(marks != 0, Int8));
+          active += std::popcount(frow & ~rest);
+          for (uint32_t b = rest; b; b &= b - 1) own.rest.push_back(static_cast<uint32_t>(v0 + std::countr_zero(b)));
+          for (uint32_t b = stale; b; b &= b - 1) own.stale.push_back(static_cast<uint32_t>(v0 + std::countr_zero(b)));
+        }
+      } else {
+        for (uint64_t bits = tile_bits; bits; bits &= bits - 1) {
+          const int bit = std::countr_zero(bits);
+          const size_t v = at(i0 + (bit & (B - 1)), j0t + (bit >> lb));
+          if (supported_at(v)) {
+            ++active;
+            continue;
           }
-          const float lift = 2.0f * s_.spacing, z = H[v];
-          const bool drop = (supported == 0) | ((supported < 5) & (z > T[v] + lift)) | !(top + lift >= z);
-          CLS[v] = drop ? CarpetClass::drop : CarpetClass::water;
-          VZ[v] = 0.0f;  // its fall stops
-          top_all = std::max(top_all, z);
-          top_col = std::max(top_col, i == i0 ? z : none);
-          top_row = std::max(top_row, j == j0t ? z : none);
-          top_corner = i == i0 && j == j0t ? z : top_corner;
-          ++active;
-        } else {
           if (SUP[v]) own.stale.push_back(static_cast<uint32_t>(v));
-          VZ[v] += g * dt;
-          H[v] = CLS[v] == CarpetClass::drop ? lo : H[v] - VZ[v] * dt;
-          if (!(H[v] > T[v] - below)) H[v] = lo;
+          H[v] = fall(H[v], VZ[v], T[v], CLS[v] == CarpetClass::drop, g, dt, below, lo);
           CLS[v] = H[v] > T[v] ? CarpetClass::border : CarpetClass::none;
           if (H[v] > lo) ++active;
           else own.rest.push_back(static_cast<uint32_t>(v));
@@ -433,10 +579,6 @@ void Carpet::update(const Particles& p, float dt) {
       }
       if (active) own.next.push_back(TL2[a]);
       own.active += active;
-      raise(ti, tj, top_all);
-      raise(ti - 1, tj, top_col);
-      raise(ti, tj - 1, top_row);
-      raise(ti - 1, tj - 1, top_corner);
     }
   }
   // The tiles still active, in index order: the lanes took consecutive chunks.
