@@ -144,10 +144,11 @@ class Carpet {
   size_t active_count_ = 0;
   std::vector<uint32_t> dirty_, dirty_next_;         // tree nodes to recompute, per level
   // Per thread of an update (a stripe of vertex rows for the pushes, a run of tiles
-  // after): the leaves it pushed, the tiles that joined and those that stay active,
-  // the vertices that came to rest or hold a stale mark, and how many stay active.
+  // after): the leaves it pushed, the tiles that joined, all of the stripes' joined
+  // tiles sorted and merged with the active ones, the tiles that stay active, the
+  // vertices that came to rest, and how many stay active.
   struct Lane {
-    std::vector<uint32_t> pushed, joined, next, rest, stale;
+    std::vector<uint32_t> pushed, joined, joined_sorted, merged, next, rest;
     size_t active = 0;
   };
   std::vector<Lane> lanes_;

@@ -221,15 +221,16 @@ void Carpet::update(const Particles& p, float dt) {
   // carpet is the same for any thread count. Stripes hold whole leaves and whole tiles.
   const int unit = std::lcm(B, k);
   const int threads = std::max(1, std::min(omp_get_max_threads(), nv1 / (4 * unit)));
+  const int stripes = threads;
   const float inv = 1.0f / s_.spacing;
   // Stripes of about equal work (the split changes only the speed): a push costs per
   // particle and, more, per vertex it reaches first, which the carpet active in the
   // update before tells. So each row weighs its particles (from a sample) and its
   // active vertices, and the stripes end where the running weight passes each share.
   // One thread takes every row.
-  stripe_.assign(static_cast<size_t>(threads) + 1, nv1);
+  stripe_.assign(static_cast<size_t>(stripes) + 1, nv1);
   stripe_[0] = 0;
-  if (threads > 1) {
+  if (stripes > 1) {
     row_count_.assign(static_cast<size_t>(nv1), 0);
     const size_t stride = std::max<size_t>(1, p.size() / 256);
     for (size_t q = 0; q < p.size(); q += stride) {
@@ -244,15 +245,15 @@ void Carpet::update(const Particles& p, float dt) {
     const size_t total = std::accumulate(row_count_.begin(), row_count_.end(), size_t{0});
     size_t seen = 0;
     int t = 1;
-    for (int j = 0; j < nv1 && t < threads; ++j) {
+    for (int j = 0; j < nv1 && t < stripes; ++j) {
       seen += row_count_[j];
-      while (t < threads && seen * threads >= total * static_cast<size_t>(t)) {
+      while (t < stripes && seen * stripes >= total * static_cast<size_t>(t)) {
         stripe_[t] = std::max(stripe_[t - 1], std::min(nv1, (j + 1 + unit - 1) / unit * unit));
         ++t;
       }
     }
   }
-  lanes_.resize(threads);
+  lanes_.resize(stripes);  // lane t also holds thread t's part of the passes after the pushes
   // The tree's maxima are upper bounds of the carpet under each node, kept so
   // cheaply: a tile's supported carpet raises the nodes over it (raise); carpet that
   // falls leaves them high, which only lets the traversal look closer, until it
@@ -300,18 +301,16 @@ void Carpet::update(const Particles& p, float dt) {
     if (!TM[tile]) lane.joined.push_back(static_cast<uint32_t>(tile));
     TM[tile] |= bit;
   };
-  const size_t kept = tiles_.size();  // tiles_ is in index order
   // This update's marks of the pushed vertices and of those their leaf holds up: a
   // vertex is supported when it carries one of them. Other marks are stale, from the
-  // update before, and are cleared at the end of the update that finds them, so none
-  // survives the 127 updates after which the marks come round again.
+  // update before, and the fall clears them (every unsupported active vertex falls), so
+  // none survives the 127 updates after which the marks come round again.
   const uint8_t mark_pushed = static_cast<uint8_t>(2 + 2 * (clock_ % 127)), mark_held = mark_pushed + 1;
   for (Lane& l : lanes_) {
     l.pushed.clear();
     l.joined.clear();
     l.next.clear();
     l.rest.clear();
-    l.stale.clear();
     l.active = 0;
   }
   // Each particle's nearest vertex, packed as j << 16 | i (wide: the particle reaches
@@ -386,7 +385,7 @@ void Carpet::update(const Particles& p, float dt) {
     // A team smaller than asked for (a thread limit, or a call from inside a parallel
     // region) takes the stripes in turns.
     const int t = omp_get_thread_num(), team = omp_get_num_threads();
-    for (int stripe = t; stripe < threads; stripe += team) {
+    for (int stripe = t; stripe < stripes; stripe += team) {
       Lane& lane = lanes_[stripe];
       const int j0 = stripe_[stripe], j1 = stripe_[stripe + 1];
       // 1. Each particle pushes the vertices under it (within its radius, at least the
@@ -429,17 +428,17 @@ void Carpet::update(const Particles& p, float dt) {
       }
     }
 #pragma omp barrier
-#pragma omp single
-    {
-      // The tiles that joined, merged into index order (the lanes' stripes are in
-      // order): the passes over the active carpet then walk memory forward.
-      for (const Lane& l : lanes_) tiles_.insert(tiles_.end(), l.joined.begin(), l.joined.end());
-      std::sort(tiles_.begin() + static_cast<std::ptrdiff_t>(kept), tiles_.end());
-      std::inplace_merge(tiles_.begin(), tiles_.begin() + static_cast<std::ptrdiff_t>(kept), tiles_.end());
-    }
-    Lane& own = lanes_[t];  // this thread's, for the class pass
-    const uint32_t* const TL2 = tiles_.data();
-    const size_t ntl = tiles_.size();
+    Lane& own = lanes_[t];  // this thread's, for the passes over the active carpet
+    // The active tiles and those that joined, merged into index order, so that the
+    // passes walk memory forward. Every thread merges its own copy, the same list,
+    // rather than wait for one thread to do it.
+    own.joined_sorted.clear();
+    for (const Lane& l : lanes_) own.joined_sorted.insert(own.joined_sorted.end(), l.joined.begin(), l.joined.end());
+    std::sort(own.joined_sorted.begin(), own.joined_sorted.end());
+    own.merged.resize(tiles_.size() + own.joined_sorted.size());
+    std::merge(tiles_.begin(), tiles_.end(), own.joined_sorted.begin(), own.joined_sorted.end(), own.merged.begin());
+    const uint32_t* const TL2 = own.merged.data();
+    const size_t ntl = own.merged.size();
     // 2. Unsupported carpet falls under gravity until it is `below` under the terrain;
     //    there it rests at the common floor under all terrain, where the tree prunes
     //    it. A drop leaves no surface behind: the carpet under a particle in flight
@@ -448,8 +447,8 @@ void Carpet::update(const Particles& p, float dt) {
     //    above the terrain is border. A vertex that reached its floor unsupported
     //    leaves the active set (after all classes are found). Each tile's supported
     //    carpet raises the bounds of the nodes that hold it.
-    //    The pass reads only the supported neighbours' heights and the marks, which it
-    //    does not change (the stale marks it finds are cleared after it).
+    //    The classes read the neighbours' heights and marks, which nothing changes
+    //    until all classes are found.
     constexpr float none = -std::numeric_limits<float>::max();
     auto supported_at = [&](size_t u) { return static_cast<uint8_t>(SUP[u] - mark_pushed) < 2; };
     // The eight neighbours of a vertex inside the carpet.
@@ -532,6 +531,7 @@ void Carpet::update(const Particles& p, float dt) {
       const int i0 = static_cast<int>(TL2[a] % nt) * B, j0t = static_cast<int>(TL2[a] / nt) * B;
       size_t active = 0;
       const uint64_t tile_bits = TM[TL2[a]];
+      uint64_t resting = 0;  // the tile's vertices that come to rest
       if (B == 8 && i0 + B <= nv1) {
         // Row by row, eight vertices at once; the supported and the inactive ones are
         // written back unchanged.
@@ -550,17 +550,23 @@ void Carpet::update(const Particles& p, float dt) {
           Float8 vz = vz0;
           const Int8 was_drop = __builtin_convertvector(cls == static_cast<uint8_t>(CarpetClass::drop), Int8);
           const Float8 hf = fall(h, vz, t, was_drop, g, dt, below, lo);
+          const Int8 rests = falling & !(hf > lo);
           store8(H + v0, falling ? hf : h);
-          store8(VZ + v0, falling ? vz : vz0);
-          const Byte8 fb = __builtin_convertvector(falling, Byte8);
+          store8(VZ + v0, rests ? Float8{} : falling ? vz : vz0);  // at rest, no fall
+          const Byte8 fb = __builtin_convertvector(falling, Byte8), rb = __builtin_convertvector(rests, Byte8);
           const Byte8 border = __builtin_convertvector(hf > t, Byte8) & static_cast<uint8_t>(CarpetClass::border);
           cls = (cls & ~fb) | (border & fb);
           std::memcpy(CLS + v0, &cls, sizeof cls);
-          const uint32_t rest = frow & ~lane_bits(hf > lo);
-          const uint32_t stale = frow & lane_bits(__builtin_convertvector(marks != 0, Int8));
+          marks &= ~fb;  // stale marks cleared
+          std::memcpy(SUP + v0, &marks, sizeof marks);
+          Byte8 act;
+          std::memcpy(&act, ACT + v0, sizeof act);
+          act &= ~rb;
+          std::memcpy(ACT + v0, &act, sizeof act);
+          const uint32_t rest = lane_bits(rests);
           active += std::popcount(frow & ~rest);
+          resting |= static_cast<uint64_t>(rest) << (r * B);
           for (uint32_t b = rest; b; b &= b - 1) own.rest.push_back(static_cast<uint32_t>(v0 + std::countr_zero(b)));
-          for (uint32_t b = stale; b; b &= b - 1) own.stale.push_back(static_cast<uint32_t>(v0 + std::countr_zero(b)));
         }
       } else {
         for (uint64_t bits = tile_bits; bits; bits &= bits - 1) {
@@ -570,13 +576,20 @@ void Carpet::update(const Particles& p, float dt) {
             ++active;
             continue;
           }
-          if (SUP[v]) own.stale.push_back(static_cast<uint32_t>(v));
+          SUP[v] = 0;  // a stale mark cleared
           H[v] = fall(H[v], VZ[v], T[v], CLS[v] == CarpetClass::drop, g, dt, below, lo);
           CLS[v] = H[v] > T[v] ? CarpetClass::border : CarpetClass::none;
-          if (H[v] > lo) ++active;
-          else own.rest.push_back(static_cast<uint32_t>(v));
+          if (H[v] > lo) {
+            ++active;
+            continue;
+          }
+          ACT[v] = 0;  // at rest
+          VZ[v] = 0.0f;
+          resting |= uint64_t{1} << bit;
+          own.rest.push_back(static_cast<uint32_t>(v));
         }
       }
+      TM[TL2[a]] = tile_bits & ~resting;
       if (active) own.next.push_back(TL2[a]);
       own.active += active;
     }
@@ -591,12 +604,8 @@ void Carpet::update(const Particles& p, float dt) {
   tiles_.swap(next_tiles_);
   // Carpet that came to rest: its nodes need their exact maximum again.
   for (const Lane& l : lanes_) {
-    for (uint32_t v : l.stale) support_[v] = 0;
     for (uint32_t v : l.rest) {
-      in_active_[v] = 0;
-      vz_[v] = 0.0f;
       const int i = static_cast<int>(v % nv1), j = static_cast<int>(v / nv1);
-      tile_mask_[tile_of(i, j)] &= ~tile_bit(i, j);
       // The nodes whose (B + 1)^2 vertices hold it: one to four.
       const int na = (i & (B - 1)) == 0 ? (i >> lb) - 1 : i >> lb, nb = i >> lb;
       const int ma = (j & (B - 1)) == 0 ? (j >> lb) - 1 : j >> lb, mb = j >> lb;
