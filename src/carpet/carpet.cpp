@@ -494,10 +494,29 @@ void Carpet::update(const Particles& p, float dt) {
             supported -= su;  // su is -1 where supported
             top = (su != 0) & (hu > top) ? hu : top;
           }
-          const Int8 drop = is_drop(supported, top, load8(H + v0), load8(T + v0), lift);
-          for (uint32_t b = srow; b; b &= b - 1) {
-            const int l = std::countr_zero(b);
-            classify(v0 + l, i0 + l, j0t + r, drop[l] != 0);
+          const Float8 z = load8(H + v0);
+          const Int8 drop = is_drop(supported, top, z, load8(T + v0), lift);
+          // The classes and the stopped fall of the supported lanes; the other lanes
+          // are written back as they were.
+          const Int8 sv = s != 0;
+          const Byte8 sb = __builtin_convertvector(sv, Byte8);
+          static_assert((static_cast<int>(CarpetClass::drop) | static_cast<int>(CarpetClass::water)) ==
+                        static_cast<int>(CarpetClass::drop));
+          const Byte8 cs = (__builtin_convertvector(drop != 0, Byte8) & static_cast<uint8_t>(CarpetClass::drop)) |
+                           static_cast<uint8_t>(CarpetClass::water);
+          Byte8 cls;
+          std::memcpy(&cls, CLS + v0, sizeof cls);
+          cls = (cls & ~sb) | (cs & sb);
+          std::memcpy(CLS + v0, &cls, sizeof cls);
+          store8(VZ + v0, sv ? Float8{} : load8(VZ + v0));
+          const Float8 zs = sv ? z : Float8{} + none;
+          float row_top = none;
+          for (int l = 0; l < 8; ++l) row_top = std::max(row_top, zs[l]);
+          top_all = std::max(top_all, row_top);
+          top_col = std::max(top_col, zs[0]);
+          if (r == 0) {
+            top_row = std::max(top_row, row_top);
+            top_corner = zs[0];
           }
         }
       } else {
