@@ -4,8 +4,12 @@
 #include "neighbors/hashgrid.h"
 
 #include <omp.h>
+#if defined(__BMI2__)
+#include <immintrin.h>
+#endif
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <limits>
 
@@ -237,6 +241,17 @@ bool radix_sort(std::vector<uint64_t>& keys, std::vector<uint32_t>& values,
   if (in_order) return true;
   keys_tmp.resize(n);
   values_tmp.resize(n);
+#if defined(__BMI2__)
+  // The bits that differ, gathered into the low bits (their order kept, so the order of
+  // the keys is too): a key of three 21-bit bin indices then takes a pass per 8 bits
+  // that vary, not per byte that holds one. The keys get their other bits back after.
+  const uint64_t varying = diff, base = keys[0] & ~varying;
+  const bool compact = std::popcount(varying) < 64;
+  if (compact) {
+    for (size_t i = 0; i < n; ++i) keys[i] = _pext_u64(keys[i], varying);
+    diff = (uint64_t{1} << std::popcount(varying)) - 1;
+  }
+#endif
   for (int shift = 0; shift < 64 && (diff >> shift) != 0; shift += 8) {
     if (((diff >> shift) & 0xff) == 0) continue;
     size_t count[257] = {0};
@@ -250,6 +265,10 @@ bool radix_sort(std::vector<uint64_t>& keys, std::vector<uint32_t>& values,
     keys.swap(keys_tmp);
     values.swap(values_tmp);
   }
+#if defined(__BMI2__)
+  if (compact)
+    for (size_t i = 0; i < n; ++i) keys[i] = _pdep_u64(keys[i], varying) | base;
+#endif
   return false;
 }
 
@@ -273,6 +292,12 @@ float sorted_skin_cap(float radius, const float* extra, size_t n, NeighborScratc
 }
 
 namespace {
+
+// Per thread: the pairs a block of a left scan found, and room for the candidates.
+std::vector<std::pair<uint32_t, uint32_t>>& scan_buffer() {
+  thread_local std::vector<std::pair<uint32_t, uint32_t>> buf(1024);
+  return buf;
+}
 
 // The paper's three staggered lists. A pair is reported by the first list whose
 // left scan reaches it: list k reaches (a, b) exactly when their keys in grid k differ
@@ -301,8 +326,8 @@ void staggered_scan(PointsView pts, float cell, float radius, const float* extra
   // The three sorts are independent: one per thread as threads allow.
   thread_local std::vector<uint64_t> kt;
   thread_local std::vector<uint32_t> ot;
-  std::vector<uint64_t> sorted_keys[3];
-  std::vector<uint32_t> sorted_order[3];
+  std::vector<uint64_t>* const sorted_keys = s.staggered_keys;
+  std::vector<uint32_t>* const sorted_order = s.staggered_order;
 #pragma omp parallel for schedule(dynamic, 1)
   for (int list = 0; list < 3; ++list) {
     sorted_keys[list].assign(keys3.begin() + list * n, keys3.begin() + (list + 1) * n);
@@ -313,7 +338,8 @@ void staggered_scan(PointsView pts, float cell, float radius, const float* extra
   // Left scans in blocks of the sorted list; each block's pairs in its own buffer,
   // joined in block order, so the result is the same for any thread count.
   const size_t blocks = std::clamp<size_t>(n / 512, 1, 256);
-  std::vector<std::vector<std::pair<uint32_t, uint32_t>>> found(blocks);
+  std::vector<std::vector<std::pair<uint32_t, uint32_t>>>& found = s.staggered_blocks;
+  found.resize(blocks);
   // Each scan reads the points in its list's order: their coordinates, skins and
   // keys in the earlier lists are gathered into that order first, so the scan walks
   // memory forward instead of jumping through the permutation.
@@ -342,31 +368,53 @@ void staggered_scan(PointsView pts, float cell, float radius, const float* extra
     const float* pz = gz.data();
     const float* pe = ge.data();
     const uint64_t* pk = gk.data();
-    auto near = [](uint64_t ka, uint64_t kb) { return (ka > kb ? ka - kb : kb - ka) <= 1; };
     size_t dup = 0;
 #pragma omp parallel for schedule(dynamic, 1) reduction(+ : dup)
     for (size_t blk = 0; blk < blocks; ++blk) {
-      auto& out = found[blk];
-      out.clear();
-      for (size_t q = n * blk / blocks; q < n * (blk + 1) / blocks; ++q) {
+      // The block's pairs go to a buffer of this thread first, written whether or not
+      // the candidate is a pair and kept when it is: whether it is, is a coin toss.
+      std::vector<std::pair<uint32_t, uint32_t>>& buf = scan_buffer();
+      size_t kept = 0;
+      const size_t q0 = n * blk / blocks, q1 = n * (blk + 1) / blocks;
+      // The left scan of q reaches back to the first point whose key is at most one
+      // below its own (the same bin, or the one before along the list's axis): as q
+      // moves right that point only moves right too.
+      size_t lo = q0;
+      while (lo > 0 && keys[lo - 1] + 2 > keys[q0]) --lo;
+      const bool after0 = list > 0, after1 = list > 1;
+      for (size_t q = q0; q < q1; ++q) {
+        while (keys[lo] + 2 <= keys[q]) ++lo;
+        if (buf.size() < kept + (q - lo)) buf.resize(2 * (kept + (q - lo)));
+        std::pair<uint32_t, uint32_t>* const to = buf.data();
+        const float xq = px[q], yq = py[q], zq = pz[q], eq = pe[q];
+        const uint64_t k0 = pk[2 * q], k1 = pk[2 * q + 1];
         const uint32_t a = order[q];
-        for (size_t l = q; l-- > 0;) {
-          if (keys[l] + 2 <= keys[q]) break;  // id <= id_self - 2: left the one-neighbourhood
-          const float dx = px[q] - px[l], dy = py[q] - py[l], dz = pz[q] - pz[l];
-          const float c = extra ? radius + (pe[q] + pe[l]) : radius;
-          if (dx * dx + dy * dy + dz * dz >= c * c) continue;
-          if ((list > 0 && near(pk[2 * q], pk[2 * l])) || (list > 1 && near(pk[2 * q + 1], pk[2 * l + 1]))) {
-            ++dup;
-            continue;
-          }
+        for (size_t l = q; l-- > lo;) {
+          const float dx = xq - px[l], dy = yq - py[l], dz = zq - pz[l];
+          const float cut = extra ? radius + (eq + pe[l]) : radius;
+          const bool in = !(dx * dx + dy * dy + dz * dz >= cut * cut);
+          const uint64_t a0 = pk[2 * l], a1 = pk[2 * l + 1];
+          // Found by an earlier list: the keys there differ by at most one.
+          const bool seen = (after0 & ((k0 > a0 ? k0 - a0 : a0 - k0) <= 1)) | (after1 & ((k1 > a1 ? k1 - a1 : a1 - k1) <= 1));
           const uint32_t b = order[l];
-          out.emplace_back(std::min(a, b), std::max(a, b));
+          to[kept] = {std::min(a, b), std::max(a, b)};
+          kept += in & !seen;
+          dup += in & seen;
         }
       }
+      found[blk].assign(buf.begin(), buf.begin() + static_cast<std::ptrdiff_t>(kept));
     }
     res.duplicates += dup;
+    // The blocks' pairs joined in block order, each copied to its place in parallel.
     const size_t before = res.pairs.size();
-    for (const auto& f : found) res.pairs.insert(res.pairs.end(), f.begin(), f.end());
+    std::vector<size_t>& start = s.staggered_start;
+    start.resize(blocks + 1);
+    start[0] = before;
+    for (size_t blk = 0; blk < blocks; ++blk) start[blk + 1] = start[blk] + found[blk].size();
+    res.pairs.resize(start[blocks]);
+#pragma omp parallel for schedule(static)
+    for (size_t blk = 0; blk < blocks; ++blk)
+      std::copy(found[blk].begin(), found[blk].end(), res.pairs.begin() + static_cast<std::ptrdiff_t>(start[blk]));
     res.found_per_list[list] = res.pairs.size() - before;
   }
 }
@@ -380,29 +428,59 @@ void build_staggered(PointsView pts, float radius, const float* extra, NeighborL
   StaggeredResult res;
   res.pairs.swap(s.pairs);
   staggered_scan(pts, radius + 2 * emax, radius, extra, res, s);
-  // Rows from the pairs, in the order the scans found them.
-  s.counts.assign(n + 1, 0);
-  for (const auto& [a, b] : res.pairs) {
-    ++s.counts[a];
-    ++s.counts[b];
-  }
-  // One part, the rows one after the other in particle order.
+  // Rows from the pairs, in the order the scans found them, one part with the rows one
+  // after the other in the first list's order: near points have near rows, so the
+  // pairs write to memory close by. The pairs are split into a run per thread:
+  // each run counts its pairs per point, and a point's entries from run t start after
+  // those of the runs before it, so every entry lands where one pass in order would
+  // put it, whatever the number of runs.
+  const size_t np = res.pairs.size();
+  const int runs = std::max(1, std::min(omp_get_max_threads(), static_cast<int>(np / 4096) + 1));
+  s.counts.resize(static_cast<size_t>(runs) * n);
   out.parts.resize(1);
   out.offset.resize(n);
   out.count.resize(n);
   out.part.assign(n, 0);
-  uint32_t at = 0;
-  for (size_t i = 0; i < n; ++i) {
-    out.offset[i] = at;
-    out.count[i] = s.counts[i];
-    at += s.counts[i];
-  }
   auto& index = out.parts[0];
-  detail::grow_to(index, at);
-  for (size_t i = 0; i < n; ++i) s.counts[i] = out.offset[i];
-  for (const auto& [a, b] : res.pairs) {
-    index[s.counts[a]++] = b;
-    index[s.counts[b]++] = a;
+  uint32_t* const counts = s.counts.data();
+  const std::pair<uint32_t, uint32_t>* const pairs = res.pairs.data();
+  uint32_t total = 0;
+#pragma omp parallel num_threads(runs)
+  {
+#pragma omp for schedule(static)
+    for (int r = 0; r < runs; ++r) {
+      uint32_t* const c = counts + static_cast<size_t>(r) * n;
+      std::fill(c, c + n, 0u);
+      for (size_t k = np * r / runs; k < np * (r + 1) / runs; ++k) {
+        ++c[pairs[k].first];
+        ++c[pairs[k].second];
+      }
+    }
+#pragma omp single
+    {
+      uint32_t at = 0;
+      for (const uint32_t i : s.staggered_order[0]) {
+        out.offset[i] = at;
+        for (int r = 0; r < runs; ++r) {
+          const uint32_t c = counts[static_cast<size_t>(r) * n + i];
+          counts[static_cast<size_t>(r) * n + i] = at;  // where run r's entries of i start
+          at += c;
+        }
+        out.count[i] = at - out.offset[i];
+      }
+      total = at;
+      detail::grow_to(index, total);
+    }
+#pragma omp for schedule(static)
+    for (int r = 0; r < runs; ++r) {
+      uint32_t* const c = counts + static_cast<size_t>(r) * n;
+      uint32_t* const to = index.data();
+      for (size_t k = np * r / runs; k < np * (r + 1) / runs; ++k) {
+        const auto [a, b] = pairs[k];
+        to[c[a]++] = b;
+        to[c[b]++] = a;
+      }
+    }
   }
   s.pairs.swap(res.pairs);
 }
@@ -496,7 +574,9 @@ size_t neighbor_bytes(const NeighborList& l, const NeighborScratch& s) {
              b(s.wide_pairs) + b(s.hash_key) + b(s.hash_cell) + b(s.pairs) + s.octree.bytes();
   for (const auto& r : l.parts) t += b(r);
   for (const auto& r : s.wide_rows) t += b(r);
-  return t;
+  for (const auto& r : s.staggered_blocks) t += b(r);
+  for (int k = 0; k < 3; ++k) t += b(s.staggered_keys[k]) + b(s.staggered_order[k]);
+  return t + b(s.staggered_start);
 }
 
 }  // namespace rivulet
