@@ -129,7 +129,6 @@ struct NeighborScratch {
   Octree octree;                                     ///< kept between builds and updated
   std::vector<uint64_t> hash_key;                    ///< hashgrid: open-addressing table keys
   std::vector<uint32_t> hash_cell;                   ///< hashgrid: the cell each slot holds
-  std::vector<std::pair<uint32_t, uint32_t>> pairs;  ///< staggered: the pairs found
   std::vector<std::vector<std::pair<uint32_t, uint32_t>>> staggered_blocks;  ///< staggered: each block's pairs
   std::vector<size_t> staggered_start;               ///< staggered: where each block's pairs go
   std::vector<uint64_t> staggered_keys[3];           ///< staggered: each list's sorted keys

@@ -36,7 +36,11 @@ inline uint64_t pack(uint64_t hi, uint64_t mid, uint64_t lo) {
   return (hi << (2 * kAxisBits)) | (mid << kAxisBits) | lo;
 }
 
-BinGrid make_grid(PointsView pts, float cell, double shift) {
+struct Lowest {
+  float x, y, z;
+};
+
+Lowest lowest(PointsView pts) {
   float mx = std::numeric_limits<float>::max(), my = mx, mz = mx;
 #pragma omp parallel for reduction(min : mx, my, mz) schedule(static)
   for (size_t i = 0; i < pts.n; ++i) {
@@ -44,6 +48,12 @@ BinGrid make_grid(PointsView pts, float cell, double shift) {
     my = std::min(my, pts.y[i]);
     mz = std::min(mz, pts.z[i]);
   }
+  return {mx, my, mz};
+}
+
+// Bins of edge `cell` from one bin (plus `shift` of a bin) below the lowest point.
+BinGrid make_grid(Lowest m, float cell, double shift) {
+  const float mx = m.x, my = m.y, mz = m.z;
   BinGrid g;
   g.inv = 1.0 / cell;
   g.ox = double(mx) - cell * (1.0 + shift);
@@ -54,7 +64,7 @@ BinGrid make_grid(PointsView pts, float cell, double shift) {
 
 // Sorts the points by bin id |0|iz|iy|ix|; fills scratch.keys (sorted) and scratch.order.
 void sort_by_bin(PointsView pts, float cell, NeighborScratch& s) {
-  const BinGrid g = make_grid(pts, cell, 0.0);
+  const BinGrid g = make_grid(lowest(pts), cell, 0.0);
   s.keys.resize(pts.n);
   s.order.resize(pts.n);
 #pragma omp parallel for schedule(static)
@@ -304,8 +314,10 @@ std::vector<std::pair<uint32_t, uint32_t>>& scan_buffer() {
 // by at most one (same bins on the two slower axes, adjacent or equal along axis k),
 // so a later list skips a pair an earlier one found by comparing keys, with no set
 // of found pairs. That has the effect of the paper's marking bit: each pair once.
+// The pairs stay in s.staggered_blocks, blocks per list (list-major); with `join` they
+// are also joined, in that order, into res.pairs.
 void staggered_scan(PointsView pts, float cell, float radius, const float* extra,
-                    StaggeredResult& res, NeighborScratch& s) {
+                    StaggeredResult& res, NeighborScratch& s, bool join) {
   const size_t n = pts.n;
   res.pairs.clear();
   res.found_per_list[0] = res.found_per_list[1] = res.found_per_list[2] = 0;
@@ -313,33 +325,34 @@ void staggered_scan(PointsView pts, float cell, float radius, const float* extra
   // keys3[list * n + i]: point i's key in list `list`; each list is sorted on a copy.
   std::vector<uint64_t>& keys3 = s.cell_key;
   keys3.resize(3 * n);
+  std::vector<uint64_t>* const sorted_keys = s.staggered_keys;
+  std::vector<uint32_t>* const sorted_order = s.staggered_order;
+  const Lowest low = lowest(pts);
+  const BinGrid grids[3] = {make_grid(low, cell, 0.0), make_grid(low, cell, 1 / 3.0), make_grid(low, cell, 2 / 3.0)};
   for (int list = 0; list < 3; ++list) {
-    const BinGrid g = make_grid(pts, cell, list / 3.0);
-#pragma omp parallel for schedule(static)
-    for (size_t i = 0; i < n; ++i) {
-      const uint64_t ix = g.axis(pts.x[i], g.ox), iy = g.axis(pts.y[i], g.oy),
-                     iz = g.axis(pts.z[i], g.oz);
-      // Axis `list` varies fastest, so a left scan walks along that axis.
-      keys3[list * n + i] = list == 0 ? pack(iz, iy, ix) : list == 1 ? pack(iz, ix, iy) : pack(iy, ix, iz);
-    }
+    sorted_keys[list].resize(n);
+    sorted_order[list].resize(n);
   }
+#pragma omp parallel for schedule(static)
+  for (size_t i = 0; i < n; ++i)
+    for (int list = 0; list < 3; ++list) {
+      const BinGrid& g = grids[list];
+      const uint64_t ix = g.axis(pts.x[i], g.ox), iy = g.axis(pts.y[i], g.oy), iz = g.axis(pts.z[i], g.oz);
+      // Axis `list` varies fastest, so a left scan walks along that axis.
+      const uint64_t key = list == 0 ? pack(iz, iy, ix) : list == 1 ? pack(iz, ix, iy) : pack(iy, ix, iz);
+      keys3[list * n + i] = key;
+      sorted_keys[list][i] = key;
+      sorted_order[list][i] = static_cast<uint32_t>(i);
+    }
   // The three sorts are independent: one per thread as threads allow.
   thread_local std::vector<uint64_t> kt;
   thread_local std::vector<uint32_t> ot;
-  std::vector<uint64_t>* const sorted_keys = s.staggered_keys;
-  std::vector<uint32_t>* const sorted_order = s.staggered_order;
 #pragma omp parallel for schedule(dynamic, 1)
-  for (int list = 0; list < 3; ++list) {
-    sorted_keys[list].assign(keys3.begin() + list * n, keys3.begin() + (list + 1) * n);
-    sorted_order[list].resize(n);
-    for (size_t i = 0; i < n; ++i) sorted_order[list][i] = static_cast<uint32_t>(i);
-    radix_sort(sorted_keys[list], sorted_order[list], kt, ot);
-  }
+  for (int list = 0; list < 3; ++list) radix_sort(sorted_keys[list], sorted_order[list], kt, ot);
   // Left scans in blocks of the sorted list; each block's pairs in its own buffer,
   // joined in block order, so the result is the same for any thread count.
   const size_t blocks = std::clamp<size_t>(n / 512, 1, 256);
-  std::vector<std::vector<std::pair<uint32_t, uint32_t>>>& found = s.staggered_blocks;
-  found.resize(blocks);
+  s.staggered_blocks.resize(3 * blocks);
   // Each scan reads the points in its list's order: their coordinates, skins and
   // keys in the earlier lists are gathered into that order first, so the scan walks
   // memory forward instead of jumping through the permutation.
@@ -368,6 +381,7 @@ void staggered_scan(PointsView pts, float cell, float radius, const float* extra
     const float* pz = gz.data();
     const float* pe = ge.data();
     const uint64_t* pk = gk.data();
+    std::vector<std::pair<uint32_t, uint32_t>>* const found = s.staggered_blocks.data() + list * blocks;
     size_t dup = 0;
 #pragma omp parallel for schedule(dynamic, 1) reduction(+ : dup)
     for (size_t blk = 0; blk < blocks; ++blk) {
@@ -405,17 +419,20 @@ void staggered_scan(PointsView pts, float cell, float radius, const float* extra
       found[blk].assign(buf.begin(), buf.begin() + static_cast<std::ptrdiff_t>(kept));
     }
     res.duplicates += dup;
-    // The blocks' pairs joined in block order, each copied to its place in parallel.
-    const size_t before = res.pairs.size();
+    for (size_t blk = 0; blk < blocks; ++blk) res.found_per_list[list] += found[blk].size();
+  }
+  if (join) {
+    // The blocks' pairs joined in order, each copied to its place in parallel.
+    const size_t nb = s.staggered_blocks.size();
     std::vector<size_t>& start = s.staggered_start;
-    start.resize(blocks + 1);
-    start[0] = before;
-    for (size_t blk = 0; blk < blocks; ++blk) start[blk + 1] = start[blk] + found[blk].size();
-    res.pairs.resize(start[blocks]);
+    start.resize(nb + 1);
+    start[0] = 0;
+    for (size_t b = 0; b < nb; ++b) start[b + 1] = start[b] + s.staggered_blocks[b].size();
+    res.pairs.resize(start[nb]);
 #pragma omp parallel for schedule(static)
-    for (size_t blk = 0; blk < blocks; ++blk)
-      std::copy(found[blk].begin(), found[blk].end(), res.pairs.begin() + static_cast<std::ptrdiff_t>(start[blk]));
-    res.found_per_list[list] = res.pairs.size() - before;
+    for (size_t b = 0; b < nb; ++b)
+      std::copy(s.staggered_blocks[b].begin(), s.staggered_blocks[b].end(),
+                res.pairs.begin() + static_cast<std::ptrdiff_t>(start[b]));
   }
 }
 
@@ -426,15 +443,20 @@ void build_staggered(PointsView pts, float radius, const float* extra, NeighborL
   if (extra)
     for (size_t i = 0; i < n; ++i) emax = std::max(emax, extra[i]);
   StaggeredResult res;
-  res.pairs.swap(s.pairs);
-  staggered_scan(pts, radius + 2 * emax, radius, extra, res, s);
+  staggered_scan(pts, radius + 2 * emax, radius, extra, res, s, false);
   // Rows from the pairs, in the order the scans found them, one part with the rows one
   // after the other in the first list's order: near points have near rows, so the
-  // pairs write to memory close by. The pairs are split into a run per thread:
-  // each run counts its pairs per point, and a point's entries from run t start after
-  // those of the runs before it, so every entry lands where one pass in order would
-  // put it, whatever the number of runs.
-  const size_t np = res.pairs.size();
+  // pairs write to memory close by. The scans' blocks are split into a run of
+  // consecutive blocks per thread: each run counts its pairs per point, and a point's
+  // entries from run r start after those of the runs before it, so every entry lands
+  // where one pass in order would put it, whatever the number of runs.
+  const std::vector<std::pair<uint32_t, uint32_t>>* const blocks = s.staggered_blocks.data();
+  const size_t nb = s.staggered_blocks.size();
+  std::vector<size_t>& start = s.staggered_start;
+  start.resize(nb + 1);
+  start[0] = 0;
+  for (size_t k = 0; k < nb; ++k) start[k + 1] = start[k] + blocks[k].size();
+  const size_t np = start[nb];
   const int runs = std::max(1, std::min(omp_get_max_threads(), static_cast<int>(np / 4096) + 1));
   s.counts.resize(static_cast<size_t>(runs) * n);
   out.parts.resize(1);
@@ -443,18 +465,21 @@ void build_staggered(PointsView pts, float radius, const float* extra, NeighborL
   out.part.assign(n, 0);
   auto& index = out.parts[0];
   uint32_t* const counts = s.counts.data();
-  const std::pair<uint32_t, uint32_t>* const pairs = res.pairs.data();
-  uint32_t total = 0;
+  // Run r takes the blocks from the first whose pairs start at r / runs of them.
+  auto first_block = [&](int r) {
+    return static_cast<size_t>(std::lower_bound(start.begin(), start.end() - 1, np * r / runs) - start.begin());
+  };
 #pragma omp parallel num_threads(runs)
   {
 #pragma omp for schedule(static)
     for (int r = 0; r < runs; ++r) {
       uint32_t* const c = counts + static_cast<size_t>(r) * n;
       std::fill(c, c + n, 0u);
-      for (size_t k = np * r / runs; k < np * (r + 1) / runs; ++k) {
-        ++c[pairs[k].first];
-        ++c[pairs[k].second];
-      }
+      for (size_t k = first_block(r), e = first_block(r + 1); k < e; ++k)
+        for (const auto& [a, b] : blocks[k]) {
+          ++c[a];
+          ++c[b];
+        }
     }
 #pragma omp single
     {
@@ -468,21 +493,19 @@ void build_staggered(PointsView pts, float radius, const float* extra, NeighborL
         }
         out.count[i] = at - out.offset[i];
       }
-      total = at;
-      detail::grow_to(index, total);
+      detail::grow_to(index, at);
     }
 #pragma omp for schedule(static)
     for (int r = 0; r < runs; ++r) {
       uint32_t* const c = counts + static_cast<size_t>(r) * n;
       uint32_t* const to = index.data();
-      for (size_t k = np * r / runs; k < np * (r + 1) / runs; ++k) {
-        const auto [a, b] = pairs[k];
-        to[c[a]++] = b;
-        to[c[b]++] = a;
-      }
+      for (size_t k = first_block(r), e = first_block(r + 1); k < e; ++k)
+        for (const auto& [a, b] : blocks[k]) {
+          to[c[a]++] = b;
+          to[c[b]++] = a;
+        }
     }
   }
-  s.pairs.swap(res.pairs);
 }
 
 void build_octree(PointsView pts, float radius, const float* extra, NeighborList& out,
@@ -509,7 +532,7 @@ void build_octree(PointsView pts, float radius, const float* extra, NeighborList
 StaggeredResult paper_staggered_pairs(PointsView pts, float cell) {
   StaggeredResult res;
   NeighborScratch s;
-  staggered_scan(pts, cell, cell, nullptr, res, s);
+  staggered_scan(pts, cell, cell, nullptr, res, s, true);
   return res;
 }
 
@@ -571,7 +594,7 @@ size_t neighbor_bytes(const NeighborList& l, const NeighborScratch& s) {
   auto b = [](const auto& v) { return v.capacity() * sizeof(v[0]); };
   size_t t = b(l.offset) + b(l.count) + b(l.part) + b(s.keys) + b(s.keys_tmp) + b(s.order) + b(s.order_tmp) + b(s.sx) +
              b(s.sy) + b(s.sz) + b(s.se) + b(s.cell_key) + b(s.cell_start) + b(s.counts) + b(s.wide) +
-             b(s.wide_pairs) + b(s.hash_key) + b(s.hash_cell) + b(s.pairs) + s.octree.bytes();
+             b(s.wide_pairs) + b(s.hash_key) + b(s.hash_cell) + s.octree.bytes();
   for (const auto& r : l.parts) t += b(r);
   for (const auto& r : s.wide_rows) t += b(r);
   for (const auto& r : s.staggered_blocks) t += b(r);
