@@ -134,6 +134,10 @@ class Carpet {
   std::vector<uint8_t> support_;             // per vertex: the mark of the update that pushed it or held it up
   std::vector<uint16_t> fill_table_;         // leaf > 1: leaf_fill for every mask
   std::vector<uint16_t> leaf_of_;            // leaf > 1: per vertex row or column, its leaf's
+  std::vector<uint8_t> cell_of_;             // leaf > 1: per vertex row or column, its place in its leaf
+  int leaves_ = 0;                           // leaf > 1: leaves per side
+  std::vector<uint8_t> leaf_seen_;           // leaf > 1: per leaf, pushed in this update (reset by the shaping)
+  std::vector<uint16_t> leaf_mask_;          // leaf > 1: per leaf, its vertices pushed in this update (bit j * k + i)
   std::vector<CarpetClass> cls_;
   // The vertices above their floor (falling or supported), and the tiles that hold
   // one (in index order): an update touches only these, the particles' vertices and
@@ -147,8 +151,10 @@ class Carpet {
   // after): the leaves it pushed, the tiles that joined, all of the stripes' joined
   // tiles sorted and merged with the active ones, the tiles that stay active, the
   // vertices that came to rest, and how many stay active.
-  struct Lane {
+  // A lane has cache lines of its own: its thread writes it at every push.
+  struct alignas(64) Lane {
     std::vector<uint32_t> pushed, joined, joined_sorted, merged, next, rest;
+    size_t npushed = 0;  // the leaves listed in pushed (its size is room)
     size_t active = 0;
   };
   std::vector<Lane> lanes_;

@@ -137,7 +137,14 @@ Carpet::Carpet(const Heightfield& terrain, const CarpetSettings& s) : s_(s) {
     fill_table_.resize(size_t(1) << (k * k));
     for (uint32_t m = 0; m < fill_table_.size(); ++m) fill_table_[m] = static_cast<uint16_t>(leaf_fill(k, m));
     leaf_of_.resize(static_cast<size_t>(nq_) + 1);
-    for (int i = 0; i <= nq_; ++i) leaf_of_[i] = static_cast<uint16_t>(i / k);
+    cell_of_.resize(static_cast<size_t>(nq_) + 1);
+    for (int i = 0; i <= nq_; ++i) {
+      leaf_of_[i] = static_cast<uint16_t>(i / k);
+      cell_of_[i] = static_cast<uint8_t>(i % k);
+    }
+    leaves_ = (nq_ + 1 + k - 1) / k;
+    leaf_seen_.assign(static_cast<size_t>(leaves_) * leaves_, 0);
+    leaf_mask_.assign(static_cast<size_t>(leaves_) * leaves_, 0);
   }
   hmax_.resize(levels_);
   tmin_.resize(levels_);
@@ -288,6 +295,10 @@ void Carpet::update(const Particles& p, float dt) {
   const float* const PVX = p.vx.data();
   const float* const PVY = p.vy.data();
   const uint16_t* const LO = leaf_of_.data();
+  const uint8_t* const CO = cell_of_.data();
+  uint8_t* const SEEN = leaf_seen_.data();
+  uint16_t* const MASK = leaf_mask_.data();
+  const int leaves = leaves_;
   const float lo = floor_, below = s_.below, g = s_.gravity, sp = s_.spacing, x0 = x0_, y0 = y0_;
   const int nt = nt_, nqs = nq_;
   auto at = [nv1](int i, int j) { return static_cast<size_t>(j) * nv1 + i; };
@@ -307,7 +318,7 @@ void Carpet::update(const Particles& p, float dt) {
   // none survives the 127 updates after which the marks come round again.
   const uint8_t mark_pushed = static_cast<uint8_t>(2 + 2 * (clock_ % 127)), mark_held = mark_pushed + 1;
   for (Lane& l : lanes_) {
-    l.pushed.clear();
+    l.npushed = 0;
     l.joined.clear();
     l.next.clear();
     l.rest.clear();
@@ -334,25 +345,34 @@ void Carpet::update(const Particles& p, float dt) {
     UX[v] = take ? PVX[q] : UX[v];
     UY[v] = take ? PVY[q] : UY[v];
     SUP[v] = mark_pushed;
-    if (k > 1 && !marked) lane.pushed.push_back(static_cast<uint32_t>(LO[j]) << 16 | LO[i]);
+    if (k > 1) {
+      // The leaf's mask of pushed vertices; the leaf is listed when first pushed.
+      const size_t leaf = static_cast<size_t>(LO[j]) * leaves + LO[i];
+      const bool fresh = !SEEN[leaf];
+      MASK[leaf] = static_cast<uint16_t>((fresh ? 0u : MASK[leaf]) | 1u << (CO[j] * k + CO[i]));
+      SEEN[leaf] = 1;
+      // Appended without a branch (whether the leaf is new is a coin toss): written
+      // always, kept when new.
+      if (lane.npushed == lane.pushed.size()) lane.pushed.resize(2 * lane.npushed + 64);
+      lane.pushed[lane.npushed] = static_cast<uint32_t>(LO[j]) << 16 | LO[i];
+      lane.npushed += fresh;
+    }
     join(lane, i, j, v);
   };
-  // The leaves of K x K vertices that a stripe pushed take their shape. A leaf is
-  // listed once for each of its vertices pushed first: shaping it again gives the same
-  // shape (the mask counts only the pushed vertices, which shaping does not change),
-  // and costs less than telling the repeats.
+  // The leaves of K x K vertices that a stripe pushed take their shape, each from the
+  // mask of its pushed vertices that the pushes kept (listed once, when first pushed);
+  // its seen flag is cleared for the next update.
   const uint16_t* const FILL = fill_table_.data();
   auto shape_leaves = [&](Lane& lane, auto side) {
     constexpr int K = decltype(side)::value;
-    for (const uint32_t leaf : lane.pushed) {
+    for (size_t a = 0; a < lane.npushed; ++a) {
+      const uint32_t leaf = lane.pushed[a];
       // Cell b of the leaf is vertex (ci + b % K, cj + b / K).
-      const int ci = static_cast<int>(leaf & 0xFFFFu) * K, cj = static_cast<int>(leaf >> 16) * K;
-      uint32_t mask = 0;
-      for (int b = 0; b < K * K; ++b) {  // without branches: pushed is a coin toss
-        const int i = ci + b % K, j = cj + b / K;
-        const bool in = (i < nv1) & (j < nv1);
-        mask |= static_cast<uint32_t>(in & (SUP[at(std::min(i, nv1 - 1), std::min(j, nv1 - 1))] == mark_pushed)) << b;
-      }
+      const int li = static_cast<int>(leaf & 0xFFFFu), lj = static_cast<int>(leaf >> 16);
+      const int ci = li * K, cj = lj * K;
+      const size_t at_leaf = static_cast<size_t>(lj) * leaves + li;
+      const uint32_t mask = MASK[at_leaf];
+      SEEN[at_leaf] = 0;
       for (uint32_t fill = FILL[mask]; fill; fill &= fill - 1) {
         const int b = std::countr_zero(fill);
         const int i = ci + b % K, j = cj + b / K;
