@@ -7,6 +7,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <string>
 
 #include <omp.h>
@@ -386,6 +387,86 @@ TEST(Carpet, ASpikeOverTheWaterIsADrop) {
   EXPECT_EQ(c.vertex_class(12, 12), CarpetClass::water);
   EXPECT_EQ(c.vertex_class(11, 18), CarpetClass::water);
   EXPECT_EQ(c.vertex_class(25, 25), CarpetClass::none);
+}
+
+TEST(Carpet, ClassesFollowTheirRuleInsideTheCarpetAndOnItsEdges) {
+  // Particles scattered over the whole carpet, its edges and corners too, some of them
+  // wider than a spacing, move for 30 updates. After each, every vertex's support,
+  // height and class are found again here from the particles and the rule, and the
+  // carpet must agree: the tiles inside the carpet take a row of eight vertices at
+  // once, those on its edges one vertex at a time, and both must follow the rule.
+  const Heightfield t = tilted_plane();
+  CarpetSettings s;
+  s.spacing = 0.5f;
+  Carpet c(t, s);
+  const int nv = c.vertices_x();
+  ASSERT_GT(nv, 24);  // tiles of 8 inside the carpet, and others on its edges
+  Rng rng(5);
+  Particles p;
+  for (int k = 0; k < 1500; ++k) {
+    const float x = static_cast<float>(rng.uniform(0, 40)), y = static_cast<float>(rng.uniform(0, 40));
+    const float r = k % 50 == 0 ? 0.6f : 0.2f;  // a few reach past their nearest vertex
+    p.push({x, y, t.height(x, y) + static_cast<float>(rng.uniform(0.0, 3.0))},
+           {static_cast<float>(rng.uniform(-1, 1)), static_cast<float>(rng.uniform(-1, 1)), 0}, r, 1, k);
+  }
+  const float none = -std::numeric_limits<float>::max();
+  size_t checked_edge = 0, checked_inside = 0, drops = 0, water = 0, borders = 0;
+  for (int round = 0; round < 30; ++round) {
+    for (size_t k = 0; k < p.size(); ++k) {
+      p.x[k] = std::clamp(p.x[k] + 0.2f * p.vx[k], 0.0f, 40.0f);
+      p.y[k] = std::clamp(p.y[k] + 0.2f * p.vy[k], 0.0f, 40.0f);
+    }
+    if (round == 15) p.resize(p.size() / 3);  // most of the water leaves: carpet falls
+    c.update(p, 0.03f);
+    // The support and the tops, from the particles: the nearest vertex of each, and
+    // every vertex within its radius.
+    std::vector<float> top(static_cast<size_t>(nv) * nv, none);
+    for (size_t k = 0; k < p.size(); ++k) {
+      const int ci = static_cast<int>(std::lround((p.x[k] - c.x0()) / s.spacing));
+      const int cj = static_cast<int>(std::lround((p.y[k] - c.y0()) / s.spacing));
+      for (int j = std::max(cj - 2, 0); j <= std::min(cj + 2, nv - 1); ++j)
+        for (int i = std::max(ci - 2, 0); i <= std::min(ci + 2, nv - 1); ++i) {
+          const float dx = c.vertex_x(i) - p.x[k], dy = c.vertex_y(j) - p.y[k];
+          const float d2 = dx * dx + dy * dy, r = p.radius[k];
+          if ((i != ci || j != cj) && d2 >= r * r) continue;
+          float& z = top[static_cast<size_t>(j) * nv + i];
+          z = std::max(z, p.z[k] + std::sqrt(std::max(r * r - d2, 0.0f)));
+        }
+    }
+    auto at = [&](int i, int j) { return top[static_cast<size_t>(j) * nv + i]; };
+    for (int j = 0; j < nv; ++j)
+      for (int i = 0; i < nv; ++i) {
+        const CarpetClass got = c.vertex_class(i, j);
+        const float z = at(i, j);
+        if (z == none) {  // unsupported: border above its terrain, else nothing
+          const bool above = c.height(i, j) > c.terrain_at(i, j);
+          ASSERT_EQ(got, above ? CarpetClass::border : CarpetClass::none) << i << ", " << j << " round " << round;
+          borders += above;
+          continue;
+        }
+        ASSERT_NEAR(c.height(i, j), z, 1e-4f) << i << ", " << j << " round " << round;
+        int supported = 0;
+        float high = none;
+        for (int b = std::max(j - 1, 0); b <= std::min(j + 1, nv - 1); ++b)
+          for (int a = std::max(i - 1, 0); a <= std::min(i + 1, nv - 1); ++a)
+            if ((a != i || b != j) && at(a, b) != none) {
+              ++supported;
+              high = std::max(high, at(a, b));
+            }
+        const float lift = 2 * s.spacing;
+        const bool drop = supported == 0 || (supported < 5 && z > c.terrain_at(i, j) + lift) || !(high + lift >= z);
+        ASSERT_EQ(got, drop ? CarpetClass::drop : CarpetClass::water) << i << ", " << j << " round " << round;
+        drops += drop;
+        water += !drop;
+        (i < 8 || j < 8 || i >= nv - 9 || j >= nv - 9 ? checked_edge : checked_inside) += 1;
+      }
+  }
+  // The rule was put to work: on the edges and inside, all three classes.
+  EXPECT_GT(checked_edge, 1000u);
+  EXPECT_GT(checked_inside, 10000u);
+  EXPECT_GT(drops, 100u);
+  EXPECT_GT(water, 1000u);
+  EXPECT_GT(borders, 100u);
 }
 
 namespace {
