@@ -12,6 +12,7 @@
 #include <bit>
 #include <cmath>
 #include <limits>
+#include <type_traits>
 
 namespace rivulet {
 
@@ -382,20 +383,21 @@ void staggered_scan(PointsView pts, float cell, float radius, const float* extra
     const float* pe = ge.data();
     const uint64_t* pk = gk.data();
     std::vector<std::pair<uint32_t, uint32_t>>* const found = s.staggered_blocks.data() + list * blocks;
-    size_t dup = 0;
-#pragma omp parallel for schedule(dynamic, 1) reduction(+ : dup)
-    for (size_t blk = 0; blk < blocks; ++blk) {
+    // A block's scan, for list L and with skins or without (E) known to the compiler:
+    // list 0 checks no earlier list, and the cut-off is one number without skins.
+    auto scan_block = [&](size_t blk, auto list_c, auto skins_c) -> size_t {
+      constexpr int L = decltype(list_c)::value;
+      constexpr bool E = decltype(skins_c)::value;
       // The block's pairs go to a buffer of this thread first, written whether or not
       // the candidate is a pair and kept when it is: whether it is, is a coin toss.
       std::vector<std::pair<uint32_t, uint32_t>>& buf = scan_buffer();
-      size_t kept = 0;
+      size_t kept = 0, dup = 0;
       const size_t q0 = n * blk / blocks, q1 = n * (blk + 1) / blocks;
       // The left scan of q reaches back to the first point whose key is at most one
       // below its own (the same bin, or the one before along the list's axis): as q
       // moves right that point only moves right too.
       size_t lo = q0;
       while (lo > 0 && keys[lo - 1] + 2 > keys[q0]) --lo;
-      const bool after0 = list > 0, after1 = list > 1;
       for (size_t q = q0; q < q1; ++q) {
         while (keys[lo] + 2 <= keys[q]) ++lo;
         if (buf.size() < kept + (q - lo)) buf.resize(2 * (kept + (q - lo)));
@@ -405,11 +407,19 @@ void staggered_scan(PointsView pts, float cell, float radius, const float* extra
         const uint32_t a = order[q];
         for (size_t l = q; l-- > lo;) {
           const float dx = xq - px[l], dy = yq - py[l], dz = zq - pz[l];
-          const float cut = extra ? radius + (eq + pe[l]) : radius;
+          float cut = radius;
+          if constexpr (E) cut = radius + (eq + pe[l]);
           const bool in = !(dx * dx + dy * dy + dz * dz >= cut * cut);
-          const uint64_t a0 = pk[2 * l], a1 = pk[2 * l + 1];
           // Found by an earlier list: the keys there differ by at most one.
-          const bool seen = (after0 & ((k0 > a0 ? k0 - a0 : a0 - k0) <= 1)) | (after1 & ((k1 > a1 ? k1 - a1 : a1 - k1) <= 1));
+          bool seen = false;
+          if constexpr (L > 0) {
+            const uint64_t a0 = pk[2 * l];
+            seen = (k0 > a0 ? k0 - a0 : a0 - k0) <= 1;
+          }
+          if constexpr (L > 1) {
+            const uint64_t a1 = pk[2 * l + 1];
+            seen |= (k1 > a1 ? k1 - a1 : a1 - k1) <= 1;
+          }
           const uint32_t b = order[l];
           to[kept] = {std::min(a, b), std::max(a, b)};
           kept += in & !seen;
@@ -417,7 +427,17 @@ void staggered_scan(PointsView pts, float cell, float radius, const float* extra
         }
       }
       found[blk].assign(buf.begin(), buf.begin() + static_cast<std::ptrdiff_t>(kept));
-    }
+      return dup;
+    };
+    auto scan_with = [&](size_t blk, auto list_c) {
+      return extra ? scan_block(blk, list_c, std::true_type{}) : scan_block(blk, list_c, std::false_type{});
+    };
+    size_t dup = 0;
+#pragma omp parallel for schedule(dynamic, 1) reduction(+ : dup)
+    for (size_t blk = 0; blk < blocks; ++blk)
+      dup += list == 0   ? scan_with(blk, std::integral_constant<int, 0>{})
+             : list == 1 ? scan_with(blk, std::integral_constant<int, 1>{})
+                         : scan_with(blk, std::integral_constant<int, 2>{});
     res.duplicates += dup;
     for (size_t blk = 0; blk < blocks; ++blk) res.found_per_list[list] += found[blk].size();
   }
