@@ -367,15 +367,17 @@ void staggered_scan(PointsView pts, float cell, float radius, const float* extra
     gz.resize(n);
     ge.resize(n);
     gk.resize(2 * n);
+    // (The skins only where there are some, the earlier lists' keys only for the
+    // lists after the first: the scans read nothing else.)
 #pragma omp parallel for schedule(static)
     for (size_t q = 0; q < n; ++q) {
       const uint32_t a = order[q];
       gx[q] = pts.x[a];
       gy[q] = pts.y[a];
       gz[q] = pts.z[a];
-      ge[q] = extra ? extra[a] : 0.0f;
-      gk[2 * q] = list > 0 ? keys3[a] : 0;
-      gk[2 * q + 1] = list > 1 ? keys3[n + a] : 0;
+      if (extra) ge[q] = extra[a];
+      if (list > 0) gk[2 * q] = keys3[a];
+      if (list > 1) gk[2 * q + 1] = keys3[n + a];
     }
     const float* px = gx.data();
     const float* py = gy.data();
