@@ -133,6 +133,8 @@ struct NeighborScratch {
   std::vector<size_t> staggered_start;               ///< staggered: where each block's pairs go
   std::vector<uint64_t> staggered_keys[3];           ///< staggered: each list's sorted keys
   std::vector<uint32_t> staggered_order[3];          ///< staggered: each list's order
+  std::vector<uint64_t> staggered_keys_tmp[3];       ///< staggered: each list's radix buffers
+  std::vector<uint32_t> staggered_order_tmp[3];
 };
 
 

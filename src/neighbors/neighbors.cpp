@@ -345,11 +345,11 @@ void staggered_scan(PointsView pts, float cell, float radius, const float* extra
       sorted_keys[list][i] = key;
       sorted_order[list][i] = static_cast<uint32_t>(i);
     }
-  // The three sorts are independent: one per thread as threads allow.
-  thread_local std::vector<uint64_t> kt;
-  thread_local std::vector<uint32_t> ot;
+  // The three sorts are independent: one per thread as threads allow, each with its
+  // own radix buffers (in the scratch, so that they count in its bytes).
 #pragma omp parallel for schedule(dynamic, 1)
-  for (int list = 0; list < 3; ++list) radix_sort(sorted_keys[list], sorted_order[list], kt, ot);
+  for (int list = 0; list < 3; ++list)
+    radix_sort(sorted_keys[list], sorted_order[list], s.staggered_keys_tmp[list], s.staggered_order_tmp[list]);
   // Left scans in blocks of the sorted list; each block's pairs in its own buffer,
   // joined in block order, so the result is the same for any thread count.
   const size_t blocks = std::clamp<size_t>(n / 512, 1, 256);
@@ -620,7 +620,8 @@ size_t neighbor_bytes(const NeighborList& l, const NeighborScratch& s) {
   for (const auto& r : l.parts) t += b(r);
   for (const auto& r : s.wide_rows) t += b(r);
   for (const auto& r : s.staggered_blocks) t += b(r);
-  for (int k = 0; k < 3; ++k) t += b(s.staggered_keys[k]) + b(s.staggered_order[k]);
+  for (int k = 0; k < 3; ++k)
+    t += b(s.staggered_keys[k]) + b(s.staggered_order[k]) + b(s.staggered_keys_tmp[k]) + b(s.staggered_order_tmp[k]);
   return t + b(s.staggered_start);
 }
 
