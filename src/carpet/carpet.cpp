@@ -228,7 +228,7 @@ void Carpet::update(const Particles& p, float dt) {
   // carpet is the same for any thread count. Stripes hold whole leaves and whole tiles.
   const int unit = std::lcm(B, k);
   const int threads = std::max(1, std::min(omp_get_max_threads(), nv1 / (4 * unit)));
-  const int stripes = threads;
+  const int stripes = threads;  // one per thread
   const float inv = 1.0f / s_.spacing;
   // Stripes of about equal work (the split changes only the speed): a push costs per
   // particle and, more, per vertex it reaches first, which the carpet active in the
