@@ -86,6 +86,8 @@ inline uint32_t lane_bits(Int8 m) {
   for (int l = 0; l < 8; ++l) b |= static_cast<uint32_t>(m[l] != 0) << l;
   return b;
 }
+// -1 in lane l where bit l of a tile row's mask is set.
+inline Int8 row_lanes(uint32_t row) { return (((Int8{} + static_cast<int>(row)) >> lanes8) & 1) != 0; }
 // -1 where the vertex carries this update's mark, pushed (even) or held (odd).
 inline Int8 supported8(const uint8_t* marks, uint8_t pushed) {
   Byte8 b;
@@ -223,21 +225,22 @@ void Carpet::update(const Particles& p, float dt) {
   dirty_.clear();
   const int nv1 = nq_ + 1;
   const int k = s_.leaf, B = tile_, lb = tile_log_, side0 = nq_ >> lb;
+  // Row r of a tile's mask of active vertices, bit i for vertex i of the row.
+  auto tile_row = [B](uint64_t bits, int r) { return static_cast<uint32_t>(bits >> (r * B)) & ((1u << B) - 1); };
   // The pushes are split by stripes of vertex rows, one per thread, so that each
   // vertex is written by one thread only and sees the particles in their order: the
   // carpet is the same for any thread count. Stripes hold whole leaves and whole tiles.
   const int unit = std::lcm(B, k);
   const int threads = std::max(1, std::min(omp_get_max_threads(), nv1 / (4 * unit)));
-  const int stripes = threads;  // one per thread
   const float inv = 1.0f / s_.spacing;
   // Stripes of about equal work (the split changes only the speed): a push costs per
   // particle and, more, per vertex it reaches first, which the carpet active in the
   // update before tells. So each row weighs its particles (from a sample) and its
   // active vertices, and the stripes end where the running weight passes each share.
   // One thread takes every row.
-  stripe_.assign(static_cast<size_t>(stripes) + 1, nv1);
+  stripe_.assign(static_cast<size_t>(threads) + 1, nv1);
   stripe_[0] = 0;
-  if (stripes > 1) {
+  if (threads > 1) {
     row_count_.assign(static_cast<size_t>(nv1), 0);
     const size_t stride = std::max<size_t>(1, p.size() / 256);
     for (size_t q = 0; q < p.size(); q += stride) {
@@ -247,20 +250,20 @@ void Carpet::update(const Particles& p, float dt) {
     for (uint32_t tile : tiles_)
       for (int r = 0; r < B; ++r) {
         const int j = static_cast<int>(tile / nt_) * B + r;
-        if (j < nv1) row_count_[j] += std::popcount(tile_mask_[tile] >> (r * B) & ((uint64_t{1} << B) - 1));
+        if (j < nv1) row_count_[j] += std::popcount(tile_row(tile_mask_[tile], r));
       }
     const size_t total = std::accumulate(row_count_.begin(), row_count_.end(), size_t{0});
     size_t seen = 0;
     int t = 1;
-    for (int j = 0; j < nv1 && t < stripes; ++j) {
+    for (int j = 0; j < nv1 && t < threads; ++j) {
       seen += row_count_[j];
-      while (t < stripes && seen * stripes >= total * static_cast<size_t>(t)) {
+      while (t < threads && seen * threads >= total * static_cast<size_t>(t)) {
         stripe_[t] = std::max(stripe_[t - 1], std::min(nv1, (j + 1 + unit - 1) / unit * unit));
         ++t;
       }
     }
   }
-  lanes_.resize(stripes);  // lane t also holds thread t's part of the passes after the pushes
+  lanes_.resize(threads);  // a lane per stripe; lane t also holds thread t's part of the passes after
   // The tree's maxima are upper bounds of the carpet under each node, kept so
   // cheaply: a tile's supported carpet raises the nodes over it (raise); carpet that
   // falls leaves them high, which only lets the traversal look closer, until it
@@ -405,7 +408,7 @@ void Carpet::update(const Particles& p, float dt) {
     // A team smaller than asked for (a thread limit, or a call from inside a parallel
     // region) takes the stripes in turns.
     const int t = omp_get_thread_num(), team = omp_get_num_threads();
-    for (int stripe = t; stripe < stripes; stripe += team) {
+    for (int stripe = t; stripe < threads; stripe += team) {
       Lane& lane = lanes_[stripe];
       const int j0 = stripe_[stripe], j1 = stripe_[stripe + 1];
       // 1. Each particle pushes the vertices under it (within its radius, at least the
@@ -459,16 +462,13 @@ void Carpet::update(const Particles& p, float dt) {
     std::merge(tiles_.begin(), tiles_.end(), own.joined_sorted.begin(), own.joined_sorted.end(), own.merged.begin());
     const uint32_t* const TL2 = own.merged.data();
     const size_t ntl = own.merged.size();
-    // 2. Unsupported carpet falls under gravity until it is `below` under the terrain;
+    // 2. The classes, then the fall. Supported vertices are water, or a drop, and each
+    //    tile's supported carpet raises the bounds of the nodes that hold it (a).
+    //    Unsupported carpet falls under gravity until it is `below` under the terrain;
     //    there it rests at the common floor under all terrain, where the tree prunes
-    //    it. A drop leaves no surface behind: the carpet under a particle in flight
-    //    goes straight to the floor when the particle moves on.
-    //    Then the classes: supported vertices are water, or a drop; unsupported carpet
-    //    above the terrain is border. A vertex that reached its floor unsupported
-    //    leaves the active set (after all classes are found). Each tile's supported
-    //    carpet raises the bounds of the nodes that hold it.
-    //    The classes read the neighbours' heights and marks, which nothing changes
-    //    until all classes are found.
+    //    it, and leaves the active set; above the terrain it is border (b). A drop
+    //    leaves no surface behind: the carpet under a particle in flight goes straight
+    //    to the floor when the particle moves on.
     constexpr float none = -std::numeric_limits<float>::max();
     auto supported_at = [&](size_t u) { return static_cast<uint8_t>(SUP[u] - mark_pushed) < 2; };
     // The eight neighbours of a vertex inside the carpet.
@@ -500,10 +500,10 @@ void Carpet::update(const Particles& p, float dt) {
         // A tile inside the carpet, row by row: eight vertices and their neighbours
         // at once.
         for (int r = 0; r < B; ++r) {
-          const uint32_t row = static_cast<uint32_t>(tile_bits >> (r * B)) & 0xFFu;
+          const uint32_t row = tile_row(tile_bits, r);
           if (!row) continue;
           const size_t v0 = at(i0, j0t + r);
-          const Int8 s = supported8(SUP + v0, mark_pushed) & (((Int8{} + static_cast<int>(row)) >> lanes8) & 1);
+          const Int8 s = supported8(SUP + v0, mark_pushed) & row_lanes(row);  // -1: supported and active
           const uint32_t srow = lane_bits(s);
           if (!srow) continue;
           Int8 supported{};
@@ -518,8 +518,7 @@ void Carpet::update(const Particles& p, float dt) {
           const Int8 drop = is_drop(supported, top, z, load8(T + v0), lift);
           // The classes and the stopped fall of the supported lanes; the other lanes
           // are written back as they were.
-          const Int8 sv = s != 0;
-          const Byte8 sb = __builtin_convertvector(sv, Byte8);
+          const Byte8 sb = __builtin_convertvector(s, Byte8);
           static_assert((static_cast<int>(CarpetClass::drop) | static_cast<int>(CarpetClass::water)) ==
                         static_cast<int>(CarpetClass::drop));
           const Byte8 cs = (__builtin_convertvector(drop != 0, Byte8) & static_cast<uint8_t>(CarpetClass::drop)) |
@@ -528,8 +527,8 @@ void Carpet::update(const Particles& p, float dt) {
           std::memcpy(&cls, CLS + v0, sizeof cls);
           cls = (cls & ~sb) | (cs & sb);
           std::memcpy(CLS + v0, &cls, sizeof cls);
-          store8(VZ + v0, sv ? Float8{} : load8(VZ + v0));
-          const Float8 zs = sv ? z : Float8{} + none;
+          store8(VZ + v0, s ? Float8{} : load8(VZ + v0));
+          const Float8 zs = s ? z : Float8{} + none;
           float row_top = none;
           for (int l = 0; l < 8; ++l) row_top = std::max(row_top, zs[l]);
           top_all = std::max(top_all, row_top);
@@ -575,10 +574,10 @@ void Carpet::update(const Particles& p, float dt) {
         // Row by row, eight vertices at once; the supported and the inactive ones are
         // written back unchanged.
         for (int r = 0; r < B; ++r) {
-          const uint32_t row = static_cast<uint32_t>(tile_bits >> (r * B)) & 0xFFu;
+          const uint32_t row = tile_row(tile_bits, r);
           if (!row) continue;
           const size_t v0 = at(i0, j0t + r);
-          const Int8 falling = ((((Int8{} + static_cast<int>(row)) >> lanes8) & 1) != 0) & ~supported8(SUP + v0, mark_pushed);
+          const Int8 falling = row_lanes(row) & ~supported8(SUP + v0, mark_pushed);
           const uint32_t frow = lane_bits(falling);
           active += std::popcount(row & ~frow);
           if (!frow) continue;

@@ -304,6 +304,17 @@ float sorted_skin_cap(float radius, const float* extra, size_t n, NeighborScratc
 
 namespace {
 
+// Where each of the staggered scans' blocks starts in their pairs taken in block order
+// (s.staggered_start, ending with the total), and the total.
+size_t staggered_block_starts(NeighborScratch& s) {
+  const size_t nb = s.staggered_blocks.size();
+  std::vector<size_t>& start = s.staggered_start;
+  start.resize(nb + 1);
+  start[0] = 0;
+  for (size_t b = 0; b < nb; ++b) start[b + 1] = start[b] + s.staggered_blocks[b].size();
+  return start[nb];
+}
+
 // Per thread: the pairs a block of a left scan found, and room for the candidates.
 std::vector<std::pair<uint32_t, uint32_t>>& scan_buffer() {
   thread_local std::vector<std::pair<uint32_t, uint32_t>> buf(1024);
@@ -404,24 +415,21 @@ void staggered_scan(PointsView pts, float cell, float radius, const float* extra
         while (keys[lo] + 2 <= keys[q]) ++lo;
         if (buf.size() < kept + (q - lo)) buf.resize(2 * (kept + (q - lo)));
         std::pair<uint32_t, uint32_t>* const to = buf.data();
-        const float xq = px[q], yq = py[q], zq = pz[q], eq = pe[q];
-        const uint64_t k0 = pk[2 * q], k1 = pk[2 * q + 1];
+        const float xq = px[q], yq = py[q], zq = pz[q];
+        // (Skins and earlier keys only where the gathers wrote them.)
+        const float eq = E ? pe[q] : 0.0f;
+        const uint64_t k0 = L > 0 ? pk[2 * q] : 0, k1 = L > 1 ? pk[2 * q + 1] : 0;
         const uint32_t a = order[q];
+        // Found by an earlier list: the keys there differ by at most one.
+        auto near = [](uint64_t ka, uint64_t kb) { return (ka > kb ? ka - kb : kb - ka) <= 1; };
         for (size_t l = q; l-- > lo;) {
           const float dx = xq - px[l], dy = yq - py[l], dz = zq - pz[l];
           float cut = radius;
           if constexpr (E) cut = radius + (eq + pe[l]);
           const bool in = !(dx * dx + dy * dy + dz * dz >= cut * cut);
-          // Found by an earlier list: the keys there differ by at most one.
           bool seen = false;
-          if constexpr (L > 0) {
-            const uint64_t a0 = pk[2 * l];
-            seen = (k0 > a0 ? k0 - a0 : a0 - k0) <= 1;
-          }
-          if constexpr (L > 1) {
-            const uint64_t a1 = pk[2 * l + 1];
-            seen |= (k1 > a1 ? k1 - a1 : a1 - k1) <= 1;
-          }
+          if constexpr (L > 0) seen = near(k0, pk[2 * l]);
+          if constexpr (L > 1) seen |= near(k1, pk[2 * l + 1]);
           const uint32_t b = order[l];
           to[kept] = {std::min(a, b), std::max(a, b)};
           kept += in & !seen;
@@ -445,12 +453,9 @@ void staggered_scan(PointsView pts, float cell, float radius, const float* extra
   }
   if (join) {
     // The blocks' pairs joined in order, each copied to its place in parallel.
+    res.pairs.resize(staggered_block_starts(s));
     const size_t nb = s.staggered_blocks.size();
-    std::vector<size_t>& start = s.staggered_start;
-    start.resize(nb + 1);
-    start[0] = 0;
-    for (size_t b = 0; b < nb; ++b) start[b + 1] = start[b] + s.staggered_blocks[b].size();
-    res.pairs.resize(start[nb]);
+    const std::vector<size_t>& start = s.staggered_start;
 #pragma omp parallel for schedule(static)
     for (size_t b = 0; b < nb; ++b)
       std::copy(s.staggered_blocks[b].begin(), s.staggered_blocks[b].end(),
@@ -473,12 +478,8 @@ void build_staggered(PointsView pts, float radius, const float* extra, NeighborL
   // entries from run r start after those of the runs before it, so every entry lands
   // where one pass in order would put it, whatever the number of runs.
   const std::vector<std::pair<uint32_t, uint32_t>>* const blocks = s.staggered_blocks.data();
-  const size_t nb = s.staggered_blocks.size();
-  std::vector<size_t>& start = s.staggered_start;
-  start.resize(nb + 1);
-  start[0] = 0;
-  for (size_t k = 0; k < nb; ++k) start[k + 1] = start[k] + blocks[k].size();
-  const size_t np = start[nb];
+  const size_t np = staggered_block_starts(s);
+  const std::vector<size_t>& start = s.staggered_start;
   const int runs = std::max(1, std::min(omp_get_max_threads(), static_cast<int>(np / 4096) + 1));
   s.counts.resize(static_cast<size_t>(runs) * n);
   out.parts.resize(1);
