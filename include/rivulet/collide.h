@@ -15,6 +15,10 @@ namespace rivulet {
 /// Sets kHit on a particle whose velocity changes by more than frozen_speed. Returns the number of colliding pairs (each counted twice).
 size_t collide_particles(const CollisionSettings& s, Particles& p, const NeighborList& nl);
 
+/// collide_particles() over the bins of the exact sorted search (the particles in
+/// their bin order): the same impulses, taken eight particles at a time.
+size_t collide_particles(const CollisionSettings& s, Particles& p, const NeighborBins& bins);
+
 /// Resolves the motion of particle k from its start position (x0, y0, z0) to its
 /// current position against the terrain: the first contact on the path is found by
 /// bisection, the velocity is bounced (restitution, friction) and the rest of the

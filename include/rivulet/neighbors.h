@@ -138,6 +138,44 @@ struct NeighborScratch {
 };
 
 
+/// The exact sorted search in the form the simulation walks, with no rows. The
+/// points lie in bin order (bin_order()), so the 27 bins around a bin are nine ranges
+/// of point indices, kept once per bin: a bin's points are taken eight at a time and
+/// every candidate of the ranges is tested against all eight (SIMD lanes), reading the
+/// candidates in index order. A few points with a skin above the cap ("wide" ones)
+/// lie after all binned points and keep explicit rows.
+///
+/// The candidates of a binned point i are its bin's ranges (i itself among them) and
+/// its wide partners; those of a wide point are its row. Every pair (i, j), j != i,
+/// closer than radius + extra_i + extra_j is a candidate of i exactly once, so the
+/// passes stay exact for `radius` while every point moves less than its extra; most
+/// candidates are farther, and the passes test the distance.
+struct NeighborBins {
+  static constexpr int kRanges = 9;
+  float radius = 0;
+  size_t n = 0;                     ///< points
+  size_t binned = 0;                ///< points [0, binned) lie in bins; [binned, n) are wide
+  std::vector<uint32_t> start;      ///< per bin: its first point; start[bins()] = binned
+  std::vector<uint32_t> range;      ///< per bin: kRanges (lo, hi) index pairs in order; unused ones empty
+  std::vector<uint32_t> partner_start;  ///< per bin: where its points' wide partners start; ends with the total
+  std::vector<std::pair<uint32_t, uint32_t>> partners;  ///< (binned point, wide point), by point, then wide point
+  std::vector<uint32_t> wide_start;  ///< per wide point k: its row starts at wide_start[k - binned]; ends with the total
+  std::vector<uint32_t> wide_rows;   ///< rows of the wide points, each ascending
+  size_t bins() const { return start.empty() ? 0 : start.size() - 1; }
+  size_t bytes() const;  ///< memory held (capacity)
+};
+
+/// The order build_bins() needs: points with extra <= skin_cap by bin id for bins of
+/// edge sorted_list_cell(radius, skin_cap), then the wider ones, by bin id too
+/// (stable). perm[k] = old index of new index k.
+void bin_order(PointsView pts, float radius, const float* extra, float skin_cap, std::vector<uint32_t>& perm,
+               NeighborScratch& scratch);
+
+/// Builds the bins for points in bin_order() (same positions, extra and cap). Returns
+/// false, and leaves `out` empty, when the points are not in that order.
+bool build_bins(PointsView pts, float radius, const float* extra, float skin_cap, NeighborBins& out,
+                NeighborScratch& scratch);
+
 /// Builds the neighbour list of all points within `radius` with the chosen method.
 /// With `extra` (n floats, m), the pair (i, j) is listed when closer than
 /// radius + extra[i] + extra[j]: a per-particle skin, so the list stays exact for

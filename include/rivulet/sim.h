@@ -12,6 +12,11 @@ namespace rivulet {
 
 /// Buffers a step reuses; owned by the caller, one per State.
 struct Workspace {
+  /// With the exact sorted search the passes walk `bins`, the particles kept in their
+  /// bin order; the rows `nl` serve the other methods, and a sorted search whose
+  /// particles outran their skins within a step (until the next step rebuilds bins).
+  NeighborBins bins;
+  bool use_bins = false;
   NeighborList nl;
   NeighborScratch scratch;
   std::vector<float> bx, by, bz;        ///< positions the neighbour list was built at (m)
@@ -24,6 +29,7 @@ struct Workspace {
   std::vector<uint8_t> keep;
   int steps_since_reorder = 1 << 30;
   int steps_since_build = 0;            ///< steps the neighbour list has been kept
+  bool removed = false;                 ///< particles were removed since the last build
 };
 
 /// A fresh state for the model: no particles, time 0, springs seeded from model.seed.

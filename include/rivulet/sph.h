@@ -51,4 +51,13 @@ void compute_accelerations(const SphSettings& s, KinematicView kin, const float*
                            const float* density, const float* pressure, const NeighborList& nl,
                            float* ax, float* ay, float* az, size_t n);
 
+/// compute_density() over the bins of the exact sorted search (n = bins.n points, in
+/// their bin order): the same sums, taken eight points at a time.
+void compute_density(const SphSettings& s, KinematicView kin, const float* mass, const NeighborBins& bins,
+                     float* density, float* pressure);
+
+/// compute_accelerations() over the bins of the exact sorted search.
+void compute_accelerations(const SphSettings& s, KinematicView kin, const float* mass, const float* density,
+                           const float* pressure, const NeighborBins& bins, float* ax, float* ay, float* az);
+
 }  // namespace rivulet

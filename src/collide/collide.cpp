@@ -1,5 +1,9 @@
 #include "rivulet/collide.h"
 
+#include "neighbors/walk.h"
+
+#include <omp.h>
+
 #include <algorithm>
 #include <cmath>
 #include <vector>
@@ -61,6 +65,99 @@ size_t collide_particles(const CollisionSettings& s, Particles& p, const Neighbo
     p.vy[i] += dvy[i];
     p.vz[i] += dvz[i];
   }
+  return contacts;
+}
+
+size_t collide_particles(const CollisionSettings& s, Particles& p, const NeighborBins& nb) {
+  using detail::Float8;
+  using detail::Int8;
+  using detail::kLanes;
+  using detail::lanes_of;
+  const size_t n = p.size();
+  thread_local std::vector<float> dv;
+  dv.resize(3 * n);
+  float* dvx = dv.data();
+  float* dvy = dvx + n;
+  float* dvz = dvy + n;
+  const float e1 = 1.0f + s.particle_restitution;
+  const float wake2 = s.frozen_speed * s.frozen_speed;
+  const float* px = p.x.data();
+  const float* py = p.y.data();
+  const float* pz = p.z.data();
+  const float* pvx = p.vx.data();
+  const float* pvy = p.vy.data();
+  const float* pvz = p.vz.data();
+  const float* rad = p.radius.data();
+  const float* mass = p.mass.data();
+  // Contacts counted per thread (a cache line each), summed after.
+  std::vector<size_t> hits_per_thread(8 * static_cast<size_t>(omp_get_max_threads()));
+  // The impulse of the rows' pass, for one pair (i, j); returns whether it is on.
+  auto pair = [&](size_t i, uint32_t j, float& ax, float& ay, float& az) {
+    const float dx = px[j] - px[i], dy = py[j] - py[i], dz = pz[j] - pz[i];
+    const float rr = rad[i] + rad[j];
+    const float d2 = dx * dx + dy * dy + dz * dz;
+    const float dvn = (pvx[j] - pvx[i]) * dx + (pvy[j] - pvy[i]) * dy + (pvz[j] - pvz[i]) * dz;
+    const bool on = (d2 < rr * rr) & (d2 > 1e-18f) & (dvn < 0.0f);
+    const float k = on ? e1 * mass[j] / (mass[i] + mass[j]) * dvn / d2 : 0.0f;
+    ax += k * dx;
+    ay += k * dy;
+    az += k * dz;
+    return on;
+  };
+  auto finish = [&](size_t i, float ax, float ay, float az, uint32_t hits) {
+    dvx[i] = ax;
+    dvy[i] = ay;
+    dvz[i] = az;
+    hits_per_thread[8 * static_cast<size_t>(omp_get_thread_num())] += hits;
+    if (hits && ax * ax + ay * ay + az * az > wake2) p.flags[i] |= kHit;
+  };
+  detail::walk_bins(
+      nb,
+      [&](size_t c, uint32_t g, uint32_t count) {
+        const Float8 xi = lanes_of(px, g, count), yi = lanes_of(py, g, count), zi = lanes_of(pz, g, count);
+        const Float8 vxi = lanes_of(pvx, g, count), vyi = lanes_of(pvy, g, count), vzi = lanes_of(pvz, g, count);
+        const Float8 ri = lanes_of(rad, g, count), mi = lanes_of(mass, g, count);
+        Float8 ax = detail::splat(0.0f), ay = ax, az = ax;
+        Int8 hits = Int8{} + 0;
+        // The point itself is a candidate: d2 = 0, no contact.
+        detail::for_candidates(nb, c, [&](uint32_t j) {
+          const Float8 dx = px[j] - xi, dy = py[j] - yi, dz = pz[j] - zi;
+          const Float8 rr = ri + rad[j];
+          const Float8 d2 = dx * dx + dy * dy + dz * dz;
+          const Float8 dvn = (pvx[j] - vxi) * dx + (pvy[j] - vyi) * dy + (pvz[j] - vzi) * dz;
+          const Int8 on = (d2 < rr * rr) & (d2 > 1e-18f) & (dvn < 0.0f);
+          const Float8 k = on ? e1 * mass[j] / (mi + mass[j]) * dvn / d2 : detail::splat(0.0f);
+          ax += k * dx;
+          ay += k * dy;
+          az += k * dz;
+          hits -= on;  // on is -1 in the lanes that hit
+        });
+        float sx[kLanes], sy[kLanes], sz[kLanes];
+        uint32_t sh[kLanes];
+        for (uint32_t l = 0; l < kLanes; ++l) {
+          sx[l] = ax[l];
+          sy[l] = ay[l];
+          sz[l] = az[l];
+          sh[l] = static_cast<uint32_t>(hits[l]);
+        }
+        detail::for_partners(nb, c, g, count,
+                             [&](uint32_t l, uint32_t j) { sh[l] += pair(g + l, j, sx[l], sy[l], sz[l]); });
+        for (uint32_t l = 0; l < count; ++l) finish(g + l, sx[l], sy[l], sz[l], sh[l]);
+      },
+      [&](size_t i, const uint32_t* row, const uint32_t* stop) {
+        float ax = 0, ay = 0, az = 0;
+        uint32_t hits = 0;
+        for (; row != stop; ++row) hits += pair(i, *row, ax, ay, az);
+        finish(i, ax, ay, az, hits);
+      });
+#pragma omp parallel for schedule(static, loop_chunk(n))
+  for (size_t i = 0; i < n; ++i) {
+    p.vx[i] += dvx[i];
+    p.vy[i] += dvy[i];
+    p.vz[i] += dvz[i];
+  }
+  size_t contacts = 0;
+  for (size_t k = 0; k < hits_per_thread.size(); k += 8) contacts += hits_per_thread[k];
   return contacts;
 }
 

@@ -70,12 +70,30 @@ float max_speed(const Particles& p) {
   return std::sqrt(v2);
 }
 
-void build_list(const Model& m, Workspace& w, const float* x, const float* y, const float* z, size_t n,
-                float skin_cap = -1) {
-  build_neighbors(m.neighbors, PointsView{x, y, z, n}, m.sph.h, w.nl, w.scratch, w.skin.data(), skin_cap);
+void keep_build_positions(Workspace& w, const float* x, const float* y, const float* z, size_t n) {
   w.bx.assign(x, x + n);
   w.by.assign(y, y + n);
   w.bz.assign(z, z + n);
+}
+
+void build_list(const Model& m, Workspace& w, const float* x, const float* y, const float* z, size_t n,
+                float skin_cap = -1) {
+  build_neighbors(m.neighbors, PointsView{x, y, z, n}, m.sph.h, w.nl, w.scratch, w.skin.data(), skin_cap);
+  w.use_bins = false;
+  keep_build_positions(w, x, y, z, n);
+}
+
+// The bins of the sorted search, for particles just put in bin_order(); rows when
+// that fails (it cannot for particles in that order).
+void build_bins_or_list(const Model& m, Workspace& w, const float* x, const float* y, const float* z, size_t n,
+                        float skin_cap) {
+  if (!build_bins(PointsView{x, y, z, n}, m.sph.h, w.skin.data(), skin_cap, w.bins, w.scratch)) {
+    build_list(m, w, x, y, z, n, skin_cap);
+    return;
+  }
+  w.use_bins = true;
+  if (w.nl.rows() > 0) w.nl = NeighborList{};  // rows from a rebuild within a step: let them go
+  keep_build_positions(w, x, y, z, n);
 }
 
 // Keeps the list exact for positions (x, y, z): a pair closer than h now was
@@ -108,12 +126,18 @@ void evaluate(const Model& m, State& s, Workspace& w, KinematicView kin, size_t 
   ensure_list(m, s, w, kin.x, kin.y, kin.z, n);
   {
     StageTimer t(s, Stage::density);
-    compute_density(m.sph, kin, s.p.mass.data(), w.nl, s.p.density.data(), s.p.pressure.data(),
-                    n);
+    if (w.use_bins)
+      compute_density(m.sph, kin, s.p.mass.data(), w.bins, s.p.density.data(), s.p.pressure.data());
+    else
+      compute_density(m.sph, kin, s.p.mass.data(), w.nl, s.p.density.data(), s.p.pressure.data(), n);
   }
   StageTimer t(s, Stage::forces);
-  compute_accelerations(m.sph, kin, s.p.mass.data(), s.p.density.data(), s.p.pressure.data(),
-                        w.nl, w.ax.data(), w.ay.data(), w.az.data(), n);
+  if (w.use_bins)
+    compute_accelerations(m.sph, kin, s.p.mass.data(), s.p.density.data(), s.p.pressure.data(), w.bins,
+                          w.ax.data(), w.ay.data(), w.az.data());
+  else
+    compute_accelerations(m.sph, kin, s.p.mass.data(), s.p.density.data(), s.p.pressure.data(), w.nl,
+                          w.ax.data(), w.ay.data(), w.az.data(), n);
 }
 
 KinematicView view_of(const Particles& p) {
@@ -321,6 +345,7 @@ void remove_particles(const Model& m, State& s, Workspace& w) {
   if (removed) {
     p.compact(w.keep);
     w.steps_since_reorder = 1 << 30;  // indices changed: rebuild on the next step
+    w.removed = true;
   }
 }
 
@@ -388,7 +413,9 @@ void step(const Model& m, State& s, Workspace& w) {
     // The floor of h/100 per step covers what a particle at rest gains (a floor of
     // h/1000 made the canyon rebuild its list in every second step). New, removed or
     // reordered particles always rebuild: the rows follow the indices.
-    const bool fresh = reorder || w.nl.rows() != n || ++w.steps_since_build >= kListSteps;
+    const size_t listed = w.use_bins ? w.bins.n : w.nl.rows();
+    // Removals and emissions in between can leave the count as it was.
+    const bool fresh = reorder || w.removed || listed != n || ++w.steps_since_build >= kListSteps || (aligned && !w.use_bins);
     if (fresh) {
       w.skin.resize(n);
       const float span = static_cast<float>(kListSteps);
@@ -404,17 +431,20 @@ void step(const Model& m, State& s, Workspace& w) {
       fill_skins();
       float skin_cap = -1;
       if (aligned) {
-        // The particles in the order the search will visit them (its bins, from the
-        // same skins): the rows come out in particle order, and the SPH passes
-        // stream through them. The skins, a function of the velocities, follow.
+        // The particles in their bin order (from the same skins), so that a bin's
+        // candidates are nine ranges of indices; the skins, a function of the
+        // velocities, follow.
         skin_cap = sorted_skin_cap(m.sph.h, w.skin.data(), n, w.scratch);
-        spatial_order(PointsView{p.x.data(), p.y.data(), p.z.data(), n}, sorted_list_cell(m.sph.h, skin_cap), w.perm,
-                      w.scratch);
+        bin_order(PointsView{p.x.data(), p.y.data(), p.z.data(), n}, m.sph.h, w.skin.data(), skin_cap, w.perm,
+                  w.scratch);
         p.permute(w.perm);
         fill_skins();
+        build_bins_or_list(m, w, p.x.data(), p.y.data(), p.z.data(), n, skin_cap);
+      } else {
+        build_list(m, w, p.x.data(), p.y.data(), p.z.data(), n, skin_cap);
       }
-      build_list(m, w, p.x.data(), p.y.data(), p.z.data(), n, skin_cap);
       w.steps_since_build = 0;
+      w.removed = false;
     }
   }
   save_start(p, w);
@@ -434,7 +464,8 @@ void step(const Model& m, State& s, Workspace& w) {
   if (m.collision.particles) {
     ensure_list(m, s, w, p.x.data(), p.y.data(), p.z.data(), n);
     StageTimer t(s, Stage::collide);
-    collide_particles(m.collision, p, w.nl);
+    if (w.use_bins) collide_particles(m.collision, p, w.bins);
+    else collide_particles(m.collision, p, w.nl);
   }
   {
     StageTimer t(s, Stage::frozen);
@@ -459,7 +490,7 @@ size_t memory_bytes(const State& s, const Workspace& w) {
   t += b(w.bx) + b(w.by) + b(w.bz) + b(w.skin) + b(w.x0) + b(w.y0) + b(w.z0) + b(w.xs) + b(w.ys) + b(w.zs) +
        b(w.vxs) + b(w.vys) + b(w.vzs) + b(w.ax) + b(w.ay) + b(w.az) + b(w.perm) + b(w.keep);
   for (int c = 0; c < 6; ++c) t += b(w.k1[c]) + b(w.k2[c]) + b(w.k3[c]) + b(w.k4[c]);
-  t += neighbor_bytes(w.nl, w.scratch);
+  t += neighbor_bytes(w.nl, w.scratch) + w.bins.bytes();
   // The SPH force pass keeps two floats per particle and the particle collisions
   // three, in scratch of their own (one set: they run outside parallel regions).
   t += 5 * sizeof(float) * p.size();

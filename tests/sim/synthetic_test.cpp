@@ -112,21 +112,28 @@ TEST(Synthetic, EveryExactNeighbourMethodGivesTheSameFlow) {
   }
 }
 
-TEST(Synthetic, SortedSearchWritesTheRowsInParticleOrder) {
-  // With the sorted search the particles are put in its bin order at each build, so
-  // the rows come out one after the other in particle order: only the block
-  // boundaries of the parallel build break the run. Misaligned bins would scatter
-  // them (same results, slower SPH passes), which this would catch.
+TEST(Synthetic, SortedSearchWalksBinsOfParticlesInBinOrder) {
+  // With the sorted search the step keeps no rows: the particles are put in bin
+  // order at each build and the passes walk the bins. Particles out of that order
+  // would make build_bins refuse, and the step fall back to rows, which this catches.
   for (int threads : {1, 2}) {
     rivulet::test::ThreadScope scope(threads);
     SyntheticScene sc = make_synthetic_scene(SyntheticLayout::river, 4000);
     Workspace w;
-    for (int k = 0; k < 6; ++k) step(sc.model, sc.state, w);
-    const auto& l = w.nl;
-    ASSERT_EQ(l.rows(), sc.state.p.size());
-    size_t breaks = 0;
-    for (size_t i = 1; i < l.rows(); ++i)
-      breaks += !(l.part[i] == l.part[i - 1] && l.offset[i] == l.offset[i - 1] + l.count[i - 1]);
-    EXPECT_LE(breaks, 40u) << threads << " threads: " << breaks << " breaks in " << l.rows() << " rows";
+    for (int k = 0; k < 6; ++k) {
+      step(sc.model, sc.state, w);
+      ASSERT_TRUE(w.use_bins) << threads << " threads, step " << k;
+      EXPECT_EQ(w.nl.rows(), 0u);
+      EXPECT_EQ(w.bins.n, sc.state.p.size());
+    }
+    // The positions of the last build are in the order bin_order() gives them.
+    const size_t n = w.bx.size();
+    rivulet::NeighborScratch s;
+    const float cap = rivulet::sorted_skin_cap(sc.model.sph.h, w.skin.data(), n, s);
+    std::vector<uint32_t> perm;
+    rivulet::bin_order({w.bx.data(), w.by.data(), w.bz.data(), n}, sc.model.sph.h, w.skin.data(), cap, perm, s);
+    size_t moved = 0;
+    for (size_t k = 0; k < n; ++k) moved += perm[k] != k;
+    EXPECT_EQ(moved, 0u) << threads << " threads";
   }
 }

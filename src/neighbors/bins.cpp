@@ -1,0 +1,173 @@
+// The bins of the exact sorted search, kept for the simulation's passes instead of
+// rows (NeighborBins in rivulet/neighbors.h).
+#include <algorithm>
+#include <cmath>
+
+#include "neighbors/grid.h"
+#include "rivulet/neighbors.h"
+
+namespace rivulet {
+
+namespace {
+
+using detail::kAxisBits;
+using detail::kAxisMask;
+using detail::pack;
+
+constexpr uint64_t kWideBit = uint64_t{1} << 63;  // above every packed bin id
+
+// Bin ids of the points for bins of edge radius + 2 skin_cap; a point whose extra
+// exceeds the cap gets kWideBit on top, so the wide points sort after the others.
+void bin_keys(PointsView pts, float radius, const float* extra, float skin_cap, std::vector<uint64_t>& keys) {
+  const detail::BinGrid g = detail::make_grid(detail::lowest(pts), sorted_list_cell(radius, skin_cap), 0.0);
+  keys.resize(pts.n);
+#pragma omp parallel for schedule(static)
+  for (size_t i = 0; i < pts.n; ++i) {
+    const uint64_t wide = extra && extra[i] > skin_cap ? kWideBit : 0;
+    keys[i] = pack(g.axis(pts.z[i], g.oz), g.axis(pts.y[i], g.oy), g.axis(pts.x[i], g.ox)) | wide;
+  }
+}
+
+// Key of bin (ix, iy + dy, iz + dz) for range r = 3 (dz + 1) + (dy + 1) around `key`.
+// No field borrows: every index is >= 1 and below its field's top.
+inline uint64_t row_base(uint64_t key, int r) {
+  const int dz = r / 3 - 1, dy = r % 3 - 1;
+  return key + (uint64_t(int64_t(dz)) << (2 * kAxisBits)) + (uint64_t(int64_t(dy)) << kAxisBits);
+}
+
+}  // namespace
+
+void bin_order(PointsView pts, float radius, const float* extra, float skin_cap, std::vector<uint32_t>& perm,
+               NeighborScratch& s) {
+  bin_keys(pts, radius, extra, skin_cap, s.keys);
+  s.order.resize(pts.n);
+  for (size_t i = 0; i < pts.n; ++i) s.order[i] = static_cast<uint32_t>(i);
+  radix_sort(s.keys, s.order, s.keys_tmp, s.order_tmp);
+  perm = s.order;
+}
+
+bool build_bins(PointsView pts, float radius, const float* extra, float skin_cap, NeighborBins& out,
+                NeighborScratch& s) {
+  const size_t n = pts.n;
+  out.radius = radius;
+  out.n = 0;
+  out.binned = 0;
+  out.start.clear();
+  out.range.clear();
+  out.partner_start.clear();
+  out.partners.clear();
+  out.wide_start.assign(1, 0);
+  out.wide_rows.clear();
+  if (n == 0) return true;
+  std::vector<uint64_t>& keys = s.keys;
+  bin_keys(pts, radius, extra, skin_cap, keys);
+  bool in_order = true;
+#pragma omp parallel for schedule(static) reduction(&& : in_order)
+  for (size_t i = 1; i < n; ++i) in_order = in_order && keys[i - 1] <= keys[i];
+  if (!in_order) return false;
+
+  // Occupied bins, narrow then wide (s.cell_key, s.cell_start: all of them; the narrow
+  // ones are the first `nb`).
+  s.cell_key.clear();
+  s.cell_start.clear();
+  for (size_t k = 0; k < n; ++k)
+    if (k == 0 || keys[k] != keys[k - 1]) {
+      s.cell_key.push_back(keys[k]);
+      s.cell_start.push_back(static_cast<uint32_t>(k));
+    }
+  s.cell_start.push_back(static_cast<uint32_t>(n));
+  const uint64_t* ck = s.cell_key.data();
+  const uint32_t* cs = s.cell_start.data();
+  const size_t ncell = s.cell_key.size();
+  const size_t nb = static_cast<size_t>(std::lower_bound(ck, ck + ncell, kWideBit) - ck);
+  const size_t binned = cs[nb];
+  out.n = n;
+  out.binned = binned;
+  out.start.assign(cs, cs + nb + 1);
+
+  // Nine ranges per bin. The visit walks the bins in key order, so the start of each
+  // range only moves forward: a cursor per range, placed by binary search at the start
+  // of each block of bins.
+  constexpr int R = NeighborBins::kRanges;
+  out.range.resize(2 * R * nb);
+  uint32_t* rg = out.range.data();
+  const size_t block = 256;
+  const size_t blocks = (nb + block - 1) / block;
+#pragma omp parallel for schedule(static)
+  for (size_t b = 0; b < blocks; ++b) {
+    const size_t c0 = b * block, c1 = std::min(nb, c0 + block);
+    size_t cursor[R];
+    for (int r = 0; r < R; ++r)
+      cursor[r] = static_cast<size_t>(std::lower_bound(ck, ck + nb, row_base(ck[c0], r) - 1) - ck);
+    for (size_t c = c0; c < c1; ++c)
+      for (int r = 0; r < R; ++r) {
+        const uint64_t base = row_base(ck[c], r);
+        size_t a = cursor[r];
+        while (a < nb && ck[a] < base - 1) ++a;
+        cursor[r] = a;
+        size_t e = a;
+        while (e < nb && ck[e] <= base + 1) ++e;
+        rg[2 * (R * c + r)] = cs[a];
+        rg[2 * (R * c + r) + 1] = cs[e];
+      }
+  }
+
+  // Wide points: each searches as many bins as its cut-off needs, among the narrow
+  // bins and the wide ones, for its row; its narrow partners get it as a partner.
+  const size_t nw = n - binned;
+  if (nw > 0) {
+    float emax = 0;
+    for (size_t k = binned; k < n; ++k) emax = std::max(emax, extra[k]);
+    const float cell = sorted_list_cell(radius, skin_cap);
+    std::vector<std::vector<uint32_t>> rows(nw);
+    std::vector<std::vector<std::pair<uint32_t, uint32_t>>> found(nw);
+#pragma omp parallel for schedule(dynamic, 4)
+    for (size_t w = 0; w < nw; ++w) {
+      const size_t k = binned + w;
+      const float reach = radius + (extra[k] + emax);
+      const int64_t span = static_cast<int64_t>(std::ceil(double(reach) / double(cell)));
+      const uint64_t key = keys[k] & ~kWideBit;
+      const int64_t ix = static_cast<int64_t>(key & kAxisMask), iy = static_cast<int64_t>((key >> kAxisBits) & kAxisMask),
+                    iz = static_cast<int64_t>(key >> (2 * kAxisBits));
+      const int64_t top = static_cast<int64_t>(kAxisMask);
+      for (const uint64_t space : {uint64_t{0}, kWideBit})
+        for (int64_t z = std::max<int64_t>(0, iz - span); z <= std::min(top, iz + span); ++z)
+          for (int64_t y = std::max<int64_t>(0, iy - span); y <= std::min(top, iy + span); ++y) {
+            const uint64_t lo = pack(z, y, std::max<int64_t>(0, ix - span)) | space;
+            const uint64_t hi = pack(z, y, std::min(top, ix + span)) | space;
+            for (size_t c = static_cast<size_t>(std::lower_bound(ck, ck + ncell, lo) - ck); c < ncell && ck[c] <= hi;
+                 ++c)
+              for (uint32_t m = cs[c]; m < cs[c + 1]; ++m) {
+                const float dx = pts.x[m] - pts.x[k], dy = pts.y[m] - pts.y[k], dz = pts.z[m] - pts.z[k];
+                const float cut = radius + (extra[k] + extra[m]);
+                if (m == k || dx * dx + dy * dy + dz * dz >= cut * cut) continue;
+                rows[w].push_back(m);
+                if (m < binned) found[w].emplace_back(m, static_cast<uint32_t>(k));
+              }
+          }
+      std::sort(rows[w].begin(), rows[w].end());
+    }
+    for (size_t w = 0; w < nw; ++w) {
+      out.wide_rows.insert(out.wide_rows.end(), rows[w].begin(), rows[w].end());
+      out.wide_start.push_back(static_cast<uint32_t>(out.wide_rows.size()));
+      out.partners.insert(out.partners.end(), found[w].begin(), found[w].end());
+    }
+    std::sort(out.partners.begin(), out.partners.end());
+  }
+  // Where each bin's partners start: the partners are sorted by their narrow point.
+  out.partner_start.resize(nb + 1);
+  size_t at = 0;
+  for (size_t c = 0; c <= nb; ++c) {
+    const uint32_t first = c < nb ? out.start[c] : static_cast<uint32_t>(binned);
+    while (at < out.partners.size() && out.partners[at].first < first) ++at;
+    out.partner_start[c] = static_cast<uint32_t>(at);
+  }
+  return true;
+}
+
+size_t NeighborBins::bytes() const {
+  auto b = [](const auto& v) { return v.capacity() * sizeof(v[0]); };
+  return b(start) + b(range) + b(partner_start) + b(partners) + b(wide_start) + b(wide_rows);
+}
+
+}  // namespace rivulet

@@ -1,0 +1,83 @@
+// Internal: walking NeighborBins in the passes over particle pairs. A bin's points
+// are taken eight at a time, one per lane of a vector, and each candidate of the
+// bin's ranges is read once and tested against all eight. Every lane adds its terms
+// in the order of the candidates, so a point's sum does not depend on its lane, its
+// group or the thread count.
+#pragma once
+
+#if defined(__AVX__)
+#include <immintrin.h>
+#endif
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+
+#include "rivulet/core.h"
+#include "rivulet/neighbors.h"
+
+namespace rivulet::detail {
+
+using Float8 = float __attribute__((vector_size(32)));
+using Int8 = int32_t __attribute__((vector_size(32)));
+constexpr uint32_t kLanes = 8;
+
+inline Float8 splat(float v) { return Float8{v, v, v, v, v, v, v, v}; }
+
+// a[g + l] for the lanes l < count; the lanes past count repeat the last point (they
+// are computed and dropped).
+inline Float8 lanes_of(const float* a, uint32_t g, uint32_t count) {
+  Float8 v;
+  for (uint32_t l = 0; l < kLanes; ++l) v[l] = a[g + std::min(l, count - 1)];
+  return v;
+}
+
+inline Float8 sqrt8(Float8 v) {
+#if defined(__AVX__)
+  return reinterpret_cast<Float8>(_mm256_sqrt_ps(reinterpret_cast<__m256>(v)));
+#else
+  for (uint32_t l = 0; l < kLanes; ++l) v[l] = std::sqrt(v[l]);
+  return v;
+#endif
+}
+
+// Calls group(c, g, count) for every group of `count` <= 8 consecutive points
+// [g, g + count) of every bin c, and wide(k, row, row_end) for every wide point k
+// with its row. Bins are taken in parallel; each call writes only its own points.
+template <typename Group, typename Wide>
+void walk_bins(const NeighborBins& nb, Group&& group, Wide&& wide) {
+  const size_t bins = nb.bins();
+  const uint32_t* start = nb.start.data();
+#pragma omp parallel
+  {
+#pragma omp for schedule(dynamic, 32) nowait
+    for (size_t c = 0; c < bins; ++c)
+      for (uint32_t g = start[c]; g < start[c + 1]; g += kLanes) group(c, g, std::min(kLanes, start[c + 1] - g));
+#pragma omp for schedule(dynamic, 4)
+    for (size_t k = nb.binned; k < nb.n; ++k) {
+      const size_t w = k - nb.binned;
+      const uint32_t* row = nb.wide_rows.data();
+      wide(k, row + nb.wide_start[w], row + nb.wide_start[w + 1]);
+    }
+  }
+}
+
+// Calls f(j) for every candidate j of bin c's ranges, in order.
+template <typename F>
+inline void for_candidates(const NeighborBins& nb, size_t c, F&& f) {
+  const uint32_t* r = nb.range.data() + 2 * NeighborBins::kRanges * c;
+  for (int q = 0; q < NeighborBins::kRanges; ++q)
+    for (uint32_t j = r[2 * q], e = r[2 * q + 1]; j < e; ++j) f(j);
+}
+
+// Calls f(lane, j) for every wide partner j of the points [g, g + count) of bin c,
+// by point, then by partner.
+template <typename F>
+inline void for_partners(const NeighborBins& nb, size_t c, uint32_t g, uint32_t count, F&& f) {
+  for (uint32_t a = nb.partner_start[c]; a < nb.partner_start[c + 1]; ++a) {
+    const auto [i, j] = nb.partners[a];
+    if (i >= g && i < g + count) f(i - g, j);
+  }
+}
+
+}  // namespace rivulet::detail

@@ -1,0 +1,217 @@
+// The bins of the exact sorted search (NeighborBins), as the simulation's passes walk
+// them: every pair within the cut-off is a candidate exactly once, and the SPH sums
+// and the particle collisions over the bins match those over brute-force rows.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+#include <random>
+#include <vector>
+
+#include "rivulet/collide.h"
+#include "rivulet/core.h"
+#include "rivulet/neighbors.h"
+#include "rivulet/sph.h"
+#include "test_support.h"
+
+namespace {
+
+using rivulet::NeighborBins;
+using rivulet::NeighborList;
+using rivulet::NeighborMethod;
+using rivulet::NeighborScratch;
+using rivulet::PointsView;
+
+// A river-like sheet, ~3 layers at spacing 0.5, with a skin per point: `wide_share`
+// of them up to `wide_skin` (m), the others up to 2 cm.
+struct Sheet : rivulet::test::Cloud {
+  std::vector<float> extra;
+};
+
+Sheet sheet(size_t n, double wide_share, float wide_skin, unsigned seed) {
+  std::mt19937 g(seed);
+  std::uniform_real_distribution<float> u(0, 1);
+  Sheet c;
+  const float side = std::sqrt(static_cast<float>(n) / 3.0f) * 0.5f;
+  for (size_t i = 0; i < n; ++i) {
+    const float x = side * u(g), y = side * u(g);
+    c.add(x, y, 0.1f * x + 0.3f * std::sin(y) + 1.5f * u(g));
+    c.extra.push_back(u(g) < wide_share ? wide_skin * u(g) : 0.02f * u(g));
+  }
+  return c;
+}
+
+// The sheet put in bin order.
+Sheet in_bin_order(const Sheet& c, float radius, float cap) {
+  NeighborScratch s;
+  std::vector<uint32_t> perm;
+  rivulet::bin_order(c.view(), radius, c.extra.data(), cap, perm, s);
+  Sheet o;
+  for (uint32_t k : perm) {
+    o.add(c.x[k], c.y[k], c.z[k]);
+    o.extra.push_back(c.extra[k]);
+  }
+  return o;
+}
+
+// Candidates of point i: its bin's ranges and wide partners, or its wide row.
+std::vector<uint32_t> candidates(const NeighborBins& b, uint32_t i) {
+  std::vector<uint32_t> out;
+  if (i >= b.binned) {
+    const size_t w = i - b.binned;
+    return {b.wide_rows.begin() + b.wide_start[w], b.wide_rows.begin() + b.wide_start[w + 1]};
+  }
+  const size_t c = static_cast<size_t>(std::upper_bound(b.start.begin(), b.start.end(), i) - b.start.begin()) - 1;
+  for (int q = 0; q < NeighborBins::kRanges; ++q)
+    for (uint32_t j = b.range[2 * (NeighborBins::kRanges * c + q)]; j < b.range[2 * (NeighborBins::kRanges * c + q) + 1];
+         ++j)
+      out.push_back(j);
+  for (uint32_t a = b.partner_start[c]; a < b.partner_start[c + 1]; ++a)
+    if (b.partners[a].first == i) out.push_back(b.partners[a].second);
+  return out;
+}
+
+struct Case {
+  double share;
+  float skin;
+};
+const Case kCases[] = {{0.0, 0.0f}, {0.004, 0.8f}, {0.008, 0.4f}, {0.002, 3.0f}};
+
+TEST(NeighborBins, EveryPairWithinTheCutOffIsACandidateOnce) {
+  rivulet::test::ThreadScope guard;
+  const float radius = 0.9f;
+  for (const Case cs : kCases) {
+    SCOPED_TRACE(testing::Message() << "share " << cs.share << " skin " << cs.skin);
+    const Sheet raw = sheet(5000, cs.share, cs.skin, 17);
+    NeighborScratch s;
+    const float cap = rivulet::sorted_skin_cap(radius, raw.extra.data(), raw.size(), s);
+    const Sheet c = in_bin_order(raw, radius, cap);
+    NeighborBins b1, b2;
+    rivulet::set_thread_count(1);
+    ASSERT_TRUE(rivulet::build_bins(c.view(), radius, c.extra.data(), cap, b1, s));
+    rivulet::set_thread_count(2);
+    NeighborScratch s2;
+    ASSERT_TRUE(rivulet::build_bins(c.view(), radius, c.extra.data(), cap, b2, s2));
+    EXPECT_EQ(b1.start, b2.start);
+    EXPECT_EQ(b1.range, b2.range);
+    EXPECT_EQ(b1.partners, b2.partners);
+    EXPECT_EQ(b1.wide_rows, b2.wide_rows);
+    ASSERT_EQ(b1.n, c.size());
+    if (cs.share > 0) {
+      EXPECT_LT(b1.binned, b1.n);  // wide points, kept apart
+      EXPECT_GT(b1.partners.size(), 0u);
+    } else {
+      EXPECT_EQ(b1.binned, b1.n);
+    }
+    NeighborList brute;
+    NeighborScratch sb;
+    rivulet::build_neighbors(NeighborMethod::brute, c.view(), radius, brute, sb, c.extra.data());
+    const auto want = rivulet::test::sorted_rows(brute);
+    size_t listed = 0, offered = 0;
+    for (uint32_t i = 0; i < c.size(); ++i) {
+      std::vector<uint32_t> got = candidates(b1, i);
+      const size_t self = static_cast<size_t>(std::count(got.begin(), got.end(), i));
+      // A binned point is among its own bin's candidates; a wide row leaves it out.
+      ASSERT_EQ(self, i < b1.binned ? 1u : 0u) << "point " << i;
+      got.erase(std::remove(got.begin(), got.end(), i), got.end());
+      std::sort(got.begin(), got.end());
+      ASSERT_TRUE(std::adjacent_find(got.begin(), got.end()) == got.end()) << "point " << i << " has a twice-listed candidate";
+      ASSERT_TRUE(std::includes(got.begin(), got.end(), want[i].begin(), want[i].end())) << "point " << i;
+      if (i >= b1.binned) EXPECT_EQ(got, want[i]) << "wide point " << i;
+      listed += want[i].size();
+      offered += got.size();
+    }
+    EXPECT_GT(listed, c.size() * 10);  // a meaningful neighbourhood
+    // The candidates are a bounded superset: 27 bins of edge >= the cut-off around each.
+    EXPECT_LT(offered, 12 * listed);
+  }
+}
+
+TEST(NeighborBins, PointsOutOfBinOrderAreRefused) {
+  const Sheet c = sheet(2000, 0.0, 0.0f, 5);
+  Sheet shuffled = c;
+  std::mt19937 g(2);
+  std::vector<size_t> idx(c.size());
+  std::iota(idx.begin(), idx.end(), 0);
+  std::shuffle(idx.begin(), idx.end(), g);
+  for (size_t k = 0; k < idx.size(); ++k) {
+    shuffled.x[k] = c.x[idx[k]];
+    shuffled.y[k] = c.y[idx[k]];
+    shuffled.z[k] = c.z[idx[k]];
+  }
+  NeighborScratch s;
+  NeighborBins b;
+  EXPECT_FALSE(rivulet::build_bins(shuffled.view(), 0.9f, shuffled.extra.data(), 0.02f, b, s));
+  EXPECT_EQ(b.n, 0u);
+  EXPECT_EQ(b.bins(), 0u);
+  const Sheet o = in_bin_order(c, 0.9f, 0.02f);
+  EXPECT_TRUE(rivulet::build_bins(o.view(), 0.9f, o.extra.data(), 0.02f, b, s));
+  EXPECT_EQ(b.n, c.size());
+}
+
+// Relative difference, with a floor for values near zero.
+float rel(float a, float b, float floor) { return std::abs(a - b) / std::max({std::abs(a), std::abs(b), floor}); }
+
+TEST(NeighborBins, SphSumsAndCollisionsMatchTheRows) {
+  rivulet::test::ThreadScope guard(2);
+  const float h = 0.9f;
+  for (const Case cs : kCases) {
+    SCOPED_TRACE(testing::Message() << "share " << cs.share << " skin " << cs.skin);
+    const Sheet raw = sheet(4000, cs.share, cs.skin, 29);
+    NeighborScratch s;
+    const float cap = rivulet::sorted_skin_cap(h, raw.extra.data(), raw.size(), s);
+    const Sheet c = in_bin_order(raw, h, cap);
+    const size_t n = c.size();
+    // Particles with radius 0.2-0.3 m (contacts at spacing 0.5) and random velocities.
+    rivulet::Particles p;
+    std::mt19937 g(3);
+    std::uniform_real_distribution<float> u(-1, 1);
+    for (size_t i = 0; i < n; ++i) {
+      const float r = 0.25f + 0.05f * u(g);
+      p.push({c.x[i], c.y[i], c.z[i]}, {u(g), u(g), u(g)}, r, 1000.0f * rivulet::particle_volume(r),
+             static_cast<uint32_t>(i));
+    }
+    NeighborBins b;
+    ASSERT_TRUE(rivulet::build_bins(c.view(), h, c.extra.data(), cap, b, s));
+    NeighborList rows;
+    NeighborScratch sr;
+    rivulet::build_neighbors(NeighborMethod::brute, c.view(), h, rows, sr, c.extra.data());
+    rivulet::SphSettings sph;
+    sph.h = h;
+    sph.viscosity = 2.0f;
+    const rivulet::KinematicView kin{p.x.data(), p.y.data(), p.z.data(), p.vx.data(), p.vy.data(), p.vz.data()};
+    std::vector<float> d1(n), p1(n), d2(n), p2(n);
+    rivulet::compute_density(sph, kin, p.mass.data(), rows, d1.data(), p1.data(), n);
+    rivulet::compute_density(sph, kin, p.mass.data(), b, d2.data(), p2.data());
+    float worst = 0;
+    for (size_t i = 0; i < n; ++i) worst = std::max(worst, rel(d1[i], d2[i], 1e-3f));
+    EXPECT_LT(worst, 2e-5f) << "density";
+    std::vector<float> a1[3], a2[3];
+    for (int k = 0; k < 3; ++k) {
+      a1[k].resize(n);
+      a2[k].resize(n);
+    }
+    rivulet::compute_accelerations(sph, kin, p.mass.data(), d1.data(), p1.data(), rows, a1[0].data(), a1[1].data(),
+                                   a1[2].data(), n);
+    rivulet::compute_accelerations(sph, kin, p.mass.data(), d1.data(), p1.data(), b, a2[0].data(), a2[1].data(),
+                                   a2[2].data());
+    worst = 0;
+    for (int k = 0; k < 3; ++k)
+      for (size_t i = 0; i < n; ++i) worst = std::max(worst, rel(a1[k][i], a2[k][i], 1.0f));
+    EXPECT_LT(worst, 1e-4f) << "accelerations";
+    rivulet::Particles q = p;
+    rivulet::CollisionSettings cols;
+    const size_t hits_rows = rivulet::collide_particles(cols, p, rows);
+    const size_t hits_bins = rivulet::collide_particles(cols, q, b);
+    EXPECT_GT(hits_rows, n / 4);
+    EXPECT_EQ(hits_bins, hits_rows);
+    EXPECT_EQ(q.flags, p.flags);
+    worst = 0;
+    for (size_t i = 0; i < n; ++i)
+      worst = std::max({worst, rel(p.vx[i], q.vx[i], 0.1f), rel(p.vy[i], q.vy[i], 0.1f), rel(p.vz[i], q.vz[i], 0.1f)});
+    EXPECT_LT(worst, 1e-5f) << "velocities after the collisions";
+  }
+}
+
+}  // namespace
