@@ -3,6 +3,7 @@
 
 #include <array>
 #include <cstdint>
+#include <initializer_list>
 #include <vector>
 
 #include "rivulet/core.h"
@@ -30,13 +31,19 @@ struct Particles {
 
   size_t size() const { return x.size(); }
   void resize(size_t n);
+  /// Room for n particles in every field.
+  void reserve(size_t n);
   /// Keeps particle keep[k] != 0 in order, drops the rest.
   void compact(const std::vector<uint8_t>& keep);
-  /// Reorders every field: new index k takes old index perm[k].
+  /// Reorders every field in place: new index k takes old index perm[k]. The fields
+  /// keep their storage, so pointers into them stay valid.
   void permute(const std::vector<uint32_t>& perm);
   /// Appends one particle at rest state (density = rho0 is set by the caller).
   void push(Vec3 p, Vec3 v, float r, float m, uint32_t ident);
 };
+
+/// Reorders each array of perm.size() floats like Particles::permute (others are left).
+void permute_arrays(std::initializer_list<std::vector<float>*> arrays, const std::vector<uint32_t>& perm);
 
 /// The named stages of a step, in order.
 enum class Stage { emit, neighbors, density, forces, integrate, collide, frozen, diagnostics, count };

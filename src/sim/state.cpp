@@ -9,6 +9,13 @@ void Particles::resize(size_t n) {
   id.resize(n);
 }
 
+void Particles::reserve(size_t n) {
+  for (auto* v : {&x, &y, &z, &vx, &vy, &vz, &radius, &mass, &density, &pressure, &budget})
+    v->reserve(n);
+  flags.reserve(n);
+  id.reserve(n);
+}
+
 template <typename T>
 static void compact_one(std::vector<T>& v, const std::vector<uint8_t>& keep) {
   size_t w = 0;
@@ -24,18 +31,38 @@ void Particles::compact(const std::vector<uint8_t>& keep) {
   compact_one(id, keep);
 }
 
+// v[k] = old v[perm[k]], through `tmp` (n elements): the array keeps its storage,
+// so pointers into it stay valid.
 template <typename T>
-static void permute_one(std::vector<T>& v, const std::vector<uint32_t>& perm) {
-  std::vector<T> out(v.size());
-  for (size_t k = 0; k < perm.size(); ++k) out[k] = v[perm[k]];
-  v.swap(out);
+static void permute_one(std::vector<T>& v, const std::vector<uint32_t>& perm, std::vector<T>& tmp) {
+  const size_t n = perm.size();
+  tmp.resize(n);
+  T* t = tmp.data();
+  T* a = v.data();
+  const uint32_t* q = perm.data();
+#pragma omp parallel
+  {
+#pragma omp for schedule(static)
+    for (size_t k = 0; k < n; ++k) t[k] = a[q[k]];
+#pragma omp for schedule(static)
+    for (size_t k = 0; k < n; ++k) a[k] = t[k];
+  }
+}
+
+void permute_arrays(std::initializer_list<std::vector<float>*> arrays, const std::vector<uint32_t>& perm) {
+  std::vector<float> tmp;
+  for (auto* v : arrays)
+    if (v->size() == perm.size()) permute_one(*v, perm, tmp);
 }
 
 void Particles::permute(const std::vector<uint32_t>& perm) {
+  std::vector<float> tmp;
   for (auto* v : {&x, &y, &z, &vx, &vy, &vz, &radius, &mass, &density, &pressure, &budget})
-    permute_one(*v, perm);
-  permute_one(flags, perm);
-  permute_one(id, perm);
+    permute_one(*v, perm, tmp);
+  std::vector<uint8_t> tmp8;
+  permute_one(flags, perm, tmp8);
+  std::vector<uint32_t> tmp32;
+  permute_one(id, perm, tmp32);
 }
 
 void Particles::push(Vec3 p, Vec3 v, float r, float m, uint32_t ident) {

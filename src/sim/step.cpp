@@ -96,9 +96,25 @@ void build_bins_or_list(const Model& m, Workspace& w, const float* x, const floa
   keep_build_positions(w, x, y, z, n);
 }
 
+// Puts the particles in bin order for their positions and skins now, and builds the
+// bins. Within a step (mid_step) the start positions and velocities it keeps in the
+// workspace are reordered with them.
+void rebin(const Model& m, State& s, Workspace& w, bool mid_step) {
+  Particles& p = s.p;
+  const size_t n = p.size();
+  const float skin_cap = sorted_skin_cap(m.sph.h, w.skin.data(), n, w.scratch);
+  bin_order(PointsView{p.x.data(), p.y.data(), p.z.data(), n}, m.sph.h, w.skin.data(), skin_cap, w.perm, w.scratch);
+  p.permute(w.perm);
+  permute_arrays({&w.skin}, w.perm);
+  if (mid_step) permute_arrays({&w.x0, &w.y0, &w.z0, &w.vxs, &w.vys, &w.vzs}, w.perm);
+  build_bins_or_list(m, w, p.x.data(), p.y.data(), p.z.data(), n, skin_cap);
+}
+
 // Keeps the list exact for positions (x, y, z): a pair closer than h now was
 // closer than h + skin_i + skin_j at the build while no particle has moved more
 // than its skin since; otherwise the skins of the movers grow and the list is rebuilt.
+// With the sorted search and the particles' own positions, the particles are put in
+// bin order again and get bins; other positions (rk32's stages) get rows.
 void ensure_list(const Model& m, State& s, Workspace& w, const float* x, const float* y,
                  const float* z, size_t n) {
   int stale = 0;
@@ -118,7 +134,8 @@ void ensure_list(const Model& m, State& s, Workspace& w, const float* x, const f
   if (stale == 0) return;
   ++s.counters.list_rebuilds;
   StageTimer t(s, Stage::neighbors);
-  build_list(m, w, x, y, z, n);
+  if (m.neighbors == NeighborMethod::sorted && x == s.p.x.data()) rebin(m, s, w, true);
+  else build_list(m, w, x, y, z, n);
 }
 
 // Evaluates the SPH acceleration at the given state into ax, ay, az.
@@ -421,28 +438,15 @@ void step(const Model& m, State& s, Workspace& w) {
       const float span = static_cast<float>(kListSteps);
       const float floor_skin = 1e-2f * m.sph.h * span;
       const float dt_skin = (adaptive ? static_cast<float>(m.integrator.dt_max) : dt_f) * span;
-      auto fill_skins = [&] {
 #pragma omp parallel for schedule(static, loop_chunk(n))
-        for (size_t k = 0; k < n; ++k) {
-          const float v = std::sqrt(p.vx[k] * p.vx[k] + p.vy[k] * p.vy[k] + p.vz[k] * p.vz[k]);
-          w.skin[k] = 1.2f * dt_skin * v + floor_skin;
-        }
-      };
-      fill_skins();
-      float skin_cap = -1;
-      if (aligned) {
-        // The particles in their bin order (from the same skins), so that a bin's
-        // candidates are nine ranges of indices; the skins, a function of the
-        // velocities, follow.
-        skin_cap = sorted_skin_cap(m.sph.h, w.skin.data(), n, w.scratch);
-        bin_order(PointsView{p.x.data(), p.y.data(), p.z.data(), n}, m.sph.h, w.skin.data(), skin_cap, w.perm,
-                  w.scratch);
-        p.permute(w.perm);
-        fill_skins();
-        build_bins_or_list(m, w, p.x.data(), p.y.data(), p.z.data(), n, skin_cap);
-      } else {
-        build_list(m, w, p.x.data(), p.y.data(), p.z.data(), n, skin_cap);
+      for (size_t k = 0; k < n; ++k) {
+        const float v = std::sqrt(p.vx[k] * p.vx[k] + p.vy[k] * p.vy[k] + p.vz[k] * p.vz[k]);
+        w.skin[k] = 1.2f * dt_skin * v + floor_skin;
       }
+      // The sorted search puts the particles in their bin order, so that a bin's
+      // candidates are nine ranges of indices; the others keep rows.
+      if (aligned) rebin(m, s, w, false);
+      else build_list(m, w, p.x.data(), p.y.data(), p.z.data(), n);
       w.steps_since_build = 0;
       w.removed = false;
     }

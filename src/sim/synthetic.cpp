@@ -136,6 +136,7 @@ SyntheticScene make_synthetic_scene(SyntheticLayout l, size_t n, uint64_t seed) 
   const float r = 0.5f * kSpacing;
   const float mass = m.sph.rest_density * particle_volume(r);
   const Vec3 v = l == SyntheticLayout::river ? Vec3{2.0f, 0.0f, 0.0f} : Vec3{0.0f, 0.0f, 0.0f};
+  s.p.reserve(px.size());
   for (size_t k = 0; k < px.size(); ++k) {
     // Every particle clears the bed under it by at least 1 cm.
     const float z = std::max(pz[k], m.terrain.height(px[k], py[k]) + r + 0.01f);

@@ -118,7 +118,9 @@ TEST(NeighborBins, EveryPairWithinTheCutOffIsACandidateOnce) {
       std::sort(got.begin(), got.end());
       ASSERT_TRUE(std::adjacent_find(got.begin(), got.end()) == got.end()) << "point " << i << " has a twice-listed candidate";
       ASSERT_TRUE(std::includes(got.begin(), got.end(), want[i].begin(), want[i].end())) << "point " << i;
-      if (i >= b1.binned) EXPECT_EQ(got, want[i]) << "wide point " << i;
+      if (i >= b1.binned) {
+        EXPECT_EQ(got, want[i]) << "wide point " << i;
+      }
       listed += want[i].size();
       offered += got.size();
     }
