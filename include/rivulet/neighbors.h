@@ -139,35 +139,38 @@ struct NeighborScratch {
 
 
 /// The exact sorted search in the form the simulation walks, with no rows. The
-/// points lie in bin order (bin_order()), so the 27 bins around a bin are nine ranges
-/// of point indices, kept once per bin: a bin's points are taken eight at a time and
-/// every candidate of the ranges is tested against all eight (SIMD lanes), reading the
-/// candidates in index order. A few points with a skin above the cap ("wide" ones)
-/// lie after all binned points and keep explicit rows.
+/// points lie in bin order (bin_order(): bins of edge cell = radius + 2 skin_cap
+/// across y and z and a quarter of that along x), cut into groups of up to eight
+/// consecutive points of one (y, z) row of bins. A group's candidates are nine ranges
+/// of point indices, one per row around it, kept once per group: the passes take a
+/// group's points as the lanes of a vector and test every candidate against all of
+/// them at once, reading the candidates in index order. A few points with a skin
+/// above the cap ("wide" ones) lie after all the others and keep explicit rows.
 ///
-/// The candidates of a binned point i are its bin's ranges (i itself among them) and
-/// its wide partners; those of a wide point are its row. Every pair (i, j), j != i,
-/// closer than radius + extra_i + extra_j is a candidate of i exactly once, so the
-/// passes stay exact for `radius` while every point moves less than its extra; most
-/// candidates are farther, and the passes test the distance.
+/// The candidates of a grouped point i are its group's ranges (i itself among them)
+/// and its wide partners; those of a wide point are its row. Every pair (i, j),
+/// j != i, closer than radius + extra_i + extra_j is a candidate of i exactly once,
+/// so the passes stay exact for `radius` while every point moves less than its
+/// extra; most candidates are farther, and the passes test the distance.
 struct NeighborBins {
   static constexpr int kRanges = 9;
+  static constexpr uint32_t kGroup = 8;  ///< most points in a group
   float radius = 0;
   size_t n = 0;                     ///< points
-  size_t binned = 0;                ///< points [0, binned) lie in bins; [binned, n) are wide
-  std::vector<uint32_t> start;      ///< per bin: its first point; start[bins()] = binned
-  std::vector<uint32_t> range;      ///< per bin: kRanges (lo, hi) index pairs in order; unused ones empty
-  std::vector<uint32_t> partner_start;  ///< per bin: where its points' wide partners start; ends with the total
-  std::vector<std::pair<uint32_t, uint32_t>> partners;  ///< (binned point, wide point), by point, then wide point
+  size_t binned = 0;                ///< points [0, binned) are grouped; [binned, n) are wide
+  std::vector<uint32_t> start;      ///< per group: its first point; start[groups()] = binned
+  std::vector<uint32_t> range;      ///< per group: kRanges (lo, hi) index pairs in order; unused ones empty
+  std::vector<uint32_t> partner_start;  ///< per group: where its points' wide partners start; ends with the total
+  std::vector<std::pair<uint32_t, uint32_t>> partners;  ///< (grouped point, wide point), by point, then wide point
   std::vector<uint32_t> wide_start;  ///< per wide point k: its row starts at wide_start[k - binned]; ends with the total
   std::vector<uint32_t> wide_rows;   ///< rows of the wide points, each ascending
-  size_t bins() const { return start.empty() ? 0 : start.size() - 1; }
+  size_t groups() const { return start.empty() ? 0 : start.size() - 1; }
   size_t bytes() const;  ///< memory held (capacity)
 };
 
-/// The order build_bins() needs: points with extra <= skin_cap by bin id for bins of
-/// edge sorted_list_cell(radius, skin_cap), then the wider ones, by bin id too
-/// (stable). perm[k] = old index of new index k.
+/// The order build_bins() needs: points with extra <= skin_cap by the id of their bin
+/// (NeighborBins), then the wider ones, by bin id too (stable). perm[k] = old index
+/// of new index k.
 void bin_order(PointsView pts, float radius, const float* extra, float skin_cap, std::vector<uint32_t>& perm,
                NeighborScratch& scratch);
 

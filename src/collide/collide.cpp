@@ -45,7 +45,7 @@ size_t collide_particles(const CollisionSettings& s, Particles& p, const Neighbo
       const float dvn = (pvx[j] - vxi) * dx + (pvy[j] - vyi) * dy + (pvz[j] - vzi) * dz;  // vn |d|
       const bool on = (d2 < rr * rr) & (d2 > 1e-18f) & (dvn < 0.0f);
       // k d = (1 + e) m_j / (m_i + m_j) (dvn / d2) d
-      const float k = on ? e1 * mass[j] / (mi + mass[j]) * dvn / d2 : 0.0f;
+      const float k = on ? (e1 * mass[j]) * dvn / ((mi + mass[j]) * d2) : 0.0f;
       ax += k * dx;
       ay += k * dy;
       az += k * dz;
@@ -98,7 +98,7 @@ size_t collide_particles(const CollisionSettings& s, Particles& p, const Neighbo
     const float d2 = dx * dx + dy * dy + dz * dz;
     const float dvn = (pvx[j] - pvx[i]) * dx + (pvy[j] - pvy[i]) * dy + (pvz[j] - pvz[i]) * dz;
     const bool on = (d2 < rr * rr) & (d2 > 1e-18f) & (dvn < 0.0f);
-    const float k = on ? e1 * mass[j] / (mass[i] + mass[j]) * dvn / d2 : 0.0f;
+    const float k = on ? (e1 * mass[j]) * dvn / ((mass[i] + mass[j]) * d2) : 0.0f;
     ax += k * dx;
     ay += k * dy;
     az += k * dz;
@@ -126,7 +126,7 @@ size_t collide_particles(const CollisionSettings& s, Particles& p, const Neighbo
           const Float8 d2 = dx * dx + dy * dy + dz * dz;
           const Float8 dvn = (pvx[j] - vxi) * dx + (pvy[j] - vyi) * dy + (pvz[j] - vzi) * dz;
           const Int8 on = (d2 < rr * rr) & (d2 > 1e-18f) & (dvn < 0.0f);
-          const Float8 k = on ? e1 * mass[j] / (mi + mass[j]) * dvn / d2 : detail::splat(0.0f);
+          const Float8 k = on ? (e1 * mass[j]) * dvn / ((mi + mass[j]) * d2) : detail::splat(0.0f);
           ax += k * dx;
           ay += k * dy;
           az += k * dz;

@@ -16,23 +16,32 @@ using detail::pack;
 
 constexpr uint64_t kWideBit = uint64_t{1} << 63;  // above every packed bin id
 
-// Bin ids of the points for bins of edge radius + 2 skin_cap; a point whose extra
-// exceeds the cap gets kWideBit on top, so the wide points sort after the others.
+constexpr int kSplit = 4;  // bins along x per bin edge: candidates reach kSplit bins either way
+constexpr uint32_t kGroup = NeighborBins::kGroup;
+
+// Bin ids of the points: bins of edge cell = radius + 2 skin_cap across y and z, and
+// cell / kSplit along x (the bins of NeighborBins). A point whose extra exceeds the cap gets kWideBit on top,
+// so the wide points sort after the others.
 void bin_keys(PointsView pts, float radius, const float* extra, float skin_cap, std::vector<uint64_t>& keys) {
   const detail::BinGrid g = detail::make_grid(detail::lowest(pts), sorted_list_cell(radius, skin_cap), 0.0);
+  detail::BinGrid gx = g;
+  gx.inv = g.inv * kSplit;
   keys.resize(pts.n);
 #pragma omp parallel for schedule(static)
   for (size_t i = 0; i < pts.n; ++i) {
     const uint64_t wide = extra && extra[i] > skin_cap ? kWideBit : 0;
-    keys[i] = pack(g.axis(pts.z[i], g.oz), g.axis(pts.y[i], g.oy), g.axis(pts.x[i], g.ox)) | wide;
+    keys[i] = pack(g.axis(pts.z[i], g.oz), g.axis(pts.y[i], g.oy), gx.axis(pts.x[i], gx.ox)) | wide;
   }
 }
 
-// Key of bin (ix, iy + dy, iz + dz) for range r = 3 (dz + 1) + (dy + 1) around `key`.
-// No field borrows: every index is >= 1 and below its field's top.
-inline uint64_t row_base(uint64_t key, int r) {
+inline int64_t field(uint64_t key, int k) { return static_cast<int64_t>((key >> (k * kAxisBits)) & kAxisMask); }
+
+// Key of bin (x, iy + dy, iz + dz) for row r = 3 (dz + 1) + (dy + 1) around `key`, x
+// clamped to the field. No other field borrows: their indices are >= 1 and below the top.
+inline uint64_t row_key(uint64_t key, int r, int64_t x) {
   const int dz = r / 3 - 1, dy = r % 3 - 1;
-  return key + (uint64_t(int64_t(dz)) << (2 * kAxisBits)) + (uint64_t(int64_t(dy)) << kAxisBits);
+  const int64_t cx = std::clamp<int64_t>(x, 0, static_cast<int64_t>(kAxisMask));
+  return pack(static_cast<uint64_t>(field(key, 2) + dz), static_cast<uint64_t>(field(key, 1) + dy), static_cast<uint64_t>(cx));
 }
 
 }  // namespace
@@ -83,33 +92,53 @@ bool build_bins(PointsView pts, float radius, const float* extra, float skin_cap
   const size_t binned = cs[nb];
   out.n = n;
   out.binned = binned;
-  out.start.assign(cs, cs + nb + 1);
 
-  // Nine ranges per bin. The visit walks the bins in key order, so the start of each
-  // range only moves forward: a cursor per range, placed by binary search at the start
-  // of each block of bins.
+  // Groups: runs of up to eight consecutive points of one (iy, iz) row that span at
+  // most two bin edges along x. A group's candidates are, in each of the 3 x 3 rows
+  // around it, the bins from kSplit before its first point's to kSplit past its last
+  // point's: everything closer than a bin edge across y and z and than cell along x.
+  out.start.clear();
+  for (size_t k = 0; k < binned; ++k) {
+    const bool open = !out.start.empty();
+    const size_t f = open ? out.start.back() : 0;
+    const bool joins = open && k - f < kGroup && (keys[k] >> kAxisBits) == (keys[f] >> kAxisBits) &&
+                       field(keys[k], 0) - field(keys[f], 0) <= 2 * kSplit;
+    if (!joins) out.start.push_back(static_cast<uint32_t>(k));
+  }
+  const size_t ng = out.start.size();
+  out.start.push_back(static_cast<uint32_t>(binned));
+  const uint32_t* gs = out.start.data();
+
+  // Nine ranges per group. The groups come in key order, so the start of each range
+  // only moves forward: a cursor per range, placed by binary search at the start of
+  // each block of groups.
   constexpr int R = NeighborBins::kRanges;
-  out.range.resize(2 * R * nb);
+  out.range.resize(2 * R * ng);
   uint32_t* rg = out.range.data();
   const size_t block = 256;
-  const size_t blocks = (nb + block - 1) / block;
+  const size_t blocks = (ng + block - 1) / block;
 #pragma omp parallel for schedule(static)
   for (size_t b = 0; b < blocks; ++b) {
-    const size_t c0 = b * block, c1 = std::min(nb, c0 + block);
+    const size_t g0 = b * block, g1 = std::min(ng, g0 + block);
     size_t cursor[R];
-    for (int r = 0; r < R; ++r)
-      cursor[r] = static_cast<size_t>(std::lower_bound(ck, ck + nb, row_base(ck[c0], r) - 1) - ck);
-    for (size_t c = c0; c < c1; ++c)
+    for (int r = 0; r < R; ++r) {
+      const uint64_t key = keys[gs[g0]];
+      cursor[r] = static_cast<size_t>(std::lower_bound(ck, ck + nb, row_key(key, r, field(key, 0) - kSplit)) - ck);
+    }
+    for (size_t g = g0; g < g1; ++g) {
+      const uint64_t first = keys[gs[g]], last = keys[gs[g + 1] - 1];
       for (int r = 0; r < R; ++r) {
-        const uint64_t base = row_base(ck[c], r);
+        const uint64_t lo = row_key(first, r, field(first, 0) - kSplit);
+        const uint64_t hi = row_key(first, r, field(last, 0) + kSplit);
         size_t a = cursor[r];
-        while (a < nb && ck[a] < base - 1) ++a;
+        while (a < nb && ck[a] < lo) ++a;
         cursor[r] = a;
         size_t e = a;
-        while (e < nb && ck[e] <= base + 1) ++e;
-        rg[2 * (R * c + r)] = cs[a];
-        rg[2 * (R * c + r) + 1] = cs[e];
+        while (e < nb && ck[e] <= hi) ++e;
+        rg[2 * (R * g + r)] = cs[a];
+        rg[2 * (R * g + r) + 1] = cs[e];
       }
+    }
   }
 
   // Wide points: each searches as many bins as its cut-off needs, among the narrow
@@ -130,11 +159,12 @@ bool build_bins(PointsView pts, float radius, const float* extra, float skin_cap
       const int64_t ix = static_cast<int64_t>(key & kAxisMask), iy = static_cast<int64_t>((key >> kAxisBits) & kAxisMask),
                     iz = static_cast<int64_t>(key >> (2 * kAxisBits));
       const int64_t top = static_cast<int64_t>(kAxisMask);
+      const int64_t span_x = kSplit * span;
       for (const uint64_t space : {uint64_t{0}, kWideBit})
         for (int64_t z = std::max<int64_t>(0, iz - span); z <= std::min(top, iz + span); ++z)
           for (int64_t y = std::max<int64_t>(0, iy - span); y <= std::min(top, iy + span); ++y) {
-            const uint64_t lo = pack(z, y, std::max<int64_t>(0, ix - span)) | space;
-            const uint64_t hi = pack(z, y, std::min(top, ix + span)) | space;
+            const uint64_t lo = pack(z, y, std::max<int64_t>(0, ix - span_x)) | space;
+            const uint64_t hi = pack(z, y, std::min(top, ix + span_x)) | space;
             for (size_t c = static_cast<size_t>(std::lower_bound(ck, ck + ncell, lo) - ck); c < ncell && ck[c] <= hi;
                  ++c)
               for (uint32_t m = cs[c]; m < cs[c + 1]; ++m) {
@@ -154,11 +184,11 @@ bool build_bins(PointsView pts, float radius, const float* extra, float skin_cap
     }
     std::sort(out.partners.begin(), out.partners.end());
   }
-  // Where each bin's partners start: the partners are sorted by their narrow point.
-  out.partner_start.resize(nb + 1);
+  // Where each group's partners start: the partners are sorted by their narrow point.
+  out.partner_start.resize(ng + 1);
   size_t at = 0;
-  for (size_t c = 0; c <= nb; ++c) {
-    const uint32_t first = c < nb ? out.start[c] : static_cast<uint32_t>(binned);
+  for (size_t c = 0; c <= ng; ++c) {
+    const uint32_t first = out.start[c];
     while (at < out.partners.size() && out.partners[at].first < first) ++at;
     out.partner_start[c] = static_cast<uint32_t>(at);
   }

@@ -1,8 +1,8 @@
-// Internal: walking NeighborBins in the passes over particle pairs. A bin's points
-// are taken eight at a time, one per lane of a vector, and each candidate of the
-// bin's ranges is read once and tested against all eight. Every lane adds its terms
-// in the order of the candidates, so a point's sum does not depend on its lane, its
-// group or the thread count.
+// Internal: walking NeighborBins in the passes over particle pairs. A group's points
+// (up to eight) are the lanes of a vector, and each candidate of the group's ranges
+// is read once and tested against all of them. Every lane adds its terms in the
+// order of the candidates, so a point's sum does not depend on its lane or the
+// thread count.
 #pragma once
 
 #if defined(__AVX__)
@@ -41,18 +41,18 @@ inline Float8 sqrt8(Float8 v) {
 #endif
 }
 
-// Calls group(c, g, count) for every group of `count` <= 8 consecutive points
-// [g, g + count) of every bin c, and wide(k, row, row_end) for every wide point k
-// with its row. Bins are taken in parallel; each call writes only its own points.
+// Calls group(c, g, count) for every group c of `count` points [g, g + count), and
+// wide(k, row, row_end) for every wide point k with its row. Groups are taken in
+// parallel; each call writes only its own points.
 template <typename Group, typename Wide>
 void walk_bins(const NeighborBins& nb, Group&& group, Wide&& wide) {
-  const size_t bins = nb.bins();
+  static_assert(NeighborBins::kGroup == kLanes);
+  const size_t groups = nb.groups();
   const uint32_t* start = nb.start.data();
 #pragma omp parallel
   {
-#pragma omp for schedule(dynamic, 32) nowait
-    for (size_t c = 0; c < bins; ++c)
-      for (uint32_t g = start[c]; g < start[c + 1]; g += kLanes) group(c, g, std::min(kLanes, start[c + 1] - g));
+#pragma omp for schedule(dynamic, 64) nowait
+    for (size_t c = 0; c < groups; ++c) group(c, start[c], start[c + 1] - start[c]);
 #pragma omp for schedule(dynamic, 4)
     for (size_t k = nb.binned; k < nb.n; ++k) {
       const size_t w = k - nb.binned;
@@ -62,7 +62,7 @@ void walk_bins(const NeighborBins& nb, Group&& group, Wide&& wide) {
   }
 }
 
-// Calls f(j) for every candidate j of bin c's ranges, in order.
+// Calls f(j) for every candidate j of group c's ranges, in order.
 template <typename F>
 inline void for_candidates(const NeighborBins& nb, size_t c, F&& f) {
   const uint32_t* r = nb.range.data() + 2 * NeighborBins::kRanges * c;
@@ -70,7 +70,7 @@ inline void for_candidates(const NeighborBins& nb, size_t c, F&& f) {
     for (uint32_t j = r[2 * q], e = r[2 * q + 1]; j < e; ++j) f(j);
 }
 
-// Calls f(lane, j) for every wide partner j of the points [g, g + count) of bin c,
+// Calls f(lane, j) for every wide partner j of the points [g, g + count) of group c,
 // by point, then by partner.
 template <typename F>
 inline void for_partners(const NeighborBins& nb, size_t c, uint32_t g, uint32_t count, F&& f) {

@@ -55,7 +55,7 @@ Sheet in_bin_order(const Sheet& c, float radius, float cap) {
   return o;
 }
 
-// Candidates of point i: its bin's ranges and wide partners, or its wide row.
+// Candidates of point i: its group's ranges and wide partners, or its wide row.
 std::vector<uint32_t> candidates(const NeighborBins& b, uint32_t i) {
   std::vector<uint32_t> out;
   if (i >= b.binned) {
@@ -98,6 +98,10 @@ TEST(NeighborBins, EveryPairWithinTheCutOffIsACandidateOnce) {
     EXPECT_EQ(b1.partners, b2.partners);
     EXPECT_EQ(b1.wide_rows, b2.wide_rows);
     ASSERT_EQ(b1.n, c.size());
+    for (size_t g = 0; g < b1.groups(); ++g) {
+      ASSERT_GE(b1.start[g + 1], b1.start[g] + 1) << "group " << g;
+      ASSERT_LE(b1.start[g + 1], b1.start[g] + NeighborBins::kGroup) << "group " << g;
+    }
     if (cs.share > 0) {
       EXPECT_LT(b1.binned, b1.n);  // wide points, kept apart
       EXPECT_GT(b1.partners.size(), 0u);
@@ -146,7 +150,7 @@ TEST(NeighborBins, PointsOutOfBinOrderAreRefused) {
   NeighborBins b;
   EXPECT_FALSE(rivulet::build_bins(shuffled.view(), 0.9f, shuffled.extra.data(), 0.02f, b, s));
   EXPECT_EQ(b.n, 0u);
-  EXPECT_EQ(b.bins(), 0u);
+  EXPECT_EQ(b.groups(), 0u);
   const Sheet o = in_bin_order(c, 0.9f, 0.02f);
   EXPECT_TRUE(rivulet::build_bins(o.view(), 0.9f, o.extra.data(), 0.02f, b, s));
   EXPECT_EQ(b.n, c.size());
