@@ -9,6 +9,8 @@
 #include <immintrin.h>
 #endif
 
+#include <omp.h>
+
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
@@ -42,17 +44,25 @@ inline Float8 sqrt8(Float8 v) {
 }
 
 // Calls group(c, g, count) for every group c of `count` points [g, g + count), and
-// wide(k, row, row_end) for every wide point k with its row. Groups are taken in
-// parallel; each call writes only its own points.
+// wide(k, row, row_end) for every wide point k with its row. Each call writes only
+// its own points. A group is taken by the thread that the per-particle loops'
+// static schedule (loop_chunk) gives its first point, so that the points' data
+// stays in one core's cache from pass to pass.
 template <typename Group, typename Wide>
 void walk_bins(const NeighborBins& nb, Group&& group, Wide&& wide) {
   static_assert(NeighborBins::kGroup == kLanes);
   const size_t groups = nb.groups();
   const uint32_t* start = nb.start.data();
+  const size_t chunk = static_cast<size_t>(loop_chunk(nb.n));
 #pragma omp parallel
   {
-#pragma omp for schedule(dynamic, 64) nowait
-    for (size_t c = 0; c < groups; ++c) group(c, start[c], start[c + 1] - start[c]);
+    const size_t threads = static_cast<size_t>(omp_get_num_threads());
+    for (size_t q = static_cast<size_t>(omp_get_thread_num()); q * chunk < nb.binned; q += threads) {
+      const uint32_t* g0 = std::lower_bound(start, start + groups, static_cast<uint32_t>(q * chunk));
+      const uint32_t* g1 = std::lower_bound(g0, start + groups, static_cast<uint32_t>(std::min(nb.binned, (q + 1) * chunk)));
+      for (size_t c = static_cast<size_t>(g0 - start); c < static_cast<size_t>(g1 - start); ++c)
+        group(c, start[c], start[c + 1] - start[c]);
+    }
 #pragma omp for schedule(dynamic, 4)
     for (size_t k = nb.binned; k < nb.n; ++k) {
       const size_t w = k - nb.binned;
