@@ -47,10 +47,12 @@ int bench_step(const BenchStepOptions& o) {
     std::vector<Workspace> works(nt);
     std::vector<std::vector<double>> rates(nt);
     std::vector<std::array<double, static_cast<size_t>(Stage::count)>> before(nt);
-    // Large scenes take fewer steps per chunk: about a million particle-steps.
+    // Large scenes take fewer steps per chunk: about a million particle-steps, but an
+    // even number of at least two, so that every chunk holds as many neighbour builds
+    // (one per two steps) as the steps in between.
     const size_t n0 = std::max<size_t>(1, warm_state.p.size());
-    const int chunk = std::clamp(o.steps / std::max(1, o.repeats), 1,
-                                 std::max(1, static_cast<int>(1000000 / n0)));
+    int chunk = std::clamp(o.steps / std::max(1, o.repeats), 2, std::max(2, static_cast<int>(1000000 / n0)));
+    chunk += chunk % 2;
     for (size_t q = 0; q < nt; ++q) {  // one untimed step each: buffers allocated
       set_thread_count(o.threads[q]);
       step(m, states[q], works[q]);

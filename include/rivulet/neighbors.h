@@ -169,10 +169,10 @@ struct NeighborBins {
 };
 
 /// The order build_bins() needs: points with extra <= skin_cap by the id of their bin
-/// (NeighborBins), then the wider ones, by bin id too (stable). perm[k] = old index
-/// of new index k.
-void bin_order(PointsView pts, float radius, const float* extra, float skin_cap, std::vector<uint32_t>& perm,
-               NeighborScratch& scratch);
+/// (NeighborBins), then the wider ones, by bin id too (stable). Returns perm, held in
+/// the scratch until its next use: perm[k] = old index of new index k.
+const std::vector<uint32_t>& bin_order(PointsView pts, float radius, const float* extra, float skin_cap,
+                                       NeighborScratch& scratch);
 
 /// Builds the bins for points in bin_order() (same positions, extra and cap). Returns
 /// false, and leaves `out` empty, when the points are not in that order.
@@ -197,7 +197,8 @@ void spatial_order(PointsView pts, float cell, std::vector<uint32_t>& perm,
                    NeighborScratch& scratch);
 
 /// The skin cap of the exact sorted-list search for these skins (n floats): their
-/// 99th percentile, or the largest when splitting off the wider ones is not worth it.
+/// 99th percentile (of an even sample of 65,536 when there are more), or the largest
+/// when splitting off the wider ones is not worth it.
 float sorted_skin_cap(float radius, const float* extra, size_t n, NeighborScratch& scratch);
 /// The bin edge of the sorted search for a cut-off and a skin cap: points put in
 /// spatial_order() with it are visited by that search in index order, so its rows

@@ -12,9 +12,7 @@ namespace rivulet {
 
 size_t collide_particles(const CollisionSettings& s, Particles& p, const NeighborList& nl) {
   const size_t n = p.size();
-  thread_local std::vector<float> dv;
-  dv.resize(3 * n);
-  float* dvx = dv.data();
+  float* dvx = detail::pass_scratch(3 * n);
   float* dvy = dvx + n;
   float* dvz = dvy + n;
   size_t contacts = 0;
@@ -74,9 +72,7 @@ size_t collide_particles(const CollisionSettings& s, Particles& p, const Neighbo
   using detail::kLanes;
   using detail::lanes_of;
   const size_t n = p.size();
-  thread_local std::vector<float> dv;
-  dv.resize(3 * n);
-  float* dvx = dv.data();
+  float* dvx = detail::pass_scratch(3 * n);
   float* dvy = dvx + n;
   float* dvz = dvy + n;
   const float e1 = 1.0f + s.particle_restitution;

@@ -46,13 +46,13 @@ inline uint64_t row_key(uint64_t key, int r, int64_t x) {
 
 }  // namespace
 
-void bin_order(PointsView pts, float radius, const float* extra, float skin_cap, std::vector<uint32_t>& perm,
-               NeighborScratch& s) {
+const std::vector<uint32_t>& bin_order(PointsView pts, float radius, const float* extra, float skin_cap,
+                                       NeighborScratch& s) {
   bin_keys(pts, radius, extra, skin_cap, s.keys);
   s.order.resize(pts.n);
   for (size_t i = 0; i < pts.n; ++i) s.order[i] = static_cast<uint32_t>(i);
   radix_sort(s.keys, s.order, s.keys_tmp, s.order_tmp);
-  perm = s.order;
+  return s.order;
 }
 
 bool build_bins(PointsView pts, float radius, const float* extra, float skin_cap, NeighborBins& out,
@@ -75,21 +75,8 @@ bool build_bins(PointsView pts, float radius, const float* extra, float skin_cap
   for (size_t i = 1; i < n; ++i) in_order = in_order && keys[i - 1] <= keys[i];
   if (!in_order) return false;
 
-  // Occupied bins, narrow then wide (s.cell_key, s.cell_start: all of them; the narrow
-  // ones are the first `nb`).
-  s.cell_key.clear();
-  s.cell_start.clear();
-  for (size_t k = 0; k < n; ++k)
-    if (k == 0 || keys[k] != keys[k - 1]) {
-      s.cell_key.push_back(keys[k]);
-      s.cell_start.push_back(static_cast<uint32_t>(k));
-    }
-  s.cell_start.push_back(static_cast<uint32_t>(n));
-  const uint64_t* ck = s.cell_key.data();
-  const uint32_t* cs = s.cell_start.data();
-  const size_t ncell = s.cell_key.size();
-  const size_t nb = static_cast<size_t>(std::lower_bound(ck, ck + ncell, kWideBit) - ck);
-  const size_t binned = cs[nb];
+  const uint64_t* key = keys.data();
+  const size_t binned = static_cast<size_t>(std::lower_bound(key, key + n, kWideBit) - key);
   out.n = n;
   out.binned = binned;
 
@@ -109,34 +96,40 @@ bool build_bins(PointsView pts, float radius, const float* extra, float skin_cap
   out.start.push_back(static_cast<uint32_t>(binned));
   const uint32_t* gs = out.start.data();
 
-  // Nine ranges per group. The groups come in key order, so the start of each range
-  // only moves forward: a cursor per range, placed by binary search at the start of
-  // each block of groups.
+  // Nine ranges per group, found in the sorted keys. The groups come in key order,
+  // so each range only moves forward: a cursor per range end, placed by binary search
+  // at the start of each block of groups, then advanced by doubling steps.
   constexpr int R = NeighborBins::kRanges;
   out.range.resize(2 * R * ng);
   uint32_t* rg = out.range.data();
+  // The first point at or after `from` whose key is >= target (binned points only).
+  auto advance = [&](size_t from, uint64_t target) {
+    size_t step = 1, lo = from, hi = from;
+    while (hi < binned && key[hi] < target) {
+      lo = hi + 1;
+      hi = std::min(binned, hi + step);
+      step *= 2;
+    }
+    return static_cast<size_t>(std::lower_bound(key + lo, key + hi, target) - key);
+  };
   const size_t block = 256;
   const size_t blocks = (ng + block - 1) / block;
 #pragma omp parallel for schedule(static)
   for (size_t b = 0; b < blocks; ++b) {
     const size_t g0 = b * block, g1 = std::min(ng, g0 + block);
-    size_t cursor[R];
+    size_t lo_at[R], hi_at[R];
     for (int r = 0; r < R; ++r) {
-      const uint64_t key = keys[gs[g0]];
-      cursor[r] = static_cast<size_t>(std::lower_bound(ck, ck + nb, row_key(key, r, field(key, 0) - kSplit)) - ck);
+      const uint64_t k0 = key[gs[g0]];
+      lo_at[r] = hi_at[r] = static_cast<size_t>(
+          std::lower_bound(key, key + binned, row_key(k0, r, field(k0, 0) - kSplit)) - key);
     }
     for (size_t g = g0; g < g1; ++g) {
-      const uint64_t first = keys[gs[g]], last = keys[gs[g + 1] - 1];
+      const uint64_t first = key[gs[g]], last = key[gs[g + 1] - 1];
       for (int r = 0; r < R; ++r) {
-        const uint64_t lo = row_key(first, r, field(first, 0) - kSplit);
-        const uint64_t hi = row_key(first, r, field(last, 0) + kSplit);
-        size_t a = cursor[r];
-        while (a < nb && ck[a] < lo) ++a;
-        cursor[r] = a;
-        size_t e = a;
-        while (e < nb && ck[e] <= hi) ++e;
-        rg[2 * (R * g + r)] = cs[a];
-        rg[2 * (R * g + r) + 1] = cs[e];
+        lo_at[r] = advance(lo_at[r], row_key(first, r, field(first, 0) - kSplit));
+        hi_at[r] = advance(std::max(hi_at[r], lo_at[r]), row_key(first, r, field(last, 0) + kSplit) + 1);
+        rg[2 * (R * g + r)] = static_cast<uint32_t>(lo_at[r]);
+        rg[2 * (R * g + r) + 1] = static_cast<uint32_t>(hi_at[r]);
       }
     }
   }
@@ -155,9 +148,8 @@ bool build_bins(PointsView pts, float radius, const float* extra, float skin_cap
       const size_t k = binned + w;
       const float reach = radius + (extra[k] + emax);
       const int64_t span = static_cast<int64_t>(std::ceil(double(reach) / double(cell)));
-      const uint64_t key = keys[k] & ~kWideBit;
-      const int64_t ix = static_cast<int64_t>(key & kAxisMask), iy = static_cast<int64_t>((key >> kAxisBits) & kAxisMask),
-                    iz = static_cast<int64_t>(key >> (2 * kAxisBits));
+      const uint64_t own = key[k] & ~kWideBit;
+      const int64_t ix = field(own, 0), iy = field(own, 1), iz = field(own, 2);
       const int64_t top = static_cast<int64_t>(kAxisMask);
       const int64_t span_x = kSplit * span;
       for (const uint64_t space : {uint64_t{0}, kWideBit})
@@ -165,14 +157,13 @@ bool build_bins(PointsView pts, float radius, const float* extra, float skin_cap
           for (int64_t y = std::max<int64_t>(0, iy - span); y <= std::min(top, iy + span); ++y) {
             const uint64_t lo = pack(z, y, std::max<int64_t>(0, ix - span_x)) | space;
             const uint64_t hi = pack(z, y, std::min(top, ix + span_x)) | space;
-            for (size_t c = static_cast<size_t>(std::lower_bound(ck, ck + ncell, lo) - ck); c < ncell && ck[c] <= hi;
-                 ++c)
-              for (uint32_t m = cs[c]; m < cs[c + 1]; ++m) {
+            for (size_t m = static_cast<size_t>(std::lower_bound(key, key + n, lo) - key); m < n && key[m] <= hi;
+                 ++m) {
                 const float dx = pts.x[m] - pts.x[k], dy = pts.y[m] - pts.y[k], dz = pts.z[m] - pts.z[k];
                 const float cut = radius + (extra[k] + extra[m]);
                 if (m == k || dx * dx + dy * dy + dz * dz >= cut * cut) continue;
-                rows[w].push_back(m);
-                if (m < binned) found[w].emplace_back(m, static_cast<uint32_t>(k));
+                rows[w].push_back(static_cast<uint32_t>(m));
+                if (m < binned) found[w].emplace_back(static_cast<uint32_t>(m), static_cast<uint32_t>(k));
               }
           }
       std::sort(rows[w].begin(), rows[w].end());

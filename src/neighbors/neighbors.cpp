@@ -255,14 +255,18 @@ void spatial_order(PointsView pts, float cell, std::vector<uint32_t>& perm,
 
 // e_cap: the 99th percentile of the skins, but never so small that the wide
 // particles would be a large share.
-float sorted_skin_cap(float radius, const float* extra, size_t n, NeighborScratch& s) {
+float sorted_skin_cap(float radius, const float* extra, size_t n, NeighborScratch&) {
   if (!extra || n == 0) return 0;
   float emax = 0;
   for (size_t i = 0; i < n; ++i) emax = std::max(emax, extra[i]);
-  s.se.assign(extra, extra + n);
-  const size_t q = std::min(n - 1, n * 99 / 100);
-  std::nth_element(s.se.begin(), s.se.begin() + static_cast<std::ptrdiff_t>(q), s.se.end());
-  const float ecap = s.se[q];
+  // The percentile of all skins, or of an even sample of 65,536 of them.
+  constexpr size_t kSample = size_t{1} << 16;
+  const size_t m = std::min(n, kSample);
+  std::vector<float> sample(m);
+  for (size_t k = 0; k < m; ++k) sample[k] = extra[m == n ? k : k * n / m];
+  const size_t q = std::min(m - 1, m * 99 / 100);
+  std::nth_element(sample.begin(), sample.begin() + static_cast<std::ptrdiff_t>(q), sample.end());
+  const float ecap = sample[q];
   return emax <= 1.25f * ecap || emax <= 0.02f * radius ? emax : ecap;  // emax: no split worth it
 }
 

@@ -14,6 +14,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <vector>
 
 #include "rivulet/core.h"
 #include "rivulet/neighbors.h"
@@ -41,6 +42,15 @@ inline Float8 sqrt8(Float8 v) {
   for (uint32_t l = 0; l < kLanes; ++l) v[l] = std::sqrt(v[l]);
   return v;
 #endif
+}
+
+// Scratch of the passes over pairs (the SPH forces' per-particle factors, the
+// particle collisions' impulses): at least `floats` floats in one buffer for all of
+// them, since they run one after the other, each called outside parallel regions.
+inline float* pass_scratch(size_t floats) {
+  thread_local std::vector<float> buffer;
+  if (buffer.size() < floats) buffer.resize(floats);
+  return buffer.data();
 }
 
 // Calls group(c, g, count) for every group c of `count` points [g, g + count), and

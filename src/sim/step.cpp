@@ -103,10 +103,11 @@ void rebin(const Model& m, State& s, Workspace& w, bool mid_step) {
   Particles& p = s.p;
   const size_t n = p.size();
   const float skin_cap = sorted_skin_cap(m.sph.h, w.skin.data(), n, w.scratch);
-  bin_order(PointsView{p.x.data(), p.y.data(), p.z.data(), n}, m.sph.h, w.skin.data(), skin_cap, w.perm, w.scratch);
-  p.permute(w.perm);
-  permute_arrays({&w.skin}, w.perm);
-  if (mid_step) permute_arrays({&w.x0, &w.y0, &w.z0, &w.vxs, &w.vys, &w.vzs}, w.perm);
+  const std::vector<uint32_t>& perm =
+      bin_order(PointsView{p.x.data(), p.y.data(), p.z.data(), n}, m.sph.h, w.skin.data(), skin_cap, w.scratch);
+  p.permute(perm);
+  permute_arrays({&w.skin}, perm);
+  if (mid_step) permute_arrays({&w.x0, &w.y0, &w.z0, &w.vxs, &w.vys, &w.vzs}, perm);
   build_bins_or_list(m, w, p.x.data(), p.y.data(), p.z.data(), n, skin_cap);
 }
 
@@ -496,8 +497,8 @@ size_t memory_bytes(const State& s, const Workspace& w) {
   for (int c = 0; c < 6; ++c) t += b(w.k1[c]) + b(w.k2[c]) + b(w.k3[c]) + b(w.k4[c]);
   t += neighbor_bytes(w.nl, w.scratch) + w.bins.bytes();
   // The SPH force pass keeps two floats per particle and the particle collisions
-  // three, in scratch of their own (one set: they run outside parallel regions).
-  t += 5 * sizeof(float) * p.size();
+  // three, in one scratch buffer (they run one after the other).
+  t += 3 * sizeof(float) * p.size();
   return t;
 }
 

@@ -38,11 +38,8 @@ void compute_accelerations(const SphSettings& s, KinematicView kin, const float*
                            float* ax, float* ay, float* az, size_t n) {
   const Kernels w(s.h);
   // Per particle once: volume m_j / rho_j and half pressure volume m_j p_j / (2 rho_j).
-  thread_local std::vector<float> vol, pvol;
-  vol.resize(n);
-  pvol.resize(n);
-  float* vo = vol.data();
-  float* pv = pvol.data();
+  float* vo = detail::pass_scratch(2 * n);
+  float* pv = vo + n;
 #pragma omp parallel for schedule(static, loop_chunk(n))
   for (size_t j = 0; j < n; ++j) {
     vo[j] = mass[j] / density[j];
@@ -133,11 +130,8 @@ void compute_accelerations(const SphSettings& s, KinematicView kin, const float*
                            const float* pressure, const NeighborBins& nb, float* ax, float* ay, float* az) {
   const Kernels w(s.h);
   const size_t n = nb.n;
-  thread_local std::vector<float> vol, pvol;
-  vol.resize(n);
-  pvol.resize(n);
-  float* vo = vol.data();
-  float* pv = pvol.data();
+  float* vo = detail::pass_scratch(2 * n);
+  float* pv = vo + n;
 #pragma omp parallel for schedule(static, loop_chunk(n))
   for (size_t j = 0; j < n; ++j) {
     vo[j] = mass[j] / density[j];

@@ -45,8 +45,7 @@ Sheet sheet(size_t n, double wide_share, float wide_skin, unsigned seed) {
 // The sheet put in bin order.
 Sheet in_bin_order(const Sheet& c, float radius, float cap) {
   NeighborScratch s;
-  std::vector<uint32_t> perm;
-  rivulet::bin_order(c.view(), radius, c.extra.data(), cap, perm, s);
+  const std::vector<uint32_t>& perm = rivulet::bin_order(c.view(), radius, c.extra.data(), cap, s);
   Sheet o;
   for (uint32_t k : perm) {
     o.add(c.x[k], c.y[k], c.z[k]);

@@ -130,8 +130,8 @@ TEST(Synthetic, SortedSearchWalksBinsOfParticlesInBinOrder) {
     const size_t n = w.bx.size();
     rivulet::NeighborScratch s;
     const float cap = rivulet::sorted_skin_cap(sc.model.sph.h, w.skin.data(), n, s);
-    std::vector<uint32_t> perm;
-    rivulet::bin_order({w.bx.data(), w.by.data(), w.bz.data(), n}, sc.model.sph.h, w.skin.data(), cap, perm, s);
+    const std::vector<uint32_t>& perm =
+        rivulet::bin_order({w.bx.data(), w.by.data(), w.bz.data(), n}, sc.model.sph.h, w.skin.data(), cap, s);
     size_t moved = 0;
     for (size_t k = 0; k < n; ++k) moved += perm[k] != k;
     EXPECT_EQ(moved, 0u) << threads << " threads";
