@@ -96,22 +96,28 @@ bool build_bins(PointsView pts, float radius, const float* extra, float skin_cap
   out.start.push_back(static_cast<uint32_t>(binned));
   const uint32_t* gs = out.start.data();
 
-  // Nine ranges per group, found in the sorted keys. The groups come in key order,
-  // so each range only moves forward: a cursor per range end, placed by binary search
-  // at the start of each block of groups, then advanced by doubling steps.
+  // Occupied bins of the grouped points, each key once with its first point. They
+  // live in the radix sort's buffers, free once the points are in order.
+  std::vector<uint64_t>& bin_key = s.keys_tmp;
+  std::vector<uint32_t>& bin_start = s.order_tmp;
+  bin_key.clear();
+  bin_start.clear();
+  for (size_t k = 0; k < binned; ++k)
+    if (k == 0 || key[k] != key[k - 1]) {
+      bin_key.push_back(key[k]);
+      bin_start.push_back(static_cast<uint32_t>(k));
+    }
+  bin_start.push_back(static_cast<uint32_t>(binned));
+  const uint64_t* ck = bin_key.data();
+  const uint32_t* cs = bin_start.data();
+  const size_t nb = bin_key.size();
+
+  // Nine ranges per group. The groups come in key order, so each range only moves
+  // forward: a cursor per range over the bins, placed by binary search at the start
+  // of each block of groups.
   constexpr int R = NeighborBins::kRanges;
   out.range.resize(2 * R * ng);
   uint32_t* rg = out.range.data();
-  // The first point at or after `from` whose key is >= target (binned points only).
-  auto advance = [&](size_t from, uint64_t target) {
-    size_t step = 1, lo = from, hi = from;
-    while (hi < binned && key[hi] < target) {
-      lo = hi + 1;
-      hi = std::min(binned, hi + step);
-      step *= 2;
-    }
-    return static_cast<size_t>(std::lower_bound(key + lo, key + hi, target) - key);
-  };
   const size_t block = 256;
   const size_t blocks = (ng + block - 1) / block;
 #pragma omp parallel for schedule(static)
@@ -120,16 +126,22 @@ bool build_bins(PointsView pts, float radius, const float* extra, float skin_cap
     size_t lo_at[R], hi_at[R];
     for (int r = 0; r < R; ++r) {
       const uint64_t k0 = key[gs[g0]];
-      lo_at[r] = hi_at[r] = static_cast<size_t>(
-          std::lower_bound(key, key + binned, row_key(k0, r, field(k0, 0) - kSplit)) - key);
+      lo_at[r] = hi_at[r] =
+          static_cast<size_t>(std::lower_bound(ck, ck + nb, row_key(k0, r, field(k0, 0) - kSplit)) - ck);
     }
     for (size_t g = g0; g < g1; ++g) {
       const uint64_t first = key[gs[g]], last = key[gs[g + 1] - 1];
       for (int r = 0; r < R; ++r) {
-        lo_at[r] = advance(lo_at[r], row_key(first, r, field(first, 0) - kSplit));
-        hi_at[r] = advance(std::max(hi_at[r], lo_at[r]), row_key(first, r, field(last, 0) + kSplit) + 1);
-        rg[2 * (R * g + r)] = static_cast<uint32_t>(lo_at[r]);
-        rg[2 * (R * g + r) + 1] = static_cast<uint32_t>(hi_at[r]);
+        const uint64_t lo = row_key(first, r, field(first, 0) - kSplit);
+        const uint64_t hi = row_key(first, r, field(last, 0) + kSplit);
+        size_t a = lo_at[r];
+        while (a < nb && ck[a] < lo) ++a;
+        lo_at[r] = a;
+        size_t e = std::max(a, hi_at[r]);
+        while (e < nb && ck[e] <= hi) ++e;
+        hi_at[r] = e;
+        rg[2 * (R * g + r)] = cs[a];
+        rg[2 * (R * g + r) + 1] = cs[e];
       }
     }
   }

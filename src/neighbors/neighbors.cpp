@@ -205,13 +205,20 @@ bool radix_sort(std::vector<uint64_t>& keys, std::vector<uint32_t>& values,
                 std::vector<uint64_t>& keys_tmp, std::vector<uint32_t>& values_tmp) {
   const size_t n = keys.size();
   if (n < 2) return true;
+  // Large sorts run on all threads: each pass, every thread counts the digits of its
+  // slice, and writes its slice after the same digits of the slices before it, so the
+  // sort stays stable and its result does not depend on the thread count.
+  const bool wide = n >= (size_t{1} << 15);
+  uint64_t* k = keys.data();
   // Only the bits that differ between keys need passes; keys in order need none (a
   // stable sort leaves them as they are).
   uint64_t diff = 0;
   bool in_order = true;
+  const uint64_t k0 = k[0];
+#pragma omp parallel for schedule(static) reduction(| : diff) reduction(&& : in_order) if (wide)
   for (size_t i = 1; i < n; ++i) {
-    diff |= keys[i] ^ keys[0];
-    in_order &= keys[i - 1] <= keys[i];
+    diff |= k[i] ^ k0;
+    in_order = in_order && k[i - 1] <= k[i];
   }
   if (in_order) return true;
   keys_tmp.resize(n);
@@ -220,29 +227,54 @@ bool radix_sort(std::vector<uint64_t>& keys, std::vector<uint32_t>& values,
   // The bits that differ, gathered into the low bits (their order kept, so the order of
   // the keys is too): a key of three 21-bit bin indices then takes a pass per 8 bits
   // that vary, not per byte that holds one. The keys get their other bits back after.
-  const uint64_t varying = diff, base = keys[0] & ~varying;
+  const uint64_t varying = diff, base = k0 & ~varying;
   const bool compact = std::popcount(varying) < 64;
   if (compact) {
-    for (size_t i = 0; i < n; ++i) keys[i] = _pext_u64(keys[i], varying);
+#pragma omp parallel for schedule(static) if (wide)
+    for (size_t i = 0; i < n; ++i) k[i] = _pext_u64(k[i], varying);
     diff = (uint64_t{1} << std::popcount(varying)) - 1;
   }
 #endif
+  std::vector<size_t> count(256 * static_cast<size_t>(wide ? omp_get_max_threads() : 1));
   for (int shift = 0; shift < 64 && (diff >> shift) != 0; shift += 8) {
     if (((diff >> shift) & 0xff) == 0) continue;
-    size_t count[257] = {0};
-    for (size_t i = 0; i < n; ++i) ++count[((keys[i] >> shift) & 0xff) + 1];
-    for (int b = 0; b < 256; ++b) count[b + 1] += count[b];
-    for (size_t i = 0; i < n; ++i) {
-      const size_t at = count[(keys[i] >> shift) & 0xff]++;
-      keys_tmp[at] = keys[i];
-      values_tmp[at] = values[i];
+    const uint64_t* src_k = keys.data();
+    const uint32_t* src_v = values.data();
+    uint64_t* dst_k = keys_tmp.data();
+    uint32_t* dst_v = values_tmp.data();
+#pragma omp parallel if (wide)
+    {
+      const size_t threads = static_cast<size_t>(omp_get_num_threads()), t = static_cast<size_t>(omp_get_thread_num());
+      const size_t i0 = n * t / threads, i1 = n * (t + 1) / threads;
+      size_t* mine = count.data() + 256 * t;
+      std::fill(mine, mine + 256, size_t{0});
+      for (size_t i = i0; i < i1; ++i) ++mine[(src_k[i] >> shift) & 0xff];
+#pragma omp barrier
+#pragma omp single
+      {
+        size_t at = 0;
+        for (size_t d = 0; d < 256; ++d)
+          for (size_t q = 0; q < threads; ++q) {
+            const size_t c = count[256 * q + d];
+            count[256 * q + d] = at;
+            at += c;
+          }
+      }
+      for (size_t i = i0; i < i1; ++i) {
+        const size_t at = mine[(src_k[i] >> shift) & 0xff]++;
+        dst_k[at] = src_k[i];
+        dst_v[at] = src_v[i];
+      }
     }
     keys.swap(keys_tmp);
     values.swap(values_tmp);
   }
 #if defined(__BMI2__)
-  if (compact)
-    for (size_t i = 0; i < n; ++i) keys[i] = _pdep_u64(keys[i], varying) | base;
+  if (compact) {
+    uint64_t* out = keys.data();
+#pragma omp parallel for schedule(static) if (wide)
+    for (size_t i = 0; i < n; ++i) out[i] = _pdep_u64(out[i], varying) | base;
+  }
 #endif
   return false;
 }

@@ -479,16 +479,20 @@ TEST(NeighborRadixSort, MatchesStableSortOnRandomKeys) {
   Rng rng(101);
   std::vector<uint64_t> keys, kt;
   std::vector<uint32_t> values, vt;
-  for (int variant = 0; variant < 5; ++variant) {
-    const size_t n = 20000;
+  // 100,000 keys take the parallel passes; both sizes run on one thread and on two.
+  rivulet::test::ThreadScope guard;
+  for (int variant = 0; variant < 10; ++variant) {
+    const size_t n = variant < 5 ? 20000 : 100000;
+    rivulet::set_thread_count(1 + variant % 2);
     keys.resize(n);
     values.resize(n);
     for (size_t i = 0; i < n; ++i) {
       uint64_t k = rng.next_u64();
-      if (variant == 1) k %= 97;                     // many ties, one byte varies
-      if (variant == 2) k &= 0xff00'0000'0000'00ffull;  // low and top byte vary only
-      if (variant == 3) k = (k % 5) << 61;           // top bits only (most passes skipped)
-      if (variant == 4) k = 0x1234'5678'9abc'def0ull;  // all equal: nothing to do
+      const int shape = variant % 5;
+      if (shape == 1) k %= 97;                     // many ties, one byte varies
+      if (shape == 2) k &= 0xff00'0000'0000'00ffull;  // low and top byte vary only
+      if (shape == 3) k = (k % 5) << 61;           // top bits only (most passes skipped)
+      if (shape == 4) k = 0x1234'5678'9abc'def0ull;  // all equal: nothing to do
       keys[i] = k;
       values[i] = static_cast<uint32_t>(i);
     }
