@@ -50,7 +50,9 @@ const std::vector<uint32_t>& bin_order(PointsView pts, float radius, const float
                                        NeighborScratch& s) {
   bin_keys(pts, radius, extra, skin_cap, s.keys);
   s.order.resize(pts.n);
-  for (size_t i = 0; i < pts.n; ++i) s.order[i] = static_cast<uint32_t>(i);
+  uint32_t* order = s.order.data();
+#pragma omp parallel for schedule(static)
+  for (size_t i = 0; i < pts.n; ++i) order[i] = static_cast<uint32_t>(i);
   radix_sort(s.keys, s.order, s.keys_tmp, s.order_tmp);
   return s.order;
 }

@@ -314,7 +314,8 @@ void remove_particles(const Model& m, State& s, Workspace& w) {
   w.keep.resize(n);
   uint8_t* why = w.keep.data();
   const float floor_z = m.terrain.hole_height() + 1.0f;
-#pragma omp parallel for schedule(static, loop_chunk(n))
+  size_t leaving = 0;
+#pragma omp parallel for schedule(static, loop_chunk(n)) reduction(+ : leaving)
   for (size_t k = 0; k < n; ++k) {
     const float x = p.x[k], y = p.y[k], z = p.z[k];
     const bool finite = std::isfinite(x) && std::isfinite(y) && std::isfinite(z) &&
@@ -340,7 +341,9 @@ void remove_particles(const Model& m, State& s, Workspace& w) {
       }
     }
     why[k] = r;
+    leaving += r != 0;
   }
+  if (leaving == 0) return;  // the common step: nothing to count or move
   size_t removed = 0;
   for (size_t k = 0; k < n; ++k) {
     const uint8_t r = why[k];
