@@ -9,6 +9,7 @@
 #include <cmath>
 #include <cstdint>
 #include <filesystem>
+#include <random>
 #include <string>
 #include <vector>
 
@@ -78,6 +79,26 @@ struct Cloud {
   size_t size() const { return x.size(); }
   PointsView view() const { return {x.data(), y.data(), z.data(), x.size()}; }
 };
+
+/// Points with a per-particle skin (m).
+struct SkinCloud : Cloud {
+  std::vector<float> extra;
+};
+
+/// A river-like sheet, ~3 layers at spacing 0.5: `wide_share` of the points get a
+/// skin up to `wide_skin` (m), the others up to 2 cm.
+inline SkinCloud skin_sheet(size_t n, double wide_share, float wide_skin, unsigned seed) {
+  std::mt19937 g(seed);
+  std::uniform_real_distribution<float> u(0, 1);
+  SkinCloud c;
+  const float side = std::sqrt(static_cast<float>(n) / 3.0f) * 0.5f;
+  for (size_t i = 0; i < n; ++i) {
+    const float x = side * u(g), y = side * u(g);
+    c.add(x, y, 0.1f * x + 0.3f * std::sin(y) + 1.5f * u(g));
+    c.extra.push_back(u(g) < wide_share ? wide_skin * u(g) : 0.02f * u(g));
+  }
+  return c;
+}
 
 /// The rows of a neighbour list as they are, in order: equal for two lists that hold
 /// the same rows, wherever their parts keep them.

@@ -29,7 +29,7 @@ struct Workspace {
   std::vector<uint8_t> keep;
   int steps_since_reorder = 1 << 30;
   int steps_since_build = 0;            ///< steps the neighbour list has been kept
-  bool removed = false;                 ///< particles were removed since the last build
+  bool removed = false;                 ///< particles were removed since the last build (the next step reorders and rebuilds)
 };
 
 /// A fresh state for the model: no particles, time 0, springs seeded from model.seed.

@@ -10,59 +10,71 @@
 
 namespace rivulet {
 
-size_t collide_particles(const CollisionSettings& s, Particles& p, const NeighborList& nl) {
-  const size_t n = p.size();
-  float* dvx = detail::pass_scratch(3 * n);
-  float* dvy = dvx + n;
-  float* dvz = dvy + n;
-  size_t contacts = 0;
-  const float e1 = 1.0f + s.particle_restitution;
-  const float wake2 = s.frozen_speed * s.frozen_speed;
-  const float* px = p.x.data();
-  const float* py = p.y.data();
-  const float* pz = p.z.data();
-  const float* pvx = p.vx.data();
-  const float* pvy = p.vy.data();
-  const float* pvz = p.vz.data();
-  const float* rad = p.radius.data();
-  const float* mass = p.mass.data();
-#pragma omp parallel for schedule(static, loop_chunk(n)) reduction(+ : contacts)
-  for (size_t i = 0; i < n; ++i) {
-    const float xi = px[i], yi = py[i], zi = pz[i], ri = rad[i], mi = mass[i];
-    const float vxi = pvx[i], vyi = pvy[i], vzi = pvz[i];
-    float ax = 0, ay = 0, az = 0;
-    size_t hits = 0;
-    // Branch-free over the row: a pair that does not overlap, or separates, gets a
-    // zero impulse. With d = x_j - x_i and vn = (v_j - v_i).d / |d| < 0 (approaching),
-    // i gains (1 + e) m_j / (m_i + m_j) vn d / |d|, so momentum is conserved.
-    for (const uint32_t *q = nl.begin(i), *stop = nl.end(i); q != stop; ++q) {
-      const uint32_t j = *q;
-      const float dx = px[j] - xi, dy = py[j] - yi, dz = pz[j] - zi;
-      const float rr = ri + rad[j];
-      const float d2 = dx * dx + dy * dy + dz * dz;
-      const float dvn = (pvx[j] - vxi) * dx + (pvy[j] - vyi) * dy + (pvz[j] - vzi) * dz;  // vn |d|
-      const bool on = (d2 < rr * rr) & (d2 > 1e-18f) & (dvn < 0.0f);
-      // k d = (1 + e) m_j / (m_i + m_j) (dvn / d2) d
-      const float k = on ? (e1 * mass[j]) * dvn / ((mi + mass[j]) * d2) : 0.0f;
-      ax += k * dx;
-      ay += k * dy;
-      az += k * dz;
-      hits += on;
-    }
+namespace {
+
+// The particle collisions' parts shared by their rows and their bins: the impulses
+// are computed from the velocities before the pass into the pass scratch, then added.
+struct Impulses {
+  const float *px, *py, *pz, *pvx, *pvy, *pvz, *rad, *mass;
+  float *dvx, *dvy, *dvz;
+  uint8_t* flags;
+  float e1, wake2;
+  Impulses(const CollisionSettings& s, Particles& p)
+      : px(p.x.data()), py(p.y.data()), pz(p.z.data()), pvx(p.vx.data()), pvy(p.vy.data()), pvz(p.vz.data()),
+        rad(p.radius.data()), mass(p.mass.data()), dvx(detail::pass_scratch(3 * p.size())), dvy(dvx + p.size()),
+        dvz(dvy + p.size()), flags(p.flags.data()), e1(1.0f + s.particle_restitution),
+        wake2(s.frozen_speed * s.frozen_speed) {}
+  // Adds the impulse i gains from the pair (i, j); returns whether they collide.
+  // Branch-free: a pair that does not overlap, or separates, gets a zero impulse. With
+  // d = x_j - x_i and vn = (v_j - v_i).d / |d| < 0 (approaching), i gains
+  // (1 + e) m_j / (m_i + m_j) vn d / |d|, so momentum is conserved.
+  bool pair(size_t i, uint32_t j, float& ax, float& ay, float& az) const {
+    const float dx = px[j] - px[i], dy = py[j] - py[i], dz = pz[j] - pz[i];
+    const float rr = rad[i] + rad[j];
+    const float d2 = dx * dx + dy * dy + dz * dz;
+    const float dvn = (pvx[j] - pvx[i]) * dx + (pvy[j] - pvy[i]) * dy + (pvz[j] - pvz[i]) * dz;  // vn |d|
+    const bool on = (d2 < rr * rr) & (d2 > 1e-18f) & (dvn < 0.0f);
+    // k d = (1 + e) m_j / (m_i + m_j) (dvn / d2) d
+    const float k = on ? (e1 * mass[j]) * dvn / ((mass[i] + mass[j]) * d2) : 0.0f;
+    ax += k * dx;
+    ay += k * dy;
+    az += k * dz;
+    return on;
+  }
+  // Keeps i's impulse. A hit that changes the velocity by more than the frozen speed
+  // wakes the particle; the gentle contacts of a resting stack do not.
+  void store(size_t i, float ax, float ay, float az, size_t hits) const {
     dvx[i] = ax;
     dvy[i] = ay;
     dvz[i] = az;
-    contacts += hits;
-    // A hit that changes the velocity by more than the frozen speed wakes the particle;
-    // the gentle contacts of a resting stack do not.
-    if (hits && ax * ax + ay * ay + az * az > wake2) p.flags[i] |= kHit;
+    if (hits && ax * ax + ay * ay + az * az > wake2) flags[i] |= kHit;
   }
+  void apply(Particles& p) const {
+    const size_t n = p.size();
 #pragma omp parallel for schedule(static, loop_chunk(n))
-  for (size_t i = 0; i < n; ++i) {
-    p.vx[i] += dvx[i];
-    p.vy[i] += dvy[i];
-    p.vz[i] += dvz[i];
+    for (size_t i = 0; i < n; ++i) {
+      p.vx[i] += dvx[i];
+      p.vy[i] += dvy[i];
+      p.vz[i] += dvz[i];
+    }
   }
+};
+
+}  // namespace
+
+size_t collide_particles(const CollisionSettings& s, Particles& p, const NeighborList& nl) {
+  const size_t n = p.size();
+  const Impulses t(s, p);
+  size_t contacts = 0;
+#pragma omp parallel for schedule(static, loop_chunk(n)) reduction(+ : contacts)
+  for (size_t i = 0; i < n; ++i) {
+    float ax = 0, ay = 0, az = 0;
+    size_t hits = 0;
+    for (const uint32_t *q = nl.begin(i), *stop = nl.end(i); q != stop; ++q) hits += t.pair(i, *q, ax, ay, az);
+    t.store(i, ax, ay, az, hits);
+    contacts += hits;
+  }
+  t.apply(p);
   return contacts;
 }
 
@@ -71,41 +83,15 @@ size_t collide_particles(const CollisionSettings& s, Particles& p, const Neighbo
   using detail::Int8;
   using detail::kLanes;
   using detail::lanes_of;
-  const size_t n = p.size();
-  float* dvx = detail::pass_scratch(3 * n);
-  float* dvy = dvx + n;
-  float* dvz = dvy + n;
-  const float e1 = 1.0f + s.particle_restitution;
-  const float wake2 = s.frozen_speed * s.frozen_speed;
-  const float* px = p.x.data();
-  const float* py = p.y.data();
-  const float* pz = p.z.data();
-  const float* pvx = p.vx.data();
-  const float* pvy = p.vy.data();
-  const float* pvz = p.vz.data();
-  const float* rad = p.radius.data();
-  const float* mass = p.mass.data();
+  const Impulses t(s, p);
+  const float e1 = t.e1;
+  const float *px = t.px, *py = t.py, *pz = t.pz, *pvx = t.pvx, *pvy = t.pvy, *pvz = t.pvz, *rad = t.rad,
+              *mass = t.mass;
   // Contacts counted per thread (a cache line each), summed after.
   std::vector<size_t> hits_per_thread(8 * static_cast<size_t>(omp_get_max_threads()));
-  // The impulse of the rows' pass, for one pair (i, j); returns whether it is on.
-  auto pair = [&](size_t i, uint32_t j, float& ax, float& ay, float& az) {
-    const float dx = px[j] - px[i], dy = py[j] - py[i], dz = pz[j] - pz[i];
-    const float rr = rad[i] + rad[j];
-    const float d2 = dx * dx + dy * dy + dz * dz;
-    const float dvn = (pvx[j] - pvx[i]) * dx + (pvy[j] - pvy[i]) * dy + (pvz[j] - pvz[i]) * dz;
-    const bool on = (d2 < rr * rr) & (d2 > 1e-18f) & (dvn < 0.0f);
-    const float k = on ? (e1 * mass[j]) * dvn / ((mass[i] + mass[j]) * d2) : 0.0f;
-    ax += k * dx;
-    ay += k * dy;
-    az += k * dz;
-    return on;
-  };
   auto finish = [&](size_t i, float ax, float ay, float az, uint32_t hits) {
-    dvx[i] = ax;
-    dvy[i] = ay;
-    dvz[i] = az;
     hits_per_thread[8 * static_cast<size_t>(omp_get_thread_num())] += hits;
-    if (hits && ax * ax + ay * ay + az * az > wake2) p.flags[i] |= kHit;
+    t.store(i, ax, ay, az, hits);
   };
   detail::walk_bins(
       nb,
@@ -137,21 +123,16 @@ size_t collide_particles(const CollisionSettings& s, Particles& p, const Neighbo
           sh[l] = static_cast<uint32_t>(hits[l]);
         }
         detail::for_partners(nb, c, g, count,
-                             [&](uint32_t l, uint32_t j) { sh[l] += pair(g + l, j, sx[l], sy[l], sz[l]); });
+                             [&](uint32_t l, uint32_t j) { sh[l] += t.pair(g + l, j, sx[l], sy[l], sz[l]); });
         for (uint32_t l = 0; l < count; ++l) finish(g + l, sx[l], sy[l], sz[l], sh[l]);
       },
       [&](size_t i, const uint32_t* row, const uint32_t* stop) {
         float ax = 0, ay = 0, az = 0;
         uint32_t hits = 0;
-        for (; row != stop; ++row) hits += pair(i, *row, ax, ay, az);
+        for (; row != stop; ++row) hits += t.pair(i, *row, ax, ay, az);
         finish(i, ax, ay, az, hits);
       });
-#pragma omp parallel for schedule(static, loop_chunk(n))
-  for (size_t i = 0; i < n; ++i) {
-    p.vx[i] += dvx[i];
-    p.vy[i] += dvy[i];
-    p.vz[i] += dvz[i];
-  }
+  t.apply(p);
   size_t contacts = 0;
   for (size_t k = 0; k < hits_per_thread.size(); k += 8) contacts += hits_per_thread[k];
   return contacts;

@@ -365,8 +365,7 @@ void remove_particles(const Model& m, State& s, Workspace& w) {
   }
   if (removed) {
     p.compact(w.keep);
-    w.steps_since_reorder = 1 << 30;  // indices changed: rebuild on the next step
-    w.removed = true;
+    w.removed = true;  // indices changed: reorder and rebuild on the next step
   }
 }
 
@@ -421,7 +420,7 @@ void step(const Model& m, State& s, Workspace& w) {
     StageTimer t(s, Stage::neighbors);
     // The exact sorted search reorders at each build instead, along its own bins.
     const bool aligned = m.neighbors == NeighborMethod::sorted;
-    const bool reorder = !aligned && ++w.steps_since_reorder >= kReorderEvery;
+    const bool reorder = !aligned && (w.removed || ++w.steps_since_reorder >= kReorderEvery);
     if (reorder) {
       spatial_order(PointsView{p.x.data(), p.y.data(), p.z.data(), n}, m.sph.h, w.perm, w.scratch);
       p.permute(w.perm);

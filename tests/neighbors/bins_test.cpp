@@ -23,24 +23,8 @@ using rivulet::NeighborMethod;
 using rivulet::NeighborScratch;
 using rivulet::PointsView;
 
-// A river-like sheet, ~3 layers at spacing 0.5, with a skin per point: `wide_share`
-// of them up to `wide_skin` (m), the others up to 2 cm.
-struct Sheet : rivulet::test::Cloud {
-  std::vector<float> extra;
-};
-
-Sheet sheet(size_t n, double wide_share, float wide_skin, unsigned seed) {
-  std::mt19937 g(seed);
-  std::uniform_real_distribution<float> u(0, 1);
-  Sheet c;
-  const float side = std::sqrt(static_cast<float>(n) / 3.0f) * 0.5f;
-  for (size_t i = 0; i < n; ++i) {
-    const float x = side * u(g), y = side * u(g);
-    c.add(x, y, 0.1f * x + 0.3f * std::sin(y) + 1.5f * u(g));
-    c.extra.push_back(u(g) < wide_share ? wide_skin * u(g) : 0.02f * u(g));
-  }
-  return c;
-}
+using rivulet::test::skin_sheet;
+using Sheet = rivulet::test::SkinCloud;
 
 // The sheet put in bin order.
 Sheet in_bin_order(const Sheet& c, float radius, float cap) {
@@ -77,15 +61,25 @@ struct Case {
 };
 const Case kCases[] = {{0.0, 0.0f}, {0.004, 0.8f}, {0.008, 0.4f}, {0.002, 3.0f}};
 
+// A sheet of case cs in bin order for the cut-off `radius`, with its skin cap.
+struct BinnedSheet {
+  Sheet c;
+  float cap;
+};
+BinnedSheet binned_sheet(size_t n, Case cs, unsigned seed, float radius) {
+  const Sheet raw = skin_sheet(n, cs.share, cs.skin, seed);
+  NeighborScratch s;
+  const float cap = rivulet::sorted_skin_cap(radius, raw.extra.data(), raw.size(), s);
+  return {in_bin_order(raw, radius, cap), cap};
+}
+
 TEST(NeighborBins, EveryPairWithinTheCutOffIsACandidateOnce) {
   rivulet::test::ThreadScope guard;
   const float radius = 0.9f;
   for (const Case cs : kCases) {
     SCOPED_TRACE(testing::Message() << "share " << cs.share << " skin " << cs.skin);
-    const Sheet raw = sheet(5000, cs.share, cs.skin, 17);
+    const auto [c, cap] = binned_sheet(5000, cs, 17, radius);
     NeighborScratch s;
-    const float cap = rivulet::sorted_skin_cap(radius, raw.extra.data(), raw.size(), s);
-    const Sheet c = in_bin_order(raw, radius, cap);
     NeighborBins b1, b2;
     rivulet::set_thread_count(1);
     ASSERT_TRUE(rivulet::build_bins(c.view(), radius, c.extra.data(), cap, b1, s));
@@ -134,7 +128,7 @@ TEST(NeighborBins, EveryPairWithinTheCutOffIsACandidateOnce) {
 }
 
 TEST(NeighborBins, PointsOutOfBinOrderAreRefused) {
-  const Sheet c = sheet(2000, 0.0, 0.0f, 5);
+  const Sheet c = skin_sheet(2000, 0.0, 0.0f, 5);
   Sheet shuffled = c;
   std::mt19937 g(2);
   std::vector<size_t> idx(c.size());
@@ -163,10 +157,8 @@ TEST(NeighborBins, SphSumsAndCollisionsMatchTheRows) {
   const float h = 0.9f;
   for (const Case cs : kCases) {
     SCOPED_TRACE(testing::Message() << "share " << cs.share << " skin " << cs.skin);
-    const Sheet raw = sheet(4000, cs.share, cs.skin, 29);
+    const auto [c, cap] = binned_sheet(4000, cs, 29, h);
     NeighborScratch s;
-    const float cap = rivulet::sorted_skin_cap(h, raw.extra.data(), raw.size(), s);
-    const Sheet c = in_bin_order(raw, h, cap);
     const size_t n = c.size();
     // Particles with radius 0.2-0.3 m (contacts at spacing 0.5) and random velocities.
     rivulet::Particles p;

@@ -18,25 +18,8 @@ using rivulet::NeighborMethod;
 using rivulet::NeighborScratch;
 using rivulet::PointsView;
 
-// Points with a per-particle skin.
-struct SkinCloud : rivulet::test::Cloud {
-  std::vector<float> extra;
-};
-
-// A river-like sheet with skins: most particles small, `wide_share` of them with a
-// skin up to `wide_skin` (m).
-SkinCloud sheet(size_t n, double wide_share, float wide_skin, unsigned seed) {
-  std::mt19937 g(seed);
-  std::uniform_real_distribution<float> u(0, 1);
-  SkinCloud c;
-  const float side = std::sqrt(static_cast<float>(n) / 3.0f) * 0.5f;  // ~3 layers at spacing 0.5
-  for (size_t i = 0; i < n; ++i) {
-    const float x = side * u(g), y = side * u(g);
-    c.add(x, y, 0.1f * x + 0.3f * std::sin(y) + 1.5f * u(g));
-    c.extra.push_back(u(g) < wide_share ? wide_skin * u(g) : 0.02f * u(g));
-  }
-  return c;
-}
+using rivulet::test::skin_sheet;
+using rivulet::test::SkinCloud;
 
 using rivulet::test::sorted_rows;
 
@@ -47,7 +30,7 @@ TEST(NeighborWideSkin, FewFastParticlesMatchBruteAtOneAndTwoThreads) {
     float skin;
   };
   for (const Case cs : {Case{0.004, 0.8f}, Case{0.008, 0.4f}, Case{0.002, 3.0f}, Case{0.3, 0.5f}}) {
-    const SkinCloud c = sheet(6000, cs.share, cs.skin, 11);
+    const SkinCloud c = skin_sheet(6000, cs.share, cs.skin, 11);
     const float radius = 0.9f;
     NeighborList brute, sorted1, sorted2;
     NeighborScratch s0, s1, s2;
@@ -74,8 +57,8 @@ TEST(NeighborWideSkin, FewFastParticlesMatchBruteAtOneAndTwoThreads) {
 // Reusing the scratch between a build with wide particles and one without must
 // not leak rows from the earlier build.
 TEST(NeighborWideSkin, ScratchReuseAcrossWideAndNarrowBuilds) {
-  const SkinCloud a = sheet(3000, 0.004, 1.0f, 3);
-  SkinCloud b = sheet(3000, 0.0, 0.0f, 4);
+  const SkinCloud a = skin_sheet(3000, 0.004, 1.0f, 3);
+  SkinCloud b = skin_sheet(3000, 0.0, 0.0f, 4);
   NeighborScratch s;
   NeighborList out, brute;
   NeighborScratch sb;
