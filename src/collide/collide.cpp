@@ -79,10 +79,12 @@ size_t collide_particles(const CollisionSettings& s, Particles& p, const Neighbo
 }
 
 size_t collide_particles(const CollisionSettings& s, Particles& p, const NeighborBins& nb) {
-  using detail::Float8;
-  using detail::Int8;
+  using detail::Float16;
+  using detail::Int16;
   using detail::kLanes;
   using detail::lanes_of;
+  using detail::pair_of;
+  using detail::twice;
   const Impulses t(s, p);
   const float e1 = t.e1;
   const float *px = t.px, *py = t.py, *pz = t.pz, *pvx = t.pvx, *pvy = t.pvy, *pvz = t.pvz, *rad = t.rad,
@@ -96,19 +98,24 @@ size_t collide_particles(const CollisionSettings& s, Particles& p, const Neighbo
   detail::walk_bins(
       nb,
       [&](size_t c, uint32_t g, uint32_t count) {
-        const Float8 xi = lanes_of(px, g, count), yi = lanes_of(py, g, count), zi = lanes_of(pz, g, count);
-        const Float8 vxi = lanes_of(pvx, g, count), vyi = lanes_of(pvy, g, count), vzi = lanes_of(pvz, g, count);
-        const Float8 ri = lanes_of(rad, g, count), mi = lanes_of(mass, g, count);
-        Float8 ax = detail::splat(0.0f), ay = ax, az = ax;
-        Int8 hits = Int8{} + 0;
+        const Float16 xi = twice(lanes_of(px, g, count)), yi = twice(lanes_of(py, g, count)),
+                      zi = twice(lanes_of(pz, g, count));
+        const Float16 vxi = twice(lanes_of(pvx, g, count)), vyi = twice(lanes_of(pvy, g, count)),
+                      vzi = twice(lanes_of(pvz, g, count));
+        const Float16 ri = twice(lanes_of(rad, g, count)), mi = twice(lanes_of(mass, g, count));
+        Float16 ax{}, ay{}, az{};
+        Int16 hits{};
         // The point itself is a candidate: d2 = 0, no contact.
-        detail::for_candidates(nb, c, [&](uint32_t j) {
-          const Float8 dx = px[j] - xi, dy = py[j] - yi, dz = pz[j] - zi;
-          const Float8 rr = ri + rad[j];
-          const Float8 d2 = dx * dx + dy * dy + dz * dz;
-          const Float8 dvn = (pvx[j] - vxi) * dx + (pvy[j] - vyi) * dy + (pvz[j] - vzi) * dz;
-          const Int8 on = (d2 < rr * rr) & (d2 > 1e-18f) & (dvn < 0.0f);
-          const Float8 k = on ? (e1 * mass[j]) * dvn / ((mi + mass[j]) * d2) : detail::splat(0.0f);
+        detail::for_candidate_pairs(nb, c, [&](uint32_t j0, uint32_t j1, auto both) {
+          const Float16 dx = pair_of(px, j0, j1) - xi, dy = pair_of(py, j0, j1) - yi, dz = pair_of(pz, j0, j1) - zi;
+          const Float16 rr = ri + pair_of(rad, j0, j1);
+          const Float16 d2 = dx * dx + dy * dy + dz * dz;
+          const Float16 dvn = (pair_of(pvx, j0, j1) - vxi) * dx + (pair_of(pvy, j0, j1) - vyi) * dy +
+                              (pair_of(pvz, j0, j1) - vzi) * dz;
+          Int16 on = (d2 < rr * rr) & (d2 > 1e-18f) & (dvn < 0.0f);
+          if constexpr (!decltype(both)::value) on = detail::low_half(on);
+          const Float16 mj = pair_of(mass, j0, j1);
+          const Float16 k = on ? (e1 * mj) * dvn / ((mi + mj) * d2) : Float16{};
           ax += k * dx;
           ay += k * dy;
           az += k * dz;
@@ -117,10 +124,10 @@ size_t collide_particles(const CollisionSettings& s, Particles& p, const Neighbo
         float sx[kLanes], sy[kLanes], sz[kLanes];
         uint32_t sh[kLanes];
         for (uint32_t l = 0; l < kLanes; ++l) {
-          sx[l] = ax[l];
-          sy[l] = ay[l];
-          sz[l] = az[l];
-          sh[l] = static_cast<uint32_t>(hits[l]);
+          sx[l] = detail::folded(ax, l);
+          sy[l] = detail::folded(ay, l);
+          sz[l] = detail::folded(az, l);
+          sh[l] = static_cast<uint32_t>(detail::folded(hits, l));
         }
         detail::for_partners(nb, c, g, count,
                              [&](uint32_t l, uint32_t j) { sh[l] += t.pair(g + l, j, sx[l], sy[l], sz[l]); });

@@ -1,8 +1,14 @@
 // Internal: walking NeighborBins in the passes over particle pairs. A group's points
 // (up to eight) are the lanes of a vector, and each candidate of the group's ranges
-// is read once and tested against all of them. Every lane adds its terms in the
-// order of the candidates, so a point's sum does not depend on its lane or the
-// thread count.
+// is read once and tested against all of them. The passes take the candidates two
+// at a time, in a vector of sixteen lanes: lanes [0, 8) hold the group's points
+// against the first candidate, lanes [8, 16) the same points against the second, so
+// that one AVX-512 instruction does the work of two (the square roots and
+// divisions, which bound the passes, run at the same rate per instruction at either
+// width on this hardware). A point's sum is its low lane's sum (the first, third,
+// ... candidate) plus its high lane's (the second, fourth, ...), each in the order
+// of the candidates: it depends on the candidates alone, not on the lane, the
+// thread or the thread count.
 #pragma once
 
 #if defined(__AVX__)
@@ -14,6 +20,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <type_traits>
 #include <vector>
 
 #include "rivulet/core.h"
@@ -22,10 +29,7 @@
 namespace rivulet::detail {
 
 using Float8 = float __attribute__((vector_size(32)));
-using Int8 = int32_t __attribute__((vector_size(32)));
 constexpr uint32_t kLanes = 8;
-
-inline Float8 splat(float v) { return Float8{v, v, v, v, v, v, v, v}; }
 
 // a[g + l] for the lanes l < count; the lanes past count repeat the last point (they
 // are computed and dropped).
@@ -35,14 +39,43 @@ inline Float8 lanes_of(const float* a, uint32_t g, uint32_t count) {
   return v;
 }
 
-inline Float8 sqrt8(Float8 v) {
-#if defined(__AVX__)
-  return reinterpret_cast<Float8>(_mm256_sqrt_ps(reinterpret_cast<__m256>(v)));
+// Sixteen lanes: a group's eight points twice, against two candidates.
+using Float16 = float __attribute__((vector_size(64)));
+using Int16 = int32_t __attribute__((vector_size(64)));
+
+// The group's lanes in both halves.
+inline Float16 twice(Float8 v) { return __builtin_shufflevector(v, v, 0, 1, 2, 3, 4, 5, 6, 7, 0, 1, 2, 3, 4, 5, 6, 7); }
+
+// a[j0] in the low half, a[j1] in the high half.
+inline Float16 pair_of(const float* a, uint32_t j0, uint32_t j1) {
+#if defined(__AVX512F__)
+  return reinterpret_cast<Float16>(_mm512_mask_broadcastss_ps(_mm512_set1_ps(a[j0]), 0xFF00, _mm_load_ss(a + j1)));
 #else
-  for (uint32_t l = 0; l < kLanes; ++l) v[l] = std::sqrt(v[l]);
+  const float u = a[j0], w = a[j1];
+  return Float16{u, u, u, u, u, u, u, u, w, w, w, w, w, w, w, w};
+#endif
+}
+
+inline Float16 sqrt16(Float16 v) {
+#if defined(__AVX512F__)
+  // (The masked form: GCC 12 warns on the unmasked one's undefined source.)
+  return reinterpret_cast<Float16>(_mm512_maskz_sqrt_ps(0xFFFF, reinterpret_cast<__m512>(v)));
+#else
+  for (uint32_t l = 0; l < 2 * kLanes; ++l) v[l] = std::sqrt(v[l]);
   return v;
 #endif
 }
+
+// The high half set to zero (the last candidate of an odd count has no partner).
+template <typename V>
+inline V low_half(V v) {
+  V z{};
+  return __builtin_shufflevector(v, z, 0, 1, 2, 3, 4, 5, 6, 7, 16, 17, 18, 19, 20, 21, 22, 23);
+}
+
+// Lane l's low and high sums, added: a point's total.
+inline float folded(Float16 v, uint32_t l) { return v[l] + v[l + kLanes]; }
+inline int32_t folded(Int16 v, uint32_t l) { return v[l] + v[l + kLanes]; }
 
 // Scratch of the passes over pairs (the SPH forces' per-particle factors, the
 // particle collisions' impulses): at least `floats` floats in one buffer for all of
@@ -82,12 +115,28 @@ void walk_bins(const NeighborBins& nb, Group&& group, Wide&& wide) {
   }
 }
 
-// Calls f(j) for every candidate j of group c's ranges, in order.
+// Calls f(j0, j1, std::true_type) for the candidates of group c's ranges two by two,
+// in order (a pair may straddle two ranges); an odd count ends with f(j, j,
+// std::false_type), whose high half the pass must drop (low_half).
 template <typename F>
-inline void for_candidates(const NeighborBins& nb, size_t c, F&& f) {
+inline void for_candidate_pairs(const NeighborBins& nb, size_t c, F&& f) {
   const uint32_t* r = nb.range.data() + 2 * NeighborBins::kRanges * c;
-  for (int q = 0; q < NeighborBins::kRanges; ++q)
-    for (uint32_t j = r[2 * q], e = r[2 * q + 1]; j < e; ++j) f(j);
+  uint32_t held = 0;
+  bool holding = false;
+  for (int q = 0; q < NeighborBins::kRanges; ++q) {
+    uint32_t j = r[2 * q];
+    const uint32_t e = r[2 * q + 1];
+    if (holding && j < e) {
+      f(held, j++, std::true_type{});
+      holding = false;
+    }
+    for (; j + 1 < e; j += 2) f(j, j + 1, std::true_type{});
+    if (j < e) {
+      held = j;
+      holding = true;
+    }
+  }
+  if (holding) f(held, held, std::false_type{});
 }
 
 // Calls f(lane, j) for every wide partner j of the points [g, g + count) of group c,

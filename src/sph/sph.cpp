@@ -111,10 +111,11 @@ void compute_accelerations(const SphSettings& s, KinematicView kin, const float*
   }
 }
 
-using detail::Float8;
+using detail::Float16;
 using detail::kLanes;
 using detail::lanes_of;
-using detail::splat;
+using detail::pair_of;
+using detail::twice;
 
 void compute_density(const SphSettings& s, KinematicView kin, const float* mass, const NeighborBins& nb,
                      float* density, float* pressure) {
@@ -125,16 +126,19 @@ void compute_density(const SphSettings& s, KinematicView kin, const float* mass,
   detail::walk_bins(
       nb,
       [&](size_t c, uint32_t g, uint32_t count) {
-        const Float8 xi = lanes_of(kin.x, g, count), yi = lanes_of(kin.y, g, count), zi = lanes_of(kin.z, g, count);
-        Float8 acc = splat(0.0f);
-        detail::for_candidates(nb, c, [&](uint32_t j) {
-          const Float8 dx = kin.x[j] - xi, dy = kin.y[j] - yi, dz = kin.z[j] - zi;
-          const Float8 r2 = dx * dx + dy * dy + dz * dz;
-          const Float8 d = h2 - r2 > 0.0f ? h2 - r2 : splat(0.0f);
-          acc += mass[j] * (d * d * d);
+        const Float16 xi = twice(lanes_of(kin.x, g, count)), yi = twice(lanes_of(kin.y, g, count)),
+                      zi = twice(lanes_of(kin.z, g, count));
+        Float16 acc{};
+        detail::for_candidate_pairs(nb, c, [&](uint32_t j0, uint32_t j1, auto both) {
+          const Float16 dx = pair_of(kin.x, j0, j1) - xi, dy = pair_of(kin.y, j0, j1) - yi,
+                        dz = pair_of(kin.z, j0, j1) - zi;
+          const Float16 r2 = dx * dx + dy * dy + dz * dz;
+          Float16 d = h2 - r2 > 0.0f ? h2 - r2 : Float16{};
+          if constexpr (!decltype(both)::value) d = detail::low_half(d);
+          acc += pair_of(mass, j0, j1) * (d * d * d);
         });
         float sum[kLanes];
-        for (uint32_t l = 0; l < kLanes; ++l) sum[l] = acc[l];
+        for (uint32_t l = 0; l < kLanes; ++l) sum[l] = detail::folded(acc, l);
         detail::for_partners(nb, c, g, count, [&](uint32_t l, uint32_t j) { sum[l] += t.term(g + l, j); });
         for (uint32_t l = 0; l < count; ++l) t.store(g + l, t.w.poly6_c * sum[l]);
       },
@@ -154,29 +158,33 @@ void compute_accelerations(const SphSettings& s, KinematicView kin, const float*
   detail::walk_bins(
       nb,
       [&](size_t c, uint32_t g, uint32_t count) {
-        const Float8 xi = lanes_of(kin.x, g, count), yi = lanes_of(kin.y, g, count), zi = lanes_of(kin.z, g, count);
-        const Float8 vxi = lanes_of(kin.vx, g, count), vyi = lanes_of(kin.vy, g, count),
-                     vzi = lanes_of(kin.vz, g, count);
-        const Float8 half_pi = 0.5f * lanes_of(pressure, g, count);
-        Float8 fx = splat(0.0f), fy = fx, fz = fx;
+        const Float16 xi = twice(lanes_of(kin.x, g, count)), yi = twice(lanes_of(kin.y, g, count)),
+                      zi = twice(lanes_of(kin.z, g, count));
+        const Float16 vxi = twice(lanes_of(kin.vx, g, count)), vyi = twice(lanes_of(kin.vy, g, count)),
+                      vzi = twice(lanes_of(kin.vz, g, count));
+        const Float16 half_pi = 0.5f * twice(lanes_of(pressure, g, count));
+        Float16 fx{}, fy{}, fz{};
         // The point itself is a candidate: r = 0 and v_j = v_i, so its terms are zero.
-        detail::for_candidates(nb, c, [&](uint32_t j) {
-          const Float8 rx = xi - kin.x[j], ry = yi - kin.y[j], rz = zi - kin.z[j];
-          const Float8 q = rx * rx + ry * ry + rz * rz;
-          const Float8 r = detail::sqrt8(q < h2 ? q : splat(h2));
-          const Float8 d = h - r;
-          const Float8 inv_r = r > 1e-9f ? 1.0f / r : splat(0.0f);
-          const Float8 fp = -(vo[j] * half_pi + pv[j]) * spiky_c * d * d * inv_r;
-          const Float8 fv = (visc * vo[j]) * d;
-          fx += fp * rx + fv * (kin.vx[j] - vxi);
-          fy += fp * ry + fv * (kin.vy[j] - vyi);
-          fz += fp * rz + fv * (kin.vz[j] - vzi);
+        detail::for_candidate_pairs(nb, c, [&](uint32_t j0, uint32_t j1, auto both) {
+          const Float16 rx = xi - pair_of(kin.x, j0, j1), ry = yi - pair_of(kin.y, j0, j1),
+                        rz = zi - pair_of(kin.z, j0, j1);
+          const Float16 q = rx * rx + ry * ry + rz * rz;
+          const Float16 r = detail::sqrt16(q < h2 ? q : h2 + Float16{});
+          Float16 d = h - r;
+          if constexpr (!decltype(both)::value) d = detail::low_half(d);
+          const Float16 inv_r = r > 1e-9f ? 1.0f / r : Float16{};
+          const Float16 voj = pair_of(vo, j0, j1);
+          const Float16 fp = -(voj * half_pi + pair_of(pv, j0, j1)) * spiky_c * d * d * inv_r;
+          const Float16 fv = (visc * voj) * d;
+          fx += fp * rx + fv * (pair_of(kin.vx, j0, j1) - vxi);
+          fy += fp * ry + fv * (pair_of(kin.vy, j0, j1) - vyi);
+          fz += fp * rz + fv * (pair_of(kin.vz, j0, j1) - vzi);
         });
         float sx[kLanes], sy[kLanes], sz[kLanes];
         for (uint32_t l = 0; l < kLanes; ++l) {
-          sx[l] = fx[l];
-          sy[l] = fy[l];
-          sz[l] = fz[l];
+          sx[l] = detail::folded(fx, l);
+          sy[l] = detail::folded(fy, l);
+          sz[l] = detail::folded(fz, l);
         }
         detail::for_partners(nb, c, g, count, [&](uint32_t l, uint32_t j) { t.pair(g + l, j, sx[l], sy[l], sz[l]); });
         for (uint32_t l = 0; l < count; ++l) t.store(g + l, sx[l], sy[l], sz[l]);
