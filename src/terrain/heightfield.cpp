@@ -140,18 +140,59 @@ float Heightfield::first_contact(Vec3 a, Vec3 b, float r, int iterations, float 
     if (lo == lo0 || surface(lo) >= 0) return lo;  // lo0 is known clear
     return halve(lo0, hi0, surface);
   };
-  // Walk the pieces of the path between grid-line crossings. Inside a cell the
-  // bilinear height along a straight line is a quadratic in t, so the clearance on
-  // a piece is a quadratic through its start, middle and end: where it is convex
-  // its minimum is at the vertex, which is checked too. No ridge top between two
-  // samples can be stepped over.
+  // One piece [t0, t1] of the path, inside one cell, with its clearance gs, gm, g1 at
+  // start, middle and end; `sample` reads the clearance on the piece. Inside a cell
+  // the bilinear height along a straight line is a quadratic in t, so the clearance
+  // on the piece is the quadratic through those three values: where it is convex its
+  // minimum is at the vertex, which is checked too. No ridge top between two samples
+  // can be stepped over. Returns the contact's t, or -1 when the piece is clear.
+  auto piece = [&](float t0, float t1, float gs, float gm, float g1, auto&& sample) {
+    q0 = gs;
+    qm = gm;
+    q1 = g1;
+    qa = t0;
+    qw = 1.0f / (t1 - t0);
+    const float tm = 0.5f * (t0 + t1);
+    if (gm < 0) return bisect(t0, tm);
+    float t_clear = tm;
+    const float curv = gs - 2 * gm + g1;  // > 0: the clearance is convex on the piece
+    if (curv > 0) {
+      const float tv = tm - 0.25f * (t1 - t0) * (g1 - gs) / curv;
+      if (tv > t0 && tv < t1) {
+        if (sample(tv) < 0) return bisect(tv < tm ? t0 : tm, tv);
+        if (tv > tm) t_clear = tv;
+      }
+    }
+    if (g1 < 0) return bisect(t_clear, t1);
+    return -1.0f;
+  };
+  // A path inside one cell, the common case (a step moves a particle far less than a
+  // cell): its one piece's clearance g0 + t (c1 + t c2) comes from the cell's corners,
+  // with no more lookups.
+  const double ua = (a.x - x0_) * inv_dx_, va = (a.y - y0_) * inv_dy_;
+  const double ub = (b.x - x0_) * inv_dx_, vb = (b.y - y0_) * inv_dy_;
+  const double ci = std::floor(ua), cj = std::floor(va);
+  if (ci >= 0 && cj >= 0 && ci <= nx_ - 2 && cj <= ny_ - 2 && ub >= ci && ub <= ci + 1 && vb >= cj &&
+      vb <= cj + 1) {
+    const float* r0 = &h_[static_cast<size_t>(cj) * nx_ + static_cast<size_t>(ci)];
+    const float* r1 = r0 + nx_;
+    const float e10 = r0[1] - r0[0], e01 = r1[0] - r0[0], e11 = r1[1] - r1[0] - e10;
+    const float fu = static_cast<float>(ua - ci), fv = static_cast<float>(va - cj);
+    const float du = static_cast<float>(ub - ua), dv = static_cast<float>(vb - va);
+    // h(t) = h(0) + t (e10 du + e01 dv + e11 (fu dv + fv du)) + t^2 e11 du dv
+    const float c1 = d.z - (e10 * du + e01 * dv + e11 * (fu * dv + fv * du)), c2 = -e11 * du * dv;
+    auto g = [&](float t) { return g0 + t * (c1 + t * c2); };
+    // The end is read from the surface, so that a path judged clear ends clear of
+    // it to the last bit (the quadratic rounds differently at large heights).
+    return piece(0.0f, 1.0f, g0, g(0.5f), surface(1.0f), g);
+  }
+  // Otherwise walk the pieces of the path between grid-line crossings.
   auto line_t = [](float p, float dp, double o, double cell, double k) {
     return dp == 0 ? 2.0f : static_cast<float>((o + k * cell - p) / dp);
   };
   const int sx = d.x > 0 ? 1 : -1, sy = d.y > 0 ? 1 : -1;
-  const double ux = (a.x - x0_) * inv_dx_, uy = (a.y - y0_) * inv_dy_;
-  double kx = sx > 0 ? std::floor(ux) + 1 : std::ceil(ux) - 1;
-  double ky = sy > 0 ? std::floor(uy) + 1 : std::ceil(uy) - 1;
+  double kx = sx > 0 ? std::floor(ua) + 1 : std::ceil(ua) - 1;
+  double ky = sy > 0 ? std::floor(va) + 1 : std::ceil(va) - 1;
   float tx = line_t(a.x, d.x, x0_, dx_, kx), ty = line_t(a.y, d.y, y0_, dy_, ky);
   // A path crossing more grid lines than the terrain has leaves it; past that the
   // walk is capped (heights outside are the clamped border).
@@ -163,24 +204,9 @@ float Heightfield::first_contact(Vec3 a, Vec3 b, float r, int iterations, float 
     if (tx <= t1) tx = line_t(a.x, d.x, x0_, dx_, kx += sx);
     if (ty <= t1) ty = line_t(a.y, d.y, y0_, dy_, ky += sy);
     if (t1 <= t0) continue;
-    const float tm = 0.5f * (t0 + t1), gm = surface(tm);
     const float g1 = surface(t1);
-    q0 = gs;
-    qm = gm;
-    q1 = g1;
-    qa = t0;
-    qw = 1.0f / (t1 - t0);
-    if (gm < 0) return bisect(t0, tm);
-    float t_clear = tm;
-    const float curv = gs - 2 * gm + g1;  // > 0: the clearance is convex on the piece
-    if (curv > 0) {
-      const float tv = tm - 0.25f * (t1 - t0) * (g1 - gs) / curv;
-      if (tv > t0 && tv < t1) {
-        if (surface(tv) < 0) return bisect(tv < tm ? t0 : tm, tv);
-        if (tv > tm) t_clear = tv;
-      }
-    }
-    if (g1 < 0) return bisect(t_clear, t1);
+    const float hit = piece(t0, t1, gs, surface(0.5f * (t0 + t1)), g1, surface);
+    if (hit >= 0) return hit;
     if (t1 >= 1.0f) return -1.0f;
     t0 = t1;
     gs = g1;
