@@ -67,6 +67,15 @@ class Heightfield {
   float first_contact(Vec3 a, Vec3 b, float r, int iterations = 12, float tolerance = 0) const;
   /// Vertical clearance of a sphere: z - r - height(x, y) (m); negative when inside.
   float clearance(Vec3 p, float r) const { return p.z - r - height(p.x, p.y); }
+  /// The samples as the lookups read them, for batched lookups that must agree with
+  /// height() to the last bit: sample (i, j) is h[j * nx + i], and world x maps to the
+  /// grid coordinate (x - x0) * inv_dx.
+  struct Samples {
+    const float* h;
+    int nx, ny;
+    double x0, y0, inv_dx, inv_dy;
+  };
+  Samples samples() const { return {h_.data(), nx_, ny_, x0_, y0_, inv_dx_, inv_dy_}; }
 
   /// Optional georeference carried from a raster: GDAL geotransform and WKT.
   std::array<double, 6> geotransform{0, 1, 0, 0, 0, 1};

@@ -6,6 +6,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
+#include <limits>
 #include <vector>
 
 namespace rivulet {
@@ -202,40 +204,234 @@ bool collide_terrain(const CollisionSettings& s, const Heightfield& terrain, Par
   return true;
 }
 
+namespace {
+
+// What the one-cell pass did with a particle.
+enum : uint8_t {
+  kCellClear = 0,    // its path stays clear of the surface: nothing to do
+  kCellBounced = 1,  // it touched once and bounced, and the rest of the step is clear
+  kCellGeneral = 2,  // anything else: collide_terrain resolves it
+  kCellSkipped = 3,  // frozen, within its budget: no test
+};
+
+// The common cases of collide_terrain, sixteen particles at a time in the lanes of a
+// vector, without branches: a path inside one cell of the grid that stays clear, or
+// that touches the surface once and then, after the bounce, stays clear inside the
+// same cell. Inside a cell the clearance along a straight path is the quadratic
+// g0 + t (c1 + t c2) (the bilinear height along a line), so the piece test and the
+// bisection are those of Heightfield::first_contact with its samples taken from the
+// cell's corners. The grid coordinates are found in double precision and the start
+// and end clearances computed as Heightfield::height computes them, to the last bit.
+// Writes a status per particle, and the bounced ones' positions, velocities and
+// kTouched.
+void collide_in_cells(const CollisionSettings& s, const Heightfield& terrain, Particles& p, const float* sx,
+                      const float* sy, const float* sz, float dt, size_t k0, size_t k1, uint8_t* status) {
+  using detail::Float16;
+  using detail::Int16;
+  constexpr uint32_t W = 16;
+  constexpr int kMaxHalvings = 16;  // more halvings (a setting) go to collide_terrain
+  const Heightfield::Samples g = terrain.samples();
+  const double top_i = g.nx - 2, top_j = g.ny - 2;
+  const float inv_dx = static_cast<float>(g.inv_dx), inv_dy = static_cast<float>(g.inv_dy);
+  const float L = terrain.slope_bound();
+  const float drag = std::exp(-s.terrain_friction * dt), e = s.terrain_restitution;
+  const int halvings = std::min(s.bisection_iterations, kMaxHalvings);
+  const Int16 settled_by_count = Int16{} + (s.bisection_iterations <= kMaxHalvings ? -1 : 0);
+  const int frozen_bit = s.frozen ? kFrozen : 0;  // frozen particles may skip the test
+  const Float16 zero{};
+  auto vabs = [](Float16 v) { return v < 0.0f ? -v : v; };
+  // Lane values, the lanes past the block's end repeating its last particle.
+  alignas(64) float ax[W], ay[W], az[W], bx[W], by[W], bz[W], vx[W], vy[W], vz[W], rad[W];
+  alignas(64) float fu[W], fv[W], fub[W], fvb[W], h00[W], h10[W], h01[W], h11[W], buf[4][W];
+  alignas(64) int32_t start_in[W], in_cell[W], frozen[W], in_cell2[W];
+  double ci[W], cj[W];
+  auto load = [](const float* a) {
+    Float16 v;
+    std::memcpy(&v, a, sizeof v);
+    return v;
+  };
+  auto loadi = [](const int32_t* a) {
+    Int16 v;
+    std::memcpy(&v, a, sizeof v);
+    return v;
+  };
+  for (size_t b0 = k0; b0 < k1; b0 += W) {
+    const uint32_t count = static_cast<uint32_t>(std::min<size_t>(W, k1 - b0));
+    for (uint32_t l = 0; l < W; ++l) {
+      const size_t k = b0 + std::min(l, count - 1);
+      ax[l] = sx[k];
+      ay[l] = sy[k];
+      az[l] = sz[k];
+      bx[l] = p.x[k];
+      by[l] = p.y[k];
+      bz[l] = p.z[k];
+      vx[l] = p.vx[k];
+      vy[l] = p.vy[k];
+      vz[l] = p.vz[k];
+      rad[l] = p.radius[k];
+      frozen[l] = (p.flags[k] & frozen_bit) ? -1 : 0;
+      buf[0][l] = p.budget[k];
+      // The start's cell, and whether the end lies in it (strictly inside its far
+      // edges, so that Heightfield::height reads the same cell there).
+      const double ua = (ax[l] - g.x0) * g.inv_dx, va = (ay[l] - g.y0) * g.inv_dy;
+      const double ub = (bx[l] - g.x0) * g.inv_dx, vb = (by[l] - g.y0) * g.inv_dy;
+      ci[l] = std::floor(ua);
+      cj[l] = std::floor(va);
+      const bool in = ci[l] >= 0 && cj[l] >= 0 && ci[l] <= top_i && cj[l] <= top_j;
+      start_in[l] = in ? -1 : 0;
+      in_cell[l] = in && ub >= ci[l] && ub < ci[l] + 1 && vb >= cj[l] && vb < cj[l] + 1 ? -1 : 0;
+      const size_t at = in ? static_cast<size_t>(cj[l]) * g.nx + static_cast<size_t>(ci[l]) : 0;
+      h00[l] = g.h[at];
+      h10[l] = g.h[at + 1];
+      h01[l] = g.h[at + g.nx];
+      h11[l] = g.h[at + g.nx + 1];
+      fu[l] = static_cast<float>(ua - ci[l]);
+      fv[l] = static_cast<float>(va - cj[l]);
+      fub[l] = static_cast<float>(ub - ci[l]);
+      fvb[l] = static_cast<float>(vb - cj[l]);
+    }
+    const Float16 Ax = load(ax), Ay = load(ay), Az = load(az), Bx = load(bx), By = load(by), Bz = load(bz);
+    const Float16 Vx = load(vx), Vy = load(vy), Vz = load(vz), R = load(rad), Budget = load(buf[0]);
+    const Float16 H00 = load(h00), H10 = load(h10), H01 = load(h01), H11 = load(h11);
+    const Float16 Fu = load(fu), Fv = load(fv), Fub = load(fub), Fvb = load(fvb);
+    const Float16 dx = Bx - Ax, dy = By - Ay, dz = Bz - Az;
+    // Frozen and within its budget: skipped (collide_terrain_all).
+    const Float16 moved = detail::sqrt16(dx * dx + dy * dy + dz * dz);
+    const Int16 skip = loadi(frozen) & (moved < Budget);
+    auto height = [&](Float16 u, Float16 v) {
+      const Float16 lo = H00 + (H10 - H00) * u, hi = H01 + (H11 - H01) * u;
+      return lo + (hi - lo) * v;
+    };
+    const Float16 g0 = Az - R - height(Fu, Fv), g1 = Bz - R - height(Fub, Fvb);
+    const Float16 dh = detail::sqrt16(dx * dx + dy * dy);
+    const Int16 finite = vabs(Ax + Ay + Az + Bx + By + Bz) <= std::numeric_limits<float>::max();
+    const Int16 quick = loadi(start_in) & (g0 > vabs(dz) + L * dh);  // first_contact's global early out
+    // The path's clearance quadratic and its piece test.
+    const Float16 e10 = H10 - H00, e01 = H01 - H00, e11 = H11 - H10 - e01;
+    auto quadratic = [&](Float16 u, Float16 v, Float16 du, Float16 dv, Float16 dzp, Float16& c1, Float16& c2) {
+      c1 = dzp - (e10 * du + e01 * dv + e11 * (u * dv + v * du));
+      c2 = -e11 * du * dv;
+    };
+    auto at_t = [](Float16 q0, Float16 q1, Float16 q2, Float16 t) { return q0 + t * (q1 + t * q2); };
+    Float16 c1, c2;
+    quadratic(Fu, Fv, Fub - Fu, Fvb - Fv, dz, c1, c2);
+    const Float16 half = zero + 0.5f;
+    const Float16 gm = at_t(g0, c1, c2, half);
+    const Float16 curv = g0 - 2 * gm + g1;
+    const Int16 convex = curv > 0.0f;
+    const Float16 tv = 0.5f - 0.25f * (g1 - g0) / (convex ? curv : zero + 1.0f);
+    const Int16 vertex = convex & (tv > 0.0f) & (tv < 1.0f);
+    const Int16 in_mid = gm < 0.0f;
+    const Int16 in_vertex = ~in_mid & vertex & (at_t(g0, c1, c2, tv) < 0.0f);
+    const Int16 in_end = ~in_mid & ~in_vertex & (g1 < 0.0f);
+    const Int16 contact = in_mid | in_vertex | in_end;
+    // The bracket, then the bisection on the quadratic.
+    Float16 lo = in_mid ? zero : in_vertex ? (tv < 0.5f ? zero : half) : ((vertex & (tv > 0.5f)) ? tv : half);
+    Float16 hi = in_mid ? half : in_vertex ? tv : zero + 1.0f;
+    const Float16 len = detail::sqrt16(dh * dh + dz * dz), tol = s.contact_tolerance * R;
+    for (int it = 0; it < halvings; ++it) {
+      const Int16 go = (hi - lo) * len > tol;
+      const Float16 mid = 0.5f * (lo + hi);
+      const Int16 inside = at_t(g0, c1, c2, mid) < 0.0f;
+      hi = (go & inside) ? mid : hi;
+      lo = (go & ~inside) ? mid : lo;
+    }
+    const Int16 settled = settled_by_count | ((hi - lo) * len <= tol);
+    // The contact point, the normal there and the bounce (collide_terrain).
+    const Float16 t = lo;
+    const Float16 cx = Ax + t * dx, cy = Ay + t * dy, cz = Az + t * dz;
+    std::memcpy(buf[0], &cx, sizeof cx);
+    std::memcpy(buf[1], &cy, sizeof cy);
+    for (uint32_t l = 0; l < W; ++l) {
+      fu[l] = static_cast<float>((buf[0][l] - g.x0) * g.inv_dx - ci[l]);
+      fv[l] = static_cast<float>((buf[1][l] - g.y0) * g.inv_dy - cj[l]);
+    }
+    const Float16 Fuc = load(fu), Fvc = load(fv);
+    const Float16 ha = H00 + (H10 - H00) * Fuc, hb = H01 + (H11 - H01) * Fuc;
+    const Float16 gx = ((H10 - H00) * (1.0f - Fvc) + (H11 - H01) * Fvc) * inv_dx, gy = (hb - ha) * inv_dy;
+    const Float16 inv_n = 1.0f / detail::sqrt16(gx * gx + gy * gy + 1.0f);
+    const Float16 nx = -gx * inv_n, ny = -gy * inv_n, nz = inv_n;
+    const Float16 vn = Vx * nx + Vy * ny + Vz * nz;
+    const Float16 keep = vn < 0.0f ? -e * vn : vn;  // the normal speed after the bounce
+    const Float16 wx = drag * (Vx - vn * nx) + keep * nx, wy = drag * (Vy - vn * ny) + keep * ny,
+                  wz = drag * (Vz - vn * nz) + keep * nz;
+    const Float16 rest = dt * (1.0f - t);
+    const Float16 ex = cx + rest * wx, ey = cy + rest * wy, ez = cz + rest * wz;
+    // The rest of the step, from the contact point: inside the same cell and clear.
+    std::memcpy(buf[2], &ex, sizeof ex);
+    std::memcpy(buf[3], &ey, sizeof ey);
+    for (uint32_t l = 0; l < W; ++l) {
+      const double ue = (buf[2][l] - g.x0) * g.inv_dx, ve = (buf[3][l] - g.y0) * g.inv_dy;
+      in_cell2[l] = ue >= ci[l] && ue < ci[l] + 1 && ve >= cj[l] && ve < cj[l] + 1 ? -1 : 0;
+      fub[l] = static_cast<float>(ue - ci[l]);
+      fvb[l] = static_cast<float>(ve - cj[l]);
+    }
+    const Float16 Fue = load(fub), Fve = load(fvb);
+    const Float16 q0 = cz - R - height(Fuc, Fvc), q1 = ez - R - height(Fue, Fve);
+    Float16 d1, d2;
+    quadratic(Fuc, Fvc, Fue - Fuc, Fve - Fvc, ez - cz, d1, d2);
+    const Float16 qm = at_t(q0, d1, d2, half);
+    const Float16 curv2 = q0 - 2 * qm + q1;
+    const Int16 convex2 = curv2 > 0.0f;
+    const Float16 tv2 = 0.5f - 0.25f * (q1 - q0) / (convex2 ? curv2 : zero + 1.0f);
+    const Int16 dip = convex2 & (tv2 > 0.0f) & (tv2 < 1.0f) & (at_t(q0, d1, d2, tv2) < 0.0f);
+    const Int16 clear2 = loadi(in_cell2) & (q0 >= 0.0f) & (qm >= 0.0f) & ~dip & (q1 >= 0.0f);
+    const Int16 simple = finite & (quick | (loadi(in_cell) & (g0 >= 0.0f) & (~contact | (settled & clear2))));
+    const Int16 bounced = simple & ~quick & contact & ~skip;
+    for (uint32_t l = 0; l < count; ++l) {
+      const size_t k = b0 + l;
+      status[k] = skip[l] ? kCellSkipped : !simple[l] ? kCellGeneral : bounced[l] ? kCellBounced : kCellClear;
+      if (skip[l]) p.budget[k] -= moved[l];
+      if (!bounced[l]) continue;
+      p.x[k] = ex[l];
+      p.y[k] = ey[l];
+      p.z[k] = ez[l];
+      p.vx[k] = wx[l];
+      p.vy[k] = wy[l];
+      p.vz[k] = wz[l];
+      p.flags[k] |= kTouched;
+    }
+  }
+}
+
+}  // namespace
+
 void collide_terrain_all(const Model& m, Particles& p, const float* start_x, const float* start_y,
                          const float* start_z, float dt, Counters& c) {
   const size_t n = p.size();
   const Heightfield& t = m.terrain;
   const float v2 = m.collision.frozen ? m.collision.frozen_speed * m.collision.frozen_speed : 0.0f;
+  thread_local std::vector<uint8_t> status_buffer;
+  status_buffer.resize(n);
+  uint8_t* status = status_buffer.data();
   uint64_t tests = 0, skipped = 0;
-#pragma omp parallel for schedule(static, loop_chunk(n)) reduction(+ : tests, skipped)
-  for (size_t k = 0; k < n; ++k) {
-    const Vec3 a{start_x[k], start_y[k], start_z[k]};
-    if (m.collision.frozen && (p.flags[k] & kFrozen)) {
-      const float dx = p.x[k] - a.x, dy = p.y[k] - a.y, dz = p.z[k] - a.z;
-      const float moved = std::sqrt(dx * dx + dy * dy + dz * dz);
-      if (moved < p.budget[k]) {
-        p.budget[k] -= moved;
+  const size_t chunk = static_cast<size_t>(loop_chunk(n));
+#pragma omp parallel for schedule(static, 1) reduction(+ : tests, skipped)
+  for (size_t k0 = 0; k0 < n; k0 += chunk) {
+    const size_t k1 = std::min(n, k0 + chunk);
+    collide_in_cells(m.collision, t, p, start_x, start_y, start_z, dt, k0, k1, status);
+    for (size_t k = k0; k < k1; ++k) {
+      if (status[k] == kCellSkipped) {
         ++skipped;
         continue;
       }
-    }
-    ++tests;
-    collide_terrain(m.collision, t, p, k, a, dt);
-    // Budget: how far the particle may now travel with no terrain test. Within a
-    // distance g of here (g = clearance) the surface is L-Lipschitz (L from the
-    // tiles around), so after moving s < (g - margin) / (1 + L) the clearance is
-    // still > margin: the path cannot have reached the surface. The margin of
-    // 1e-4 m covers rounding in the clearance.
-    // Only a slow particle can freeze (classify_frozen), so only it needs a budget.
-    const Vec3 q{p.x[k], p.y[k], p.z[k]};
-    const float sp2 = p.vx[k] * p.vx[k] + p.vy[k] * p.vy[k] + p.vz[k] * p.vz[k];
-    const float g = sp2 < v2 ? t.clearance(q, p.radius[k]) : 0.0f;
-    if (g > 1e-4f) {
-      const float L = t.slope_bound(q.x - g, q.y - g, q.x + g, q.y + g);
-      p.budget[k] = (g - 1e-4f) / (1.0f + L);
-    } else {
-      p.budget[k] = 0.0f;
+      ++tests;
+      if (status[k] == kCellGeneral) collide_terrain(m.collision, t, p, k, Vec3{start_x[k], start_y[k], start_z[k]}, dt);
+      // Budget: how far the particle may now travel with no terrain test. Within a
+      // distance g of here (g = clearance) the surface is L-Lipschitz (L from the
+      // tiles around), so after moving s < (g - margin) / (1 + L) the clearance is
+      // still > margin: the path cannot have reached the surface. The margin of
+      // 1e-4 m covers rounding in the clearance.
+      // Only a slow particle can freeze (classify_frozen), so only it needs a budget.
+      const Vec3 q{p.x[k], p.y[k], p.z[k]};
+      const float sp2 = p.vx[k] * p.vx[k] + p.vy[k] * p.vy[k] + p.vz[k] * p.vz[k];
+      const float g = sp2 < v2 ? t.clearance(q, p.radius[k]) : 0.0f;
+      if (g > 1e-4f) {
+        const float L = t.slope_bound(q.x - g, q.y - g, q.x + g, q.y + g);
+        p.budget[k] = (g - 1e-4f) / (1.0f + L);
+      } else {
+        p.budget[k] = 0.0f;
+      }
     }
   }
   c.terrain_tests += tests;
