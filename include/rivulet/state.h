@@ -57,6 +57,7 @@ struct Counters {
   double volume_emitted = 0;   ///< (m^3)
   uint64_t terrain_tests = 0;  ///< full particle-terrain tests run
   uint64_t terrain_skipped = 0;  ///< tests skipped for frozen particles
+  uint64_t terrain_in_cell = 0;  ///< of terrain_tests, those resolved inside one cell, sixteen at a time
   uint64_t cfl_warnings = 0;   ///< steps that broke the CFL condition
   uint64_t rejected_steps = 0; ///< rk32 steps rejected for their error
   uint64_t list_rebuilds = 0;  ///< neighbour lists rebuilt within a step (a particle outran its skin)

@@ -404,9 +404,9 @@ void collide_terrain_all(const Model& m, Particles& p, const float* start_x, con
   thread_local std::vector<uint8_t> status_buffer;
   status_buffer.resize(n);
   uint8_t* status = status_buffer.data();
-  uint64_t tests = 0, skipped = 0;
+  uint64_t tests = 0, skipped = 0, in_cell = 0;
   const size_t chunk = static_cast<size_t>(loop_chunk(n));
-#pragma omp parallel for schedule(static, 1) reduction(+ : tests, skipped)
+#pragma omp parallel for schedule(static, 1) reduction(+ : tests, skipped, in_cell)
   for (size_t k0 = 0; k0 < n; k0 += chunk) {
     const size_t k1 = std::min(n, k0 + chunk);
     collide_in_cells(m.collision, t, p, start_x, start_y, start_z, dt, k0, k1, status);
@@ -417,6 +417,7 @@ void collide_terrain_all(const Model& m, Particles& p, const float* start_x, con
       }
       ++tests;
       if (status[k] == kCellGeneral) collide_terrain(m.collision, t, p, k, Vec3{start_x[k], start_y[k], start_z[k]}, dt);
+      else ++in_cell;
       // Budget: how far the particle may now travel with no terrain test. Within a
       // distance g of here (g = clearance) the surface is L-Lipschitz (L from the
       // tiles around), so after moving s < (g - margin) / (1 + L) the clearance is
@@ -436,6 +437,7 @@ void collide_terrain_all(const Model& m, Particles& p, const float* start_x, con
   }
   c.terrain_tests += tests;
   c.terrain_skipped += skipped;
+  c.terrain_in_cell += in_cell;
 }
 
 void classify_frozen(const CollisionSettings& s, Particles& p) {

@@ -247,7 +247,7 @@ std::string summary_json(const RunSummary& s) {
   j["peak_rss_mb"] = s.peak_rss_mb;
   j["integrator"] = s.integrator;
   j["interrupted"] = s.interrupted;
-  j["terrain_tests"] = {{"run", s.counters.terrain_tests}, {"skipped_frozen", s.counters.terrain_skipped}};
+  j["terrain_tests"] = {{"run", s.counters.terrain_tests}, {"skipped_frozen", s.counters.terrain_skipped}, {"in_cell", s.counters.terrain_in_cell}};
   j["cfl_warning_steps"] = s.counters.cfl_warnings;
   j["rejected_steps"] = s.counters.rejected_steps;
   j["neighbor_list_rebuilds"] = s.counters.list_rebuilds;

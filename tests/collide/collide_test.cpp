@@ -819,3 +819,66 @@ TEST(ClassifyFrozen, SetsAndResetsFrozen) {
   classify_frozen(s, p);
   for (size_t k = 0; k < p.size(); ++k) EXPECT_FALSE(p.flags[k] & kFrozen) << k;
 }
+
+// The terrain pass resolves the common paths sixteen at a time inside one cell; it
+// must agree with collide_terrain, the general path walk, on every particle: paths
+// that stay clear, touch once, cross cells, start far above or end deep inside.
+TEST(CollideTerrainAll, CellPassAgreesWithThePathWalk) {
+  const Model m = rough_model(false);
+  const Heightfield& hf = m.terrain;
+  std::mt19937_64 g(5);
+  std::uniform_real_distribution<float> u(0.0f, 1.0f);
+  Particles p;
+  std::vector<float> x0, y0, z0;
+  const float dt = 0.01f;
+  for (uint32_t k = 0; k < 6000; ++k) {
+    const float r = 0.2f + 0.2f * u(g);
+    // One in twenty anywhere about the terrain's extent, some outside it.
+    Vec3 a = k % 20 == 1 ? Vec3{-3 + 66 * u(g), -3 + 66 * u(g), 0} : Vec3{3 + 54 * u(g), 3 + 54 * u(g), 0};
+    // Most start within a few cm of the surface (the bed layer), some far above.
+    const float lift = k % 5 == 0 ? 2.0f * u(g) : 0.03f * u(g) * u(g);
+    a.z = hf.height(a.x, a.y) + r + lift;
+    // Paths of up to 0.8 m (a cell is 1 m), mostly down into the surface.
+    const float reach = k % 7 == 0 ? 0.8f : 0.05f;
+    const Vec3 d{reach * (u(g) - 0.5f), reach * (u(g) - 0.5f), -0.06f * u(g) + 0.01f};
+    const Vec3 b = a + d;
+    p.push(b, (1.0f / dt) * d, r, 1.0f, k);
+    x0.push_back(a.x);
+    y0.push_back(a.y);
+    z0.push_back(a.z);
+  }
+  const size_t n = p.size();
+  p.budget.assign(n, 0.0f);
+  Particles walk = p;
+  for (size_t k = 0; k < n; ++k) collide_terrain(m.collision, hf, walk, k, {x0[k], y0[k], z0[k]}, dt);
+  for (int threads : {1, 2}) {
+    test::ThreadScope scope(threads);
+    Particles q = p;
+    Counters c;
+    collide_terrain_all(m, q, x0.data(), y0.data(), z0.data(), dt, c);
+    EXPECT_EQ(c.terrain_tests, n);
+    // The cell pass takes most of them, and leaves the others to the walk.
+    EXPECT_GT(c.terrain_in_cell, n / 2);
+    EXPECT_LT(c.terrain_in_cell, n);
+    size_t touched = 0, apart = 0;
+    for (size_t k = 0; k < n; ++k) {
+      const bool hit = (q.flags[k] & kTouched) != 0;
+      touched += hit;
+      ASSERT_EQ(hit, (walk.flags[k] & kTouched) != 0) << k;
+      // The contact is bracketed to the tolerance along the path; where the two
+      // round a sample at the contact to different signs, their brackets differ.
+      const float tol = m.collision.contact_tolerance * q.radius[k];
+      const float off = length(pos(q, k) - pos(walk, k));
+      EXPECT_LE(off, tol) << k;
+      apart += off > 1e-5f;
+      const float sp = std::max(1.0f, length(Vec3{walk.vx[k], walk.vy[k], walk.vz[k]}));
+      EXPECT_NEAR(q.vx[k], walk.vx[k], 1e-4f * sp) << k;
+      EXPECT_NEAR(q.vy[k], walk.vy[k], 1e-4f * sp) << k;
+      EXPECT_NEAR(q.vz[k], walk.vz[k], 1e-4f * sp) << k;
+      ASSERT_GE(hf.clearance(pos(q, k), q.radius[k]), -1e-5f) << k;
+    }
+    EXPECT_LT(apart, n / 500) << "the two agree but for rounding at the contact";
+    EXPECT_GT(touched, n / 3) << "test setup: many paths reach the surface";
+    EXPECT_LT(touched, n - n / 10) << "test setup: many stay clear";
+  }
+}
