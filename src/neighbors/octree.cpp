@@ -3,6 +3,7 @@
 #include <cmath>
 #include <limits>
 
+#include "neighbors/assemble.h"
 #include "rivulet/neighbors.h"
 
 namespace rivulet {
@@ -160,12 +161,20 @@ void Octree::query(const PointsView& pts, uint32_t i, float radius, const float*
     const Node& nd = nodes_[it.node];
     if (it.level == 0) {
       if (nd.leaf < 0) continue;
-      for (uint32_t j : leaf_items_[nd.leaf]) {
-        if (j == i) continue;
+      // Each item is written and kept when it is a partner, without a branch on
+      // whether it is (as the sorted searches append).
+      const std::vector<uint32_t>& items = leaf_items_[nd.leaf];
+      const size_t at = row.size();
+      detail::grow_to(row, at + items.size());
+      uint32_t* const dst = row.data() + at;
+      size_t kept = 0;
+      for (const uint32_t j : items) {
         const float dx = pts.x[j] - px, dy = pts.y[j] - py, dz = pts.z[j] - pz;
         const float c = extra ? radius + (ei + extra[j]) : radius;
-        if (dx * dx + dy * dy + dz * dz < c * c) row.push_back(j);
+        dst[kept] = j;
+        kept += static_cast<size_t>((dx * dx + dy * dy + dz * dz < c * c) & (j != i));
       }
+      row.resize(at + kept);
       continue;
     }
     const int cl = it.level - 1;
