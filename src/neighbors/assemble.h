@@ -43,7 +43,10 @@ void assemble(size_t n, const std::vector<uint32_t>& order, NeighborList& out, E
   out.part.resize(n);
 #pragma omp parallel for num_threads(threads) schedule(dynamic, 1)
   for (size_t b = 0; b < blocks; ++b) {
-    auto& rows = out.parts[b];
+    // The block's part is moved to the thread's stack while it grows: the parts lie
+    // side by side, and a part's size, written at every append, would share a cache
+    // line with the parts other threads are filling.
+    NeighborRow rows = std::move(out.parts[b]);
     rows.clear();
     for (size_t k = block[b]; k < block[b + 1]; ++k) {
       const size_t before = rows.size();
@@ -53,6 +56,7 @@ void assemble(size_t n, const std::vector<uint32_t>& order, NeighborList& out, E
       out.count[i] = static_cast<uint32_t>(rows.size() - before);
       out.part[i] = static_cast<uint16_t>(b);
     }
+    out.parts[b] = std::move(rows);
   }
 }
 
