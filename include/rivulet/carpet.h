@@ -133,11 +133,8 @@ class Carpet {
   std::vector<float> h_, vz_, t_, ux_, uy_;  // per vertex: carpet, fall speed, terrain, velocity
   std::vector<uint8_t> support_;             // per vertex: the mark of the update that pushed it or held it up
   std::vector<uint16_t> fill_table_;         // leaf > 1: leaf_fill for every mask
-  std::vector<uint16_t> leaf_of_;            // leaf > 1: per vertex row or column, its leaf's
-  std::vector<uint8_t> cell_of_;             // leaf > 1: per vertex row or column, its place in its leaf
   int leaves_ = 0;                           // leaf > 1: leaves per side
-  std::vector<uint8_t> leaf_seen_;           // leaf > 1: per leaf, pushed in this update (reset by the shaping)
-  std::vector<uint16_t> leaf_mask_;          // leaf > 1: per leaf, its vertices pushed in this update (bit j * k + i)
+  std::vector<uint16_t> leaf_mask_;          // leaf > 1: per leaf, its vertices pushed in this update (bit j * k + i); 0 between updates
   std::vector<CarpetClass> cls_;
   // The vertices above their floor (falling or supported), and the tiles that hold
   // one (in index order): an update touches only these, the particles' vertices and

@@ -138,14 +138,7 @@ Carpet::Carpet(const Heightfield& terrain, const CarpetSettings& s) : s_(s) {
     const int k = s.leaf;
     fill_table_.resize(size_t(1) << (k * k));
     for (uint32_t m = 0; m < fill_table_.size(); ++m) fill_table_[m] = static_cast<uint16_t>(leaf_fill(k, m));
-    leaf_of_.resize(static_cast<size_t>(nq_) + 1);
-    cell_of_.resize(static_cast<size_t>(nq_) + 1);
-    for (int i = 0; i <= nq_; ++i) {
-      leaf_of_[i] = static_cast<uint16_t>(i / k);
-      cell_of_[i] = static_cast<uint8_t>(i % k);
-    }
     leaves_ = (nq_ + 1 + k - 1) / k;
-    leaf_seen_.assign(static_cast<size_t>(leaves_) * leaves_, 0);
     leaf_mask_.assign(static_cast<size_t>(leaves_) * leaves_, 0);
   }
   hmax_.resize(levels_);
@@ -297,9 +290,6 @@ void Carpet::update(const Particles& p, float dt) {
   const float* const PR = p.radius.data();
   const float* const PVX = p.vx.data();
   const float* const PVY = p.vy.data();
-  const uint16_t* const LO = leaf_of_.data();
-  const uint8_t* const CO = cell_of_.data();
-  uint8_t* const SEEN = leaf_seen_.data();
   uint16_t* const MASK = leaf_mask_.data();
   const int leaves = leaves_;
   const float lo = floor_, below = s_.below, g = s_.gravity, sp = s_.spacing, x0 = x0_, y0 = y0_;
@@ -338,7 +328,10 @@ void Carpet::update(const Particles& p, float dt) {
   float* const PTOP = push_top_.data();
   // A particle pushes vertex (i, j) to its top: a max over this update's particles,
   // so a vertex sits at its topmost particle and follows it down as well as up.
-  auto push = [&](Lane& lane, int i, int j, float top, size_t q) {
+  // (The leaf's side K known to the compiler, so that a vertex's leaf and its place
+  // there are a shift or a multiply, not a table.)
+  auto push = [&](Lane& lane, int i, int j, float top, size_t q, auto side) {
+    constexpr int K = decltype(side)::value;
     const size_t v = at(i, j);
     // Selects rather than branches: whether another particle pushed the vertex
     // already is a coin toss.
@@ -348,17 +341,18 @@ void Carpet::update(const Particles& p, float dt) {
     UX[v] = take ? PVX[q] : UX[v];
     UY[v] = take ? PVY[q] : UY[v];
     SUP[v] = mark_pushed;
-    if (k > 1) {
-      // The leaf's mask of pushed vertices; the leaf is listed when first pushed.
-      const size_t leaf = static_cast<size_t>(LO[j]) * leaves + LO[i];
-      const bool fresh = !SEEN[leaf];
-      MASK[leaf] = static_cast<uint16_t>((fresh ? 0u : MASK[leaf]) | 1u << (CO[j] * k + CO[i]));
-      SEEN[leaf] = 1;
+    if constexpr (K > 1) {
+      // The leaf's mask of pushed vertices, empty until this update's first push there
+      // (the shaping empties it again); the leaf is listed when first pushed.
+      const int li = i / K, lj = j / K;
+      const size_t leaf = static_cast<size_t>(lj) * leaves + li;
+      const uint32_t before = MASK[leaf];
+      MASK[leaf] = static_cast<uint16_t>(before | 1u << ((j - lj * K) * K + (i - li * K)));
       // Appended without a branch (whether the leaf is new is a coin toss): written
       // always, kept when new.
       if (lane.npushed == lane.pushed.size()) lane.pushed.resize(2 * lane.npushed + 64);
-      lane.pushed[lane.npushed] = static_cast<uint32_t>(LO[j]) << 16 | LO[i];
-      lane.npushed += fresh;
+      lane.pushed[lane.npushed] = static_cast<uint32_t>(lj) << 16 | static_cast<uint32_t>(li);
+      lane.npushed += before == 0;
     }
     join(lane, i, j, v);
   };
@@ -375,7 +369,7 @@ void Carpet::update(const Particles& p, float dt) {
       const int ci = li * K, cj = lj * K;
       const size_t at_leaf = static_cast<size_t>(lj) * leaves + li;
       const uint32_t mask = MASK[at_leaf];
-      SEEN[at_leaf] = 0;
+      MASK[at_leaf] = 0;
       for (uint32_t fill = FILL[mask]; fill; fill &= fill - 1) {
         const int b = std::countr_zero(fill);
         const int i = ci + b % K, j = cj + b / K;
@@ -414,12 +408,12 @@ void Carpet::update(const Particles& p, float dt) {
       // 1. Each particle pushes the vertices under it (within its radius, at least the
       //    nearest one) to its top. Their fall stops. Each thread takes the vertices
       //    of its stripe.
-      if (j0 < j1) {
+      auto push_stripe = [&](auto side) {
         const uint32_t span = static_cast<uint32_t>(j1 - j0);
         for (size_t q = 0; q < np; ++q) {
           const uint32_t ij = PIJ[q];
           if ((ij >> 16) - static_cast<uint32_t>(j0) < span) {
-            push(lane, static_cast<int>(ij & 0xFFFFu), static_cast<int>(ij >> 16), PTOP[q], q);
+            push(lane, static_cast<int>(ij & 0xFFFFu), static_cast<int>(ij >> 16), PTOP[q], q, side);
             continue;
           }
           if (ij != wide) continue;
@@ -434,8 +428,16 @@ void Carpet::update(const Particles& p, float dt) {
               const float dx = (x0 + i * sp) - x, dy = (y0 + j * sp) - y;
               const float d2 = dx * dx + dy * dy;
               if ((i != ci || j != cj) && d2 >= r * r) continue;
-              push(lane, i, j, z + std::sqrt(std::max(r * r - d2, 0.0f)), q);
+              push(lane, i, j, z + std::sqrt(std::max(r * r - d2, 0.0f)), q, side);
             }
+        }
+      };
+      if (j0 < j1) {
+        switch (k) {
+          case 2: push_stripe(std::integral_constant<int, 2>{}); break;
+          case 3: push_stripe(std::integral_constant<int, 3>{}); break;
+          case 4: push_stripe(std::integral_constant<int, 4>{}); break;
+          default: push_stripe(std::integral_constant<int, 1>{}); break;
         }
         // 1b. Leaves of k x k vertices take their shape from the configuration table:
         //     each gap the table fills is held at the mean of its supported neighbours in
