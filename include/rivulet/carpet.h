@@ -99,7 +99,7 @@ class Carpet {
   CarpetClass vertex_class(int i, int j) const { return cls_[idx(i, j)]; }
   /// Horizontal surface velocity at the vertex (m/s): the supporting particle's,
   /// kept while the carpet falls.
-  std::array<float, 2> velocity(int i, int j) const { return {ux_[idx(i, j)], uy_[idx(i, j)]}; }
+  std::array<float, 2> velocity(int i, int j) const { return {uv_[2 * idx(i, j)], uv_[2 * idx(i, j) + 1]}; }
   /// Unit upward normal of the carpet at the vertex (central differences).
   Vec3 normal(int i, int j) const;
   /// Carpet height at world (x, y): bilinear over the quad (m).
@@ -130,7 +130,8 @@ class Carpet {
   int nt_ = 0;           // tiles per side: (nq + 1) / B rounded up
   float x0_ = 0, y0_ = 0;
   float floor_ = 0;      // where carpet at rest lies: under all terrain (m)
-  std::vector<float> h_, vz_, t_, ux_, uy_;  // per vertex: carpet, fall speed, terrain, velocity
+  std::vector<float> h_, vz_, t_;  // per vertex: carpet, fall speed, terrain
+  std::vector<float> uv_;          // per vertex: velocity x and y, side by side (a push writes both)
   std::vector<uint8_t> support_;             // per vertex: the mark of the update that pushed it or held it up
   std::vector<uint16_t> fill_table_;         // leaf > 1: leaf_fill for every mask
   int leaves_ = 0;                           // leaf > 1: leaves per side

@@ -128,8 +128,7 @@ Carpet::Carpet(const Heightfield& terrain, const CarpetSettings& s) : s_(s) {
   const size_t nv = static_cast<size_t>(nq_ + 1) * (nq_ + 1);
   h_.assign(nv, 0.0f);
   vz_.assign(nv, 0.0f);
-  ux_.assign(nv, 0.0f);
-  uy_.assign(nv, 0.0f);
+  uv_.assign(2 * nv, 0.0f);
   support_.assign(nv, 0);
   cls_.assign(nv, CarpetClass::none);
   in_active_.assign(nv, 0);
@@ -230,10 +229,14 @@ void Carpet::update(const Particles& p, float dt) {
   // particle and, more, per vertex it reaches first, which the carpet active in the
   // update before tells. So each row weighs its particles (from a sample) and its
   // active vertices, and the stripes end where the running weight passes each share.
-  // One thread takes every row.
-  stripe_.assign(static_cast<size_t>(threads) + 1, nv1);
-  stripe_[0] = 0;
-  if (threads > 1) {
+  // One thread takes every row. The work moves slowly, so the split is found again
+  // every fourth update only (it costs about 5 % of an update).
+  const bool split = stripe_.size() != static_cast<size_t>(threads) + 1 || clock_ % 4 == 1;
+  if (split) {
+    stripe_.assign(static_cast<size_t>(threads) + 1, nv1);
+    stripe_[0] = 0;
+  }
+  if (split && threads > 1) {
     row_count_.assign(static_cast<size_t>(nv1), 0);
     const size_t stride = std::max<size_t>(1, p.size() / 256);
     for (size_t q = 0; q < p.size(); q += stride) {
@@ -278,8 +281,7 @@ void Carpet::update(const Particles& p, float dt) {
   float* const H = h_.data();
   float* const VZ = vz_.data();
   const float* const T = t_.data();
-  float* const UX = ux_.data();
-  float* const UY = uy_.data();
+  float* const UV = uv_.data();  // velocity: x then y of each vertex, side by side
   uint8_t* const SUP = support_.data();
   uint8_t* const ACT = in_active_.data();
   uint64_t* const TM = tile_mask_.data();
@@ -338,8 +340,8 @@ void Carpet::update(const Particles& p, float dt) {
     const bool marked = SUP[v] == mark_pushed;
     const bool take = !marked || top > H[v];
     H[v] = take ? top : H[v];
-    UX[v] = take ? PVX[q] : UX[v];
-    UY[v] = take ? PVY[q] : UY[v];
+    UV[2 * v] = take ? PVX[q] : UV[2 * v];
+    UV[2 * v + 1] = take ? PVY[q] : UV[2 * v + 1];
     SUP[v] = mark_pushed;
     if constexpr (K > 1) {
       // The leaf's mask of pushed vertices, empty until this update's first push there
@@ -379,13 +381,13 @@ void Carpet::update(const Particles& p, float dt) {
         for (uint32_t near = mask & leaf_near(K, b); near; near &= near - 1) {
           const int c = std::countr_zero(near);
           const size_t e = at(ci + c % K, cj + c / K);
-          hs += H[e], us += UX[e], vs += UY[e];
+          hs += H[e], us += UV[2 * e], vs += UV[2 * e + 1];
           ++n;
         }
         const size_t v = at(i, j);
         H[v] = hs / n;
-        UX[v] = us / n;
-        UY[v] = vs / n;
+        UV[2 * v] = us / n;
+        UV[2 * v + 1] = vs / n;
         SUP[v] = mark_held;
         join(lane, i, j, v);
       }
