@@ -411,8 +411,21 @@ void Carpet::update(const Particles& p, float dt) {
       //    nearest one) to its top. Their fall stops. Each thread takes the vertices
       //    of its stripe.
       auto push_stripe = [&](auto side) {
+        // The lines a push reads are asked for 32 particles ahead: the step between
+        // two updates has moved the carpet out of the caches, and the pushes wait on
+        // their lines more than they compute.
+        constexpr size_t kAhead = 32;
         const uint32_t span = static_cast<uint32_t>(j1 - j0);
         for (size_t q = 0; q < np; ++q) {
+          {
+            const uint32_t ahead = PIJ[std::min(q + kAhead, np - 1)];
+            if ((ahead >> 16) - static_cast<uint32_t>(j0) < span) {
+              const size_t u = at(static_cast<int>(ahead & 0xFFFFu), static_cast<int>(ahead >> 16));
+              __builtin_prefetch(H + u, 1);
+              __builtin_prefetch(SUP + u, 1);
+              __builtin_prefetch(UV + 2 * u, 1);
+            }
+          }
           const uint32_t ij = PIJ[q];
           if ((ij >> 16) - static_cast<uint32_t>(j0) < span) {
             push(lane, static_cast<int>(ij & 0xFFFFu), static_cast<int>(ij >> 16), PTOP[q], q, side);
