@@ -375,7 +375,12 @@ void collide_in_cells(const CollisionSettings& s, const Heightfield& terrain, Pa
     const Int16 convex2 = curv2 > 0.0f;
     const Float16 tv2 = 0.5f - 0.25f * (q1 - q0) / (convex2 ? curv2 : zero + 1.0f);
     const Int16 dip = convex2 & (tv2 > 0.0f) & (tv2 < 1.0f) & (at_t(q0, d1, d2, tv2) < 0.0f);
-    const Int16 clear2 = loadi(in_cell2) & (q0 >= 0.0f) & (qm >= 0.0f) & ~dip & (q1 >= 0.0f);
+    // A contact point whose clearance rounds below zero (at large heights, by an ulp)
+    // is where collide_terrain finds each further contact at once, at the start, and
+    // bounces with no effect, the velocity already leaving the surface; its guard then
+    // checks the end alone. So such a rest is clear where its end is.
+    const Int16 start_clear = q0 >= 0.0f;
+    const Int16 clear2 = loadi(in_cell2) & (q1 >= 0.0f) & (~start_clear | ((qm >= 0.0f) & ~dip));
     const Int16 simple = finite & (quick | (loadi(in_cell) & (g0 >= 0.0f) & (~contact | (settled & clear2))));
     const Int16 bounced = simple & ~quick & contact & ~skip;
     for (uint32_t l = 0; l < count; ++l) {

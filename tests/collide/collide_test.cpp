@@ -820,11 +820,22 @@ TEST(ClassifyFrozen, SetsAndResetsFrozen) {
   for (size_t k = 0; k < p.size(); ++k) EXPECT_FALSE(p.flags[k] & kFrozen) << k;
 }
 
+namespace {
+
+// The same rough slope 3 km up: there a float's ulp is 2.4e-4 m, so clearances near
+// zero round to either sign (as on real terrain), and the cell pass must still agree.
+Model raised(Model m, float by) {
+  const Heightfield& t = m.terrain;
+  std::vector<float> h = t.heights();
+  for (float& v : h) v += by;
+  m.terrain = Heightfield(t.nx(), t.ny(), t.dx(), t.dy(), t.x0(), t.y0(), std::move(h));
+  return m;
+}
+
 // The terrain pass resolves the common paths sixteen at a time inside one cell; it
 // must agree with collide_terrain, the general path walk, on every particle: paths
 // that stay clear, touch once, cross cells, start far above or end deep inside.
-TEST(CollideTerrainAll, CellPassAgreesWithThePathWalk) {
-  const Model m = rough_model(false);
+void cell_pass_against_walk(const Model& m) {
   const Heightfield& hf = m.terrain;
   std::mt19937_64 g(5);
   std::uniform_real_distribution<float> u(0.0f, 1.0f);
@@ -866,11 +877,12 @@ TEST(CollideTerrainAll, CellPassAgreesWithThePathWalk) {
       touched += hit;
       ASSERT_EQ(hit, (walk.flags[k] & kTouched) != 0) << k;
       // The contact is bracketed to the tolerance along the path; where the two
-      // round a sample at the contact to different signs, their brackets differ.
+      // round a sample at the contact to different signs, their brackets differ (1 in
+      // 6,000 of these paths by more than 1 mm, 8 at 3 km up).
       const float tol = m.collision.contact_tolerance * q.radius[k];
       const float off = length(pos(q, k) - pos(walk, k));
       EXPECT_LE(off, tol) << k;
-      apart += off > 1e-5f;
+      apart += off > 1e-3f;
       const float sp = std::max(1.0f, length(Vec3{walk.vx[k], walk.vy[k], walk.vz[k]}));
       EXPECT_NEAR(q.vx[k], walk.vx[k], 1e-4f * sp) << k;
       EXPECT_NEAR(q.vy[k], walk.vy[k], 1e-4f * sp) << k;
@@ -881,4 +893,11 @@ TEST(CollideTerrainAll, CellPassAgreesWithThePathWalk) {
     EXPECT_GT(touched, n / 3) << "test setup: many paths reach the surface";
     EXPECT_LT(touched, n - n / 10) << "test setup: many stay clear";
   }
+}
+
+}  // namespace
+
+TEST(CollideTerrainAll, CellPassAgreesWithThePathWalk) {
+  cell_pass_against_walk(rough_model(false));
+  cell_pass_against_walk(raised(rough_model(false), 3000.0f));
 }
