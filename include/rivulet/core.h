@@ -79,12 +79,15 @@ class Stopwatch {
 void set_thread_count(int threads);
 /// The number of worker threads parallel loops use.
 int thread_count();
-/// Chunk of the static schedule every per-particle loop uses for n particles: about
-/// four chunks per thread, a multiple of 64 elements. The same n gives every loop the
-/// same particle-to-thread map (a particle's data stays in one core's cache), and
-/// the few chunk borders keep neighbouring threads off each other's cache lines.
+/// Chunk of the static schedule every per-particle loop uses for n particles: one
+/// chunk per thread, a multiple of 64 elements. The same n gives every loop the same
+/// particle-to-thread map (a particle's data stays in one core's cache). With the
+/// particles in bin order, a thread's chunk is a slab of the domain (across y), so the
+/// pair passes read few particles of another thread's chunk, and the loops that then
+/// write the particles seldom write a line another core holds: with four chunks per
+/// thread the integration loops took up to twice as long on two threads.
 inline int loop_chunk(size_t n) {
-  const size_t parts = 4 * static_cast<size_t>(thread_count() > 0 ? thread_count() : 1);
+  const size_t parts = static_cast<size_t>(thread_count() > 0 ? thread_count() : 1);
   const size_t c = std::max<size_t>(1, (n + parts - 1) / parts);
   return static_cast<int>(((c + 63) / 64) * 64);
 }

@@ -19,9 +19,11 @@ constexpr uint64_t kWideBit = uint64_t{1} << 63;  // above every packed bin id
 constexpr int kSplit = 4;  // bins along x per bin edge: candidates reach kSplit bins either way
 constexpr uint32_t kGroup = NeighborBins::kGroup;
 
-// Bin ids of the points: bins of edge cell = radius + 2 skin_cap across y and z, and
-// cell / kSplit along x (the bins of NeighborBins). A point whose extra exceeds the cap gets kWideBit on top,
-// so the wide points sort after the others.
+// Bin ids of the points, |iy|iz|ix|: bins of edge cell = radius + 2 skin_cap across y
+// and z, and cell / kSplit along x (the bins of NeighborBins). y is the slowest axis,
+// so that a range of the order is a slab across y, all depths of water together: the
+// threads' chunks of the order then meet along one plane. A point whose extra exceeds
+// the cap gets kWideBit on top, so the wide points sort after the others.
 void bin_keys(PointsView pts, float radius, const float* extra, float skin_cap, std::vector<uint64_t>& keys) {
   const detail::BinGrid g = detail::make_grid(detail::lowest(pts), sorted_list_cell(radius, skin_cap), 0.0);
   detail::BinGrid gx = g;
@@ -30,18 +32,19 @@ void bin_keys(PointsView pts, float radius, const float* extra, float skin_cap, 
 #pragma omp parallel for schedule(static)
   for (size_t i = 0; i < pts.n; ++i) {
     const uint64_t wide = extra && extra[i] > skin_cap ? kWideBit : 0;
-    keys[i] = pack(g.axis(pts.z[i], g.oz), g.axis(pts.y[i], g.oy), gx.axis(pts.x[i], gx.ox)) | wide;
+    keys[i] = pack(g.axis(pts.y[i], g.oy), g.axis(pts.z[i], g.oz), gx.axis(pts.x[i], gx.ox)) | wide;
   }
 }
 
 inline int64_t field(uint64_t key, int k) { return static_cast<int64_t>((key >> (k * kAxisBits)) & kAxisMask); }
 
-// Key of bin (x, iy + dy, iz + dz) for row r = 3 (dz + 1) + (dy + 1) around `key`, x
-// clamped to the field. No other field borrows: their indices are >= 1 and below the top.
+// Key of bin (x, iy + dy, iz + dz) for row r = 3 (dy + 1) + (dz + 1) around `key` (rows
+// in key order), x clamped to the field. No other field borrows: their indices are >= 1
+// and below the top.
 inline uint64_t row_key(uint64_t key, int r, int64_t x) {
-  const int dz = r / 3 - 1, dy = r % 3 - 1;
+  const int dy = r / 3 - 1, dz = r % 3 - 1;
   const int64_t cx = std::clamp<int64_t>(x, 0, static_cast<int64_t>(kAxisMask));
-  return pack(static_cast<uint64_t>(field(key, 2) + dz), static_cast<uint64_t>(field(key, 1) + dy), static_cast<uint64_t>(cx));
+  return pack(static_cast<uint64_t>(field(key, 2) + dy), static_cast<uint64_t>(field(key, 1) + dz), static_cast<uint64_t>(cx));
 }
 
 }  // namespace
@@ -163,14 +166,14 @@ bool build_bins(PointsView pts, float radius, const float* extra, float skin_cap
       const float reach = radius + (extra[k] + emax);
       const int64_t span = static_cast<int64_t>(std::ceil(double(reach) / double(cell)));
       const uint64_t own = key[k] & ~kWideBit;
-      const int64_t ix = field(own, 0), iy = field(own, 1), iz = field(own, 2);
+      const int64_t ix = field(own, 0), iz = field(own, 1), iy = field(own, 2);
       const int64_t top = static_cast<int64_t>(kAxisMask);
       const int64_t span_x = kSplit * span;
       for (const uint64_t space : {uint64_t{0}, kWideBit})
-        for (int64_t z = std::max<int64_t>(0, iz - span); z <= std::min(top, iz + span); ++z)
-          for (int64_t y = std::max<int64_t>(0, iy - span); y <= std::min(top, iy + span); ++y) {
-            const uint64_t lo = pack(z, y, std::max<int64_t>(0, ix - span_x)) | space;
-            const uint64_t hi = pack(z, y, std::min(top, ix + span_x)) | space;
+        for (int64_t y = std::max<int64_t>(0, iy - span); y <= std::min(top, iy + span); ++y)
+          for (int64_t z = std::max<int64_t>(0, iz - span); z <= std::min(top, iz + span); ++z) {
+            const uint64_t lo = pack(y, z, std::max<int64_t>(0, ix - span_x)) | space;
+            const uint64_t hi = pack(y, z, std::min(top, ix + span_x)) | space;
             for (size_t m = static_cast<size_t>(std::lower_bound(key, key + n, lo) - key); m < n && key[m] <= hi;
                  ++m) {
                 const float dx = pts.x[m] - pts.x[k], dy = pts.y[m] - pts.y[k], dz = pts.z[m] - pts.z[k];
