@@ -123,21 +123,52 @@ inline Heightfield::Cell Heightfield::cell_at(float x, float y) const {
   return {&h_[static_cast<size_t>(j) * nx_ + i], static_cast<float>(u - i), static_cast<float>(v - j)};
 }
 
+namespace detail {
+
+// One cell's bilinear surface, from its corners h00 (lower left), h10, h01, h11 at the
+// fractions (u, v) across it, for one value or a vector of them (GCC vector types):
+// Heightfield's lookups and the terrain pass's vector lanes share these, so that they
+// agree to the last bit.
+template <typename V>
+inline V cell_height(V h00, V h10, V h01, V h11, V u, V v) {
+  const V a = h00 + (h10 - h00) * u, b = h01 + (h11 - h01) * u;
+  return a + (b - a) * v;
+}
+
+// The height's slopes per unit fraction of the cell, along u and along v.
+template <typename V>
+inline void cell_slopes(V h00, V h10, V h01, V h11, V u, V v, V& su, V& sv) {
+  su = (h10 - h00) * (1.0f - v) + (h11 - h01) * v;
+  sv = (h01 + (h11 - h01) * u) - (h00 + (h10 - h00) * u);
+}
+
+// A straight path inside the cell, from fractions (u, v), moving (du, dv) across it and
+// dz up as t goes from 0 to 1: its clearance is g(0) + t (c1 + t c2), since the
+// bilinear height along a line is a quadratic in t.
+template <typename V>
+inline void cell_path_quadratic(V h00, V h10, V h01, V h11, V u, V v, V du, V dv, V dz, V& c1, V& c2) {
+  const V e10 = h10 - h00, e01 = h01 - h00, e11 = h11 - h10 - e01;
+  c1 = dz - (e10 * du + e01 * dv + e11 * (u * dv + v * du));
+  c2 = -e11 * du * dv;
+}
+
+}  // namespace detail
+
 inline float Heightfield::height_grad(float x, float y, float& gx, float& gy) const {
   const Cell c = cell_at(x, y);
   const float* r1 = c.r0 + nx_;
   const float h00 = c.r0[0], h10 = c.r0[1], h01 = r1[0], h11 = r1[1];
-  const float a = h00 + (h10 - h00) * c.fu, b = h01 + (h11 - h01) * c.fu;
-  gx = ((h10 - h00) * (1 - c.fv) + (h11 - h01) * c.fv) * static_cast<float>(inv_dx_);
-  gy = (b - a) * static_cast<float>(inv_dy_);
-  return a + (b - a) * c.fv;
+  float su, sv;
+  detail::cell_slopes(h00, h10, h01, h11, c.fu, c.fv, su, sv);
+  gx = su * static_cast<float>(inv_dx_);
+  gy = sv * static_cast<float>(inv_dy_);
+  return detail::cell_height(h00, h10, h01, h11, c.fu, c.fv);
 }
 
 inline float Heightfield::height(float x, float y) const {
   const Cell c = cell_at(x, y);
   const float* r1 = c.r0 + nx_;
-  const float a = c.r0[0] + (c.r0[1] - c.r0[0]) * c.fu, b = r1[0] + (r1[1] - r1[0]) * c.fu;
-  return a + (b - a) * c.fv;
+  return detail::cell_height(c.r0[0], c.r0[1], r1[0], r1[1], c.fu, c.fv);
 }
 
 /// How raster cells without data become terrain.

@@ -298,19 +298,14 @@ void collide_in_cells(const CollisionSettings& s, const Heightfield& terrain, Pa
     // Frozen and within its budget: skipped (collide_terrain_all).
     const Float16 moved = detail::sqrt16(dx * dx + dy * dy + dz * dz);
     const Int16 skip = loadi(frozen) & (moved < Budget);
-    auto height = [&](Float16 u, Float16 v) {
-      const Float16 lo = H00 + (H10 - H00) * u, hi = H01 + (H11 - H01) * u;
-      return lo + (hi - lo) * v;
-    };
+    auto height = [&](Float16 u, Float16 v) { return detail::cell_height(H00, H10, H01, H11, u, v); };
     const Float16 g0 = Az - R - height(Fu, Fv), g1 = Bz - R - height(Fub, Fvb);
     const Float16 dh = detail::sqrt16(dx * dx + dy * dy);
     const Int16 finite = vabs(Ax + Ay + Az + Bx + By + Bz) <= std::numeric_limits<float>::max();
     const Int16 quick = loadi(start_in) & (g0 > vabs(dz) + L * dh);  // first_contact's global early out
     // The path's clearance quadratic and its piece test.
-    const Float16 e10 = H10 - H00, e01 = H01 - H00, e11 = H11 - H10 - e01;
     auto quadratic = [&](Float16 u, Float16 v, Float16 du, Float16 dv, Float16 dzp, Float16& c1, Float16& c2) {
-      c1 = dzp - (e10 * du + e01 * dv + e11 * (u * dv + v * du));
-      c2 = -e11 * du * dv;
+      detail::cell_path_quadratic(H00, H10, H01, H11, u, v, du, dv, dzp, c1, c2);
     };
     auto at_t = [](Float16 q0, Float16 q1, Float16 q2, Float16 t) { return q0 + t * (q1 + t * q2); };
     Float16 c1, c2;
@@ -347,8 +342,9 @@ void collide_in_cells(const CollisionSettings& s, const Heightfield& terrain, Pa
       fv[l] = static_cast<float>((buf[1][l] - g.y0) * g.inv_dy - cj[l]);
     }
     const Float16 Fuc = load(fu), Fvc = load(fv);
-    const Float16 ha = H00 + (H10 - H00) * Fuc, hb = H01 + (H11 - H01) * Fuc;
-    const Float16 gx = ((H10 - H00) * (1.0f - Fvc) + (H11 - H01) * Fvc) * inv_dx, gy = (hb - ha) * inv_dy;
+    Float16 su, sv;
+    detail::cell_slopes(H00, H10, H01, H11, Fuc, Fvc, su, sv);
+    const Float16 gx = su * inv_dx, gy = sv * inv_dy;
     const Float16 inv_n = 1.0f / detail::sqrt16(gx * gx + gy * gy + 1.0f);
     const Float16 nx = -gx * inv_n, ny = -gy * inv_n, nz = inv_n;
     const Float16 vn = Vx * nx + Vy * ny + Vz * nz;

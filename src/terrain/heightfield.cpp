@@ -176,11 +176,10 @@ float Heightfield::first_contact(Vec3 a, Vec3 b, float r, int iterations, float 
       vb <= cj + 1) {
     const float* r0 = &h_[static_cast<size_t>(cj) * nx_ + static_cast<size_t>(ci)];
     const float* r1 = r0 + nx_;
-    const float e10 = r0[1] - r0[0], e01 = r1[0] - r0[0], e11 = r1[1] - r1[0] - e10;
     const float fu = static_cast<float>(ua - ci), fv = static_cast<float>(va - cj);
     const float du = static_cast<float>(ub - ua), dv = static_cast<float>(vb - va);
-    // h(t) = h(0) + t (e10 du + e01 dv + e11 (fu dv + fv du)) + t^2 e11 du dv
-    const float c1 = d.z - (e10 * du + e01 * dv + e11 * (fu * dv + fv * du)), c2 = -e11 * du * dv;
+    float c1, c2;
+    detail::cell_path_quadratic(r0[0], r0[1], r1[0], r1[1], fu, fv, du, dv, d.z, c1, c2);
     auto g = [&](float t) { return g0 + t * (c1 + t * c2); };
     // The end is read from the surface, so that a path judged clear ends clear of
     // it to the last bit (the quadratic rounds differently at large heights).
