@@ -328,36 +328,6 @@ void Carpet::update(const Particles& p, float dt) {
   push_top_.resize(np);
   uint32_t* const PIJ = push_ij_.data();
   float* const PTOP = push_top_.data();
-  // A particle pushes vertex (i, j) to its top: a max over this update's particles,
-  // so a vertex sits at its topmost particle and follows it down as well as up.
-  // (The leaf's side K known to the compiler, so that a vertex's leaf and its place
-  // there are a shift or a multiply, not a table.)
-  auto push = [&](Lane& lane, int i, int j, float top, size_t q, auto side) {
-    constexpr int K = decltype(side)::value;
-    const size_t v = at(i, j);
-    // Selects rather than branches: whether another particle pushed the vertex
-    // already is a coin toss.
-    const bool marked = SUP[v] == mark_pushed;
-    const bool take = !marked || top > H[v];
-    H[v] = take ? top : H[v];
-    UV[2 * v] = take ? PVX[q] : UV[2 * v];
-    UV[2 * v + 1] = take ? PVY[q] : UV[2 * v + 1];
-    SUP[v] = mark_pushed;
-    if constexpr (K > 1) {
-      // The leaf's mask of pushed vertices, empty until this update's first push there
-      // (the shaping empties it again); the leaf is listed when first pushed.
-      const int li = i / K, lj = j / K;
-      const size_t leaf = static_cast<size_t>(lj) * leaves + li;
-      const uint32_t before = MASK[leaf];
-      MASK[leaf] = static_cast<uint16_t>(before | 1u << ((j - lj * K) * K + (i - li * K)));
-      // Appended without a branch (whether the leaf is new is a coin toss): written
-      // always, kept when new.
-      if (lane.npushed == lane.pushed.size()) lane.pushed.resize(2 * lane.npushed + 64);
-      lane.pushed[lane.npushed] = static_cast<uint32_t>(lj) << 16 | static_cast<uint32_t>(li);
-      lane.npushed += before == 0;
-    }
-    join(lane, i, j, v);
-  };
   // The leaves of K x K vertices that a stripe pushed take their shape, each from the
   // mask of its pushed vertices that the pushes kept (listed once, when first pushed);
   // its seen flag is cleared for the next update.
@@ -411,6 +381,67 @@ void Carpet::update(const Particles& p, float dt) {
       //    nearest one) to its top. Their fall stops. Each thread takes the vertices
       //    of its stripe.
       auto push_stripe = [&](auto side) {
+        constexpr int K = decltype(side)::value;
+        // The loop's arrays and counts in locals of its own: inside the parallel
+        // region the captured ones are read through memory that every byte store
+        // might alias, and the compiler would load each again after every push.
+        float* __restrict const h = H;
+        float* __restrict const uv = UV;
+        uint8_t* __restrict const sup = SUP;
+        uint16_t* __restrict const mask = MASK;
+        uint64_t* __restrict const tm = TM;
+        uint8_t* __restrict const act = ACT;
+        const uint32_t* __restrict const pij = PIJ;
+        const float* __restrict const ptop = PTOP;
+        const float* __restrict const pvx = PVX;
+        const float* __restrict const pvy = PVY;
+        const uint8_t mark = mark_pushed;
+        const int stride = nv1, nleaves = leaves, tlog = lb, ntiles = nt;
+        uint32_t* pushed = lane.pushed.data();
+        size_t npushed = 0, room = lane.pushed.size();
+        // A particle pushes vertex (i, j) to its top: a max over this update's
+        // particles, so a vertex sits at its topmost particle and follows it down as
+        // well as up. (The leaf's side K known to the compiler, so that a vertex's
+        // leaf and its place there are a shift or a multiply, not a table.)
+        auto push = [&](int i, int j, float top, size_t q) __attribute__((always_inline)) {
+          const size_t v = static_cast<size_t>(j) * stride + i;
+          // Selects rather than branches: whether another particle pushed the vertex
+          // already is a coin toss.
+          const bool marked = sup[v] == mark;
+          const float hv = h[v];
+          const bool take = !marked || top > hv;
+          h[v] = take ? top : hv;
+          const float u0 = uv[2 * v], u1 = uv[2 * v + 1];
+          uv[2 * v] = take ? pvx[q] : u0;
+          uv[2 * v + 1] = take ? pvy[q] : u1;
+          sup[v] = mark;
+          if constexpr (K > 1) {
+            // The leaf's mask of pushed vertices, empty until this update's first push
+            // there (the shaping empties it again); the leaf is listed when first
+            // pushed, appended without a branch (whether the leaf is new is a coin
+            // toss): written always, kept when new.
+            const int li = i / K, lj = j / K;
+            const size_t leaf = static_cast<size_t>(lj) * nleaves + li;
+            const uint32_t before = mask[leaf];
+            mask[leaf] = static_cast<uint16_t>(before | 1u << ((j - lj * K) * K + (i - li * K)));
+            if (npushed == room) [[unlikely]] {
+              lane.pushed.resize(2 * room + 64);
+              pushed = lane.pushed.data();
+              room = lane.pushed.size();
+            }
+            pushed[npushed] = static_cast<uint32_t>(lj) << 16 | static_cast<uint32_t>(li);
+            npushed += before == 0;
+          }
+          // The vertex joins the active carpet, as join() does; nearly all are in it.
+          const size_t tile = static_cast<size_t>(j >> tlog) * ntiles + (i >> tlog);
+          const uint64_t bit = uint64_t{1} << (((j & ((1 << tlog) - 1)) << tlog) | (i & ((1 << tlog) - 1)));
+          const uint64_t bits = tm[tile];
+          if (!(bits & bit)) [[unlikely]] {
+            act[v] = 1;
+            if (!bits) lane.joined.push_back(static_cast<uint32_t>(tile));
+            tm[tile] = bits | bit;
+          }
+        };
         // The lines a push reads are asked for 32 particles ahead: the step between
         // two updates has moved the carpet out of the caches, and the pushes wait on
         // their lines more than they compute.
@@ -418,17 +449,17 @@ void Carpet::update(const Particles& p, float dt) {
         const uint32_t span = static_cast<uint32_t>(j1 - j0);
         for (size_t q = 0; q < np; ++q) {
           {
-            const uint32_t ahead = PIJ[std::min(q + kAhead, np - 1)];
+            const uint32_t ahead = pij[std::min(q + kAhead, np - 1)];
             if ((ahead >> 16) - static_cast<uint32_t>(j0) < span) {
-              const size_t u = at(static_cast<int>(ahead & 0xFFFFu), static_cast<int>(ahead >> 16));
-              __builtin_prefetch(H + u, 1);
-              __builtin_prefetch(SUP + u, 1);
-              __builtin_prefetch(UV + 2 * u, 1);
+              const size_t u = static_cast<size_t>(ahead >> 16) * stride + (ahead & 0xFFFFu);
+              __builtin_prefetch(h + u, 1);
+              __builtin_prefetch(sup + u, 1);
+              __builtin_prefetch(uv + 2 * u, 1);
             }
           }
-          const uint32_t ij = PIJ[q];
+          const uint32_t ij = pij[q];
           if ((ij >> 16) - static_cast<uint32_t>(j0) < span) {
-            push(lane, static_cast<int>(ij & 0xFFFFu), static_cast<int>(ij >> 16), PTOP[q], q, side);
+            push(static_cast<int>(ij & 0xFFFFu), static_cast<int>(ij >> 16), ptop[q], q);
             continue;
           }
           if (ij != wide) continue;
@@ -443,9 +474,10 @@ void Carpet::update(const Particles& p, float dt) {
               const float dx = (x0 + i * sp) - x, dy = (y0 + j * sp) - y;
               const float d2 = dx * dx + dy * dy;
               if ((i != ci || j != cj) && d2 >= r * r) continue;
-              push(lane, i, j, z + std::sqrt(std::max(r * r - d2, 0.0f)), q, side);
+              push(i, j, z + std::sqrt(std::max(r * r - d2, 0.0f)), q);
             }
         }
+        lane.npushed = npushed;
       };
       if (j0 < j1) {
         switch (k) {
