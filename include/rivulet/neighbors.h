@@ -178,6 +178,12 @@ const std::vector<uint32_t>& bin_order(PointsView pts, float radius, const float
 /// false, and leaves `out` empty, when the points are not in that order.
 bool build_bins(PointsView pts, float radius, const float* extra, float skin_cap, NeighborBins& out,
                 NeighborScratch& scratch);
+/// build_bins() for the points that bin_order() has just sorted: called with the same
+/// radius, extra and cap, the positions and extra permuted by its result, and the
+/// scratch not used in between. It takes the bin ids the sort left in the scratch
+/// instead of finding them again and checking their order (which build_bins() does).
+bool build_bins_sorted(PointsView pts, float radius, const float* extra, float skin_cap, NeighborBins& out,
+                       NeighborScratch& scratch);
 
 /// Builds the neighbour list of all points within `radius` with the chosen method.
 /// With `extra` (n floats, m), the pair (i, j) is listed when closer than

@@ -2,6 +2,7 @@
 // rows (NeighborBins in rivulet/neighbors.h).
 #include <algorithm>
 #include <cmath>
+#include <omp.h>
 
 #include "neighbors/grid.h"
 #include "rivulet/neighbors.h"
@@ -60,8 +61,50 @@ const std::vector<uint32_t>& bin_order(PointsView pts, float radius, const float
   return s.order;
 }
 
-bool build_bins(PointsView pts, float radius, const float* extra, float skin_cap, NeighborBins& out,
-                NeighborScratch& s) {
+namespace {
+
+// The groups (start) and the occupied bins of the grouped points [0, binned), from
+// their sorted keys, in one pass. A group of one row holds up to kGroup points that
+// span at most two bin edges along x; its start is appended when it opens (most
+// points join the group before them). Bins hold one or two points each, so a branch
+// on whether one opens would be a coin toss: each point rewrites the entry of the
+// bin it is in, its key and first point, and the count moves on when a bin opens.
+// (Measured: this pass over 20,000 keys takes about what two passes on two threads
+// took, counting then writing.)
+void groups_and_bins(const uint64_t* key, size_t binned, std::vector<uint32_t>& start, std::vector<uint64_t>& bin_key,
+                     std::vector<uint32_t>& bin_start) {
+  start.clear();
+  bin_key.resize(binned);  // at most one bin per point; the sort's buffers have the room
+  bin_start.resize(binned + 1);
+  uint64_t* bk = bin_key.data();
+  uint32_t* bs = bin_start.data();
+  size_t f = 0, nb = 0, first = 0;
+  uint64_t fkey = 0, last = 0;
+  for (size_t k = 0; k < binned; ++k) {
+    const uint64_t kk = key[k];
+    const bool joins = k > 0 && k - f < kGroup && (kk >> kAxisBits) == (fkey >> kAxisBits) &&
+                       field(kk, 0) - field(fkey, 0) <= 2 * kSplit;
+    if (!joins) {
+      start.push_back(static_cast<uint32_t>(k));
+      f = k;
+      fkey = kk;
+    }
+    const bool opens = k == 0 || kk != last;
+    nb += opens;
+    first = opens ? k : first;
+    bk[nb - 1] = kk;
+    bs[nb - 1] = static_cast<uint32_t>(first);
+    last = kk;
+  }
+  start.push_back(static_cast<uint32_t>(binned));
+  bin_key.resize(nb);
+  bin_start.resize(nb + 1);
+  bin_start[nb] = static_cast<uint32_t>(binned);
+}
+
+// build_bins() with the points' keys in the scratch already (sorted) or not.
+bool build_bins_from(PointsView pts, float radius, const float* extra, float skin_cap, NeighborBins& out,
+                     NeighborScratch& s, bool sorted) {
   const size_t n = pts.n;
   out.radius = radius;
   out.n = 0;
@@ -74,11 +117,13 @@ bool build_bins(PointsView pts, float radius, const float* extra, float skin_cap
   out.wide_rows.clear();
   if (n == 0) return true;
   std::vector<uint64_t>& keys = s.keys;
-  bin_keys(pts, radius, extra, skin_cap, keys);
-  bool in_order = true;
+  if (!sorted) {
+    bin_keys(pts, radius, extra, skin_cap, keys);
+    bool in_order = true;
 #pragma omp parallel for schedule(static) reduction(&& : in_order)
-  for (size_t i = 1; i < n; ++i) in_order = in_order && keys[i - 1] <= keys[i];
-  if (!in_order) return false;
+    for (size_t i = 1; i < n; ++i) in_order = in_order && keys[i - 1] <= keys[i];
+    if (!in_order) return false;
+  }
 
   const uint64_t* key = keys.data();
   const size_t binned = static_cast<size_t>(std::lower_bound(key, key + n, kWideBit) - key);
@@ -89,30 +134,13 @@ bool build_bins(PointsView pts, float radius, const float* extra, float skin_cap
   // most two bin edges along x. A group's candidates are, in each of the 3 x 3 rows
   // around it, the bins from kSplit before its first point's to kSplit past its last
   // point's: everything closer than a bin edge across y and z and than cell along x.
-  out.start.clear();
-  for (size_t k = 0; k < binned; ++k) {
-    const bool open = !out.start.empty();
-    const size_t f = open ? out.start.back() : 0;
-    const bool joins = open && k - f < kGroup && (keys[k] >> kAxisBits) == (keys[f] >> kAxisBits) &&
-                       field(keys[k], 0) - field(keys[f], 0) <= 2 * kSplit;
-    if (!joins) out.start.push_back(static_cast<uint32_t>(k));
-  }
-  const size_t ng = out.start.size();
-  out.start.push_back(static_cast<uint32_t>(binned));
-  const uint32_t* gs = out.start.data();
-
-  // Occupied bins of the grouped points, each key once with its first point. They
-  // live in the radix sort's buffers, free once the points are in order.
+  // The occupied bins of the grouped points, each key once with its first point, live
+  // in the radix sort's buffers, free once the points are in order.
   std::vector<uint64_t>& bin_key = s.keys_tmp;
   std::vector<uint32_t>& bin_start = s.order_tmp;
-  bin_key.clear();
-  bin_start.clear();
-  for (size_t k = 0; k < binned; ++k)
-    if (k == 0 || key[k] != key[k - 1]) {
-      bin_key.push_back(key[k]);
-      bin_start.push_back(static_cast<uint32_t>(k));
-    }
-  bin_start.push_back(static_cast<uint32_t>(binned));
+  groups_and_bins(key, binned, out.start, bin_key, bin_start);
+  const size_t ng = out.start.size() - 1;
+  const uint32_t* gs = out.start.data();
   const uint64_t* ck = bin_key.data();
   const uint32_t* cs = bin_start.data();
   const size_t nb = bin_key.size();
@@ -151,44 +179,72 @@ bool build_bins(PointsView pts, float radius, const float* extra, float skin_cap
     }
   }
 
-  // Wide points: each searches as many bins as its cut-off needs, among the narrow
-  // bins and the wide ones, for its row; its narrow partners get it as a partner.
+  // Wide points: each searches the bins its cut-off reaches from where it lies,
+  // among the narrow bins and the wide ones, for its row; its narrow partners get it
+  // as a partner.
   const size_t nw = n - binned;
   if (nw > 0) {
     float emax = 0;
     for (size_t k = binned; k < n; ++k) emax = std::max(emax, extra[k]);
-    const float cell = sorted_list_cell(radius, skin_cap);
-    std::vector<std::vector<uint32_t>> rows(nw);
-    std::vector<std::vector<std::pair<uint32_t, uint32_t>>> found(nw);
-#pragma omp parallel for schedule(dynamic, 4)
-    for (size_t w = 0; w < nw; ++w) {
-      const size_t k = binned + w;
-      const float reach = radius + (extra[k] + emax);
-      const int64_t span = static_cast<int64_t>(std::ceil(double(reach) / double(cell)));
-      const uint64_t own = key[k] & ~kWideBit;
-      const int64_t ix = field(own, 0), iz = field(own, 1), iy = field(own, 2);
-      const int64_t top = static_cast<int64_t>(kAxisMask);
-      const int64_t span_x = kSplit * span;
-      for (const uint64_t space : {uint64_t{0}, kWideBit})
-        for (int64_t y = std::max<int64_t>(0, iy - span); y <= std::min(top, iy + span); ++y)
-          for (int64_t z = std::max<int64_t>(0, iz - span); z <= std::min(top, iz + span); ++z) {
-            const uint64_t lo = pack(y, z, std::max<int64_t>(0, ix - span_x)) | space;
-            const uint64_t hi = pack(y, z, std::min(top, ix + span_x)) | space;
-            for (size_t m = static_cast<size_t>(std::lower_bound(key, key + n, lo) - key); m < n && key[m] <= hi;
-                 ++m) {
-                const float dx = pts.x[m] - pts.x[k], dy = pts.y[m] - pts.y[k], dz = pts.z[m] - pts.z[k];
-                const float cut = radius + (extra[k] + extra[m]);
-                if (m == k || dx * dx + dy * dy + dz * dz >= cut * cut) continue;
-                rows[w].push_back(static_cast<uint32_t>(m));
-                if (m < binned) found[w].emplace_back(static_cast<uint32_t>(m), static_cast<uint32_t>(k));
-              }
+    // The grid of bin_keys(): a point closer than `reach` lies in the bins between
+    // those of the point's coordinates -/+ reach (the bin index does not decrease
+    // with the coordinate). The reach is widened by a relative 1e-5, far above the
+    // rounding of the float distance test.
+    const detail::BinGrid g = detail::make_grid(detail::lowest(pts), sorted_list_cell(radius, skin_cap), 0.0);
+    detail::BinGrid gx = g;
+    gx.inv = g.inv * kSplit;
+    // Each thread takes a run of the wide points and lays their rows one after another
+    // in buffers of its own; the runs are joined in order after.
+    struct alignas(64) Part {
+      std::vector<uint32_t> rows, ends;
+      std::vector<std::pair<uint32_t, uint32_t>> found;
+    };
+    const int threads = nw >= 64 ? omp_get_max_threads() : 1;
+    std::vector<Part> parts(static_cast<size_t>(threads));
+#pragma omp parallel num_threads(threads)
+    {
+      const size_t t = static_cast<size_t>(omp_get_thread_num()), team = static_cast<size_t>(omp_get_num_threads());
+      Part& part = parts[t];
+      for (size_t w = nw * t / team; w < nw * (t + 1) / team; ++w) {
+        const size_t k = binned + w;
+        const double reach = double(radius + (extra[k] + emax)) * (1.0 + 1e-5);
+        const double x = pts.x[k], y = pts.y[k], z = pts.z[k];
+        const uint64_t x0 = gx.axis(x - reach, gx.ox), x1 = gx.axis(x + reach, gx.ox);
+        const uint64_t y0 = g.axis(y - reach, g.oy), y1 = g.axis(y + reach, g.oy);
+        const uint64_t z0 = g.axis(z - reach, g.oz), z1 = g.axis(z + reach, g.oz);
+        const size_t row_start = part.rows.size();
+        auto test = [&](size_t m0, size_t m1) {
+          for (size_t m = m0; m < m1; ++m) {
+          const float dx = pts.x[m] - pts.x[k], dy = pts.y[m] - pts.y[k], dz = pts.z[m] - pts.z[k];
+            const float cut = radius + (extra[k] + extra[m]);
+            if (m == k || dx * dx + dy * dy + dz * dz >= cut * cut) continue;
+            part.rows.push_back(static_cast<uint32_t>(m));
+            if (m < binned) part.found.emplace_back(static_cast<uint32_t>(m), static_cast<uint32_t>(k));
           }
-      std::sort(rows[w].begin(), rows[w].end());
+        };
+        // Each row of bins: the narrow points of its bins (found in the short list of
+        // occupied bins), then the wide points of its bins.
+        for (uint64_t by = y0; by <= y1; ++by)
+          for (uint64_t bz = z0; bz <= z1; ++bz) {
+            const uint64_t lo = pack(by, bz, x0), hi = pack(by, bz, x1);
+            const size_t a = static_cast<size_t>(std::lower_bound(ck, ck + nb, lo) - ck);
+            size_t e = a;
+            while (e < nb && ck[e] <= hi) ++e;
+            test(cs[a], cs[e]);
+            size_t m = static_cast<size_t>(std::lower_bound(key + binned, key + n, lo | kWideBit) - key);
+            const size_t m0 = m;
+            while (m < n && key[m] <= (hi | kWideBit)) ++m;
+            test(m0, m);
+          }
+        std::sort(part.rows.begin() + static_cast<std::ptrdiff_t>(row_start), part.rows.end());
+        part.ends.push_back(static_cast<uint32_t>(part.rows.size()));
+      }
     }
-    for (size_t w = 0; w < nw; ++w) {
-      out.wide_rows.insert(out.wide_rows.end(), rows[w].begin(), rows[w].end());
-      out.wide_start.push_back(static_cast<uint32_t>(out.wide_rows.size()));
-      out.partners.insert(out.partners.end(), found[w].begin(), found[w].end());
+    for (const Part& part : parts) {
+      const uint32_t base = static_cast<uint32_t>(out.wide_rows.size());
+      out.wide_rows.insert(out.wide_rows.end(), part.rows.begin(), part.rows.end());
+      for (uint32_t e : part.ends) out.wide_start.push_back(base + e);
+      out.partners.insert(out.partners.end(), part.found.begin(), part.found.end());
     }
     std::sort(out.partners.begin(), out.partners.end());
   }
@@ -201,6 +257,19 @@ bool build_bins(PointsView pts, float radius, const float* extra, float skin_cap
     out.partner_start[c] = static_cast<uint32_t>(at);
   }
   return true;
+}
+
+}  // namespace
+
+bool build_bins(PointsView pts, float radius, const float* extra, float skin_cap, NeighborBins& out,
+                NeighborScratch& s) {
+  return build_bins_from(pts, radius, extra, skin_cap, out, s, false);
+}
+
+bool build_bins_sorted(PointsView pts, float radius, const float* extra, float skin_cap, NeighborBins& out,
+                       NeighborScratch& s) {
+  // The sort's keys are those of the points only if it sorted as many.
+  return build_bins_from(pts, radius, extra, skin_cap, out, s, s.keys.size() == pts.n);
 }
 
 size_t NeighborBins::bytes() const {

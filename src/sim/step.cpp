@@ -87,7 +87,7 @@ void build_list(const Model& m, Workspace& w, const float* x, const float* y, co
 // that fails (it cannot for particles in that order).
 void build_bins_or_list(const Model& m, Workspace& w, const float* x, const float* y, const float* z, size_t n,
                         float skin_cap) {
-  if (!build_bins(PointsView{x, y, z, n}, m.sph.h, w.skin.data(), skin_cap, w.bins, w.scratch)) {
+  if (!build_bins_sorted(PointsView{x, y, z, n}, m.sph.h, w.skin.data(), skin_cap, w.bins, w.scratch)) {
     build_list(m, w, x, y, z, n, skin_cap);
     return;
   }

@@ -149,6 +149,59 @@ TEST(NeighborBins, PointsOutOfBinOrderAreRefused) {
   EXPECT_EQ(b.n, c.size());
 }
 
+// build_bins_sorted() takes the bin ids the sort left in the scratch: its bins are
+// those build_bins() finds again from the points, on one thread or two, and the rows
+// of the wide points (enough of them that their search runs on every thread) hold
+// exactly the points within their cut-off.
+TEST(NeighborBins, SortedBuildTakesTheSortsKeys) {
+  rivulet::test::ThreadScope guard;
+  const float radius = 0.9f;
+  const Sheet raw = skin_sheet(20000, 0.008, 0.4f, 41);
+  NeighborScratch s;
+  const float cap = rivulet::sorted_skin_cap(radius, raw.extra.data(), raw.size(), s);
+  for (int threads : {1, 2}) {
+    SCOPED_TRACE(testing::Message() << threads << " thread(s)");
+    rivulet::set_thread_count(threads);
+    const std::vector<uint32_t>& perm = rivulet::bin_order(raw.view(), radius, raw.extra.data(), cap, s);
+    Sheet o;
+    for (uint32_t k : perm) {
+      o.add(raw.x[k], raw.y[k], raw.z[k]);
+      o.extra.push_back(raw.extra[k]);
+    }
+    NeighborBins sorted, found;
+    ASSERT_TRUE(rivulet::build_bins_sorted(o.view(), radius, o.extra.data(), cap, sorted, s));
+    rivulet::set_thread_count(1);
+    NeighborScratch fresh;
+    ASSERT_TRUE(rivulet::build_bins(o.view(), radius, o.extra.data(), cap, found, fresh));
+    EXPECT_EQ(sorted.binned, found.binned);
+    EXPECT_EQ(sorted.start, found.start);
+    EXPECT_EQ(sorted.range, found.range);
+    EXPECT_EQ(sorted.partner_start, found.partner_start);
+    EXPECT_EQ(sorted.partners, found.partners);
+    EXPECT_EQ(sorted.wide_start, found.wide_start);
+    EXPECT_EQ(sorted.wide_rows, found.wide_rows);
+    ASSERT_GE(sorted.n - sorted.binned, 64u);
+    for (size_t k = sorted.binned; k < sorted.n; ++k) {
+      std::vector<uint32_t> want;
+      for (size_t m = 0; m < o.size(); ++m) {
+        const float dx = o.x[m] - o.x[k], dy = o.y[m] - o.y[k], dz = o.z[m] - o.z[k];
+        const float cut = radius + (o.extra[k] + o.extra[m]);
+        if (m != k && dx * dx + dy * dy + dz * dz < cut * cut) want.push_back(static_cast<uint32_t>(m));
+      }
+      const size_t w = k - sorted.binned;
+      const std::vector<uint32_t> got(sorted.wide_rows.begin() + sorted.wide_start[w],
+                                      sorted.wide_rows.begin() + sorted.wide_start[w + 1]);
+      ASSERT_EQ(got, want) << "wide point " << k;
+    }
+  }
+  // With a scratch that holds no sort of these points, it finds the ids itself, and
+  // refuses points out of order as build_bins() does.
+  NeighborScratch other;
+  NeighborBins b;
+  EXPECT_FALSE(rivulet::build_bins_sorted(raw.view(), radius, raw.extra.data(), cap, b, other));
+  EXPECT_EQ(b.n, 0u);
+}
+
 // Relative difference, with a floor for values near zero.
 float rel(float a, float b, float floor) { return std::abs(a - b) / std::max({std::abs(a), std::abs(b), floor}); }
 
