@@ -74,8 +74,10 @@ namespace {
 void groups_and_bins(const uint64_t* key, size_t binned, std::vector<uint32_t>& start, std::vector<uint64_t>& bin_key,
                      std::vector<uint32_t>& bin_start) {
   start.clear();
-  bin_key.resize(binned);  // at most one bin per point; the sort's buffers have the room
-  bin_start.resize(binned + 1);
+  // At most one bin per point: the sort's buffers (n entries) have the room, and are
+  // not grown past it (the end entry is added once the count is known).
+  bin_key.resize(binned);
+  bin_start.resize(binned);
   uint64_t* bk = bin_key.data();
   uint32_t* bs = bin_start.data();
   size_t f = 0, nb = 0, first = 0;

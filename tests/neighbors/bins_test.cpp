@@ -181,6 +181,10 @@ TEST(NeighborBins, SortedBuildTakesTheSortsKeys) {
     EXPECT_EQ(sorted.wide_start, found.wide_start);
     EXPECT_EQ(sorted.wide_rows, found.wide_rows);
     ASSERT_GE(sorted.n - sorted.binned, 64u);
+    // The bins' list lives in the sort's buffers without growing them (the memory
+    // per particle counts their capacity).
+    for (size_t cap_now : {s.keys.capacity(), s.keys_tmp.capacity(), s.order.capacity(), s.order_tmp.capacity()})
+      EXPECT_LE(cap_now, raw.size());
     for (size_t k = sorted.binned; k < sorted.n; ++k) {
       std::vector<uint32_t> want;
       for (size_t m = 0; m < o.size(); ++m) {
@@ -193,6 +197,21 @@ TEST(NeighborBins, SortedBuildTakesTheSortsKeys) {
                                       sorted.wide_rows.begin() + sorted.wide_start[w + 1]);
       ASSERT_EQ(got, want) << "wide point " << k;
     }
+  }
+  // Without wide points every point may have its bin: still no growth.
+  {
+    const Sheet plain = skin_sheet(3000, 0.0, 0.0f, 43);
+    NeighborScratch s3;
+    const std::vector<uint32_t>& perm = rivulet::bin_order(plain.view(), radius, plain.extra.data(), 0.02f, s3);
+    Sheet o;
+    for (uint32_t k : perm) {
+      o.add(plain.x[k], plain.y[k], plain.z[k]);
+      o.extra.push_back(plain.extra[k]);
+    }
+    NeighborBins b3;
+    ASSERT_TRUE(rivulet::build_bins_sorted(o.view(), radius, o.extra.data(), 0.02f, b3, s3));
+    EXPECT_EQ(b3.binned, b3.n);
+    for (size_t cap_now : {s3.keys_tmp.capacity(), s3.order_tmp.capacity()}) EXPECT_LE(cap_now, plain.size());
   }
   // With a scratch that holds no sort of these points, it finds the ids itself, and
   // refuses points out of order as build_bins() does.
