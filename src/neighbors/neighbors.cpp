@@ -235,6 +235,18 @@ bool radix_sort(std::vector<uint64_t>& keys, std::vector<uint32_t>& values,
     diff = (uint64_t{1} << std::popcount(varying)) - 1;
   }
 #endif
+  // Keys of at most 32 varying bits travel with their values in one word, key << 32 |
+  // value, so that a pass moves 8 bytes per entry instead of 12.
+  bool packed = false;
+#if defined(__BMI2__)
+  packed = compact && diff <= 0xFFFFFFFFu;
+#endif
+  uint32_t* v = values.data();
+  if (packed) {
+#pragma omp parallel for schedule(static) if (wide)
+    for (size_t i = 0; i < n; ++i) k[i] = k[i] << 32 | v[i];
+    diff <<= 32;
+  }
   std::vector<size_t> count(256 * static_cast<size_t>(wide ? omp_get_max_threads() : 1));
   for (int shift = 0; shift < 64 && (diff >> shift) != 0; shift += 8) {
     if (((diff >> shift) & 0xff) == 0) continue;
@@ -260,14 +272,27 @@ bool radix_sort(std::vector<uint64_t>& keys, std::vector<uint32_t>& values,
             at += c;
           }
       }
-      for (size_t i = i0; i < i1; ++i) {
-        const size_t at = mine[(src_k[i] >> shift) & 0xff]++;
-        dst_k[at] = src_k[i];
-        dst_v[at] = src_v[i];
+      if (packed) {
+        for (size_t i = i0; i < i1; ++i) dst_k[mine[(src_k[i] >> shift) & 0xff]++] = src_k[i];
+      } else {
+        for (size_t i = i0; i < i1; ++i) {
+          const size_t at = mine[(src_k[i] >> shift) & 0xff]++;
+          dst_k[at] = src_k[i];
+          dst_v[at] = src_v[i];
+        }
       }
     }
     keys.swap(keys_tmp);
-    values.swap(values_tmp);
+    if (!packed) values.swap(values_tmp);
+  }
+  if (packed) {
+    uint64_t* out = keys.data();
+    v = values.data();
+#pragma omp parallel for schedule(static) if (wide)
+    for (size_t i = 0; i < n; ++i) {
+      v[i] = static_cast<uint32_t>(out[i]);
+      out[i] >>= 32;
+    }
   }
 #if defined(__BMI2__)
   if (compact) {

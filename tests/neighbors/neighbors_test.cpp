@@ -481,18 +481,22 @@ TEST(NeighborRadixSort, MatchesStableSortOnRandomKeys) {
   std::vector<uint32_t> values, vt;
   // 100,000 keys take the parallel passes; both sizes run on one thread and on two.
   rivulet::test::ThreadScope guard;
-  for (int variant = 0; variant < 10; ++variant) {
-    const size_t n = variant < 5 ? 20000 : 100000;
+  for (int variant = 0; variant < 14; ++variant) {
+    const size_t n = variant < 7 ? 20000 : 100000;
     rivulet::set_thread_count(1 + variant % 2);
     keys.resize(n);
     values.resize(n);
     for (size_t i = 0; i < n; ++i) {
       uint64_t k = rng.next_u64();
-      const int shape = variant % 5;
+      const int shape = variant % 7;
       if (shape == 1) k %= 97;                     // many ties, one byte varies
       if (shape == 2) k &= 0xff00'0000'0000'00ffull;  // low and top byte vary only
       if (shape == 3) k = (k % 5) << 61;           // top bits only (most passes skipped)
       if (shape == 4) k = 0x1234'5678'9abc'def0ull;  // all equal: nothing to do
+      // 32 varying bits, every other one: the most that travel packed with the value;
+      // 33: one more, apart from it.
+      if (shape == 5) k &= 0x5555'5555'5555'5555ull;
+      if (shape == 6) k &= 0x0000'0001'ffff'ffffull;
       keys[i] = k;
       values[i] = static_cast<uint32_t>(i);
     }
