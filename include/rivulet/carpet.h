@@ -113,11 +113,15 @@ class Carpet {
   float quad_max(int qi, int qj) const;       // the max of a quad's corners
   float tile_node_max(uint32_t node) const;   // a tile node's exact max, over its (B + 1)^2 vertices
   float children_max(int level, uint32_t node) const;  // the max of a node's four children
-  // The tile holding vertex (i, j), and the vertex's bit in the tile's mask.
-  size_t tile_of(int i, int j) const { return static_cast<size_t>(j >> tile_log_) * nt_ + (i >> tile_log_); }
-  uint64_t tile_bit(int i, int j) const {
-    return uint64_t{1} << (((j & (tile_ - 1)) << tile_log_) | (i & (tile_ - 1)));
+  // The tile holding vertex (i, j), and the vertex's bit in the tile's mask, for tiles
+  // of 2^lb x 2^lb vertices, nt per row (tile_of and tile_bit: this carpet's).
+  static size_t tile_at(int i, int j, int lb, int nt) { return static_cast<size_t>(j >> lb) * nt + (i >> lb); }
+  static uint64_t bit_at(int i, int j, int lb) {
+    const int m = (1 << lb) - 1;
+    return uint64_t{1} << (((j & m) << lb) | (i & m));
   }
+  size_t tile_of(int i, int j) const { return tile_at(i, j, tile_log_, nt_); }
+  uint64_t tile_bit(int i, int j) const { return bit_at(i, j, tile_log_); }
   bool quad_drawn(int qi, int qj, const CarpetView* view) const;
   void descend(int level, int qi, int qj, const CarpetView* view, std::vector<uint32_t>& quads) const;
   CarpetSettings s_;

@@ -69,6 +69,19 @@ inline auto is_drop(I supported, F top, F z, F t, float lift) {
   return (supported == 0) | ((supported < 5) & (z > t + lift)) | !(top + lift >= z);
 }
 
+// Vertex v joins the active carpet: its bit in its tile's mask (the small mask array,
+// not the flags, is what a push reads), its tile into `joined` if new. Nearly every
+// vertex a push reaches is in it already.
+inline void join_active(uint64_t* tile_mask, uint8_t* active, std::vector<uint32_t>& joined, size_t tile,
+                        uint64_t bit, size_t v) {
+  const uint64_t bits = tile_mask[tile];
+  if (bits & bit) [[likely]]
+    return;
+  active[v] = 1;
+  if (!bits) joined.push_back(static_cast<uint32_t>(tile));
+  tile_mask[tile] = bits | bit;
+}
+
 // Eight lanes, in the compiler's vector types (SIMD where the CPU has it).
 using Float8 = float __attribute__((vector_size(32)));
 using Int8 = int32_t __attribute__((vector_size(32)));
@@ -297,15 +310,8 @@ void Carpet::update(const Particles& p, float dt) {
   const float lo = floor_, below = s_.below, g = s_.gravity, sp = s_.spacing, x0 = x0_, y0 = y0_;
   const int nt = nt_, nqs = nq_;
   auto at = [nv1](int i, int j) { return static_cast<size_t>(j) * nv1 + i; };
-  // A vertex joins the active carpet: its bit in its tile's mask (the small mask
-  // array, not the flags, is what a push reads), its tile into the list if new.
   auto join = [&](Lane& lane, int i, int j, size_t v) {
-    const size_t tile = tile_of(i, j);
-    const uint64_t bit = tile_bit(i, j);
-    if (TM[tile] & bit) return;
-    ACT[v] = 1;
-    if (!TM[tile]) lane.joined.push_back(static_cast<uint32_t>(tile));
-    TM[tile] |= bit;
+    join_active(TM, ACT, lane.joined, tile_of(i, j), tile_bit(i, j), v);
   };
   // This update's marks of the pushed vertices and of those their leaf holds up: a
   // vertex is supported when it carries one of them. Other marks are stale, from the
@@ -329,8 +335,8 @@ void Carpet::update(const Particles& p, float dt) {
   uint32_t* const PIJ = push_ij_.data();
   float* const PTOP = push_top_.data();
   // The leaves of K x K vertices that a stripe pushed take their shape, each from the
-  // mask of its pushed vertices that the pushes kept (listed once, when first pushed);
-  // its seen flag is cleared for the next update.
+  // mask of its pushed vertices that the pushes kept (listed once, when first pushed),
+  // and empties the mask for the next update.
   const uint16_t* const FILL = fill_table_.data();
   auto shape_leaves = [&](Lane& lane, auto side) {
     constexpr int K = decltype(side)::value;
@@ -432,15 +438,7 @@ void Carpet::update(const Particles& p, float dt) {
             pushed[npushed] = static_cast<uint32_t>(lj) << 16 | static_cast<uint32_t>(li);
             npushed += before == 0;
           }
-          // The vertex joins the active carpet, as join() does; nearly all are in it.
-          const size_t tile = static_cast<size_t>(j >> tlog) * ntiles + (i >> tlog);
-          const uint64_t bit = uint64_t{1} << (((j & ((1 << tlog) - 1)) << tlog) | (i & ((1 << tlog) - 1)));
-          const uint64_t bits = tm[tile];
-          if (!(bits & bit)) [[unlikely]] {
-            act[v] = 1;
-            if (!bits) lane.joined.push_back(static_cast<uint32_t>(tile));
-            tm[tile] = bits | bit;
-          }
+          join_active(tm, act, lane.joined, tile_at(i, j, tlog, ntiles), bit_at(i, j, tlog), v);
         };
         // The lines a push reads are asked for 32 particles ahead: the step between
         // two updates has moved the carpet out of the caches, and the pushes wait on

@@ -20,15 +20,27 @@ constexpr uint64_t kWideBit = uint64_t{1} << 63;  // above every packed bin id
 constexpr int kSplit = 4;  // bins along x per bin edge: candidates reach kSplit bins either way
 constexpr uint32_t kGroup = NeighborBins::kGroup;
 
+// The grids of the bins' ids: bins of edge cell = radius + 2 skin_cap across y and z,
+// from one bin below the lowest point, and cell / kSplit along x.
+struct KeyGrids {
+  detail::BinGrid yz;  // bins of edge cell, for y and z
+  detail::BinGrid x;   // bins of edge cell / kSplit, for x
+};
+KeyGrids key_grids(PointsView pts, float radius, float skin_cap) {
+  KeyGrids k{detail::make_grid(detail::lowest(pts), sorted_list_cell(radius, skin_cap), 0.0), {}};
+  k.x = k.yz;
+  k.x.inv = k.yz.inv * kSplit;
+  return k;
+}
+
 // Bin ids of the points, |iy|iz|ix|: bins of edge cell = radius + 2 skin_cap across y
 // and z, and cell / kSplit along x (the bins of NeighborBins). y is the slowest axis,
 // so that a range of the order is a slab across y, all depths of water together: the
 // threads' chunks of the order then meet along one plane. A point whose extra exceeds
 // the cap gets kWideBit on top, so the wide points sort after the others.
 void bin_keys(PointsView pts, float radius, const float* extra, float skin_cap, std::vector<uint64_t>& keys) {
-  const detail::BinGrid g = detail::make_grid(detail::lowest(pts), sorted_list_cell(radius, skin_cap), 0.0);
-  detail::BinGrid gx = g;
-  gx.inv = g.inv * kSplit;
+  const KeyGrids k = key_grids(pts, radius, skin_cap);
+  const detail::BinGrid &g = k.yz, &gx = k.x;
   keys.resize(pts.n);
 #pragma omp parallel for schedule(static)
   for (size_t i = 0; i < pts.n; ++i) {
@@ -188,13 +200,12 @@ bool build_bins_from(PointsView pts, float radius, const float* extra, float ski
   if (nw > 0) {
     float emax = 0;
     for (size_t k = binned; k < n; ++k) emax = std::max(emax, extra[k]);
-    // The grid of bin_keys(): a point closer than `reach` lies in the bins between
+    // The grids of bin_keys(): a point closer than `reach` lies in the bins between
     // those of the point's coordinates -/+ reach (the bin index does not decrease
     // with the coordinate). The reach is widened by a relative 1e-5, far above the
     // rounding of the float distance test.
-    const detail::BinGrid g = detail::make_grid(detail::lowest(pts), sorted_list_cell(radius, skin_cap), 0.0);
-    detail::BinGrid gx = g;
-    gx.inv = g.inv * kSplit;
+    const KeyGrids grids = key_grids(pts, radius, skin_cap);
+    const detail::BinGrid &g = grids.yz, &gx = grids.x;
     // Each thread takes a run of the wide points and lays their rows one after another
     // in buffers of its own; the runs are joined in order after.
     struct alignas(64) Part {

@@ -26,9 +26,8 @@ using rivulet::PointsView;
 using rivulet::test::skin_sheet;
 using Sheet = rivulet::test::SkinCloud;
 
-// The sheet put in bin order.
-Sheet in_bin_order(const Sheet& c, float radius, float cap) {
-  NeighborScratch s;
+// The sheet put in bin order, with the scratch that sorted it.
+Sheet in_bin_order(const Sheet& c, float radius, float cap, NeighborScratch& s) {
   const std::vector<uint32_t>& perm = rivulet::bin_order(c.view(), radius, c.extra.data(), cap, s);
   Sheet o;
   for (uint32_t k : perm) {
@@ -36,6 +35,22 @@ Sheet in_bin_order(const Sheet& c, float radius, float cap) {
     o.extra.push_back(c.extra[k]);
   }
   return o;
+}
+Sheet in_bin_order(const Sheet& c, float radius, float cap) {
+  NeighborScratch s;
+  return in_bin_order(c, radius, cap, s);
+}
+
+// Two builds of the bins are the same.
+void expect_same_bins(const NeighborBins& a, const NeighborBins& b) {
+  EXPECT_EQ(a.n, b.n);
+  EXPECT_EQ(a.binned, b.binned);
+  EXPECT_EQ(a.start, b.start);
+  EXPECT_EQ(a.range, b.range);
+  EXPECT_EQ(a.partner_start, b.partner_start);
+  EXPECT_EQ(a.partners, b.partners);
+  EXPECT_EQ(a.wide_start, b.wide_start);
+  EXPECT_EQ(a.wide_rows, b.wide_rows);
 }
 
 // Candidates of point i: its group's ranges and wide partners, or its wide row.
@@ -86,10 +101,7 @@ TEST(NeighborBins, EveryPairWithinTheCutOffIsACandidateOnce) {
     rivulet::set_thread_count(2);
     NeighborScratch s2;
     ASSERT_TRUE(rivulet::build_bins(c.view(), radius, c.extra.data(), cap, b2, s2));
-    EXPECT_EQ(b1.start, b2.start);
-    EXPECT_EQ(b1.range, b2.range);
-    EXPECT_EQ(b1.partners, b2.partners);
-    EXPECT_EQ(b1.wide_rows, b2.wide_rows);
+    expect_same_bins(b1, b2);
     ASSERT_EQ(b1.n, c.size());
     for (size_t g = 0; g < b1.groups(); ++g) {
       ASSERT_GE(b1.start[g + 1], b1.start[g] + 1) << "group " << g;
@@ -162,24 +174,13 @@ TEST(NeighborBins, SortedBuildTakesTheSortsKeys) {
   for (int threads : {1, 2}) {
     SCOPED_TRACE(testing::Message() << threads << " thread(s)");
     rivulet::set_thread_count(threads);
-    const std::vector<uint32_t>& perm = rivulet::bin_order(raw.view(), radius, raw.extra.data(), cap, s);
-    Sheet o;
-    for (uint32_t k : perm) {
-      o.add(raw.x[k], raw.y[k], raw.z[k]);
-      o.extra.push_back(raw.extra[k]);
-    }
+    const Sheet o = in_bin_order(raw, radius, cap, s);
     NeighborBins sorted, found;
     ASSERT_TRUE(rivulet::build_bins_sorted(o.view(), radius, o.extra.data(), cap, sorted, s));
     rivulet::set_thread_count(1);
     NeighborScratch fresh;
     ASSERT_TRUE(rivulet::build_bins(o.view(), radius, o.extra.data(), cap, found, fresh));
-    EXPECT_EQ(sorted.binned, found.binned);
-    EXPECT_EQ(sorted.start, found.start);
-    EXPECT_EQ(sorted.range, found.range);
-    EXPECT_EQ(sorted.partner_start, found.partner_start);
-    EXPECT_EQ(sorted.partners, found.partners);
-    EXPECT_EQ(sorted.wide_start, found.wide_start);
-    EXPECT_EQ(sorted.wide_rows, found.wide_rows);
+    expect_same_bins(sorted, found);
     ASSERT_GE(sorted.n - sorted.binned, 64u);
     // The bins' list lives in the sort's buffers without growing them (the memory
     // per particle counts their capacity).
@@ -202,12 +203,7 @@ TEST(NeighborBins, SortedBuildTakesTheSortsKeys) {
   {
     const Sheet plain = skin_sheet(3000, 0.0, 0.0f, 43);
     NeighborScratch s3;
-    const std::vector<uint32_t>& perm = rivulet::bin_order(plain.view(), radius, plain.extra.data(), 0.02f, s3);
-    Sheet o;
-    for (uint32_t k : perm) {
-      o.add(plain.x[k], plain.y[k], plain.z[k]);
-      o.extra.push_back(plain.extra[k]);
-    }
+    const Sheet o = in_bin_order(plain, radius, 0.02f, s3);
     NeighborBins b3;
     ASSERT_TRUE(rivulet::build_bins_sorted(o.view(), radius, o.extra.data(), 0.02f, b3, s3));
     EXPECT_EQ(b3.binned, b3.n);
