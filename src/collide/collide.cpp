@@ -107,8 +107,9 @@ size_t collide_particles(const CollisionSettings& s, Particles& p, const Neighbo
         const Float16 ri = twice(lanes_of(rad, g, count)), mi = twice(lanes_of(mass, g, count));
         Float16 ax{}, ay{}, az{};
         Int16 hits{};
-        // The point itself is a candidate: d2 = 0, no contact.
-        detail::for_candidate_pairs(nb, c, [&](uint32_t j0, uint32_t j1, auto both) {
+        // The impulse of the candidates (j0, j1) on the group's lanes; `both` false:
+        // the last of an odd count, whose high half is dropped.
+        auto impulse = [&](uint32_t j0, uint32_t j1, auto both) {
           const Float16 dx = pair_of(px, j0, j1) - xi, dy = pair_of(py, j0, j1) - yi, dz = pair_of(pz, j0, j1) - zi;
           const Float16 rr = ri + pair_of(rad, j0, j1);
           const Float16 d2 = dx * dx + dy * dy + dz * dz;
@@ -122,7 +123,34 @@ size_t collide_particles(const CollisionSettings& s, Particles& p, const Neighbo
           ay += k * dy;
           az += k * dz;
           hits -= on;  // on is -1 in the lanes that hit
+        };
+        // Contacts are rarer than the SPH neighbours the ranges hold (r_i + r_j is
+        // well under h), so a first sweep keeps only the candidate pairs that overlap
+        // some lane, and the impulses are computed for those, in the same order. A
+        // pair skipped adds exactly zero. The point itself is a candidate: d2 = 0, no
+        // contact.
+        const uint32_t* r = nb.range.data() + 2 * NeighborBins::kRanges * c;
+        size_t candidates = 0;
+        for (int q = 0; q < NeighborBins::kRanges; ++q) candidates += r[2 * q + 1] - r[2 * q];
+        uint32_t* close_pairs = detail::grow_pair_scratch(candidates + 2);
+        size_t kept = 0;
+        uint32_t tail = 0;
+        bool has_tail = false;
+        detail::for_candidate_pairs(nb, c, [&](uint32_t j0, uint32_t j1, auto both) {
+          if constexpr (decltype(both)::value) {
+            const Float16 dx = pair_of(px, j0, j1) - xi, dy = pair_of(py, j0, j1) - yi,
+                          dz = pair_of(pz, j0, j1) - zi;
+            const Float16 rr = ri + pair_of(rad, j0, j1);
+            close_pairs[2 * kept] = j0;
+            close_pairs[2 * kept + 1] = j1;
+            kept += detail::any_lane(dx * dx + dy * dy + dz * dz < rr * rr);
+          } else {
+            tail = j0;
+            has_tail = true;
+          }
         });
+        for (size_t q = 0; q < kept; ++q) impulse(close_pairs[2 * q], close_pairs[2 * q + 1], std::true_type{});
+        if (has_tail) impulse(tail, tail, std::false_type{});
         float sx[kLanes], sy[kLanes], sz[kLanes];
         uint32_t sh[kLanes];
         for (uint32_t l = 0; l < kLanes; ++l) {
@@ -133,7 +161,12 @@ size_t collide_particles(const CollisionSettings& s, Particles& p, const Neighbo
         }
         detail::for_partners(nb, c, g, count,
                              [&](uint32_t l, uint32_t j) { sh[l] += t.pair(g + l, j, sx[l], sy[l], sz[l]); });
-        for (uint32_t l = 0; l < count; ++l) finish(g + l, sx[l], sy[l], sz[l], sh[l]);
+        size_t group_hits = 0;
+        for (uint32_t l = 0; l < count; ++l) {
+          t.store(g + l, sx[l], sy[l], sz[l], sh[l]);
+          group_hits += sh[l];
+        }
+        hits_per_thread[8 * static_cast<size_t>(omp_get_thread_num())] += group_hits;
       },
       [&](size_t i, const uint32_t* row, const uint32_t* stop) {
         float ax = 0, ay = 0, az = 0;

@@ -34,9 +34,17 @@ constexpr uint32_t kLanes = 8;
 // a[g + l] for the lanes l < count; the lanes past count repeat the last point (they
 // are computed and dropped).
 inline Float8 lanes_of(const float* a, uint32_t g, uint32_t count) {
+#if defined(__AVX512F__) && defined(__AVX512VL__)
+  // One masked load of the points and one broadcast of the last into the lanes past
+  // count (a group holds 1 to 8 points).
+  const __mmask8 in = static_cast<__mmask8>((1u << count) - 1u);
+  const __m256 v = _mm256_maskz_loadu_ps(in, a + g);
+  return reinterpret_cast<Float8>(_mm256_mask_broadcastss_ps(v, static_cast<__mmask8>(~in), _mm_load_ss(a + g + count - 1)));
+#else
   Float8 v;
   for (uint32_t l = 0; l < kLanes; ++l) v[l] = a[g + std::min(l, count - 1)];
   return v;
+#endif
 }
 
 // Sixteen lanes: a group's eight points twice, against two candidates.
@@ -73,6 +81,18 @@ inline V low_half(V v) {
   return __builtin_shufflevector(v, z, 0, 1, 2, 3, 4, 5, 6, 7, 16, 17, 18, 19, 20, 21, 22, 23);
 }
 
+// Whether any lane of a comparison's result (0 or -1 per lane) is set.
+inline bool any_lane(Int16 v) {
+#if defined(__AVX512F__)
+  const __m512i u = reinterpret_cast<__m512i>(v);
+  return _mm512_test_epi32_mask(u, u) != 0;
+#else
+  int32_t a = 0;
+  for (uint32_t l = 0; l < 2 * kLanes; ++l) a |= v[l];
+  return a != 0;
+#endif
+}
+
 // Lane l's low and high sums, added: a point's total.
 inline float folded(Float16 v, uint32_t l) { return v[l] + v[l + kLanes]; }
 inline int32_t folded(Int16 v, uint32_t l) { return v[l] + v[l + kLanes]; }
@@ -83,6 +103,14 @@ inline int32_t folded(Int16 v, uint32_t l) { return v[l] + v[l + kLanes]; }
 inline float* pass_scratch(size_t floats) {
   thread_local std::vector<float> buffer;
   if (buffer.size() < floats) buffer.resize(floats);
+  return buffer.data();
+}
+
+// A thread's buffer of at least `entries` candidate indices, for a pass that sifts a
+// group's candidates before its main sweep.
+inline uint32_t* grow_pair_scratch(size_t entries) {
+  thread_local std::vector<uint32_t> buffer;
+  if (buffer.size() < entries) buffer.resize(entries);
   return buffer.data();
 }
 

@@ -176,6 +176,7 @@ void save_start(const Particles& p, Workspace& w) {
 void integrate_euler(const Model& m, State& s, Workspace& w, float dt) {
   Particles& p = s.p;
   const size_t n = p.size();
+  save_start(p, w);
   evaluate(m, s, w, view_of(p), n);
   StageTimer t(s, Stage::integrate);
 #pragma omp parallel for schedule(static, loop_chunk(n))
@@ -191,39 +192,53 @@ void integrate_euler(const Model& m, State& s, Workspace& w, float dt) {
 
 // Explicit midpoint RK2: k1 = f(y); y_mid = y + dt/2 k1; y' = y + dt f(y_mid).
 void integrate_rk2(const Model& m, State& s, Workspace& w, float dt) {
-  // The midpoint state is made in place, the start velocities kept in vxs, vys, vzs
-  // and the start positions in x0, y0, z0 (save_start): the same arithmetic as with
-  // a separate stage state, three arrays fewer.
+  // The start state moves into the workspace (positions to x0, y0, z0, velocities to
+  // vxs, vys, vzs) by swapping storage, and the midpoint state is written into the
+  // particles' arrays: one pass that reads 9 arrays and writes 6, the same arithmetic
+  // as updating a copy in place, and no extra stage arrays.
   Particles& p = s.p;
   const size_t n = p.size();
   evaluate(m, s, w, view_of(p), n);
   const float h = 0.5f * dt;
   {
     StageTimer t(s, Stage::integrate);
-    for (auto* v : {&w.vxs, &w.vys, &w.vzs}) v->resize(n);
+    for (auto* v : {&w.x0, &w.y0, &w.z0, &w.vxs, &w.vys, &w.vzs}) v->resize(n);
+    std::swap(p.x, w.x0);
+    std::swap(p.y, w.y0);
+    std::swap(p.z, w.z0);
+    std::swap(p.vx, w.vxs);
+    std::swap(p.vy, w.vys);
+    std::swap(p.vz, w.vzs);
+    float *x = p.x.data(), *y = p.y.data(), *z = p.z.data(), *vx = p.vx.data(), *vy = p.vy.data(),
+          *vz = p.vz.data();
+    const float *x0 = w.x0.data(), *y0 = w.y0.data(), *z0 = w.z0.data(), *vx0 = w.vxs.data(),
+                *vy0 = w.vys.data(), *vz0 = w.vzs.data(), *ax = w.ax.data(), *ay = w.ay.data(),
+                *az = w.az.data();
 #pragma omp parallel for schedule(static, loop_chunk(n))
     for (size_t k = 0; k < n; ++k) {
-      w.vxs[k] = p.vx[k];
-      w.vys[k] = p.vy[k];
-      w.vzs[k] = p.vz[k];
-      p.x[k] += h * p.vx[k];
-      p.y[k] += h * p.vy[k];
-      p.z[k] += h * p.vz[k];
-      p.vx[k] += h * w.ax[k];
-      p.vy[k] += h * w.ay[k];
-      p.vz[k] += h * w.az[k];
+      x[k] = x0[k] + h * vx0[k];
+      y[k] = y0[k] + h * vy0[k];
+      z[k] = z0[k] + h * vz0[k];
+      vx[k] = vx0[k] + h * ax[k];
+      vy[k] = vy0[k] + h * ay[k];
+      vz[k] = vz0[k] + h * az[k];
     }
   }
   evaluate(m, s, w, view_of(p), n);
   StageTimer t(s, Stage::integrate);
+  float *x = p.x.data(), *y = p.y.data(), *z = p.z.data(), *vx = p.vx.data(), *vy = p.vy.data(),
+        *vz = p.vz.data();
+  const float *x0 = w.x0.data(), *y0 = w.y0.data(), *z0 = w.z0.data(), *vx0 = w.vxs.data(),
+              *vy0 = w.vys.data(), *vz0 = w.vzs.data(), *ax = w.ax.data(), *ay = w.ay.data(),
+              *az = w.az.data();
 #pragma omp parallel for schedule(static, loop_chunk(n))
   for (size_t k = 0; k < n; ++k) {
-    p.x[k] = w.x0[k] + dt * p.vx[k];
-    p.y[k] = w.y0[k] + dt * p.vy[k];
-    p.z[k] = w.z0[k] + dt * p.vz[k];
-    p.vx[k] = w.vxs[k] + dt * w.ax[k];
-    p.vy[k] = w.vys[k] + dt * w.ay[k];
-    p.vz[k] = w.vzs[k] + dt * w.az[k];
+    x[k] = x0[k] + dt * vx[k];
+    y[k] = y0[k] + dt * vy[k];
+    z[k] = z0[k] + dt * vz[k];
+    vx[k] = vx0[k] + dt * ax[k];
+    vy[k] = vy0[k] + dt * ay[k];
+    vz[k] = vz0[k] + dt * az[k];
   }
 }
 
@@ -233,6 +248,7 @@ double integrate_rk32(const Model& m, State& s, Workspace& w) {
   Particles& p = s.p;
   const size_t n = p.size();
   const IntegratorSettings& is = m.integrator;
+  save_start(p, w);
   for (auto* arr : {&w.k1, &w.k2, &w.k3, &w.k4})
     for (auto& v : *arr) v.resize(n);
   for (auto* v : {&w.xs, &w.ys, &w.zs, &w.vxs, &w.vys, &w.vzs}) v->resize(n);
@@ -454,7 +470,6 @@ void step(const Model& m, State& s, Workspace& w) {
       w.removed = false;
     }
   }
-  save_start(p, w);
   double taken = s.dt;
   switch (m.integrator.scheme) {
     case Integrator::euler: integrate_euler(m, s, w, dt_f); break;
