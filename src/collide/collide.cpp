@@ -125,32 +125,12 @@ size_t collide_particles(const CollisionSettings& s, Particles& p, const Neighbo
           hits -= on;  // on is -1 in the lanes that hit
         };
         // Contacts are rarer than the SPH neighbours the ranges hold (r_i + r_j is
-        // well under h), so a first sweep keeps only the candidate pairs that overlap
-        // some lane, and the impulses are computed for those, in the same order. A
-        // pair skipped adds exactly zero. The point itself is a candidate: d2 = 0, no
-        // contact.
-        const uint32_t* r = nb.range.data() + 2 * NeighborBins::kRanges * c;
-        size_t candidates = 0;
-        for (int q = 0; q < NeighborBins::kRanges; ++q) candidates += r[2 * q + 1] - r[2 * q];
-        uint32_t* close_pairs = detail::grow_pair_scratch(candidates + 2);
-        size_t kept = 0;
-        uint32_t tail = 0;
-        bool has_tail = false;
-        detail::for_candidate_pairs(nb, c, [&](uint32_t j0, uint32_t j1, auto both) {
-          if constexpr (decltype(both)::value) {
-            const Float16 dx = pair_of(px, j0, j1) - xi, dy = pair_of(py, j0, j1) - yi,
-                          dz = pair_of(pz, j0, j1) - zi;
-            const Float16 rr = ri + pair_of(rad, j0, j1);
-            close_pairs[2 * kept] = j0;
-            close_pairs[2 * kept + 1] = j1;
-            kept += detail::any_lane(dx * dx + dy * dy + dz * dz < rr * rr);
-          } else {
-            tail = j0;
-            has_tail = true;
-          }
-        });
-        for (size_t q = 0; q < kept; ++q) impulse(close_pairs[2 * q], close_pairs[2 * q + 1], std::true_type{});
-        if (has_tail) impulse(tail, tail, std::false_type{});
+        // well under h): the impulses are computed for the candidates that overlap
+        // some lane (11 % of a river group's), a pair skipped adds exactly zero. The
+        // point itself is a candidate: d2 = 0, no contact.
+        detail::for_sifted_pairs(
+            nb, c, [&](uint32_t j, uint32_t valid) { return detail::touching_any(px, py, pz, rad, j, valid, g, count); },
+            impulse);
         float sx[kLanes], sy[kLanes], sz[kLanes];
         uint32_t sh[kLanes];
         for (uint32_t l = 0; l < kLanes; ++l) {

@@ -81,18 +81,6 @@ inline V low_half(V v) {
   return __builtin_shufflevector(v, z, 0, 1, 2, 3, 4, 5, 6, 7, 16, 17, 18, 19, 20, 21, 22, 23);
 }
 
-// Whether any lane of a comparison's result (0 or -1 per lane) is set.
-inline bool any_lane(Int16 v) {
-#if defined(__AVX512F__)
-  const __m512i u = reinterpret_cast<__m512i>(v);
-  return _mm512_test_epi32_mask(u, u) != 0;
-#else
-  int32_t a = 0;
-  for (uint32_t l = 0; l < 2 * kLanes; ++l) a |= v[l];
-  return a != 0;
-#endif
-}
-
 // Lane l's low and high sums, added: a point's total.
 inline float folded(Float16 v, uint32_t l) { return v[l] + v[l + kLanes]; }
 inline int32_t folded(Int16 v, uint32_t l) { return v[l] + v[l + kLanes]; }
@@ -103,14 +91,6 @@ inline int32_t folded(Int16 v, uint32_t l) { return v[l] + v[l + kLanes]; }
 inline float* pass_scratch(size_t floats) {
   thread_local std::vector<float> buffer;
   if (buffer.size() < floats) buffer.resize(floats);
-  return buffer.data();
-}
-
-// A thread's buffer of at least `entries` candidate indices, for a pass that sifts a
-// group's candidates before its main sweep.
-inline uint32_t* grow_pair_scratch(size_t entries) {
-  thread_local std::vector<uint32_t> buffer;
-  if (buffer.size() < entries) buffer.resize(entries);
   return buffer.data();
 }
 
@@ -165,6 +145,113 @@ inline void for_candidate_pairs(const NeighborBins& nb, size_t c, F&& f) {
     }
   }
   if (holding) f(held, held, std::false_type{});
+}
+
+// Sifting a group's candidates. A pass whose terms vanish beyond some distance (the
+// SPH forces beyond h, the collisions beyond r_i + r_j) first keeps the candidates
+// that are near at least one of the group's points, sixteen candidates at a time
+// against one point at a time, and then does its full work on pairs of the kept
+// ones only. A candidate dropped adds exactly zero, so a point's sum is that of
+// the same terms in the same candidates' order, paired differently; it still
+// depends on the candidates alone, not on the thread or the thread count. The sift
+// reaches a relative kSiftMargin (of the squared distance) further than the terms,
+// so that rounding in a different order of operations never drops a term.
+constexpr float kSiftMargin = 1.0f + 1e-5f;
+
+// Bit k set where candidate j + k (k < valid) is within sqrt(reach2) of one of the
+// points [g, g + count).
+inline uint32_t near_any(const float* x, const float* y, const float* z, uint32_t j, uint32_t valid, uint32_t g,
+                         uint32_t count, float reach2) {
+#if defined(__AVX512F__)
+  const __mmask16 in = valid >= 16 ? __mmask16(0xFFFF) : __mmask16((1u << valid) - 1u);
+  const __m512 cx = _mm512_maskz_loadu_ps(in, x + j), cy = _mm512_maskz_loadu_ps(in, y + j),
+               cz = _mm512_maskz_loadu_ps(in, z + j);
+  const __m512 r2 = _mm512_set1_ps(reach2);
+  __mmask16 near = 0;
+  for (uint32_t l = 0; l < count; ++l) {
+    const __m512 dx = _mm512_sub_ps(cx, _mm512_set1_ps(x[g + l])), dy = _mm512_sub_ps(cy, _mm512_set1_ps(y[g + l])),
+                 dz = _mm512_sub_ps(cz, _mm512_set1_ps(z[g + l]));
+    const __m512 d2 = _mm512_fmadd_ps(dz, dz, _mm512_fmadd_ps(dy, dy, _mm512_mul_ps(dx, dx)));
+    near |= _mm512_cmp_ps_mask(d2, r2, _CMP_LT_OQ);
+  }
+  return near & in;
+#else
+  uint32_t near = 0;
+  for (uint32_t k = 0; k < std::min<uint32_t>(valid, 16); ++k)
+    for (uint32_t l = 0; l < count; ++l) {
+      const float dx = x[j + k] - x[g + l], dy = y[j + k] - y[g + l], dz = z[j + k] - z[g + l];
+      if (dx * dx + dy * dy + dz * dz < reach2) near |= 1u << k;
+    }
+  return near;
+#endif
+}
+
+// Bit k set where candidate j + k (k < valid) overlaps one of the points [g, g +
+// count): closer than the sum of their radii (and kSiftMargin).
+inline uint32_t touching_any(const float* x, const float* y, const float* z, const float* r, uint32_t j,
+                             uint32_t valid, uint32_t g, uint32_t count) {
+#if defined(__AVX512F__)
+  const __mmask16 in = valid >= 16 ? __mmask16(0xFFFF) : __mmask16((1u << valid) - 1u);
+  const __m512 cx = _mm512_maskz_loadu_ps(in, x + j), cy = _mm512_maskz_loadu_ps(in, y + j),
+               cz = _mm512_maskz_loadu_ps(in, z + j), cr = _mm512_maskz_loadu_ps(in, r + j);
+  __mmask16 near = 0;
+  for (uint32_t l = 0; l < count; ++l) {
+    const __m512 dx = _mm512_sub_ps(cx, _mm512_set1_ps(x[g + l])), dy = _mm512_sub_ps(cy, _mm512_set1_ps(y[g + l])),
+                 dz = _mm512_sub_ps(cz, _mm512_set1_ps(z[g + l]));
+    const __m512 rr = _mm512_add_ps(cr, _mm512_set1_ps(r[g + l]));
+    const __m512 d2 = _mm512_fmadd_ps(dz, dz, _mm512_fmadd_ps(dy, dy, _mm512_mul_ps(dx, dx)));
+    near |= _mm512_cmp_ps_mask(d2, _mm512_mul_ps(_mm512_mul_ps(rr, rr), _mm512_set1_ps(kSiftMargin)), _CMP_LT_OQ);
+  }
+  return near & in;
+#else
+  uint32_t near = 0;
+  for (uint32_t k = 0; k < std::min<uint32_t>(valid, 16); ++k)
+    for (uint32_t l = 0; l < count; ++l) {
+      const float dx = x[j + k] - x[g + l], dy = y[j + k] - y[g + l], dz = z[j + k] - z[g + l];
+      const float rr = r[j + k] + r[g + l];
+      if (dx * dx + dy * dy + dz * dz < rr * rr * kSiftMargin) near |= 1u << k;
+    }
+  return near;
+#endif
+}
+
+// Appends to kept the indices j + k of the bits k set in mask, in order; writes up
+// to 16 entries past the end. Returns the new count.
+inline size_t append_marked(uint32_t* kept, size_t at, uint32_t j, uint32_t mask) {
+#if defined(__AVX512F__)
+  const __m512i idx = _mm512_add_epi32(_mm512_set1_epi32(static_cast<int>(j)),
+                                       _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15));
+  _mm512_storeu_si512(kept + at, _mm512_maskz_compress_epi32(static_cast<__mmask16>(mask), idx));
+  return at + static_cast<size_t>(__builtin_popcount(mask));
+#else
+  for (uint32_t k = 0; k < 16; ++k)
+    if (mask & (1u << k)) kept[at++] = j + k;
+  return at;
+#endif
+}
+
+// A thread's buffer of at least `entries` candidate indices.
+inline uint32_t* sift_scratch(size_t entries) {
+  thread_local std::vector<uint32_t> buffer;
+  if (buffer.size() < entries) buffer.resize(entries);
+  return buffer.data();
+}
+
+// Calls f(j0, j1, std::true_type) for the candidates of group c that near(j, valid)
+// marks (bit k for candidate j + k, k < min(valid, 16)), two by two in order; an odd
+// count ends with f(j, j, std::false_type), as for_candidate_pairs.
+template <typename Near, typename F>
+inline void for_sifted_pairs(const NeighborBins& nb, size_t c, Near&& near, F&& f) {
+  const uint32_t* r = nb.range.data() + 2 * NeighborBins::kRanges * c;
+  size_t candidates = 0;
+  for (int q = 0; q < NeighborBins::kRanges; ++q) candidates += r[2 * q + 1] - r[2 * q];
+  uint32_t* kept = sift_scratch(candidates + 16);
+  size_t count = 0;
+  for (int q = 0; q < NeighborBins::kRanges; ++q)
+    for (uint32_t j = r[2 * q], e = r[2 * q + 1]; j < e; j += 16) count = append_marked(kept, count, j, near(j, e - j));
+  size_t q = 0;
+  for (; q + 1 < count; q += 2) f(kept[q], kept[q + 1], std::true_type{});
+  if (q < count) f(kept[q], kept[q], std::false_type{});
 }
 
 // Calls f(lane, j) for every wide partner j of the points [g, g + count) of group c,
