@@ -147,11 +147,15 @@ struct NeighborScratch {
 /// them at once, reading the candidates in index order. A few points with a skin
 /// above the cap ("wide" ones) lie after all the others and keep explicit rows.
 ///
-/// The candidates of a grouped point i are its group's ranges (i itself among them)
-/// and its wide partners; those of a wide point are its row. Every pair (i, j),
-/// j != i, closer than radius + extra_i + extra_j is a candidate of i exactly once,
-/// so the passes stay exact for `radius` while every point moves less than its
-/// extra; most candidates are farther, and the passes test the distance.
+/// The candidates of a grouped point i are the entries of its group's ranges (i
+/// itself among them) that `near` marks, and its wide partners; those of a wide
+/// point are its row. `near` holds, per group, per range, per sixteen entries in
+/// order, a mask of those closer than radius + extra_l + extra_j to one of the
+/// group's points l, at the build: about half of what the ranges hold, which the
+/// passes then need not test. Every pair (i, j), j != i, closer than radius +
+/// extra_i + extra_j is a candidate of i exactly once, so the passes stay exact for
+/// `radius` while every point moves less than its extra; some candidates are
+/// farther, and the passes test the distance.
 struct NeighborBins {
   static constexpr int kRanges = 9;
   static constexpr uint32_t kGroup = 8;  ///< most points in a group
@@ -160,6 +164,8 @@ struct NeighborBins {
   size_t binned = 0;                ///< points [0, binned) are grouped; [binned, n) are wide
   std::vector<uint32_t> start;      ///< per group: its first point; start[groups()] = binned
   std::vector<uint32_t> range;      ///< per group: kRanges (lo, hi) index pairs in order; unused ones empty
+  std::vector<uint32_t> near_start;  ///< per group: its first mask in `near`; ends with the total
+  std::vector<uint16_t> near;        ///< per group, range and 16 entries of it: bit k marks entry k a candidate
   std::vector<uint32_t> partner_start;  ///< per group: where its points' wide partners start; ends with the total
   std::vector<std::pair<uint32_t, uint32_t>> partners;  ///< (grouped point, wide point), by point, then wide point
   std::vector<uint32_t> wide_start;  ///< per wide point k: its row starts at wide_start[k - binned]; ends with the total

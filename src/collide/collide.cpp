@@ -129,7 +129,7 @@ size_t collide_particles(const CollisionSettings& s, Particles& p, const Neighbo
         // some lane (11 % of a river group's), a pair skipped adds exactly zero. The
         // point itself is a candidate: d2 = 0, no contact.
         detail::for_sifted_pairs(
-            nb, c, [&](uint32_t j, uint32_t valid) { return detail::touching_any(px, py, pz, rad, j, valid, g, count); },
+            nb, c, [&](uint32_t j, uint32_t valid) { return detail::within_reach(px, py, pz, rad, 0.0f, j, valid, g, count); },
             impulse);
         float sx[kLanes], sy[kLanes], sz[kLanes];
         uint32_t sh[kLanes];

@@ -5,6 +5,7 @@
 #include <omp.h>
 
 #include "neighbors/grid.h"
+#include "neighbors/walk.h"
 #include "rivulet/neighbors.h"
 
 namespace rivulet {
@@ -125,6 +126,8 @@ bool build_bins_from(PointsView pts, float radius, const float* extra, float ski
   out.binned = 0;
   out.start.clear();
   out.range.clear();
+  out.near_start.clear();
+  out.near.clear();
   out.partner_start.clear();
   out.partners.clear();
   out.wide_start.assign(1, 0);
@@ -191,6 +194,36 @@ bool build_bins_from(PointsView pts, float radius, const float* extra, float ski
         rg[2 * (R * g + r) + 1] = cs[e];
       }
     }
+  }
+
+  // The candidates among the ranges' entries: sixteen at a time against each of the
+  // group's points (detail::within_reach), with each pair's own reach (the cut-off
+  // alone without skins).
+  out.near_start.resize(ng + 1);
+  uint32_t* ns = out.near_start.data();
+  ns[0] = 0;
+#pragma omp parallel for schedule(static)
+  for (size_t g = 0; g < ng; ++g) {
+    uint32_t masks = 0;
+    for (int r = 0; r < R; ++r) masks += (rg[2 * (R * g + r) + 1] - rg[2 * (R * g + r)] + 15) / 16;
+    ns[g + 1] = masks;
+  }
+  for (size_t g = 0; g < ng; ++g) ns[g + 1] += ns[g];
+  out.near.resize(ns[ng]);
+  uint16_t* near = out.near.data();
+  const float* ex = extra;
+  const float* xs = pts.x;
+  const float* ys = pts.y;
+  const float* zs = pts.z;
+#pragma omp parallel for schedule(static)
+  for (size_t g = 0; g < ng; ++g) {
+    const uint32_t p0 = gs[g], count = gs[g + 1] - gs[g];
+    uint32_t at = ns[g];
+    for (int r = 0; r < R; ++r)
+      for (uint32_t j = rg[2 * (R * g + r)], e = rg[2 * (R * g + r) + 1]; j < e; j += 16)
+        near[at++] = static_cast<uint16_t>(ex ? detail::within_reach(xs, ys, zs, ex, radius, j, e - j, p0, count)
+                                              : detail::near_any(xs, ys, zs, j, e - j, p0, count,
+                                                                 radius * radius * detail::kSiftMargin));
   }
 
   // Wide points: each searches the bins its cut-off reaches from where it lies,
@@ -287,7 +320,7 @@ bool build_bins_sorted(PointsView pts, float radius, const float* extra, float s
 
 size_t NeighborBins::bytes() const {
   auto b = [](const auto& v) { return v.capacity() * sizeof(v[0]); };
-  return b(start) + b(range) + b(partner_start) + b(partners) + b(wide_start) + b(wide_rows);
+  return b(start) + b(range) + b(near_start) + b(near) + b(partner_start) + b(partners) + b(wide_start) + b(wide_rows);
 }
 
 }  // namespace rivulet

@@ -157,6 +157,7 @@ inline void for_candidate_pairs(const NeighborBins& nb, size_t c, F&& f) {
 // reaches a relative kSiftMargin (of the squared distance) further than the terms,
 // so that rounding in a different order of operations never drops a term.
 constexpr float kSiftMargin = 1.0f + 1e-5f;
+constexpr float kSiftReachMargin = 1.0f + 5e-6f;  // about its square root, for reaches
 
 // Bit k set where candidate j + k (k < valid) is within sqrt(reach2) of one of the
 // points [g, g + count).
@@ -186,21 +187,25 @@ inline uint32_t near_any(const float* x, const float* y, const float* z, uint32_
 #endif
 }
 
-// Bit k set where candidate j + k (k < valid) overlaps one of the points [g, g +
-// count): closer than the sum of their radii (and kSiftMargin).
-inline uint32_t touching_any(const float* x, const float* y, const float* z, const float* r, uint32_t j,
+// Bit k set where candidate j + k (k < valid) is closer to one of the points l of
+// [g, g + count) than base + r_l + r_j (and kSiftReachMargin): with base 0 and the radii,
+// where they overlap; with the cut-off and the skins, where the pair is a candidate.
+inline uint32_t within_reach(const float* x, const float* y, const float* z, const float* r, float base, uint32_t j,
                              uint32_t valid, uint32_t g, uint32_t count) {
 #if defined(__AVX512F__)
   const __mmask16 in = valid >= 16 ? __mmask16(0xFFFF) : __mmask16((1u << valid) - 1u);
   const __m512 cx = _mm512_maskz_loadu_ps(in, x + j), cy = _mm512_maskz_loadu_ps(in, y + j),
-               cz = _mm512_maskz_loadu_ps(in, z + j), cr = _mm512_maskz_loadu_ps(in, r + j);
+               cz = _mm512_maskz_loadu_ps(in, z + j);
+  // The margin scales both parts of the reach by its square root (rounded up).
+  const __m512 s = _mm512_set1_ps(kSiftReachMargin);
+  const __m512 cr = _mm512_mul_ps(_mm512_add_ps(_mm512_maskz_loadu_ps(in, r + j), _mm512_set1_ps(base)), s);
   __mmask16 near = 0;
   for (uint32_t l = 0; l < count; ++l) {
     const __m512 dx = _mm512_sub_ps(cx, _mm512_set1_ps(x[g + l])), dy = _mm512_sub_ps(cy, _mm512_set1_ps(y[g + l])),
                  dz = _mm512_sub_ps(cz, _mm512_set1_ps(z[g + l]));
-    const __m512 rr = _mm512_add_ps(cr, _mm512_set1_ps(r[g + l]));
+    const __m512 rr = _mm512_add_ps(cr, _mm512_set1_ps(r[g + l] * kSiftReachMargin));
     const __m512 d2 = _mm512_fmadd_ps(dz, dz, _mm512_fmadd_ps(dy, dy, _mm512_mul_ps(dx, dx)));
-    near |= _mm512_cmp_ps_mask(d2, _mm512_mul_ps(_mm512_mul_ps(rr, rr), _mm512_set1_ps(kSiftMargin)), _CMP_LT_OQ);
+    near |= _mm512_cmp_ps_mask(d2, _mm512_mul_ps(rr, rr), _CMP_LT_OQ);
   }
   return near & in;
 #else
@@ -208,8 +213,8 @@ inline uint32_t touching_any(const float* x, const float* y, const float* z, con
   for (uint32_t k = 0; k < std::min<uint32_t>(valid, 16); ++k)
     for (uint32_t l = 0; l < count; ++l) {
       const float dx = x[j + k] - x[g + l], dy = y[j + k] - y[g + l], dz = z[j + k] - z[g + l];
-      const float rr = r[j + k] + r[g + l];
-      if (dx * dx + dy * dy + dz * dz < rr * rr * kSiftMargin) near |= 1u << k;
+      const float rr = (r[j + k] + base) * kSiftReachMargin + r[g + l] * kSiftReachMargin;
+      if (dx * dx + dy * dy + dz * dz < rr * rr) near |= 1u << k;
     }
   return near;
 #endif
@@ -249,6 +254,21 @@ inline void for_sifted_pairs(const NeighborBins& nb, size_t c, Near&& near, F&& 
   size_t count = 0;
   for (int q = 0; q < NeighborBins::kRanges; ++q)
     for (uint32_t j = r[2 * q], e = r[2 * q + 1]; j < e; j += 16) count = append_marked(kept, count, j, near(j, e - j));
+  size_t q = 0;
+  for (; q + 1 < count; q += 2) f(kept[q], kept[q + 1], std::true_type{});
+  if (q < count) f(kept[q], kept[q], std::false_type{});
+}
+
+// Like for_candidate_pairs, over the entries of group c's ranges that the bins mark
+// as candidates (NeighborBins::near), two by two in order.
+template <typename F>
+inline void for_near_pairs(const NeighborBins& nb, size_t c, F&& f) {
+  const uint32_t* r = nb.range.data() + 2 * NeighborBins::kRanges * c;
+  const uint16_t* m = nb.near.data() + nb.near_start[c];
+  uint32_t* kept = sift_scratch(16 * size_t(nb.near_start[c + 1] - nb.near_start[c]) + 16);
+  size_t count = 0;
+  for (int q = 0; q < NeighborBins::kRanges; ++q)
+    for (uint32_t j = r[2 * q], e = r[2 * q + 1]; j < e; j += 16) count = append_marked(kept, count, j, *m++);
   size_t q = 0;
   for (; q + 1 < count; q += 2) f(kept[q], kept[q + 1], std::true_type{});
   if (q < count) f(kept[q], kept[q], std::false_type{});

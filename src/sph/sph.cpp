@@ -129,10 +129,7 @@ void compute_density(const SphSettings& s, KinematicView kin, const float* mass,
         const Float16 xi = twice(lanes_of(kin.x, g, count)), yi = twice(lanes_of(kin.y, g, count)),
                       zi = twice(lanes_of(kin.z, g, count));
         Float16 acc{};
-        auto within_h = [&](uint32_t j, uint32_t valid) {
-          return detail::near_any(kin.x, kin.y, kin.z, j, valid, g, count, h2 * detail::kSiftMargin);
-        };
-        detail::for_sifted_pairs(nb, c, within_h, [&](uint32_t j0, uint32_t j1, auto both) {
+        detail::for_near_pairs(nb, c, [&](uint32_t j0, uint32_t j1, auto both) {
           const Float16 dx = pair_of(kin.x, j0, j1) - xi, dy = pair_of(kin.y, j0, j1) - yi,
                         dz = pair_of(kin.z, j0, j1) - zi;
           const Float16 r2 = dx * dx + dy * dy + dz * dz;
@@ -168,12 +165,7 @@ void compute_accelerations(const SphSettings& s, KinematicView kin, const float*
         const Float16 half_pi = 0.5f * twice(lanes_of(pressure, g, count));
         Float16 fx{}, fy{}, fz{};
         // The point itself is a candidate: r = 0 and v_j = v_i, so its terms are zero.
-        // The terms vanish beyond h, and only about half of a group's candidates are
-        // within h of one of its points: the full terms are computed for those.
-        auto within_h = [&](uint32_t j, uint32_t valid) {
-          return detail::near_any(kin.x, kin.y, kin.z, j, valid, g, count, h2 * detail::kSiftMargin);
-        };
-        detail::for_sifted_pairs(nb, c, within_h, [&](uint32_t j0, uint32_t j1, auto both) {
+        detail::for_near_pairs(nb, c, [&](uint32_t j0, uint32_t j1, auto both) {
           const Float16 rx = xi - pair_of(kin.x, j0, j1), ry = yi - pair_of(kin.y, j0, j1),
                         rz = zi - pair_of(kin.z, j0, j1);
           const Float16 q = rx * rx + ry * ry + rz * rz;

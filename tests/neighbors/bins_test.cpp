@@ -47,13 +47,32 @@ void expect_same_bins(const NeighborBins& a, const NeighborBins& b) {
   EXPECT_EQ(a.binned, b.binned);
   EXPECT_EQ(a.start, b.start);
   EXPECT_EQ(a.range, b.range);
+  EXPECT_EQ(a.near_start, b.near_start);
+  EXPECT_EQ(a.near, b.near);
   EXPECT_EQ(a.partner_start, b.partner_start);
   EXPECT_EQ(a.partners, b.partners);
   EXPECT_EQ(a.wide_start, b.wide_start);
   EXPECT_EQ(a.wide_rows, b.wide_rows);
 }
 
-// Candidates of point i: its group's ranges and wide partners, or its wide row.
+// The entries of group c's ranges, in order, each with whether `near` marks it.
+std::vector<std::pair<uint32_t, bool>> range_entries(const NeighborBins& b, size_t c) {
+  std::vector<std::pair<uint32_t, bool>> out;
+  uint32_t m = b.near_start[c];
+  for (int q = 0; q < NeighborBins::kRanges; ++q) {
+    const uint32_t lo = b.range[2 * (NeighborBins::kRanges * c + q)], hi = b.range[2 * (NeighborBins::kRanges * c + q) + 1];
+    for (uint32_t j = lo; j < hi; j += 16, ++m) {
+      // No mark past the range's end.
+      EXPECT_EQ(b.near[m] >> std::min<uint32_t>(hi - j, 16), 0u) << "group " << c << " range " << q;
+      for (uint32_t k = j; k < std::min(hi, j + 16); ++k) out.emplace_back(k, (b.near[m] >> (k - j)) & 1u);
+    }
+  }
+  EXPECT_EQ(m, b.near_start[c + 1]) << "group " << c;
+  return out;
+}
+
+// Candidates of point i: its group's marked range entries and its wide partners, or
+// its wide row.
 std::vector<uint32_t> candidates(const NeighborBins& b, uint32_t i) {
   std::vector<uint32_t> out;
   if (i >= b.binned) {
@@ -61,10 +80,8 @@ std::vector<uint32_t> candidates(const NeighborBins& b, uint32_t i) {
     return {b.wide_rows.begin() + b.wide_start[w], b.wide_rows.begin() + b.wide_start[w + 1]};
   }
   const size_t c = static_cast<size_t>(std::upper_bound(b.start.begin(), b.start.end(), i) - b.start.begin()) - 1;
-  for (int q = 0; q < NeighborBins::kRanges; ++q)
-    for (uint32_t j = b.range[2 * (NeighborBins::kRanges * c + q)]; j < b.range[2 * (NeighborBins::kRanges * c + q) + 1];
-         ++j)
-      out.push_back(j);
+  for (const auto& [j, marked] : range_entries(b, c))
+    if (marked) out.push_back(j);
   for (uint32_t a = b.partner_start[c]; a < b.partner_start[c + 1]; ++a)
     if (b.partners[a].first == i) out.push_back(b.partners[a].second);
   return out;
@@ -134,8 +151,26 @@ TEST(NeighborBins, EveryPairWithinTheCutOffIsACandidateOnce) {
       offered += got.size();
     }
     EXPECT_GT(listed, c.size() * 10);  // a meaningful neighbourhood
-    // The candidates are a bounded superset: 27 bins of edge >= the cut-off around each.
-    EXPECT_LT(offered, 12 * listed);
+    // The candidates are a bounded superset: those of the group's points.
+    EXPECT_LT(offered, 4 * listed);
+    // The marks are exact: an entry is marked where it is within the reach of one of
+    // the group's points (to a relative 1e-4), and only there.
+    size_t entries = 0, marked = 0;
+    for (size_t g = 0; g < b1.groups(); ++g)
+      for (const auto& [j, mark] : range_entries(b1, g)) {
+        float nearest = 1e30f;  // least distance / reach over the group's points
+        for (uint32_t i = b1.start[g]; i < b1.start[g + 1]; ++i) {
+          const float dx = c.x[j] - c.x[i], dy = c.y[j] - c.y[i], dz = c.z[j] - c.z[i];
+          nearest = std::min(nearest, std::sqrt(dx * dx + dy * dy + dz * dz) / (radius + c.extra[i] + c.extra[j]));
+        }
+        if (std::abs(nearest - 1.0f) > 1e-4f) {
+          ASSERT_EQ(mark, nearest < 1.0f) << "group " << g << " entry " << j << ": " << nearest;
+        }
+        ++entries;
+        marked += mark;
+      }
+    EXPECT_LT(marked, entries * 3 / 4);  // the marks leave a good share out
+    EXPECT_GT(marked, entries / 5);
   }
 }
 
