@@ -128,8 +128,9 @@ size_t collide_particles(const CollisionSettings& s, Particles& p, const Neighbo
         // well under h): the impulses are computed for the candidates that overlap
         // some lane (11 % of a river group's), a pair skipped adds exactly zero. The
         // point itself is a candidate: d2 = 0, no contact.
+        const detail::SiftLanes lanes(px, py, pz, rad, g, count);
         detail::for_sifted_pairs(
-            nb, c, [&](uint32_t j, uint32_t valid) { return detail::within_reach(px, py, pz, rad, 0.0f, j, valid, g, count); },
+            nb, c, [&](uint32_t j, uint32_t valid) { return detail::within_reach(lanes, px, py, pz, rad, 0.0f, j, valid); },
             impulse);
         float sx[kLanes], sy[kLanes], sz[kLanes];
         uint32_t sh[kLanes];
@@ -316,6 +317,18 @@ void collide_in_cells(const CollisionSettings& s, const Heightfield& terrain, Pa
     const Float16 dh = detail::sqrt16(dx * dx + dy * dy);
     const Int16 finite = vabs(Ax + Ay + Az + Bx + By + Bz) <= std::numeric_limits<float>::max();
     const Int16 quick = loadi(start_in) & (g0 > vabs(dz) + L * dh);  // first_contact's global early out
+    // A block whose every particle is skipped or clear by the early out (most of a
+    // flow's blocks away from the bed) needs neither the bisection nor the bounce.
+    bool all_quick = true;
+    for (uint32_t l = 0; l < count; ++l) all_quick &= (skip[l] | (finite[l] & quick[l])) != 0;
+    if (all_quick) {
+      for (uint32_t l = 0; l < count; ++l) {
+        const size_t k = b0 + l;
+        status[k] = skip[l] ? kCellSkipped : kCellClear;
+        if (skip[l]) p.budget[k] -= moved[l];
+      }
+      continue;
+    }
     // The path's clearance quadratic and its piece test.
     auto quadratic = [&](Float16 u, Float16 v, Float16 du, Float16 dv, Float16 dzp, Float16& c1, Float16& c2) {
       detail::cell_path_quadratic(H00, H10, H01, H11, u, v, du, dv, dzp, c1, c2);

@@ -217,12 +217,12 @@ bool build_bins_from(PointsView pts, float radius, const float* extra, float ski
   const float* zs = pts.z;
 #pragma omp parallel for schedule(static)
   for (size_t g = 0; g < ng; ++g) {
-    const uint32_t p0 = gs[g], count = gs[g + 1] - gs[g];
+    const detail::SiftLanes lanes(xs, ys, zs, ex, gs[g], gs[g + 1] - gs[g]);
     uint32_t at = ns[g];
     for (int r = 0; r < R; ++r)
       for (uint32_t j = rg[2 * (R * g + r)], e = rg[2 * (R * g + r) + 1]; j < e; j += 16)
-        near[at++] = static_cast<uint16_t>(ex ? detail::within_reach(xs, ys, zs, ex, radius, j, e - j, p0, count)
-                                              : detail::near_any(xs, ys, zs, j, e - j, p0, count,
+        near[at++] = static_cast<uint16_t>(ex ? detail::within_reach(lanes, xs, ys, zs, ex, radius, j, e - j)
+                                              : detail::near_any(lanes, xs, ys, zs, j, e - j,
                                                                  radius * radius * detail::kSiftMargin));
   }
 

@@ -159,61 +159,77 @@ inline void for_candidate_pairs(const NeighborBins& nb, size_t c, F&& f) {
 constexpr float kSiftMargin = 1.0f + 1e-5f;
 constexpr float kSiftReachMargin = 1.0f + 5e-6f;  // about its square root, for reaches
 
+// A group's points as eight lanes for the sifts, the lanes past its count repeating
+// the last point (they find what it finds), r scaled by kSiftReachMargin (zero
+// without radii).
+struct SiftLanes {
+  float x[kLanes], y[kLanes], z[kLanes], r[kLanes];
+  SiftLanes(const float* px, const float* py, const float* pz, const float* pr, uint32_t g, uint32_t count) {
+    for (uint32_t l = 0; l < kLanes; ++l) {
+      const uint32_t i = g + std::min(l, count - 1);
+      x[l] = px[i];
+      y[l] = py[i];
+      z[l] = pz[i];
+      r[l] = pr ? pr[i] * kSiftReachMargin : 0.0f;
+    }
+  }
+};
+
 // Bit k set where candidate j + k (k < valid) is within sqrt(reach2) of one of the
-// points [g, g + count).
-inline uint32_t near_any(const float* x, const float* y, const float* z, uint32_t j, uint32_t valid, uint32_t g,
-                         uint32_t count, float reach2) {
+// group's points.
+inline uint32_t near_any(const SiftLanes& gl, const float* x, const float* y, const float* z, uint32_t j,
+                         uint32_t valid, float reach2) {
 #if defined(__AVX512F__)
   const __mmask16 in = valid >= 16 ? __mmask16(0xFFFF) : __mmask16((1u << valid) - 1u);
   const __m512 cx = _mm512_maskz_loadu_ps(in, x + j), cy = _mm512_maskz_loadu_ps(in, y + j),
                cz = _mm512_maskz_loadu_ps(in, z + j);
   const __m512 r2 = _mm512_set1_ps(reach2);
   __mmask16 near = 0;
-  for (uint32_t l = 0; l < count; ++l) {
-    const __m512 dx = _mm512_sub_ps(cx, _mm512_set1_ps(x[g + l])), dy = _mm512_sub_ps(cy, _mm512_set1_ps(y[g + l])),
-                 dz = _mm512_sub_ps(cz, _mm512_set1_ps(z[g + l]));
+  for (uint32_t l = 0; l < kLanes; ++l) {
+    const __m512 dx = _mm512_sub_ps(cx, _mm512_set1_ps(gl.x[l])), dy = _mm512_sub_ps(cy, _mm512_set1_ps(gl.y[l])),
+                 dz = _mm512_sub_ps(cz, _mm512_set1_ps(gl.z[l]));
     const __m512 d2 = _mm512_fmadd_ps(dz, dz, _mm512_fmadd_ps(dy, dy, _mm512_mul_ps(dx, dx)));
-    near |= _mm512_cmp_ps_mask(d2, r2, _CMP_LT_OQ);
+    near = _kor_mask16(near, _mm512_cmp_ps_mask(d2, r2, _CMP_LT_OQ));
   }
   return near & in;
 #else
   uint32_t near = 0;
   for (uint32_t k = 0; k < std::min<uint32_t>(valid, 16); ++k)
-    for (uint32_t l = 0; l < count; ++l) {
-      const float dx = x[j + k] - x[g + l], dy = y[j + k] - y[g + l], dz = z[j + k] - z[g + l];
+    for (uint32_t l = 0; l < kLanes; ++l) {
+      const float dx = x[j + k] - gl.x[l], dy = y[j + k] - gl.y[l], dz = z[j + k] - gl.z[l];
       if (dx * dx + dy * dy + dz * dz < reach2) near |= 1u << k;
     }
   return near;
 #endif
 }
 
-// Bit k set where candidate j + k (k < valid) is closer to one of the points l of
-// [g, g + count) than base + r_l + r_j (and kSiftReachMargin): with base 0 and the radii,
-// where they overlap; with the cut-off and the skins, where the pair is a candidate.
-inline uint32_t within_reach(const float* x, const float* y, const float* z, const float* r, float base, uint32_t j,
-                             uint32_t valid, uint32_t g, uint32_t count) {
+// Bit k set where candidate j + k (k < valid) is closer to one of the group's points
+// l than base + r_l + r_j (and kSiftReachMargin): with base 0 and the radii, where
+// they overlap; with the cut-off and the skins, where the pair is a candidate.
+inline uint32_t within_reach(const SiftLanes& gl, const float* x, const float* y, const float* z, const float* r,
+                             float base, uint32_t j, uint32_t valid) {
 #if defined(__AVX512F__)
   const __mmask16 in = valid >= 16 ? __mmask16(0xFFFF) : __mmask16((1u << valid) - 1u);
   const __m512 cx = _mm512_maskz_loadu_ps(in, x + j), cy = _mm512_maskz_loadu_ps(in, y + j),
                cz = _mm512_maskz_loadu_ps(in, z + j);
   // The margin scales both parts of the reach by its square root (rounded up).
-  const __m512 s = _mm512_set1_ps(kSiftReachMargin);
-  const __m512 cr = _mm512_mul_ps(_mm512_add_ps(_mm512_maskz_loadu_ps(in, r + j), _mm512_set1_ps(base)), s);
+  const __m512 cr = _mm512_mul_ps(_mm512_add_ps(_mm512_maskz_loadu_ps(in, r + j), _mm512_set1_ps(base)),
+                                  _mm512_set1_ps(kSiftReachMargin));
   __mmask16 near = 0;
-  for (uint32_t l = 0; l < count; ++l) {
-    const __m512 dx = _mm512_sub_ps(cx, _mm512_set1_ps(x[g + l])), dy = _mm512_sub_ps(cy, _mm512_set1_ps(y[g + l])),
-                 dz = _mm512_sub_ps(cz, _mm512_set1_ps(z[g + l]));
-    const __m512 rr = _mm512_add_ps(cr, _mm512_set1_ps(r[g + l] * kSiftReachMargin));
+  for (uint32_t l = 0; l < kLanes; ++l) {
+    const __m512 dx = _mm512_sub_ps(cx, _mm512_set1_ps(gl.x[l])), dy = _mm512_sub_ps(cy, _mm512_set1_ps(gl.y[l])),
+                 dz = _mm512_sub_ps(cz, _mm512_set1_ps(gl.z[l]));
+    const __m512 rr = _mm512_add_ps(cr, _mm512_set1_ps(gl.r[l]));
     const __m512 d2 = _mm512_fmadd_ps(dz, dz, _mm512_fmadd_ps(dy, dy, _mm512_mul_ps(dx, dx)));
-    near |= _mm512_cmp_ps_mask(d2, _mm512_mul_ps(rr, rr), _CMP_LT_OQ);
+    near = _kor_mask16(near, _mm512_cmp_ps_mask(d2, _mm512_mul_ps(rr, rr), _CMP_LT_OQ));
   }
   return near & in;
 #else
   uint32_t near = 0;
   for (uint32_t k = 0; k < std::min<uint32_t>(valid, 16); ++k)
-    for (uint32_t l = 0; l < count; ++l) {
-      const float dx = x[j + k] - x[g + l], dy = y[j + k] - y[g + l], dz = z[j + k] - z[g + l];
-      const float rr = (r[j + k] + base) * kSiftReachMargin + r[g + l] * kSiftReachMargin;
+    for (uint32_t l = 0; l < kLanes; ++l) {
+      const float dx = x[j + k] - gl.x[l], dy = y[j + k] - gl.y[l], dz = z[j + k] - gl.z[l];
+      const float rr = (r[j + k] + base) * kSiftReachMargin + gl.r[l];
       if (dx * dx + dy * dy + dz * dz < rr * rr) near |= 1u << k;
     }
   return near;
