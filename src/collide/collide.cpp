@@ -271,38 +271,64 @@ void collide_in_cells(const CollisionSettings& s, const Heightfield& terrain, Pa
   };
   for (size_t b0 = k0; b0 < k1; b0 += W) {
     const uint32_t count = static_cast<uint32_t>(std::min<size_t>(W, k1 - b0));
+    // Written as loops over the lanes without branches, which the compiler turns into
+    // vector code (the double-precision grid coordinates included).
+    if (count == W) {
+      for (uint32_t l = 0; l < W; ++l) {
+        const size_t k = b0 + l;
+        ax[l] = sx[k];
+        ay[l] = sy[k];
+        az[l] = sz[k];
+        bx[l] = p.x[k];
+        by[l] = p.y[k];
+        bz[l] = p.z[k];
+        vx[l] = p.vx[k];
+        vy[l] = p.vy[k];
+        vz[l] = p.vz[k];
+        rad[l] = p.radius[k];
+        frozen[l] = (p.flags[k] & frozen_bit) ? -1 : 0;
+        buf[0][l] = p.budget[k];
+      }
+    } else {
+      for (uint32_t l = 0; l < W; ++l) {
+        const size_t k = b0 + std::min(l, count - 1);
+        ax[l] = sx[k];
+        ay[l] = sy[k];
+        az[l] = sz[k];
+        bx[l] = p.x[k];
+        by[l] = p.y[k];
+        bz[l] = p.z[k];
+        vx[l] = p.vx[k];
+        vy[l] = p.vy[k];
+        vz[l] = p.vz[k];
+        rad[l] = p.radius[k];
+        frozen[l] = (p.flags[k] & frozen_bit) ? -1 : 0;
+        buf[0][l] = p.budget[k];
+      }
+    }
+    // The start's cell, and whether the end lies in it (strictly inside its far edges,
+    // so that Heightfield::height reads the same cell there).
+    int64_t at[W];
     for (uint32_t l = 0; l < W; ++l) {
-      const size_t k = b0 + std::min(l, count - 1);
-      ax[l] = sx[k];
-      ay[l] = sy[k];
-      az[l] = sz[k];
-      bx[l] = p.x[k];
-      by[l] = p.y[k];
-      bz[l] = p.z[k];
-      vx[l] = p.vx[k];
-      vy[l] = p.vy[k];
-      vz[l] = p.vz[k];
-      rad[l] = p.radius[k];
-      frozen[l] = (p.flags[k] & frozen_bit) ? -1 : 0;
-      buf[0][l] = p.budget[k];
-      // The start's cell, and whether the end lies in it (strictly inside its far
-      // edges, so that Heightfield::height reads the same cell there).
       const double ua = (ax[l] - g.x0) * g.inv_dx, va = (ay[l] - g.y0) * g.inv_dy;
       const double ub = (bx[l] - g.x0) * g.inv_dx, vb = (by[l] - g.y0) * g.inv_dy;
-      ci[l] = std::floor(ua);
-      cj[l] = std::floor(va);
-      const bool in = ci[l] >= 0 && cj[l] >= 0 && ci[l] <= top_i && cj[l] <= top_j;
+      const double fi = std::floor(ua), fj = std::floor(va);
+      ci[l] = fi;
+      cj[l] = fj;
+      const bool in = (fi >= 0) & (fj >= 0) & (fi <= top_i) & (fj <= top_j);
       start_in[l] = in ? -1 : 0;
-      in_cell[l] = in && ub >= ci[l] && ub < ci[l] + 1 && vb >= cj[l] && vb < cj[l] + 1 ? -1 : 0;
-      const size_t at = in ? static_cast<size_t>(cj[l]) * g.nx + static_cast<size_t>(ci[l]) : 0;
-      h00[l] = g.h[at];
-      h10[l] = g.h[at + 1];
-      h01[l] = g.h[at + g.nx];
-      h11[l] = g.h[at + g.nx + 1];
-      fu[l] = static_cast<float>(ua - ci[l]);
-      fv[l] = static_cast<float>(va - cj[l]);
-      fub[l] = static_cast<float>(ub - ci[l]);
-      fvb[l] = static_cast<float>(vb - cj[l]);
+      in_cell[l] = in & (ub >= fi) & (ub < fi + 1) & (vb >= fj) & (vb < fj + 1) ? -1 : 0;
+      at[l] = in ? static_cast<int64_t>(fj) * g.nx + static_cast<int64_t>(fi) : 0;
+      fu[l] = static_cast<float>(ua - fi);
+      fv[l] = static_cast<float>(va - fj);
+      fub[l] = static_cast<float>(ub - fi);
+      fvb[l] = static_cast<float>(vb - fj);
+    }
+    for (uint32_t l = 0; l < W; ++l) {
+      h00[l] = g.h[at[l]];
+      h10[l] = g.h[at[l] + 1];
+      h01[l] = g.h[at[l] + g.nx];
+      h11[l] = g.h[at[l] + g.nx + 1];
     }
     const Float16 Ax = load(ax), Ay = load(ay), Az = load(az), Bx = load(bx), By = load(by), Bz = load(bz);
     const Float16 Vx = load(vx), Vy = load(vy), Vz = load(vz), R = load(rad), Budget = load(buf[0]);
@@ -384,7 +410,7 @@ void collide_in_cells(const CollisionSettings& s, const Heightfield& terrain, Pa
     std::memcpy(buf[3], &ey, sizeof ey);
     for (uint32_t l = 0; l < W; ++l) {
       const double ue = (buf[2][l] - g.x0) * g.inv_dx, ve = (buf[3][l] - g.y0) * g.inv_dy;
-      in_cell2[l] = ue >= ci[l] && ue < ci[l] + 1 && ve >= cj[l] && ve < cj[l] + 1 ? -1 : 0;
+      in_cell2[l] = (ue >= ci[l]) & (ue < ci[l] + 1) & (ve >= cj[l]) & (ve < cj[l] + 1) ? -1 : 0;
       fub[l] = static_cast<float>(ue - ci[l]);
       fvb[l] = static_cast<float>(ve - cj[l]);
     }
