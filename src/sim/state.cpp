@@ -1,5 +1,11 @@
 #include "rivulet/state.h"
 
+#include <algorithm>
+#include <cstring>
+#include <type_traits>
+
+#include "neighbors/walk.h"
+
 namespace rivulet {
 
 void Particles::resize(size_t n) {
@@ -31,38 +37,34 @@ void Particles::compact(const std::vector<uint8_t>& keep) {
   compact_one(id, keep);
 }
 
-// v[k] = old v[perm[k]], through `tmp` (n elements): the array keeps its storage,
-// so pointers into it stay valid.
+// Each array v becomes v[k] = old v[perm[k]]: gathered into the passes' scratch (no
+// allocation, no page to fault in), then copied back, in one parallel region for all
+// the arrays. The arrays keep their storage.
 template <typename T>
-static void permute_one(std::vector<T>& v, const std::vector<uint32_t>& perm, std::vector<T>& tmp) {
+static void permute_all(std::initializer_list<std::vector<T>*> arrays, const std::vector<uint32_t>& perm) {
+  static_assert(std::is_trivially_copyable_v<T> && sizeof(T) <= sizeof(float));
   const size_t n = perm.size();
-  tmp.resize(n);
-  T* t = tmp.data();
-  T* a = v.data();
+  unsigned char* const t = reinterpret_cast<unsigned char*>(detail::pass_scratch(n));
   const uint32_t* q = perm.data();
 #pragma omp parallel
-  {
+  for (auto* v : arrays) {
+    if (v->size() != n) continue;  // the same test on every thread
+    T* a = v->data();
 #pragma omp for schedule(static)
-    for (size_t k = 0; k < n; ++k) t[k] = a[q[k]];
+    for (size_t k = 0; k < n; ++k) std::memcpy(t + k * sizeof(T), a + q[k], sizeof(T));
 #pragma omp for schedule(static)
-    for (size_t k = 0; k < n; ++k) a[k] = t[k];
+    for (size_t k = 0; k < n; ++k) std::memcpy(a + k, t + k * sizeof(T), sizeof(T));
   }
 }
 
 void permute_arrays(std::initializer_list<std::vector<float>*> arrays, const std::vector<uint32_t>& perm) {
-  std::vector<float> tmp;
-  for (auto* v : arrays)
-    if (v->size() == perm.size()) permute_one(*v, perm, tmp);
+  permute_all(arrays, perm);
 }
 
 void Particles::permute(const std::vector<uint32_t>& perm) {
-  std::vector<float> tmp;
-  for (auto* v : {&x, &y, &z, &vx, &vy, &vz, &radius, &mass, &density, &pressure, &budget})
-    permute_one(*v, perm, tmp);
-  std::vector<uint8_t> tmp8;
-  permute_one(flags, perm, tmp8);
-  std::vector<uint32_t> tmp32;
-  permute_one(id, perm, tmp32);
+  permute_all({&x, &y, &z, &vx, &vy, &vz, &radius, &mass, &density, &pressure, &budget}, perm);
+  permute_all({&flags}, perm);
+  permute_all({&id}, perm);
 }
 
 void Particles::push(Vec3 p, Vec3 v, float r, float m, uint32_t ident) {

@@ -139,9 +139,15 @@ void ensure_list(const Model& m, State& s, Workspace& w, const float* x, const f
   else build_list(m, w, x, y, z, n);
 }
 
+KinematicView view_of(const Particles& p) {
+  return {p.x.data(), p.y.data(), p.z.data(), p.vx.data(), p.vy.data(), p.vz.data()};
+}
+
 // Evaluates the SPH acceleration at the given state into ax, ay, az.
 void evaluate(const Model& m, State& s, Workspace& w, KinematicView kin, size_t n) {
+  const bool own = kin.x == s.p.x.data();
   ensure_list(m, s, w, kin.x, kin.y, kin.z, n);
+  if (own) kin = view_of(s.p);  // a rebuild reorders the particles, and their arrays move
   {
     StageTimer t(s, Stage::density);
     if (w.use_bins)
@@ -156,10 +162,6 @@ void evaluate(const Model& m, State& s, Workspace& w, KinematicView kin, size_t 
   else
     compute_accelerations(m.sph, kin, s.p.mass.data(), s.p.density.data(), s.p.pressure.data(), w.nl,
                           w.ax.data(), w.ay.data(), w.az.data(), n);
-}
-
-KinematicView view_of(const Particles& p) {
-  return {p.x.data(), p.y.data(), p.z.data(), p.vx.data(), p.vy.data(), p.vz.data()};
 }
 
 void save_start(const Particles& p, Workspace& w) {
