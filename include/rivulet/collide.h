@@ -54,4 +54,11 @@ void collide_walls(const Model& m, Particles& p, const float* start_x, const flo
 /// clearance left in its budget.
 void classify_frozen(const CollisionSettings& s, Particles& p);
 
+/// One particle's flags after classify_frozen(), for a squared speed sp2 (m^2/s^2),
+/// its flags and its budget (m).
+inline uint8_t frozen_flags(const CollisionSettings& s, float sp2, uint8_t flags, float budget) {
+  const bool frozen = s.frozen && sp2 < s.frozen_speed * s.frozen_speed && !(flags & kHit) && budget > 0.0f;
+  return frozen ? static_cast<uint8_t>(flags | kFrozen) : static_cast<uint8_t>(flags & ~kFrozen);
+}
+
 }  // namespace rivulet

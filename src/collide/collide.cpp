@@ -495,12 +495,10 @@ void collide_terrain_all(const Model& m, Particles& p, const float* start_x, con
 
 void classify_frozen(const CollisionSettings& s, Particles& p) {
   const size_t n = p.size();
-  const float v2 = s.frozen_speed * s.frozen_speed;
 #pragma omp parallel for schedule(static, loop_chunk(n))
   for (size_t k = 0; k < n; ++k) {
     const float sp2 = p.vx[k] * p.vx[k] + p.vy[k] * p.vy[k] + p.vz[k] * p.vz[k];
-    const bool frozen = s.frozen && sp2 < v2 && !(p.flags[k] & kHit) && p.budget[k] > 0.0f;
-    p.flags[k] = frozen ? (p.flags[k] | kFrozen) : (p.flags[k] & ~kFrozen);
+    p.flags[k] = frozen_flags(s, sp2, p.flags[k], p.budget[k]);
   }
 }
 

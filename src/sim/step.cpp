@@ -61,15 +61,6 @@ void emit(const Model& m, State& s, double span) {
   emit_hydrographs(m, s, span);
 }
 
-float max_speed(const Particles& p) {
-  float v2 = 0;
-  const size_t n = p.size();
-#pragma omp parallel for reduction(max : v2) schedule(static, loop_chunk(n))
-  for (size_t k = 0; k < n; ++k)
-    v2 = std::max(v2, p.vx[k] * p.vx[k] + p.vy[k] * p.vy[k] + p.vz[k] * p.vz[k]);
-  return std::sqrt(v2);
-}
-
 void keep_build_positions(Workspace& w, const float* x, const float* y, const float* z, size_t n) {
   w.bx.assign(x, x + n);
   w.by.assign(y, y + n);
@@ -323,9 +314,11 @@ double integrate_rk32(const Model& m, State& s, Workspace& w) {
   }
 }
 
-// Particles that leave the terrain's extent, fall into a hole, reach a sink or
-// become NaN are removed and counted.
-void remove_particles(const Model& m, State& s, Workspace& w) {
+// The step's last pass over the particles, in one loop: the frozen test
+// (frozen_flags, as classify_frozen), which particles leave the terrain's extent,
+// fall into a hole, reach a sink or become NaN (removed and counted after), and the
+// largest speed of those that stay.
+void finish_particles(const Model& m, State& s, Workspace& w) {
   Particles& p = s.p;
   const size_t n = p.size();
   // Classify in parallel (0 keep, 1 NaN, 2 left the domain, 3 absorbed), count after.
@@ -333,34 +326,43 @@ void remove_particles(const Model& m, State& s, Workspace& w) {
   uint8_t* why = w.keep.data();
   const float floor_z = m.terrain.hole_height() + 1.0f;
   size_t leaving = 0;
-#pragma omp parallel for schedule(static, loop_chunk(n)) reduction(+ : leaving)
-  for (size_t k = 0; k < n; ++k) {
-    const float x = p.x[k], y = p.y[k], z = p.z[k];
-    const bool finite = std::isfinite(x) && std::isfinite(y) && std::isfinite(z) &&
-                        std::isfinite(p.vx[k]) && std::isfinite(p.vy[k]) && std::isfinite(p.vz[k]);
-    uint8_t r = 0;
-    if (!finite) {
-      r = 1;
-    } else if (!m.terrain.contains(x, y) || z < floor_z) {
-      r = 2;
-    } else {
-      for (const SinkSettings& sk : m.sinks) {
-        bool absorbed;
-        if (sk.radius > 0) {
-          const float dx = x - sk.center[0], dy = y - sk.center[1];
-          absorbed = dx * dx + dy * dy < sk.radius * sk.radius;
-        } else {
-          absorbed = x >= sk.box[0] && y >= sk.box[1] && x <= sk.box[2] && y <= sk.box[3];
-        }
-        if (absorbed) {
-          r = 3;
-          break;
+  float v2 = 0;
+  {
+    StageTimer t(s, Stage::frozen);  // the frozen test's pass, which does the rest too
+#pragma omp parallel for schedule(static, loop_chunk(n)) reduction(+ : leaving) reduction(max : v2)
+    for (size_t k = 0; k < n; ++k) {
+      const float x = p.x[k], y = p.y[k], z = p.z[k];
+      const float sp2 = p.vx[k] * p.vx[k] + p.vy[k] * p.vy[k] + p.vz[k] * p.vz[k];
+      p.flags[k] = frozen_flags(m.collision, sp2, p.flags[k], p.budget[k]);
+      const bool finite = std::isfinite(x) && std::isfinite(y) && std::isfinite(z) &&
+                          std::isfinite(p.vx[k]) && std::isfinite(p.vy[k]) && std::isfinite(p.vz[k]);
+      uint8_t r = 0;
+      if (!finite) {
+        r = 1;
+      } else if (!m.terrain.contains(x, y) || z < floor_z) {
+        r = 2;
+      } else {
+        for (const SinkSettings& sk : m.sinks) {
+          bool absorbed;
+          if (sk.radius > 0) {
+            const float dx = x - sk.center[0], dy = y - sk.center[1];
+            absorbed = dx * dx + dy * dy < sk.radius * sk.radius;
+          } else {
+            absorbed = x >= sk.box[0] && y >= sk.box[1] && x <= sk.box[2] && y <= sk.box[3];
+          }
+          if (absorbed) {
+            r = 3;
+            break;
+          }
         }
       }
+      why[k] = r;
+      leaving += r != 0;
+      v2 = r == 0 ? std::max(v2, sp2) : v2;
     }
-    why[k] = r;
-    leaving += r != 0;
   }
+  s.max_speed = std::sqrt(v2);
+  StageTimer t(s, Stage::diagnostics);
   if (leaving == 0) return;  // the common step: nothing to count or move
   size_t removed = 0;
   for (size_t k = 0; k < n; ++k) {
@@ -491,14 +493,11 @@ void step(const Model& m, State& s, Workspace& w) {
     if (w.use_bins) collide_particles(m.collision, p, w.bins);
     else collide_particles(m.collision, p, w.nl);
   }
-  {
-    StageTimer t(s, Stage::frozen);
-    classify_frozen(m.collision, p);
-  }
+  // The frozen test's pass also finds the particles that leave and the largest speed
+  // (timed as frozen); their removal and the counters are the diagnostics.
+  finish_particles(m, s, w);
   {
     StageTimer t(s, Stage::diagnostics);
-    remove_particles(m, s, w);
-    s.max_speed = max_speed(p);
     s.counters.max_alive = std::max<uint64_t>(s.counters.max_alive, p.size());
     const float c = std::sqrt(m.sph.stiffness);
     if (taken * std::max(s.max_speed, c) > m.integrator.cfl * m.sph.h) ++s.counters.cfl_warnings;
