@@ -174,6 +174,45 @@ TEST(NeighborBins, EveryPairWithinTheCutOffIsACandidateOnce) {
   }
 }
 
+// Without skins the marks take the cut-off alone: every pair within it is a marked
+// candidate, and an entry is marked only where it is within the cut-off of one of its
+// group's points.
+TEST(NeighborBins, MarksWithoutSkinsTakeTheCutOff) {
+  const float radius = 0.9f;
+  const Sheet raw = skin_sheet(3000, 0.0, 0.0f, 23);
+  NeighborScratch s;
+  const std::vector<uint32_t>& perm = rivulet::bin_order(raw.view(), radius, nullptr, 0.0f, s);
+  rivulet::test::Cloud c;
+  for (uint32_t k : perm) c.add(raw.x[k], raw.y[k], raw.z[k]);
+  NeighborBins b;
+  ASSERT_TRUE(rivulet::build_bins(c.view(), radius, nullptr, 0.0f, b, s));
+  ASSERT_EQ(b.binned, b.n);
+  NeighborList brute;
+  NeighborScratch sb;
+  rivulet::build_neighbors(NeighborMethod::brute, c.view(), radius, brute, sb);
+  const auto want = rivulet::test::sorted_rows(brute);
+  for (uint32_t i = 0; i < c.size(); ++i) {
+    std::vector<uint32_t> got = candidates(b, i);
+    std::sort(got.begin(), got.end());
+    ASSERT_TRUE(std::includes(got.begin(), got.end(), want[i].begin(), want[i].end())) << "point " << i;
+  }
+  size_t entries = 0, marked = 0;
+  for (size_t g = 0; g < b.groups(); ++g)
+    for (const auto& [j, mark] : range_entries(b, g)) {
+      float nearest = 1e30f;
+      for (uint32_t i = b.start[g]; i < b.start[g + 1]; ++i) {
+        const float dx = c.x[j] - c.x[i], dy = c.y[j] - c.y[i], dz = c.z[j] - c.z[i];
+        nearest = std::min(nearest, std::sqrt(dx * dx + dy * dy + dz * dz) / radius);
+      }
+      if (std::abs(nearest - 1.0f) > 1e-4f) {
+        ASSERT_EQ(mark, nearest < 1.0f) << "group " << g << " entry " << j;
+      }
+      ++entries;
+      marked += mark;
+    }
+  EXPECT_LT(marked, entries * 3 / 4);
+}
+
 TEST(NeighborBins, PointsOutOfBinOrderAreRefused) {
   const Sheet c = skin_sheet(2000, 0.0, 0.0f, 5);
   Sheet shuffled = c;
