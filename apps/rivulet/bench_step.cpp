@@ -33,52 +33,71 @@ int bench_step(const BenchStepOptions& o) {
     for (int k = 0; k < static_cast<int>(Stage::count); ++k) csv << ",ms_" << stage_name(static_cast<Stage>(k));
     csv << ",x_paper,cpu,bytes_per_particle\n";
   }
-  for (const std::string& name : o.scenes) {
-    // Each thread count is timed from the same warmed-up state. Repeats interleave
-    // the thread counts, so that a slow spell of a shared machine hits them alike.
+  // Every scene is warmed up first and kept; the repeats then interleave the scenes
+  // and the thread counts, so that a slow spell of a shared machine hits them alike
+  // (ratios between scenes, such as 1M against 100k particles, come out fair).
+  struct SceneRun {
+    std::string name;
     Model m;
+    std::vector<State> states;
+    std::vector<Workspace> works;
+    std::vector<std::vector<double>> rates;
+    std::vector<std::array<double, static_cast<size_t>(Stage::count)>> before;
+    int chunk = 2;
+  };
+  const size_t nt = o.threads.size();
+  std::vector<SceneRun> runs(o.scenes.size());
+  for (size_t c = 0; c < o.scenes.size(); ++c) {
+    SceneRun& sr = runs[c];
+    sr.name = o.scenes[c];
     State warm_state;
     {
       Workspace w;
-      bench::warm_scene(name, m, warm_state, w);
+      bench::warm_scene(sr.name, sr.m, warm_state, w);
     }
-    const size_t nt = o.threads.size();
-    std::vector<State> states(nt, warm_state);
-    std::vector<Workspace> works(nt);
-    std::vector<std::vector<double>> rates(nt);
-    std::vector<std::array<double, static_cast<size_t>(Stage::count)>> before(nt);
+    sr.states.assign(nt, warm_state);
+    sr.works.resize(nt);
+    sr.rates.resize(nt);
+    sr.before.resize(nt);
     // Large scenes take fewer steps per chunk: about a million particle-steps, but an
     // even number of at least two, so that every chunk holds as many neighbour builds
     // (one per two steps) as the steps in between.
     const size_t n0 = std::max<size_t>(1, warm_state.p.size());
-    int chunk = std::clamp(o.steps / std::max(1, o.repeats), 2, std::max(2, static_cast<int>(1000000 / n0)));
-    chunk += chunk % 2;
+    sr.chunk = std::clamp(o.steps / std::max(1, o.repeats), 2, std::max(2, static_cast<int>(1000000 / n0)));
+    sr.chunk += sr.chunk % 2;
     for (size_t q = 0; q < nt; ++q) {  // one untimed step each: buffers allocated
       set_thread_count(o.threads[q]);
-      step(m, states[q], works[q]);
-      before[q] = states[q].timing_ms;
+      step(sr.m, sr.states[q], sr.works[q]);
+      sr.before[q] = sr.states[q].timing_ms;
     }
-    for (int r = 0; r < std::max(1, o.repeats); ++r)
+  }
+  for (int r = 0; r < std::max(1, o.repeats); ++r)
+    for (SceneRun& sr : runs)
       for (size_t q = 0; q < nt; ++q) {
         set_thread_count(o.threads[q]);
         Stopwatch sw;
-        for (int k = 0; k < chunk; ++k) step(m, states[q], works[q]);
-        rates[q].push_back(chunk / (sw.ms() * 1e-3));
+        for (int k = 0; k < sr.chunk; ++k) step(sr.m, sr.states[q], sr.works[q]);
+        sr.rates[q].push_back(sr.chunk / (sw.ms() * 1e-3));
       }
+  std::vector<std::vector<double>> medians(runs.size());
+  for (size_t c = 0; c < runs.size(); ++c) {
+    SceneRun& sr = runs[c];
+    const std::string& name = sr.name;
     const double paper = name == "cascade" ? 68.0 : name == "canyon" ? 26.0 : 0.0;
     for (size_t q = 0; q < nt; ++q) {
-      const State& s = states[q];
-      std::sort(rates[q].begin(), rates[q].end());
-      const double med = rates[q][rates[q].size() / 2];
-      const int timed = chunk * std::max(1, o.repeats);
+      const State& s = sr.states[q];
+      std::sort(sr.rates[q].begin(), sr.rates[q].end());
+      const double med = sr.rates[q][sr.rates[q].size() / 2];
+      medians[c].push_back(med);
+      const int timed = sr.chunk * std::max(1, o.repeats);
       std::printf("%-10s %7d %9zu %10.1f %10.3f", name.c_str(), o.threads[q], s.p.size(), med, 1000.0 / med);
       if (want_csv) csv << name << ',' << o.threads[q] << ',' << s.p.size() << ',' << med << ',' << 1000.0 / med;
       for (size_t k = 0; k < s.timing_ms.size(); ++k) {
-        const double ms = (s.timing_ms[k] - before[q][k]) / timed;
+        const double ms = (s.timing_ms[k] - sr.before[q][k]) / timed;
         std::printf(" %9.3f", ms);
         if (want_csv) csv << ',' << ms;
       }
-      const double bytes = s.p.size() ? double(memory_bytes(s, works[q])) / s.p.size() : 0.0;
+      const double bytes = s.p.size() ? double(memory_bytes(s, sr.works[q])) / s.p.size() : 0.0;
       std::printf(" %7.0f B/particle", bytes);
       if (paper > 0) std::printf("  %5.1fx paper", med / paper);
       std::printf("\n");
@@ -87,7 +106,18 @@ int bench_step(const BenchStepOptions& o) {
     }
     if (nt > 1)
       std::printf("%-10s speed-up %d -> %d threads: %.2fx\n", name.c_str(), o.threads[0], o.threads[nt - 1],
-                  rates[nt - 1][rates[nt - 1].size() / 2] / rates[0][rates[0].size() / 2]);
+                  medians[c][nt - 1] / medians[c][0]);
+  }
+  // The cost's growth: time per step at 1M against 100k particles, where both ran.
+  for (size_t a = 0; a < runs.size(); ++a) {
+    const std::string& na = runs[a].name;
+    if (na.size() < 5 || na.compare(na.size() - 5, 5, "-100k") != 0) continue;
+    const std::string big = na.substr(0, na.size() - 5) + "-1m";
+    for (size_t b = 0; b < runs.size(); ++b)
+      if (runs[b].name == big)
+        for (size_t q = 0; q < nt; ++q)
+          std::printf("%-10s time per step, 1m / 100k, %d thread(s): %.1fx\n", big.c_str(), o.threads[q],
+                      medians[a][q] / medians[b][q]);
   }
   if (want_csv) write_atomic(o.csv, [&](std::ostream& out) { out << csv.str(); });
   return 0;

@@ -13,5 +13,7 @@ struct BenchStepOptions {
 };
 
 /// Runs each scene until its springs have released their particles, then times
-/// steps; prints a table with steps/s and ms per stage. Returns the exit status.
+/// steps, the repeats interleaving the scenes and the thread counts; prints a table
+/// with steps/s and ms per stage, and, for scenes X-100k and X-1m run together, the
+/// ratio of their times per step. Returns the exit status.
 int bench_step(const BenchStepOptions& o);
