@@ -1,6 +1,7 @@
 // Internal: walking NeighborBins in the passes over particle pairs. A group's points
-// (up to eight) are the lanes of a vector, and each candidate of the group's ranges
-// is read once and tested against all of them. The passes take the candidates two
+// (up to eight) are the lanes of a vector, and each kept candidate of the group's
+// ranges (marked by the bins, or sifted by the pass) is read once and tested against
+// all of them. The passes take the candidates two
 // at a time, in a vector of sixteen lanes: lanes [0, 8) hold the group's points
 // against the first candidate, lanes [8, 16) the same points against the second, so
 // that one AVX-512 instruction does the work of two (the square roots and
@@ -123,35 +124,11 @@ void walk_bins(const NeighborBins& nb, Group&& group, Wide&& wide) {
   }
 }
 
-// Calls f(j0, j1, std::true_type) for the candidates of group c's ranges two by two,
-// in order (a pair may straddle two ranges); an odd count ends with f(j, j,
-// std::false_type), whose high half the pass must drop (low_half).
-template <typename F>
-inline void for_candidate_pairs(const NeighborBins& nb, size_t c, F&& f) {
-  const uint32_t* r = nb.range.data() + 2 * NeighborBins::kRanges * c;
-  uint32_t held = 0;
-  bool holding = false;
-  for (int q = 0; q < NeighborBins::kRanges; ++q) {
-    uint32_t j = r[2 * q];
-    const uint32_t e = r[2 * q + 1];
-    if (holding && j < e) {
-      f(held, j++, std::true_type{});
-      holding = false;
-    }
-    for (; j + 1 < e; j += 2) f(j, j + 1, std::true_type{});
-    if (j < e) {
-      held = j;
-      holding = true;
-    }
-  }
-  if (holding) f(held, held, std::false_type{});
-}
-
 // Sifting a group's candidates. A pass whose terms vanish beyond some distance (the
-// SPH forces beyond h, the collisions beyond r_i + r_j) first keeps the candidates
-// that are near at least one of the group's points, sixteen candidates at a time
-// against one point at a time, and then does its full work on pairs of the kept
-// ones only. A candidate dropped adds exactly zero, so a point's sum is that of
+// SPH forces beyond h, the collisions beyond r_i + r_j) takes only the candidates
+// that are near at least one of the group's points, found sixteen candidates at a
+// time against one point at a time (at the bins' build for the SPH passes, in the
+// pass for the collisions), and does its full work on pairs of the kept ones only. A candidate dropped adds exactly zero, so a point's sum is that of
 // the same terms in the same candidates' order, paired differently; it still
 // depends on the candidates alone, not on the thread or the thread count. The sift
 // reaches a relative kSiftMargin (of the squared distance) further than the terms,
@@ -260,7 +237,8 @@ inline uint32_t* sift_scratch(size_t entries) {
 
 // Calls f(j0, j1, std::true_type) for the candidates of group c that near(j, valid)
 // marks (bit k for candidate j + k, k < min(valid, 16)), two by two in order; an odd
-// count ends with f(j, j, std::false_type), as for_candidate_pairs.
+// count ends with f(j, j, std::false_type), whose high half the pass must drop
+// (low_half).
 template <typename Near, typename F>
 inline void for_sifted_pairs(const NeighborBins& nb, size_t c, Near&& near, F&& f) {
   const uint32_t* r = nb.range.data() + 2 * NeighborBins::kRanges * c;
@@ -275,8 +253,8 @@ inline void for_sifted_pairs(const NeighborBins& nb, size_t c, Near&& near, F&& 
   if (q < count) f(kept[q], kept[q], std::false_type{});
 }
 
-// Like for_candidate_pairs, over the entries of group c's ranges that the bins mark
-// as candidates (NeighborBins::near), two by two in order.
+// Like for_sifted_pairs, over the entries of group c's ranges that the bins mark as
+// candidates (NeighborBins::near).
 template <typename F>
 inline void for_near_pairs(const NeighborBins& nb, size_t c, F&& f) {
   const uint32_t* r = nb.range.data() + 2 * NeighborBins::kRanges * c;
