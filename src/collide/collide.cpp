@@ -272,10 +272,11 @@ void collide_in_cells(const CollisionSettings& s, const Heightfield& terrain, Pa
   for (size_t b0 = k0; b0 < k1; b0 += W) {
     const uint32_t count = static_cast<uint32_t>(std::min<size_t>(W, k1 - b0));
     // Written as loops over the lanes without branches, which the compiler turns into
-    // vector code (the double-precision grid coordinates included).
-    if (count == W) {
+    // vector code (the double-precision grid coordinates included); a full block's
+    // lanes are consecutive particles.
+    auto load_lanes = [&](auto particle) __attribute__((always_inline)) {
       for (uint32_t l = 0; l < W; ++l) {
-        const size_t k = b0 + l;
+        const size_t k = particle(l);
         ax[l] = sx[k];
         ay[l] = sy[k];
         az[l] = sz[k];
@@ -289,23 +290,9 @@ void collide_in_cells(const CollisionSettings& s, const Heightfield& terrain, Pa
         frozen[l] = (p.flags[k] & frozen_bit) ? -1 : 0;
         buf[0][l] = p.budget[k];
       }
-    } else {
-      for (uint32_t l = 0; l < W; ++l) {
-        const size_t k = b0 + std::min(l, count - 1);
-        ax[l] = sx[k];
-        ay[l] = sy[k];
-        az[l] = sz[k];
-        bx[l] = p.x[k];
-        by[l] = p.y[k];
-        bz[l] = p.z[k];
-        vx[l] = p.vx[k];
-        vy[l] = p.vy[k];
-        vz[l] = p.vz[k];
-        rad[l] = p.radius[k];
-        frozen[l] = (p.flags[k] & frozen_bit) ? -1 : 0;
-        buf[0][l] = p.budget[k];
-      }
-    }
+    };
+    if (count == W) load_lanes([b0](uint32_t l) { return b0 + l; });
+    else load_lanes([b0, count](uint32_t l) { return b0 + std::min(l, count - 1); });
     // The start's cell, and whether the end lies in it (strictly inside its far edges,
     // so that Heightfield::height reads the same cell there).
     int64_t at[W];
