@@ -211,19 +211,13 @@ bool build_bins_from(PointsView pts, float radius, const float* extra, float ski
   for (size_t g = 0; g < ng; ++g) ns[g + 1] += ns[g];
   out.near.resize(ns[ng]);
   uint16_t* near = out.near.data();
-  const float* ex = extra;
-  const float* xs = pts.x;
-  const float* ys = pts.y;
-  const float* zs = pts.z;
 #pragma omp parallel for schedule(static)
   for (size_t g = 0; g < ng; ++g) {
-    const detail::SiftLanes lanes(xs, ys, zs, ex, gs[g], gs[g + 1] - gs[g]);
+    const detail::SiftLanes lanes(pts.x, pts.y, pts.z, extra, gs[g], gs[g + 1] - gs[g]);
     uint32_t at = ns[g];
     for (int r = 0; r < R; ++r)
       for (uint32_t j = rg[2 * (R * g + r)], e = rg[2 * (R * g + r) + 1]; j < e; j += 16)
-        near[at++] = static_cast<uint16_t>(ex ? detail::within_reach(lanes, xs, ys, zs, ex, radius, j, e - j)
-                                              : detail::near_any(lanes, xs, ys, zs, j, e - j,
-                                                                 radius * radius * detail::kSiftMargin));
+        near[at++] = static_cast<uint16_t>(detail::within_reach(lanes, pts.x, pts.y, pts.z, extra, radius, j, e - j));
   }
 
   // Wide points: each searches the bins its cut-off reaches from where it lies,
@@ -261,7 +255,7 @@ bool build_bins_from(PointsView pts, float radius, const float* extra, float ski
         const size_t row_start = part.rows.size();
         auto test = [&](size_t m0, size_t m1) {
           for (size_t m = m0; m < m1; ++m) {
-          const float dx = pts.x[m] - pts.x[k], dy = pts.y[m] - pts.y[k], dz = pts.z[m] - pts.z[k];
+            const float dx = pts.x[m] - pts.x[k], dy = pts.y[m] - pts.y[k], dz = pts.z[m] - pts.z[k];
             const float cut = radius + (extra[k] + extra[m]);
             if (m == k || dx * dx + dy * dy + dz * dz >= cut * cut) continue;
             part.rows.push_back(static_cast<uint32_t>(m));

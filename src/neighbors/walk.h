@@ -128,13 +128,13 @@ void walk_bins(const NeighborBins& nb, Group&& group, Wide&& wide) {
 // SPH forces beyond h, the collisions beyond r_i + r_j) takes only the candidates
 // that are near at least one of the group's points, found sixteen candidates at a
 // time against one point at a time (at the bins' build for the SPH passes, in the
-// pass for the collisions), and does its full work on pairs of the kept ones only. A candidate dropped adds exactly zero, so a point's sum is that of
-// the same terms in the same candidates' order, paired differently; it still
-// depends on the candidates alone, not on the thread or the thread count. The sift
-// reaches a relative kSiftMargin (of the squared distance) further than the terms,
-// so that rounding in a different order of operations never drops a term.
-constexpr float kSiftMargin = 1.0f + 1e-5f;
-constexpr float kSiftReachMargin = 1.0f + 5e-6f;  // about its square root, for reaches
+// pass for the collisions), and does its full work on pairs of the kept ones only.
+// A candidate dropped adds exactly zero, so a point's sum is that of the same terms
+// in the same candidates' order, paired differently; it still depends on the
+// candidates alone, not on the thread or the thread count. The sift reaches a
+// relative kSiftReachMargin further than the terms (about 1e-5 of the squared
+// distance), so that rounding in a different order of operations never drops a term.
+constexpr float kSiftReachMargin = 1.0f + 5e-6f;
 
 // A group's points as eight lanes for the sifts, the lanes past its count repeating
 // the last point (they find what it finds), r scaled by kSiftReachMargin (zero
@@ -152,37 +152,10 @@ struct SiftLanes {
   }
 };
 
-// Bit k set where candidate j + k (k < valid) is within sqrt(reach2) of one of the
-// group's points.
-inline uint32_t near_any(const SiftLanes& gl, const float* x, const float* y, const float* z, uint32_t j,
-                         uint32_t valid, float reach2) {
-#if defined(__AVX512F__)
-  const __mmask16 in = valid >= 16 ? __mmask16(0xFFFF) : __mmask16((1u << valid) - 1u);
-  const __m512 cx = _mm512_maskz_loadu_ps(in, x + j), cy = _mm512_maskz_loadu_ps(in, y + j),
-               cz = _mm512_maskz_loadu_ps(in, z + j);
-  const __m512 r2 = _mm512_set1_ps(reach2);
-  __mmask16 near = 0;
-  for (uint32_t l = 0; l < kLanes; ++l) {
-    const __m512 dx = _mm512_sub_ps(cx, _mm512_set1_ps(gl.x[l])), dy = _mm512_sub_ps(cy, _mm512_set1_ps(gl.y[l])),
-                 dz = _mm512_sub_ps(cz, _mm512_set1_ps(gl.z[l]));
-    const __m512 d2 = _mm512_fmadd_ps(dz, dz, _mm512_fmadd_ps(dy, dy, _mm512_mul_ps(dx, dx)));
-    near = _kor_mask16(near, _mm512_cmp_ps_mask(d2, r2, _CMP_LT_OQ));
-  }
-  return near & in;
-#else
-  uint32_t near = 0;
-  for (uint32_t k = 0; k < std::min<uint32_t>(valid, 16); ++k)
-    for (uint32_t l = 0; l < kLanes; ++l) {
-      const float dx = x[j + k] - gl.x[l], dy = y[j + k] - gl.y[l], dz = z[j + k] - gl.z[l];
-      if (dx * dx + dy * dy + dz * dz < reach2) near |= 1u << k;
-    }
-  return near;
-#endif
-}
-
 // Bit k set where candidate j + k (k < valid) is closer to one of the group's points
 // l than base + r_l + r_j (and kSiftReachMargin): with base 0 and the radii, where
-// they overlap; with the cut-off and the skins, where the pair is a candidate.
+// they overlap; with the cut-off and the skins, where the pair is a candidate. Without
+// r (nullptr, and lanes made without it) the reach is base alone.
 inline uint32_t within_reach(const SiftLanes& gl, const float* x, const float* y, const float* z, const float* r,
                              float base, uint32_t j, uint32_t valid) {
 #if defined(__AVX512F__)
@@ -190,8 +163,8 @@ inline uint32_t within_reach(const SiftLanes& gl, const float* x, const float* y
   const __m512 cx = _mm512_maskz_loadu_ps(in, x + j), cy = _mm512_maskz_loadu_ps(in, y + j),
                cz = _mm512_maskz_loadu_ps(in, z + j);
   // The margin scales both parts of the reach by its square root (rounded up).
-  const __m512 cr = _mm512_mul_ps(_mm512_add_ps(_mm512_maskz_loadu_ps(in, r + j), _mm512_set1_ps(base)),
-                                  _mm512_set1_ps(kSiftReachMargin));
+  const __m512 rj = r ? _mm512_maskz_loadu_ps(in, r + j) : _mm512_setzero_ps();
+  const __m512 cr = _mm512_mul_ps(_mm512_add_ps(rj, _mm512_set1_ps(base)), _mm512_set1_ps(kSiftReachMargin));
   __mmask16 near = 0;
   for (uint32_t l = 0; l < kLanes; ++l) {
     const __m512 dx = _mm512_sub_ps(cx, _mm512_set1_ps(gl.x[l])), dy = _mm512_sub_ps(cy, _mm512_set1_ps(gl.y[l])),
@@ -206,7 +179,7 @@ inline uint32_t within_reach(const SiftLanes& gl, const float* x, const float* y
   for (uint32_t k = 0; k < std::min<uint32_t>(valid, 16); ++k)
     for (uint32_t l = 0; l < kLanes; ++l) {
       const float dx = x[j + k] - gl.x[l], dy = y[j + k] - gl.y[l], dz = z[j + k] - gl.z[l];
-      const float rr = (r[j + k] + base) * kSiftReachMargin + gl.r[l];
+      const float rr = ((r ? r[j + k] : 0.0f) + base) * kSiftReachMargin + gl.r[l];
       if (dx * dx + dy * dy + dz * dz < rr * rr) near |= 1u << k;
     }
   return near;
@@ -254,18 +227,11 @@ inline void for_sifted_pairs(const NeighborBins& nb, size_t c, Near&& near, F&& 
 }
 
 // Like for_sifted_pairs, over the entries of group c's ranges that the bins mark as
-// candidates (NeighborBins::near).
+// candidates (NeighborBins::near, one mask per sixteen entries, in the same order).
 template <typename F>
 inline void for_near_pairs(const NeighborBins& nb, size_t c, F&& f) {
-  const uint32_t* r = nb.range.data() + 2 * NeighborBins::kRanges * c;
   const uint16_t* m = nb.near.data() + nb.near_start[c];
-  uint32_t* kept = sift_scratch(16 * size_t(nb.near_start[c + 1] - nb.near_start[c]) + 16);
-  size_t count = 0;
-  for (int q = 0; q < NeighborBins::kRanges; ++q)
-    for (uint32_t j = r[2 * q], e = r[2 * q + 1]; j < e; j += 16) count = append_marked(kept, count, j, *m++);
-  size_t q = 0;
-  for (; q + 1 < count; q += 2) f(kept[q], kept[q + 1], std::true_type{});
-  if (q < count) f(kept[q], kept[q], std::false_type{});
+  for_sifted_pairs(nb, c, [&m](uint32_t, uint32_t) -> uint32_t { return *m++; }, f);
 }
 
 // Calls f(lane, j) for every wide partner j of the points [g, g + count) of group c,

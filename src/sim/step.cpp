@@ -136,9 +136,7 @@ KinematicView view_of(const Particles& p) {
 
 // Evaluates the SPH acceleration at the given state into ax, ay, az.
 void evaluate(const Model& m, State& s, Workspace& w, KinematicView kin, size_t n) {
-  const bool own = kin.x == s.p.x.data();
-  ensure_list(m, s, w, kin.x, kin.y, kin.z, n);
-  if (own) kin = view_of(s.p);  // a rebuild reorders the particles, and their arrays move
+  ensure_list(m, s, w, kin.x, kin.y, kin.z, n);  // a reorder keeps the arrays' storage
   {
     StageTimer t(s, Stage::density);
     if (w.use_bins)
@@ -183,6 +181,17 @@ void integrate_euler(const Model& m, State& s, Workspace& w, float dt) {
   }
 }
 
+// The arrays RK2's updates read and write: the particles' state, the start state in
+// the workspace (x0 .. z0, vxs .. vzs) and the last evaluation's accelerations.
+struct Rk2Arrays {
+  float *x, *y, *z, *vx, *vy, *vz;
+  const float *x0, *y0, *z0, *vx0, *vy0, *vz0, *ax, *ay, *az;
+  Rk2Arrays(Particles& p, const Workspace& w)
+      : x(p.x.data()), y(p.y.data()), z(p.z.data()), vx(p.vx.data()), vy(p.vy.data()), vz(p.vz.data()),
+        x0(w.x0.data()), y0(w.y0.data()), z0(w.z0.data()), vx0(w.vxs.data()), vy0(w.vys.data()),
+        vz0(w.vzs.data()), ax(w.ax.data()), ay(w.ay.data()), az(w.az.data()) {}
+};
+
 // Explicit midpoint RK2: k1 = f(y); y_mid = y + dt/2 k1; y' = y + dt f(y_mid).
 void integrate_rk2(const Model& m, State& s, Workspace& w, float dt) {
   // The start state moves into the workspace (positions to x0, y0, z0, velocities to
@@ -202,36 +211,28 @@ void integrate_rk2(const Model& m, State& s, Workspace& w, float dt) {
     std::swap(p.vx, w.vxs);
     std::swap(p.vy, w.vys);
     std::swap(p.vz, w.vzs);
-    float *x = p.x.data(), *y = p.y.data(), *z = p.z.data(), *vx = p.vx.data(), *vy = p.vy.data(),
-          *vz = p.vz.data();
-    const float *x0 = w.x0.data(), *y0 = w.y0.data(), *z0 = w.z0.data(), *vx0 = w.vxs.data(),
-                *vy0 = w.vys.data(), *vz0 = w.vzs.data(), *ax = w.ax.data(), *ay = w.ay.data(),
-                *az = w.az.data();
+    const Rk2Arrays a(p, w);
 #pragma omp parallel for schedule(static, loop_chunk(n))
     for (size_t k = 0; k < n; ++k) {
-      x[k] = x0[k] + h * vx0[k];
-      y[k] = y0[k] + h * vy0[k];
-      z[k] = z0[k] + h * vz0[k];
-      vx[k] = vx0[k] + h * ax[k];
-      vy[k] = vy0[k] + h * ay[k];
-      vz[k] = vz0[k] + h * az[k];
+      a.x[k] = a.x0[k] + h * a.vx0[k];
+      a.y[k] = a.y0[k] + h * a.vy0[k];
+      a.z[k] = a.z0[k] + h * a.vz0[k];
+      a.vx[k] = a.vx0[k] + h * a.ax[k];
+      a.vy[k] = a.vy0[k] + h * a.ay[k];
+      a.vz[k] = a.vz0[k] + h * a.az[k];
     }
   }
   evaluate(m, s, w, view_of(p), n);
   StageTimer t(s, Stage::integrate);
-  float *x = p.x.data(), *y = p.y.data(), *z = p.z.data(), *vx = p.vx.data(), *vy = p.vy.data(),
-        *vz = p.vz.data();
-  const float *x0 = w.x0.data(), *y0 = w.y0.data(), *z0 = w.z0.data(), *vx0 = w.vxs.data(),
-              *vy0 = w.vys.data(), *vz0 = w.vzs.data(), *ax = w.ax.data(), *ay = w.ay.data(),
-              *az = w.az.data();
+  const Rk2Arrays a(p, w);
 #pragma omp parallel for schedule(static, loop_chunk(n))
   for (size_t k = 0; k < n; ++k) {
-    x[k] = x0[k] + dt * vx[k];
-    y[k] = y0[k] + dt * vy[k];
-    z[k] = z0[k] + dt * vz[k];
-    vx[k] = vx0[k] + dt * ax[k];
-    vy[k] = vy0[k] + dt * ay[k];
-    vz[k] = vz0[k] + dt * az[k];
+    a.x[k] = a.x0[k] + dt * a.vx[k];
+    a.y[k] = a.y0[k] + dt * a.vy[k];
+    a.z[k] = a.z0[k] + dt * a.vz[k];
+    a.vx[k] = a.vx0[k] + dt * a.ax[k];
+    a.vy[k] = a.vy0[k] + dt * a.ay[k];
+    a.vz[k] = a.vz0[k] + dt * a.az[k];
   }
 }
 
