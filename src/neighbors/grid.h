@@ -19,10 +19,13 @@ struct BinGrid {
   double ox = 0, oy = 0, oz = 0;  // origin: one bin below the lowest point, so index >= 1
   double inv = 1;
   uint32_t axis(double v, double o) const {
-    // Clamped in double before the cast, so far or non-finite values stay defined.
-    const double b = std::floor((v - o) * inv);
-    if (!(b >= 1.0)) return 1;
-    return static_cast<uint32_t>(std::min(b, static_cast<double>(kAxisMax)));
+    // Clamped to [1, kAxisMax] in double before the cast, so far or non-finite values
+    // stay defined (NaN gives 1). There the cast's truncation is the floor, and the
+    // function has no branch or call, so that loops over points vectorize.
+    double b = (v - o) * inv;
+    b = b >= 1.0 ? b : 1.0;
+    b = b < static_cast<double>(kAxisMax) ? b : static_cast<double>(kAxisMax);
+    return static_cast<uint32_t>(b);
   }
 };
 

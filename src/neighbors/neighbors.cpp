@@ -5,11 +5,12 @@
 #include "neighbors/hashgrid.h"
 
 #include <omp.h>
-#if defined(__BMI2__)
+#if defined(__BMI2__) || defined(__AVX512F__)
 #include <immintrin.h>
 #endif
 
 #include <algorithm>
+#include <array>
 #include <bit>
 #include <cmath>
 #include <limits>
@@ -340,6 +341,17 @@ size_t staggered_block_starts(NeighborScratch& s) {
   return start[nb];
 }
 
+#if defined(__AVX512F__) && defined(__AVX512VL__)
+// The eight bits of a byte in reverse order.
+constexpr auto kReversedBits = [] {
+  std::array<uint8_t, 256> t{};
+  for (unsigned m = 0; m < 256; ++m)
+    for (unsigned b = 0; b < 8; ++b)
+      if (m & (1u << b)) t[m] |= static_cast<uint8_t>(1u << (7 - b));
+  return t;
+}();
+#endif
+
 // Per thread: the pairs a block of a left scan found, and room for the candidates.
 std::vector<std::pair<uint32_t, uint32_t>>& scan_buffer() {
   thread_local std::vector<std::pair<uint32_t, uint32_t>> buf(1024);
@@ -370,17 +382,29 @@ void staggered_scan(PointsView pts, float cell, float radius, const float* extra
     sorted_keys[list].resize(n);
     sorted_order[list].resize(n);
   }
-#pragma omp parallel for schedule(static)
-  for (size_t i = 0; i < n; ++i)
-    for (int list = 0; list < 3; ++list) {
-      const BinGrid& g = grids[list];
-      const uint64_t ix = g.axis(pts.x[i], g.ox), iy = g.axis(pts.y[i], g.oy), iz = g.axis(pts.z[i], g.oz);
-      // Axis `list` varies fastest, so a left scan walks along that axis.
-      const uint64_t key = list == 0 ? pack(iz, iy, ix) : list == 1 ? pack(iz, ix, iy) : pack(iy, ix, iz);
-      keys3[list * n + i] = key;
-      sorted_keys[list][i] = key;
-      sorted_order[list][i] = static_cast<uint32_t>(i);
+  // Axis `list` varies fastest in list `list`'s keys, so a left scan walks along it.
+  auto keys_of = [&](auto list_c) {
+    constexpr int L = decltype(list_c)::value;
+    const BinGrid g = grids[L];
+    uint64_t* const k3 = keys3.data() + L * n;
+    uint64_t* const ks = sorted_keys[L].data();
+    uint32_t* const os = sorted_order[L].data();
+    const float *const x = pts.x, *const y = pts.y, *const z = pts.z;
+#pragma omp for schedule(static) nowait
+    for (size_t i = 0; i < n; ++i) {
+      const uint64_t ix = g.axis(x[i], g.ox), iy = g.axis(y[i], g.oy), iz = g.axis(z[i], g.oz);
+      const uint64_t key = L == 0 ? pack(iz, iy, ix) : L == 1 ? pack(iz, ix, iy) : pack(iy, ix, iz);
+      k3[i] = key;
+      ks[i] = key;
+      os[i] = static_cast<uint32_t>(i);
     }
+  };
+#pragma omp parallel
+  {
+    keys_of(std::integral_constant<int, 0>{});
+    keys_of(std::integral_constant<int, 1>{});
+    keys_of(std::integral_constant<int, 2>{});
+  }
   // The three sorts are independent: one per thread as threads allow, each with its
   // own radix buffers (in the scratch, so that they count in its bytes).
 #pragma omp parallel for schedule(dynamic, 1)
@@ -394,7 +418,7 @@ void staggered_scan(PointsView pts, float cell, float radius, const float* extra
   // keys in the earlier lists are gathered into that order first, so the scan walks
   // memory forward instead of jumping through the permutation.
   std::vector<float>&gx = s.sx, &gy = s.sy, &gz = s.sz, &ge = s.se;
-  std::vector<uint64_t>& gk = s.keys_tmp;  // keys in lists 0 and 1, interleaved
+  std::vector<uint64_t>& gk = s.keys_tmp;  // keys in list 0, then those in list 1
   for (int list = 0; list < 3; ++list) {
     const uint64_t* keys = sorted_keys[list].data();
     const uint32_t* order = sorted_order[list].data();
@@ -412,14 +436,15 @@ void staggered_scan(PointsView pts, float cell, float radius, const float* extra
       gy[q] = pts.y[a];
       gz[q] = pts.z[a];
       if (extra) ge[q] = extra[a];
-      if (list > 0) gk[2 * q] = keys3[a];
-      if (list > 1) gk[2 * q + 1] = keys3[n + a];
+      if (list > 0) gk[q] = keys3[a];
+      if (list > 1) gk[n + q] = keys3[n + a];
     }
     const float* px = gx.data();
     const float* py = gy.data();
     const float* pz = gz.data();
     const float* pe = ge.data();
-    const uint64_t* pk = gk.data();
+    const uint64_t* pk0 = gk.data();
+    const uint64_t* pk1 = gk.data() + n;
     std::vector<std::pair<uint32_t, uint32_t>>* const found = s.staggered_blocks.data() + list * blocks;
     // A block's scan, for list L and with skins or without (E) known to the compiler:
     // list 0 checks no earlier list, and the cut-off is one number without skins.
@@ -438,13 +463,60 @@ void staggered_scan(PointsView pts, float cell, float radius, const float* extra
       while (lo > 0 && keys[lo - 1] + 2 > keys[q0]) --lo;
       for (size_t q = q0; q < q1; ++q) {
         while (keys[lo] + 2 <= keys[q]) ++lo;
-        if (buf.size() < kept + (q - lo)) buf.resize(2 * (kept + (q - lo)));
+        if (buf.size() < kept + (q - lo) + 8) buf.resize(2 * (kept + (q - lo) + 8));
         std::pair<uint32_t, uint32_t>* const to = buf.data();
         const float xq = px[q], yq = py[q], zq = pz[q];
         // (Skins and earlier keys only where the gathers wrote them.)
         const float eq = E ? pe[q] : 0.0f;
-        const uint64_t k0 = L > 0 ? pk[2 * q] : 0, k1 = L > 1 ? pk[2 * q + 1] : 0;
+        const uint64_t k0 = L > 0 ? pk0[q] : 0, k1 = L > 1 ? pk1[q] : 0;
         const uint32_t a = order[q];
+#if defined(__AVX512F__) && defined(__AVX512VL__)
+        // Eight candidates at a time, from the nearest down, as the scalar loop below
+        // takes them: a chunk [top - c, top) is tested in memory order and its pairs
+        // are stored from its last lane down (the lanes reversed before the
+        // compress), so the pairs come out in the same order.
+        const __m256 vxq = _mm256_set1_ps(xq), vyq = _mm256_set1_ps(yq), vzq = _mm256_set1_ps(zq);
+        const __m256 veq = _mm256_set1_ps(eq), vr = _mm256_set1_ps(radius);
+        const __m512i vk0 = _mm512_set1_epi64(static_cast<long long>(k0 + 1));
+        const __m512i vk1 = _mm512_set1_epi64(static_cast<long long>(k1 + 1));
+        const __m256i va = _mm256_set1_epi32(static_cast<int>(a));
+        const __m512i two = _mm512_set1_epi64(2);
+        for (size_t top = q; top > lo;) {
+          const uint32_t c = static_cast<uint32_t>(std::min<size_t>(8, top - lo));
+          const size_t base = top - c;
+          top = base;
+          const __mmask8 lanes = static_cast<__mmask8>((1u << c) - 1u);
+          const __m256 dx = _mm256_sub_ps(vxq, _mm256_maskz_loadu_ps(lanes, px + base));
+          const __m256 dy = _mm256_sub_ps(vyq, _mm256_maskz_loadu_ps(lanes, py + base));
+          const __m256 dz = _mm256_sub_ps(vzq, _mm256_maskz_loadu_ps(lanes, pz + base));
+          __m256 cut = vr;
+          if constexpr (E) cut = _mm256_add_ps(vr, _mm256_add_ps(veq, _mm256_maskz_loadu_ps(lanes, pe + base)));
+          const __m256 d2 = _mm256_fmadd_ps(dz, dz, _mm256_fmadd_ps(dy, dy, _mm256_mul_ps(dx, dx)));
+          // !(d2 >= cut^2), as the scalar test: true for NaN.
+          const __mmask8 in = _mm256_mask_cmp_ps_mask(lanes, d2, _mm256_mul_ps(cut, cut), _CMP_NGE_UQ);
+          // Found by an earlier list: the keys there differ by at most one, that is
+          // k - k_l + 1 <= 2 unsigned.
+          __mmask8 seen = 0;
+          if constexpr (L > 0)
+            seen = _mm512_mask_cmple_epu64_mask(in, _mm512_sub_epi64(vk0, _mm512_maskz_loadu_epi64(lanes, pk0 + base)), two);
+          if constexpr (L > 1)
+            seen |= _mm512_mask_cmple_epu64_mask(in, _mm512_sub_epi64(vk1, _mm512_maskz_loadu_epi64(lanes, pk1 + base)), two);
+          const __mmask8 keep = in & static_cast<__mmask8>(~seen);
+          dup += static_cast<size_t>(std::popcount(static_cast<unsigned>(seen)));
+          if (!keep) continue;
+          const __m256i b = _mm256_maskz_loadu_epi32(lanes, order + base);
+          // (The masked forms: GCC 12 warns on the unmasked ones' undefined sources.)
+          const __m512i pair = _mm512_or_si512(_mm512_maskz_cvtepu32_epi64(0xFF, _mm256_min_epu32(va, b)),
+                                               _mm512_maskz_slli_epi64(0xFF, _mm512_maskz_cvtepu32_epi64(0xFF, _mm256_max_epu32(va, b)), 32));
+          // Lane k of the reversed vector is lane c - 1 - k.
+          const __m512i rev = _mm512_sub_epi64(_mm512_set1_epi64(c - 1), _mm512_set_epi64(7, 6, 5, 4, 3, 2, 1, 0));
+          const __mmask8 keep_rev = static_cast<__mmask8>(kReversedBits[keep] >> (8 - c));
+          // Compressed in a register and stored whole (the buffer has room for eight
+          // more): a compressing store to memory is slow on some CPUs.
+          _mm512_storeu_si512(to + kept, _mm512_maskz_compress_epi64(keep_rev, _mm512_maskz_permutexvar_epi64(0xFF, rev, pair)));
+          kept += static_cast<size_t>(std::popcount(static_cast<unsigned>(keep)));
+        }
+#else
         // Found by an earlier list: the keys there differ by at most one.
         auto near = [](uint64_t ka, uint64_t kb) { return (ka > kb ? ka - kb : kb - ka) <= 1; };
         for (size_t l = q; l-- > lo;) {
@@ -453,13 +525,14 @@ void staggered_scan(PointsView pts, float cell, float radius, const float* extra
           if constexpr (E) cut = radius + (eq + pe[l]);
           const bool in = !(dx * dx + dy * dy + dz * dz >= cut * cut);
           bool seen = false;
-          if constexpr (L > 0) seen = near(k0, pk[2 * l]);
-          if constexpr (L > 1) seen |= near(k1, pk[2 * l + 1]);
+          if constexpr (L > 0) seen = near(k0, pk0[l]);
+          if constexpr (L > 1) seen |= near(k1, pk1[l]);
           const uint32_t b = order[l];
           to[kept] = {std::min(a, b), std::max(a, b)};
           kept += in & !seen;
           dup += in & seen;
         }
+#endif
       }
       found[blk].assign(buf.begin(), buf.begin() + static_cast<std::ptrdiff_t>(kept));
       return dup;
