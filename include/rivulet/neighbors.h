@@ -135,6 +135,7 @@ struct NeighborScratch {
   std::vector<uint32_t> staggered_order[3];          ///< staggered: each list's order
   std::vector<uint64_t> staggered_keys_tmp[3];       ///< staggered: each list's radix buffers
   std::vector<uint32_t> staggered_order_tmp[3];
+  std::vector<std::pair<uint64_t, uint32_t>> staggered_moved[3];  ///< staggered: points whose key changed
 };
 
 

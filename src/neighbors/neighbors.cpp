@@ -358,6 +358,63 @@ std::vector<std::pair<uint32_t, uint32_t>>& scan_buffer() {
   return buf;
 }
 
+// One staggered list: keys (n, per point) sorted with their point indices into
+// sorted/order, ties in index order. The last build's list (sorted/order, when it
+// has n entries) is the start: where few points changed bin since, the points whose
+// key is the same keep their order, and only the others are sorted and merged in.
+// Either way the result is the one stable sort of the keys.
+void sort_list(const uint64_t* keys, size_t n, std::vector<uint64_t>& sorted, std::vector<uint32_t>& order,
+               std::vector<uint64_t>& keys_tmp, std::vector<uint32_t>& order_tmp,
+               std::vector<std::pair<uint64_t, uint32_t>>& moved) {
+  // Above this share of points moved, a whole radix sort is the quicker.
+  const size_t most_moved = n / 16;
+  if (sorted.size() == n && order.size() == n && n > 0) {
+    // The list's entries whose key is unchanged are in order among themselves: the
+    // list was sorted by (key, index), and their keys are the same.
+    keys_tmp.resize(n);
+    order_tmp.resize(n);
+    moved.clear();
+    size_t kept = 0;
+    bool few = true;
+    for (size_t p = 0; p < n; ++p) {
+      const uint32_t i = order[p];
+      const uint64_t k = i < n ? keys[i] : ~0ull;
+      if (i < n && k == sorted[p]) {
+        keys_tmp[kept] = k;
+        order_tmp[kept++] = i;
+      } else if (moved.size() < most_moved) {
+        moved.emplace_back(k, i);
+      } else {
+        few = false;
+        break;
+      }
+    }
+    // A permutation of the points (as the last build left it) keeps n entries.
+    if (few && kept + moved.size() == n && std::all_of(moved.begin(), moved.end(), [&](const auto& m) { return m.second < n; })) {
+      std::sort(moved.begin(), moved.end());
+      // Merged by (key, index): the stable sort's order.
+      size_t a = 0, b = 0;
+      for (size_t p = 0; p < n; ++p) {
+        const bool from_kept =
+            b == moved.size() || (a < kept && (keys_tmp[a] < moved[b].first ||
+                                               (keys_tmp[a] == moved[b].first && order_tmp[a] < moved[b].second)));
+        if (from_kept) {
+          sorted[p] = keys_tmp[a];
+          order[p] = order_tmp[a++];
+        } else {
+          sorted[p] = moved[b].first;
+          order[p] = moved[b++].second;
+        }
+      }
+      return;
+    }
+  }
+  sorted.assign(keys, keys + n);
+  order.resize(n);
+  for (size_t i = 0; i < n; ++i) order[i] = static_cast<uint32_t>(i);
+  radix_sort(sorted, order, keys_tmp, order_tmp);
+}
+
 // The paper's three staggered lists. A pair is reported by the first list whose
 // left scan reaches it: list k reaches (a, b) exactly when their keys in grid k differ
 // by at most one (same bins on the two slower axes, adjacent or equal along axis k),
@@ -378,25 +435,16 @@ void staggered_scan(PointsView pts, float cell, float radius, const float* extra
   std::vector<uint32_t>* const sorted_order = s.staggered_order;
   const Lowest low = lowest(pts);
   const BinGrid grids[3] = {make_grid(low, cell, 0.0), make_grid(low, cell, 1 / 3.0), make_grid(low, cell, 2 / 3.0)};
-  for (int list = 0; list < 3; ++list) {
-    sorted_keys[list].resize(n);
-    sorted_order[list].resize(n);
-  }
   // Axis `list` varies fastest in list `list`'s keys, so a left scan walks along it.
   auto keys_of = [&](auto list_c) {
     constexpr int L = decltype(list_c)::value;
     const BinGrid g = grids[L];
     uint64_t* const k3 = keys3.data() + L * n;
-    uint64_t* const ks = sorted_keys[L].data();
-    uint32_t* const os = sorted_order[L].data();
     const float *const x = pts.x, *const y = pts.y, *const z = pts.z;
 #pragma omp for schedule(static) nowait
     for (size_t i = 0; i < n; ++i) {
       const uint64_t ix = g.axis(x[i], g.ox), iy = g.axis(y[i], g.oy), iz = g.axis(z[i], g.oz);
-      const uint64_t key = L == 0 ? pack(iz, iy, ix) : L == 1 ? pack(iz, ix, iy) : pack(iy, ix, iz);
-      k3[i] = key;
-      ks[i] = key;
-      os[i] = static_cast<uint32_t>(i);
+      k3[i] = L == 0 ? pack(iz, iy, ix) : L == 1 ? pack(iz, ix, iy) : pack(iy, ix, iz);
     }
   };
 #pragma omp parallel
@@ -406,10 +454,11 @@ void staggered_scan(PointsView pts, float cell, float radius, const float* extra
     keys_of(std::integral_constant<int, 2>{});
   }
   // The three sorts are independent: one per thread as threads allow, each with its
-  // own radix buffers (in the scratch, so that they count in its bytes).
+  // own buffers (in the scratch, so that they count in its bytes).
 #pragma omp parallel for schedule(dynamic, 1)
   for (int list = 0; list < 3; ++list)
-    radix_sort(sorted_keys[list], sorted_order[list], s.staggered_keys_tmp[list], s.staggered_order_tmp[list]);
+    sort_list(keys3.data() + list * n, n, sorted_keys[list], sorted_order[list], s.staggered_keys_tmp[list],
+              s.staggered_order_tmp[list], s.staggered_moved[list]);
   // Left scans in blocks of the sorted list; each block's pairs in its own buffer,
   // joined in block order, so the result is the same for any thread count.
   const size_t blocks = std::clamp<size_t>(n / 512, 1, 256);
@@ -474,7 +523,8 @@ void staggered_scan(PointsView pts, float cell, float radius, const float* extra
         // Eight candidates at a time, from the nearest down, as the scalar loop below
         // takes them: a chunk [top - c, top) is tested in memory order and its pairs
         // are stored from its last lane down (the lanes reversed before the
-        // compress), so the pairs come out in the same order.
+        // compress), so the pairs come out in the same order. The pairs are stored
+        // whether or not there are any: a branch on it is a coin toss.
         const __m256 vxq = _mm256_set1_ps(xq), vyq = _mm256_set1_ps(yq), vzq = _mm256_set1_ps(zq);
         const __m256 veq = _mm256_set1_ps(eq), vr = _mm256_set1_ps(radius);
         const __m512i vk0 = _mm512_set1_epi64(static_cast<long long>(k0 + 1));
@@ -491,7 +541,8 @@ void staggered_scan(PointsView pts, float cell, float radius, const float* extra
           const __m256 dz = _mm256_sub_ps(vzq, _mm256_maskz_loadu_ps(lanes, pz + base));
           __m256 cut = vr;
           if constexpr (E) cut = _mm256_add_ps(vr, _mm256_add_ps(veq, _mm256_maskz_loadu_ps(lanes, pe + base)));
-          const __m256 d2 = _mm256_fmadd_ps(dz, dz, _mm256_fmadd_ps(dy, dy, _mm256_mul_ps(dx, dx)));
+          // (dx^2 + dy^2) + dz^2 without fused steps, as the scalar test rounds it.
+          const __m256 d2 = _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(dx, dx), _mm256_mul_ps(dy, dy)), _mm256_mul_ps(dz, dz));
           // !(d2 >= cut^2), as the scalar test: true for NaN.
           const __mmask8 in = _mm256_mask_cmp_ps_mask(lanes, d2, _mm256_mul_ps(cut, cut), _CMP_NGE_UQ);
           // Found by an earlier list: the keys there differ by at most one, that is
@@ -503,7 +554,6 @@ void staggered_scan(PointsView pts, float cell, float radius, const float* extra
             seen |= _mm512_mask_cmple_epu64_mask(in, _mm512_sub_epi64(vk1, _mm512_maskz_loadu_epi64(lanes, pk1 + base)), two);
           const __mmask8 keep = in & static_cast<__mmask8>(~seen);
           dup += static_cast<size_t>(std::popcount(static_cast<unsigned>(seen)));
-          if (!keep) continue;
           const __m256i b = _mm256_maskz_loadu_epi32(lanes, order + base);
           // (The masked forms: GCC 12 warns on the unmasked ones' undefined sources.)
           const __m512i pair = _mm512_or_si512(_mm512_maskz_cvtepu32_epi64(0xFF, _mm256_min_epu32(va, b)),
@@ -720,7 +770,7 @@ size_t neighbor_bytes(const NeighborList& l, const NeighborScratch& s) {
   for (const auto& r : s.wide_rows) t += b(r);
   for (const auto& r : s.staggered_blocks) t += b(r);
   for (int k = 0; k < 3; ++k)
-    t += b(s.staggered_keys[k]) + b(s.staggered_order[k]) + b(s.staggered_keys_tmp[k]) + b(s.staggered_order_tmp[k]);
+    t += b(s.staggered_moved[k]) + b(s.staggered_keys[k]) + b(s.staggered_order[k]) + b(s.staggered_keys_tmp[k]) + b(s.staggered_order_tmp[k]);
   return t + b(s.staggered_start);
 }
 

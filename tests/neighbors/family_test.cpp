@@ -134,6 +134,44 @@ TEST(Staggered, ListIsASubsetWithEachPairOnceAndReportsItsRecall) {
   EXPECT_EQ(uniq.size(), sr.pairs.size());
 }
 
+// The staggered lists start each sort from the last build's lists: the rows must be
+// those of a fresh scratch, row for row and in order, whether few points changed bin
+// (the lists are merged), many did (they are sorted anew) or the count changed.
+TEST(Staggered, ReusedScratchGivesTheRowsOfAFreshOne) {
+  Cloud c = box(11, 4000, 14.0);
+  Rng rng(12);
+  NeighborScratch kept;
+  NeighborList l, fresh;
+  build_neighbors(NeighborMethod::staggered, c.view(), 1.0f, l, kept);
+  size_t merged_rounds = 0;
+  for (int round = 0; round < 8; ++round) {
+    const double step = round < 5 ? 0.02 : 3.0;  // a few bins crossed, then most
+    for (size_t i = 0; i < c.size(); ++i) {
+      c.x[i] += static_cast<float>(rng.uniform(-step, step));
+      c.y[i] += static_cast<float>(rng.uniform(-step, step));
+      c.z[i] += static_cast<float>(rng.uniform(-step, step));
+    }
+    // Two points on one spot: keys tie, and the index breaks the tie.
+    c.x[7] = c.x[3];
+    c.y[7] = c.y[3];
+    c.z[7] = c.z[3];
+    build_neighbors(NeighborMethod::staggered, c.view(), 1.0f, l, kept);
+    NeighborScratch s;
+    build_neighbors(NeighborMethod::staggered, c.view(), 1.0f, fresh, s);
+    EXPECT_EQ(test::rows_of(l), test::rows_of(fresh)) << "round " << round;
+    const size_t moved = kept.staggered_moved[0].size();
+    if (moved > 0 && moved < c.size() / 16) ++merged_rounds;
+  }
+  // The small steps took the merge (some points moved, not too many).
+  EXPECT_GE(merged_rounds, 4u);
+  // Fewer points than the kept lists hold.
+  c = box(13, 3000, 14.0);
+  build_neighbors(NeighborMethod::staggered, c.view(), 1.0f, l, kept);
+  NeighborScratch s;
+  build_neighbors(NeighborMethod::staggered, c.view(), 1.0f, fresh, s);
+  EXPECT_EQ(test::rows_of(l), test::rows_of(fresh));
+}
+
 TEST(NeighborMethods, NamesRoundTrip) {
   for (NeighborMethod m : {NeighborMethod::brute, NeighborMethod::sorted, NeighborMethod::staggered,
                            NeighborMethod::octree, NeighborMethod::hashgrid}) {
