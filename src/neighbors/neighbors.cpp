@@ -352,6 +352,42 @@ constexpr auto kReversedBits = [] {
 }();
 #endif
 
+// Per thread: the points a block of a left scan reads, in the list's order.
+struct ScanPoints {
+  std::vector<float> x, y, z, e;
+  std::vector<uint64_t> k0, k1;  // keys in lists 0 and 1
+  // Points [from, to) of the list `order`: the skins with E, the keys of the earlier
+  // lists for list L (keys3: every point's key in each list, list after list).
+  template <int L, bool E>
+  void gather(PointsView pts, const float* extra, const uint64_t* keys3, size_t n, const uint32_t* order,
+              size_t from, size_t to) {
+    const size_t m = to - from;
+    x.resize(m);
+    y.resize(m);
+    z.resize(m);
+    if (E) e.resize(m);
+    if (L > 0) k0.resize(m);
+    if (L > 1) k1.resize(m);
+    float *const gx = x.data(), *const gy = y.data(), *const gz = z.data(), *const ge = e.data();
+    uint64_t *const g0 = k0.data(), *const g1 = k1.data();
+    const uint32_t* const ord = order + from;
+    for (size_t t = 0; t < m; ++t) {
+      const uint32_t a = ord[t];
+      gx[t] = pts.x[a];
+      gy[t] = pts.y[a];
+      gz[t] = pts.z[a];
+      if constexpr (E) ge[t] = extra[a];
+      if constexpr (L > 0) g0[t] = keys3[a];
+      if constexpr (L > 1) g1[t] = keys3[n + a];
+    }
+  }
+};
+
+ScanPoints& scan_points() {
+  thread_local ScanPoints p;
+  return p;
+}
+
 // Per thread: the pairs a block of a left scan found, and room for the candidates.
 std::vector<std::pair<uint32_t, uint32_t>>& scan_buffer() {
   thread_local std::vector<std::pair<uint32_t, uint32_t>> buf(1024);
@@ -441,59 +477,29 @@ void staggered_scan(PointsView pts, float cell, float radius, const float* extra
     const BinGrid g = grids[L];
     uint64_t* const k3 = keys3.data() + L * n;
     const float *const x = pts.x, *const y = pts.y, *const z = pts.z;
-#pragma omp for schedule(static) nowait
-    for (size_t i = 0; i < n; ++i) {
+    const size_t count = n;  // (a local: the keys' stores could alias the captured n)
+    for (size_t i = 0; i < count; ++i) {
       const uint64_t ix = g.axis(x[i], g.ox), iy = g.axis(y[i], g.oy), iz = g.axis(z[i], g.oz);
       k3[i] = L == 0 ? pack(iz, iy, ix) : L == 1 ? pack(iz, ix, iy) : pack(iy, ix, iz);
     }
   };
-#pragma omp parallel
-  {
-    keys_of(std::integral_constant<int, 0>{});
-    keys_of(std::integral_constant<int, 1>{});
-    keys_of(std::integral_constant<int, 2>{});
-  }
-  // The three sorts are independent: one per thread as threads allow, each with its
+  // The three lists are independent: each one's keys and sort on one thread, with its
   // own buffers (in the scratch, so that they count in its bytes).
 #pragma omp parallel for schedule(dynamic, 1)
-  for (int list = 0; list < 3; ++list)
+  for (int list = 0; list < 3; ++list) {
+    if (list == 0) keys_of(std::integral_constant<int, 0>{});
+    if (list == 1) keys_of(std::integral_constant<int, 1>{});
+    if (list == 2) keys_of(std::integral_constant<int, 2>{});
     sort_list(keys3.data() + list * n, n, sorted_keys[list], sorted_order[list], s.staggered_keys_tmp[list],
               s.staggered_order_tmp[list], s.staggered_moved[list]);
+  }
   // Left scans in blocks of the sorted list; each block's pairs in its own buffer,
   // joined in block order, so the result is the same for any thread count.
   const size_t blocks = std::clamp<size_t>(n / 512, 1, 256);
   s.staggered_blocks.resize(3 * blocks);
-  // Each scan reads the points in its list's order: their coordinates, skins and
-  // keys in the earlier lists are gathered into that order first, so the scan walks
-  // memory forward instead of jumping through the permutation.
-  std::vector<float>&gx = s.sx, &gy = s.sy, &gz = s.sz, &ge = s.se;
-  std::vector<uint64_t>& gk = s.keys_tmp;  // keys in list 0, then those in list 1
   for (int list = 0; list < 3; ++list) {
     const uint64_t* keys = sorted_keys[list].data();
     const uint32_t* order = sorted_order[list].data();
-    gx.resize(n);
-    gy.resize(n);
-    gz.resize(n);
-    ge.resize(n);
-    gk.resize(2 * n);
-    // (The skins only where there are some, the earlier lists' keys only for the
-    // lists after the first: the scans read nothing else.)
-#pragma omp parallel for schedule(static)
-    for (size_t q = 0; q < n; ++q) {
-      const uint32_t a = order[q];
-      gx[q] = pts.x[a];
-      gy[q] = pts.y[a];
-      gz[q] = pts.z[a];
-      if (extra) ge[q] = extra[a];
-      if (list > 0) gk[q] = keys3[a];
-      if (list > 1) gk[n + q] = keys3[n + a];
-    }
-    const float* px = gx.data();
-    const float* py = gy.data();
-    const float* pz = gz.data();
-    const float* pe = ge.data();
-    const uint64_t* pk0 = gk.data();
-    const uint64_t* pk1 = gk.data() + n;
     std::vector<std::pair<uint32_t, uint32_t>>* const found = s.staggered_blocks.data() + list * blocks;
     // A block's scan, for list L and with skins or without (E) known to the compiler:
     // list 0 checks no earlier list, and the cut-off is one number without skins.
@@ -510,14 +516,28 @@ void staggered_scan(PointsView pts, float cell, float radius, const float* extra
       // moves right that point only moves right too.
       size_t lo = q0;
       while (lo > 0 && keys[lo - 1] + 2 > keys[q0]) --lo;
+      // The scans read the points in the list's order: the coordinates, skins and keys
+      // in the earlier lists of the block's points and of those its scans reach back
+      // to are gathered into that order first, by the thread that scans them, so the
+      // scan walks memory forward instead of jumping through the permutation. (Point
+      // t of the list is entry t - o of the gathered arrays.)
+      const size_t o = lo;
+      ScanPoints& g = scan_points();
+      g.gather<L, E>(pts, extra, keys3.data(), n, order, o, q1);
+      const float* const px = g.x.data();
+      const float* const py = g.y.data();
+      const float* const pz = g.z.data();
+      const float* const pe = g.e.data();
+      const uint64_t* const pk0 = g.k0.data();
+      const uint64_t* const pk1 = g.k1.data();
       for (size_t q = q0; q < q1; ++q) {
         while (keys[lo] + 2 <= keys[q]) ++lo;
         if (buf.size() < kept + (q - lo) + 8) buf.resize(2 * (kept + (q - lo) + 8));
         std::pair<uint32_t, uint32_t>* const to = buf.data();
-        const float xq = px[q], yq = py[q], zq = pz[q];
+        const float xq = px[q - o], yq = py[q - o], zq = pz[q - o];
         // (Skins and earlier keys only where the gathers wrote them.)
-        const float eq = E ? pe[q] : 0.0f;
-        const uint64_t k0 = L > 0 ? pk0[q] : 0, k1 = L > 1 ? pk1[q] : 0;
+        const float eq = E ? pe[q - o] : 0.0f;
+        const uint64_t k0 = L > 0 ? pk0[q - o] : 0, k1 = L > 1 ? pk1[q - o] : 0;
         const uint32_t a = order[q];
 #if defined(__AVX512F__) && defined(__AVX512VL__)
         // Eight candidates at a time, from the nearest down, as the scalar loop below
@@ -536,11 +556,11 @@ void staggered_scan(PointsView pts, float cell, float radius, const float* extra
           const size_t base = top - c;
           top = base;
           const __mmask8 lanes = static_cast<__mmask8>((1u << c) - 1u);
-          const __m256 dx = _mm256_sub_ps(vxq, _mm256_maskz_loadu_ps(lanes, px + base));
-          const __m256 dy = _mm256_sub_ps(vyq, _mm256_maskz_loadu_ps(lanes, py + base));
-          const __m256 dz = _mm256_sub_ps(vzq, _mm256_maskz_loadu_ps(lanes, pz + base));
+          const __m256 dx = _mm256_sub_ps(vxq, _mm256_maskz_loadu_ps(lanes, px + (base - o)));
+          const __m256 dy = _mm256_sub_ps(vyq, _mm256_maskz_loadu_ps(lanes, py + (base - o)));
+          const __m256 dz = _mm256_sub_ps(vzq, _mm256_maskz_loadu_ps(lanes, pz + (base - o)));
           __m256 cut = vr;
-          if constexpr (E) cut = _mm256_add_ps(vr, _mm256_add_ps(veq, _mm256_maskz_loadu_ps(lanes, pe + base)));
+          if constexpr (E) cut = _mm256_add_ps(vr, _mm256_add_ps(veq, _mm256_maskz_loadu_ps(lanes, pe + (base - o))));
           // (dx^2 + dy^2) + dz^2 without fused steps, as the scalar test rounds it.
           const __m256 d2 = _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(dx, dx), _mm256_mul_ps(dy, dy)), _mm256_mul_ps(dz, dz));
           // !(d2 >= cut^2), as the scalar test: true for NaN.
@@ -549,9 +569,9 @@ void staggered_scan(PointsView pts, float cell, float radius, const float* extra
           // k - k_l + 1 <= 2 unsigned.
           __mmask8 seen = 0;
           if constexpr (L > 0)
-            seen = _mm512_mask_cmple_epu64_mask(in, _mm512_sub_epi64(vk0, _mm512_maskz_loadu_epi64(lanes, pk0 + base)), two);
+            seen = _mm512_mask_cmple_epu64_mask(in, _mm512_sub_epi64(vk0, _mm512_maskz_loadu_epi64(lanes, pk0 + (base - o))), two);
           if constexpr (L > 1)
-            seen |= _mm512_mask_cmple_epu64_mask(in, _mm512_sub_epi64(vk1, _mm512_maskz_loadu_epi64(lanes, pk1 + base)), two);
+            seen |= _mm512_mask_cmple_epu64_mask(in, _mm512_sub_epi64(vk1, _mm512_maskz_loadu_epi64(lanes, pk1 + (base - o))), two);
           const __mmask8 keep = in & static_cast<__mmask8>(~seen);
           dup += static_cast<size_t>(std::popcount(static_cast<unsigned>(seen)));
           const __m256i b = _mm256_maskz_loadu_epi32(lanes, order + base);
@@ -570,13 +590,13 @@ void staggered_scan(PointsView pts, float cell, float radius, const float* extra
         // Found by an earlier list: the keys there differ by at most one.
         auto near = [](uint64_t ka, uint64_t kb) { return (ka > kb ? ka - kb : kb - ka) <= 1; };
         for (size_t l = q; l-- > lo;) {
-          const float dx = xq - px[l], dy = yq - py[l], dz = zq - pz[l];
+          const float dx = xq - px[l - o], dy = yq - py[l - o], dz = zq - pz[l - o];
           float cut = radius;
-          if constexpr (E) cut = radius + (eq + pe[l]);
+          if constexpr (E) cut = radius + (eq + pe[l - o]);
           const bool in = !(dx * dx + dy * dy + dz * dz >= cut * cut);
           bool seen = false;
-          if constexpr (L > 0) seen = near(k0, pk0[l]);
-          if constexpr (L > 1) seen |= near(k1, pk1[l]);
+          if constexpr (L > 0) seen = near(k0, pk0[l - o]);
+          if constexpr (L > 1) seen |= near(k1, pk1[l - o]);
           const uint32_t b = order[l];
           to[kept] = {std::min(a, b), std::max(a, b)};
           kept += in & !seen;
@@ -624,11 +644,14 @@ void build_staggered(PointsView pts, float radius, const float* extra, NeighborL
   // pairs write to memory close by. The scans' blocks are split into a run of
   // consecutive blocks per thread: each run counts its pairs per point, and a point's
   // entries from run r start after those of the runs before it, so every entry lands
-  // where one pass in order would put it, whatever the number of runs.
+  // where one pass in order would put it, whatever the number of runs. A run per
+  // 2^19 pairs at most: the runs write rows that share cache lines, and below that
+  // one run was the quicker (20,000 river points, 2 threads: 1.7-2.0 against
+  // 2.1-2.2 ms; level at 100,000 and 1,000,000).
   const std::vector<std::pair<uint32_t, uint32_t>>* const blocks = s.staggered_blocks.data();
   const size_t np = staggered_block_starts(s);
   const std::vector<size_t>& start = s.staggered_start;
-  const int runs = std::max(1, std::min(omp_get_max_threads(), static_cast<int>(np / 4096) + 1));
+  const int runs = std::max(1, std::min(omp_get_max_threads(), static_cast<int>(np >> 19) + 1));
   s.counts.resize(static_cast<size_t>(runs) * n);
   out.parts.resize(1);
   out.offset.resize(n);
