@@ -69,12 +69,19 @@ struct Row {
 }  // namespace
 
 int bench_neighbors(const BenchNeighborsOptions& o) {
+  // The searches of the family, and "octree-full": the paper's full octree, timed here
+  // only (its size grows with the points' cube; it is measured where it fits).
   std::vector<NeighborMethod> methods;
+  std::vector<bool> full;
+  std::vector<std::string> names;
   for (const std::string& name : o.methods) {
-    NeighborMethod m;
-    if (!parse_neighbor_method(name, m))
-      throw UserError("--methods", "unknown method '" + name + "' (expected " + neighbor_method_names() + ")");
+    NeighborMethod m = NeighborMethod::octree;
+    if (name != "octree-full" && !parse_neighbor_method(name, m))
+      throw UserError("--methods", "unknown method '" + name + "' (expected " + neighbor_method_names() +
+                                       ", \"octree-full\")");
     methods.push_back(m);
+    full.push_back(name == "octree-full");
+    names.push_back(name == "octree-full" ? name : std::string(neighbor_method_name(m)));
   }
   if (methods.empty()) throw UserError("--methods", "expected at least one method");
   if (o.repeats < 1 || o.repeats > 1000) throw UserError("--repeats", "expected 1 .. 1000");
@@ -93,12 +100,14 @@ int bench_neighbors(const BenchNeighborsOptions& o) {
 
   std::printf("machine: %s, %u hardware threads; %d thread(s)\n", bench::cpu_model().c_str(),
               std::thread::hardware_concurrency(), threads);
-  std::printf("%-7s %9s %-10s %11s %11s %10s %7s %9s %10s\n", "layout", "points", "method", "median ms",
+  std::printf("%-7s %9s %-11s %11s %11s %10s %7s %9s %10s\n", "layout", "points", "method", "median ms",
               "min ms", "neighbours", "recall", "B/point", "x octree");
   std::vector<Row> rows;
   auto measure = [&](const PointSet& ps) {
     const size_t n = ps.x.size();
     std::vector<NeighborScratch> scratch(methods.size());
+    std::vector<FullOctree> trees(methods.size());
+    std::vector<bool> too_large(methods.size(), false);
     std::vector<NeighborList> lists(methods.size());
     std::vector<std::vector<double>> ms(methods.size());
     std::vector<float> x = ps.x, y = ps.y, z = ps.z;
@@ -123,33 +132,45 @@ int bench_neighbors(const BenchNeighborsOptions& o) {
       }
       for (size_t q = 0; q < methods.size(); ++q) {
         if (methods[q] == NeighborMethod::brute && static_cast<long long>(n) > o.brute_max) continue;
+        if (too_large[q]) continue;
         Stopwatch sw;
-        build_neighbors(methods[q], pv, ps.radius, lists[q], scratch[q]);
+        if (full[q])
+          too_large[q] = !build_full_octree(pv, ps.radius, lists[q], trees[q]);
+        else
+          build_neighbors(methods[q], pv, ps.radius, lists[q], scratch[q]);
         const double t = sw.ms();
+        if (too_large[q]) {
+          ms[q].clear();
+          continue;
+        }
         if (r > 0) ms[q].push_back(t);
       }
     }
     double octree_ms = 0;
     for (size_t q = 0; q < methods.size(); ++q)
-      if (methods[q] == NeighborMethod::octree) octree_ms = bench::median(ms[q]);
+      if (methods[q] == NeighborMethod::octree && !full[q] && !ms[q].empty()) octree_ms = bench::median(ms[q]);
     for (size_t q = 0; q < methods.size(); ++q) {
       if (ms[q].empty()) continue;
       Row row;
       row.layout = ps.layout;
-      row.method = neighbor_method_name(methods[q]);
+      row.method = names[q];
       row.n = n;
       row.median_ms = bench::median(ms[q]);
       row.min_ms = *std::min_element(ms[q].begin(), ms[q].end());
       row.neighbours = n ? double(lists[q].entries()) / n : 0;
       row.recall = exact_pairs ? double(lists[q].entries()) / exact_pairs : 1.0;
-      row.bytes_per_point = n ? double(neighbor_bytes(lists[q], scratch[q])) / n : 0;
-      std::printf("%-7s %9zu %-10s %11.3f %11.3f %10.2f %7.4f %9.1f", row.layout.c_str(), n, row.method.c_str(),
+      row.bytes_per_point = n ? double(neighbor_bytes(lists[q], scratch[q]) + trees[q].bytes()) / n : 0;
+      std::printf("%-7s %9zu %-11s %11.3f %11.3f %10.2f %7.4f %9.1f", row.layout.c_str(), n, row.method.c_str(),
                   row.median_ms, row.min_ms, row.neighbours, row.recall, row.bytes_per_point);
       if (octree_ms > 0) std::printf(" %9.2fx", octree_ms / row.median_ms);
       std::printf("\n");
       std::fflush(stdout);
       rows.push_back(row);
     }
+    for (size_t q = 0; q < methods.size(); ++q)
+      if (too_large[q])
+        std::printf("%-7s %9zu %-11s not timed: its cube would need more than %zu leaves\n", ps.layout.c_str(), n,
+                    names[q].c_str(), FullOctree::kMaxLeaves);
   };
   if (!o.points.empty()) {
     measure(read_points(o.points, o.radius));
@@ -171,6 +192,8 @@ int bench_neighbors(const BenchNeighborsOptions& o) {
     std::printf("%-7s %9zu", key.first.c_str(), key.second);
     if (m.count("octree") && m.count("staggered"))
       std::printf("   octree / staggered %7.2fx", m.at("octree") / m.at("staggered"));
+    if (m.count("octree-full") && m.count("staggered"))
+      std::printf("   octree-full / staggered %7.2fx", m.at("octree-full") / m.at("staggered"));
     if (m.count("octree") && m.count("sorted")) std::printf("   octree / sorted %7.2fx", m.at("octree") / m.at("sorted"));
     if (m.count("hashgrid") && m.count("sorted"))
       std::printf("   hashgrid / sorted %5.2fx", m.at("hashgrid") / m.at("sorted"));
@@ -198,11 +221,11 @@ int bench_neighbors(const BenchNeighborsOptions& o) {
     for (size_t li = 0; li < layout_names.size(); ++li)
       for (size_t q = 0; q < methods.size(); ++q) {
         PlotSeries s;
-        s.label = std::string(neighbor_method_name(methods[q])) + " (" + layout_names[li] + ")";
-        s.rgb = colour[static_cast<size_t>(methods[q]) % 5];
+        s.label = names[q] + " (" + layout_names[li] + ")";
+        s.rgb = full[q] ? 0x9467bd : colour[static_cast<size_t>(methods[q]) % 5];
         s.dashed = li > 0;
         for (const Row& r : rows)
-          if (r.layout == layout_names[li] && r.method == neighbor_method_name(methods[q])) {
+          if (r.layout == layout_names[li] && r.method == names[q]) {
             s.x.push_back(double(r.n));
             s.y.push_back(r.median_ms);
           }

@@ -8,7 +8,7 @@
 struct BenchNeighborsOptions {
   std::vector<long long> sizes{1000, 2000, 5000, 10000, 20000, 50000, 100000, 200000, 500000, 1000000};
   std::vector<std::string> layouts{"river", "dense"};
-  std::vector<std::string> methods{"staggered", "octree", "sorted", "hashgrid", "brute"};
+  std::vector<std::string> methods{"staggered", "octree", "octree-full", "sorted", "hashgrid", "brute"};
   int repeats = 5;           ///< timed builds per size, method and layout; the median is reported
   int threads = 0;           ///< 0: all cores
   long long brute_max = 20000;  ///< brute force only up to this many points

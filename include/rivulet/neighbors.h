@@ -111,6 +111,53 @@ class Octree {
   std::vector<uint64_t> cell_key_;                   // per point: packed leaf cell, to spot moves
 };
 
+/// The octree of the paper's Figure 3 as the paper describes it: a *full* octree. Every
+/// node of every level over the points' root cube exists and counts the points under
+/// it; the leaves (edge >= the cut-off) hold references to their points. update()
+/// moves the references of the points that changed leaf and updates the counts on both
+/// paths to the root; a query descends into the nodes that hold points. Its size grows
+/// with the cube's volume, not with the points (a river of 20,000 particles, 200 m
+/// long, has 2^21 leaves), so rebuild() refuses cubes of more than kMaxLeaves leaves.
+/// Octree is the same search with nodes only where points have been.
+class FullOctree {
+ public:
+  static constexpr int kMaxDepth = 7;
+  static constexpr size_t kMaxLeaves = size_t{1} << (3 * kMaxDepth);
+  /// Builds the tree with leaves of edge >= leaf_edge. False, leaving the tree empty,
+  /// when the cube would need more than kMaxLeaves leaves.
+  bool rebuild(const PointsView& pts, float leaf_edge);
+  /// As Octree::update(): false, changing nothing, when a point left the root cube,
+  /// became non-finite or n changed.
+  bool update(const PointsView& pts);
+  /// Appends to `row` every point j != i with |x_i - x_j| < cut (cut <= leaf edge).
+  void query(const PointsView& pts, uint32_t i, float cut, NeighborRow& row) const;
+  bool empty() const { return count_.empty(); }
+  float leaf_edge() const { return leaf_; }
+  int depth() const { return depth_; }
+  size_t leaves() const { return items_.size(); }
+  size_t bytes() const;  ///< memory held (capacity)
+
+ private:
+  size_t node(int level, uint32_t x, uint32_t y, uint32_t z) const {
+    const size_t side = size_t{1} << level;
+    return (size_t{z} * side + y) * side + x;
+  }
+  bool cell_of(const PointsView& pts, size_t i, uint32_t c[3]) const;
+  void count_path(const uint32_t c[3], int delta);  // the leaf's count and its ancestors'
+  double ox_ = 0, oy_ = 0, oz_ = 0;  // root cube corner (m)
+  float leaf_ = 1;
+  int depth_ = 0;          // levels below the root
+  uint32_t cells_ = 1;     // leaves per axis: 2^depth
+  std::vector<std::vector<uint32_t>> count_;  // per level (0: the root), per node: points under it
+  std::vector<std::vector<uint32_t>> items_;  // per leaf: its points
+  std::vector<uint32_t> leaf_of_, slot_of_;   // per point: its leaf (or none) and place there
+};
+
+/// Rows by the full octree, kept in `tree` between calls and updated while its leaf
+/// edge fits the cut-off (within 25 %). False, with `out` untouched, when the tree
+/// would be too large (FullOctree::kMaxLeaves).
+bool build_full_octree(PointsView pts, float radius, NeighborList& out, FullOctree& tree);
+
 /// Scratch reused between builds (no allocation after warm-up).
 struct NeighborScratch {
   std::vector<uint64_t> keys, keys_tmp;

@@ -195,6 +195,172 @@ void Octree::query(const PointsView& pts, uint32_t i, float cut, NeighborRow& ro
   query(pts, i, cut, nullptr, 0.0f, row);
 }
 
+bool FullOctree::cell_of(const PointsView& pts, size_t i, uint32_t c[3]) const {
+  const double v[3] = {(pts.x[i] - ox_) / leaf_, (pts.y[i] - oy_) / leaf_, (pts.z[i] - oz_) / leaf_};
+  for (int a = 0; a < 3; ++a) {
+    const double f = std::floor(v[a]);
+    if (!(f >= 0.0 && f < double(cells_))) return false;  // outside the root cube, or NaN
+    c[a] = static_cast<uint32_t>(f);
+  }
+  return true;
+}
+
+void FullOctree::count_path(const uint32_t c[3], int delta) {
+  for (int level = depth_; level >= 0; --level) {
+    const int up = depth_ - level;
+    count_[level][node(level, c[0] >> up, c[1] >> up, c[2] >> up)] += static_cast<uint32_t>(delta);
+  }
+}
+
+bool FullOctree::rebuild(const PointsView& pts, float leaf_edge) {
+  count_.clear();
+  items_.clear();
+  leaf_of_.clear();
+  slot_of_.clear();
+  leaf_ = leaf_edge > 0 ? leaf_edge : 1.0f;
+  double lo[3] = {0, 0, 0}, hi[3] = {0, 0, 0};
+  bool any = false;
+  for (size_t i = 0; i < pts.n; ++i) {
+    const double v[3] = {pts.x[i], pts.y[i], pts.z[i]};
+    if (!(std::isfinite(v[0]) && std::isfinite(v[1]) && std::isfinite(v[2]))) continue;
+    for (int a = 0; a < 3; ++a) {
+      lo[a] = any ? std::min(lo[a], v[a]) : v[a];
+      hi[a] = any ? std::max(hi[a], v[a]) : v[a];
+    }
+    any = true;
+  }
+  // The same root cube as Octree's: the points and a leaf of margin on every side.
+  const double extent = std::max({hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]}) + 2.0 * leaf_;
+  depth_ = 0;
+  while (double(leaf_) * double(1u << depth_) < extent) {
+    if (++depth_ > kMaxDepth) return false;
+  }
+  cells_ = 1u << depth_;
+  ox_ = lo[0] - leaf_;
+  oy_ = lo[1] - leaf_;
+  oz_ = lo[2] - leaf_;
+  count_.resize(static_cast<size_t>(depth_) + 1);
+  for (int level = 0; level <= depth_; ++level) count_[level].assign(size_t{1} << (3 * level), 0);
+  items_.assign(size_t{1} << (3 * depth_), {});
+  leaf_of_.assign(pts.n, std::numeric_limits<uint32_t>::max());
+  slot_of_.assign(pts.n, 0);
+  for (size_t i = 0; i < pts.n; ++i) {
+    uint32_t c[3];
+    if (!cell_of(pts, i, c)) continue;  // non-finite: in no leaf, never a neighbour
+    const size_t leaf = node(depth_, c[0], c[1], c[2]);
+    leaf_of_[i] = static_cast<uint32_t>(leaf);
+    slot_of_[i] = static_cast<uint32_t>(items_[leaf].size());
+    items_[leaf].push_back(static_cast<uint32_t>(i));
+    count_path(c, +1);
+  }
+  return true;
+}
+
+bool FullOctree::update(const PointsView& pts) {
+  if (count_.empty() || pts.n != leaf_of_.size()) return false;
+  constexpr uint32_t kNone = std::numeric_limits<uint32_t>::max();
+  // First check every point, so that a failed update leaves the tree as it was.
+  for (size_t i = 0; i < pts.n; ++i) {
+    uint32_t c[3];
+    if (cell_of(pts, i, c) != (leaf_of_[i] != kNone)) return false;
+  }
+  for (size_t i = 0; i < pts.n; ++i) {
+    uint32_t c[3];
+    if (!cell_of(pts, i, c)) continue;
+    const size_t leaf = node(depth_, c[0], c[1], c[2]);
+    const size_t old = leaf_of_[i];
+    if (leaf == old) continue;
+    // Out of the old leaf (swap with the last reference there), its counts down ...
+    std::vector<uint32_t>& items = items_[old];
+    const uint32_t last = items.back();
+    items[slot_of_[i]] = last;
+    slot_of_[last] = slot_of_[i];
+    items.pop_back();
+    const uint32_t oc[3] = {static_cast<uint32_t>(old % cells_), static_cast<uint32_t>(old / cells_ % cells_),
+                            static_cast<uint32_t>(old / cells_ / cells_)};
+    count_path(oc, -1);
+    // ... into the new one, its counts up.
+    leaf_of_[i] = static_cast<uint32_t>(leaf);
+    slot_of_[i] = static_cast<uint32_t>(items_[leaf].size());
+    items_[leaf].push_back(static_cast<uint32_t>(i));
+    count_path(c, +1);
+  }
+  return true;
+}
+
+void FullOctree::query(const PointsView& pts, uint32_t i, float cut, NeighborRow& row) const {
+  if (count_.empty() || leaf_of_[i] == std::numeric_limits<uint32_t>::max()) return;
+  const float reach = cut * 1.0001f + 1e-6f;  // the box only prunes; pairs are tested exactly
+  const float p[3] = {pts.x[i], pts.y[i], pts.z[i]};
+  const double o[3] = {ox_, oy_, oz_};
+  int64_t qa[3], qb[3];
+  for (int a = 0; a < 3; ++a) {
+    qa[a] = std::max<int64_t>(0, static_cast<int64_t>(std::floor((p[a] - reach - o[a]) / leaf_)));
+    qb[a] = std::min<int64_t>(int64_t(cells_) - 1, static_cast<int64_t>(std::floor((p[a] + reach - o[a]) / leaf_)));
+  }
+  // Depth-first from the root; node (x, y, z) of a level spans 2^(depth - level) leaves
+  // per axis from leaf (x, y, z) << (depth - level).
+  struct Item {
+    int level;
+    uint32_t x, y, z;
+  };
+  Item stack[8 * (kMaxDepth + 1)];
+  int top = 0;
+  stack[top++] = {0, 0, 0, 0};
+  while (top > 0) {
+    const Item it = stack[--top];
+    if (it.level == depth_) {
+      // Each point is written and kept when it is a partner, as the octree does.
+      const std::vector<uint32_t>& items = items_[node(depth_, it.x, it.y, it.z)];
+      const size_t at = row.size();
+      detail::grow_to(row, at + items.size());
+      uint32_t* const dst = row.data() + at;
+      size_t kept = 0;
+      for (const uint32_t j : items) {
+        const float dx = pts.x[j] - p[0], dy = pts.y[j] - p[1], dz = pts.z[j] - p[2];
+        dst[kept] = j;
+        kept += static_cast<size_t>((dx * dx + dy * dy + dz * dz < cut * cut) & (j != i));
+      }
+      row.resize(at + kept);
+      continue;
+    }
+    const int level = it.level + 1, up = depth_ - level;
+    const std::vector<uint32_t>& counts = count_[level];
+    for (int oct = 7; oct >= 0; --oct) {
+      const uint32_t x = 2 * it.x + (oct & 1), y = 2 * it.y + ((oct >> 1) & 1), z = 2 * it.z + ((oct >> 2) & 1);
+      if (counts[node(level, x, y, z)] == 0) continue;
+      const int64_t b[3] = {int64_t{x} << up, int64_t{y} << up, int64_t{z} << up}, span = int64_t{1} << up;
+      bool meets = true;
+      for (int a = 0; a < 3; ++a) meets &= b[a] <= qb[a] && b[a] + span > qa[a];
+      if (meets) stack[top++] = {level, x, y, z};
+    }
+  }
+}
+
+size_t FullOctree::bytes() const {
+  size_t b = count_.capacity() * sizeof(count_[0]) + items_.capacity() * sizeof(items_[0]);
+  for (const auto& c : count_) b += c.capacity() * sizeof(uint32_t);
+  for (const auto& v : items_) b += v.capacity() * sizeof(uint32_t);
+  return b + (leaf_of_.capacity() + slot_of_.capacity()) * sizeof(uint32_t);
+}
+
+bool build_full_octree(PointsView pts, float radius, NeighborList& out, FullOctree& tree) {
+  const float leaf = radius;  // leaves of edge >= the cut-off: a query meets at most 27
+  const bool fits = !tree.empty() && tree.leaf_edge() >= leaf && tree.leaf_edge() <= 1.25f * leaf;
+  if (!fits || !tree.update(pts))
+    if (!tree.rebuild(pts, leaf)) return false;
+  thread_local std::vector<uint32_t> order;  // the rows in index order
+  if (order.size() != pts.n) {
+    order.resize(pts.n);
+    for (size_t i = 0; i < pts.n; ++i) order[i] = static_cast<uint32_t>(i);
+  }
+  detail::assemble(pts.n, order, out, [&](size_t i, NeighborRow& row, bool) {
+    tree.query(pts, static_cast<uint32_t>(i), radius, row);
+  });
+  out.radius = radius;
+  return true;
+}
+
 size_t Octree::bytes() const {
   size_t b = nodes_.capacity() * sizeof(Node) + leaf_items_.capacity() * sizeof(leaf_items_[0]);
   for (const auto& v : leaf_items_) b += v.capacity() * sizeof(uint32_t);

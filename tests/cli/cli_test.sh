@@ -181,18 +181,20 @@ fi
 
 # The neighbour benchmark: one CSV row per size and method, a PNG plot, the ratios.
 if "$BIN" bench neighbors --sizes 500,1000 --layouts river --repeats 2 --csv "$T/nb.csv" --plot "$T/nb.png" \
-  >"$T/nb.txt" 2>&1 && [ "$(wc -l <"$T/nb.csv")" -eq 11 ] && [ -s "$T/nb.png" ] &&
-  head -c 8 "$T/nb.png" | grep -q PNG && grep -q 'octree / staggered' "$T/nb.txt"; then
+  >"$T/nb.txt" 2>&1 && [ "$(wc -l <"$T/nb.csv")" -eq 13 ] && [ -s "$T/nb.png" ] &&
+  head -c 8 "$T/nb.png" | grep -q PNG && grep -q 'octree / staggered' "$T/nb.txt" &&
+  grep -q 'octree-full / staggered' "$T/nb.txt"; then
   pass "bench neighbors writes its table, CSV and plot"
 else
   fail "bench neighbors: $(cat "$T/nb.txt") $(cat "$T/nb.csv" 2>/dev/null)"
 fi
 
 # --points: four points (0,0,0) (1,0,0) (0,1,0) (5,5,5) as float32; at radius 1.5 the first
-# three are mutual neighbours: 6 list entries, 1.5 per point, for every exact method.
+# three are mutual neighbours: 6 list entries, 1.5 per point, for every exact method
+# (sorted, octree, octree-full, hashgrid, brute).
 printf '\0\0\0\0\0\0\0\0\0\0\0\0''\0\0\200\077\0\0\0\0\0\0\0\0''\0\0\0\0\0\0\200\077\0\0\0\0''\0\0\240\100\0\0\240\100\0\0\240\100' >"$T/pts.f32"
 if "$BIN" bench neighbors --points "$T/pts.f32" --radius 1.5 --repeats 1 --csv "$T/pts.csv" >"$T/pts.txt" 2>&1 &&
-  [ "$(awk -F, '$3 != "staggered" && NR > 1 && $8 == 1.5' "$T/pts.csv" | wc -l)" -eq 4 ]; then
+  [ "$(awk -F, '$3 != "staggered" && NR > 1 && $8 == 1.5' "$T/pts.csv" | wc -l)" -eq 5 ]; then
   pass "bench neighbors --points reads float32 triples"
 else
   fail "bench neighbors --points: $(cat "$T/pts.txt") $(cat "$T/pts.csv" 2>/dev/null)"

@@ -134,6 +134,48 @@ TEST(Staggered, ListIsASubsetWithEachPairOnceAndReportsItsRecall) {
   EXPECT_EQ(uniq.size(), sr.pairs.size());
 }
 
+// The paper's full octree: exact through motion (updated, not rebuilt), every node of
+// every level present, non-finite points in no row, and a cube too large refused.
+TEST(FullOctree, UpdateAfterMotionMatchesBruteAndRefusesTooLargeCubes) {
+  Cloud c = box(5, 3000, 12.0);
+  c.x[17] = std::nanf("");  // in no leaf and no row
+  Rng rng(6);
+  FullOctree tree;
+  NeighborList l, ref;
+  NeighborScratch sb;
+  ASSERT_TRUE(build_full_octree(c.view(), 0.9f, l, tree));
+  // Cube of 12 m and a leaf of margin on each side, leaves of 0.9 m: 16 per axis.
+  EXPECT_EQ(tree.depth(), 4);
+  EXPECT_EQ(tree.leaves(), size_t{4096});
+  build_neighbors(NeighborMethod::brute, c.view(), 0.9f, ref, sb);
+  EXPECT_EQ(sorted_rows(l), sorted_rows(ref));
+  EXPECT_EQ(l.count[17], 0u);
+  for (int round = 0; round < 5; ++round) {
+    for (size_t i = 0; i < c.size(); ++i) {
+      if (i == 17) continue;
+      c.x[i] = std::clamp(c.x[i] + static_cast<float>(rng.uniform(-0.3, 0.3)), 0.0f, 12.0f);
+      c.y[i] = std::clamp(c.y[i] + static_cast<float>(rng.uniform(-0.3, 0.3)), 0.0f, 12.0f);
+      c.z[i] = std::clamp(c.z[i] + static_cast<float>(rng.uniform(-0.3, 0.3)), 0.0f, 12.0f);
+    }
+    ASSERT_TRUE(tree.update(c.view())) << "round " << round;
+    ASSERT_TRUE(build_full_octree(c.view(), 0.9f, l, tree));
+    build_neighbors(NeighborMethod::brute, c.view(), 0.9f, ref, sb);
+    EXPECT_EQ(sorted_rows(l), sorted_rows(ref)) << "round " << round;
+  }
+  // A point leaving the cube makes update() refuse; the build then rebuilds.
+  c.x[0] = 40.0f;
+  EXPECT_FALSE(tree.update(c.view()));
+  ASSERT_TRUE(build_full_octree(c.view(), 0.9f, l, tree));
+  build_neighbors(NeighborMethod::brute, c.view(), 0.9f, ref, sb);
+  EXPECT_EQ(sorted_rows(l), sorted_rows(ref));
+  // Points 1 km apart at leaves of 0.9 m: more than 2^21 leaves, refused, list kept.
+  c.x[1] = 1000.0f;
+  const auto before = sorted_rows(l);
+  EXPECT_FALSE(build_full_octree(c.view(), 0.9f, l, tree));
+  EXPECT_TRUE(tree.empty());
+  EXPECT_EQ(sorted_rows(l), before);
+}
+
 // The staggered lists start each sort from the last build's lists: the rows must be
 // those of a fresh scratch, row for row and in order, whether few points changed bin
 // (the lists are merged), many did (they are sorted anew) or the count changed.
