@@ -402,7 +402,10 @@ std::vector<std::pair<uint32_t, uint32_t>>& scan_buffer() {
 void sort_list(const uint64_t* keys, size_t n, std::vector<uint64_t>& sorted, std::vector<uint32_t>& order,
                std::vector<uint64_t>& keys_tmp, std::vector<uint32_t>& order_tmp,
                std::vector<std::pair<uint64_t, uint32_t>>& moved) {
-  // Above this share of points moved, a whole radix sort is the quicker.
+  // Past this share of points moved, a whole radix sort is the quicker. (20,000 river
+  // points moved by up to 2 cm between builds: a build took 1.32-1.40 ms against
+  // 1.58-1.66 with the radix sort; by up to 9 cm, near this share, 1.70-1.73 against
+  // 1.56-1.63.)
   const size_t most_moved = n / 16;
   if (sorted.size() == n && order.size() == n && n > 0) {
     // The list's entries whose key is unchanged are in order among themselves: the
