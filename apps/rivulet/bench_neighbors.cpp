@@ -111,13 +111,16 @@ int bench_neighbors(const BenchNeighborsOptions& o) {
     std::vector<NeighborList> lists(methods.size());
     std::vector<std::vector<double>> ms(methods.size());
     std::vector<float> x = ps.x, y = ps.y, z = ps.z;
-    Rng jitter(12345);
     NeighborList exact;
     NeighborScratch exact_scratch;
     size_t exact_pairs = 0;
     // Repeat 0 is an untimed warm-up. Between repeats the points move by up to 2 cm
     // around their start, so that structures that are updated (the octree) see motion;
-    // every method gets the same positions.
+    // every method gets the same positions. The full octree runs in a pass of its own,
+    // over the same positions, after the others: its tens of megabytes would leave
+    // whichever method follows it with a cold cache.
+    for (int pass = 0; pass < 2; ++pass) {
+    Rng jitter(12345);
     for (int r = 0; r <= o.repeats; ++r) {
       if (ps.moves && r > 0)
         for (size_t i = 0; i < n; ++i) {
@@ -126,11 +129,12 @@ int bench_neighbors(const BenchNeighborsOptions& o) {
           z[i] = ps.z[i] + static_cast<float>(jitter.uniform(-0.02, 0.02));
         }
       const PointsView pv{x.data(), y.data(), z.data(), n};
-      if (r == o.repeats) {  // the exact pair count at the last positions, for recall
+      if (pass == 0 && r == o.repeats) {  // the exact pair count at the last positions, for recall
         build_neighbors(NeighborMethod::sorted, pv, ps.radius, exact, exact_scratch);
         exact_pairs = exact.entries();
       }
       for (size_t q = 0; q < methods.size(); ++q) {
+        if (full[q] != (pass == 1)) continue;
         if (methods[q] == NeighborMethod::brute && static_cast<long long>(n) > o.brute_max) continue;
         if (too_large[q]) continue;
         Stopwatch sw;
@@ -145,6 +149,7 @@ int bench_neighbors(const BenchNeighborsOptions& o) {
         }
         if (r > 0) ms[q].push_back(t);
       }
+    }
     }
     double octree_ms = 0;
     for (size_t q = 0; q < methods.size(); ++q)
