@@ -101,7 +101,7 @@ class Octree {
   };
   int32_t leaf_for(uint32_t cx, uint32_t cy, uint32_t cz);  // creates nodes on the way
   bool cell_of(const PointsView& pts, size_t i, uint32_t c[3]) const;
-  double ox_ = 0, oy_ = 0, oz_ = 0;  // root cube corner (m)
+  double o_[3] = {0, 0, 0};  // root cube corner (m)
   float leaf_ = 1;
   int depth_ = 0;                    // levels below the root
   uint32_t cells_ = 1;               // leaves per axis: 2^depth
@@ -144,7 +144,7 @@ class FullOctree {
   }
   bool cell_of(const PointsView& pts, size_t i, uint32_t c[3]) const;
   void count_path(const uint32_t c[3], int delta);  // the leaf's count and its ancestors'
-  double ox_ = 0, oy_ = 0, oz_ = 0;  // root cube corner (m)
+  double o_[3] = {0, 0, 0};  // root cube corner (m)
   float leaf_ = 1;
   int depth_ = 0;          // levels below the root
   uint32_t cells_ = 1;     // leaves per axis: 2^depth

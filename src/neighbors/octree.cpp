@@ -16,16 +16,74 @@ inline uint64_t pack_cell(const uint32_t c[3]) {
   return uint64_t(c[0]) | (uint64_t(c[1]) << 21) | (uint64_t(c[2]) << 42);
 }
 
-}  // namespace
+// The lowest corner of the finite points' bounding box, and its longest side (zeros
+// without finite points). Both octrees' root cubes are built on it.
+struct Bounds {
+  double lo[3] = {0, 0, 0};
+  double side = 0;
+};
+Bounds finite_bounds(const PointsView& pts) {
+  Bounds b;
+  double hi[3] = {0, 0, 0};
+  bool any = false;
+  for (size_t i = 0; i < pts.n; ++i) {
+    const double v[3] = {pts.x[i], pts.y[i], pts.z[i]};
+    if (!(std::isfinite(v[0]) && std::isfinite(v[1]) && std::isfinite(v[2]))) continue;
+    for (int a = 0; a < 3; ++a) {
+      b.lo[a] = any ? std::min(b.lo[a], v[a]) : v[a];
+      hi[a] = any ? std::max(hi[a], v[a]) : v[a];
+    }
+    any = true;
+  }
+  b.side = std::max({hi[0] - b.lo[0], hi[1] - b.lo[1], hi[2] - b.lo[2]});
+  return b;
+}
 
-bool Octree::cell_of(const PointsView& pts, size_t i, uint32_t c[3]) const {
-  const double v[3] = {(pts.x[i] - ox_) / leaf_, (pts.y[i] - oy_) / leaf_, (pts.z[i] - oz_) / leaf_};
+// Point i's leaf cell in a cube from corner o with leaves of edge `leaf`, `cells` per
+// axis. False outside the cube, or for a NaN coordinate.
+bool leaf_cell(const PointsView& pts, size_t i, const double o[3], float leaf, uint32_t cells, uint32_t c[3]) {
+  const double v[3] = {(pts.x[i] - o[0]) / leaf, (pts.y[i] - o[1]) / leaf, (pts.z[i] - o[2]) / leaf};
   for (int a = 0; a < 3; ++a) {
     const double f = std::floor(v[a]);
-    if (!(f >= 0.0 && f < double(cells_))) return false;  // outside the root cube, or NaN
+    if (!(f >= 0.0 && f < double(cells))) return false;
     c[a] = static_cast<uint32_t>(f);
   }
   return true;
+}
+
+// The leaf cells [qa, qb] that the box of half-edge `reach` about p meets, clamped to
+// the cube.
+void query_cells(const float p[3], float reach, const double o[3], float leaf, uint32_t cells, int64_t qa[3],
+                 int64_t qb[3]) {
+  for (int a = 0; a < 3; ++a) {
+    qa[a] = std::max<int64_t>(0, static_cast<int64_t>(std::floor((p[a] - reach - o[a]) / leaf)));
+    qb[a] = std::min<int64_t>(int64_t(cells) - 1, static_cast<int64_t>(std::floor((p[a] + reach - o[a]) / leaf)));
+  }
+}
+
+// Appends to `row` the points j != i of a leaf closer to p (point i) than cut(j): each
+// is written and kept when it is a partner, without a branch on whether it is (as the
+// sorted searches append).
+template <typename Cut>
+void append_leaf(const PointsView& pts, const std::vector<uint32_t>& items, uint32_t i, const float p[3], Cut cut,
+                 NeighborRow& row) {
+  const size_t at = row.size();
+  detail::grow_to(row, at + items.size());
+  uint32_t* const dst = row.data() + at;
+  size_t kept = 0;
+  for (const uint32_t j : items) {
+    const float dx = pts.x[j] - p[0], dy = pts.y[j] - p[1], dz = pts.z[j] - p[2];
+    const float c = cut(j);
+    dst[kept] = j;
+    kept += static_cast<size_t>((dx * dx + dy * dy + dz * dz < c * c) & (j != i));
+  }
+  row.resize(at + kept);
+}
+
+}  // namespace
+
+bool Octree::cell_of(const PointsView& pts, size_t i, uint32_t c[3]) const {
+  return leaf_cell(pts, i, o_, leaf_, cells_, c);  // false outside the root cube, or NaN
 }
 
 int32_t Octree::leaf_for(uint32_t cx, uint32_t cy, uint32_t cz) {
@@ -54,20 +112,10 @@ void Octree::rebuild(const PointsView& pts, float leaf_edge) {
   leaf_ = leaf_edge > 0 ? leaf_edge : 1.0f;
   nodes_.clear();
   leaf_items_.clear();
-  double lo[3] = {0, 0, 0}, hi[3] = {0, 0, 0};
-  bool any = false;
-  for (size_t i = 0; i < pts.n; ++i) {
-    const double v[3] = {pts.x[i], pts.y[i], pts.z[i]};
-    if (!(std::isfinite(v[0]) && std::isfinite(v[1]) && std::isfinite(v[2]))) continue;
-    for (int a = 0; a < 3; ++a) {
-      lo[a] = any ? std::min(lo[a], v[a]) : v[a];
-      hi[a] = any ? std::max(hi[a], v[a]) : v[a];
-    }
-    any = true;
-  }
+  const Bounds box = finite_bounds(pts);
   // A margin of one leaf on every side lets points move a little before the cube
   // must grow (update() then asks for a rebuild).
-  const double extent = std::max({hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]}) + 2.0 * leaf_;
+  const double extent = box.side + 2.0 * leaf_;
   // Past kMaxDepth levels (points spread over more than 2^20 leaves) the leaves grow
   // instead, so that the cube always covers every point.
   if (double(leaf_) * double(1u << kMaxDepth) < extent)
@@ -75,9 +123,7 @@ void Octree::rebuild(const PointsView& pts, float leaf_edge) {
   depth_ = 0;
   while (depth_ < kMaxDepth && double(leaf_) * double(1u << depth_) < extent) ++depth_;
   cells_ = 1u << depth_;
-  ox_ = lo[0] - leaf_;
-  oy_ = lo[1] - leaf_;
-  oz_ = lo[2] - leaf_;
+  for (int a = 0; a < 3; ++a) o_[a] = box.lo[a] - leaf_;
   Node root;
   std::fill(std::begin(root.child), std::end(root.child), -1);
   root.leaf = -1;
@@ -106,7 +152,7 @@ bool Octree::update(const PointsView& pts) {
   }
   for (size_t i = 0; i < pts.n; ++i) {
     uint32_t c[3];
-    cell_of(pts, i, c);
+    if (!cell_of(pts, i, c)) continue;  // (not so: every point was found in the cube above)
     const uint64_t key = pack_cell(c);
     if (key == cell_key_[i]) continue;
     // Remove the reference from the old leaf (swap with the last one there) ...
@@ -134,18 +180,9 @@ void Octree::query(const PointsView& pts, uint32_t i, float radius, const float*
   // No partner of i is farther than radius + ei + emax; the margin covers rounding,
   // since the box only prunes and every pair is tested exactly.
   const float reach = (radius + (ei + emax)) * 1.0001f + 1e-6f;
-  const float px = pts.x[i], py = pts.y[i], pz = pts.z[i];
-  // The query box in leaf cells, clamped to the cube.
-  auto range = [&](float p, double o, int64_t& a, int64_t& b) {
-    a = static_cast<int64_t>(std::floor((p - reach - o) / leaf_));
-    b = static_cast<int64_t>(std::floor((p + reach - o) / leaf_));
-    a = std::max<int64_t>(a, 0);
-    b = std::min<int64_t>(b, int64_t(cells_) - 1);
-  };
+  const float p[3] = {pts.x[i], pts.y[i], pts.z[i]};
   int64_t qa[3], qb[3];
-  range(px, ox_, qa[0], qb[0]);
-  range(py, oy_, qa[1], qb[1]);
-  range(pz, oz_, qa[2], qb[2]);
+  query_cells(p, reach, o_, leaf_, cells_, qa, qb);
   // Depth-first descent; a node at `level` (leaves at 0) spans 2^level cells per axis
   // from its base cell.
   struct Item {
@@ -161,20 +198,8 @@ void Octree::query(const PointsView& pts, uint32_t i, float radius, const float*
     const Node& nd = nodes_[it.node];
     if (it.level == 0) {
       if (nd.leaf < 0) continue;
-      // Each item is written and kept when it is a partner, without a branch on
-      // whether it is (as the sorted searches append).
-      const std::vector<uint32_t>& items = leaf_items_[nd.leaf];
-      const size_t at = row.size();
-      detail::grow_to(row, at + items.size());
-      uint32_t* const dst = row.data() + at;
-      size_t kept = 0;
-      for (const uint32_t j : items) {
-        const float dx = pts.x[j] - px, dy = pts.y[j] - py, dz = pts.z[j] - pz;
-        const float c = extra ? radius + (ei + extra[j]) : radius;
-        dst[kept] = j;
-        kept += static_cast<size_t>((dx * dx + dy * dy + dz * dz < c * c) & (j != i));
-      }
-      row.resize(at + kept);
+      append_leaf(pts, leaf_items_[nd.leaf], i, p, [&](uint32_t j) { return extra ? radius + (ei + extra[j]) : radius; },
+                  row);
       continue;
     }
     const int cl = it.level - 1;
@@ -196,13 +221,7 @@ void Octree::query(const PointsView& pts, uint32_t i, float cut, NeighborRow& ro
 }
 
 bool FullOctree::cell_of(const PointsView& pts, size_t i, uint32_t c[3]) const {
-  const double v[3] = {(pts.x[i] - ox_) / leaf_, (pts.y[i] - oy_) / leaf_, (pts.z[i] - oz_) / leaf_};
-  for (int a = 0; a < 3; ++a) {
-    const double f = std::floor(v[a]);
-    if (!(f >= 0.0 && f < double(cells_))) return false;  // outside the root cube, or NaN
-    c[a] = static_cast<uint32_t>(f);
-  }
-  return true;
+  return leaf_cell(pts, i, o_, leaf_, cells_, c);  // false outside the root cube, or NaN
 }
 
 void FullOctree::count_path(const uint32_t c[3], int delta) {
@@ -218,27 +237,15 @@ bool FullOctree::rebuild(const PointsView& pts, float leaf_edge) {
   leaf_of_.clear();
   slot_of_.clear();
   leaf_ = leaf_edge > 0 ? leaf_edge : 1.0f;
-  double lo[3] = {0, 0, 0}, hi[3] = {0, 0, 0};
-  bool any = false;
-  for (size_t i = 0; i < pts.n; ++i) {
-    const double v[3] = {pts.x[i], pts.y[i], pts.z[i]};
-    if (!(std::isfinite(v[0]) && std::isfinite(v[1]) && std::isfinite(v[2]))) continue;
-    for (int a = 0; a < 3; ++a) {
-      lo[a] = any ? std::min(lo[a], v[a]) : v[a];
-      hi[a] = any ? std::max(hi[a], v[a]) : v[a];
-    }
-    any = true;
-  }
   // The same root cube as Octree's: the points and a leaf of margin on every side.
-  const double extent = std::max({hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]}) + 2.0 * leaf_;
+  const Bounds box = finite_bounds(pts);
+  const double extent = box.side + 2.0 * leaf_;
   depth_ = 0;
   while (double(leaf_) * double(1u << depth_) < extent) {
     if (++depth_ > kMaxDepth) return false;
   }
   cells_ = 1u << depth_;
-  ox_ = lo[0] - leaf_;
-  oy_ = lo[1] - leaf_;
-  oz_ = lo[2] - leaf_;
+  for (int a = 0; a < 3; ++a) o_[a] = box.lo[a] - leaf_;
   count_.resize(static_cast<size_t>(depth_) + 1);
   for (int level = 0; level <= depth_; ++level) count_[level].assign(size_t{1} << (3 * level), 0);
   items_.assign(size_t{1} << (3 * depth_), {});
@@ -292,12 +299,8 @@ void FullOctree::query(const PointsView& pts, uint32_t i, float cut, NeighborRow
   if (count_.empty() || leaf_of_[i] == std::numeric_limits<uint32_t>::max()) return;
   const float reach = cut * 1.0001f + 1e-6f;  // the box only prunes; pairs are tested exactly
   const float p[3] = {pts.x[i], pts.y[i], pts.z[i]};
-  const double o[3] = {ox_, oy_, oz_};
   int64_t qa[3], qb[3];
-  for (int a = 0; a < 3; ++a) {
-    qa[a] = std::max<int64_t>(0, static_cast<int64_t>(std::floor((p[a] - reach - o[a]) / leaf_)));
-    qb[a] = std::min<int64_t>(int64_t(cells_) - 1, static_cast<int64_t>(std::floor((p[a] + reach - o[a]) / leaf_)));
-  }
+  query_cells(p, reach, o_, leaf_, cells_, qa, qb);
   // Depth-first from the root; node (x, y, z) of a level spans 2^(depth - level) leaves
   // per axis from leaf (x, y, z) << (depth - level).
   struct Item {
@@ -310,18 +313,7 @@ void FullOctree::query(const PointsView& pts, uint32_t i, float cut, NeighborRow
   while (top > 0) {
     const Item it = stack[--top];
     if (it.level == depth_) {
-      // Each point is written and kept when it is a partner, as the octree does.
-      const std::vector<uint32_t>& items = items_[node(depth_, it.x, it.y, it.z)];
-      const size_t at = row.size();
-      detail::grow_to(row, at + items.size());
-      uint32_t* const dst = row.data() + at;
-      size_t kept = 0;
-      for (const uint32_t j : items) {
-        const float dx = pts.x[j] - p[0], dy = pts.y[j] - p[1], dz = pts.z[j] - p[2];
-        dst[kept] = j;
-        kept += static_cast<size_t>((dx * dx + dy * dy + dz * dz < cut * cut) & (j != i));
-      }
-      row.resize(at + kept);
+      append_leaf(pts, items_[node(depth_, it.x, it.y, it.z)], i, p, [cut](uint32_t) { return cut; }, row);
       continue;
     }
     const int level = it.level + 1, up = depth_ - level;
