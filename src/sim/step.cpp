@@ -192,6 +192,22 @@ struct Rk2Arrays {
         vz0(w.vzs.data()), ax(w.ax.data()), ay(w.ay.data()), az(w.az.data()) {}
 };
 
+// One RK2 update from the start state over `span`: positions advance at the start
+// velocities (kAtStart) or the particles' current ones (each read before it is
+// overwritten), velocities at the last evaluation's accelerations.
+template <bool kAtStart>
+void rk2_advance(const Rk2Arrays& a, size_t n, float span) {
+#pragma omp parallel for schedule(static, loop_chunk(n))
+  for (size_t k = 0; k < n; ++k) {
+    a.x[k] = a.x0[k] + span * (kAtStart ? a.vx0[k] : a.vx[k]);
+    a.y[k] = a.y0[k] + span * (kAtStart ? a.vy0[k] : a.vy[k]);
+    a.z[k] = a.z0[k] + span * (kAtStart ? a.vz0[k] : a.vz[k]);
+    a.vx[k] = a.vx0[k] + span * a.ax[k];
+    a.vy[k] = a.vy0[k] + span * a.ay[k];
+    a.vz[k] = a.vz0[k] + span * a.az[k];
+  }
+}
+
 // Explicit midpoint RK2: k1 = f(y); y_mid = y + dt/2 k1; y' = y + dt f(y_mid).
 void integrate_rk2(const Model& m, State& s, Workspace& w, float dt) {
   // The start state moves into the workspace (positions to x0, y0, z0, velocities to
@@ -212,28 +228,12 @@ void integrate_rk2(const Model& m, State& s, Workspace& w, float dt) {
     std::swap(p.vy, w.vys);
     std::swap(p.vz, w.vzs);
     const Rk2Arrays a(p, w);
-#pragma omp parallel for schedule(static, loop_chunk(n))
-    for (size_t k = 0; k < n; ++k) {
-      a.x[k] = a.x0[k] + h * a.vx0[k];
-      a.y[k] = a.y0[k] + h * a.vy0[k];
-      a.z[k] = a.z0[k] + h * a.vz0[k];
-      a.vx[k] = a.vx0[k] + h * a.ax[k];
-      a.vy[k] = a.vy0[k] + h * a.ay[k];
-      a.vz[k] = a.vz0[k] + h * a.az[k];
-    }
+    rk2_advance<true>(a, n, h);  // to the midpoint, at the start velocities
   }
   evaluate(m, s, w, view_of(p), n);
   StageTimer t(s, Stage::integrate);
   const Rk2Arrays a(p, w);
-#pragma omp parallel for schedule(static, loop_chunk(n))
-  for (size_t k = 0; k < n; ++k) {
-    a.x[k] = a.x0[k] + dt * a.vx[k];
-    a.y[k] = a.y0[k] + dt * a.vy[k];
-    a.z[k] = a.z0[k] + dt * a.vz[k];
-    a.vx[k] = a.vx0[k] + dt * a.ax[k];
-    a.vy[k] = a.vy0[k] + dt * a.ay[k];
-    a.vz[k] = a.vz0[k] + dt * a.az[k];
-  }
+  rk2_advance<false>(a, n, dt);  // the whole step, at the midpoint's velocities and accelerations
 }
 
 // Bogacki-Shampine 3(2) with step control on the position error. Returns the step
