@@ -417,19 +417,19 @@ void sort_list(const uint64_t* keys, size_t n, std::vector<uint64_t>& sorted, st
     bool few = true;
     for (size_t p = 0; p < n; ++p) {
       const uint32_t i = order[p];
-      const uint64_t k = i < n ? keys[i] : ~0ull;
-      if (i < n && k == sorted[p]) {
-        keys_tmp[kept] = k;
-        order_tmp[kept++] = i;
-      } else if (moved.size() < most_moved) {
-        moved.emplace_back(k, i);
-      } else {
+      // (An index past n: not a list this function left; sorted anew.)
+      if (i >= n || (keys[i] != sorted[p] && moved.size() >= most_moved)) {
         few = false;
         break;
       }
+      if (keys[i] == sorted[p]) {
+        keys_tmp[kept] = keys[i];
+        order_tmp[kept++] = i;
+      } else {
+        moved.emplace_back(keys[i], i);
+      }
     }
-    // A permutation of the points (as the last build left it) keeps n entries.
-    if (few && kept + moved.size() == n && std::all_of(moved.begin(), moved.end(), [&](const auto& m) { return m.second < n; })) {
+    if (few) {
       std::sort(moved.begin(), moved.end());
       // Merged by (key, index): the stable sort's order.
       size_t a = 0, b = 0;
