@@ -119,38 +119,43 @@ int bench_neighbors(const BenchNeighborsOptions& o) {
     // every method gets the same positions. The full octree runs in a pass of its own,
     // over the same positions, after the others: its tens of megabytes would leave
     // whichever method follows it with a cold cache.
-    for (int pass = 0; pass < 2; ++pass) {
-    Rng jitter(12345);
-    for (int r = 0; r <= o.repeats; ++r) {
-      if (ps.moves && r > 0)
-        for (size_t i = 0; i < n; ++i) {
-          x[i] = ps.x[i] + static_cast<float>(jitter.uniform(-0.02, 0.02));
-          y[i] = ps.y[i] + static_cast<float>(jitter.uniform(-0.02, 0.02));
-          z[i] = ps.z[i] + static_cast<float>(jitter.uniform(-0.02, 0.02));
+    auto timed_pass = [&](bool full_pass) {
+      x = ps.x;
+      y = ps.y;
+      z = ps.z;
+      Rng jitter(12345);
+      for (int r = 0; r <= o.repeats; ++r) {
+        if (ps.moves && r > 0)
+          for (size_t i = 0; i < n; ++i) {
+            x[i] = ps.x[i] + static_cast<float>(jitter.uniform(-0.02, 0.02));
+            y[i] = ps.y[i] + static_cast<float>(jitter.uniform(-0.02, 0.02));
+            z[i] = ps.z[i] + static_cast<float>(jitter.uniform(-0.02, 0.02));
+          }
+        const PointsView pv{x.data(), y.data(), z.data(), n};
+        if (!full_pass && r == o.repeats) {  // the exact pair count at the last positions, for recall
+          build_neighbors(NeighborMethod::sorted, pv, ps.radius, exact, exact_scratch);
+          exact_pairs = exact.entries();
         }
-      const PointsView pv{x.data(), y.data(), z.data(), n};
-      if (pass == 0 && r == o.repeats) {  // the exact pair count at the last positions, for recall
-        build_neighbors(NeighborMethod::sorted, pv, ps.radius, exact, exact_scratch);
-        exact_pairs = exact.entries();
-      }
-      for (size_t q = 0; q < methods.size(); ++q) {
-        if (full[q] != (pass == 1)) continue;
-        if (methods[q] == NeighborMethod::brute && static_cast<long long>(n) > o.brute_max) continue;
-        if (too_large[q]) continue;
-        Stopwatch sw;
-        if (full[q])
-          too_large[q] = !build_full_octree(pv, ps.radius, lists[q], trees[q]);
-        else
-          build_neighbors(methods[q], pv, ps.radius, lists[q], scratch[q]);
-        const double t = sw.ms();
-        if (too_large[q]) {
-          ms[q].clear();
-          continue;
+        for (size_t q = 0; q < methods.size(); ++q) {
+          if (full[q] != full_pass) continue;
+          if (methods[q] == NeighborMethod::brute && static_cast<long long>(n) > o.brute_max) continue;
+          if (too_large[q]) continue;
+          Stopwatch sw;
+          if (full[q])
+            too_large[q] = !build_full_octree(pv, ps.radius, lists[q], trees[q]);
+          else
+            build_neighbors(methods[q], pv, ps.radius, lists[q], scratch[q]);
+          const double t = sw.ms();
+          if (too_large[q]) {
+            ms[q].clear();
+            continue;
+          }
+          if (r > 0) ms[q].push_back(t);
         }
-        if (r > 0) ms[q].push_back(t);
       }
-    }
-    }
+    };
+    timed_pass(false);
+    if (std::find(full.begin(), full.end(), true) != full.end()) timed_pass(true);
     double octree_ms = 0;
     for (size_t q = 0; q < methods.size(); ++q)
       if (methods[q] == NeighborMethod::octree && !full[q] && !ms[q].empty()) octree_ms = bench::median(ms[q]);
