@@ -1,10 +1,12 @@
 #include "bench_neighbors.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <fstream>
 #include <map>
+#include <memory>
 #include <sstream>
 #include <thread>
 
@@ -61,29 +63,65 @@ PointSet read_points(const std::string& path, double radius) {
 }
 
 struct Row {
-  std::string layout, method;
+  std::string layout, method, query;
   size_t n = 0;
   double median_ms = 0, min_ms = 0, neighbours = 0, recall = 1, bytes_per_point = 0;
+};
+
+// One method with one query, and what it keeps between repeats.
+struct Job {
+  std::string name;
+  NeighborMethod method = NeighborMethod::octree;
+  bool full = false;   // the paper's full octree
+  bool pairs = false;  // the pairs query (each pair once), else rows
+  NeighborScratch scratch;
+  FullOctree tree;
+  NeighborList list;
+  PairList found;
+  std::vector<double> ms;
+  bool too_large = false;
+  size_t entries() const { return pairs ? 2 * found.size() : list.entries(); }  // row entries: two per pair
+  size_t bytes() const {
+    size_t b = neighbor_bytes(list, scratch) + tree.bytes();
+    for (const auto& v : found.blocks) b += v.capacity() * sizeof(PointPair);
+    return b;
+  }
 };
 
 }  // namespace
 
 int bench_neighbors(const BenchNeighborsOptions& o) {
   // The searches of the family, and "octree-full": the paper's full octree, timed here
-  // only (its size grows with the points' cube; it is measured where it fits).
-  std::vector<NeighborMethod> methods;
-  std::vector<bool> full;
-  std::vector<std::string> names;
+  // only (its size grows with the points' cube; it is measured where it fits). Each
+  // with the rows query and, where it has one, the pairs query.
+  bool want_rows = false, want_pairs = false;
+  for (const std::string& q : o.queries) {
+    if (q == "rows") want_rows = true;
+    else if (q == "pairs") want_pairs = true;
+    else throw UserError("--queries", "unknown query '" + q + "' (expected rows, pairs)");
+  }
+  if (!want_rows && !want_pairs) throw UserError("--queries", "expected at least one of rows, pairs");
+  if (!o.plot.empty() && !want_rows) throw UserError("--plot", "plots the rows query, which --queries leaves out");
+  if (!o.pairs_plot.empty() && !want_pairs)
+    throw UserError("--pairs-plot", "plots the pairs query, which --queries leaves out");
+  struct Choice {
+    std::string name;
+    NeighborMethod method;
+    bool full;
+  };
+  std::vector<Choice> chosen;
   for (const std::string& name : o.methods) {
     NeighborMethod m = NeighborMethod::octree;
     if (name != "octree-full" && !parse_neighbor_method(name, m))
       throw UserError("--methods", "unknown method '" + name + "' (expected " + neighbor_method_names() +
                                        ", \"octree-full\")");
-    methods.push_back(m);
-    full.push_back(name == "octree-full");
-    names.push_back(name == "octree-full" ? name : std::string(neighbor_method_name(m)));
+    chosen.push_back({name == "octree-full" ? name : std::string(neighbor_method_name(m)), m, name == "octree-full"});
   }
-  if (methods.empty()) throw UserError("--methods", "expected at least one method");
+  if (chosen.empty()) throw UserError("--methods", "expected at least one method");
+  auto has_pairs = [](const Choice& c) {
+    return c.full || c.method == NeighborMethod::staggered || c.method == NeighborMethod::octree ||
+           c.method == NeighborMethod::brute;
+  };
   if (o.repeats < 1 || o.repeats > 1000) throw UserError("--repeats", "expected 1 .. 1000");
   std::vector<SyntheticLayout> layouts;
   if (o.points.empty())
@@ -100,25 +138,33 @@ int bench_neighbors(const BenchNeighborsOptions& o) {
 
   std::printf("machine: %s, %u hardware threads; %d thread(s)\n", bench::cpu_model().c_str(),
               std::thread::hardware_concurrency(), threads);
-  std::printf("%-7s %9s %-11s %11s %11s %10s %7s %9s %10s\n", "layout", "points", "method", "median ms",
-              "min ms", "neighbours", "recall", "B/point", "x octree");
+  std::printf("%-7s %9s %-11s %-5s %11s %11s %10s %7s %9s %10s\n", "layout", "points", "method", "query",
+              "median ms", "min ms", "neighbours", "recall", "B/point", "x octree");
   std::vector<Row> rows;
   auto measure = [&](const PointSet& ps) {
     const size_t n = ps.x.size();
-    std::vector<NeighborScratch> scratch(methods.size());
-    std::vector<FullOctree> trees(methods.size());
-    std::vector<bool> too_large(methods.size(), false);
-    std::vector<NeighborList> lists(methods.size());
-    std::vector<std::vector<double>> ms(methods.size());
+    // Rows first, then pairs, so that the two queries of a method are not timed one
+    // right after the other (the second would find the first's data in the caches).
+    std::vector<std::unique_ptr<Job>> jobs;
+    for (int pairs = 0; pairs < 2; ++pairs)
+      for (const Choice& c : chosen) {
+        if (pairs ? !(want_pairs && has_pairs(c)) : !want_rows) continue;
+        auto j = std::make_unique<Job>();
+        j->name = c.name;
+        j->method = c.method;
+        j->full = c.full;
+        j->pairs = pairs;
+        jobs.push_back(std::move(j));
+      }
     std::vector<float> x = ps.x, y = ps.y, z = ps.z;
     NeighborList exact;
     NeighborScratch exact_scratch;
-    size_t exact_pairs = 0;
+    size_t exact_entries = 0;
     // Repeat 0 is an untimed warm-up. Between repeats the points move by up to 2 cm
     // around their start, so that structures that are updated (the octree) see motion;
-    // every method gets the same positions. The full octree runs in a pass of its own,
+    // every job gets the same positions. The full octree runs in a pass of its own,
     // over the same positions, after the others: its tens of megabytes would leave
-    // whichever method follows it with a cold cache.
+    // whichever job follows it with a cold cache.
     auto timed_pass = [&](bool full_pass) {
       x = ps.x;
       y = ps.y;
@@ -132,55 +178,62 @@ int bench_neighbors(const BenchNeighborsOptions& o) {
             z[i] = ps.z[i] + static_cast<float>(jitter.uniform(-0.02, 0.02));
           }
         const PointsView pv{x.data(), y.data(), z.data(), n};
-        if (!full_pass && r == o.repeats) {  // the exact pair count at the last positions, for recall
+        if (!full_pass && r == o.repeats) {  // the exact entry count at the last positions, for recall
           build_neighbors(NeighborMethod::sorted, pv, ps.radius, exact, exact_scratch);
-          exact_pairs = exact.entries();
+          exact_entries = exact.entries();
         }
-        for (size_t q = 0; q < methods.size(); ++q) {
-          if (full[q] != full_pass) continue;
-          if (methods[q] == NeighborMethod::brute && static_cast<long long>(n) > o.brute_max) continue;
-          if (too_large[q]) continue;
+        for (auto& jp : jobs) {
+          Job& j = *jp;
+          if (j.full != full_pass || j.too_large) continue;
+          if (j.method == NeighborMethod::brute && static_cast<long long>(n) > o.brute_max) continue;
           Stopwatch sw;
-          if (full[q])
-            too_large[q] = !build_full_octree(pv, ps.radius, lists[q], trees[q]);
+          if (j.full && j.pairs)
+            j.too_large = !find_pairs_full_octree(pv, ps.radius, j.found, j.tree);
+          else if (j.full)
+            j.too_large = !build_full_octree(pv, ps.radius, j.list, j.tree);
+          else if (j.pairs)
+            find_pairs(j.method, pv, ps.radius, j.found, j.scratch);
           else
-            build_neighbors(methods[q], pv, ps.radius, lists[q], scratch[q]);
+            build_neighbors(j.method, pv, ps.radius, j.list, j.scratch);
           const double t = sw.ms();
-          if (too_large[q]) {
-            ms[q].clear();
+          if (j.too_large) {
+            j.ms.clear();
             continue;
           }
-          if (r > 0) ms[q].push_back(t);
+          if (r > 0) j.ms.push_back(t);
         }
       }
     };
     timed_pass(false);
-    if (std::find(full.begin(), full.end(), true) != full.end()) timed_pass(true);
-    double octree_ms = 0;
-    for (size_t q = 0; q < methods.size(); ++q)
-      if (methods[q] == NeighborMethod::octree && !full[q] && !ms[q].empty()) octree_ms = bench::median(ms[q]);
-    for (size_t q = 0; q < methods.size(); ++q) {
-      if (ms[q].empty()) continue;
+    if (std::any_of(jobs.begin(), jobs.end(), [](const auto& j) { return j->full; })) timed_pass(true);
+    for (const auto& jp : jobs) {
+      const Job& j = *jp;
+      if (j.ms.empty()) continue;
+      double octree_ms = 0;  // the octree's time with the same query
+      for (const auto& k : jobs)
+        if (k->method == NeighborMethod::octree && !k->full && k->pairs == j.pairs && !k->ms.empty())
+          octree_ms = bench::median(k->ms);
       Row row;
       row.layout = ps.layout;
-      row.method = names[q];
+      row.method = j.name;
+      row.query = j.pairs ? "pairs" : "rows";
       row.n = n;
-      row.median_ms = bench::median(ms[q]);
-      row.min_ms = *std::min_element(ms[q].begin(), ms[q].end());
-      row.neighbours = n ? double(lists[q].entries()) / n : 0;
-      row.recall = exact_pairs ? double(lists[q].entries()) / exact_pairs : 1.0;
-      row.bytes_per_point = n ? double(neighbor_bytes(lists[q], scratch[q]) + trees[q].bytes()) / n : 0;
-      std::printf("%-7s %9zu %-11s %11.3f %11.3f %10.2f %7.4f %9.1f", row.layout.c_str(), n, row.method.c_str(),
-                  row.median_ms, row.min_ms, row.neighbours, row.recall, row.bytes_per_point);
+      row.median_ms = bench::median(j.ms);
+      row.min_ms = *std::min_element(j.ms.begin(), j.ms.end());
+      row.neighbours = n ? double(j.entries()) / n : 0;
+      row.recall = exact_entries ? double(j.entries()) / exact_entries : 1.0;
+      row.bytes_per_point = n ? double(j.bytes()) / n : 0;
+      std::printf("%-7s %9zu %-11s %-5s %11.3f %11.3f %10.2f %7.4f %9.1f", row.layout.c_str(), n, row.method.c_str(),
+                  row.query.c_str(), row.median_ms, row.min_ms, row.neighbours, row.recall, row.bytes_per_point);
       if (octree_ms > 0) std::printf(" %9.2fx", octree_ms / row.median_ms);
       std::printf("\n");
       std::fflush(stdout);
       rows.push_back(row);
     }
-    for (size_t q = 0; q < methods.size(); ++q)
-      if (too_large[q])
-        std::printf("%-7s %9zu %-11s not timed: its cube would need more than %zu leaves\n", ps.layout.c_str(), n,
-                    names[q].c_str(), FullOctree::kMaxLeaves);
+    for (const auto& j : jobs)
+      if (j->too_large)
+        std::printf("%-7s %9zu %-11s %-5s not timed: its cube would need more than %zu leaves\n", ps.layout.c_str(), n,
+                    j->name.c_str(), j->pairs ? "pairs" : "rows", FullOctree::kMaxLeaves);
   };
   if (!o.points.empty()) {
     measure(read_points(o.points, o.radius));
@@ -196,30 +249,35 @@ int bench_neighbors(const BenchNeighborsOptions& o) {
   }
   // The ratios the paper and today's reference are judged by.
   std::map<std::pair<std::string, size_t>, std::map<std::string, double>> by;
-  for (const Row& r : rows) by[{r.layout, r.n}][r.method] = r.median_ms;
+  for (const Row& r : rows) by[{r.layout, r.n}][r.method + "/" + r.query] = r.median_ms;
   std::printf("\nratios (median times):\n");
   for (const auto& [key, m] : by) {
+    auto ratio = [&](const char* label, const std::string& a, const std::string& b) {
+      if (m.count(a) && m.count(b)) std::printf("   %s %7.2fx", label, m.at(a) / m.at(b));
+    };
     std::printf("%-7s %9zu", key.first.c_str(), key.second);
-    if (m.count("octree") && m.count("staggered"))
-      std::printf("   octree / staggered %7.2fx", m.at("octree") / m.at("staggered"));
-    if (m.count("octree-full") && m.count("staggered"))
-      std::printf("   octree-full / staggered %7.2fx", m.at("octree-full") / m.at("staggered"));
-    if (m.count("octree") && m.count("sorted")) std::printf("   octree / sorted %7.2fx", m.at("octree") / m.at("sorted"));
-    if (m.count("hashgrid") && m.count("sorted"))
-      std::printf("   hashgrid / sorted %5.2fx", m.at("hashgrid") / m.at("sorted"));
+    ratio("octree / staggered", "octree/rows", "staggered/rows");
+    ratio("octree-full / staggered", "octree-full/rows", "staggered/rows");
+    ratio("octree / sorted", "octree/rows", "sorted/rows");
+    ratio("hashgrid / sorted", "hashgrid/rows", "sorted/rows");
+    ratio("pairs: octree / staggered", "octree/pairs", "staggered/pairs");
+    ratio("pairs: octree-full / staggered", "octree-full/pairs", "staggered/pairs");
     std::printf("\n");
   }
   if (!o.csv.empty())
     write_atomic(o.csv, [&](std::ostream& out) {
-      out << "layout,points,method,threads,repeats,median_ms,min_ms,neighbours_per_point,recall,bytes_per_point,cpu\n";
+      out << "layout,points,method,threads,repeats,median_ms,min_ms,neighbours_per_point,recall,bytes_per_point,cpu,"
+             "query\n";
       for (const Row& r : rows)
         out << r.layout << ',' << r.n << ',' << r.method << ',' << threads << ',' << o.repeats << ','
             << r.median_ms << ',' << r.min_ms << ',' << r.neighbours << ',' << r.recall << ','
-            << r.bytes_per_point << ",\"" << bench::cpu_model() << "\"\n";
+            << r.bytes_per_point << ",\"" << bench::cpu_model() << "\"," << r.query << "\n";
     });
-  if (!o.plot.empty()) {
+  // Time against particle count for one query: a colour per method, the dense layout
+  // dashed.
+  auto plot = [&](const std::string& path, const std::string& query, const std::string& title) {
     PlotSpec spec;
-    spec.title = "Neighbour search, build + query (the paper's Figure 3 redrawn)";
+    spec.title = title;
     spec.x_label = "particles";
     spec.y_label = "ms per build";
     spec.log_x = spec.log_y = true;
@@ -229,20 +287,24 @@ int bench_neighbors(const BenchNeighborsOptions& o) {
       if (std::find(layout_names.begin(), layout_names.end(), r.layout) == layout_names.end())
         layout_names.push_back(r.layout);
     for (size_t li = 0; li < layout_names.size(); ++li)
-      for (size_t q = 0; q < methods.size(); ++q) {
+      for (const Choice& c : chosen) {
         PlotSeries s;
-        s.label = names[q] + " (" + layout_names[li] + ")";
-        s.rgb = full[q] ? 0x9467bd : colour[static_cast<size_t>(methods[q]) % 5];
+        s.label = c.name + " (" + layout_names[li] + ")";
+        s.rgb = c.full ? 0x9467bd : colour[static_cast<size_t>(c.method) % 5];
         s.dashed = li > 0;
         for (const Row& r : rows)
-          if (r.layout == layout_names[li] && r.method == names[q]) {
+          if (r.layout == layout_names[li] && r.method == c.name && r.query == query) {
             s.x.push_back(double(r.n));
             s.y.push_back(r.median_ms);
           }
         if (!s.x.empty()) spec.series.push_back(s);
       }
-    write_line_plot_png(spec, o.plot);
-    std::printf("plot: %s\n", o.plot.c_str());
-  }
+    if (spec.series.empty()) throw UserError(path, "no " + query + " query was timed to plot (see --queries)");
+    write_line_plot_png(spec, path);
+    std::printf("plot: %s\n", path.c_str());
+  };
+  if (!o.plot.empty()) plot(o.plot, "rows", "Neighbour search, build + rows of every point");
+  if (!o.pairs_plot.empty())
+    plot(o.pairs_plot, "pairs", "Collision detection, build + each pair once (the paper's Figure 3 redrawn)");
   return 0;
 }

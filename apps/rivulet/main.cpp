@@ -150,7 +150,9 @@ int main(int argc, char** argv) {
   bench->add_option("--methods", nopt.methods, "neighbors: staggered, octree, octree-full (the paper's full octree, where it fits), sorted, hashgrid, brute")->delimiter(',');
   bench->add_option("--brute-max", nopt.brute_max, "neighbors: brute force only up to this many points")
       ->capture_default_str();
-  bench->add_option("--plot", nopt.plot, "neighbors: PNG of time against particle count");
+  bench->add_option("--queries", nopt.queries, "neighbors: rows (each point's neighbours), pairs (each pair once, as the paper's Figure 3 times)")->delimiter(',');
+  bench->add_option("--plot", nopt.plot, "neighbors: PNG of time against particle count, rows query");
+  bench->add_option("--pairs-plot", nopt.pairs_plot, "neighbors: the same PNG for the pairs query (the paper's Figure 3)");
   bench->add_option("--points", nopt.points, "neighbors: raw little-endian float32 x, y, z triples to measure on");
   bench->add_option("--radius", nopt.radius, "neighbors: cut-off radius for --points (m)");
   double carpet_spacing = 0;

@@ -60,6 +60,20 @@ struct NeighborList {
   }
 };
 
+/// Two point indices, the smaller first.
+using PointPair = std::pair<uint32_t, uint32_t>;
+
+/// Pairs of points, each once, in blocks (find_pairs()): which block holds a pair and
+/// the pairs' order depend only on the points, not on the thread count.
+struct PairList {
+  std::vector<std::vector<PointPair>> blocks;
+  size_t size() const {
+    size_t t = 0;
+    for (const auto& b : blocks) t += b.size();
+    return t;
+  }
+};
+
 /// Positions as three arrays of n floats (m).
 struct PointsView {
   const float* x;
@@ -87,6 +101,13 @@ class Octree {
   /// Appends every j != i with |x_i - x_j| < radius + extra_i + extra_j (extra may be null).
   void query(const PointsView& pts, uint32_t i, float radius, const float* extra, float emax,
              NeighborRow& row) const;
+  /// Writes from to[kept] on, growing `to` as needed, the pairs of i with the points j
+  /// closer than cut (cut <= leaf edge) that come after it in the order (x, index):
+  /// over every i, each pair once. The query box is the half of i's on the side of
+  /// larger x. Returns the new count.
+  size_t query_forward(const PointsView& pts, uint32_t i, float cut, std::vector<PointPair>& to, size_t kept) const;
+  /// update() while the leaf edge is within 25 % above `leaf_edge`, else rebuild().
+  void fit(const PointsView& pts, float leaf_edge);
   float leaf_edge() const { return leaf_; }
   size_t points() const { return leaf_of_.size(); }
   size_t nodes() const { return nodes_.size(); }
@@ -100,6 +121,8 @@ class Octree {
     int32_t leaf;      ///< at the leaf level: index into leaf_items_, else -1
   };
   int32_t leaf_for(uint32_t cx, uint32_t cy, uint32_t cz);  // creates nodes on the way
+  template <typename Visit>
+  void descend(const int64_t qa[3], const int64_t qb[3], Visit visit) const;  // visit(items) per leaf met
   bool cell_of(const PointsView& pts, size_t i, uint32_t c[3]) const;
   double o_[3] = {0, 0, 0};  // root cube corner (m)
   float leaf_ = 1;
@@ -131,6 +154,11 @@ class FullOctree {
   bool update(const PointsView& pts);
   /// Appends to `row` every point j != i with |x_i - x_j| < cut (cut <= leaf edge).
   void query(const PointsView& pts, uint32_t i, float cut, NeighborRow& row) const;
+  /// As Octree::query_forward().
+  size_t query_forward(const PointsView& pts, uint32_t i, float cut, std::vector<PointPair>& to, size_t kept) const;
+  /// update() while the leaf edge is within 25 % above `leaf_edge`, else rebuild();
+  /// false as rebuild().
+  bool fit(const PointsView& pts, float leaf_edge);
   bool empty() const { return count_.empty(); }
   float leaf_edge() const { return leaf_; }
   int depth() const { return depth_; }
@@ -144,6 +172,8 @@ class FullOctree {
   }
   bool cell_of(const PointsView& pts, size_t i, uint32_t c[3]) const;
   void count_path(const uint32_t c[3], int delta);  // the leaf's count and its ancestors'
+  template <typename Visit>
+  void descend(const int64_t qa[3], const int64_t qb[3], Visit visit) const;  // visit(items) per leaf met
   double o_[3] = {0, 0, 0};  // root cube corner (m)
   float leaf_ = 1;
   int depth_ = 0;          // levels below the root
@@ -157,6 +187,9 @@ class FullOctree {
 /// edge fits the cut-off (within 25 %). False, with `out` untouched, when the tree
 /// would be too large (FullOctree::kMaxLeaves).
 bool build_full_octree(PointsView pts, float radius, NeighborList& out, FullOctree& tree);
+/// find_pairs() by the full octree kept in `tree` (as build_full_octree()). False, with
+/// `out` untouched, when the tree would be too large.
+bool find_pairs_full_octree(PointsView pts, float cut, PairList& out, FullOctree& tree);
 
 /// Scratch reused between builds (no allocation after warm-up).
 struct NeighborScratch {
@@ -247,6 +280,13 @@ bool build_bins_sorted(PointsView pts, float radius, const float* extra, float s
 /// (negative: the search finds it).
 void build_neighbors(NeighborMethod method, PointsView pts, float radius, NeighborList& out,
                      NeighborScratch& scratch, const float* extra = nullptr, float skin_cap = -1);
+
+/// Collision detection as the paper's Figure 3 times it: the pairs of points closer
+/// than `cut`, each found once, as (i, j) with i < j. brute and octree find every such
+/// pair (the octree by its forward query); staggered is the paper's three lists, with
+/// their scans' recall (paper_staggered_pairs()). False, with `out` untouched, for the
+/// methods without such a form (sorted, hashgrid).
+bool find_pairs(NeighborMethod method, PointsView pts, float cut, PairList& out, NeighborScratch& scratch);
 
 /// Bytes the list and the scratch hold (vector capacities, the octree included).
 size_t neighbor_bytes(const NeighborList& l, const NeighborScratch& s);

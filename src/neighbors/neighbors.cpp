@@ -3,6 +3,7 @@
 #include "neighbors/assemble.h"
 #include "neighbors/grid.h"
 #include "neighbors/hashgrid.h"
+#include "neighbors/pairs.h"
 
 #include <omp.h>
 #if defined(__BMI2__) || defined(__AVX512F__)
@@ -10,7 +11,6 @@
 #endif
 
 #include <algorithm>
-#include <array>
 #include <bit>
 #include <cmath>
 #include <limits>
@@ -330,27 +330,16 @@ float sorted_skin_cap(float radius, const float* extra, size_t n, NeighborScratc
 
 namespace {
 
-// Where each of the staggered scans' blocks starts in their pairs taken in block order
-// (s.staggered_start, ending with the total), and the total.
-size_t staggered_block_starts(NeighborScratch& s) {
-  const size_t nb = s.staggered_blocks.size();
-  std::vector<size_t>& start = s.staggered_start;
+// Where each block starts in their pairs taken in block order (`start`, ending with
+// the total), and the total.
+size_t block_starts(const std::vector<std::vector<PointPair>>& blocks, std::vector<size_t>& start) {
+  const size_t nb = blocks.size();
   start.resize(nb + 1);
   start[0] = 0;
-  for (size_t b = 0; b < nb; ++b) start[b + 1] = start[b] + s.staggered_blocks[b].size();
+  for (size_t b = 0; b < nb; ++b) start[b + 1] = start[b] + blocks[b].size();
   return start[nb];
 }
 
-#if defined(__AVX512F__) && defined(__AVX512VL__)
-// The eight bits of a byte in reverse order.
-constexpr auto kReversedBits = [] {
-  std::array<uint8_t, 256> t{};
-  for (unsigned m = 0; m < 256; ++m)
-    for (unsigned b = 0; b < 8; ++b)
-      if (m & (1u << b)) t[m] |= static_cast<uint8_t>(1u << (7 - b));
-  return t;
-}();
-#endif
 
 // Per thread: the points a block of a left scan reads, in the list's order.
 struct ScanPoints {
@@ -459,10 +448,10 @@ void sort_list(const uint64_t* keys, size_t n, std::vector<uint64_t>& sorted, st
 // by at most one (same bins on the two slower axes, adjacent or equal along axis k),
 // so a later list skips a pair an earlier one found by comparing keys, with no set
 // of found pairs. That has the effect of the paper's marking bit: each pair once.
-// The pairs stay in s.staggered_blocks, blocks per list (list-major); with `join` they
-// are also joined, in that order, into res.pairs.
-void staggered_scan(PointsView pts, float cell, float radius, const float* extra,
-                    StaggeredResult& res, NeighborScratch& s, bool join) {
+// The pairs stay in `blocks`, blocks per list (list-major); with `join` they are also
+// joined, in that order, into res.pairs.
+void staggered_scan(PointsView pts, float cell, float radius, const float* extra, StaggeredResult& res,
+                    std::vector<std::vector<PointPair>>& blocks_out, NeighborScratch& s, bool join) {
   const size_t n = pts.n;
   res.pairs.clear();
   res.found_per_list[0] = res.found_per_list[1] = res.found_per_list[2] = 0;
@@ -499,11 +488,11 @@ void staggered_scan(PointsView pts, float cell, float radius, const float* extra
   // Left scans in blocks of the sorted list; each block's pairs in its own buffer,
   // joined in block order, so the result is the same for any thread count.
   const size_t blocks = std::clamp<size_t>(n / 512, 1, 256);
-  s.staggered_blocks.resize(3 * blocks);
+  blocks_out.resize(3 * blocks);
   for (int list = 0; list < 3; ++list) {
     const uint64_t* keys = sorted_keys[list].data();
     const uint32_t* order = sorted_order[list].data();
-    std::vector<std::pair<uint32_t, uint32_t>>* const found = s.staggered_blocks.data() + list * blocks;
+    std::vector<PointPair>* const found = blocks_out.data() + list * blocks;
     // A block's scan, for list L and with skins or without (E) known to the compiler:
     // list 0 checks no earlier list, and the cut-off is one number without skins.
     auto scan_block = [&](size_t blk, auto list_c, auto skins_c) -> size_t {
@@ -533,31 +522,37 @@ void staggered_scan(PointsView pts, float cell, float radius, const float* extra
       const float* const pe = g.e.data();
       const uint64_t* const pk0 = g.k0.data();
       const uint64_t* const pk1 = g.k1.data();
+      // (Everything the loop reads in locals: the vector stores below may alias any
+      // memory, the closure's references included, which would then be read again.)
+      const uint64_t* const key = keys;
+      const uint32_t* const ord = order;
+      const float cut0 = radius;
+      PointPair* to = buf.data();
+      size_t room = buf.size();
       for (size_t q = q0; q < q1; ++q) {
-        while (keys[lo] + 2 <= keys[q]) ++lo;
-        if (buf.size() < kept + (q - lo) + 8) buf.resize(2 * (kept + (q - lo) + 8));
-        std::pair<uint32_t, uint32_t>* const to = buf.data();
+        while (key[lo] + 2 <= key[q]) ++lo;
+        if (room < kept + (q - lo) + 8) {
+          buf.resize(2 * (kept + (q - lo) + 8));
+          to = buf.data();
+          room = buf.size();
+        }
         const float xq = px[q - o], yq = py[q - o], zq = pz[q - o];
         // (Skins and earlier keys only where the gathers wrote them.)
         const float eq = E ? pe[q - o] : 0.0f;
         const uint64_t k0 = L > 0 ? pk0[q - o] : 0, k1 = L > 1 ? pk1[q - o] : 0;
-        const uint32_t a = order[q];
+        const uint32_t a = ord[q];
 #if defined(__AVX512F__) && defined(__AVX512VL__)
-        // Eight candidates at a time, from the nearest down, as the scalar loop below
-        // takes them: a chunk [top - c, top) is tested in memory order and its pairs
-        // are stored from its last lane down (the lanes reversed before the
-        // compress), so the pairs come out in the same order. The pairs are stored
+        // Eight candidates at a time, in memory order, as the scalar loop below takes
+        // them: a chunk's pairs are compressed into lane order. The pairs are stored
         // whether or not there are any: a branch on it is a coin toss.
         const __m256 vxq = _mm256_set1_ps(xq), vyq = _mm256_set1_ps(yq), vzq = _mm256_set1_ps(zq);
-        const __m256 veq = _mm256_set1_ps(eq), vr = _mm256_set1_ps(radius);
+        const __m256 veq = _mm256_set1_ps(eq), vr = _mm256_set1_ps(cut0);
         const __m512i vk0 = _mm512_set1_epi64(static_cast<long long>(k0 + 1));
         const __m512i vk1 = _mm512_set1_epi64(static_cast<long long>(k1 + 1));
         const __m256i va = _mm256_set1_epi32(static_cast<int>(a));
         const __m512i two = _mm512_set1_epi64(2);
-        for (size_t top = q; top > lo;) {
-          const uint32_t c = static_cast<uint32_t>(std::min<size_t>(8, top - lo));
-          const size_t base = top - c;
-          top = base;
+        for (size_t base = lo; base < q; base += 8) {
+          const uint32_t c = static_cast<uint32_t>(std::min<size_t>(8, q - base));
           const __mmask8 lanes = static_cast<__mmask8>((1u << c) - 1u);
           const __m256 dx = _mm256_sub_ps(vxq, _mm256_maskz_loadu_ps(lanes, px + (base - o)));
           const __m256 dy = _mm256_sub_ps(vyq, _mm256_maskz_loadu_ps(lanes, py + (base - o)));
@@ -577,30 +572,27 @@ void staggered_scan(PointsView pts, float cell, float radius, const float* extra
             seen |= _mm512_mask_cmple_epu64_mask(in, _mm512_sub_epi64(vk1, _mm512_maskz_loadu_epi64(lanes, pk1 + (base - o))), two);
           const __mmask8 keep = in & static_cast<__mmask8>(~seen);
           dup += static_cast<size_t>(std::popcount(static_cast<unsigned>(seen)));
-          const __m256i b = _mm256_maskz_loadu_epi32(lanes, order + base);
+          const __m256i b = _mm256_maskz_loadu_epi32(lanes, ord + base);
           // (The masked forms: GCC 12 warns on the unmasked ones' undefined sources.)
           const __m512i pair = _mm512_or_si512(_mm512_maskz_cvtepu32_epi64(0xFF, _mm256_min_epu32(va, b)),
                                                _mm512_maskz_slli_epi64(0xFF, _mm512_maskz_cvtepu32_epi64(0xFF, _mm256_max_epu32(va, b)), 32));
-          // Lane k of the reversed vector is lane c - 1 - k.
-          const __m512i rev = _mm512_sub_epi64(_mm512_set1_epi64(c - 1), _mm512_set_epi64(7, 6, 5, 4, 3, 2, 1, 0));
-          const __mmask8 keep_rev = static_cast<__mmask8>(kReversedBits[keep] >> (8 - c));
           // Compressed in a register and stored whole (the buffer has room for eight
           // more): a compressing store to memory is slow on some CPUs.
-          _mm512_storeu_si512(to + kept, _mm512_maskz_compress_epi64(keep_rev, _mm512_maskz_permutexvar_epi64(0xFF, rev, pair)));
+          _mm512_storeu_si512(to + kept, _mm512_maskz_compress_epi64(keep, pair));
           kept += static_cast<size_t>(std::popcount(static_cast<unsigned>(keep)));
         }
 #else
         // Found by an earlier list: the keys there differ by at most one.
         auto near = [](uint64_t ka, uint64_t kb) { return (ka > kb ? ka - kb : kb - ka) <= 1; };
-        for (size_t l = q; l-- > lo;) {
+        for (size_t l = lo; l < q; ++l) {
           const float dx = xq - px[l - o], dy = yq - py[l - o], dz = zq - pz[l - o];
-          float cut = radius;
-          if constexpr (E) cut = radius + (eq + pe[l - o]);
+          float cut = cut0;
+          if constexpr (E) cut = cut0 + (eq + pe[l - o]);
           const bool in = !(dx * dx + dy * dy + dz * dz >= cut * cut);
           bool seen = false;
           if constexpr (L > 0) seen = near(k0, pk0[l - o]);
           if constexpr (L > 1) seen |= near(k1, pk1[l - o]);
-          const uint32_t b = order[l];
+          const uint32_t b = ord[l];
           to[kept] = {std::min(a, b), std::max(a, b)};
           kept += in & !seen;
           dup += in & seen;
@@ -624,13 +616,12 @@ void staggered_scan(PointsView pts, float cell, float radius, const float* extra
   }
   if (join) {
     // The blocks' pairs joined in order, each copied to its place in parallel.
-    res.pairs.resize(staggered_block_starts(s));
-    const size_t nb = s.staggered_blocks.size();
+    res.pairs.resize(block_starts(blocks_out, s.staggered_start));
+    const size_t nb = blocks_out.size();
     const std::vector<size_t>& start = s.staggered_start;
 #pragma omp parallel for schedule(static)
     for (size_t b = 0; b < nb; ++b)
-      std::copy(s.staggered_blocks[b].begin(), s.staggered_blocks[b].end(),
-                res.pairs.begin() + static_cast<std::ptrdiff_t>(start[b]));
+      std::copy(blocks_out[b].begin(), blocks_out[b].end(), res.pairs.begin() + static_cast<std::ptrdiff_t>(start[b]));
   }
 }
 
@@ -641,7 +632,7 @@ void build_staggered(PointsView pts, float radius, const float* extra, NeighborL
   if (extra)
     for (size_t i = 0; i < n; ++i) emax = std::max(emax, extra[i]);
   StaggeredResult res;
-  staggered_scan(pts, radius + 2 * emax, radius, extra, res, s, false);
+  staggered_scan(pts, radius + 2 * emax, radius, extra, res, s.staggered_blocks, s, false);
   // Rows from the pairs, in the order the scans found them, one part with the rows one
   // after the other in the first list's order: near points have near rows, so the
   // pairs write to memory close by. The scans' blocks are split into a run of
@@ -652,7 +643,7 @@ void build_staggered(PointsView pts, float radius, const float* extra, NeighborL
   // one run was the quicker (20,000 river points, 2 threads: 1.7-2.0 against
   // 2.1-2.2 ms; level at 100,000 and 1,000,000).
   const std::vector<std::pair<uint32_t, uint32_t>>* const blocks = s.staggered_blocks.data();
-  const size_t np = staggered_block_starts(s);
+  const size_t np = block_starts(s.staggered_blocks, s.staggered_start);
   const std::vector<size_t>& start = s.staggered_start;
   const int runs = std::max(1, std::min(omp_get_max_threads(), static_cast<int>(np >> 19) + 1));
   s.counts.resize(static_cast<size_t>(runs) * n);
@@ -712,11 +703,9 @@ void build_octree(PointsView pts, float radius, const float* extra, NeighborList
   if (extra)
     for (size_t i = 0; i < n; ++i) emax = std::max(emax, extra[i]);
   // Leaves of edge >= the largest cut-off: then a query meets at most 27 leaves.
-  // The tree is kept and updated while its leaf size still fits (within 25 %).
-  const float leaf = radius + 2 * emax;
+  // The tree is kept and updated while its leaf size still fits.
   Octree& t = s.octree;
-  const bool fits = t.leaf_edge() >= leaf && t.leaf_edge() <= 1.25f * leaf;
-  if (!fits || !t.update(pts)) t.rebuild(pts, leaf);
+  t.fit(pts, radius + 2 * emax);
   s.order.resize(n);
   for (size_t i = 0; i < n; ++i) s.order[i] = static_cast<uint32_t>(i);
   detail::assemble(n, s.order, out, [&](size_t i, NeighborRow& row, bool) {
@@ -729,8 +718,45 @@ void build_octree(PointsView pts, float radius, const float* extra, NeighborList
 StaggeredResult paper_staggered_pairs(PointsView pts, float cell) {
   StaggeredResult res;
   NeighborScratch s;
-  staggered_scan(pts, cell, cell, nullptr, res, s, true);
+  staggered_scan(pts, cell, cell, nullptr, res, s.staggered_blocks, s, true);
   return res;
+}
+
+bool find_pairs(NeighborMethod method, PointsView pts, float cut, PairList& out, NeighborScratch& scratch) {
+  if (method == NeighborMethod::sorted || method == NeighborMethod::hashgrid) return false;
+  if (pts.n == 0) {
+    out.blocks.clear();
+    return true;
+  }
+  switch (method) {
+    case NeighborMethod::brute:
+      detail::pair_blocks(pts.n, out, [&](uint32_t i, std::vector<PointPair>& buf, size_t kept) {
+        for (uint32_t j = i + 1; j < pts.n; ++j) {
+          const float dx = pts.x[j] - pts.x[i], dy = pts.y[j] - pts.y[i], dz = pts.z[j] - pts.z[i];
+          if (dx * dx + dy * dy + dz * dz < cut * cut) {
+            detail::room_for(buf, kept, 1);
+            buf[kept++] = {i, j};
+          }
+        }
+        return kept;
+      });
+      return true;
+    case NeighborMethod::staggered: {
+      StaggeredResult res;
+      staggered_scan(pts, cut, cut, nullptr, res, out.blocks, scratch, false);
+      return true;
+    }
+    case NeighborMethod::octree:
+      scratch.octree.fit(pts, cut);
+      detail::pair_blocks(pts.n, out, [&](uint32_t i, std::vector<PointPair>& buf, size_t kept) {
+        return scratch.octree.query_forward(pts, i, cut, buf, kept);
+      });
+      return true;
+    case NeighborMethod::sorted:
+    case NeighborMethod::hashgrid:
+      break;
+  }
+  return false;
 }
 
 const char* neighbor_method_name(NeighborMethod m) {

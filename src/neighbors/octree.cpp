@@ -4,6 +4,7 @@
 #include <limits>
 
 #include "neighbors/assemble.h"
+#include "neighbors/pairs.h"
 #include "rivulet/neighbors.h"
 
 namespace rivulet {
@@ -78,6 +79,29 @@ void append_leaf(const PointsView& pts, const std::vector<uint32_t>& items, uint
     kept += static_cast<size_t>((dx * dx + dy * dy + dz * dz < c * c) & (j != i));
   }
   row.resize(at + kept);
+}
+
+// Writes to to[kept, ...) the pairs of point i (at p) with the points j of a leaf that
+// are closer than `cut` and come after i in the order (x, index), as (min, max), and
+// returns the new count; to has room for items.size() more. Over every i, that finds
+// each pair once. Written and kept without a branch, as append_leaf.
+size_t append_forward(const PointsView& pts, const std::vector<uint32_t>& items, uint32_t i, const float p[3],
+                      float cut, PointPair* to, size_t kept) {
+  const float c2 = cut * cut;
+  for (const uint32_t j : items) {
+    const float xj = pts.x[j];
+    const float dx = xj - p[0], dy = pts.y[j] - p[1], dz = pts.z[j] - p[2];
+    const bool after = (xj > p[0]) | ((xj == p[0]) & (j > i));
+    to[kept] = {std::min(i, j), std::max(i, j)};
+    kept += static_cast<size_t>((dx * dx + dy * dy + dz * dz < c2) & after);
+  }
+  return kept;
+}
+
+// The leaf column of p along x: no point after it in (x, index) order lies below it.
+// (The expression of leaf_cell(), so that both round alike.)
+int64_t forward_start(const float p[3], const double o[3], float leaf) {
+  return static_cast<int64_t>(std::floor((double(p[0]) - o[0]) / leaf));
 }
 
 }  // namespace
@@ -173,16 +197,8 @@ bool Octree::update(const PointsView& pts) {
   return true;
 }
 
-void Octree::query(const PointsView& pts, uint32_t i, float radius, const float* extra, float emax,
-                   NeighborRow& row) const {
-  if (nodes_.empty() || leaf_of_[i] == std::numeric_limits<uint32_t>::max()) return;
-  const float ei = extra ? extra[i] : 0.0f;
-  // No partner of i is farther than radius + ei + emax; the margin covers rounding,
-  // since the box only prunes and every pair is tested exactly.
-  const float reach = (radius + (ei + emax)) * 1.0001f + 1e-6f;
-  const float p[3] = {pts.x[i], pts.y[i], pts.z[i]};
-  int64_t qa[3], qb[3];
-  query_cells(p, reach, o_, leaf_, cells_, qa, qb);
+template <typename Visit>
+void Octree::descend(const int64_t qa[3], const int64_t qb[3], Visit visit) const {
   // Depth-first descent; a node at `level` (leaves at 0) spans 2^level cells per axis
   // from its base cell.
   struct Item {
@@ -197,9 +213,7 @@ void Octree::query(const PointsView& pts, uint32_t i, float radius, const float*
     const Item it = stack[--top];
     const Node& nd = nodes_[it.node];
     if (it.level == 0) {
-      if (nd.leaf < 0) continue;
-      append_leaf(pts, leaf_items_[nd.leaf], i, p, [&](uint32_t j) { return extra ? radius + (ei + extra[j]) : radius; },
-                  row);
+      if (nd.leaf >= 0) visit(leaf_items_[nd.leaf]);
       continue;
     }
     const int cl = it.level - 1;
@@ -214,6 +228,36 @@ void Octree::query(const PointsView& pts, uint32_t i, float radius, const float*
       if (meets) stack[top++] = {ch, cl, {b[0], b[1], b[2]}};
     }
   }
+}
+
+void Octree::query(const PointsView& pts, uint32_t i, float radius, const float* extra, float emax,
+                   NeighborRow& row) const {
+  if (nodes_.empty() || leaf_of_[i] == std::numeric_limits<uint32_t>::max()) return;
+  const float ei = extra ? extra[i] : 0.0f;
+  // No partner of i is farther than radius + ei + emax; the margin covers rounding,
+  // since the box only prunes and every pair is tested exactly.
+  const float reach = (radius + (ei + emax)) * 1.0001f + 1e-6f;
+  const float p[3] = {pts.x[i], pts.y[i], pts.z[i]};
+  int64_t qa[3], qb[3];
+  query_cells(p, reach, o_, leaf_, cells_, qa, qb);
+  descend(qa, qb, [&](const std::vector<uint32_t>& items) {
+    append_leaf(pts, items, i, p, [&](uint32_t j) { return extra ? radius + (ei + extra[j]) : radius; }, row);
+  });
+}
+
+size_t Octree::query_forward(const PointsView& pts, uint32_t i, float cut, std::vector<PointPair>& to,
+                             size_t kept) const {
+  if (nodes_.empty() || leaf_of_[i] == std::numeric_limits<uint32_t>::max()) return kept;
+  const float reach = cut * 1.0001f + 1e-6f;  // the box only prunes; pairs are tested exactly
+  const float p[3] = {pts.x[i], pts.y[i], pts.z[i]};
+  int64_t qa[3], qb[3];
+  query_cells(p, reach, o_, leaf_, cells_, qa, qb);
+  qa[0] = std::max(qa[0], forward_start(p, o_, leaf_));
+  descend(qa, qb, [&](const std::vector<uint32_t>& items) {
+    detail::room_for(to, kept, items.size());
+    kept = append_forward(pts, items, i, p, cut, to.data(), kept);
+  });
+  return kept;
 }
 
 void Octree::query(const PointsView& pts, uint32_t i, float cut, NeighborRow& row) const {
@@ -295,12 +339,8 @@ bool FullOctree::update(const PointsView& pts) {
   return true;
 }
 
-void FullOctree::query(const PointsView& pts, uint32_t i, float cut, NeighborRow& row) const {
-  if (count_.empty() || leaf_of_[i] == std::numeric_limits<uint32_t>::max()) return;
-  const float reach = cut * 1.0001f + 1e-6f;  // the box only prunes; pairs are tested exactly
-  const float p[3] = {pts.x[i], pts.y[i], pts.z[i]};
-  int64_t qa[3], qb[3];
-  query_cells(p, reach, o_, leaf_, cells_, qa, qb);
+template <typename Visit>
+void FullOctree::descend(const int64_t qa[3], const int64_t qb[3], Visit visit) const {
   // Depth-first from the root; node (x, y, z) of a level spans 2^(depth - level) leaves
   // per axis from leaf (x, y, z) << (depth - level).
   struct Item {
@@ -313,7 +353,7 @@ void FullOctree::query(const PointsView& pts, uint32_t i, float cut, NeighborRow
   while (top > 0) {
     const Item it = stack[--top];
     if (it.level == depth_) {
-      append_leaf(pts, items_[node(depth_, it.x, it.y, it.z)], i, p, [cut](uint32_t) { return cut; }, row);
+      visit(items_[node(depth_, it.x, it.y, it.z)]);
       continue;
     }
     const int level = it.level + 1, up = depth_ - level;
@@ -329,6 +369,32 @@ void FullOctree::query(const PointsView& pts, uint32_t i, float cut, NeighborRow
   }
 }
 
+void FullOctree::query(const PointsView& pts, uint32_t i, float cut, NeighborRow& row) const {
+  if (count_.empty() || leaf_of_[i] == std::numeric_limits<uint32_t>::max()) return;
+  const float reach = cut * 1.0001f + 1e-6f;  // the box only prunes; pairs are tested exactly
+  const float p[3] = {pts.x[i], pts.y[i], pts.z[i]};
+  int64_t qa[3], qb[3];
+  query_cells(p, reach, o_, leaf_, cells_, qa, qb);
+  descend(qa, qb, [&](const std::vector<uint32_t>& items) {
+    append_leaf(pts, items, i, p, [cut](uint32_t) { return cut; }, row);
+  });
+}
+
+size_t FullOctree::query_forward(const PointsView& pts, uint32_t i, float cut, std::vector<PointPair>& to,
+                                 size_t kept) const {
+  if (count_.empty() || leaf_of_[i] == std::numeric_limits<uint32_t>::max()) return kept;
+  const float reach = cut * 1.0001f + 1e-6f;
+  const float p[3] = {pts.x[i], pts.y[i], pts.z[i]};
+  int64_t qa[3], qb[3];
+  query_cells(p, reach, o_, leaf_, cells_, qa, qb);
+  qa[0] = std::max(qa[0], forward_start(p, o_, leaf_));
+  descend(qa, qb, [&](const std::vector<uint32_t>& items) {
+    detail::room_for(to, kept, items.size());
+    kept = append_forward(pts, items, i, p, cut, to.data(), kept);
+  });
+  return kept;
+}
+
 size_t FullOctree::bytes() const {
   size_t b = count_.capacity() * sizeof(count_[0]) + items_.capacity() * sizeof(items_[0]);
   for (const auto& c : count_) b += c.capacity() * sizeof(uint32_t);
@@ -336,11 +402,18 @@ size_t FullOctree::bytes() const {
   return b + (leaf_of_.capacity() + slot_of_.capacity()) * sizeof(uint32_t);
 }
 
+bool FullOctree::fit(const PointsView& pts, float leaf_edge) {
+  const bool fits = !empty() && leaf_ >= leaf_edge && leaf_ <= 1.25f * leaf_edge;
+  return (fits && update(pts)) || rebuild(pts, leaf_edge);
+}
+
+void Octree::fit(const PointsView& pts, float leaf_edge) {
+  const bool fits = !nodes_.empty() && leaf_ >= leaf_edge && leaf_ <= 1.25f * leaf_edge;
+  if (!fits || !update(pts)) rebuild(pts, leaf_edge);
+}
+
 bool build_full_octree(PointsView pts, float radius, NeighborList& out, FullOctree& tree) {
-  const float leaf = radius;  // leaves of edge >= the cut-off: a query meets at most 27
-  const bool fits = !tree.empty() && tree.leaf_edge() >= leaf && tree.leaf_edge() <= 1.25f * leaf;
-  if (!fits || !tree.update(pts))
-    if (!tree.rebuild(pts, leaf)) return false;
+  if (!tree.fit(pts, radius)) return false;  // leaves of edge >= the cut-off: a query meets at most 27
   thread_local std::vector<uint32_t> order;  // the rows in index order
   if (order.size() != pts.n) {
     order.resize(pts.n);
@@ -350,6 +423,14 @@ bool build_full_octree(PointsView pts, float radius, NeighborList& out, FullOctr
     tree.query(pts, static_cast<uint32_t>(i), radius, row);
   });
   out.radius = radius;
+  return true;
+}
+
+bool find_pairs_full_octree(PointsView pts, float cut, PairList& out, FullOctree& tree) {
+  if (!tree.fit(pts, cut)) return false;
+  detail::pair_blocks(pts.n, out, [&](uint32_t i, std::vector<PointPair>& buf, size_t kept) {
+    return tree.query_forward(pts, i, cut, buf, kept);
+  });
   return true;
 }
 
