@@ -68,11 +68,18 @@ struct Row {
   double median_ms = 0, min_ms = 0, neighbours = 0, recall = 1, bytes_per_point = 0;
 };
 
+// The octrees the bench times beside the family's methods.
+enum class Variant {
+  plain,   // the method itself
+  full,    // "octree-full": the paper's full octree
+  leaves,  // "octree-leaves": the octree's pairs found leaf by leaf (pairs only)
+};
+
 // One method with one query, and what it keeps between repeats.
 struct Job {
   std::string name;
   NeighborMethod method = NeighborMethod::octree;
-  bool full = false;   // the paper's full octree
+  Variant variant = Variant::plain;
   bool pairs = false;  // the pairs query (each pair once), else rows
   NeighborScratch scratch;
   FullOctree tree;
@@ -91,9 +98,10 @@ struct Job {
 }  // namespace
 
 int bench_neighbors(const BenchNeighborsOptions& o) {
-  // The searches of the family, and "octree-full": the paper's full octree, timed here
-  // only (its size grows with the points' cube; it is measured where it fits). Each
-  // with the rows query and, where it has one, the pairs query.
+  // The searches of the family, "octree-full" (the paper's full octree, timed here only:
+  // its size grows with the points' cube, so it is measured where it fits) and
+  // "octree-leaves" (pairs only). Each with the rows query and, where it has one, the
+  // pairs query.
   bool want_rows = false, want_pairs = false;
   for (const std::string& q : o.queries) {
     if (q == "rows") want_rows = true;
@@ -107,19 +115,20 @@ int bench_neighbors(const BenchNeighborsOptions& o) {
   struct Choice {
     std::string name;
     NeighborMethod method;
-    bool full;
+    Variant variant;
   };
   std::vector<Choice> chosen;
   for (const std::string& name : o.methods) {
     NeighborMethod m = NeighborMethod::octree;
-    if (name != "octree-full" && !parse_neighbor_method(name, m))
+    const Variant v = name == "octree-full" ? Variant::full : name == "octree-leaves" ? Variant::leaves : Variant::plain;
+    if (v == Variant::plain && !parse_neighbor_method(name, m))
       throw UserError("--methods", "unknown method '" + name + "' (expected " + neighbor_method_names() +
-                                       ", \"octree-full\")");
-    chosen.push_back({name == "octree-full" ? name : std::string(neighbor_method_name(m)), m, name == "octree-full"});
+                                       ", \"octree-full\", \"octree-leaves\")");
+    chosen.push_back({v == Variant::plain ? std::string(neighbor_method_name(m)) : name, m, v});
   }
   if (chosen.empty()) throw UserError("--methods", "expected at least one method");
   auto has_pairs = [](const Choice& c) {
-    return c.full || c.method == NeighborMethod::staggered || c.method == NeighborMethod::octree ||
+    return c.variant != Variant::plain || c.method == NeighborMethod::staggered || c.method == NeighborMethod::octree ||
            c.method == NeighborMethod::brute;
   };
   if (o.repeats < 1 || o.repeats > 1000) throw UserError("--repeats", "expected 1 .. 1000");
@@ -148,11 +157,11 @@ int bench_neighbors(const BenchNeighborsOptions& o) {
     std::vector<std::unique_ptr<Job>> jobs;
     for (int pairs = 0; pairs < 2; ++pairs)
       for (const Choice& c : chosen) {
-        if (pairs ? !(want_pairs && has_pairs(c)) : !want_rows) continue;
+        if (pairs ? !(want_pairs && has_pairs(c)) : !(want_rows && c.variant != Variant::leaves)) continue;
         auto j = std::make_unique<Job>();
         j->name = c.name;
         j->method = c.method;
-        j->full = c.full;
+        j->variant = c.variant;
         j->pairs = pairs;
         jobs.push_back(std::move(j));
       }
@@ -184,14 +193,17 @@ int bench_neighbors(const BenchNeighborsOptions& o) {
         }
         for (auto& jp : jobs) {
           Job& j = *jp;
-          if (j.full != full_pass || j.too_large) continue;
+          if ((j.variant == Variant::full) != full_pass || j.too_large) continue;
           if (j.method == NeighborMethod::brute && static_cast<long long>(n) > o.brute_max) continue;
           Stopwatch sw;
-          if (j.full && j.pairs)
+          if (j.variant == Variant::full && j.pairs)
             j.too_large = !find_pairs_full_octree(pv, ps.radius, j.found, j.tree);
-          else if (j.full)
+          else if (j.variant == Variant::full)
             j.too_large = !build_full_octree(pv, ps.radius, j.list, j.tree);
-          else if (j.pairs)
+          else if (j.variant == Variant::leaves) {
+            j.scratch.octree.fit(pv, ps.radius);
+            j.scratch.octree.pairs_by_leaf(pv, ps.radius, j.found);
+          } else if (j.pairs)
             find_pairs(j.method, pv, ps.radius, j.found, j.scratch);
           else
             build_neighbors(j.method, pv, ps.radius, j.list, j.scratch);
@@ -205,13 +217,15 @@ int bench_neighbors(const BenchNeighborsOptions& o) {
       }
     };
     timed_pass(false);
-    if (std::any_of(jobs.begin(), jobs.end(), [](const auto& j) { return j->full; })) timed_pass(true);
+    if (std::any_of(jobs.begin(), jobs.end(), [](const auto& j) { return j->variant == Variant::full; }))
+      timed_pass(true);
     for (const auto& jp : jobs) {
       const Job& j = *jp;
       if (j.ms.empty()) continue;
       double octree_ms = 0;  // the octree's time with the same query
       for (const auto& k : jobs)
-        if (k->method == NeighborMethod::octree && !k->full && k->pairs == j.pairs && !k->ms.empty())
+        if (k->method == NeighborMethod::octree && k->variant == Variant::plain && k->pairs == j.pairs &&
+            !k->ms.empty())
           octree_ms = bench::median(k->ms);
       Row row;
       row.layout = ps.layout;
@@ -262,6 +276,7 @@ int bench_neighbors(const BenchNeighborsOptions& o) {
     ratio("hashgrid / sorted", "hashgrid/rows", "sorted/rows");
     ratio("pairs: octree / staggered", "octree/pairs", "staggered/pairs");
     ratio("pairs: octree-full / staggered", "octree-full/pairs", "staggered/pairs");
+    ratio("pairs: octree-leaves / staggered", "octree-leaves/pairs", "staggered/pairs");
     std::printf("\n");
   }
   if (!o.csv.empty())
@@ -290,7 +305,9 @@ int bench_neighbors(const BenchNeighborsOptions& o) {
       for (const Choice& c : chosen) {
         PlotSeries s;
         s.label = c.name + " (" + layout_names[li] + ")";
-        s.rgb = c.full ? 0x9467bd : colour[static_cast<size_t>(c.method) % 5];
+        s.rgb = c.variant == Variant::full     ? 0x9467bd
+                : c.variant == Variant::leaves ? 0x8c564b
+                                               : colour[static_cast<size_t>(c.method) % 5];
         s.dashed = li > 0;
         for (const Row& r : rows)
           if (r.layout == layout_names[li] && r.method == c.name && r.query == query) {

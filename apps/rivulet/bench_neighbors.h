@@ -8,10 +8,10 @@
 struct BenchNeighborsOptions {
   std::vector<long long> sizes{1000, 2000, 5000, 10000, 20000, 50000, 100000, 200000, 500000, 1000000};
   std::vector<std::string> layouts{"river", "dense"};
-  std::vector<std::string> methods{"staggered", "octree", "octree-full", "sorted", "hashgrid", "brute"};
+  std::vector<std::string> methods{"staggered", "octree", "octree-full", "octree-leaves", "sorted", "hashgrid", "brute"};
   /// rows: every point's neighbour row (what the SPH sums read); pairs: each pair once
   /// (collision detection, what the paper's Figure 3 times), for the methods that
-  /// have that form (staggered, octree, octree-full, brute).
+  /// have that form (staggered, octree, octree-full, octree-leaves, brute).
   std::vector<std::string> queries{"rows", "pairs"};
   int repeats = 5;           ///< timed builds per size, method and layout; the median is reported
   int threads = 0;           ///< 0: all cores

@@ -147,7 +147,7 @@ int main(int argc, char** argv) {
   bench->add_option("--csv", bopt.csv, "CSV file to write");
   bench->add_option("--sizes", nopt.sizes, "neighbors: point counts")->delimiter(',');
   bench->add_option("--layouts", nopt.layouts, "neighbors: river, dense")->delimiter(',');
-  bench->add_option("--methods", nopt.methods, "neighbors: staggered, octree, octree-full (the paper's full octree, where it fits), sorted, hashgrid, brute")->delimiter(',');
+  bench->add_option("--methods", nopt.methods, "neighbors: staggered, octree, octree-full (the paper's full octree, where it fits), octree-leaves (the octree's pairs leaf by leaf), sorted, hashgrid, brute")->delimiter(',');
   bench->add_option("--brute-max", nopt.brute_max, "neighbors: brute force only up to this many points")
       ->capture_default_str();
   bench->add_option("--queries", nopt.queries, "neighbors: rows (each point's neighbours), pairs (each pair once, as the paper's Figure 3 times)")->delimiter(',');

@@ -106,6 +106,10 @@ class Octree {
   /// over every i, each pair once. The query box is the half of i's on the side of
   /// larger x. Returns the new count.
   size_t query_forward(const PointsView& pts, uint32_t i, float cut, std::vector<PointPair>& to, size_t kept) const;
+  /// The pairs closer than cut (cut <= leaf edge), each once, leaf by leaf: one descent
+  /// per leaf finds the leaves its points' partners can be in, instead of one per point
+  /// (query_forward()). Blocks of leaves in leaf order.
+  void pairs_by_leaf(const PointsView& pts, float cut, PairList& out) const;
   /// update() while the leaf edge is within 25 % above `leaf_edge`, else rebuild().
   void fit(const PointsView& pts, float leaf_edge);
   float leaf_edge() const { return leaf_; }

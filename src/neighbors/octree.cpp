@@ -260,6 +260,31 @@ size_t Octree::query_forward(const PointsView& pts, uint32_t i, float cut, std::
   return kept;
 }
 
+void Octree::pairs_by_leaf(const PointsView& pts, float cut, PairList& out) const {
+  detail::pair_blocks(leaf_items_.size(), out, [&](uint32_t leaf, std::vector<PointPair>& buf, size_t kept) {
+    const std::vector<uint32_t>& items = leaf_items_[leaf];
+    if (items.empty()) return kept;
+    // A partner is less than a leaf away: in the leaf's column or the next along x,
+    // and the rows beside it along y and z.
+    const uint64_t key = cell_key_[items[0]], mask = (uint64_t{1} << 21) - 1;
+    const int64_t c[3] = {int64_t(key & mask), int64_t((key >> 21) & mask), int64_t(key >> 42)};
+    const int64_t top = int64_t(cells_) - 1;
+    const int64_t qa[3] = {c[0], std::max<int64_t>(c[1] - 1, 0), std::max<int64_t>(c[2] - 1, 0)};
+    const int64_t qb[3] = {std::min(c[0] + 1, top), std::min(c[1] + 1, top), std::min(c[2] + 1, top)};
+    thread_local std::vector<const std::vector<uint32_t>*> near;
+    near.clear();
+    descend(qa, qb, [&](const std::vector<uint32_t>& it) { near.push_back(&it); });
+    for (const uint32_t i : items) {
+      const float p[3] = {pts.x[i], pts.y[i], pts.z[i]};
+      for (const std::vector<uint32_t>* it : near) {
+        detail::room_for(buf, kept, it->size());
+        kept = append_forward(pts, *it, i, p, cut, buf.data(), kept);
+      }
+    }
+    return kept;
+  });
+}
+
 void Octree::query(const PointsView& pts, uint32_t i, float cut, NeighborRow& row) const {
   query(pts, i, cut, nullptr, 0.0f, row);
 }

@@ -180,12 +180,13 @@ else
 fi
 
 # The neighbour benchmark: one CSV row per size, method and query (6 methods with rows,
-# 4 of them with pairs), a PNG plot per query, the ratios.
+# 5 with pairs), a PNG plot per query, the ratios.
 if "$BIN" bench neighbors --sizes 500,1000 --layouts river --repeats 2 --csv "$T/nb.csv" --plot "$T/nb.png" \
-  --pairs-plot "$T/nbp.png" >"$T/nb.txt" 2>&1 && [ "$(wc -l <"$T/nb.csv")" -eq 21 ] &&
-  [ "$(grep -c ',pairs$' "$T/nb.csv")" -eq 8 ] && [ -s "$T/nb.png" ] && head -c 8 "$T/nb.png" | grep -q PNG &&
+  --pairs-plot "$T/nbp.png" >"$T/nb.txt" 2>&1 && [ "$(wc -l <"$T/nb.csv")" -eq 23 ] &&
+  [ "$(grep -c ',pairs$' "$T/nb.csv")" -eq 10 ] && [ -s "$T/nb.png" ] && head -c 8 "$T/nb.png" | grep -q PNG &&
   head -c 8 "$T/nbp.png" | grep -q PNG && grep -q 'octree / staggered' "$T/nb.txt" &&
-  grep -q 'octree-full / staggered' "$T/nb.txt" && grep -q 'pairs: octree / staggered' "$T/nb.txt"; then
+  grep -q 'octree-full / staggered' "$T/nb.txt" && grep -q 'pairs: octree / staggered' "$T/nb.txt" &&
+  grep -q 'pairs: octree-leaves / staggered' "$T/nb.txt"; then
   pass "bench neighbors writes its table, CSV and plots"
 else
   fail "bench neighbors: $(cat "$T/nb.txt") $(cat "$T/nb.csv" 2>/dev/null)"
@@ -194,10 +195,10 @@ fi
 # --points: four points (0,0,0) (1,0,0) (0,1,0) (5,5,5) as float32; at radius 1.5 the first
 # three are mutual neighbours: 6 list entries (3 pairs), 1.5 per point, for every exact
 # method and query (sorted, octree, octree-full, hashgrid, brute with rows; octree,
-# octree-full, brute with pairs).
+# octree-full, octree-leaves, brute with pairs).
 printf '\0\0\0\0\0\0\0\0\0\0\0\0''\0\0\200\077\0\0\0\0\0\0\0\0''\0\0\0\0\0\0\200\077\0\0\0\0''\0\0\240\100\0\0\240\100\0\0\240\100' >"$T/pts.f32"
 if "$BIN" bench neighbors --points "$T/pts.f32" --radius 1.5 --repeats 1 --csv "$T/pts.csv" >"$T/pts.txt" 2>&1 &&
-  [ "$(awk -F, '$3 != "staggered" && NR > 1 && $8 == 1.5' "$T/pts.csv" | wc -l)" -eq 8 ]; then
+  [ "$(awk -F, '$3 != "staggered" && NR > 1 && $8 == 1.5' "$T/pts.csv" | wc -l)" -eq 9 ]; then
   pass "bench neighbors --points reads float32 triples"
 else
   fail "bench neighbors --points: $(cat "$T/pts.txt") $(cat "$T/pts.csv" 2>/dev/null)"

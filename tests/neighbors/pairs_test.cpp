@@ -57,7 +57,8 @@ std::vector<PointPair> in_order(const PairList& p) {
 
 }  // namespace
 
-// Exact methods through motion (the octrees kept and updated), with points on one
+// Exact methods through motion (the octrees kept and updated; the octree's queries
+// point by point and leaf by leaf), with points on one
 // spot, points with equal x (the forward query's tie), and a non-finite point.
 TEST(FindPairs, ExactMethodsFindEveryPairOnceThroughMotion) {
   Cloud c = box(21, 3000, 12.0);
@@ -90,6 +91,9 @@ TEST(FindPairs, ExactMethodsFindEveryPairOnceThroughMotion) {
     ASSERT_TRUE(find_pairs_full_octree(c.view(), 0.9f, pf, tree));
     ASSERT_TRUE(find_pairs(NeighborMethod::brute, c.view(), 0.9f, pb, sb));
     EXPECT_EQ(checked_set(po), exact) << "octree, round " << round;
+    PairList pl;
+    so.octree.pairs_by_leaf(c.view(), 0.9f, pl);
+    EXPECT_EQ(checked_set(pl), exact) << "octree leaf by leaf, round " << round;
     EXPECT_EQ(checked_set(pf), exact) << "full octree, round " << round;
     EXPECT_EQ(checked_set(pb), exact) << "brute, round " << round;
     EXPECT_TRUE(exact.count({4, 5}));
