@@ -171,10 +171,15 @@ int bench_neighbors(const BenchNeighborsOptions& o) {
     size_t exact_entries = 0;
     // Repeat 0 is an untimed warm-up. Between repeats the points move by up to 2 cm
     // around their start, so that structures that are updated (the octree) see motion;
-    // every job gets the same positions. The full octree runs in a pass of its own,
-    // over the same positions, after the others: its tens of megabytes would leave
-    // whichever job follows it with a cold cache.
-    auto timed_pass = [&](bool full_pass) {
+    // every job gets the same positions. The full octree and brute force run in passes
+    // of their own, over the same positions, after the others: the full octree's tens
+    // of megabytes, or brute force's second over all points, would leave whichever job
+    // follows with a cold cache.
+    enum Pass { main_pass, full_pass, brute_pass };
+    auto pass_of = [](const Job& j) {
+      return j.variant == Variant::full ? full_pass : j.method == NeighborMethod::brute ? brute_pass : main_pass;
+    };
+    auto timed_pass = [&](Pass pass) {
       x = ps.x;
       y = ps.y;
       z = ps.z;
@@ -187,13 +192,13 @@ int bench_neighbors(const BenchNeighborsOptions& o) {
             z[i] = ps.z[i] + static_cast<float>(jitter.uniform(-0.02, 0.02));
           }
         const PointsView pv{x.data(), y.data(), z.data(), n};
-        if (!full_pass && r == o.repeats) {  // the exact entry count at the last positions, for recall
+        if (pass == main_pass && r == o.repeats) {  // the exact entry count at the last positions, for recall
           build_neighbors(NeighborMethod::sorted, pv, ps.radius, exact, exact_scratch);
           exact_entries = exact.entries();
         }
         for (auto& jp : jobs) {
           Job& j = *jp;
-          if ((j.variant == Variant::full) != full_pass || j.too_large) continue;
+          if (pass_of(j) != pass || j.too_large) continue;
           if (j.method == NeighborMethod::brute && static_cast<long long>(n) > o.brute_max) continue;
           Stopwatch sw;
           if (j.variant == Variant::full && j.pairs)
@@ -216,9 +221,8 @@ int bench_neighbors(const BenchNeighborsOptions& o) {
         }
       }
     };
-    timed_pass(false);
-    if (std::any_of(jobs.begin(), jobs.end(), [](const auto& j) { return j->variant == Variant::full; }))
-      timed_pass(true);
+    for (const Pass pass : {main_pass, full_pass, brute_pass})
+      if (std::any_of(jobs.begin(), jobs.end(), [&](const auto& j) { return pass_of(*j) == pass; })) timed_pass(pass);
     for (const auto& jp : jobs) {
       const Job& j = *jp;
       if (j.ms.empty()) continue;

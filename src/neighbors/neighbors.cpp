@@ -398,9 +398,8 @@ void sort_list(const uint64_t* keys, size_t n, std::vector<uint64_t>& sorted, st
   const size_t most_moved = n / 16;
   if (sorted.size() == n && order.size() == n && n > 0) {
     // The list's entries whose key is unchanged are in order among themselves: the
-    // list was sorted by (key, index), and their keys are the same.
-    keys_tmp.resize(n);
-    order_tmp.resize(n);
+    // list was sorted by (key, index), and their keys are the same. They are moved to
+    // the front of the list, in place (entry p goes to kept <= p).
     moved.clear();
     size_t kept = 0;
     bool few = true;
@@ -412,26 +411,31 @@ void sort_list(const uint64_t* keys, size_t n, std::vector<uint64_t>& sorted, st
         break;
       }
       if (keys[i] == sorted[p]) {
-        keys_tmp[kept] = keys[i];
-        order_tmp[kept++] = i;
+        sorted[kept] = keys[i];
+        order[kept++] = i;
       } else {
         moved.emplace_back(keys[i], i);
       }
     }
     if (few) {
       std::sort(moved.begin(), moved.end());
-      // Merged by (key, index): the stable sort's order.
-      size_t a = 0, b = 0;
-      for (size_t p = 0; p < n; ++p) {
-        const bool from_kept =
-            b == moved.size() || (a < kept && (keys_tmp[a] < moved[b].first ||
-                                               (keys_tmp[a] == moved[b].first && order_tmp[a] < moved[b].second)));
-        if (from_kept) {
-          sorted[p] = keys_tmp[a];
-          order[p] = order_tmp[a++];
-        } else {
+      // Merged by (key, index), the stable sort's order, from the back: entry p takes
+      // the larger of the last kept and the last moved ones left. Once no moved one is
+      // left, the kept ones are where they belong.
+      size_t a = kept, b = moved.size();
+      for (size_t p = n; b > 0;) {
+        --p;
+        const bool from_moved =
+            a == 0 || moved[b - 1].first > sorted[a - 1] ||
+            (moved[b - 1].first == sorted[a - 1] && moved[b - 1].second > order[a - 1]);
+        if (from_moved) {
+          --b;
           sorted[p] = moved[b].first;
-          order[p] = moved[b++].second;
+          order[p] = moved[b].second;
+        } else {
+          --a;
+          sorted[p] = sorted[a];
+          order[p] = order[a];
         }
       }
       return;
