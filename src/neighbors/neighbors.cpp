@@ -377,12 +377,6 @@ ScanPoints& scan_points() {
   return p;
 }
 
-// Per thread: the pairs a block of a left scan found, and room for the candidates.
-std::vector<std::pair<uint32_t, uint32_t>>& scan_buffer() {
-  thread_local std::vector<std::pair<uint32_t, uint32_t>> buf(1024);
-  return buf;
-}
-
 // One staggered list: keys (n, per point) sorted with their point indices into
 // sorted/order, ties in index order. The last build's list (sorted/order, when it
 // has n entries) is the start: where few points changed bin since, the points whose
@@ -502,9 +496,12 @@ void staggered_scan(PointsView pts, float cell, float radius, const float* extra
     auto scan_block = [&](size_t blk, auto list_c, auto skins_c) -> size_t {
       constexpr int L = decltype(list_c)::value;
       constexpr bool E = decltype(skins_c)::value;
-      // The block's pairs go to a buffer of this thread first, written whether or not
-      // the candidate is a pair and kept when it is: whether it is, is a coin toss.
-      std::vector<std::pair<uint32_t, uint32_t>>& buf = scan_buffer();
+      // The block's pairs are written straight into its storage, whether or not the
+      // candidate is a pair, and kept when it is: whether it is, is a coin toss. The
+      // storage is used to its capacity, so that only what the last build left unused
+      // is zeroed, and it grows by an eighth when it must.
+      std::vector<PointPair>& buf = found[blk];
+      buf.resize(buf.capacity());
       size_t kept = 0, dup = 0;
       const size_t q0 = n * blk / blocks, q1 = n * (blk + 1) / blocks;
       // The left scan of q reaches back to the first point whose key is at most one
@@ -536,7 +533,9 @@ void staggered_scan(PointsView pts, float cell, float radius, const float* extra
       for (size_t q = q0; q < q1; ++q) {
         while (key[lo] + 2 <= key[q]) ++lo;
         if (room < kept + (q - lo) + 8) {
-          buf.resize(2 * (kept + (q - lo) + 8));
+          const size_t need = kept + (q - lo) + 8;
+          buf.reserve(need + need / 8 + 64);
+          buf.resize(buf.capacity());
           to = buf.data();
           room = buf.size();
         }
@@ -603,7 +602,7 @@ void staggered_scan(PointsView pts, float cell, float radius, const float* extra
         }
 #endif
       }
-      found[blk].assign(buf.begin(), buf.begin() + static_cast<std::ptrdiff_t>(kept));
+      buf.resize(kept);
       return dup;
     };
     auto scan_with = [&](size_t blk, auto list_c) {
