@@ -11,9 +11,11 @@
 #endif
 
 #include <algorithm>
+#include <atomic>
 #include <bit>
 #include <cmath>
 #include <limits>
+#include <thread>
 #include <type_traits>
 
 namespace rivulet {
@@ -341,6 +343,15 @@ size_t block_starts(const std::vector<std::vector<PointPair>>& blocks, std::vect
 }
 
 
+// A short wait in a spin loop.
+inline void pause_briefly() {
+#if defined(__x86_64__) || defined(__i386__)
+  __builtin_ia32_pause();
+#else
+  std::this_thread::yield();
+#endif
+}
+
 // Per thread: the points a block of a left scan reads, in the list's order.
 struct ScanPoints {
   std::vector<float> x, y, z, e;
@@ -473,29 +484,28 @@ void staggered_scan(PointsView pts, float cell, float radius, const float* extra
       k3[i] = L == 0 ? pack(iz, iy, ix) : L == 1 ? pack(iz, ix, iy) : pack(iy, ix, iz);
     }
   };
-  // The three lists are independent: each one's keys and sort on one thread, with its
-  // own buffers (in the scratch, so that they count in its bytes).
-#pragma omp parallel for schedule(dynamic, 1)
-  for (int list = 0; list < 3; ++list) {
+  // One list's keys and sort, on one thread, with its own buffers (in the scratch, so
+  // that they count in its bytes).
+  auto sort_one = [&](int list) {
     if (list == 0) keys_of(std::integral_constant<int, 0>{});
     if (list == 1) keys_of(std::integral_constant<int, 1>{});
     if (list == 2) keys_of(std::integral_constant<int, 2>{});
     sort_list(keys3.data() + list * n, n, sorted_keys[list], sorted_order[list], s.staggered_keys_tmp[list],
               s.staggered_order_tmp[list], s.staggered_moved[list]);
-  }
-  // Left scans in blocks of the sorted list; each block's pairs in its own buffer,
-  // joined in block order, so the result is the same for any thread count.
+  };
+  // Left scans in blocks of the sorted list; each block's pairs in its own storage,
+  // taken in block order, so the result is the same for any thread count.
   const size_t blocks = std::clamp<size_t>(n / 512, 1, 256);
   blocks_out.resize(3 * blocks);
-  for (int list = 0; list < 3; ++list) {
-    const uint64_t* keys = sorted_keys[list].data();
-    const uint32_t* order = sorted_order[list].data();
-    std::vector<PointPair>* const found = blocks_out.data() + list * blocks;
+  {
     // A block's scan, for list L and with skins or without (E) known to the compiler:
     // list 0 checks no earlier list, and the cut-off is one number without skins.
     auto scan_block = [&](size_t blk, auto list_c, auto skins_c) -> size_t {
       constexpr int L = decltype(list_c)::value;
       constexpr bool E = decltype(skins_c)::value;
+      const uint64_t* const keys = sorted_keys[L].data();
+      const uint32_t* const order = sorted_order[L].data();
+      std::vector<PointPair>* const found = blocks_out.data() + L * blocks;
       // The block's pairs are written straight into its storage, whether or not the
       // candidate is a pair, and kept when it is: whether it is, is a coin toss. The
       // storage is used to its capacity, so that only what the last build left unused
@@ -608,14 +618,41 @@ void staggered_scan(PointsView pts, float cell, float radius, const float* extra
     auto scan_with = [&](size_t blk, auto list_c) {
       return extra ? scan_block(blk, list_c, std::true_type{}) : scan_block(blk, list_c, std::false_type{});
     };
+    // The three sorts and then the scans of every list, in one loop: a thread that
+    // has sorted a list goes on to scan while the others still sort. A block of list
+    // L waits until the lists up to L are sorted (its scan reads the keys of the
+    // earlier lists); a list not yet taken by a thread is sorted by the one that waits
+    // for it, so the loop finishes whatever order the threads take its items in.
+    std::atomic<bool> taken[3], done[3];
+    for (int l = 0; l < 3; ++l) {
+      taken[l].store(false, std::memory_order_relaxed);
+      done[l].store(false, std::memory_order_relaxed);
+    }
+    auto sort_if_untaken = [&](int list) {
+      if (taken[list].exchange(true, std::memory_order_acq_rel)) return;
+      sort_one(list);
+      done[list].store(true, std::memory_order_release);
+    };
     size_t dup = 0;
 #pragma omp parallel for schedule(dynamic, 1) reduction(+ : dup)
-    for (size_t blk = 0; blk < blocks; ++blk)
+    for (size_t item = 0; item < 3 + 3 * blocks; ++item) {
+      if (item < 3) {
+        sort_if_untaken(static_cast<int>(item));
+        continue;
+      }
+      const int list = static_cast<int>((item - 3) / blocks);
+      const size_t blk = (item - 3) % blocks;
+      for (int l = 0; l <= list; ++l) {
+        sort_if_untaken(l);
+        while (!done[l].load(std::memory_order_acquire)) pause_briefly();
+      }
       dup += list == 0   ? scan_with(blk, std::integral_constant<int, 0>{})
              : list == 1 ? scan_with(blk, std::integral_constant<int, 1>{})
                          : scan_with(blk, std::integral_constant<int, 2>{});
-    res.duplicates += dup;
-    for (size_t blk = 0; blk < blocks; ++blk) res.found_per_list[list] += found[blk].size();
+    }
+    res.duplicates = dup;
+    for (int list = 0; list < 3; ++list)
+      for (size_t blk = 0; blk < blocks; ++blk) res.found_per_list[list] += blocks_out[list * blocks + blk].size();
   }
   if (join) {
     // The blocks' pairs joined in order, each copied to its place in parallel.
