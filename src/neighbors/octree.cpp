@@ -104,6 +104,24 @@ int64_t forward_start(const float p[3], const double o[3], float leaf) {
   return static_cast<int64_t>(std::floor((double(p[0]) - o[0]) / leaf));
 }
 
+// Both octrees' forward query of point i: the half of its box from its leaf column on,
+// through descend(qa, qb, visit) of the tree with corner o, leaf edge `leaf` and
+// `cells` leaves per axis. Returns the new count of pairs in `to`.
+template <typename Descend>
+size_t forward_query(const PointsView& pts, uint32_t i, float cut, const double o[3], float leaf, uint32_t cells,
+                     Descend descend, std::vector<PointPair>& to, size_t kept) {
+  const float reach = cut * 1.0001f + 1e-6f;  // the box only prunes; pairs are tested exactly
+  const float p[3] = {pts.x[i], pts.y[i], pts.z[i]};
+  int64_t qa[3], qb[3];
+  query_cells(p, reach, o, leaf, cells, qa, qb);
+  qa[0] = std::max(qa[0], forward_start(p, o, leaf));
+  descend(qa, qb, [&](const std::vector<uint32_t>& items) {
+    detail::room_for(to, kept, items.size());
+    kept = append_forward(pts, items, i, p, cut, to.data(), kept);
+  });
+  return kept;
+}
+
 }  // namespace
 
 bool Octree::cell_of(const PointsView& pts, size_t i, uint32_t c[3]) const {
@@ -248,16 +266,9 @@ void Octree::query(const PointsView& pts, uint32_t i, float radius, const float*
 size_t Octree::query_forward(const PointsView& pts, uint32_t i, float cut, std::vector<PointPair>& to,
                              size_t kept) const {
   if (nodes_.empty() || leaf_of_[i] == std::numeric_limits<uint32_t>::max()) return kept;
-  const float reach = cut * 1.0001f + 1e-6f;  // the box only prunes; pairs are tested exactly
-  const float p[3] = {pts.x[i], pts.y[i], pts.z[i]};
-  int64_t qa[3], qb[3];
-  query_cells(p, reach, o_, leaf_, cells_, qa, qb);
-  qa[0] = std::max(qa[0], forward_start(p, o_, leaf_));
-  descend(qa, qb, [&](const std::vector<uint32_t>& items) {
-    detail::room_for(to, kept, items.size());
-    kept = append_forward(pts, items, i, p, cut, to.data(), kept);
-  });
-  return kept;
+  return forward_query(pts, i, cut, o_, leaf_, cells_, [this](const int64_t* a, const int64_t* b, auto visit) {
+    descend(a, b, visit);
+  }, to, kept);
 }
 
 void Octree::pairs_by_leaf(const PointsView& pts, float cut, PairList& out) const {
@@ -408,16 +419,9 @@ void FullOctree::query(const PointsView& pts, uint32_t i, float cut, NeighborRow
 size_t FullOctree::query_forward(const PointsView& pts, uint32_t i, float cut, std::vector<PointPair>& to,
                                  size_t kept) const {
   if (count_.empty() || leaf_of_[i] == std::numeric_limits<uint32_t>::max()) return kept;
-  const float reach = cut * 1.0001f + 1e-6f;
-  const float p[3] = {pts.x[i], pts.y[i], pts.z[i]};
-  int64_t qa[3], qb[3];
-  query_cells(p, reach, o_, leaf_, cells_, qa, qb);
-  qa[0] = std::max(qa[0], forward_start(p, o_, leaf_));
-  descend(qa, qb, [&](const std::vector<uint32_t>& items) {
-    detail::room_for(to, kept, items.size());
-    kept = append_forward(pts, items, i, p, cut, to.data(), kept);
-  });
-  return kept;
+  return forward_query(pts, i, cut, o_, leaf_, cells_, [this](const int64_t* a, const int64_t* b, auto visit) {
+    descend(a, b, visit);
+  }, to, kept);
 }
 
 size_t FullOctree::bytes() const {
