@@ -131,6 +131,12 @@ int bench_neighbors(const BenchNeighborsOptions& o) {
     return c.variant != Variant::plain || c.method == NeighborMethod::staggered || c.method == NeighborMethod::octree ||
            c.method == NeighborMethod::brute;
   };
+  auto has_rows = [](const Choice& c) { return c.variant != Variant::leaves; };
+  if (!o.plot.empty() && std::none_of(chosen.begin(), chosen.end(), has_rows))
+    throw UserError("--plot", "plots the rows query, which none of --methods has");
+  if (!o.pairs_plot.empty() && std::none_of(chosen.begin(), chosen.end(), has_pairs))
+    throw UserError("--pairs-plot", "plots the pairs query, which none of --methods has (staggered, octree, "
+                                    "octree-full, octree-leaves, brute)");
   if (o.repeats < 1 || o.repeats > 1000) throw UserError("--repeats", "expected 1 .. 1000");
   std::vector<SyntheticLayout> layouts;
   if (o.points.empty())
@@ -157,7 +163,7 @@ int bench_neighbors(const BenchNeighborsOptions& o) {
     std::vector<std::unique_ptr<Job>> jobs;
     for (int pairs = 0; pairs < 2; ++pairs)
       for (const Choice& c : chosen) {
-        if (pairs ? !(want_pairs && has_pairs(c)) : !(want_rows && c.variant != Variant::leaves)) continue;
+        if (pairs ? !(want_pairs && has_pairs(c)) : !(want_rows && has_rows(c))) continue;
         auto j = std::make_unique<Job>();
         j->name = c.name;
         j->method = c.method;
