@@ -424,24 +424,34 @@ void sort_list(const uint64_t* keys, size_t n, std::vector<uint64_t>& sorted, st
     }
     if (few) {
       std::sort(moved.begin(), moved.end());
-      // Merged by (key, index), the stable sort's order, from the back: entry p takes
-      // the larger of the last kept and the last moved ones left. Once no moved one is
-      // left, the kept ones are where they belong.
-      size_t a = kept, b = moved.size();
-      for (size_t p = n; b > 0;) {
-        --p;
-        const bool from_moved =
-            a == 0 || moved[b - 1].first > sorted[a - 1] ||
-            (moved[b - 1].first == sorted[a - 1] && moved[b - 1].second > order[a - 1]);
-        if (from_moved) {
-          --b;
-          sorted[p] = moved[b].first;
-          order[p] = moved[b].second;
-        } else {
-          --a;
-          sorted[p] = sorted[a];
-          order[p] = order[a];
+      // Merged by (key, index), the stable sort's order, from the back: the moved
+      // ones from the largest down, each after the kept ones below it, which move up
+      // by the count of moved ones still to place as one block (a gallop then a
+      // binary search finds where the block starts). Once no moved one is left, the
+      // kept ones are where they belong.
+      auto below = [&](size_t e, const std::pair<uint64_t, uint32_t>& m) {  // kept entry e before m
+        return sorted[e] < m.first || (sorted[e] == m.first && order[e] < m.second);
+      };
+      size_t a = kept;
+      for (size_t b = moved.size(); b > 0; --b) {
+        const std::pair<uint64_t, uint32_t>& m = moved[b - 1];
+        // The kept entries [lo, a) come after m: lo is the first of [0, a) not below it.
+        size_t hi = a, step = 1;
+        while (hi >= step && !below(hi - step, m)) {
+          hi -= step;
+          step *= 2;
         }
+        size_t lo = hi >= step ? hi - step + 1 : 0;  // below(lo - 1, m) holds, or lo is 0
+        while (lo < hi) {
+          const size_t mid = lo + (hi - lo) / 2;
+          if (below(mid, m)) lo = mid + 1;
+          else hi = mid;
+        }
+        std::copy_backward(sorted.begin() + lo, sorted.begin() + a, sorted.begin() + (a + b));
+        std::copy_backward(order.begin() + lo, order.begin() + a, order.begin() + (a + b));
+        sorted[lo + b - 1] = m.first;
+        order[lo + b - 1] = m.second;
+        a = lo;
       }
       return;
     }
