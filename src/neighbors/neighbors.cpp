@@ -408,7 +408,42 @@ void sort_list(const uint64_t* keys, size_t n, std::vector<uint64_t>& sorted, st
     moved.clear();
     size_t kept = 0;
     bool few = true;
-    for (size_t p = 0; p < n; ++p) {
+    size_t p = 0;
+#if defined(__AVX512F__) && defined(__AVX512VL__)
+    // Eight entries at a time (indices below 2^31, as the gather takes them): their
+    // keys gathered and compared, the unchanged ones compressed to the front. A
+    // chunk's stores reach at most its own end, which it has read already.
+    if (n < (size_t{1} << 31)) {
+      const __m256i limit = _mm256_set1_epi32(static_cast<int>(n));
+      uint64_t* const sk = sorted.data();
+      uint32_t* const so = order.data();
+      for (; p + 8 <= n; p += 8) {
+        const __m256i idx = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(so + p));
+        if (_mm256_cmpge_epu32_mask(idx, limit)) {  // (an index past n: sorted anew below)
+          few = false;
+          break;
+        }
+        const __m512i key = _mm512_mask_i32gather_epi64(_mm512_setzero_si512(), 0xFF, idx, keys, 8);
+        const __mmask8 same = _mm512_cmpeq_epu64_mask(key, _mm512_loadu_si512(sk + p));
+        if (same != 0xFF) {
+          if (moved.size() + static_cast<size_t>(8 - std::popcount(static_cast<unsigned>(same))) > most_moved) {
+            few = false;
+            break;
+          }
+          alignas(32) uint32_t lane_idx[8];
+          _mm256_store_si256(reinterpret_cast<__m256i*>(lane_idx), idx);
+          for (unsigned m = static_cast<uint8_t>(~same); m; m &= m - 1) {
+            const uint32_t i = lane_idx[std::countr_zero(m)];
+            moved.emplace_back(keys[i], i);
+          }
+        }
+        _mm512_storeu_si512(sk + kept, _mm512_maskz_compress_epi64(same, key));
+        _mm256_storeu_si256(reinterpret_cast<__m256i*>(so + kept), _mm256_maskz_compress_epi32(same, idx));
+        kept += static_cast<size_t>(std::popcount(static_cast<unsigned>(same)));
+      }
+    }
+#endif
+    for (; few && p < n; ++p) {
       const uint32_t i = order[p];
       // (An index past n: not a list this function left; sorted anew.)
       if (i >= n || (keys[i] != sorted[p] && moved.size() >= most_moved)) {
