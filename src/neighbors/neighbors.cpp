@@ -342,7 +342,6 @@ size_t block_starts(const std::vector<std::vector<PointPair>>& blocks, std::vect
   return start[nb];
 }
 
-
 // A short wait in a spin loop.
 inline void pause_briefly() {
 #if defined(__x86_64__) || defined(__i386__)
@@ -399,7 +398,7 @@ void sort_list(const uint64_t* keys, size_t n, std::vector<uint64_t>& sorted, st
   // Past this share of points moved, a whole radix sort is the quicker. (20,000 river
   // points moved by up to 2 cm between builds: a build took 1.32-1.40 ms against
   // 1.58-1.66 with the radix sort; by up to 9 cm, near this share, 1.70-1.73 against
-  // 1.56-1.63.)
+  // 1.56-1.63. Measured with an earlier, slower merge: the share is if anything low.)
   const size_t most_moved = n / 16;
   if (sorted.size() == n && order.size() == n && n > 0) {
     // The list's entries whose key is unchanged are in order among themselves: the
