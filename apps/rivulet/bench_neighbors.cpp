@@ -132,6 +132,10 @@ int bench_neighbors(const BenchNeighborsOptions& o) {
            c.method == NeighborMethod::brute;
   };
   auto has_rows = [](const Choice& c) { return c.variant != Variant::leaves; };
+  if (!(want_rows && std::any_of(chosen.begin(), chosen.end(), has_rows)) &&
+      !(want_pairs && std::any_of(chosen.begin(), chosen.end(), has_pairs)))
+    throw UserError("--methods", "none of them has the queries asked for (rows: all but octree-leaves; pairs: "
+                                 "staggered, octree, octree-full, octree-leaves, brute)");
   if (!o.plot.empty() && std::none_of(chosen.begin(), chosen.end(), has_rows))
     throw UserError("--plot", "plots the rows query, which none of --methods has");
   if (!o.pairs_plot.empty() && std::none_of(chosen.begin(), chosen.end(), has_pairs))

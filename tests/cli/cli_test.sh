@@ -225,6 +225,7 @@ expect_bench_error points_radius 'radius' -- neighbors --points "$T/pts.f32"
 expect_bench_error bad_method 'kdtree.*expected' -- neighbors --methods kdtree --sizes 100
 expect_bench_error bad_query 'queries.*cells.*expected rows, pairs' -- neighbors --queries cells --sizes 100
 expect_bench_error pairs_plot_without_pairs 'pairs-plot.*--queries' -- neighbors --queries rows --pairs-plot "$T/x.png" --sizes 100
+expect_bench_error no_job 'methods.*none of them has the queries' -- neighbors --methods octree-leaves --queries rows --sizes 100
 expect_bench_error pairs_plot_no_method 'pairs-plot.*none of --methods' -- neighbors --methods sorted,hashgrid --pairs-plot "$T/x.png" --sizes 100
 expect_bench_error bad_bench 'unknown benchmark' -- sideways
 expect_bench_error bad_synthetic 'river-0' -- step --scenes river-0
