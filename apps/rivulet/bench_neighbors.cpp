@@ -157,7 +157,7 @@ int bench_neighbors(const BenchNeighborsOptions& o) {
 
   std::printf("machine: %s, %u hardware threads; %d thread(s)\n", bench::cpu_model().c_str(),
               std::thread::hardware_concurrency(), threads);
-  std::printf("%-7s %9s %-11s %-5s %11s %11s %10s %7s %9s %10s\n", "layout", "points", "method", "query",
+  std::printf("%-7s %9s %-13s %-5s %11s %11s %10s %7s %9s %10s\n", "layout", "points", "method", "query",
               "median ms", "min ms", "neighbours", "recall", "B/point", "x octree");
   std::vector<Row> rows;
   auto measure = [&](const PointSet& ps) {
@@ -251,7 +251,7 @@ int bench_neighbors(const BenchNeighborsOptions& o) {
       row.neighbours = n ? double(j.entries()) / n : 0;
       row.recall = exact_entries ? double(j.entries()) / exact_entries : 1.0;
       row.bytes_per_point = n ? double(j.bytes()) / n : 0;
-      std::printf("%-7s %9zu %-11s %-5s %11.3f %11.3f %10.2f %7.4f %9.1f", row.layout.c_str(), n, row.method.c_str(),
+      std::printf("%-7s %9zu %-13s %-5s %11.3f %11.3f %10.2f %7.4f %9.1f", row.layout.c_str(), n, row.method.c_str(),
                   row.query.c_str(), row.median_ms, row.min_ms, row.neighbours, row.recall, row.bytes_per_point);
       if (octree_ms > 0) std::printf(" %9.2fx", octree_ms / row.median_ms);
       std::printf("\n");
@@ -260,7 +260,7 @@ int bench_neighbors(const BenchNeighborsOptions& o) {
     }
     for (const auto& j : jobs)
       if (j->too_large)
-        std::printf("%-7s %9zu %-11s %-5s not timed: its cube would need more than %zu leaves\n", ps.layout.c_str(), n,
+        std::printf("%-7s %9zu %-13s %-5s not timed: its cube would need more than %zu leaves\n", ps.layout.c_str(), n,
                     j->name.c_str(), j->pairs ? "pairs" : "rows", FullOctree::kMaxLeaves);
   };
   if (!o.points.empty()) {
