@@ -538,8 +538,12 @@ void staggered_scan(PointsView pts, float cell, float radius, const float* extra
               s.staggered_order_tmp[list], s.staggered_moved[list]);
   };
   // Left scans in blocks of the sorted list; each block's pairs in its own storage,
-  // taken in block order, so the result is the same for any thread count.
-  const size_t blocks = std::clamp<size_t>(n / 512, 1, 256);
+  // taken in block order, so the result is the same for any thread count. Blocks of
+  // about 2,048 points: each block gathers again the points its first scans reach back
+  // to, and finer blocks were slower (pairs of 20,000 river points: 0.44-0.45 against
+  // 0.48-0.49 ms on two threads with blocks of 512, 0.67-0.69 against 0.70-0.72 on one;
+  // 100,000: 2.33-2.41 against 2.56-2.63 ms on two).
+  const size_t blocks = std::clamp<size_t>(n / 2048, 1, 256);
   blocks_out.resize(3 * blocks);
   {
     // A block's scan, for list L and with skins or without (E) known to the compiler:
