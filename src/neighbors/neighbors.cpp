@@ -554,12 +554,10 @@ void staggered_scan(PointsView pts, float cell, float radius, const float* extra
       const uint64_t* const keys = sorted_keys[L].data();
       const uint32_t* const order = sorted_order[L].data();
       std::vector<PointPair>* const found = blocks_out.data() + L * blocks;
-      // The block's pairs are written straight into its storage, whether or not the
-      // candidate is a pair, and kept when it is: whether it is, is a coin toss. The
-      // storage is used to its capacity, so that only what the last build left unused
-      // is zeroed, and it grows by an eighth when it must.
+      // The block's pairs go straight into its storage (detail::open_block), every
+      // candidate written and kept when it is a pair: whether it is, is a coin toss.
       std::vector<PointPair>& buf = found[blk];
-      buf.resize(buf.capacity());
+      detail::open_block(buf);
       size_t kept = 0, dup = 0;
       const size_t q0 = n * blk / blocks, q1 = n * (blk + 1) / blocks;
       // The left scan of q reaches back to the first point whose key is at most one
@@ -591,9 +589,7 @@ void staggered_scan(PointsView pts, float cell, float radius, const float* extra
       for (size_t q = q0; q < q1; ++q) {
         while (key[lo] + 2 <= key[q]) ++lo;
         if (room < kept + (q - lo) + 8) {
-          const size_t need = kept + (q - lo) + 8;
-          buf.reserve(need + need / 8 + 64);
-          buf.resize(buf.capacity());
+          detail::room_for(buf, kept, (q - lo) + 8);
           to = buf.data();
           room = buf.size();
         }

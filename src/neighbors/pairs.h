@@ -9,26 +9,35 @@
 
 namespace rivulet::detail {
 
+// A block's pairs are written straight into its own storage, each candidate whether or
+// not it is a pair, and kept when it is. The storage is used to its capacity between
+// builds: open_block() sizes it so (only what the last build left unused is zeroed),
+// room_for() grows it by an eighth when `more` pairs after the first `kept` would not
+// fit, and the block ends with resize(kept).
+inline void open_block(std::vector<PointPair>& block) { block.resize(block.capacity()); }
+inline void room_for(std::vector<PointPair>& block, size_t kept, size_t more) {
+  const size_t need = kept + more;
+  if (block.size() >= need) return;
+  block.reserve(need + need / 8 + 64);
+  block.resize(block.capacity());
+}
+
 // Point i's pairs for every i, into out.blocks: points [n b / blocks, n (b + 1) /
 // blocks) in block b, in index order, so the pairs and their order depend on the
-// points alone. query(i, buf, kept) writes point i's pairs from buf[kept] on, growing
-// buf as it needs, and returns the new count.
+// points alone. query(i, block, kept) writes point i's pairs from block[kept] on,
+// making room with room_for(), and returns the new count.
 template <typename Query>
 void pair_blocks(size_t n, PairList& out, Query query) {
   const size_t blocks = std::clamp<size_t>(n / 512, 1, 256);
   out.blocks.resize(blocks);
 #pragma omp parallel for schedule(dynamic, 1)
   for (size_t b = 0; b < blocks; ++b) {
-    thread_local std::vector<PointPair> buf(1024);  // the block's pairs, then copied once
+    std::vector<PointPair>& block = out.blocks[b];
+    open_block(block);
     size_t kept = 0;
-    for (size_t i = n * b / blocks, e = n * (b + 1) / blocks; i < e; ++i) kept = query(static_cast<uint32_t>(i), buf, kept);
-    out.blocks[b].assign(buf.begin(), buf.begin() + static_cast<std::ptrdiff_t>(kept));
+    for (size_t i = n * b / blocks, e = n * (b + 1) / blocks; i < e; ++i) kept = query(static_cast<uint32_t>(i), block, kept);
+    block.resize(kept);
   }
-}
-
-// Room in buf for `more` pairs after the first `kept`.
-inline void room_for(std::vector<PointPair>& buf, size_t kept, size_t more) {
-  if (buf.size() < kept + more) buf.resize(2 * (kept + more));
 }
 
 }  // namespace rivulet::detail
