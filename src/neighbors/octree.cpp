@@ -98,6 +98,10 @@ size_t append_forward(const PointsView& pts, const std::vector<uint32_t>& items,
   return kept;
 }
 
+// Whether leaves of edge `have` serve a search that needs at least `want`: not
+// smaller, and not more than a quarter larger.
+bool leaf_serves(float have, float want) { return have >= want && have <= 1.25f * want; }
+
 // The leaf column of p along x: no point after it in (x, index) order lies below it.
 // (The expression of leaf_cell(), so that both round alike.)
 int64_t forward_start(const float p[3], const double o[3], float leaf) {
@@ -431,14 +435,14 @@ size_t FullOctree::bytes() const {
   return b + (leaf_of_.capacity() + slot_of_.capacity()) * sizeof(uint32_t);
 }
 
+// Both octrees update their tree while its leaves serve the edge asked for, else build
+// it anew (update() refuses an empty tree).
 bool FullOctree::fit(const PointsView& pts, float leaf_edge) {
-  const bool fits = !empty() && leaf_ >= leaf_edge && leaf_ <= 1.25f * leaf_edge;
-  return (fits && update(pts)) || rebuild(pts, leaf_edge);
+  return (leaf_serves(leaf_, leaf_edge) && update(pts)) || rebuild(pts, leaf_edge);
 }
 
 void Octree::fit(const PointsView& pts, float leaf_edge) {
-  const bool fits = !nodes_.empty() && leaf_ >= leaf_edge && leaf_ <= 1.25f * leaf_edge;
-  if (!fits || !update(pts)) rebuild(pts, leaf_edge);
+  if (!(leaf_serves(leaf_, leaf_edge) && update(pts))) rebuild(pts, leaf_edge);
 }
 
 bool build_full_octree(PointsView pts, float radius, NeighborList& out, FullOctree& tree) {
