@@ -16,6 +16,12 @@ constexpr int kMaxDepth = 20;  // 2^20 leaves per axis; cell coordinates fit 21 
 inline uint64_t pack_cell(const uint32_t c[3]) {
   return uint64_t(c[0]) | (uint64_t(c[1]) << 21) | (uint64_t(c[2]) << 42);
 }
+inline void unpack_cell(uint64_t key, int64_t c[3]) {
+  const uint64_t mask = (uint64_t{1} << 21) - 1;
+  c[0] = int64_t(key & mask);
+  c[1] = int64_t((key >> 21) & mask);
+  c[2] = int64_t(key >> 42);
+}
 
 // The lowest corner of the finite points' bounding box, and its longest side (zeros
 // without finite points). Both octrees' root cubes are built on it.
@@ -281,8 +287,8 @@ void Octree::pairs_by_leaf(const PointsView& pts, float cut, PairList& out) cons
     if (items.empty()) return kept;
     // A partner is less than a leaf away: in the leaf's column or the next along x,
     // and the rows beside it along y and z.
-    const uint64_t key = cell_key_[items[0]], mask = (uint64_t{1} << 21) - 1;
-    const int64_t c[3] = {int64_t(key & mask), int64_t((key >> 21) & mask), int64_t(key >> 42)};
+    int64_t c[3];
+    unpack_cell(cell_key_[items[0]], c);
     const int64_t top = int64_t(cells_) - 1;
     const int64_t qa[3] = {c[0], std::max<int64_t>(c[1] - 1, 0), std::max<int64_t>(c[2] - 1, 0)};
     const int64_t qb[3] = {std::min(c[0] + 1, top), std::min(c[1] + 1, top), std::min(c[2] + 1, top)};
