@@ -71,6 +71,8 @@ TEST(Golden, StepResultsAreBitIdenticalToTheTable) {
       {"river octree euler", SyntheticLayout::river, NeighborMethod::octree, Integrator::euler, false, 0xae8d724d1e6de91full},
       {"river sorted rk32", SyntheticLayout::river, NeighborMethod::sorted, Integrator::rk32, true, 0x0c991cb677264336ull},
       {"dense hashgrid rk2", SyntheticLayout::dense, NeighborMethod::hashgrid, Integrator::rk2, false, 0xc5f734b50f2eba30ull},
+      {"river staggered rk2 collisions", SyntheticLayout::river, NeighborMethod::staggered, Integrator::rk2, true, 0x080bb74fb7542fa1ull},
+      {"dense brute rk2", SyntheticLayout::dense, NeighborMethod::brute, Integrator::rk2, false, 0x17a46477b66e8f53ull},
   };
   for (const Case& c : cases) {
     const uint64_t one = run_case(c, 1), two = run_case(c, 2);
