@@ -14,7 +14,10 @@
 #include <vector>
 
 #include "rivulet/core.h"
+#include "rivulet/collide.h"
+#include "rivulet/neighborhood.h"
 #include "rivulet/neighbors.h"
+#include "rivulet/sph.h"
 #include "rivulet/scene.h"
 #include "rivulet/synthetic.h"
 
@@ -143,3 +146,42 @@ inline Particles sparse_river_layer(const SyntheticScene& sc) {
 }
 
 }  // namespace rivulet::test
+
+// The passes over a list or bins of the tests' own: each wrapped as a Neighborhood,
+// with fresh pass scratch.
+namespace rivulet {
+
+inline Neighborhood hood_of(const NeighborList& nl) {
+  Neighborhood h;
+  h.set_rows(nl);
+  return h;
+}
+inline Neighborhood hood_of(const NeighborBins& b) {
+  Neighborhood h;
+  h.use_bins() = b;
+  return h;
+}
+template <typename List>
+size_t collide_particles(const CollisionSettings& s, Particles& p, const List& l) {
+  PassScratch scratch;
+  return collide_particles(s, p, hood_of(l), scratch);
+}
+template <typename List>
+void compute_density(const SphSettings& s, KinematicView kin, const float* mass, const List& l, float* density,
+                     float* pressure, size_t = 0) {
+  PassScratch scratch;
+  compute_density(s, kin, mass, hood_of(l), scratch, density, pressure);
+}
+template <typename List>
+void compute_accelerations(const SphSettings& s, KinematicView kin, const float* mass, const float* density,
+                           const float* pressure, const List& l, float* ax, float* ay, float* az, size_t = 0) {
+  PassScratch scratch;
+  compute_accelerations(s, kin, mass, density, pressure, hood_of(l), scratch, ax, ay, az);
+}
+inline void collide_terrain_all(const Model& m, Particles& p, const float* start_x, const float* start_y,
+                                const float* start_z, float dt, Counters& c) {
+  std::vector<uint8_t> status;
+  collide_terrain_all(m, p, start_x, start_y, start_z, dt, c, status);
+}
+
+}  // namespace rivulet

@@ -3,7 +3,7 @@
 #pragma once
 
 #include "rivulet/model.h"
-#include "rivulet/neighbors.h"
+#include "rivulet/neighborhood.h"
 #include "rivulet/state.h"
 
 namespace rivulet {
@@ -12,12 +12,9 @@ namespace rivulet {
 /// and approaches. Each pair exchanges the impulse of a collision with restitution
 /// e (1 elastic, 0 perfectly inelastic), computed from the velocities before this
 /// call, so momentum is conserved exactly and the result does not depend on order.
-/// Sets kHit on a particle whose velocity changes by more than frozen_speed. Returns the number of colliding pairs (each counted twice).
-size_t collide_particles(const CollisionSettings& s, Particles& p, const NeighborList& nl);
-
-/// collide_particles() over the bins of the exact sorted search (the particles in
-/// their bin order): the same impulses, taken eight particles at a time.
-size_t collide_particles(const CollisionSettings& s, Particles& p, const NeighborBins& bins);
+/// Sets kHit on a particle whose velocity changes by more than frozen_speed. Returns
+/// the number of colliding pairs (each counted twice).
+size_t collide_particles(const CollisionSettings& s, Particles& p, const Neighborhood& hood, PassScratch& scratch);
 
 /// Resolves the motion of particle k from its start position (x0, y0, z0) to its
 /// current position against the terrain: the first contact on the path is found by
@@ -32,9 +29,10 @@ bool collide_terrain(const CollisionSettings& s, const Heightfield& terrain, Par
 /// stays below its budget, (clearance - 1e-4 m) / (1 + L) with L the terrain's local
 /// slope bound around it; this proves the path cannot reach the surface, so the
 /// shortcut never changes the result.
-/// start_* hold the positions at the start of the step.
+/// start_* hold the positions at the start of the step; status is scratch (a byte per
+/// particle).
 void collide_terrain_all(const Model& m, Particles& p, const float* start_x, const float* start_y,
-                         const float* start_z, float dt, Counters& c);
+                         const float* start_z, float dt, Counters& c, std::vector<uint8_t>& status);
 
 /// Height of dam d's wall top at arc length `along` (m from its first vertex) at time
 /// t (s): the crest, lowered inside the breach gap once the breach starts (to

@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "rivulet/core.h"
+#include "rivulet/neighbors.h"
 #include "rivulet/scenario.h"
 #include "rivulet/terrain.h"
 
@@ -51,21 +52,6 @@ struct IntegratorSettings {
   double cfl = 0.4;          ///< warn when dt * max(speed, sound speed) > cfl * h
 };
 
-/// Neighbour search implementations (docs/neighbors.md). All but `staggered` are exact.
-enum class NeighborMethod {
-  brute,      ///< all n^2 pairs: the oracle
-  sorted,     ///< exact sorted-list search over 27 bins (the default)
-  staggered,  ///< the paper's three staggered lists: misses diagonal pairs
-  octree,     ///< Vemuri et al.'s octree, leaves of edge >= the cut-off, updated as points move
-  hashgrid,   ///< compact hashed uniform grid with z-order (Ihmsen et al. 2011)
-};
-
-/// The scene/CLI name of a method ("sorted", ...).
-const char* neighbor_method_name(NeighborMethod m);
-/// Parses a method name; false when unknown.
-bool parse_neighbor_method(const std::string& name, NeighborMethod& m);
-/// The accepted names, for messages: "sorted", "brute", ...
-const char* neighbor_method_names();
 
 /// A spring: emits particles of random radius in [r_min, r_max].
 struct SpringSettings {

@@ -4,14 +4,31 @@
 
 #include <cstdint>
 #include <memory>
+#include <string>
 #include <new>
 #include <type_traits>
 #include <utility>
 #include <vector>
 
-#include "rivulet/model.h"
 
 namespace rivulet {
+
+/// Neighbour search implementations (docs/neighbors.md). All but `staggered` are exact.
+enum class NeighborMethod {
+  brute,      ///< all n^2 pairs: the oracle
+  sorted,     ///< exact sorted-list search over 27 bins (the default)
+  staggered,  ///< the paper's three staggered lists: misses diagonal pairs
+  octree,     ///< Vemuri et al.'s octree, leaves of edge >= the cut-off, updated as points move
+  hashgrid,   ///< compact hashed uniform grid with z-order (Ihmsen et al. 2011)
+};
+
+/// The scene/CLI name of a method ("sorted", ...).
+const char* neighbor_method_name(NeighborMethod m);
+/// Parses a method name; false when unknown.
+bool parse_neighbor_method(const std::string& name, NeighborMethod& m);
+/// The accepted names, for messages: "sorted", "brute", ...
+const char* neighbor_method_names();
+
 
 /// An allocator whose resize() leaves new elements of trivial types unwritten: a
 /// search sizes its part for every candidate of a row, then writes the neighbours it
@@ -220,6 +237,12 @@ struct NeighborScratch {
   std::vector<uint64_t> staggered_keys_tmp[3];       ///< staggered: each list's radix buffers
   std::vector<uint32_t> staggered_order_tmp[3];
   std::vector<std::pair<uint64_t, uint32_t>> staggered_moved[3];  ///< staggered: points whose key changed
+  /// staggered: the points a block of a left scan reads, in the list's order.
+  struct ScanBuffers {
+    std::vector<float> x, y, z, e;
+    std::vector<uint64_t> k0, k1;  ///< keys in lists 0 and 1
+  };
+  std::vector<ScanBuffers> staggered_scan;            ///< staggered: one per thread
 };
 
 
@@ -292,8 +315,14 @@ void build_neighbors(NeighborMethod method, PointsView pts, float radius, Neighb
 /// methods without such a form (sorted, hashgrid).
 bool find_pairs(NeighborMethod method, PointsView pts, float cut, PairList& out, NeighborScratch& scratch);
 
-/// Bytes the list and the scratch hold (vector capacities, the octree included).
-size_t neighbor_bytes(const NeighborList& l, const NeighborScratch& s);
+/// Bytes the list holds (vector capacities).
+size_t neighbor_list_bytes(const NeighborList& l);
+/// Bytes the scratch holds (vector capacities, the octree included).
+size_t neighbor_scratch_bytes(const NeighborScratch& s);
+/// Bytes the list and the scratch hold.
+inline size_t neighbor_bytes(const NeighborList& l, const NeighborScratch& s) {
+  return neighbor_list_bytes(l) + neighbor_scratch_bytes(s);
+}
 
 /// The order that sorts the points by their 64-bit bin id |0|iz|iy|ix| for bins of
 /// edge `cell` (stable; ties keep index order). perm[k] = old index of new index k.

@@ -4,7 +4,7 @@
 #include <numbers>
 
 #include "rivulet/model.h"
-#include "rivulet/neighbors.h"
+#include "rivulet/neighborhood.h"
 
 namespace rivulet {
 
@@ -36,28 +36,17 @@ struct Kernels {
   float visc_lap(float r) const { return r >= h ? 0.0f : visc_c * (h - r); }
 };
 
-/// Positions and velocities the sums read (arrays of n floats).
-struct KinematicView {
-  const float *x, *y, *z, *vx, *vy, *vz;
-};
 
-/// rho_i = sum_j m_j W_poly6(|x_i - x_j|), self included (kg/m^3); p = k (rho - rho0).
-void compute_density(const SphSettings& s, KinematicView kin, const float* mass,
-                     const NeighborList& nl, float* density, float* pressure, size_t n);
+/// rho_i = sum_j m_j W_poly6(|x_i - x_j|), self included (kg/m^3); p = k (rho - rho0),
+/// over the neighbourhood's points (in its form's order: bins need the particles in
+/// their bin order).
+void compute_density(const SphSettings& s, KinematicView kin, const float* mass, const Neighborhood& hood,
+                     PassScratch& scratch, float* density, float* pressure);
 
 /// Acceleration (m/s^2): pressure (spiky gradient), viscosity (viscosity Laplacian),
 /// gravity and wind drag, each divided by the particle's density as in Müller et al.
-void compute_accelerations(const SphSettings& s, KinematicView kin, const float* mass,
-                           const float* density, const float* pressure, const NeighborList& nl,
-                           float* ax, float* ay, float* az, size_t n);
-
-/// compute_density() over the bins of the exact sorted search (n = bins.n points, in
-/// their bin order): the same sums, taken eight points at a time.
-void compute_density(const SphSettings& s, KinematicView kin, const float* mass, const NeighborBins& bins,
-                     float* density, float* pressure);
-
-/// compute_accelerations() over the bins of the exact sorted search.
 void compute_accelerations(const SphSettings& s, KinematicView kin, const float* mass, const float* density,
-                           const float* pressure, const NeighborBins& bins, float* ax, float* ay, float* az);
+                           const float* pressure, const Neighborhood& hood, PassScratch& scratch, float* ax,
+                           float* ay, float* az);
 
 }  // namespace rivulet

@@ -30,20 +30,48 @@ struct Particles {
   std::vector<uint32_t> id;       ///< emission index, unique per run
 
   size_t size() const { return x.size(); }
+  /// Calls f(field) for every field, in declaration order.
+  template <typename F>
+  void each_field(F&& f) {
+    f(x), f(y), f(z), f(vx), f(vy), f(vz), f(radius), f(mass), f(density), f(pressure), f(budget), f(flags), f(id);
+  }
+  template <typename F>
+  void each_field(F&& f) const {
+    const_cast<Particles*>(this)->each_field([&f](const auto& v) { f(v); });
+  }
+  /// Bytes the fields hold (capacity).
+  size_t bytes() const {
+    size_t b = 0;
+    each_field([&b](const auto& v) { b += v.capacity() * sizeof(v[0]); });
+    return b;
+  }
   void resize(size_t n);
   /// Room for n particles in every field.
   void reserve(size_t n);
   /// Keeps particle keep[k] != 0 in order, drops the rest.
   void compact(const std::vector<uint8_t>& keep);
   /// Reorders every field in place: new index k takes old index perm[k]. The fields
-  /// keep their storage, so pointers into them stay valid.
+  /// keep their storage, so pointers into them stay valid. scratch: a buffer reused
+  /// between calls (grown to perm.size() floats).
+  void permute(const std::vector<uint32_t>& perm, std::vector<float>& scratch);
+  /// permute() with a buffer of its own.
   void permute(const std::vector<uint32_t>& perm);
   /// Appends one particle at rest state (density = rho0 is set by the caller).
   void push(Vec3 p, Vec3 v, float r, float m, uint32_t ident);
 };
 
+/// Positions and velocities a pass reads (arrays of n floats).
+struct KinematicView {
+  const float *x, *y, *z, *vx, *vy, *vz;
+};
+/// The particles' own positions and velocities.
+inline KinematicView view_of(const Particles& p) {
+  return {p.x.data(), p.y.data(), p.z.data(), p.vx.data(), p.vy.data(), p.vz.data()};
+}
+
 /// Reorders each array of perm.size() floats like Particles::permute (others are left).
-void permute_arrays(std::initializer_list<std::vector<float>*> arrays, const std::vector<uint32_t>& perm);
+void permute_arrays(std::initializer_list<std::vector<float>*> arrays, const std::vector<uint32_t>& perm,
+                    std::vector<float>& scratch);
 
 /// The named stages of a step, in order.
 enum class Stage { emit, neighbors, density, forces, integrate, collide, frozen, diagnostics, count };
@@ -96,6 +124,20 @@ struct State {
   double reservoir_geometric_volume = 0;  ///< water between terrain and level over the filled columns (m^3)
   std::array<double, static_cast<size_t>(Stage::count)> timing_ms{};  ///< per stage, summed
   float max_speed = 0;  ///< largest particle speed after the last step (m/s)
+};
+
+/// Adds the wall time of its scope to the state's entry for a stage.
+class StageTimer {
+ public:
+  StageTimer(State& s, Stage st) : s_(s), st_(st) {}
+  ~StageTimer() { s_.timing_ms[static_cast<size_t>(st_)] += sw_.ms(); }
+  StageTimer(const StageTimer&) = delete;
+  StageTimer& operator=(const StageTimer&) = delete;
+
+ private:
+  State& s_;
+  Stage st_;
+  Stopwatch sw_;
 };
 
 }  // namespace rivulet

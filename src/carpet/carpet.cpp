@@ -1,5 +1,7 @@
 #include "rivulet/carpet.h"
 
+#include "core/simd.h"
+
 #include <algorithm>
 #include <atomic>
 #include <bit>
@@ -82,23 +84,14 @@ inline void join_active(uint64_t* tile_mask, uint8_t* active, std::vector<uint32
   tile_mask[tile] = bits | bit;
 }
 
-// Eight lanes, in the compiler's vector types (SIMD where the CPU has it).
-using Float8 = float __attribute__((vector_size(32)));
-using Int8 = int32_t __attribute__((vector_size(32)));
-using Byte8 = uint8_t __attribute__((vector_size(8)));
-constexpr Int8 lanes8 = {0, 1, 2, 3, 4, 5, 6, 7};
-inline Float8 load8(const float* p) {
-  Float8 x;
-  std::memcpy(&x, p, sizeof x);
-  return x;
-}
-inline void store8(float* p, Float8 x) { std::memcpy(p, &x, sizeof x); }
-// Bit l set where lane l of the mask is.
-inline uint32_t lane_bits(Int8 m) {
-  uint32_t b = 0;
-  for (int l = 0; l < 8; ++l) b |= static_cast<uint32_t>(m[l] != 0) << l;
-  return b;
-}
+// Eight lanes, from the simd layer.
+using simd::Byte8;
+using simd::Float8;
+using simd::Int8;
+using simd::lane_bits;
+using simd::load8;
+using simd::store8;
+constexpr Int8 lanes8 = simd::kLaneIndex8;
 // -1 in lane l where bit l of a tile row's mask is set.
 inline Int8 row_lanes(uint32_t row) { return (((Int8{} + static_cast<int>(row)) >> lanes8) & 1) != 0; }
 // -1 where the vertex carries this update's mark, pushed (even) or held (odd).

@@ -1,6 +1,6 @@
 #include "rivulet/collide.h"
 
-#include "neighbors/walk.h"
+#include "neighbors/pair_pass.h"
 
 #include <omp.h>
 
@@ -14,23 +14,49 @@ namespace rivulet {
 
 namespace {
 
-// The particle collisions' parts shared by their rows and their bins: the impulses
-// are computed from the velocities before the pass into the pass scratch, then added.
-struct Impulses {
+using detail::Float16;
+using detail::Int16;
+using detail::kLanes;
+using simd::lanes_of;
+using simd::pair_of;
+using simd::twice;
+
+// The particle collisions: the impulses are computed from the velocities before the
+// pass into the pass scratch, then added.
+struct ImpulseTerms {
+  struct Acc {
+    float x = 0, y = 0, z = 0;
+    uint32_t hits = 0;
+  };
+  struct Lanes {
+    Float16 xi, yi, zi, vxi, vyi, vzi, ri, mi, ax, ay, az;
+    Int16 hits;
+    detail::SiftLanes sift;
+  };
+  // Contacts are rarer than the SPH neighbours the bins' ranges hold (r_i + r_j is
+  // well under h): the impulses are computed for the candidates that overlap some
+  // lane (11 % of a river group's); a pair skipped adds exactly zero.
+  static constexpr bool kSift = true;
   const float *px, *py, *pz, *pvx, *pvy, *pvz, *rad, *mass;
   float *dvx, *dvy, *dvz;
   uint8_t* flags;
+  uint64_t* counts;  // per thread, 8 apart: contacts
   float e1, wake2;
-  Impulses(const CollisionSettings& s, Particles& p)
+  ImpulseTerms(const CollisionSettings& s, Particles& p, PassScratch& scratch)
       : px(p.x.data()), py(p.y.data()), pz(p.z.data()), pvx(p.vx.data()), pvy(p.vy.data()), pvz(p.vz.data()),
-        rad(p.radius.data()), mass(p.mass.data()), dvx(detail::pass_scratch(3 * p.size())), dvy(dvx + p.size()),
+        rad(p.radius.data()), mass(p.mass.data()), dvx(scratch.floats_for(3 * p.size())), dvy(dvx + p.size()),
         dvz(dvy + p.size()), flags(p.flags.data()), e1(1.0f + s.particle_restitution),
-        wake2(s.frozen_speed * s.frozen_speed) {}
-  // Adds the impulse i gains from the pair (i, j); returns whether they collide.
-  // Branch-free: a pair that does not overlap, or separates, gets a zero impulse. With
-  // d = x_j - x_i and vn = (v_j - v_i).d / |d| < 0 (approaching), i gains
+        wake2(s.frozen_speed * s.frozen_speed) {
+    scratch.counts.assign(8 * static_cast<size_t>(omp_get_max_threads()), 0);
+    counts = scratch.counts.data();
+  }
+  Acc row_start(size_t) const { return {}; }
+  Acc wide_start(size_t) const { return {}; }
+  // Adds the impulse i gains from the pair (i, j). Branch-free: a pair that does not
+  // overlap, or separates, gets a zero impulse. With d = x_j - x_i and
+  // vn = (v_j - v_i).d / |d| < 0 (approaching), i gains
   // (1 + e) m_j / (m_i + m_j) vn d / |d|, so momentum is conserved.
-  bool pair(size_t i, uint32_t j, float& ax, float& ay, float& az) const {
+  void add(Acc& a, size_t i, uint32_t j) const {
     const float dx = px[j] - px[i], dy = py[j] - py[i], dz = pz[j] - pz[i];
     const float rr = rad[i] + rad[j];
     const float d2 = dx * dx + dy * dy + dz * dz;
@@ -38,18 +64,51 @@ struct Impulses {
     const bool on = (d2 < rr * rr) & (d2 > 1e-18f) & (dvn < 0.0f);
     // k d = (1 + e) m_j / (m_i + m_j) (dvn / d2) d
     const float k = on ? (e1 * mass[j]) * dvn / ((mass[i] + mass[j]) * d2) : 0.0f;
-    ax += k * dx;
-    ay += k * dy;
-    az += k * dz;
-    return on;
+    a.x += k * dx;
+    a.y += k * dy;
+    a.z += k * dz;
+    a.hits += on;
   }
+  Lanes lanes(uint32_t g, uint32_t count) const {
+    return {twice(lanes_of(px, g, count)),  twice(lanes_of(py, g, count)),  twice(lanes_of(pz, g, count)),
+            twice(lanes_of(pvx, g, count)), twice(lanes_of(pvy, g, count)), twice(lanes_of(pvz, g, count)),
+            twice(lanes_of(rad, g, count)), twice(lanes_of(mass, g, count)), Float16{},
+            Float16{},                      Float16{},                      Int16{},
+            detail::SiftLanes(px, py, pz, rad, g, count)};
+  }
+  // The candidates that overlap some lane; the point itself is one (d2 = 0, no contact).
+  uint32_t sift(const Lanes& l, uint32_t j, uint32_t valid) const {
+    return detail::within_reach(l.sift, px, py, pz, rad, 0.0f, j, valid);
+  }
+  template <typename Both>
+  void add2(Lanes& l, uint32_t j0, uint32_t j1, Both) const {
+    const Float16 dx = pair_of(px, j0, j1) - l.xi, dy = pair_of(py, j0, j1) - l.yi, dz = pair_of(pz, j0, j1) - l.zi;
+    const Float16 rr = l.ri + pair_of(rad, j0, j1);
+    const Float16 d2 = dx * dx + dy * dy + dz * dz;
+    const Float16 dvn = (pair_of(pvx, j0, j1) - l.vxi) * dx + (pair_of(pvy, j0, j1) - l.vyi) * dy +
+                        (pair_of(pvz, j0, j1) - l.vzi) * dz;
+    Int16 on = (d2 < rr * rr) & (d2 > 1e-18f) & (dvn < 0.0f);
+    if constexpr (!Both::value) on = simd::low_half(on);
+    const Float16 mj = pair_of(mass, j0, j1);
+    const Float16 k = on ? (e1 * mj) * dvn / ((l.mi + mj) * d2) : Float16{};
+    l.ax += k * dx;
+    l.ay += k * dy;
+    l.az += k * dz;
+    l.hits -= on;  // on is -1 in the lanes that hit
+  }
+  Acc fold(const Lanes& l, uint32_t lane) const {
+    return {simd::folded(l.ax, lane), simd::folded(l.ay, lane), simd::folded(l.az, lane),
+            static_cast<uint32_t>(simd::folded(l.hits, lane))};
+  }
+  void row_finish(size_t i, const Acc& a) const { finish(i, a); }
   // Keeps i's impulse. A hit that changes the velocity by more than the frozen speed
   // wakes the particle; the gentle contacts of a resting stack do not.
-  void store(size_t i, float ax, float ay, float az, size_t hits) const {
-    dvx[i] = ax;
-    dvy[i] = ay;
-    dvz[i] = az;
-    if (hits && ax * ax + ay * ay + az * az > wake2) flags[i] |= kHit;
+  void finish(size_t i, const Acc& a) const {
+    dvx[i] = a.x;
+    dvy[i] = a.y;
+    dvz[i] = a.z;
+    if (a.hits && a.x * a.x + a.y * a.y + a.z * a.z > wake2) flags[i] |= kHit;
+    counts[8 * static_cast<size_t>(omp_get_thread_num())] += a.hits;
   }
   void apply(Particles& p) const {
     const size_t n = p.size();
@@ -64,100 +123,12 @@ struct Impulses {
 
 }  // namespace
 
-size_t collide_particles(const CollisionSettings& s, Particles& p, const NeighborList& nl) {
-  const size_t n = p.size();
-  const Impulses t(s, p);
-  size_t contacts = 0;
-#pragma omp parallel for schedule(static, loop_chunk(n)) reduction(+ : contacts)
-  for (size_t i = 0; i < n; ++i) {
-    float ax = 0, ay = 0, az = 0;
-    size_t hits = 0;
-    for (const uint32_t *q = nl.begin(i), *stop = nl.end(i); q != stop; ++q) hits += t.pair(i, *q, ax, ay, az);
-    t.store(i, ax, ay, az, hits);
-    contacts += hits;
-  }
-  t.apply(p);
-  return contacts;
-}
-
-size_t collide_particles(const CollisionSettings& s, Particles& p, const NeighborBins& nb) {
-  using detail::Float16;
-  using detail::Int16;
-  using detail::kLanes;
-  using detail::lanes_of;
-  using detail::pair_of;
-  using detail::twice;
-  const Impulses t(s, p);
-  const float e1 = t.e1;
-  const float *px = t.px, *py = t.py, *pz = t.pz, *pvx = t.pvx, *pvy = t.pvy, *pvz = t.pvz, *rad = t.rad,
-              *mass = t.mass;
-  // Contacts counted per thread (a cache line each), summed after.
-  std::vector<size_t> hits_per_thread(8 * static_cast<size_t>(omp_get_max_threads()));
-  auto finish = [&](size_t i, float ax, float ay, float az, uint32_t hits) {
-    hits_per_thread[8 * static_cast<size_t>(omp_get_thread_num())] += hits;
-    t.store(i, ax, ay, az, hits);
-  };
-  detail::walk_bins(
-      nb,
-      [&](size_t c, uint32_t g, uint32_t count) {
-        const Float16 xi = twice(lanes_of(px, g, count)), yi = twice(lanes_of(py, g, count)),
-                      zi = twice(lanes_of(pz, g, count));
-        const Float16 vxi = twice(lanes_of(pvx, g, count)), vyi = twice(lanes_of(pvy, g, count)),
-                      vzi = twice(lanes_of(pvz, g, count));
-        const Float16 ri = twice(lanes_of(rad, g, count)), mi = twice(lanes_of(mass, g, count));
-        Float16 ax{}, ay{}, az{};
-        Int16 hits{};
-        // The impulse of the candidates (j0, j1) on the group's lanes; `both` false:
-        // the last of an odd count, whose high half is dropped.
-        auto impulse = [&](uint32_t j0, uint32_t j1, auto both) {
-          const Float16 dx = pair_of(px, j0, j1) - xi, dy = pair_of(py, j0, j1) - yi, dz = pair_of(pz, j0, j1) - zi;
-          const Float16 rr = ri + pair_of(rad, j0, j1);
-          const Float16 d2 = dx * dx + dy * dy + dz * dz;
-          const Float16 dvn = (pair_of(pvx, j0, j1) - vxi) * dx + (pair_of(pvy, j0, j1) - vyi) * dy +
-                              (pair_of(pvz, j0, j1) - vzi) * dz;
-          Int16 on = (d2 < rr * rr) & (d2 > 1e-18f) & (dvn < 0.0f);
-          if constexpr (!decltype(both)::value) on = detail::low_half(on);
-          const Float16 mj = pair_of(mass, j0, j1);
-          const Float16 k = on ? (e1 * mj) * dvn / ((mi + mj) * d2) : Float16{};
-          ax += k * dx;
-          ay += k * dy;
-          az += k * dz;
-          hits -= on;  // on is -1 in the lanes that hit
-        };
-        // Contacts are rarer than the SPH neighbours the ranges hold (r_i + r_j is
-        // well under h): the impulses are computed for the candidates that overlap
-        // some lane (11 % of a river group's), a pair skipped adds exactly zero. The
-        // point itself is a candidate: d2 = 0, no contact.
-        const detail::SiftLanes lanes(px, py, pz, rad, g, count);
-        detail::for_sifted_pairs(
-            nb, c, [&](uint32_t j, uint32_t valid) { return detail::within_reach(lanes, px, py, pz, rad, 0.0f, j, valid); },
-            impulse);
-        float sx[kLanes], sy[kLanes], sz[kLanes];
-        uint32_t sh[kLanes];
-        for (uint32_t l = 0; l < kLanes; ++l) {
-          sx[l] = detail::folded(ax, l);
-          sy[l] = detail::folded(ay, l);
-          sz[l] = detail::folded(az, l);
-          sh[l] = static_cast<uint32_t>(detail::folded(hits, l));
-        }
-        detail::for_partners(nb, c, g, count,
-                             [&](uint32_t l, uint32_t j) { sh[l] += t.pair(g + l, j, sx[l], sy[l], sz[l]); });
-        size_t group_hits = 0;
-        for (uint32_t l = 0; l < count; ++l) {
-          t.store(g + l, sx[l], sy[l], sz[l], sh[l]);
-          group_hits += sh[l];
-        }
-        hits_per_thread[8 * static_cast<size_t>(omp_get_thread_num())] += group_hits;
-      },
-      [&](size_t i, const uint32_t* row, const uint32_t* stop) {
-        float ax = 0, ay = 0, az = 0;
-        uint32_t hits = 0;
-        for (; row != stop; ++row) hits += t.pair(i, *row, ax, ay, az);
-        finish(i, ax, ay, az, hits);
-      });
+size_t collide_particles(const CollisionSettings& s, Particles& p, const Neighborhood& hood, PassScratch& scratch) {
+  const ImpulseTerms t(s, p, scratch);
+  detail::pair_pass(hood, scratch, t);
   t.apply(p);
   size_t contacts = 0;
-  for (size_t k = 0; k < hits_per_thread.size(); k += 8) contacts += hits_per_thread[k];
+  for (size_t k = 0; k < scratch.counts.size(); k += 8) contacts += scratch.counts[k];
   return contacts;
 }
 
@@ -259,16 +230,8 @@ void collide_in_cells(const CollisionSettings& s, const Heightfield& terrain, Pa
   alignas(64) float fu[W], fv[W], fub[W], fvb[W], h00[W], h10[W], h01[W], h11[W], buf[4][W];
   alignas(64) int32_t start_in[W], in_cell[W], frozen[W], in_cell2[W];
   double ci[W], cj[W];
-  auto load = [](const float* a) {
-    Float16 v;
-    std::memcpy(&v, a, sizeof v);
-    return v;
-  };
-  auto loadi = [](const int32_t* a) {
-    Int16 v;
-    std::memcpy(&v, a, sizeof v);
-    return v;
-  };
+  auto load = [](const auto* a) { return simd::load16(a); };
+  auto loadi = load;
   for (size_t b0 = k0; b0 < k1; b0 += W) {
     const uint32_t count = static_cast<uint32_t>(std::min<size_t>(W, k1 - b0));
     // Written as loops over the lanes without branches, which the compiler turns into
@@ -323,11 +286,11 @@ void collide_in_cells(const CollisionSettings& s, const Heightfield& terrain, Pa
     const Float16 Fu = load(fu), Fv = load(fv), Fub = load(fub), Fvb = load(fvb);
     const Float16 dx = Bx - Ax, dy = By - Ay, dz = Bz - Az;
     // Frozen and within its budget: skipped (collide_terrain_all).
-    const Float16 moved = detail::sqrt16(dx * dx + dy * dy + dz * dz);
+    const Float16 moved = simd::sqrt16(dx * dx + dy * dy + dz * dz);
     const Int16 skip = loadi(frozen) & (moved < Budget);
     auto height = [&](Float16 u, Float16 v) { return detail::cell_height(H00, H10, H01, H11, u, v); };
     const Float16 g0 = Az - R - height(Fu, Fv), g1 = Bz - R - height(Fub, Fvb);
-    const Float16 dh = detail::sqrt16(dx * dx + dy * dy);
+    const Float16 dh = simd::sqrt16(dx * dx + dy * dy);
     const Int16 finite = vabs(Ax + Ay + Az + Bx + By + Bz) <= std::numeric_limits<float>::max();
     const Int16 quick = loadi(start_in) & (g0 > vabs(dz) + L * dh);  // first_contact's global early out
     // A block whose every particle is skipped or clear by the early out (most of a
@@ -362,7 +325,7 @@ void collide_in_cells(const CollisionSettings& s, const Heightfield& terrain, Pa
     // The bracket, then the bisection on the quadratic.
     Float16 lo = in_mid ? zero : in_vertex ? (tv < 0.5f ? zero : half) : ((vertex & (tv > 0.5f)) ? tv : half);
     Float16 hi = in_mid ? half : in_vertex ? tv : zero + 1.0f;
-    const Float16 len = detail::sqrt16(dh * dh + dz * dz), tol = s.contact_tolerance * R;
+    const Float16 len = simd::sqrt16(dh * dh + dz * dz), tol = s.contact_tolerance * R;
     for (int it = 0; it < halvings; ++it) {
       const Int16 go = (hi - lo) * len > tol;
       const Float16 mid = 0.5f * (lo + hi);
@@ -384,7 +347,7 @@ void collide_in_cells(const CollisionSettings& s, const Heightfield& terrain, Pa
     Float16 su, sv;
     detail::cell_slopes(H00, H10, H01, H11, Fuc, Fvc, su, sv);
     const Float16 gx = su * inv_dx, gy = sv * inv_dy;
-    const Float16 inv_n = 1.0f / detail::sqrt16(gx * gx + gy * gy + 1.0f);
+    const Float16 inv_n = 1.0f / simd::sqrt16(gx * gx + gy * gy + 1.0f);
     const Float16 nx = -gx * inv_n, ny = -gy * inv_n, nz = inv_n;
     const Float16 vn = Vx * nx + Vy * ny + Vz * nz;
     const Float16 keep = vn < 0.0f ? -e * vn : vn;  // the normal speed after the bounce
@@ -437,11 +400,10 @@ void collide_in_cells(const CollisionSettings& s, const Heightfield& terrain, Pa
 }  // namespace
 
 void collide_terrain_all(const Model& m, Particles& p, const float* start_x, const float* start_y,
-                         const float* start_z, float dt, Counters& c) {
+                         const float* start_z, float dt, Counters& c, std::vector<uint8_t>& status_buffer) {
   const size_t n = p.size();
   const Heightfield& t = m.terrain;
   const float v2 = m.collision.frozen ? m.collision.frozen_speed * m.collision.frozen_speed : 0.0f;
-  thread_local std::vector<uint8_t> status_buffer;
   status_buffer.resize(n);
   uint8_t* status = status_buffer.data();
   uint64_t tests = 0, skipped = 0, in_cell = 0;

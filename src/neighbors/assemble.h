@@ -5,6 +5,7 @@
 #include <omp.h>
 
 #include <algorithm>
+#include <type_traits>
 #include <vector>
 
 #include "rivulet/neighbors.h"
@@ -22,7 +23,9 @@ inline void grow_to(V& v, size_t n) {
 
 // Assembles a NeighborList from rows produced in "visit order": visit position k
 // belongs to particle order[k]. emit(k, row, first) appends the neighbours of that
-// particle; first is true at the start of each block of visit positions.
+// particle; first is true at the start of each block of visit positions. With a
+// BlockState, emit(k, row, first, state) also gets a BlockState made afresh for each
+// block: a cache of what the block's consecutive rows share, local to the block.
 // The visit positions are cut into many more blocks than threads, taken by the
 // threads as they come free (rows differ a lot in cost between a dense lake and
 // a thin stream). Each block appends its rows to its own part of the list, where
@@ -31,7 +34,8 @@ inline void grow_to(V& v, size_t n) {
 // seldom has to grow (a part per thread grew, and was copied, whenever the
 // scheduling gave its thread more rows than the build before). A row depends only on
 // its particle, so every row is identical for any blocking and any thread count.
-template <typename Emit>
+struct NoBlockState {};
+template <typename BlockState = NoBlockState, typename Emit>
 void assemble(size_t n, const std::vector<uint32_t>& order, NeighborList& out, Emit emit) {
   const int threads = omp_get_max_threads();
   const size_t blocks = threads == 1 ? 1 : std::clamp<size_t>(n / 256, 1, 16 * static_cast<size_t>(threads));
@@ -48,9 +52,11 @@ void assemble(size_t n, const std::vector<uint32_t>& order, NeighborList& out, E
     // line with the parts other threads are filling.
     NeighborRow rows = std::move(out.parts[b]);
     rows.clear();
+    [[maybe_unused]] BlockState state{};
     for (size_t k = block[b]; k < block[b + 1]; ++k) {
       const size_t before = rows.size();
-      emit(k, rows, k == block[b]);
+      if constexpr (std::is_same_v<BlockState, NoBlockState>) emit(k, rows, k == block[b]);
+      else emit(k, rows, k == block[b], state);
       const uint32_t i = order[k];
       out.offset[i] = static_cast<uint32_t>(before);
       out.count[i] = static_cast<uint32_t>(rows.size() - before);

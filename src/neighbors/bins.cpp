@@ -5,7 +5,7 @@
 #include <omp.h>
 
 #include "neighbors/grid.h"
-#include "neighbors/walk.h"
+#include "neighbors/pair_pass.h"
 #include "rivulet/neighbors.h"
 
 namespace rivulet {

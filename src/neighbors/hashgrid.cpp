@@ -98,8 +98,7 @@ void build_hashgrid(PointsView pts, float radius, const float* extra, NeighborLi
     int count = 0;
     uint32_t lo[27], hi[27];
   };
-  assemble(n, s.order, out, [&](size_t k, NeighborRow& row, bool first) {
-    thread_local Cells cc;
+  assemble<Cells>(n, s.order, out, [&](size_t k, NeighborRow& row, bool first, Cells& cc) {
     if (first) cc.valid = false;
     if (!cc.valid || cc.key != s.keys[k]) {
       // The 27 cells around this one, looked up in the hash table once per cell.

@@ -6,9 +6,8 @@
 #include "neighbors/pairs.h"
 
 #include <omp.h>
-#if defined(__BMI2__) || defined(__AVX512F__)
-#include <immintrin.h>
-#endif
+
+#include "core/simd.h"  // the staggered scans' and merges' AVX-512 kernels (intrinsics)
 
 #include <algorithm>
 #include <atomic>
@@ -161,8 +160,7 @@ void build_sorted(PointsView pts, float radius, const float* extra, NeighborList
   };
   const auto* wp = s.wide_pairs.data();
   const size_t nwp = s.wide_pairs.size();
-  detail::assemble(n, s.order, out, [&](size_t k, NeighborRow& row, bool first) {
-    thread_local Ranges rg;
+  detail::assemble<Ranges>(n, s.order, out, [&](size_t k, NeighborRow& row, bool first, Ranges& rg) {
     const uint64_t key = s.keys[k];
     if (first) {
       rg.valid = false;
@@ -351,40 +349,31 @@ inline void pause_briefly() {
 #endif
 }
 
-// Per thread: the points a block of a left scan reads, in the list's order.
-struct ScanPoints {
-  std::vector<float> x, y, z, e;
-  std::vector<uint64_t> k0, k1;  // keys in lists 0 and 1
-  // Points [from, to) of the list `order`: the skins with E, the keys of the earlier
-  // lists for list L (keys3: every point's key in each list, list after list).
-  template <int L, bool E>
-  void gather(PointsView pts, const float* extra, const uint64_t* keys3, size_t n, const uint32_t* order,
-              size_t from, size_t to) {
-    const size_t m = to - from;
-    x.resize(m);
-    y.resize(m);
-    z.resize(m);
-    if (E) e.resize(m);
-    if (L > 0) k0.resize(m);
-    if (L > 1) k1.resize(m);
-    float *const gx = x.data(), *const gy = y.data(), *const gz = z.data(), *const ge = e.data();
-    uint64_t *const g0 = k0.data(), *const g1 = k1.data();
-    const uint32_t* const ord = order + from;
-    for (size_t t = 0; t < m; ++t) {
-      const uint32_t a = ord[t];
-      gx[t] = pts.x[a];
-      gy[t] = pts.y[a];
-      gz[t] = pts.z[a];
-      if constexpr (E) ge[t] = extra[a];
-      if constexpr (L > 0) g0[t] = keys3[a];
-      if constexpr (L > 1) g1[t] = keys3[n + a];
-    }
+// Gathers points [from, to) of the list `order` into a scan block's buffers: the
+// coordinates, the skins with E, the keys of the earlier lists for list L (keys3: every
+// point's key in each list, list after list).
+template <int L, bool E>
+void gather_scan_points(NeighborScratch::ScanBuffers& g, PointsView pts, const float* extra, const uint64_t* keys3,
+                        size_t n, const uint32_t* order, size_t from, size_t to) {
+  const size_t m = to - from;
+  g.x.resize(m);
+  g.y.resize(m);
+  g.z.resize(m);
+  if (E) g.e.resize(m);
+  if (L > 0) g.k0.resize(m);
+  if (L > 1) g.k1.resize(m);
+  float *const gx = g.x.data(), *const gy = g.y.data(), *const gz = g.z.data(), *const ge = g.e.data();
+  uint64_t *const g0 = g.k0.data(), *const g1 = g.k1.data();
+  const uint32_t* const ord = order + from;
+  for (size_t t = 0; t < m; ++t) {
+    const uint32_t a = ord[t];
+    gx[t] = pts.x[a];
+    gy[t] = pts.y[a];
+    gz[t] = pts.z[a];
+    if constexpr (E) ge[t] = extra[a];
+    if constexpr (L > 0) g0[t] = keys3[a];
+    if constexpr (L > 1) g1[t] = keys3[n + a];
   }
-};
-
-ScanPoints& scan_points() {
-  thread_local ScanPoints p;
-  return p;
 }
 
 // One staggered list: keys (n, per point) sorted with their point indices into
@@ -571,8 +560,8 @@ void staggered_scan(PointsView pts, float cell, float radius, const float* extra
       // scan walks memory forward instead of jumping through the permutation. (Point
       // t of the list is entry t - o of the gathered arrays.)
       const size_t o = lo;
-      ScanPoints& g = scan_points();
-      g.gather<L, E>(pts, extra, keys3.data(), n, order, o, q1);
+      NeighborScratch::ScanBuffers& g = s.staggered_scan[static_cast<size_t>(omp_get_thread_num())];
+      gather_scan_points<L, E>(g, pts, extra, keys3.data(), n, order, o, q1);
       const float* const px = g.x.data();
       const float* const py = g.y.data();
       const float* const pz = g.z.data();
@@ -678,6 +667,8 @@ void staggered_scan(PointsView pts, float cell, float radius, const float* extra
       done[list].store(true, std::memory_order_release);
     };
     size_t dup = 0;
+    if (s.staggered_scan.size() < static_cast<size_t>(omp_get_max_threads()))
+      s.staggered_scan.resize(static_cast<size_t>(omp_get_max_threads()));
 #pragma omp parallel for schedule(dynamic, 1) reduction(+ : dup)
     for (size_t item = 0; item < 3 + 3 * blocks; ++item) {
       if (item < 3) {
@@ -897,16 +888,24 @@ void build_neighbors(NeighborMethod method, PointsView pts, float radius, Neighb
   }
 }
 
-size_t neighbor_bytes(const NeighborList& l, const NeighborScratch& s) {
+size_t neighbor_list_bytes(const NeighborList& l) {
   auto b = [](const auto& v) { return v.capacity() * sizeof(v[0]); };
-  size_t t = b(l.offset) + b(l.count) + b(l.part) + b(s.keys) + b(s.keys_tmp) + b(s.order) + b(s.order_tmp) + b(s.sx) +
-             b(s.sy) + b(s.sz) + b(s.se) + b(s.cell_key) + b(s.cell_start) + b(s.counts) + b(s.wide) +
-             b(s.wide_pairs) + b(s.hash_key) + b(s.hash_cell) + s.octree.bytes();
+  size_t t = b(l.offset) + b(l.count) + b(l.part) + b(l.parts);
   for (const auto& r : l.parts) t += b(r);
+  return t;
+}
+
+size_t neighbor_scratch_bytes(const NeighborScratch& s) {
+  auto b = [](const auto& v) { return v.capacity() * sizeof(v[0]); };
+  size_t t = b(s.keys) + b(s.keys_tmp) + b(s.order) + b(s.order_tmp) + b(s.sx) + b(s.sy) + b(s.sz) + b(s.se) +
+             b(s.cell_key) + b(s.cell_start) + b(s.counts) + b(s.wide) + b(s.wide_pairs) + b(s.hash_key) +
+             b(s.hash_cell) + s.octree.bytes();
   for (const auto& r : s.wide_rows) t += b(r);
   for (const auto& r : s.staggered_blocks) t += b(r);
+  for (const auto& g : s.staggered_scan) t += b(g.x) + b(g.y) + b(g.z) + b(g.e) + b(g.k0) + b(g.k1);
   for (int k = 0; k < 3; ++k)
-    t += b(s.staggered_moved[k]) + b(s.staggered_keys[k]) + b(s.staggered_order[k]) + b(s.staggered_keys_tmp[k]) + b(s.staggered_order_tmp[k]);
+    t += b(s.staggered_moved[k]) + b(s.staggered_keys[k]) + b(s.staggered_order[k]) + b(s.staggered_keys_tmp[k]) +
+         b(s.staggered_order_tmp[k]);
   return t + b(s.staggered_start);
 }
 

@@ -282,7 +282,9 @@ size_t Octree::query_forward(const PointsView& pts, uint32_t i, float cut, std::
 }
 
 void Octree::pairs_by_leaf(const PointsView& pts, float cut, PairList& out) const {
-  detail::pair_blocks(leaf_items_.size(), out, [&](uint32_t leaf, std::vector<PointPair>& buf, size_t kept) {
+  using Near = std::vector<const std::vector<uint32_t>*>;  // the leaves a leaf's partners can be in
+  detail::pair_blocks<Near>(leaf_items_.size(), out, [&](uint32_t leaf, std::vector<PointPair>& buf, size_t kept,
+                                                          Near& near) {
     const std::vector<uint32_t>& items = leaf_items_[leaf];
     if (items.empty()) return kept;
     // A partner is less than a leaf away: in the leaf's column or the next along x,
@@ -292,7 +294,6 @@ void Octree::pairs_by_leaf(const PointsView& pts, float cut, PairList& out) cons
     const int64_t top = int64_t(cells_) - 1;
     const int64_t qa[3] = {c[0], std::max<int64_t>(c[1] - 1, 0), std::max<int64_t>(c[2] - 1, 0)};
     const int64_t qb[3] = {std::min(c[0] + 1, top), std::min(c[1] + 1, top), std::min(c[2] + 1, top)};
-    thread_local std::vector<const std::vector<uint32_t>*> near;
     near.clear();
     descend(qa, qb, [&](const std::vector<uint32_t>& it) { near.push_back(&it); });
     for (const uint32_t i : items) {
@@ -453,11 +454,8 @@ void Octree::fit(const PointsView& pts, float leaf_edge) {
 
 bool build_full_octree(PointsView pts, float radius, NeighborList& out, FullOctree& tree) {
   if (!tree.fit(pts, radius)) return false;  // leaves of edge >= the cut-off: a query meets at most 27
-  thread_local std::vector<uint32_t> order;  // the rows in index order
-  if (order.size() != pts.n) {
-    order.resize(pts.n);
-    for (size_t i = 0; i < pts.n; ++i) order[i] = static_cast<uint32_t>(i);
-  }
+  std::vector<uint32_t> order(pts.n);  // the rows in index order
+  for (size_t i = 0; i < pts.n; ++i) order[i] = static_cast<uint32_t>(i);
   detail::assemble(pts.n, order, out, [&](size_t i, NeighborRow& row, bool) {
     tree.query(pts, static_cast<uint32_t>(i), radius, row);
   });

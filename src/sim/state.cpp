@@ -4,7 +4,6 @@
 #include <cstring>
 #include <type_traits>
 
-#include "neighbors/walk.h"
 
 namespace rivulet {
 
@@ -37,14 +36,16 @@ void Particles::compact(const std::vector<uint8_t>& keep) {
   compact_one(id, keep);
 }
 
-// Each array v becomes v[k] = old v[perm[k]]: gathered into the passes' scratch (no
-// allocation, no page to fault in), then copied back, in one parallel region for all
-// the arrays. The arrays keep their storage.
+// Each array v becomes v[k] = old v[perm[k]]: gathered into the caller's scratch (no
+// allocation after the first, no page to fault in), then copied back, in one parallel
+// region for all the arrays. The arrays keep their storage.
 template <typename T>
-static void permute_all(std::initializer_list<std::vector<T>*> arrays, const std::vector<uint32_t>& perm) {
+static void permute_all(std::initializer_list<std::vector<T>*> arrays, const std::vector<uint32_t>& perm,
+                        std::vector<float>& scratch) {
   static_assert(std::is_trivially_copyable_v<T> && sizeof(T) <= sizeof(float));
   const size_t n = perm.size();
-  unsigned char* const t = reinterpret_cast<unsigned char*>(detail::pass_scratch(n));
+  if (scratch.size() < n) scratch.resize(n);
+  unsigned char* const t = reinterpret_cast<unsigned char*>(scratch.data());
   const uint32_t* q = perm.data();
 #pragma omp parallel
   for (auto* v : arrays) {
@@ -57,14 +58,20 @@ static void permute_all(std::initializer_list<std::vector<T>*> arrays, const std
   }
 }
 
-void permute_arrays(std::initializer_list<std::vector<float>*> arrays, const std::vector<uint32_t>& perm) {
-  permute_all(arrays, perm);
+void permute_arrays(std::initializer_list<std::vector<float>*> arrays, const std::vector<uint32_t>& perm,
+                    std::vector<float>& scratch) {
+  permute_all(arrays, perm, scratch);
+}
+
+void Particles::permute(const std::vector<uint32_t>& perm, std::vector<float>& scratch) {
+  permute_all({&x, &y, &z, &vx, &vy, &vz, &radius, &mass, &density, &pressure, &budget}, perm, scratch);
+  permute_all({&flags}, perm, scratch);
+  permute_all({&id}, perm, scratch);
 }
 
 void Particles::permute(const std::vector<uint32_t>& perm) {
-  permute_all({&x, &y, &z, &vx, &vy, &vz, &radius, &mass, &density, &pressure, &budget}, perm);
-  permute_all({&flags}, perm);
-  permute_all({&id}, perm);
+  std::vector<float> scratch;
+  permute(perm, scratch);
 }
 
 void Particles::push(Vec3 p, Vec3 v, float r, float m, uint32_t ident) {

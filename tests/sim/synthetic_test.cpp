@@ -122,16 +122,19 @@ TEST(Synthetic, SortedSearchWalksBinsOfParticlesInBinOrder) {
     Workspace w;
     for (int k = 0; k < 6; ++k) {
       step(sc.model, sc.state, w);
-      ASSERT_TRUE(w.use_bins) << threads << " threads, step " << k;
-      EXPECT_EQ(w.nl.rows(), 0u);
-      EXPECT_EQ(w.bins.n, sc.state.p.size());
+      const Neighborhood& hood = w.neighbors.hood();
+      ASSERT_EQ(hood.form(), Neighborhood::Form::bins) << threads << " threads, step " << k;
+      EXPECT_EQ(hood.rows().rows(), 0u);
+      EXPECT_EQ(hood.bins().n, sc.state.p.size());
     }
     // The positions of the last build are in the order bin_order() gives them.
-    const size_t n = w.bx.size();
+    const VerletNeighbors& nb = w.neighbors;
+    const size_t n = nb.built_x().size();
     rivulet::NeighborScratch s;
-    const float cap = rivulet::sorted_skin_cap(sc.model.sph.h, w.skin.data(), n, s);
+    const float cap = rivulet::sorted_skin_cap(sc.model.sph.h, nb.skins().data(), n, s);
     const std::vector<uint32_t>& perm =
-        rivulet::bin_order({w.bx.data(), w.by.data(), w.bz.data(), n}, sc.model.sph.h, w.skin.data(), cap, s);
+        rivulet::bin_order({nb.built_x().data(), nb.built_y().data(), nb.built_z().data(), n}, sc.model.sph.h,
+                           nb.skins().data(), cap, s);
     size_t moved = 0;
     for (size_t k = 0; k < n; ++k) moved += perm[k] != k;
     EXPECT_EQ(moved, 0u) << threads << " threads";

@@ -73,7 +73,8 @@ TEST(TerrainSlopeBound, FrozenBudgetUsesTheLocalBound) {
   p.push({x, y, m.terrain.height(x, y) + r + g}, {0, 0, 0}, r, 1, 0);
   rivulet::Counters c;
   const float sx = p.x[0], sy = p.y[0], sz = p.z[0];
-  rivulet::collide_terrain_all(m, p, &sx, &sy, &sz, 0.01f, c);
+  std::vector<uint8_t> status;
+  rivulet::collide_terrain_all(m, p, &sx, &sy, &sz, 0.01f, c, status);
   EXPECT_EQ(c.terrain_tests, 1u);
   const float L = m.terrain.slope_bound(x - g, y - g, x + g, y + g);
   EXPECT_NEAR(p.budget[0], (g - 1e-4f) / (1 + L), 1e-5f);

@@ -1,20 +1,40 @@
-// Internal: walking NeighborBins in the passes over particle pairs. A group's points
-// (up to eight) are the lanes of a vector, and each kept candidate of the group's
-// ranges (marked by the bins, or sifted by the pass) is read once and tested against
-// all of them. The passes take the candidates two
-// at a time, in a vector of sixteen lanes: lanes [0, 8) hold the group's points
-// against the first candidate, lanes [8, 16) the same points against the second, so
-// that one AVX-512 instruction does the work of two (the square roots and
-// divisions, which bound the passes, run at the same rate per instruction at either
-// width on this hardware). A point's sum is its low lane's sum (the first, third,
-// ... candidate) plus its high lane's (the second, fourth, ...), each in the order
-// of the candidates: it depends on the candidates alone, not on the lane, the
-// thread or the thread count.
+// Internal: the pair pass, the one loop every pass over particle pairs is written
+// with (the SPH density and forces, the particle collisions, a solver's passes). A
+// pass is a terms functor (the maths of one pair, and how a point's sums start and
+// end); pair_pass() walks the Neighborhood in whichever form it holds:
+//
+// - rows: point by point, over its row (the point itself is not listed);
+// - bins: a group's points (up to eight) are the lanes of a vector, and each kept
+//   candidate of the group's ranges (marked by the bins, or sifted by the pass) is
+//   read once and tested against all of them. Candidates are taken two at a time, in
+//   a vector of sixteen lanes: lanes [0, 8) hold the group's points against the first
+//   candidate, lanes [8, 16) the same points against the second, so that one AVX-512
+//   instruction does the work of two (the square roots and divisions, which bound
+//   the passes, run at the same rate per instruction at either width). A point's sum
+//   is its low lane's sum (the first, third, ... candidate) plus its high lane's (the
+//   second, fourth, ...), each in the order of the candidates: it depends on the
+//   candidates alone, not on the lane, the thread or the thread count. The point
+//   itself is among its candidates. Wide points (a skin above the bins' cap) keep
+//   rows, without themselves, and their partners are added to the groups' points
+//   one by one.
+//
+// The terms functor T provides:
+//   Acc                                   a point's sums (scalar)
+//   Lanes                                 a group's points and sums in vector lanes
+//   static constexpr bool kSift           sift the candidates in the pass (sift())
+//                                         instead of taking the bins' marks
+//   Acc row_start(i), wide_start(i)       a point's sums before its row (rows / wide)
+//   void add(Acc&, i, j)                  the terms of pair (i, j), scalar
+//   Lanes lanes(g, count)                 a group's points [g, g + count)
+//   void add2(Lanes&, j0, j1, both)       the terms of candidates j0 and j1 on every
+//                                         lane (both false: j1 == j0, the last of an
+//                                         odd count, whose high half must be dropped)
+//   uint32_t sift(const Lanes&, j, valid) with kSift: bit k where candidate j + k
+//                                         (k < min(valid, 16)) may add a term
+//   Acc fold(const Lanes&, l)             lane l's sums
+//   void row_finish(i, const Acc&)        stores point i's result (rows)
+//   void finish(i, const Acc&)            stores point i's result (bins, grouped or wide)
 #pragma once
-
-#if defined(__AVX__)
-#include <immintrin.h>
-#endif
 
 #include <omp.h>
 
@@ -24,76 +44,15 @@
 #include <type_traits>
 #include <vector>
 
+#include "core/simd.h"
 #include "rivulet/core.h"
-#include "rivulet/neighbors.h"
+#include "rivulet/neighborhood.h"
 
 namespace rivulet::detail {
 
-using Float8 = float __attribute__((vector_size(32)));
-constexpr uint32_t kLanes = 8;
-
-// a[g + l] for the lanes l < count; the lanes past count repeat the last point (they
-// are computed and dropped).
-inline Float8 lanes_of(const float* a, uint32_t g, uint32_t count) {
-#if defined(__AVX512F__) && defined(__AVX512VL__)
-  // One masked load of the points and one broadcast of the last into the lanes past
-  // count (a group holds 1 to 8 points).
-  const __mmask8 in = static_cast<__mmask8>((1u << count) - 1u);
-  const __m256 v = _mm256_maskz_loadu_ps(in, a + g);
-  return reinterpret_cast<Float8>(_mm256_mask_broadcastss_ps(v, static_cast<__mmask8>(~in), _mm_load_ss(a + g + count - 1)));
-#else
-  Float8 v;
-  for (uint32_t l = 0; l < kLanes; ++l) v[l] = a[g + std::min(l, count - 1)];
-  return v;
-#endif
-}
-
-// Sixteen lanes: a group's eight points twice, against two candidates.
-using Float16 = float __attribute__((vector_size(64)));
-using Int16 = int32_t __attribute__((vector_size(64)));
-
-// The group's lanes in both halves.
-inline Float16 twice(Float8 v) { return __builtin_shufflevector(v, v, 0, 1, 2, 3, 4, 5, 6, 7, 0, 1, 2, 3, 4, 5, 6, 7); }
-
-// a[j0] in the low half, a[j1] in the high half.
-inline Float16 pair_of(const float* a, uint32_t j0, uint32_t j1) {
-#if defined(__AVX512F__)
-  return reinterpret_cast<Float16>(_mm512_mask_broadcastss_ps(_mm512_set1_ps(a[j0]), 0xFF00, _mm_load_ss(a + j1)));
-#else
-  const float u = a[j0], w = a[j1];
-  return Float16{u, u, u, u, u, u, u, u, w, w, w, w, w, w, w, w};
-#endif
-}
-
-inline Float16 sqrt16(Float16 v) {
-#if defined(__AVX512F__)
-  // (The masked form: GCC 12 warns on the unmasked one's undefined source.)
-  return reinterpret_cast<Float16>(_mm512_maskz_sqrt_ps(0xFFFF, reinterpret_cast<__m512>(v)));
-#else
-  for (uint32_t l = 0; l < 2 * kLanes; ++l) v[l] = std::sqrt(v[l]);
-  return v;
-#endif
-}
-
-// The high half set to zero (the last candidate of an odd count has no partner).
-template <typename V>
-inline V low_half(V v) {
-  V z{};
-  return __builtin_shufflevector(v, z, 0, 1, 2, 3, 4, 5, 6, 7, 16, 17, 18, 19, 20, 21, 22, 23);
-}
-
-// Lane l's low and high sums, added: a point's total.
-inline float folded(Float16 v, uint32_t l) { return v[l] + v[l + kLanes]; }
-inline int32_t folded(Int16 v, uint32_t l) { return v[l] + v[l + kLanes]; }
-
-// Scratch of the passes over pairs (the SPH forces' per-particle factors, the
-// particle collisions' impulses): at least `floats` floats in one buffer for all of
-// them, since they run one after the other, each called outside parallel regions.
-inline float* pass_scratch(size_t floats) {
-  thread_local std::vector<float> buffer;
-  if (buffer.size() < floats) buffer.resize(floats);
-  return buffer.data();
-}
+using simd::Float16;
+using simd::Int16;
+using simd::kLanes;
 
 // Calls group(c, g, count) for every group c of `count` points [g, g + count), and
 // wide(k, row, row_end) for every wide point k with its row. Each call writes only
@@ -159,6 +118,7 @@ struct SiftLanes {
 inline uint32_t within_reach(const SiftLanes& gl, const float* x, const float* y, const float* z, const float* r,
                              float base, uint32_t j, uint32_t valid) {
 #if defined(__AVX512F__)
+  // (A kernel on the simd layer's intrinsics: sixteen candidates against eight points.)
   const __mmask16 in = valid >= 16 ? __mmask16(0xFFFF) : __mmask16((1u << valid) - 1u);
   const __m512 cx = _mm512_maskz_loadu_ps(in, x + j), cy = _mm512_maskz_loadu_ps(in, y + j),
                cz = _mm512_maskz_loadu_ps(in, z + j);
@@ -186,52 +146,31 @@ inline uint32_t within_reach(const SiftLanes& gl, const float* x, const float* y
 #endif
 }
 
-// Appends to kept the indices j + k of the bits k set in mask, in order; writes up
-// to 16 entries past the end. Returns the new count.
-inline size_t append_marked(uint32_t* kept, size_t at, uint32_t j, uint32_t mask) {
-#if defined(__AVX512F__)
-  const __m512i idx = _mm512_add_epi32(_mm512_set1_epi32(static_cast<int>(j)),
-                                       _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15));
-  _mm512_storeu_si512(kept + at, _mm512_maskz_compress_epi32(static_cast<__mmask16>(mask), idx));
-  return at + static_cast<size_t>(__builtin_popcount(mask));
-#else
-  for (uint32_t k = 0; k < 16; ++k)
-    if (mask & (1u << k)) kept[at++] = j + k;
-  return at;
-#endif
-}
-
-// A thread's buffer of at least `entries` candidate indices.
-inline uint32_t* sift_scratch(size_t entries) {
-  thread_local std::vector<uint32_t> buffer;
-  if (buffer.size() < entries) buffer.resize(entries);
-  return buffer.data();
-}
-
 // Calls f(j0, j1, std::true_type) for the candidates of group c that near(j, valid)
 // marks (bit k for candidate j + k, k < min(valid, 16)), two by two in order; an odd
 // count ends with f(j, j, std::false_type), whose high half the pass must drop
-// (low_half).
+// (low_half). kept is the calling thread's buffer.
 template <typename Near, typename F>
-inline void for_sifted_pairs(const NeighborBins& nb, size_t c, Near&& near, F&& f) {
+inline void for_sifted_pairs(const NeighborBins& nb, size_t c, std::vector<uint32_t>& kept, Near&& near, F&& f) {
   const uint32_t* r = nb.range.data() + 2 * NeighborBins::kRanges * c;
   size_t candidates = 0;
   for (int q = 0; q < NeighborBins::kRanges; ++q) candidates += r[2 * q + 1] - r[2 * q];
-  uint32_t* kept = sift_scratch(candidates + 16);
+  if (kept.size() < candidates + 16) kept.resize(candidates + 16);
+  uint32_t* k = kept.data();
   size_t count = 0;
   for (int q = 0; q < NeighborBins::kRanges; ++q)
-    for (uint32_t j = r[2 * q], e = r[2 * q + 1]; j < e; j += 16) count = append_marked(kept, count, j, near(j, e - j));
+    for (uint32_t j = r[2 * q], e = r[2 * q + 1]; j < e; j += 16) count = simd::compress_indices(k, count, j, near(j, e - j));
   size_t q = 0;
-  for (; q + 1 < count; q += 2) f(kept[q], kept[q + 1], std::true_type{});
-  if (q < count) f(kept[q], kept[q], std::false_type{});
+  for (; q + 1 < count; q += 2) f(k[q], k[q + 1], std::true_type{});
+  if (q < count) f(k[q], k[q], std::false_type{});
 }
 
 // Like for_sifted_pairs, over the entries of group c's ranges that the bins mark as
 // candidates (NeighborBins::near, one mask per sixteen entries, in the same order).
 template <typename F>
-inline void for_near_pairs(const NeighborBins& nb, size_t c, F&& f) {
+inline void for_near_pairs(const NeighborBins& nb, size_t c, std::vector<uint32_t>& kept, F&& f) {
   const uint16_t* m = nb.near.data() + nb.near_start[c];
-  for_sifted_pairs(nb, c, [&m](uint32_t, uint32_t) -> uint32_t { return *m++; }, f);
+  for_sifted_pairs(nb, c, kept, [&m](uint32_t, uint32_t) -> uint32_t { return *m++; }, f);
 }
 
 // Calls f(lane, j) for every wide partner j of the points [g, g + count) of group c,
@@ -242,6 +181,49 @@ inline void for_partners(const NeighborBins& nb, size_t c, uint32_t g, uint32_t 
     const auto [i, j] = nb.partners[a];
     if (i >= g && i < g + count) f(i - g, j);
   }
+}
+
+// The pass of terms t over every point of the neighbourhood (see the top of this
+// file). Each point's result is written by one call, on the thread that the
+// per-particle loops' static schedule gives it.
+template <typename T>
+void pair_pass(const Neighborhood& hood, PassScratch& scratch, const T& t) {
+  using Acc = typename T::Acc;
+  if (hood.form() == Neighborhood::Form::rows) {
+    const NeighborList& nl = hood.rows();
+    const size_t n = nl.rows();
+#pragma omp parallel for schedule(static, loop_chunk(n))
+    for (size_t i = 0; i < n; ++i) {
+      Acc a = t.row_start(i);
+      for (const uint32_t *e = nl.begin(i), *stop = nl.end(i); e != stop; ++e) t.add(a, i, *e);
+      t.row_finish(i, a);
+    }
+    return;
+  }
+  if (hood.form() != Neighborhood::Form::bins) return;
+  const NeighborBins& nb = hood.bins();
+  const size_t threads = static_cast<size_t>(omp_get_max_threads());
+  if (scratch.kept.size() < threads) scratch.kept.resize(threads);
+  walk_bins(
+      nb,
+      [&](size_t c, uint32_t g, uint32_t count) {
+        std::vector<uint32_t>& kept = scratch.kept[static_cast<size_t>(omp_get_thread_num())];
+        typename T::Lanes lanes = t.lanes(g, count);
+        auto add2 = [&](uint32_t j0, uint32_t j1, auto both) { t.add2(lanes, j0, j1, both); };
+        if constexpr (T::kSift)
+          for_sifted_pairs(nb, c, kept, [&](uint32_t j, uint32_t valid) { return t.sift(lanes, j, valid); }, add2);
+        else
+          for_near_pairs(nb, c, kept, add2);
+        Acc a[kLanes];
+        for (uint32_t l = 0; l < kLanes; ++l) a[l] = t.fold(lanes, l);
+        for_partners(nb, c, g, count, [&](uint32_t l, uint32_t j) { t.add(a[l], g + l, j); });
+        for (uint32_t l = 0; l < count; ++l) t.finish(g + l, a[l]);
+      },
+      [&](size_t i, const uint32_t* row, const uint32_t* stop) {
+        Acc a = t.wide_start(i);
+        for (; row != stop; ++row) t.add(a, i, *row);
+        t.finish(i, a);
+      });
 }
 
 }  // namespace rivulet::detail
