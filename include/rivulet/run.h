@@ -4,10 +4,10 @@
 #include <atomic>
 #include <string>
 
-#include "rivulet/flood.h"
 #include "rivulet/model.h"
 #include "rivulet/sim.h"
 #include "rivulet/state.h"
+#include "rivulet/summary.h"
 
 namespace rivulet {
 
@@ -21,50 +21,11 @@ struct RunOptions {
   bool render = true;       ///< false (--no-render): no frames, poster or video whatever the scene says
 };
 
-/// What summary.json reports (see docs/architecture.md for the schema).
-struct RunSummary {
-  std::string scene;
-  uint64_t seed = 0;
-  int threads = 1;
-  int64_t steps = 0;
-  double sim_time_s = 0, dt_s = 0, wall_s = 0, steps_per_s = 0;
-  Counters counters;
-  uint64_t alive = 0;
-  Diagnostics diag;
-  std::array<double, static_cast<size_t>(Stage::count)> timing_ms{};
-  double peak_rss_mb = 0;
-  bool interrupted = false;
-  std::string integrator;
-  // The carpet, when the scene writes it (output.carpet).
-  bool carpet = false;
-  double carpet_spacing_m = 0, carpet_ms = 0;  ///< vertex spacing; total build time
-  int64_t carpet_frames = 0;                   ///< meshes written per format
-  uint64_t carpet_quads = 0;                   ///< quads drawn at the last frame
-  // Rendering, when the run drew frames.
-  bool rendered = false;
-  int64_t frames = 0;
-  double render_ms = 0;           ///< total drawing and PNG writing time
-  std::string video, poster, gl_renderer;  ///< file names under the output directory
-  // Flood answers, when the scene asks for them (flood.enabled).
-  bool flood = false;
-  FloodReport flood_report;
-  double reservoir_volume_m3 = 0;                 ///< particle volume the reservoirs started with
-  double reservoir_geometric_m3 = 0;              ///< their volume between terrain and water level
-  std::vector<std::pair<std::string, std::array<double, 2>>> hydrograph_volumes;  ///< name, (table, delivered) m^3
-  std::vector<std::pair<std::string, double>> breaches;  ///< dam name, breach start (s)
-};
-
-/// The flood report as the text printed at the end of a run.
-std::string flood_text(const RunSummary& s);
-
-/// Runs the model from a fresh state. When out_dir is set, writes
-/// out_dir/particles/NNNNNN.vtp every output interval and at the end,
-/// out_dir/particles.pvd (the time series for ParaView) and out_dir/summary.json;
-/// with output.carpet, the carpet is built every step and written at each frame as
-/// out_dir/carpet/NNNNNN.{ply,obj,vtp}.
+/// Runs the model from a fresh state, stepping it and calling the output sinks the
+/// scene asks for (make_sinks(), include/rivulet/sinks.h): when out_dir is set they
+/// write the particle files, carpet meshes, frames and video, flood rasters and
+/// gauges, and summary.json.
 RunSummary run_simulation(const Model& m, const RunOptions& o, State* final_state = nullptr);
 
-/// The summary as the JSON text of summary.json.
-std::string summary_json(const RunSummary& s);
 
 }  // namespace rivulet

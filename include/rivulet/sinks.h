@@ -1,0 +1,55 @@
+// rivulet output sinks: each output of a run is one sink, and the run loop walks them.
+// A new output is a new sink in src/output/ and a line in make_sinks(); it reads the
+// model and the state and writes under the output directory, nothing else.
+#pragma once
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "rivulet/model.h"
+#include "rivulet/state.h"
+#include "rivulet/summary.h"
+
+namespace rivulet {
+
+/// What a sink sees at each call.
+struct SinkContext {
+  const Model& m;
+  const State& s;
+  const std::string& dir;  ///< the output directory; empty: write no files
+  bool files() const { return !dir.empty(); }
+};
+
+/// One output of a run. The run calls begin() once after the first state exists and
+/// the output directory is made, after_step() after every step, on_frame() at every
+/// output interval (output.interval), then end() once, in the sinks' order; end()
+/// adds the sink's part of the summary. A sink that cannot work (no EGL for the
+/// frames) throws from its constructor, before anything is written.
+class OutputSink {
+ public:
+  virtual ~OutputSink() = default;
+  /// Its name, for messages and docs ("particles", "carpet", ...).
+  virtual const char* name() const = 0;
+  /// What it writes under the output directory, for docs and `rivulet run --help`.
+  virtual const char* writes() const = 0;
+  virtual void begin(const SinkContext&) {}
+  virtual void after_step(const SinkContext&) {}
+  virtual void on_frame(const SinkContext&) {}
+  virtual void end(const SinkContext&, RunSummary&) {}
+};
+
+/// What the sinks may be asked for beyond the scene.
+struct SinkOptions {
+  bool files = false;   ///< an output directory is set
+  bool render = true;   ///< frames, poster and video allowed (false: --no-render)
+  double duration = 0;  ///< the run's simulated length (s)
+};
+
+/// The sinks the scene asks for, in the order they run: flood (flood.enabled),
+/// carpet (output.carpet, or frames to draw it in), frames (output.render with files
+/// and rendering allowed), particles (output.vtp with files), and the summary last
+/// (with files). Throws UserError when one cannot be made.
+std::vector<std::unique_ptr<OutputSink>> make_sinks(const Model& m, const SinkOptions& o);
+
+}  // namespace rivulet

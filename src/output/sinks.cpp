@@ -1,0 +1,210 @@
+#include "rivulet/sinks.h"
+
+#include <cstdio>
+#include <filesystem>
+
+#include "rivulet/carpet.h"
+#include "rivulet/flood.h"
+#include "rivulet/io.h"
+#include "rivulet/plot.h"
+#include "rivulet/render.h"
+
+namespace rivulet {
+
+namespace {
+
+namespace fs = std::filesystem;
+
+// Makes dir/sub; a failure names the output directory.
+void make_dir(const std::string& dir, const char* sub, const char* what) {
+  std::error_code ec;
+  fs::create_directories(fs::path(dir) / sub, ec);
+  if (ec) throw UserError(dir, std::string("cannot create the ") + what + ": " + ec.message());
+}
+
+std::string numbered(long long k, const char* suffix) {
+  char name[40];
+  std::snprintf(name, sizeof name, "%06lld%s", k, suffix);
+  return name;
+}
+
+// The flood answers (flood.enabled): depth sampled over the run, rasters, gauges and
+// places at the end.
+class FloodSink final : public OutputSink {
+ public:
+  FloodSink(const Model& m, double duration) : rec_(m, duration) {}
+  const char* name() const override { return "flood"; }
+  const char* writes() const override {
+    return "flood/{max_depth,arrival_time,max_depth_time,wet_duration,max_speed}.tif, flood/gauges.{csv,png}, "
+           "flood/max_depth.png";
+  }
+  void begin(const SinkContext& c) override { rec_.sample(c.s.p, c.s.time); }  // the reservoirs at rest
+  void after_step(const SinkContext& c) override { rec_.after_step(c.s.p, c.s.time); }
+  void end(const SinkContext& c, RunSummary& r) override {
+    const Model& m = c.m;
+    const State& s = c.s;
+    rec_.finish(s.p, s.time);
+    r.flood = true;
+    r.flood_report = c.files() ? rec_.write(c.dir) : rec_.report();
+    r.reservoir_volume_m3 = s.reservoir_volume;
+    r.reservoir_geometric_m3 = s.reservoir_geometric_volume;
+    for (size_t k = 0; k < m.hydrographs.size(); ++k)
+      r.hydrograph_volumes.push_back(
+          {m.hydrographs[k].name, {m.hydrographs[k].volume(0, s.time), s.hydrographs[k].volume}});
+    for (const DamSettings& d : m.dams)
+      if (d.breach) r.breaches.push_back({d.name, d.breach_time});
+  }
+
+ private:
+  FloodRecorder rec_;
+};
+
+// The carpet, built after every step (it falls and is pushed incrementally) and, with
+// output.carpet, written at each frame as carpet/NNNNNN.{ply,obj,vtp,glb}.
+class CarpetSink final : public OutputSink {
+ public:
+  explicit CarpetSink(const Model& m) : settings_(carpet_settings(m)), carpet_(m.terrain, settings_) {}
+  const char* name() const override { return "carpet"; }
+  const char* writes() const override { return "carpet/NNNNNN.{ply,obj,vtp,glb} (output.carpet)"; }
+  const Carpet& carpet() const { return carpet_; }
+  void begin(const SinkContext& c) override {
+    if (writing(c)) make_dir(c.dir, "carpet", "carpet directory");
+  }
+  void after_step(const SinkContext& c) override {
+    Stopwatch cw;
+    carpet_.update(c.s.p, static_cast<float>(c.s.last_taken));
+    ms_ += cw.ms();
+  }
+  void on_frame(const SinkContext& c) override {
+    if (!writing(c)) return;
+    carpet_.traverse(quads_);
+    last_quads_ = quads_.size();
+    const std::string stem = numbered(static_cast<long long>(c.s.steps), ".");
+    for (const std::string& f : c.m.output.carpet)
+      write_carpet_mesh((fs::path(c.dir) / "carpet" / (stem + f)).string(), carpet_, quads_);
+    ++frames_;
+    last_step_ = c.s.steps;
+  }
+  void end(const SinkContext& c, RunSummary& r) override {
+    if (frames_ == 0 || last_step_ != c.s.steps) on_frame(c);  // the final state
+    r.carpet = true;
+    r.carpet_spacing_m = settings_.spacing;
+    r.carpet_ms = ms_;
+    r.carpet_frames = frames_;
+    r.carpet_quads = last_quads_;
+  }
+
+ private:
+  static bool writing(const SinkContext& c) { return c.files() && !c.m.output.carpet.empty(); }
+  CarpetSettings settings_;
+  Carpet carpet_;
+  std::vector<uint32_t> quads_;
+  double ms_ = 0;
+  int64_t frames_ = 0, last_step_ = -1;
+  uint64_t last_quads_ = 0;
+};
+
+// Rendered frames (frames/NNNNNN.png every output.frame_interval), the poster (the
+// frame with the most water drawn) and the video of the frames. The renderer is made
+// first, so that a run without EGL stops before it writes anything.
+class FrameSink final : public OutputSink {
+ public:
+  FrameSink(const Model& m, const CarpetSink* carpet)
+      : renderer_(m.terrain, render_settings(m.output)), carpet_(carpet) {}
+  const char* name() const override { return "frames"; }
+  const char* writes() const override { return "frames/NNNNNN.png, NAME.png (poster), NAME.mp4"; }
+  void begin(const SinkContext& c) override { make_dir(c.dir, "frames", "frames directory"); }
+  void after_step(const SinkContext& c) override {
+    if (c.s.time < next_ - 1e-9) return;
+    draw(c);
+    while (next_ <= c.s.time + 1e-9) next_ += c.m.output.frame_interval;
+  }
+  void end(const SinkContext& c, RunSummary& r) override {
+    draw(c);  // the final state; the frames become the video
+    const std::string poster = c.m.name + ".png", video = c.m.name + ".mp4";
+    write_png_rgb((fs::path(c.dir) / poster).string(), renderer_.width(), renderer_.height(), poster_image_.data());
+    encode_video((fs::path(c.dir) / "frames").string(), c.m.output.fps, (fs::path(c.dir) / video).string());
+    r.rendered = true;
+    r.frames = frames_;
+    r.render_ms = ms_;
+    r.poster = poster;
+    r.video = video;
+    r.gl_renderer = renderer_.renderer();
+  }
+
+ private:
+  void draw(const SinkContext& c) {
+    Stopwatch rw;
+    if (!c.m.dams.empty()) renderer_.set_walls(c.m.dams, c.s.time);
+    renderer_.draw(carpet_ ? &carpet_->carpet() : nullptr, c.s.p, image_, static_cast<float>(c.s.time));
+    // The poster is the frame with the most water drawn (the last, on a tie).
+    if (poster_image_.empty() || renderer_.last_quads() >= poster_quads_) {
+      poster_image_ = image_;
+      poster_quads_ = renderer_.last_quads();
+    }
+    write_png_rgb((fs::path(c.dir) / "frames" / numbered(frames_++, ".png")).string(), renderer_.width(),
+                  renderer_.height(), image_.data());
+    ms_ += rw.ms();
+  }
+  Renderer renderer_;
+  const CarpetSink* carpet_;
+  std::vector<uint8_t> image_, poster_image_;
+  size_t poster_quads_ = 0;
+  int64_t frames_ = 0;
+  double ms_ = 0, next_ = 0;
+};
+
+// The particles: particles/NNNNNN.vtp at each frame and at the end, and
+// particles.pvd, the time series for ParaView.
+class ParticleSink final : public OutputSink {
+ public:
+  const char* name() const override { return "particles"; }
+  const char* writes() const override { return "particles/NNNNNN.vtp, particles.pvd"; }
+  void begin(const SinkContext& c) override { make_dir(c.dir, "particles", "output directory"); }
+  void on_frame(const SinkContext& c) override {
+    const std::string name = numbered(static_cast<long long>(c.s.steps), ".vtp");
+    write_vtp((fs::path(c.dir) / "particles" / name).string(), c.s.p);
+    frames_.emplace_back(c.s.time, "particles/" + name);
+  }
+  void end(const SinkContext& c, RunSummary&) override {
+    if (frames_.empty() || frames_.back().first != c.s.time) on_frame(c);
+    write_atomic((fs::path(c.dir) / "particles.pvd").string(), [&](std::ostream& out) {
+      out << "<?xml version=\"1.0\"?>\n<VTKFile type=\"Collection\" version=\"0.1\">\n  <Collection>\n";
+      for (const auto& [t, f] : frames_) out << "    <DataSet timestep=\"" << t << "\" part=\"0\" file=\"" << f << "\"/>\n";
+      out << "  </Collection>\n</VTKFile>\n";
+    });
+  }
+
+ private:
+  std::vector<std::pair<double, std::string>> frames_;  // (time, file)
+};
+
+// summary.json, last: every other sink has added its part.
+class SummarySink final : public OutputSink {
+ public:
+  const char* name() const override { return "summary"; }
+  const char* writes() const override { return "summary.json"; }
+  void end(const SinkContext& c, RunSummary& r) override {
+    write_atomic((fs::path(c.dir) / "summary.json").string(), [&](std::ostream& out) { out << summary_json(r) << "\n"; });
+  }
+};
+
+}  // namespace
+
+std::vector<std::unique_ptr<OutputSink>> make_sinks(const Model& m, const SinkOptions& o) {
+  std::vector<std::unique_ptr<OutputSink>> sinks;
+  const bool frames = o.files && o.render && m.output.render;
+  // The renderer first: without EGL the run stops here, before it writes anything.
+  std::unique_ptr<OutputSink> frame_sink;
+  std::unique_ptr<CarpetSink> carpet;
+  if (!m.output.carpet.empty() || frames) carpet = std::make_unique<CarpetSink>(m);
+  if (frames) frame_sink = std::make_unique<FrameSink>(m, carpet.get());
+  if (m.flood.enabled) sinks.push_back(std::make_unique<FloodSink>(m, o.duration));
+  if (carpet) sinks.push_back(std::move(carpet));
+  if (frame_sink) sinks.push_back(std::move(frame_sink));
+  if (o.files && m.output.vtp) sinks.push_back(std::make_unique<ParticleSink>());
+  if (o.files) sinks.push_back(std::make_unique<SummarySink>());
+  return sinks;
+}
+
+}  // namespace rivulet
