@@ -11,6 +11,7 @@
 #include <thread>
 
 #include "bench_common.h"
+#include "rivulet/neighbor_study.h"
 #include "rivulet/plot.h"
 #include "rivulet/rivulet.h"
 #include "rivulet/synthetic.h"
@@ -215,10 +216,9 @@ int bench_neighbors(const BenchNeighborsOptions& o) {
             j.too_large = !find_pairs_full_octree(pv, ps.radius, j.found, j.tree);
           else if (j.variant == Variant::full)
             j.too_large = !build_full_octree(pv, ps.radius, j.list, j.tree);
-          else if (j.variant == Variant::leaves) {
-            j.scratch.octree.fit(pv, ps.radius);
-            j.scratch.octree.pairs_by_leaf(pv, ps.radius, j.found);
-          } else if (j.pairs)
+          else if (j.variant == Variant::leaves)
+            octree_pairs_by_leaf(pv, ps.radius, j.found, j.scratch);
+          else if (j.pairs)
             find_pairs(j.method, pv, ps.radius, j.found, j.scratch);
           else
             build_neighbors(j.method, pv, ps.radius, j.list, j.scratch);

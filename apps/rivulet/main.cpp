@@ -30,8 +30,8 @@ int cmd_run(const std::string& scene, int64_t steps, double duration, std::strin
   using namespace rivulet;
   std::vector<std::string> overrides = sets;
   if (seed >= 0) overrides.push_back("sim.seed=" + std::to_string(seed));
-  Model m = load_model(scene, overrides);
-  SceneSettings ss = load_scene(scene, overrides);
+  const SceneSettings ss = load_scene(scene, overrides);
+  Model m = model_of_scene(ss);
   set_thread_count(threads > 0 ? threads : ss.threads);
   if (out.empty()) out = "out/" + m.name;
   RunOptions o;

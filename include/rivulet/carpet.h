@@ -185,10 +185,5 @@ Coverage carpet_coverage(const Carpet& c, const Heightfield& t, const Particles&
 /// over the point (the surface a splat of each particle would draw).
 Coverage splat_coverage(const Heightfield& t, const Particles& p, float wet_radius, float cell);
 
-/// Writes the drawn quads as a triangle mesh (two triangles per quad) with per-vertex
-/// normals: PLY (binary little endian), OBJ, or VTK PolyData (.vtp) with the vertex
-/// class and surface velocity as point arrays, or glTF 2.0 binary (.glb); by the
-/// extension of `path`. Atomic.
-void write_carpet_mesh(const std::string& path, const Carpet& c, const std::vector<uint32_t>& quads);
 
 }  // namespace rivulet

@@ -41,6 +41,12 @@ struct CollisionSettings {
 
 /// Time integration schemes.
 enum class Integrator { euler, rk2, rk32 };
+/// The scene and summary name of an integrator ("rk2", ...).
+const char* integrator_name(Integrator i);
+/// Parses an integrator name; false when unknown.
+bool parse_integrator(const std::string& name, Integrator& i);
+/// The accepted names, for messages: "rk2", "euler" or "rk32".
+const char* integrator_names();
 
 /// Time stepping.
 struct IntegratorSettings {
@@ -77,11 +83,19 @@ struct SinkSettings {
   std::array<float, 4> box{0, 0, 0, 0};  ///< xmin, ymin, xmax, ymax (m) when radius == 0
 };
 
+/// The carpet mesh formats, by file extension: binary PLY, Wavefront OBJ, VTK
+/// PolyData, glTF 2.0 binary.
+inline constexpr const char* kCarpetMeshFormats[] = {"ply", "obj", "vtp", "glb"};
+/// Whether f is one of kCarpetMeshFormats.
+bool is_carpet_mesh_format(const std::string& f);
+/// The formats as a list for messages: "ply", "obj", "vtp", "glb".
+std::string carpet_mesh_format_list();
+
 /// Output choices of `rivulet run`.
 struct OutputSettings {
   double interval = 0.5;  ///< simulated seconds between particle files (0: final only)
   bool vtp = true;        ///< write particles/NNNNNN.vtp
-  std::vector<std::string> carpet;  ///< carpet mesh formats written per frame: "ply", "obj", "vtp", "glb"
+  std::vector<std::string> carpet;  ///< carpet mesh formats written per frame (kCarpetMeshFormats)
   float carpet_spacing = 0;         ///< carpet vertex spacing (m); 0: twice the largest particle radius
   int carpet_leaf = 1;              ///< carpet vertices per leaf side whose gaps the configuration table fills (1: none)
   bool render = true;               ///< frames, poster and video (unless run with --no-render)

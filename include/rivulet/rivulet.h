@@ -1,15 +1,21 @@
 // rivulet: everything public.
 #pragma once
 
+#include "rivulet/carpet.h"
+#include "rivulet/carpet_mesh.h"
 #include "rivulet/collide.h"
 #include "rivulet/core.h"
 #include "rivulet/io.h"
 #include "rivulet/model.h"
+#include "rivulet/neighborhood.h"
 #include "rivulet/neighbors.h"
 #include "rivulet/run.h"
 #include "rivulet/scene.h"
 #include "rivulet/sim.h"
+#include "rivulet/sinks.h"
+#include "rivulet/solver.h"
 #include "rivulet/sources.h"
 #include "rivulet/sph.h"
 #include "rivulet/state.h"
+#include "rivulet/summary.h"
 #include "rivulet/terrain.h"

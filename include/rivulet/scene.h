@@ -28,8 +28,11 @@ struct SceneEntry {
 /// The built-in scenes with their descriptions, sorted by name.
 std::vector<SceneEntry> list_scenes();
 
-/// Loads the scene and builds its model, turning settings errors into UserErrors
-/// that name the file and line of the key.
+/// Builds the model of parsed settings, turning settings errors into UserErrors that
+/// name the file and line of the key.
+Model model_of_scene(const SceneSettings& s);
+
+/// Loads the scene and builds its model (model_of_scene()).
 Model load_model(const std::string& name_or_path, const std::vector<std::string>& overrides = {});
 
 }  // namespace rivulet

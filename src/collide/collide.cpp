@@ -207,57 +207,92 @@ enum : uint8_t {
 // bisection are those of Heightfield::first_contact with its samples taken from the
 // cell's corners. The grid coordinates are found in double precision and the start
 // and end clearances computed as Heightfield::height computes them, to the last bit.
-// Writes a status per particle, and the bounced ones' positions, velocities and
-// kTouched.
-void collide_in_cells(const CollisionSettings& s, const Heightfield& terrain, Particles& p, const float* sx,
-                      const float* sy, const float* sz, float dt, size_t k0, size_t k1, uint8_t* status) {
-  using detail::Float16;
-  using detail::Int16;
-  constexpr uint32_t W = 16;
-  constexpr int kMaxHalvings = 16;  // more halvings (a setting) go to collide_terrain
-  const Heightfield::Samples g = terrain.samples();
-  const double top_i = g.nx - 2, top_j = g.ny - 2;
-  const float inv_dx = static_cast<float>(g.inv_dx), inv_dy = static_cast<float>(g.inv_dy);
-  const float L = terrain.slope_bound();
-  const float drag = std::exp(-s.terrain_friction * dt), e = s.terrain_restitution;
-  const int halvings = std::min(s.bisection_iterations, kMaxHalvings);
-  const Int16 settled_by_count = Int16{} + (s.bisection_iterations <= kMaxHalvings ? -1 : 0);
-  const int frozen_bit = s.frozen ? kFrozen : 0;  // frozen particles may skip the test
-  const Float16 zero{};
-  auto vabs = [](Float16 v) { return v < 0.0f ? -v : v; };
-  // Lane values, the lanes past the block's end repeating its last particle.
-  alignas(64) float ax[W], ay[W], az[W], bx[W], by[W], bz[W], vx[W], vy[W], vz[W], rad[W];
-  alignas(64) float fu[W], fv[W], fub[W], fvb[W], h00[W], h10[W], h01[W], h11[W], buf[4][W];
-  alignas(64) int32_t start_in[W], in_cell[W], frozen[W], in_cell2[W];
-  double ci[W], cj[W];
-  auto load = [](const auto* a) { return simd::load16(a); };
-  auto loadi = load;
-  for (size_t b0 = k0; b0 < k1; b0 += W) {
-    const uint32_t count = static_cast<uint32_t>(std::min<size_t>(W, k1 - b0));
-    // Written as loops over the lanes without branches, which the compiler turns into
-    // vector code (the double-precision grid coordinates included); a full block's
-    // lanes are consecutive particles.
-    auto load_lanes = [&](auto particle) __attribute__((always_inline)) {
-      for (uint32_t l = 0; l < W; ++l) {
-        const size_t k = particle(l);
-        ax[l] = sx[k];
-        ay[l] = sy[k];
-        az[l] = sz[k];
-        bx[l] = p.x[k];
-        by[l] = p.y[k];
-        bz[l] = p.z[k];
-        vx[l] = p.vx[k];
-        vy[l] = p.vy[k];
-        vz[l] = p.vz[k];
-        rad[l] = p.radius[k];
-        frozen[l] = (p.flags[k] & frozen_bit) ? -1 : 0;
-        buf[0][l] = p.budget[k];
-      }
-    };
-    if (count == W) load_lanes([b0](uint32_t l) { return b0 + l; });
-    else load_lanes([b0, count](uint32_t l) { return b0 + std::min(l, count - 1); });
-    // The start's cell, and whether the end lies in it (strictly inside its far edges,
-    // so that Heightfield::height reads the same cell there).
+// Each phase is written as loops over the lanes without branches, which the compiler
+// turns into vector code (the double-precision grid coordinates included).
+class CellPass {
+ public:
+  static constexpr uint32_t W = 16;
+  static constexpr int kMaxHalvings = 16;  // more halvings (a setting) go to collide_terrain
+
+  CellPass(const CollisionSettings& s, const Heightfield& terrain, float dt)
+      : s_(s), g_(terrain.samples()), top_i_(g_.nx - 2), top_j_(g_.ny - 2), inv_dx_(static_cast<float>(g_.inv_dx)),
+        inv_dy_(static_cast<float>(g_.inv_dy)), L_(terrain.slope_bound()), dt_(dt),
+        drag_(std::exp(-s.terrain_friction * dt)), e_(s.terrain_restitution),
+        halvings_(std::min(s.bisection_iterations, kMaxHalvings)),
+        settled_by_count_(Int16{} + (s.bisection_iterations <= kMaxHalvings ? -1 : 0)),
+        frozen_bit_(s.frozen ? kFrozen : 0) {}
+
+  // Writes a status per particle of [k0, k1), and the bounced ones' positions,
+  // velocities and kTouched.
+  void run(Particles& p, const float* sx, const float* sy, const float* sz, size_t k0, size_t k1, uint8_t* status) {
+    for (size_t b0 = k0; b0 < k1; b0 += W) {
+      const uint32_t count = static_cast<uint32_t>(std::min<size_t>(W, k1 - b0));
+      // A full block's lanes are consecutive particles; the lanes past a short block's
+      // end repeat its last particle.
+      if (count == W) load(p, sx, sy, sz, [b0](uint32_t l) { return b0 + l; });
+      else load(p, sx, sy, sz, [b0, count](uint32_t l) { return b0 + std::min(l, count - 1); });
+      locate();
+      const Start st = start();
+      if (all_quick(st, p, b0, count, status)) continue;
+      const Contact ct = contact(st);
+      const Bounce bo = bounce(st, ct);
+      finish(st, ct, bo, p, b0, count, status);
+    }
+  }
+
+ private:
+  // What the start of the path gives: its ends, the skip and early-out tests, the
+  // clearances at both ends.
+  struct Start {
+    Float16 Ax, Ay, Az, Bx, By, Bz, Vx, Vy, Vz, R, H00, H10, H01, H11, Fu, Fv, Fub, Fvb, dx, dy, dz, moved, g0, g1, dh;
+    Int16 skip, finite, quick;
+  };
+  // The first contact on the path: its parameter t, whether there is one, whether the
+  // bisection bracketed it to the tolerance.
+  struct Contact {
+    Float16 t;
+    Int16 contact, settled;
+  };
+  // The bounce at the contact and the rest of the step from there.
+  struct Bounce {
+    Float16 wx, wy, wz, ex, ey, ez;
+    Int16 clear2;  // the rest stays inside the cell and clear of the surface
+  };
+
+  static Float16 vabs(Float16 v) { return v < 0.0f ? -v : v; }
+  static Float16 at_t(Float16 q0, Float16 q1, Float16 q2, Float16 t) { return q0 + t * (q1 + t * q2); }
+  Float16 height(const Start& st, Float16 u, Float16 v) const {
+    return detail::cell_height(st.H00, st.H10, st.H01, st.H11, u, v);
+  }
+  void quadratic(const Start& st, Float16 u, Float16 v, Float16 du, Float16 dv, Float16 dzp, Float16& c1,
+                 Float16& c2) const {
+    detail::cell_path_quadratic(st.H00, st.H10, st.H01, st.H11, u, v, du, dv, dzp, c1, c2);
+  }
+
+  template <typename Particle>
+  __attribute__((always_inline)) void load(const Particles& p, const float* sx, const float* sy, const float* sz,
+                                           Particle particle) {
+    for (uint32_t l = 0; l < W; ++l) {
+      const size_t k = particle(l);
+      ax[l] = sx[k];
+      ay[l] = sy[k];
+      az[l] = sz[k];
+      bx[l] = p.x[k];
+      by[l] = p.y[k];
+      bz[l] = p.z[k];
+      vx[l] = p.vx[k];
+      vy[l] = p.vy[k];
+      vz[l] = p.vz[k];
+      rad[l] = p.radius[k];
+      frozen[l] = (p.flags[k] & frozen_bit_) ? -1 : 0;
+      buf[0][l] = p.budget[k];
+    }
+  }
+
+  // The start's cell, and whether the end lies in it (strictly inside its far edges,
+  // so that Heightfield::height reads the same cell there); the cell's corners.
+  void locate() {
+    const Heightfield::Samples& g = g_;
     int64_t at[W];
     for (uint32_t l = 0; l < W; ++l) {
       const double ua = (ax[l] - g.x0) * g.inv_dx, va = (ay[l] - g.y0) * g.inv_dy;
@@ -265,7 +300,7 @@ void collide_in_cells(const CollisionSettings& s, const Heightfield& terrain, Pa
       const double fi = std::floor(ua), fj = std::floor(va);
       ci[l] = fi;
       cj[l] = fj;
-      const bool in = (fi >= 0) & (fj >= 0) & (fi <= top_i) & (fj <= top_j);
+      const bool in = (fi >= 0) & (fj >= 0) & (fi <= top_i_) & (fj <= top_j_);
       start_in[l] = in ? -1 : 0;
       in_cell[l] = in & (ub >= fi) & (ub < fi + 1) & (vb >= fj) & (vb < fj + 1) ? -1 : 0;
       at[l] = in ? static_cast<int64_t>(fj) * g.nx + static_cast<int64_t>(fi) : 0;
@@ -280,122 +315,156 @@ void collide_in_cells(const CollisionSettings& s, const Heightfield& terrain, Pa
       h01[l] = g.h[at[l] + g.nx];
       h11[l] = g.h[at[l] + g.nx + 1];
     }
-    const Float16 Ax = load(ax), Ay = load(ay), Az = load(az), Bx = load(bx), By = load(by), Bz = load(bz);
-    const Float16 Vx = load(vx), Vy = load(vy), Vz = load(vz), R = load(rad), Budget = load(buf[0]);
-    const Float16 H00 = load(h00), H10 = load(h10), H01 = load(h01), H11 = load(h11);
-    const Float16 Fu = load(fu), Fv = load(fv), Fub = load(fub), Fvb = load(fvb);
-    const Float16 dx = Bx - Ax, dy = By - Ay, dz = Bz - Az;
+  }
+
+  Start start() const {
+    using simd::load16;
+    Start st;
+    st.Ax = load16(ax), st.Ay = load16(ay), st.Az = load16(az), st.Bx = load16(bx), st.By = load16(by),
+    st.Bz = load16(bz);
+    st.Vx = load16(vx), st.Vy = load16(vy), st.Vz = load16(vz), st.R = load16(rad);
+    const Float16 budget = load16(buf[0]);
+    st.H00 = load16(h00), st.H10 = load16(h10), st.H01 = load16(h01), st.H11 = load16(h11);
+    st.Fu = load16(fu), st.Fv = load16(fv), st.Fub = load16(fub), st.Fvb = load16(fvb);
+    st.dx = st.Bx - st.Ax, st.dy = st.By - st.Ay, st.dz = st.Bz - st.Az;
     // Frozen and within its budget: skipped (collide_terrain_all).
-    const Float16 moved = simd::sqrt16(dx * dx + dy * dy + dz * dz);
-    const Int16 skip = loadi(frozen) & (moved < Budget);
-    auto height = [&](Float16 u, Float16 v) { return detail::cell_height(H00, H10, H01, H11, u, v); };
-    const Float16 g0 = Az - R - height(Fu, Fv), g1 = Bz - R - height(Fub, Fvb);
-    const Float16 dh = simd::sqrt16(dx * dx + dy * dy);
-    const Int16 finite = vabs(Ax + Ay + Az + Bx + By + Bz) <= std::numeric_limits<float>::max();
-    const Int16 quick = loadi(start_in) & (g0 > vabs(dz) + L * dh);  // first_contact's global early out
-    // A block whose every particle is skipped or clear by the early out (most of a
-    // flow's blocks away from the bed) needs neither the bisection nor the bounce.
-    bool all_quick = true;
-    for (uint32_t l = 0; l < count; ++l) all_quick &= (skip[l] | (finite[l] & quick[l])) != 0;
-    if (all_quick) {
-      for (uint32_t l = 0; l < count; ++l) {
-        const size_t k = b0 + l;
-        status[k] = skip[l] ? kCellSkipped : kCellClear;
-        if (skip[l]) p.budget[k] -= moved[l];
-      }
-      continue;
+    st.moved = simd::sqrt16(st.dx * st.dx + st.dy * st.dy + st.dz * st.dz);
+    st.skip = load16(frozen) & (st.moved < budget);
+    st.g0 = st.Az - st.R - height(st, st.Fu, st.Fv), st.g1 = st.Bz - st.R - height(st, st.Fub, st.Fvb);
+    st.dh = simd::sqrt16(st.dx * st.dx + st.dy * st.dy);
+    st.finite = vabs(st.Ax + st.Ay + st.Az + st.Bx + st.By + st.Bz) <= std::numeric_limits<float>::max();
+    st.quick = load16(start_in) & (st.g0 > vabs(st.dz) + L_ * st.dh);  // first_contact's global early out
+    return st;
+  }
+
+  // A block whose every particle is skipped or clear by the early out (most of a
+  // flow's blocks away from the bed) needs neither the bisection nor the bounce.
+  bool all_quick(const Start& st, Particles& p, size_t b0, uint32_t count, uint8_t* status) const {
+    bool quick = true;
+    for (uint32_t l = 0; l < count; ++l) quick &= (st.skip[l] | (st.finite[l] & st.quick[l])) != 0;
+    if (!quick) return false;
+    for (uint32_t l = 0; l < count; ++l) {
+      const size_t k = b0 + l;
+      status[k] = st.skip[l] ? kCellSkipped : kCellClear;
+      if (st.skip[l]) p.budget[k] -= st.moved[l];
     }
-    // The path's clearance quadratic and its piece test.
-    auto quadratic = [&](Float16 u, Float16 v, Float16 du, Float16 dv, Float16 dzp, Float16& c1, Float16& c2) {
-      detail::cell_path_quadratic(H00, H10, H01, H11, u, v, du, dv, dzp, c1, c2);
-    };
-    auto at_t = [](Float16 q0, Float16 q1, Float16 q2, Float16 t) { return q0 + t * (q1 + t * q2); };
+    return true;
+  }
+
+  // The path's clearance quadratic and its piece test; the bracket, then the
+  // bisection on the quadratic.
+  Contact contact(const Start& st) const {
+    const Float16 zero{};
     Float16 c1, c2;
-    quadratic(Fu, Fv, Fub - Fu, Fvb - Fv, dz, c1, c2);
+    quadratic(st, st.Fu, st.Fv, st.Fub - st.Fu, st.Fvb - st.Fv, st.dz, c1, c2);
     const Float16 half = zero + 0.5f;
-    const Float16 gm = at_t(g0, c1, c2, half);
-    const Float16 curv = g0 - 2 * gm + g1;
+    const Float16 gm = at_t(st.g0, c1, c2, half);
+    const Float16 curv = st.g0 - 2 * gm + st.g1;
     const Int16 convex = curv > 0.0f;
-    const Float16 tv = 0.5f - 0.25f * (g1 - g0) / (convex ? curv : zero + 1.0f);
+    const Float16 tv = 0.5f - 0.25f * (st.g1 - st.g0) / (convex ? curv : zero + 1.0f);
     const Int16 vertex = convex & (tv > 0.0f) & (tv < 1.0f);
     const Int16 in_mid = gm < 0.0f;
-    const Int16 in_vertex = ~in_mid & vertex & (at_t(g0, c1, c2, tv) < 0.0f);
-    const Int16 in_end = ~in_mid & ~in_vertex & (g1 < 0.0f);
-    const Int16 contact = in_mid | in_vertex | in_end;
-    // The bracket, then the bisection on the quadratic.
+    const Int16 in_vertex = ~in_mid & vertex & (at_t(st.g0, c1, c2, tv) < 0.0f);
+    const Int16 in_end = ~in_mid & ~in_vertex & (st.g1 < 0.0f);
     Float16 lo = in_mid ? zero : in_vertex ? (tv < 0.5f ? zero : half) : ((vertex & (tv > 0.5f)) ? tv : half);
     Float16 hi = in_mid ? half : in_vertex ? tv : zero + 1.0f;
-    const Float16 len = simd::sqrt16(dh * dh + dz * dz), tol = s.contact_tolerance * R;
-    for (int it = 0; it < halvings; ++it) {
+    const Float16 len = simd::sqrt16(st.dh * st.dh + st.dz * st.dz), tol = s_.contact_tolerance * st.R;
+    for (int it = 0; it < halvings_; ++it) {
       const Int16 go = (hi - lo) * len > tol;
       const Float16 mid = 0.5f * (lo + hi);
-      const Int16 inside = at_t(g0, c1, c2, mid) < 0.0f;
+      const Int16 inside = at_t(st.g0, c1, c2, mid) < 0.0f;
       hi = (go & inside) ? mid : hi;
       lo = (go & ~inside) ? mid : lo;
     }
-    const Int16 settled = settled_by_count | ((hi - lo) * len <= tol);
-    // The contact point, the normal there and the bounce (collide_terrain).
-    const Float16 t = lo;
-    const Float16 cx = Ax + t * dx, cy = Ay + t * dy, cz = Az + t * dz;
+    return {lo, in_mid | in_vertex | in_end, settled_by_count_ | ((hi - lo) * len <= tol)};
+  }
+
+  // The contact point, the normal there and the bounce (collide_terrain); then the
+  // rest of the step from the contact point, which must stay inside the same cell and
+  // clear.
+  Bounce bounce(const Start& st, const Contact& ct) {
+    const Heightfield::Samples& g = g_;
+    const Float16 t = ct.t;
+    const Float16 cx = st.Ax + t * st.dx, cy = st.Ay + t * st.dy, cz = st.Az + t * st.dz;
     std::memcpy(buf[0], &cx, sizeof cx);
     std::memcpy(buf[1], &cy, sizeof cy);
     for (uint32_t l = 0; l < W; ++l) {
       fu[l] = static_cast<float>((buf[0][l] - g.x0) * g.inv_dx - ci[l]);
       fv[l] = static_cast<float>((buf[1][l] - g.y0) * g.inv_dy - cj[l]);
     }
-    const Float16 Fuc = load(fu), Fvc = load(fv);
+    const Float16 Fuc = simd::load16(fu), Fvc = simd::load16(fv);
     Float16 su, sv;
-    detail::cell_slopes(H00, H10, H01, H11, Fuc, Fvc, su, sv);
-    const Float16 gx = su * inv_dx, gy = sv * inv_dy;
+    detail::cell_slopes(st.H00, st.H10, st.H01, st.H11, Fuc, Fvc, su, sv);
+    const Float16 gx = su * inv_dx_, gy = sv * inv_dy_;
     const Float16 inv_n = 1.0f / simd::sqrt16(gx * gx + gy * gy + 1.0f);
     const Float16 nx = -gx * inv_n, ny = -gy * inv_n, nz = inv_n;
-    const Float16 vn = Vx * nx + Vy * ny + Vz * nz;
-    const Float16 keep = vn < 0.0f ? -e * vn : vn;  // the normal speed after the bounce
-    const Float16 wx = drag * (Vx - vn * nx) + keep * nx, wy = drag * (Vy - vn * ny) + keep * ny,
-                  wz = drag * (Vz - vn * nz) + keep * nz;
-    const Float16 rest = dt * (1.0f - t);
-    const Float16 ex = cx + rest * wx, ey = cy + rest * wy, ez = cz + rest * wz;
-    // The rest of the step, from the contact point: inside the same cell and clear.
-    std::memcpy(buf[2], &ex, sizeof ex);
-    std::memcpy(buf[3], &ey, sizeof ey);
+    const Float16 vn = st.Vx * nx + st.Vy * ny + st.Vz * nz;
+    const Float16 keep = vn < 0.0f ? -e_ * vn : vn;  // the normal speed after the bounce
+    Bounce bo;
+    bo.wx = drag_ * (st.Vx - vn * nx) + keep * nx, bo.wy = drag_ * (st.Vy - vn * ny) + keep * ny,
+    bo.wz = drag_ * (st.Vz - vn * nz) + keep * nz;
+    const Float16 rest = dt_ * (1.0f - t);
+    bo.ex = cx + rest * bo.wx, bo.ey = cy + rest * bo.wy, bo.ez = cz + rest * bo.wz;
+    std::memcpy(buf[2], &bo.ex, sizeof bo.ex);
+    std::memcpy(buf[3], &bo.ey, sizeof bo.ey);
     for (uint32_t l = 0; l < W; ++l) {
       const double ue = (buf[2][l] - g.x0) * g.inv_dx, ve = (buf[3][l] - g.y0) * g.inv_dy;
       in_cell2[l] = (ue >= ci[l]) & (ue < ci[l] + 1) & (ve >= cj[l]) & (ve < cj[l] + 1) ? -1 : 0;
       fub[l] = static_cast<float>(ue - ci[l]);
       fvb[l] = static_cast<float>(ve - cj[l]);
     }
-    const Float16 Fue = load(fub), Fve = load(fvb);
-    const Float16 q0 = cz - R - height(Fuc, Fvc), q1 = ez - R - height(Fue, Fve);
+    const Float16 Fue = simd::load16(fub), Fve = simd::load16(fvb);
+    const Float16 q0 = cz - st.R - height(st, Fuc, Fvc), q1 = bo.ez - st.R - height(st, Fue, Fve);
     Float16 d1, d2;
-    quadratic(Fuc, Fvc, Fue - Fuc, Fve - Fvc, ez - cz, d1, d2);
-    const Float16 qm = at_t(q0, d1, d2, half);
+    quadratic(st, Fuc, Fvc, Fue - Fuc, Fve - Fvc, bo.ez - cz, d1, d2);
+    const Float16 qm = at_t(q0, d1, d2, Float16{} + 0.5f);
     const Float16 curv2 = q0 - 2 * qm + q1;
     const Int16 convex2 = curv2 > 0.0f;
-    const Float16 tv2 = 0.5f - 0.25f * (q1 - q0) / (convex2 ? curv2 : zero + 1.0f);
+    const Float16 tv2 = 0.5f - 0.25f * (q1 - q0) / (convex2 ? curv2 : Float16{} + 1.0f);
     const Int16 dip = convex2 & (tv2 > 0.0f) & (tv2 < 1.0f) & (at_t(q0, d1, d2, tv2) < 0.0f);
     // A contact point whose clearance rounds below zero (at large heights, by an ulp)
     // is where collide_terrain finds each further contact at once, at the start, and
     // bounces with no effect, the velocity already leaving the surface; its guard then
     // checks the end alone. So such a rest is clear where its end is.
     const Int16 start_clear = q0 >= 0.0f;
-    const Int16 clear2 = loadi(in_cell2) & (q1 >= 0.0f) & (~start_clear | ((qm >= 0.0f) & ~dip));
-    const Int16 simple = finite & (quick | (loadi(in_cell) & (g0 >= 0.0f) & (~contact | (settled & clear2))));
-    const Int16 bounced = simple & ~quick & contact & ~skip;
+    bo.clear2 = simd::load16(in_cell2) & (q1 >= 0.0f) & (~start_clear | ((qm >= 0.0f) & ~dip));
+    return bo;
+  }
+
+  // The status of each particle, and the bounced ones' new state.
+  void finish(const Start& st, const Contact& ct, const Bounce& bo, Particles& p, size_t b0, uint32_t count,
+              uint8_t* status) const {
+    const Int16 simple = st.finite & (st.quick | (simd::load16(in_cell) & (st.g0 >= 0.0f) &
+                                                  (~ct.contact | (ct.settled & bo.clear2))));
+    const Int16 bounced = simple & ~st.quick & ct.contact & ~st.skip;
     for (uint32_t l = 0; l < count; ++l) {
       const size_t k = b0 + l;
-      status[k] = skip[l] ? kCellSkipped : !simple[l] ? kCellGeneral : bounced[l] ? kCellBounced : kCellClear;
-      if (skip[l]) p.budget[k] -= moved[l];
+      status[k] = st.skip[l] ? kCellSkipped : !simple[l] ? kCellGeneral : bounced[l] ? kCellBounced : kCellClear;
+      if (st.skip[l]) p.budget[k] -= st.moved[l];
       if (!bounced[l]) continue;
-      p.x[k] = ex[l];
-      p.y[k] = ey[l];
-      p.z[k] = ez[l];
-      p.vx[k] = wx[l];
-      p.vy[k] = wy[l];
-      p.vz[k] = wz[l];
+      p.x[k] = bo.ex[l];
+      p.y[k] = bo.ey[l];
+      p.z[k] = bo.ez[l];
+      p.vx[k] = bo.wx[l];
+      p.vy[k] = bo.wy[l];
+      p.vz[k] = bo.wz[l];
       p.flags[k] |= kTouched;
     }
   }
-}
+
+  const CollisionSettings& s_;
+  const Heightfield::Samples g_;
+  const double top_i_, top_j_;
+  const float inv_dx_, inv_dy_, L_, dt_, drag_, e_;
+  const int halvings_;
+  const Int16 settled_by_count_;
+  const int frozen_bit_;  // frozen particles may skip the test
+  // Lane values of the block.
+  alignas(64) float ax[W], ay[W], az[W], bx[W], by[W], bz[W], vx[W], vy[W], vz[W], rad[W];
+  alignas(64) float fu[W], fv[W], fub[W], fvb[W], h00[W], h10[W], h01[W], h11[W], buf[4][W];
+  alignas(64) int32_t start_in[W], in_cell[W], frozen[W], in_cell2[W];
+  double ci[W], cj[W];
+};
 
 }  // namespace
 
@@ -411,7 +480,7 @@ void collide_terrain_all(const Model& m, Particles& p, const float* start_x, con
 #pragma omp parallel for schedule(static, 1) reduction(+ : tests, skipped, in_cell)
   for (size_t k0 = 0; k0 < n; k0 += chunk) {
     const size_t k1 = std::min(n, k0 + chunk);
-    collide_in_cells(m.collision, t, p, start_x, start_y, start_z, dt, k0, k1, status);
+    CellPass(m.collision, t, dt).run(p, start_x, start_y, start_z, k0, k1, status);
     for (size_t k = k0; k < k1; ++k) {
       if (status[k] == kCellSkipped) {
         ++skipped;

@@ -530,10 +530,8 @@ SceneSettings parse_scene(const std::string& text, const std::string& source,
     r.number("threads", s.threads);
     std::string v;
     if (r.string("integrator", v)) {
-      if (v == "euler") s.integrator.scheme = Integrator::euler;
-      else if (v == "rk2") s.integrator.scheme = Integrator::rk2;
-      else if (v == "rk32") s.integrator.scheme = Integrator::rk32;
-      else r.fail(*root["sim"]["integrator"].node(), "integrator", "expected \"rk2\", \"euler\" or \"rk32\"");
+      if (!parse_integrator(v, s.integrator.scheme))
+        r.fail(*root["sim"]["integrator"].node(), "integrator", std::string("expected ") + integrator_names());
     }
     r.number("tolerance", s.integrator.tolerance);
     r.number("dt_min", s.integrator.dt_min);
@@ -590,9 +588,9 @@ SceneSettings parse_scene(const std::string& text, const std::string& source,
         std::string f = formats.substr(at, comma - at);
         f.erase(0, f.find_first_not_of(' '));
         f.erase(f.find_last_not_of(' ') + 1);
-        if (f != "ply" && f != "obj" && f != "vtp" && f != "glb")
+        if (!is_carpet_mesh_format(f))
           r.fail(*root["output"]["carpet"].node(), "carpet",
-                 "expected a comma-separated list of \"ply\", \"obj\", \"vtp\", \"glb\" (got \"" + f + "\")");
+                 "expected a comma-separated list of " + carpet_mesh_format_list() + " (got \"" + f + "\")");
         if (std::find(s.output.carpet.begin(), s.output.carpet.end(), f) == s.output.carpet.end())
           s.output.carpet.push_back(f);
         at = comma + 1;
@@ -676,7 +674,10 @@ std::vector<SceneEntry> list_scenes() {
 }
 
 Model load_model(const std::string& name_or_path, const std::vector<std::string>& overrides) {
-  SceneSettings s = load_scene(name_or_path, overrides);
+  return model_of_scene(load_scene(name_or_path, overrides));
+}
+
+Model model_of_scene(const SceneSettings& s) {
   try {
     return build_model(s);
   } catch (const SettingsError& e) {

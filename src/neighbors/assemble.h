@@ -92,44 +92,4 @@ inline void append_within(NeighborRow& row, size_t k, const uint32_t* lo, const 
   row.resize(at + kept);
 }
 
-// The points in sorted order as a search reads them: coordinates and extra.
-struct SortedPoints {
-  const float *x, *y, *z, *e;
-};
-
-// After a sort of the points by cell key (s.keys ascending, s.order the permutation):
-// copies the coordinates and the per-point extra (0 without one) into sorted order,
-// unless the points were in order already (s.in_order: the searches read the points
-// themselves, and an absent extra as zeros in se), and lists the occupied cells, each
-// key once with the sorted index where its points start (cell_start ends with n).
-// Returns where the sorted points are.
-inline SortedPoints gather_sorted_cells(const PointsView& pts, const float* extra, NeighborScratch& s) {
-  const size_t n = pts.n;
-  if (s.in_order) {
-    if (!extra) s.se.assign(n, 0.0f);
-  } else {
-    s.sx.resize(n);
-    s.sy.resize(n);
-    s.sz.resize(n);
-    s.se.resize(n);
-#pragma omp parallel for schedule(static)
-    for (size_t k = 0; k < n; ++k) {
-      s.sx[k] = pts.x[s.order[k]];
-      s.sy[k] = pts.y[s.order[k]];
-      s.sz[k] = pts.z[s.order[k]];
-      s.se[k] = extra ? extra[s.order[k]] : 0.0f;
-    }
-  }
-  s.cell_key.clear();
-  s.cell_start.clear();
-  for (size_t k = 0; k < n; ++k)
-    if (k == 0 || s.keys[k] != s.keys[k - 1]) {
-      s.cell_key.push_back(s.keys[k]);
-      s.cell_start.push_back(static_cast<uint32_t>(k));
-    }
-  s.cell_start.push_back(static_cast<uint32_t>(n));
-  if (s.in_order) return {pts.x, pts.y, pts.z, extra ? extra : s.se.data()};
-  return {s.sx.data(), s.sy.data(), s.sz.data(), s.se.data()};
-}
-
 }  // namespace rivulet::detail

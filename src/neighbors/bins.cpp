@@ -6,6 +6,8 @@
 
 #include "neighbors/grid.h"
 #include "neighbors/pair_pass.h"
+#include "neighbors/radix.h"
+#include "neighbors/scratch.h"
 #include "rivulet/neighbors.h"
 
 namespace rivulet {
@@ -64,7 +66,8 @@ inline uint64_t row_key(uint64_t key, int r, int64_t x) {
 }  // namespace
 
 const std::vector<uint32_t>& bin_order(PointsView pts, float radius, const float* extra, float skin_cap,
-                                       NeighborScratch& s) {
+                                       NeighborScratch& scratch) {
+  detail::SearchScratch& s = scratch.get();
   bin_keys(pts, radius, extra, skin_cap, s.keys);
   s.order.resize(pts.n);
   uint32_t* order = s.order.data();
@@ -119,7 +122,7 @@ void groups_and_bins(const uint64_t* key, size_t binned, std::vector<uint32_t>& 
 
 // build_bins() with the points' keys in the scratch already (sorted) or not.
 bool build_bins_from(PointsView pts, float radius, const float* extra, float skin_cap, NeighborBins& out,
-                     NeighborScratch& s, bool sorted) {
+                     detail::SearchScratch& s, bool sorted) {
   const size_t n = pts.n;
   out.radius = radius;
   out.n = 0;
@@ -302,12 +305,13 @@ bool build_bins_from(PointsView pts, float radius, const float* extra, float ski
 }  // namespace
 
 bool build_bins(PointsView pts, float radius, const float* extra, float skin_cap, NeighborBins& out,
-                NeighborScratch& s) {
-  return build_bins_from(pts, radius, extra, skin_cap, out, s, false);
+                NeighborScratch& scratch) {
+  return build_bins_from(pts, radius, extra, skin_cap, out, scratch.get(), false);
 }
 
 bool build_bins_sorted(PointsView pts, float radius, const float* extra, float skin_cap, NeighborBins& out,
-                       NeighborScratch& s) {
+                       NeighborScratch& scratch) {
+  detail::SearchScratch& s = scratch.get();
   // The sort's keys are those of the points only if it sorted as many.
   return build_bins_from(pts, radius, extra, skin_cap, out, s, s.keys.size() == pts.n);
 }

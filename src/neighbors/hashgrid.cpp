@@ -6,6 +6,8 @@
 
 #include "neighbors/assemble.h"
 #include "neighbors/hashgrid.h"
+#include "neighbors/radix.h"
+#include "neighbors/scratch.h"
 
 namespace rivulet::detail {
 
@@ -36,7 +38,7 @@ constexpr uint32_t kTop = (1u << 21) - 2;  // largest cell coordinate (room for 
 }  // namespace
 
 void build_hashgrid(PointsView pts, float radius, const float* extra, NeighborList& out,
-                    NeighborScratch& s) {
+                    SearchScratch& s) {
   const size_t n = pts.n;
   float emax = 0;
   if (extra)

@@ -4,6 +4,7 @@
 #include <filesystem>
 
 #include "rivulet/carpet.h"
+#include "rivulet/carpet_mesh.h"
 #include "rivulet/flood.h"
 #include "rivulet/io.h"
 #include "rivulet/plot.h"

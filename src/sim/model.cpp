@@ -10,6 +10,38 @@
 
 namespace rivulet {
 
+const char* integrator_name(Integrator i) {
+  switch (i) {
+    case Integrator::euler: return "euler";
+    case Integrator::rk2: return "rk2";
+    case Integrator::rk32: return "rk32";
+  }
+  return "?";
+}
+
+bool parse_integrator(const std::string& name, Integrator& i) {
+  for (Integrator c : {Integrator::rk2, Integrator::euler, Integrator::rk32})
+    if (name == integrator_name(c)) {
+      i = c;
+      return true;
+    }
+  return false;
+}
+
+const char* integrator_names() { return "\"rk2\", \"euler\" or \"rk32\""; }
+
+bool is_carpet_mesh_format(const std::string& f) {
+  for (const char* k : kCarpetMeshFormats)
+    if (f == k) return true;
+  return false;
+}
+
+std::string carpet_mesh_format_list() {
+  std::string out;
+  for (const char* k : kCarpetMeshFormats) out += (out.empty() ? "\"" : ", \"") + std::string(k) + "\"";
+  return out;
+}
+
 namespace {
 
 void check(bool ok, const std::string& key, const std::string& what) {

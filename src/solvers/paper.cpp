@@ -12,19 +12,10 @@ namespace rivulet {
 
 namespace {
 
-const char* integrator_label(Integrator i) {
-  switch (i) {
-    case Integrator::euler: return "euler";
-    case Integrator::rk2: return "rk2";
-    case Integrator::rk32: return "rk32";
-  }
-  return "?";
-}
-
 class PaperSolver final : public Solver {
  public:
   explicit PaperSolver(Integrator scheme) : scheme_(scheme) {}
-  const char* name() const override { return integrator_label(scheme_); }
+  const char* name() const override { return integrator_name(scheme_); }
   double advance(SolverContext& c) override {
     switch (scheme_) {
       case Integrator::euler: euler(c, static_cast<float>(c.s.dt)); break;

@@ -13,6 +13,7 @@
 #include <omp.h>
 
 #include "rivulet/carpet.h"
+#include "rivulet/carpet_mesh.h"
 #include "rivulet/core.h"
 #include "rivulet/synthetic.h"
 #include "test_support.h"

@@ -11,6 +11,7 @@
 
 #include "rivulet/collide.h"
 #include "rivulet/core.h"
+#include "neighbors/scratch.h"
 #include "rivulet/neighbors.h"
 #include "rivulet/sph.h"
 #include "test_support.h"
@@ -258,7 +259,8 @@ TEST(NeighborBins, SortedBuildTakesTheSortsKeys) {
     ASSERT_GE(sorted.n - sorted.binned, 64u);
     // The bins' list lives in the sort's buffers without growing them (the memory
     // per particle counts their capacity).
-    for (size_t cap_now : {s.keys.capacity(), s.keys_tmp.capacity(), s.order.capacity(), s.order_tmp.capacity()})
+    const rivulet::detail::SearchScratch& ss = s.get();
+    for (size_t cap_now : {ss.keys.capacity(), ss.keys_tmp.capacity(), ss.order.capacity(), ss.order_tmp.capacity()})
       EXPECT_LE(cap_now, raw.size());
     for (size_t k = sorted.binned; k < sorted.n; ++k) {
       std::vector<uint32_t> want;
@@ -281,7 +283,8 @@ TEST(NeighborBins, SortedBuildTakesTheSortsKeys) {
     NeighborBins b3;
     ASSERT_TRUE(rivulet::build_bins_sorted(o.view(), radius, o.extra.data(), 0.02f, b3, s3));
     EXPECT_EQ(b3.binned, b3.n);
-    for (size_t cap_now : {s3.keys_tmp.capacity(), s3.order_tmp.capacity()}) EXPECT_LE(cap_now, plain.size());
+    for (size_t cap_now : {s3.get().keys_tmp.capacity(), s3.get().order_tmp.capacity()})
+      EXPECT_LE(cap_now, plain.size());
   }
   // With a scratch that holds no sort of these points, it finds the ids itself, and
   // refuses points out of order as build_bins() does.

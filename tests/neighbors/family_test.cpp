@@ -12,6 +12,9 @@
 
 #include "rivulet/core.h"
 #include "rivulet/model.h"
+#include "neighbors/octree.h"
+#include "neighbors/scratch.h"
+#include "rivulet/neighbor_study.h"
 #include "rivulet/neighbors.h"
 #include "test_support.h"
 
@@ -37,8 +40,8 @@ TEST(Octree, UpdateAfterMotionMatchesBruteAndRebuild) {
   NeighborList l, ref;
   NeighborScratch sb;
   build_neighbors(NeighborMethod::octree, c.view(), 0.9f, l, s);
-  const size_t nodes0 = s.octree.nodes();
-  ASSERT_GT(s.octree.depth(), 0);
+  const size_t nodes0 = s.get().octree.nodes();
+  ASSERT_GT(s.get().octree.depth(), 0);
   for (int round = 0; round < 6; ++round) {
     // Every point moves up to 0.3 (a third of a leaf): many change leaf, none leave the cube.
     for (size_t i = 0; i < c.size(); ++i) {
@@ -46,17 +49,17 @@ TEST(Octree, UpdateAfterMotionMatchesBruteAndRebuild) {
       c.y[i] = std::clamp(c.y[i] + static_cast<float>(rng.uniform(-0.3, 0.3)), 0.0f, 12.0f);
       c.z[i] = std::clamp(c.z[i] + static_cast<float>(rng.uniform(-0.3, 0.3)), 0.0f, 12.0f);
     }
-    ASSERT_TRUE(s.octree.update(c.view())) << "round " << round;
+    ASSERT_TRUE(s.get().octree.update(c.view())) << "round " << round;
     build_neighbors(NeighborMethod::octree, c.view(), 0.9f, l, s);
     build_neighbors(NeighborMethod::brute, c.view(), 0.9f, ref, sb);
     EXPECT_EQ(sorted_rows(l), sorted_rows(ref)) << "round " << round;
   }
   // The tree grew only where points went: no rebuild happened (same root, more or equal nodes).
-  EXPECT_GE(s.octree.nodes(), nodes0);
-  EXPECT_EQ(s.octree.points(), c.size());
+  EXPECT_GE(s.get().octree.nodes(), nodes0);
+  EXPECT_EQ(s.get().octree.points(), c.size());
   // A point leaving the root cube makes update() refuse without changing the tree ...
   c.x[0] = 1e4f;
-  EXPECT_FALSE(s.octree.update(c.view()));
+  EXPECT_FALSE(s.get().octree.update(c.view()));
   // ... and the build then rebuilds: still exact.
   build_neighbors(NeighborMethod::octree, c.view(), 0.9f, l, s);
   build_neighbors(NeighborMethod::brute, c.view(), 0.9f, ref, sb);
@@ -201,7 +204,7 @@ TEST(Staggered, ReusedScratchGivesTheRowsOfAFreshOne) {
     NeighborScratch s;
     build_neighbors(NeighborMethod::staggered, c.view(), 1.0f, fresh, s);
     EXPECT_EQ(test::rows_of(l), test::rows_of(fresh)) << "round " << round;
-    const size_t moved = kept.staggered_moved[0].size();
+    const size_t moved = kept.get().staggered_moved[0].size();
     if (moved > 0 && moved < c.size() / 16) ++merged_rounds;
   }
   // The small steps took the merge (some points moved, not too many).

@@ -13,6 +13,8 @@
 #include <vector>
 
 #include "rivulet/core.h"
+#include "neighbors/radix.h"
+#include "neighbors/scratch.h"
 #include "rivulet/neighbors.h"
 #include "test_support.h"
 
@@ -560,8 +562,8 @@ TEST(NeighborSorted, PointsAlreadyInBinOrderAreSearchedInPlace) {
     NeighborList got, ref;
     NeighborScratch fresh, sb;
     build_neighbors(NeighborMethod::sorted, c.view(), radius, got, fresh, extra, with_extra ? cap : -1.0f);
-    EXPECT_TRUE(fresh.in_order) << with_extra;
-    EXPECT_TRUE(fresh.sx.empty() && fresh.sy.empty() && fresh.sz.empty()) << with_extra;
+    EXPECT_TRUE(fresh.get().in_order) << with_extra;
+    EXPECT_TRUE(fresh.get().sx.empty() && fresh.get().sy.empty() && fresh.get().sz.empty()) << with_extra;
     build_neighbors(NeighborMethod::brute, c.view(), radius, ref, sb, extra);
     EXPECT_EQ(sorted_rows(got), sorted_rows(ref)) << with_extra;
     EXPECT_GT(ref.entries(), 5 * c.size()) << with_extra;
@@ -575,7 +577,7 @@ TEST(NeighborSorted, PointsAlreadyInBinOrderAreSearchedInPlace) {
     for (uint32_t k : back) es.push_back(e[k]);
     NeighborList rev;
     build_neighbors(NeighborMethod::sorted, shuffled.view(), radius, rev, again, with_extra ? es.data() : nullptr);
-    EXPECT_FALSE(again.in_order) << with_extra;
+    EXPECT_FALSE(again.get().in_order) << with_extra;
     const auto rrows = sorted_rows(rev), frows = sorted_rows(got);
     for (size_t k = 0; k < c.size(); ++k) {
       std::vector<uint32_t> mapped;

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "rivulet/core.h"
+#include "rivulet/neighbor_study.h"
 #include "rivulet/neighbors.h"
 #include "test_support.h"
 
@@ -92,7 +93,7 @@ TEST(FindPairs, ExactMethodsFindEveryPairOnceThroughMotion) {
     ASSERT_TRUE(find_pairs(NeighborMethod::brute, c.view(), 0.9f, pb, sb));
     EXPECT_EQ(checked_set(po), exact) << "octree, round " << round;
     PairList pl;
-    so.octree.pairs_by_leaf(c.view(), 0.9f, pl);
+    octree_pairs_by_leaf(c.view(), 0.9f, pl, so);
     EXPECT_EQ(checked_set(pl), exact) << "octree leaf by leaf, round " << round;
     EXPECT_EQ(checked_set(pf), exact) << "full octree, round " << round;
     EXPECT_EQ(checked_set(pb), exact) << "brute, round " << round;

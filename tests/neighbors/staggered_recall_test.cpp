@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "rivulet/core.h"
+#include "rivulet/neighbor_study.h"
 #include "rivulet/neighbors.h"
 #include "test_support.h"
 

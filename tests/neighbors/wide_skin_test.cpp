@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "rivulet/core.h"
+#include "neighbors/scratch.h"
 #include "rivulet/neighbors.h"
 #include "test_support.h"
 
@@ -43,7 +44,7 @@ TEST(NeighborWideSkin, FewFastParticlesMatchBruteAtOneAndTwoThreads) {
     // The case really has wide particles searched separately (except the last,
     // where they are too common to split off).
     if (cs.share < 0.1) {
-      EXPECT_GT(s1.wide.size(), 0u);
+      EXPECT_GT(s1.get().wide.size(), 0u);
     }
     const auto want = sorted_rows(brute);
     EXPECT_EQ(sorted_rows(sorted1), want);
@@ -63,9 +64,9 @@ TEST(NeighborWideSkin, ScratchReuseAcrossWideAndNarrowBuilds) {
   NeighborList out, brute;
   NeighborScratch sb;
   rivulet::build_neighbors(NeighborMethod::sorted, a.view(), 0.8f, out, s, a.extra.data());
-  ASSERT_GT(s.wide.size(), 0u);
+  ASSERT_GT(s.get().wide.size(), 0u);
   rivulet::build_neighbors(NeighborMethod::sorted, b.view(), 0.8f, out, s, b.extra.data());
-  EXPECT_EQ(s.wide.size(), 0u);
+  EXPECT_EQ(s.get().wide.size(), 0u);
   rivulet::build_neighbors(NeighborMethod::brute, b.view(), 0.8f, brute, sb, b.extra.data());
   EXPECT_EQ(sorted_rows(out), sorted_rows(brute));
   rivulet::build_neighbors(NeighborMethod::sorted, a.view(), 0.8f, out, s, a.extra.data());
