@@ -16,3 +16,7 @@ gtest_discover_tests(rivulet_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600 E
 # The command-line contract: exit statuses, messages, files written or not.
 add_test(NAME cli COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/cli_test.sh $<TARGET_FILE:rivulet>)
 set_tests_properties(cli PROPERTIES TIMEOUT 600 ENVIRONMENT ${RIVULET_TEST_ENV})
+
+# The layers of docs/architecture.md: every include points down.
+find_package(Python3 COMPONENTS Interpreter REQUIRED)
+add_test(NAME layers COMMAND ${Python3_EXECUTABLE} ${CMAKE_SOURCE_DIR}/scripts/check_layers.py ${CMAKE_SOURCE_DIR})

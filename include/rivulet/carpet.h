@@ -106,6 +106,25 @@ class Carpet {
   float surface(float x, float y) const;
 
  private:
+  struct Lane;
+  // The phases of update() (carpet.cpp), which share an Update: the arrays as plain
+  // pointers and the constants of this update.
+  struct Update;
+  void split_stripes(const Particles& p, int threads, int unit);  // the stripes of the pushes
+  Update begin_update(const Particles& p, float dt, int threads);  // lanes emptied, marks
+  // In the update's parallel region: each particle's nearest vertex (the team's share);
+  // a stripe's pushes and leaf shapes; the tiles merged; the classes; the fall.
+  static void nearest_pass(const Update& u);
+  void stripe_pass(const Update& u, int stripe);
+  template <int K>
+  void push_stripe(const Update& u, Lane& lane, int j0, int j1);
+  template <int K>
+  void shape_leaves(const Update& u, Lane& lane);
+  void merge_tiles(Lane& own) const;
+  void classify_tiles(const Update& u, const std::vector<uint32_t>& tiles);
+  void raise_nodes(int qi, int qj, float z);  // the bounds over a tile node, up to z
+  void fall_tiles(const Update& u, Lane& own);
+  void end_update();  // the tiles still active; the nodes over carpet that came to rest
   size_t idx(int i, int j) const { return static_cast<size_t>(j) * (nq_ + 1) + i; }
   float shown(size_t v) const { return in_active_[v] ? h_[v] : t_[v] - s_.below; }
   void pull();          // every node, from the vertices

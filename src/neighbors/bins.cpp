@@ -5,7 +5,7 @@
 #include <omp.h>
 
 #include "neighbors/grid.h"
-#include "neighbors/pair_pass.h"
+#include "neighbors/sift.h"
 #include "neighbors/radix.h"
 #include "neighbors/scratch.h"
 #include "rivulet/neighbors.h"

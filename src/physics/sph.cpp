@@ -1,6 +1,6 @@
 #include "rivulet/sph.h"
 
-#include "neighbors/pair_pass.h"
+#include "physics/pair_pass.h"
 
 #include <algorithm>
 #include <cmath>

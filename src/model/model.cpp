@@ -5,7 +5,6 @@
 
 #include <limits>
 
-#include "rivulet/collide.h"
 #include "rivulet/model.h"
 
 namespace rivulet {

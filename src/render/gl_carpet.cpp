@@ -6,7 +6,7 @@
 
 #include "rivulet/splat_carpet.h"
 
-#include "gl/gl_context.h"
+#include "render/gl_context.h"
 
 namespace rivulet {
 

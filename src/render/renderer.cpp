@@ -8,7 +8,7 @@
 #include <cstdlib>
 #include <filesystem>
 
-#include "gl/gl_context.h"
+#include "render/gl_context.h"
 #include "rivulet/collide.h"
 
 namespace rivulet {

@@ -1,6 +1,6 @@
 #include "rivulet/collide.h"
 
-#include "neighbors/pair_pass.h"
+#include "physics/pair_pass.h"
 
 #include <omp.h>
 
