@@ -35,43 +35,9 @@ inline size_t hash_slot(uint64_t key, size_t mask) {
 constexpr uint64_t kEmpty = ~0ull;
 constexpr uint32_t kTop = (1u << 21) - 2;  // largest cell coordinate (room for +1)
 
-}  // namespace
-
-void build_hashgrid(PointsView pts, float radius, const float* extra, NeighborList& out,
-                    SearchScratch& s) {
-  const size_t n = pts.n;
-  float emax = 0;
-  if (extra)
-    for (size_t i = 0; i < n; ++i) emax = std::max(emax, extra[i]);
-  const float cell = radius + 2 * emax;
-  const double inv = 1.0 / cell;
-  float mx = std::numeric_limits<float>::max(), my = mx, mz = mx;
-#pragma omp parallel for reduction(min : mx, my, mz) schedule(static)
-  for (size_t i = 0; i < n; ++i) {
-    mx = std::min(mx, pts.x[i]);
-    my = std::min(my, pts.y[i]);
-    mz = std::min(mz, pts.z[i]);
-  }
-  // Cell coordinates start at 1 (one cell below the lowest point), so that the cells
-  // around any cell have coordinates >= 0; far or non-finite values are clamped.
-  const double ox = double(mx) - cell, oy = double(my) - cell, oz = double(mz) - cell;
-  auto coord = [inv](float v, double o) {
-    const double b = std::floor((v - o) * inv);
-    if (!(b >= 1.0)) return 1u;
-    return static_cast<uint32_t>(std::min(b, double(kTop)));
-  };
-  // z-order: the points sorted by the Morton code of their cell, and their
-  // coordinates copied in that order, so that the search walks memory along space.
-  s.keys.resize(n);
-  s.order.resize(n);
-#pragma omp parallel for schedule(static)
-  for (size_t i = 0; i < n; ++i) {
-    s.keys[i] = morton(coord(pts.x[i], ox), coord(pts.y[i], oy), coord(pts.z[i], oz));
-    s.order[i] = static_cast<uint32_t>(i);
-  }
-  s.in_order = radix_sort(s.keys, s.order, s.keys_tmp, s.order_tmp);
-  // The compact cell list (one entry per occupied cell), then its hash table.
-  const detail::SortedPoints sorted = detail::gather_sorted_cells(pts, extra, s);
+// The hash table of the compact cell list (s.cell_key), in s.hash_key and s.hash_cell:
+// open addressing, at most half full. Returns the mask of its slots.
+size_t hash_cells(SearchScratch& s) {
   const size_t ncell = s.cell_key.size();
   size_t cap = 16;
   while (cap < 2 * ncell) cap *= 2;
@@ -84,6 +50,14 @@ void build_hashgrid(PointsView pts, float radius, const float* extra, NeighborLi
     s.hash_key[h] = s.cell_key[c];
     s.hash_cell[h] = static_cast<uint32_t>(c);
   }
+  return mask;
+}
+
+// The rows from the 27 cells around each point's, found in the hash table (slot mask
+// `mask`) once per cell; coord(v, o) is a cell coordinate, from the origin (ox, oy, oz).
+template <typename Coord>
+void assemble_cells(const SortedPoints& sorted, size_t n, float radius, Coord coord, double ox, double oy, double oz,
+                    size_t mask, NeighborList& out, SearchScratch& s) {
   const uint64_t* hk = s.hash_key.data();
   const uint32_t* hc = s.hash_cell.data();
   const uint32_t* cs = s.cell_start.data();
@@ -122,6 +96,47 @@ void build_hashgrid(PointsView pts, float radius, const float* extra, NeighborLi
     append_within(row, k, cc.lo, cc.hi, cc.count, sx, sy, sz, se, s.order.data(), radius,
                   std::numeric_limits<float>::infinity());
   });
+}
+
+}  // namespace
+
+void build_hashgrid(PointsView pts, float radius, const float* extra, NeighborList& out,
+                    SearchScratch& s) {
+  const size_t n = pts.n;
+  float emax = 0;
+  if (extra)
+    for (size_t i = 0; i < n; ++i) emax = std::max(emax, extra[i]);
+  const float cell = radius + 2 * emax;
+  const double inv = 1.0 / cell;
+  float mx = std::numeric_limits<float>::max(), my = mx, mz = mx;
+#pragma omp parallel for reduction(min : mx, my, mz) schedule(static)
+  for (size_t i = 0; i < n; ++i) {
+    mx = std::min(mx, pts.x[i]);
+    my = std::min(my, pts.y[i]);
+    mz = std::min(mz, pts.z[i]);
+  }
+  // Cell coordinates start at 1 (one cell below the lowest point), so that the cells
+  // around any cell have coordinates >= 0; far or non-finite values are clamped.
+  const double ox = double(mx) - cell, oy = double(my) - cell, oz = double(mz) - cell;
+  auto coord = [inv](float v, double o) {
+    const double b = std::floor((v - o) * inv);
+    if (!(b >= 1.0)) return 1u;
+    return static_cast<uint32_t>(std::min(b, double(kTop)));
+  };
+  // z-order: the points sorted by the Morton code of their cell, and their
+  // coordinates copied in that order, so that the search walks memory along space.
+  s.keys.resize(n);
+  s.order.resize(n);
+#pragma omp parallel for schedule(static)
+  for (size_t i = 0; i < n; ++i) {
+    s.keys[i] = morton(coord(pts.x[i], ox), coord(pts.y[i], oy), coord(pts.z[i], oz));
+    s.order[i] = static_cast<uint32_t>(i);
+  }
+  s.in_order = radix_sort(s.keys, s.order, s.keys_tmp, s.order_tmp);
+  // The compact cell list (one entry per occupied cell), then its hash table.
+  const detail::SortedPoints sorted = detail::gather_sorted_cells(pts, extra, s);
+  const size_t mask = hash_cells(s);
+  assemble_cells(sorted, n, radius, coord, ox, oy, oz, mask, out, s);
 }
 
 }  // namespace rivulet::detail

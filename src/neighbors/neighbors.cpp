@@ -98,21 +98,16 @@ float largest(const float* extra, size_t n) {
   return emax;
 }
 
-void build_sorted(PointsView pts, float radius, const float* extra, NeighborList& out, SearchScratch& s,
-                  float skin_cap) {
-  const size_t n = pts.n;
-  const float emax = largest(extra, n);
-  const float ecap = skin_cap >= 0 ? skin_cap : skin_cap_of(radius, extra, n);
-  const float cell = sorted_list_cell(radius, ecap);
-  sort_by_bin(pts, cell, s);
-  const detail::SortedPoints sorted = detail::gather_sorted_cells(pts, extra, s);
+// The wide particles of the sorted search (visit positions, ascending, into s.wide):
+// their full rows (s.wide_rows), each searched over as many bins as its cut-off needs,
+// and for each narrow partner the wide particle to append to the partner's row
+// (s.wide_pairs).
+void search_wide(const detail::SortedPoints& sorted, size_t n, float radius, float cell, float ecap, float emax,
+                 SearchScratch& s) {
   const uint64_t* ck = s.cell_key.data();
   const uint32_t* cs = s.cell_start.data();
   const size_t ncell = s.cell_key.size();
   const float *sx = sorted.x, *sy = sorted.y, *sz = sorted.z, *se = sorted.e;
-
-  // Wide particles (visit positions, ascending): their full rows, and for each
-  // narrow partner the wide particle to append to the partner's row.
   s.wide.clear();
   if (ecap < emax)
     for (size_t k = 0; k < n; ++k)
@@ -157,7 +152,18 @@ void build_sorted(PointsView pts, float radius, const float* extra, NeighborList
     // Pairs by narrow visit position, then by wide index: a deterministic order.
     std::sort(s.wide_pairs.begin(), s.wide_pairs.end());
   }
+}
 
+// The rows of the sorted search: a narrow particle's from the nine ranges around its
+// bin, with the wide particles it is a partner of appended; a wide particle's as
+// search_wide() found it.
+void assemble_sorted(const detail::SortedPoints& sorted, size_t n, float radius, float ecap, NeighborList& out,
+                     SearchScratch& s) {
+  const uint64_t* ck = s.cell_key.data();
+  const uint32_t* cs = s.cell_start.data();
+  const size_t ncell = s.cell_key.size();
+  const float *sx = sorted.x, *sy = sorted.y, *sz = sorted.z, *se = sorted.e;
+  const size_t nw = s.wide.size();
   // Per visit position k we need the nine ranges of k's bin; they are recomputed only
   // when the bin changes.
   struct Ranges {
@@ -218,6 +224,71 @@ void build_sorted(PointsView pts, float radius, const float* extra, NeighborList
   });
 }
 
+void build_sorted(PointsView pts, float radius, const float* extra, NeighborList& out, SearchScratch& s,
+                  float skin_cap) {
+  const size_t n = pts.n;
+  const float emax = largest(extra, n);
+  const float ecap = skin_cap >= 0 ? skin_cap : skin_cap_of(radius, extra, n);
+  const float cell = sorted_list_cell(radius, ecap);
+  sort_by_bin(pts, cell, s);
+  const detail::SortedPoints sorted = detail::gather_sorted_cells(pts, extra, s);
+  search_wide(sorted, n, radius, cell, ecap, emax, s);
+  assemble_sorted(sorted, n, radius, ecap, out, s);
+}
+
+// The bits that differ between keys k[1..n) and k[0] (diff), and whether the keys are
+// in order already.
+struct KeyBits {
+  uint64_t diff;
+  bool in_order;
+};
+KeyBits key_bits(const uint64_t* k, size_t n, bool wide) {
+  uint64_t diff = 0;
+  bool in_order = true;
+  const uint64_t k0 = k[0];
+#pragma omp parallel for schedule(static) reduction(| : diff) reduction(&& : in_order) if (wide)
+  for (size_t i = 1; i < n; ++i) {
+    diff |= k[i] ^ k0;
+    in_order = in_order && k[i - 1] <= k[i];
+  }
+  return {diff, in_order};
+}
+
+// One pass of the radix sort, on the digit (src_k >> shift) & 0xff, from src into dst
+// (the keys alone when `packed`: they carry their values), with count holding 256
+// entries per thread.
+void radix_pass(const uint64_t* src_k, const uint32_t* src_v, uint64_t* dst_k, uint32_t* dst_v, size_t n, int shift,
+                bool packed, bool wide, std::vector<size_t>& count) {
+#pragma omp parallel if (wide)
+  {
+    const size_t threads = static_cast<size_t>(omp_get_num_threads()), t = static_cast<size_t>(omp_get_thread_num());
+    const size_t i0 = n * t / threads, i1 = n * (t + 1) / threads;
+    size_t* mine = count.data() + 256 * t;
+    std::fill(mine, mine + 256, size_t{0});
+    for (size_t i = i0; i < i1; ++i) ++mine[(src_k[i] >> shift) & 0xff];
+#pragma omp barrier
+#pragma omp single
+    {
+      size_t at = 0;
+      for (size_t d = 0; d < 256; ++d)
+        for (size_t q = 0; q < threads; ++q) {
+          const size_t c = count[256 * q + d];
+          count[256 * q + d] = at;
+          at += c;
+        }
+    }
+    if (packed) {
+      for (size_t i = i0; i < i1; ++i) dst_k[mine[(src_k[i] >> shift) & 0xff]++] = src_k[i];
+    } else {
+      for (size_t i = i0; i < i1; ++i) {
+        const size_t at = mine[(src_k[i] >> shift) & 0xff]++;
+        dst_k[at] = src_k[i];
+        dst_v[at] = src_v[i];
+      }
+    }
+  }
+}
+
 }  // namespace
 
 bool radix_sort(std::vector<uint64_t>& keys, std::vector<uint32_t>& values,
@@ -231,22 +302,16 @@ bool radix_sort(std::vector<uint64_t>& keys, std::vector<uint32_t>& values,
   uint64_t* k = keys.data();
   // Only the bits that differ between keys need passes; keys in order need none (a
   // stable sort leaves them as they are).
-  uint64_t diff = 0;
-  bool in_order = true;
-  const uint64_t k0 = k[0];
-#pragma omp parallel for schedule(static) reduction(| : diff) reduction(&& : in_order) if (wide)
-  for (size_t i = 1; i < n; ++i) {
-    diff |= k[i] ^ k0;
-    in_order = in_order && k[i - 1] <= k[i];
-  }
-  if (in_order) return true;
+  const KeyBits bits = key_bits(k, n, wide);
+  if (bits.in_order) return true;
+  uint64_t diff = bits.diff;
   keys_tmp.resize(n);
   values_tmp.resize(n);
 #if defined(__BMI2__)
   // The bits that differ, gathered into the low bits (their order kept, so the order of
   // the keys is too): a key of three 21-bit bin indices then takes a pass per 8 bits
   // that vary, not per byte that holds one. The keys get their other bits back after.
-  const uint64_t varying = diff, base = k0 & ~varying;
+  const uint64_t varying = diff, base = k[0] & ~varying;
   const bool compact = std::popcount(varying) < 64;
   if (compact) {
 #pragma omp parallel for schedule(static) if (wide)
@@ -273,34 +338,7 @@ bool radix_sort(std::vector<uint64_t>& keys, std::vector<uint32_t>& values,
     const uint32_t* src_v = values.data();
     uint64_t* dst_k = keys_tmp.data();
     uint32_t* dst_v = values_tmp.data();
-#pragma omp parallel if (wide)
-    {
-      const size_t threads = static_cast<size_t>(omp_get_num_threads()), t = static_cast<size_t>(omp_get_thread_num());
-      const size_t i0 = n * t / threads, i1 = n * (t + 1) / threads;
-      size_t* mine = count.data() + 256 * t;
-      std::fill(mine, mine + 256, size_t{0});
-      for (size_t i = i0; i < i1; ++i) ++mine[(src_k[i] >> shift) & 0xff];
-#pragma omp barrier
-#pragma omp single
-      {
-        size_t at = 0;
-        for (size_t d = 0; d < 256; ++d)
-          for (size_t q = 0; q < threads; ++q) {
-            const size_t c = count[256 * q + d];
-            count[256 * q + d] = at;
-            at += c;
-          }
-      }
-      if (packed) {
-        for (size_t i = i0; i < i1; ++i) dst_k[mine[(src_k[i] >> shift) & 0xff]++] = src_k[i];
-      } else {
-        for (size_t i = i0; i < i1; ++i) {
-          const size_t at = mine[(src_k[i] >> shift) & 0xff]++;
-          dst_k[at] = src_k[i];
-          dst_v[at] = src_v[i];
-        }
-      }
-    }
+    radix_pass(src_k, src_v, dst_k, dst_v, n, shift, packed, wide, count);
     keys.swap(keys_tmp);
     if (!packed) values.swap(values_tmp);
   }
