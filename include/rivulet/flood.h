@@ -84,6 +84,14 @@ class FloodRecorder {
     std::vector<float> weights;    // point: bilinear weights of its 4 samples
   };
   double point_value(const std::vector<float>& field, const PlaceCells& pc) const;
+  // The parts of sample(), in order. deposit: spreads the particles' volume and
+  // momentum onto the samples, returning their volume (m^3).
+  double deposit(const Particles& p);
+  // The touched samples' answers at time t, dt after the last sample; returns the grid's
+  // volume (m^3) and adds the wet samples to `wet`.
+  double update_cells(double t, double dt, size_t& wet);
+  void update_places(double t);
+  void record_gauges(double t);
 
   const Model& m_;
   int nx_, ny_;

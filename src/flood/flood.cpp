@@ -127,9 +127,8 @@ void FloodRecorder::finish(const Particles& p, double t) {
   if (!sampled_ || t > last_t_) sample(p, t);
 }
 
-void FloodRecorder::sample(const Particles& p, double t) {
+double FloodRecorder::deposit(const Particles& p) {
   const Heightfield& tr = m_.terrain;
-  const double dt = sampled_ ? t - last_t_ : 0.0;
   // Clear the last sample's cells, then deposit every particle.
   for (uint32_t c : touched_) {
     vol_[c] = mx_[c] = my_[c] = 0;
@@ -161,10 +160,13 @@ void FloodRecorder::sample(const Particles& p, double t) {
       my_[c] += v * wt[q] * p.vy[k];
     }
   }
+  return pv;
+}
+
+double FloodRecorder::update_cells(double t, double dt, size_t& wet) {
   // Per-cell answers: first arrival, maximum depth and its time, time wet, speed.
   const double thr = m_.flood.threshold;
   double gv = 0;
-  size_t wet = 0;
   for (uint32_t c : touched_) {
     gv += vol_[c];
     const double d = vol_[c] / area_;
@@ -181,11 +183,12 @@ void FloodRecorder::sample(const Particles& p, double t) {
       max_time_[c] = static_cast<float>(t);
     }
   }
-  particle_volume_ = pv;
-  grid_volume_ = gv;
-  if (pv > 0) max_error_ = std::max(max_error_, std::abs(gv - pv) / pv);
-  max_wet_area_ = std::max(max_wet_area_, static_cast<double>(wet) * area_);
+  return gv;
+}
+
+void FloodRecorder::update_places(double t) {
   // Places: the depth at a point, the deepest of a line's or polygon's samples.
+  const double thr = m_.flood.threshold;
   for (size_t k = 0; k < answers_.size(); ++k) {
     PlaceAnswer& a = answers_[k];
     const PlaceCells& pc = place_cells_[k];
@@ -201,25 +204,40 @@ void FloodRecorder::sample(const Particles& p, double t) {
     }
     a.max_depth_m = std::max(a.max_depth_m, d);
   }
-  // Gauges, at their own interval.
-  if (!gauges_.empty() && (!sampled_ || t >= next_gauge_ - 1e-9)) {
-    gauge_times_.push_back(t);
-    for (size_t g = 0; g < gauges_.size(); ++g) {
-      const PlaceCells& pc = place_cells_[gauge_place_[g]];
-      const double d = point_value(depth_, pc);
-      double v = 0, qx = 0, qy = 0;
-      for (size_t q = 0; q < pc.cells.size(); ++q) {
-        v += pc.weights[q] * vol_[pc.cells[q]];
-        qx += pc.weights[q] * mx_[pc.cells[q]];
-        qy += pc.weights[q] * my_[pc.cells[q]];
-      }
-      GaugeSeries& s = gauges_[g];
-      s.depth.push_back(d);
-      s.level.push_back(tr.height(static_cast<float>(s.x), static_cast<float>(s.y)) + d);
-      s.speed.push_back(v > 0 ? std::hypot(qx, qy) / v : 0.0);
+}
+
+void FloodRecorder::record_gauges(double t) {
+  const Heightfield& tr = m_.terrain;
+  gauge_times_.push_back(t);
+  for (size_t g = 0; g < gauges_.size(); ++g) {
+    const PlaceCells& pc = place_cells_[gauge_place_[g]];
+    const double d = point_value(depth_, pc);
+    double v = 0, qx = 0, qy = 0;
+    for (size_t q = 0; q < pc.cells.size(); ++q) {
+      v += pc.weights[q] * vol_[pc.cells[q]];
+      qx += pc.weights[q] * mx_[pc.cells[q]];
+      qy += pc.weights[q] * my_[pc.cells[q]];
     }
-    while (next_gauge_ <= t + 1e-9) next_gauge_ += gauge_interval_;
+    GaugeSeries& s = gauges_[g];
+    s.depth.push_back(d);
+    s.level.push_back(tr.height(static_cast<float>(s.x), static_cast<float>(s.y)) + d);
+    s.speed.push_back(v > 0 ? std::hypot(qx, qy) / v : 0.0);
   }
+  while (next_gauge_ <= t + 1e-9) next_gauge_ += gauge_interval_;
+}
+
+void FloodRecorder::sample(const Particles& p, double t) {
+  const double dt = sampled_ ? t - last_t_ : 0.0;
+  const double pv = deposit(p);
+  size_t wet = 0;
+  const double gv = update_cells(t, dt, wet);
+  particle_volume_ = pv;
+  grid_volume_ = gv;
+  if (pv > 0) max_error_ = std::max(max_error_, std::abs(gv - pv) / pv);
+  max_wet_area_ = std::max(max_wet_area_, static_cast<double>(wet) * area_);
+  update_places(t);
+  // Gauges, at their own interval.
+  if (!gauges_.empty() && (!sampled_ || t >= next_gauge_ - 1e-9)) record_gauges(t);
   if (interval_ > 0)
     while (next_sample_ <= t + 1e-9) next_sample_ += interval_;
   last_t_ = t;

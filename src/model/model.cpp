@@ -139,38 +139,36 @@ double HydrographSettings::total_volume() const {
 
 namespace {
 
-}  // namespace
+void validate_generator(const GeneratorSettings& g) {
+  check(g.kind == "cascade" || g.kind == "plane" || g.kind == "bowl" || g.kind == "channel",
+        "terrain.generator", "expected one of cascade, plane, bowl, channel");
+  check(g.size_x > 0 && g.size_y > 0 && g.size_x < 1e7 && g.size_y < 1e7, "terrain.size",
+        "expected two sizes > 0 m");
+  check(g.cells_x >= 2 && g.cells_y >= 2 && g.cells_x <= 20000 && g.cells_y <= 20000,
+        "terrain.cells", "expected two sample counts in [2, 20000]");
+  check(g.depth >= 0, "terrain.depth", "expected a depth >= 0 m");
+  check(g.cliff_height >= 0, "terrain.cliff_height", "expected a height >= 0 m");
+  check(g.bank_width > 0, "terrain.bank_width", "expected a width > 0 m");
+  check(g.bed_width >= 0, "terrain.bed_width", "expected a width >= 0 m");
+  check(g.roughness >= 0, "terrain.roughness", "expected an amplitude >= 0 m");
+  check(std::isfinite(g.slope), "terrain.slope", "expected a finite slope");
+}
 
-void validate(const SceneSettings& s) {
-  const GeneratorSettings& g = s.generator;
-  if (!s.terrain_from_raster) {
-    check(g.kind == "cascade" || g.kind == "plane" || g.kind == "bowl" || g.kind == "channel",
-          "terrain.generator", "expected one of cascade, plane, bowl, channel");
-    check(g.size_x > 0 && g.size_y > 0 && g.size_x < 1e7 && g.size_y < 1e7, "terrain.size",
-          "expected two sizes > 0 m");
-    check(g.cells_x >= 2 && g.cells_y >= 2 && g.cells_x <= 20000 && g.cells_y <= 20000,
-          "terrain.cells", "expected two sample counts in [2, 20000]");
-    check(g.depth >= 0, "terrain.depth", "expected a depth >= 0 m");
-    check(g.cliff_height >= 0, "terrain.cliff_height", "expected a height >= 0 m");
-    check(g.bank_width > 0, "terrain.bank_width", "expected a width > 0 m");
-    check(g.bed_width >= 0, "terrain.bed_width", "expected a width >= 0 m");
-    check(g.roughness >= 0, "terrain.roughness", "expected an amplitude >= 0 m");
-    check(std::isfinite(g.slope), "terrain.slope", "expected a finite slope");
-  } else {
-    const RasterSettings& r = s.raster;
-    check(!r.path.empty(), "terrain.raster", "expected the path of a raster file");
-    check(r.band >= 1, "terrain.band", "expected a band number >= 1");
-    const bool whole = r.crop[0] == 0 && r.crop[1] == 0 && r.crop[2] == 0 && r.crop[3] == 0;
-    check(whole || (r.crop[0] >= 0 && r.crop[1] >= 0 && r.crop[2] >= 2 && r.crop[3] >= 2),
-          "terrain.crop",
-          "expected [column, row, width, height] with column, row >= 0 and width, height >= 2 "
-          "(or [0, 0, 0, 0] for the whole raster)");
-    check(r.height_scale > 0 && std::isfinite(r.height_scale), "terrain.height_scale",
-          "expected a factor > 0");
-    check(r.stride >= 1, "terrain.stride", "expected an integer >= 1");
-    check(r.wall_height > 0, "terrain.wall_height", "expected a height > 0 m");
-  }
-  const SphSettings& p = s.sph;
+void validate_raster(const RasterSettings& r) {
+  check(!r.path.empty(), "terrain.raster", "expected the path of a raster file");
+  check(r.band >= 1, "terrain.band", "expected a band number >= 1");
+  const bool whole = r.crop[0] == 0 && r.crop[1] == 0 && r.crop[2] == 0 && r.crop[3] == 0;
+  check(whole || (r.crop[0] >= 0 && r.crop[1] >= 0 && r.crop[2] >= 2 && r.crop[3] >= 2),
+        "terrain.crop",
+        "expected [column, row, width, height] with column, row >= 0 and width, height >= 2 "
+        "(or [0, 0, 0, 0] for the whole raster)");
+  check(r.height_scale > 0 && std::isfinite(r.height_scale), "terrain.height_scale",
+        "expected a factor > 0");
+  check(r.stride >= 1, "terrain.stride", "expected an integer >= 1");
+  check(r.wall_height > 0, "terrain.wall_height", "expected a height > 0 m");
+}
+
+void validate_sph(const SphSettings& p) {
   check(p.rest_density > 0, "sph.rest_density", "expected a density > 0 kg/m^3");
   check(p.stiffness > 0, "sph.stiffness", "expected a stiffness > 0 m^2/s^2");
   check(p.viscosity >= 0, "sph.viscosity", "expected a viscosity >= 0 Pa s");
@@ -178,7 +176,9 @@ void validate(const SceneSettings& s) {
   check(finite(p.gravity), "sph.gravity", "expected three finite components (m/s^2)");
   check(finite(p.wind), "sph.wind", "expected three finite components (m/s)");
   check(p.wind_drag >= 0, "sph.wind_drag", "expected a rate >= 0 1/s");
-  const CollisionSettings& c = s.collision;
+}
+
+void validate_collision(const CollisionSettings& c) {
   check(c.particle_restitution >= 0 && c.particle_restitution <= 1,
         "collision.particle_restitution", "expected a value in [0, 1]");
   check(c.terrain_restitution >= 0 && c.terrain_restitution <= 1,
@@ -192,6 +192,10 @@ void validate(const SceneSettings& s) {
   check(c.max_bounces >= 1 && c.max_bounces <= 64, "collision.max_bounces",
         "expected an integer in [1, 64]");
   check(c.frozen_speed >= 0, "collision.frozen_speed", "expected a speed >= 0 m/s");
+}
+
+// The sim.* keys: the integrator's steps, the threads and the duration.
+void validate_sim(const SceneSettings& s) {
   const IntegratorSettings& it = s.integrator;
   check(it.dt > 0 && it.dt <= 1, "sim.dt", "expected a step in (0, 1] s");
   check(it.tolerance > 0, "sim.tolerance", "expected a tolerance > 0 m");
@@ -203,27 +207,35 @@ void validate(const SceneSettings& s) {
   check(it.cfl > 0, "sim.cfl", "expected a number > 0");
   check(s.duration >= 0 && std::isfinite(s.duration), "sim.duration",
         "expected a duration >= 0 s");
-  check(s.output.interval >= 0, "output.interval", "expected an interval >= 0 s");
-  check(s.output.frame_interval > 0, "output.frame_interval", "expected a frame interval > 0 s");
-  check(s.output.fps >= 1 && s.output.fps <= 240, "output.fps", "expected 1 .. 240 frames per second");
-  check(s.output.width >= 16 && s.output.width <= 8192, "output.width", "expected 16 .. 8192 pixels");
-  check(s.output.height >= 16 && s.output.height <= 8192, "output.height", "expected 16 .. 8192 pixels");
-  check(s.output.camera_fov > 1 && s.output.camera_fov < 170, "camera.fov", "expected a field of view in (1, 170) degrees");
-  check(!s.output.camera_set || s.output.camera_position.x != s.output.camera_target.x ||
-            s.output.camera_position.y != s.output.camera_target.y || s.output.camera_position.z != s.output.camera_target.z,
+}
+
+// The output.* and camera.* keys.
+void validate_output(const OutputSettings& o) {
+  check(o.interval >= 0, "output.interval", "expected an interval >= 0 s");
+  check(o.frame_interval > 0, "output.frame_interval", "expected a frame interval > 0 s");
+  check(o.fps >= 1 && o.fps <= 240, "output.fps", "expected 1 .. 240 frames per second");
+  check(o.width >= 16 && o.width <= 8192, "output.width", "expected 16 .. 8192 pixels");
+  check(o.height >= 16 && o.height <= 8192, "output.height", "expected 16 .. 8192 pixels");
+  check(o.camera_fov > 1 && o.camera_fov < 170, "camera.fov", "expected a field of view in (1, 170) degrees");
+  check(!o.camera_set || o.camera_position.x != o.camera_target.x ||
+            o.camera_position.y != o.camera_target.y || o.camera_position.z != o.camera_target.z,
         "camera.target", "expected a target apart from the camera position");
-  check(s.output.carpet_leaf >= 1 && s.output.carpet_leaf <= 4, "output.carpet_leaf",
+  check(o.carpet_leaf >= 1 && o.carpet_leaf <= 4, "output.carpet_leaf",
         "expected 1 to 4 carpet vertices per leaf side (1: no leaf shapes)");
-  check(s.output.carpet_spacing >= 0, "output.carpet_spacing", "expected a carpet spacing >= 0 m (0: twice the largest radius)");
-  for (size_t k = 0; k < s.springs.size(); ++k) {
-    const SpringSettings& sp = s.springs[k];
+  check(o.carpet_spacing >= 0, "output.carpet_spacing", "expected a carpet spacing >= 0 m (0: twice the largest radius)");
+}
+
+// h: the SPH kernel radius, which bounds the particle radii.
+void validate_springs(const std::vector<SpringSettings>& springs, float h) {
+  for (size_t k = 0; k < springs.size(); ++k) {
+    const SpringSettings& sp = springs[k];
     const std::string key = "springs[" + std::to_string(k) + "]";
     check(std::isfinite(sp.position.x) && std::isfinite(sp.position.y), key + ".position",
           "expected finite coordinates");
     check(sp.r_min > 0, key + ".radius", "expected r_min > 0 m");
     check(sp.r_min <= sp.r_max, key + ".radius",
           "expected [r_min, r_max] with r_min <= r_max");
-    check(2 * sp.r_max <= p.h, key + ".radius",
+    check(2 * sp.r_max <= h, key + ".radius",
           "expected r_max <= sph.h / 2 (collisions are found among SPH neighbours)");
     check(sp.rate >= 0 && std::isfinite(sp.rate), key + ".rate",
           "expected a rate >= 0 particles/s");
@@ -235,79 +247,103 @@ void validate(const SceneSettings& s) {
     check(sp.start >= 0 && sp.start <= sp.stop, key + ".start", "expected 0 <= start <= stop");
     check(sp.max_particles >= -1, key + ".max_particles", "expected -1 (no cap) or a count >= 0");
   }
-  for (size_t k = 0; k < s.sinks.size(); ++k) {
-    const SinkSettings& sk = s.sinks[k];
+}
+
+void validate_sinks(const std::vector<SinkSettings>& sinks) {
+  for (size_t k = 0; k < sinks.size(); ++k) {
+    const SinkSettings& sk = sinks[k];
     const std::string key = "sinks[" + std::to_string(k) + "]";
     check(sk.radius >= 0, key + ".radius", "expected a radius >= 0 m");
     check(sk.radius > 0 || (sk.box[2] > sk.box[0] && sk.box[3] > sk.box[1]), key + ".box",
           "expected a radius > 0 or a box [xmin, ymin, xmax, ymax] with xmin < xmax, ymin < ymax");
   }
-  for (size_t k = 0; k < s.dams.size(); ++k) {
-    const DamSettings& d = s.dams[k];
-    const std::string key = "dams[" + std::to_string(k) + "]";
-    check(d.line.size() >= 2, key + ".line", "expected a wall axis of at least two vertices");
-    for (size_t v = 1; v < d.line.size(); ++v)
-      check(d.line[v] != d.line[v - 1], key + ".line",
-            "vertices " + std::to_string(v - 1) + " and " + std::to_string(v) + " coincide; expected a wall of nonzero length");
-    check(std::isfinite(d.crest), key + ".crest", "expected a finite crest elevation (m)");
-    check(d.thickness > 0 && d.thickness < 1e5, key + ".thickness", "expected a wall thickness > 0 m");
-    const bool reservoir = !std::isnan(d.water_level);
-    if (reservoir) {
-      check(std::isfinite(d.water_level), key + ".water_level", "expected a finite elevation (m)");
-      check(d.water_level <= d.crest, key + ".water_level",
-            "expected a water level at or below the crest (" + num(d.crest) + " m)");
-      check(std::isfinite(d.reservoir[0]) && std::isfinite(d.reservoir[1]), key + ".reservoir",
-            "a water level needs a point inside the reservoir: reservoir = [x, y]");
-      check(d.radius > 0, key + ".radius", "expected a particle radius > 0 m");
-      check(2 * d.radius <= p.h, key + ".radius",
-            "expected radius <= sph.h / 2 (collisions are found among SPH neighbours)");
-      check(d.max_particles >= 1, key + ".max_particles", "expected a count >= 1");
-    } else {
-      check(std::isnan(d.reservoir[0]), key + ".reservoir", "a reservoir point needs water_level = <m>");
-    }
-    if (d.breach) {
-      check(d.breach_time >= 0, key + ".breach.time", "expected a time >= 0 s");
-      check(d.breach_duration >= 0, key + ".breach.duration", "expected a duration >= 0 s (0: instant)");
-      check(d.breach_width >= 0, key + ".breach.width", "expected a width >= 0 m (0: the whole wall)");
-      check(d.breach_at >= 0 && d.breach_at <= 1, key + ".breach.at",
-            "expected the gap centre as a fraction of the wall's length in [0, 1]");
-      check(std::isnan(d.breach_bottom) || d.breach_bottom <= d.crest, key + ".breach.bottom",
-            "expected a breach bottom at or below the crest (" + num(d.crest) + " m)");
-    }
+}
+
+// One dam, named `key`: its wall, then its reservoir (or the lack of one), then its breach.
+void validate_dam(const DamSettings& d, const std::string& key, float h) {
+  check(d.line.size() >= 2, key + ".line", "expected a wall axis of at least two vertices");
+  for (size_t v = 1; v < d.line.size(); ++v)
+    check(d.line[v] != d.line[v - 1], key + ".line",
+          "vertices " + std::to_string(v - 1) + " and " + std::to_string(v) + " coincide; expected a wall of nonzero length");
+  check(std::isfinite(d.crest), key + ".crest", "expected a finite crest elevation (m)");
+  check(d.thickness > 0 && d.thickness < 1e5, key + ".thickness", "expected a wall thickness > 0 m");
+  const bool reservoir = !std::isnan(d.water_level);
+  if (reservoir) {
+    check(std::isfinite(d.water_level), key + ".water_level", "expected a finite elevation (m)");
+    check(d.water_level <= d.crest, key + ".water_level",
+          "expected a water level at or below the crest (" + num(d.crest) + " m)");
+    check(std::isfinite(d.reservoir[0]) && std::isfinite(d.reservoir[1]), key + ".reservoir",
+          "a water level needs a point inside the reservoir: reservoir = [x, y]");
+    check(d.radius > 0, key + ".radius", "expected a particle radius > 0 m");
+    check(2 * d.radius <= h, key + ".radius",
+          "expected radius <= sph.h / 2 (collisions are found among SPH neighbours)");
+    check(d.max_particles >= 1, key + ".max_particles", "expected a count >= 1");
+  } else {
+    check(std::isnan(d.reservoir[0]), key + ".reservoir", "a reservoir point needs water_level = <m>");
   }
-  for (size_t k = 0; k < s.hydrographs.size(); ++k) {
-    const HydrographSettings& h = s.hydrographs[k];
-    const std::string key = "hydrographs[" + std::to_string(k) + "]";
-    check(h.table.size() >= 2, key + ".table", "expected at least two rows [t, Q]");
-    for (size_t r = 0; r < h.table.size(); ++r) {
-      check(h.table[r][1] >= 0, key + ".table",
-            "row " + std::to_string(r) + " has a negative flow (" + num(h.table[r][1]) +
-                " m^3/s); expected Q >= 0");
-      if (r > 0)
-        check(h.table[r][0] > h.table[r - 1][0], key + ".table",
-              "time goes backwards at row " + std::to_string(r) + " (t = " + num(h.table[r][0]) +
-                  " s after " + num(h.table[r - 1][0]) + " s); expected strictly increasing times");
-    }
-    check(h.table.front()[0] >= 0, key + ".table", "expected times >= 0 s");
-    check(h.r_min > 0 && h.r_min <= h.r_max, key + ".radius", "expected 0 < r_min <= r_max (m)");
-    check(2 * h.r_max <= p.h, key + ".radius",
-          "expected r_max <= sph.h / 2 (collisions are found among SPH neighbours)");
-    check(h.spread >= 0, key + ".spread", "expected a radius >= 0 m");
-    check(h.above_terrain >= 0, key + ".above_terrain", "expected a height >= 0 m");
-    check(finite(h.velocity), key + ".velocity", "expected three finite components (m/s)");
+  if (d.breach) {
+    check(d.breach_time >= 0, key + ".breach.time", "expected a time >= 0 s");
+    check(d.breach_duration >= 0, key + ".breach.duration", "expected a duration >= 0 s (0: instant)");
+    check(d.breach_width >= 0, key + ".breach.width", "expected a width >= 0 m (0: the whole wall)");
+    check(d.breach_at >= 0 && d.breach_at <= 1, key + ".breach.at",
+          "expected the gap centre as a fraction of the wall's length in [0, 1]");
+    check(std::isnan(d.breach_bottom) || d.breach_bottom <= d.crest, key + ".breach.bottom",
+          "expected a breach bottom at or below the crest (" + num(d.crest) + " m)");
   }
-  for (size_t k = 0; k < s.places.size(); ++k)
-    if (!s.places[k].from_file) validate_place(s.places[k], "places[" + std::to_string(k) + "]");
-  const FloodSettings& f = s.flood;
+}
+
+void validate_hydrograph(const HydrographSettings& hg, const std::string& key, float h) {
+  check(hg.table.size() >= 2, key + ".table", "expected at least two rows [t, Q]");
+  for (size_t r = 0; r < hg.table.size(); ++r) {
+    check(hg.table[r][1] >= 0, key + ".table",
+          "row " + std::to_string(r) + " has a negative flow (" + num(hg.table[r][1]) +
+              " m^3/s); expected Q >= 0");
+    if (r > 0)
+      check(hg.table[r][0] > hg.table[r - 1][0], key + ".table",
+            "time goes backwards at row " + std::to_string(r) + " (t = " + num(hg.table[r][0]) +
+                " s after " + num(hg.table[r - 1][0]) + " s); expected strictly increasing times");
+  }
+  check(hg.table.front()[0] >= 0, key + ".table", "expected times >= 0 s");
+  check(hg.r_min > 0 && hg.r_min <= hg.r_max, key + ".radius", "expected 0 < r_min <= r_max (m)");
+  check(2 * hg.r_max <= h, key + ".radius",
+        "expected r_max <= sph.h / 2 (collisions are found among SPH neighbours)");
+  check(hg.spread >= 0, key + ".spread", "expected a radius >= 0 m");
+  check(hg.above_terrain >= 0, key + ".above_terrain", "expected a height >= 0 m");
+  check(finite(hg.velocity), key + ".velocity", "expected three finite components (m/s)");
+}
+
+void validate_flood(const FloodSettings& f) {
   check(f.threshold > 0 && std::isfinite(f.threshold), "flood.threshold", "expected a depth > 0 m");
   check(f.interval >= 0, "flood.interval", "expected an interval >= 0 s (0: every step)");
   check(f.gauge_interval >= 0, "flood.gauge_interval", "expected an interval >= 0 s (0: automatic)");
 }
 
-Model build_model(const SceneSettings& s) {
-  validate(s);
-  Model m;
-  m.name = s.name;
+}  // namespace
+
+void validate(const SceneSettings& s) {
+  if (!s.terrain_from_raster)
+    validate_generator(s.generator);
+  else
+    validate_raster(s.raster);
+  validate_sph(s.sph);
+  validate_collision(s.collision);
+  validate_sim(s);
+  validate_output(s.output);
+  const float h = s.sph.h;
+  validate_springs(s.springs, h);
+  validate_sinks(s.sinks);
+  for (size_t k = 0; k < s.dams.size(); ++k) validate_dam(s.dams[k], "dams[" + std::to_string(k) + "]", h);
+  for (size_t k = 0; k < s.hydrographs.size(); ++k)
+    validate_hydrograph(s.hydrographs[k], "hydrographs[" + std::to_string(k) + "]", h);
+  for (size_t k = 0; k < s.places.size(); ++k)
+    if (!s.places[k].from_file) validate_place(s.places[k], "places[" + std::to_string(k) + "]");
+  validate_flood(s.flood);
+}
+
+namespace {
+
+// The scene's terrain: its raster (a relative path from the scene's directory) or its generator.
+Heightfield load_terrain(const SceneSettings& s) {
   if (s.terrain_from_raster) {
     RasterSettings r = s.raster;
     std::filesystem::path path(r.path);
@@ -315,19 +351,14 @@ Model build_model(const SceneSettings& s) {
     const bool gdal_name = r.path.find(":\"") != std::string::npos;
     if (path.is_relative() && !gdal_name) path = std::filesystem::path(s.source_dir) / path;
     r.path = path.string();
-    m.terrain = load_raster(r);
-  } else {
-    m.terrain = generate_terrain(s.generator);
+    return load_raster(r);
   }
-  m.sph = s.sph;
-  m.collision = s.collision;
-  m.integrator = s.integrator;
-  m.neighbors = s.neighbors;
-  m.springs = s.springs;
-  m.sinks = s.sinks;
-  m.output = s.output;
-  m.duration = s.duration;
-  m.seed = s.seed;
+  return generate_terrain(s.generator);
+}
+
+// The springs to world metres, each inside the terrain; one without a height starts
+// above the ground. Widens m.max_radius to their radii.
+void place_springs(Model& m, const SceneSettings& s) {
   const Heightfield& t = m.terrain;
   for (size_t k = 0; k < m.springs.size(); ++k) {
     SpringSettings& sp = m.springs[k];
@@ -351,10 +382,16 @@ Model build_model(const SceneSettings& s) {
       sp.position.z = t.height(sp.position.x, sp.position.y) + sp.r_max + sp.above_terrain;
     m.max_radius = std::max(m.max_radius, sp.r_max);
   }
-  // Scenario points to world metres, each inside the terrain.
+}
+
+// Scenario points to world metres, each inside the terrain.
+struct WorldPoints {
+  const Heightfield& t;
+  const SceneSettings& s;
   const std::string extent = "the terrain spans x in [" + num(t.x0()) + ", " + num(t.x1()) + "], y in [" +
                              num(t.y0()) + ", " + num(t.y1()) + "] m";
-  auto to_world = [&](Coords c, const Point2& q, const std::string& key) -> Point2 {
+
+  Point2 to_world(Coords c, const Point2& q, const std::string& key) const {
     switch (c) {
       case Coords::world: return q;
       case Coords::map: return {t.world_x(q[0]), t.world_y(q[1])};
@@ -366,28 +403,45 @@ Model build_model(const SceneSettings& s) {
       }
     }
     return q;
-  };
+  }
   // What is wrong with a point outside the terrain ("" inside).
-  auto outside = [&](const Point2& q, const std::string& what) {
+  std::string outside(const Point2& q, const std::string& what) const {
     return t.contains(static_cast<float>(q[0]), static_cast<float>(q[1]))
                ? std::string()
                : what + " lies outside the terrain, at " + pair_text(q) + " m (world); " + extent;
-  };
-  auto inside = [&](const Point2& q, const std::string& key, const std::string& what) {
+  }
+  void inside(const Point2& q, const std::string& key, const std::string& what) const {
     const std::string why = outside(q, what);
     check(why.empty(), key, why);
-  };
-  m.dams = s.dams;
+  }
+};
+
+// The lowest ground under a dam's breach gap, less 1 m: a gap "down to the terrain" opens to there.
+double gap_floor(const DamSettings& d, const Heightfield& t) {
+  const double c = d.breach_at * polyline_length(d.line);
+  const double w = d.breach_width > 0 ? d.breach_width : std::numeric_limits<double>::infinity();
+  double lowest = std::numeric_limits<double>::infinity();
+  walk_polyline(d.line, 0.5 * std::min(t.dx(), t.dy()), [&](double x, double y, double along) {
+    if (std::abs(along - c) <= 0.5 * w)
+      lowest = std::min(lowest, double(t.height(static_cast<float>(x), static_cast<float>(y))));
+  });
+  return (std::isfinite(lowest) ? lowest : t.min_height()) - 1.0;
+}
+
+// The dams' walls and reservoir points to world metres, each checked; a reservoir's
+// point must lie under its water.
+void place_dams(Model& m, const WorldPoints& w) {
+  const Heightfield& t = m.terrain;
   for (size_t k = 0; k < m.dams.size(); ++k) {
     DamSettings& d = m.dams[k];
     const std::string key = "dams[" + std::to_string(k) + "]";
     for (size_t v = 0; v < d.line.size(); ++v) {
-      d.line[v] = to_world(d.coords, d.line[v], key + ".line");
-      inside(d.line[v], key + ".line", "vertex " + std::to_string(v) + " of dam '" + d.name + "'");
+      d.line[v] = w.to_world(d.coords, d.line[v], key + ".line");
+      w.inside(d.line[v], key + ".line", "vertex " + std::to_string(v) + " of dam '" + d.name + "'");
     }
     if (!std::isnan(d.water_level)) {
-      d.reservoir = to_world(d.coords, d.reservoir, key + ".reservoir");
-      inside(d.reservoir, key + ".reservoir", "the reservoir point of dam '" + d.name + "'");
+      d.reservoir = w.to_world(d.coords, d.reservoir, key + ".reservoir");
+      w.inside(d.reservoir, key + ".reservoir", "the reservoir point of dam '" + d.name + "'");
       const double ground = t.height(static_cast<float>(d.reservoir[0]), static_cast<float>(d.reservoir[1]));
       check(ground < d.water_level, key + ".reservoir",
             "the terrain at the reservoir point (" + num(ground) + " m) is not below the water level (" +
@@ -395,47 +449,69 @@ Model build_model(const SceneSettings& s) {
       m.max_radius = std::max(m.max_radius, d.radius);
     }
     d.coords = Coords::world;
-    // The lowest ground under the breach gap: a gap "down to the terrain" opens to 1 m below it.
-    const double c = d.breach_at * polyline_length(d.line);
-    const double w = d.breach_width > 0 ? d.breach_width : std::numeric_limits<double>::infinity();
-    double lowest = std::numeric_limits<double>::infinity();
-    walk_polyline(d.line, 0.5 * std::min(t.dx(), t.dy()), [&](double x, double y, double along) {
-      if (std::abs(along - c) <= 0.5 * w)
-        lowest = std::min(lowest, double(t.height(static_cast<float>(x), static_cast<float>(y))));
-    });
-    d.gap_floor = (std::isfinite(lowest) ? lowest : t.min_height()) - 1.0;
+    d.gap_floor = gap_floor(d, t);
   }
-  m.hydrographs = s.hydrographs;
+}
+
+void place_hydrographs(Model& m, const WorldPoints& w) {
   for (size_t k = 0; k < m.hydrographs.size(); ++k) {
     HydrographSettings& h = m.hydrographs[k];
     const std::string key = "hydrographs[" + std::to_string(k) + "]";
     for (size_t v = 0; v < h.where.size(); ++v) {
-      h.where[v] = to_world(h.coords, h.where[v], key + (h.where.size() == 1 ? ".point" : ".line"));
-      inside(h.where[v], key, "hydrograph '" + h.name + "'" +
-                                  (h.where.size() == 1 ? std::string() : " (vertex " + std::to_string(v) + ")"));
+      h.where[v] = w.to_world(h.coords, h.where[v], key + (h.where.size() == 1 ? ".point" : ".line"));
+      w.inside(h.where[v], key, "hydrograph '" + h.name + "'" +
+                                    (h.where.size() == 1 ? std::string() : " (vertex " + std::to_string(v) + ")"));
     }
     h.coords = Coords::world;
     m.max_radius = std::max(m.max_radius, h.r_max);
   }
-  m.places = s.places;
+}
+
+void place_places(Model& m, const WorldPoints& w) {
   for (size_t k = 0; k < m.places.size(); ++k) {
     PlaceSettings& pl = m.places[k];
     const std::string key = "places[" + std::to_string(k) + "]";
     for (size_t v = 0; v < pl.points.size(); ++v) {
-      pl.points[v] = to_world(pl.coords, pl.points[v], key);
+      pl.points[v] = w.to_world(pl.coords, pl.points[v], key);
       const std::string what = "place '" + pl.name + "'" +
                                (pl.points.size() == 1 ? std::string() : " (vertex " + std::to_string(v) + ")");
       if (pl.from_file) {
         // From a GeoJSON file: name the file and the feature, not a scene key.
-        const std::string why = outside(pl.points[v], what);
+        const std::string why = w.outside(pl.points[v], what);
         if (!why.empty()) throw UserError(pl.where, why);
         continue;
       }
       const char* kind = pl.kind == PlaceKind::point ? ".point" : pl.kind == PlaceKind::line ? ".line" : ".polygon";
-      inside(pl.points[v], key + kind, what);
+      w.inside(pl.points[v], key + kind, what);
     }
     pl.coords = Coords::world;
   }
+}
+
+}  // namespace
+
+Model build_model(const SceneSettings& s) {
+  validate(s);
+  Model m;
+  m.name = s.name;
+  m.terrain = load_terrain(s);
+  m.sph = s.sph;
+  m.collision = s.collision;
+  m.integrator = s.integrator;
+  m.neighbors = s.neighbors;
+  m.springs = s.springs;
+  m.sinks = s.sinks;
+  m.output = s.output;
+  m.duration = s.duration;
+  m.seed = s.seed;
+  place_springs(m, s);
+  const WorldPoints w{m.terrain, s};
+  m.dams = s.dams;
+  place_dams(m, w);
+  m.hydrographs = s.hydrographs;
+  place_hydrographs(m, w);
+  m.places = s.places;
+  place_places(m, w);
   m.edges = s.edges;
   m.flood = s.flood;
   return m;

@@ -40,28 +40,39 @@ double wall_clearance(const Model& m, double x, double y) {
   return best;
 }
 
-}  // namespace
+double node_x(const Heightfield& t, int i) { return t.x0() + i * t.dx(); }
+double node_y(const Heightfield& t, int j) { return t.y0() + j * t.dy(); }
 
-ReservoirFill fill_reservoir(const Model& m, const DamSettings& d, State& s) {
+// The terrain samples a reservoir fills.
+struct FilledSamples {
+  std::vector<uint8_t> in;             // 1 where filled, j * nx + i
+  int i0 = 0, i1 = 0, j0 = 0, j1 = 0;  // the box of the filled samples
+};
+
+// The lowest of the four samples around the reservoir point that lies below the level
+// and is reached from the point without crossing a wall; false when none is.
+bool seed_sample(const Model& m, const DamSettings& d, int& si, int& sj) {
   const Heightfield& t = m.terrain;
   const int nx = t.nx(), ny = t.ny();
-  const double level = d.water_level;
-  auto node_x = [&](int i) { return t.x0() + i * t.dx(); };
-  auto node_y = [&](int j) { return t.y0() + j * t.dy(); };
-  // Flood fill over the terrain's samples: below the level and not across a wall.
-  std::vector<uint8_t> in(static_cast<size_t>(nx) * ny, 0);
   const double fi = (d.reservoir[0] - t.x0()) / t.dx(), fj = (d.reservoir[1] - t.y0()) / t.dy();
-  int si = -1, sj = -1;
-  double lowest = level;
+  double lowest = d.water_level;
   for (int j = static_cast<int>(std::floor(fj)); j <= static_cast<int>(std::floor(fj)) + 1; ++j)
     for (int i = static_cast<int>(std::floor(fi)); i <= static_cast<int>(std::floor(fi)) + 1; ++i)
       if (i >= 0 && j >= 0 && i < nx && j < ny && t.at(i, j) < lowest &&
-          !crosses_any_wall(m, d.reservoir[0], d.reservoir[1], node_x(i), node_y(j))) {
+          !crosses_any_wall(m, d.reservoir[0], d.reservoir[1], node_x(t, i), node_y(t, j))) {
         lowest = t.at(i, j);
         si = i, sj = j;
       }
-  ReservoirFill out;
-  if (si < 0) return out;
+  return si >= 0;
+}
+
+// Flood fill over the terrain's samples from (si, sj): below the level and not across a wall.
+FilledSamples flood_fill(const Model& m, double level, int si, int sj) {
+  const Heightfield& t = m.terrain;
+  const int nx = t.nx(), ny = t.ny();
+  FilledSamples f;
+  std::vector<uint8_t>& in = f.in;
+  in.assign(static_cast<size_t>(nx) * ny, 0);
   std::queue<std::pair<int, int>> todo;
   todo.push({si, sj});
   in[static_cast<size_t>(sj) * nx + si] = 1;
@@ -76,24 +87,32 @@ ReservoirFill fill_reservoir(const Model& m, const DamSettings& d, State& s) {
       if (a < 0 || b < 0 || a >= nx || b >= ny) continue;
       uint8_t& c = in[static_cast<size_t>(b) * nx + a];
       if (c || t.at(a, b) >= level) continue;
-      if (crosses_any_wall(m, node_x(i), node_y(j), node_x(a), node_y(b))) continue;
+      if (crosses_any_wall(m, node_x(t, i), node_y(t, j), node_x(t, a), node_y(t, b))) continue;
       c = 1;
       todo.push({a, b});
     }
   }
-  // A cubic lattice of touching particles over the filled samples' cells.
+  f.i0 = i0, f.i1 = i1, f.j0 = j0, f.j1 = j1;
+  return f;
+}
+
+// A cubic lattice of touching particles over the filled samples' cells: a column up to
+// the level on each. Adds the columns' volume and area to `out`; throws past max_particles.
+std::vector<Vec3> lattice(const Model& m, const DamSettings& d, const FilledSamples& f, ReservoirFill& out) {
+  const Heightfield& t = m.terrain;
+  const int nx = t.nx(), ny = t.ny();
+  const double level = d.water_level;
+  const std::vector<uint8_t>& in = f.in;
   const double r = d.radius, dd = 2 * r;
-  const double xa = node_x(std::max(i0 - 1, 0)), xb = node_x(std::min(i1 + 1, nx - 1));
-  const double ya = node_y(std::max(j0 - 1, 0)), yb = node_y(std::min(j1 + 1, ny - 1));
-  const float vol = particle_volume(d.radius);
-  const float mass = m.sph.rest_density * vol;
+  const double xa = node_x(t, std::max(f.i0 - 1, 0)), xb = node_x(t, std::min(f.i1 + 1, nx - 1));
+  const double ya = node_y(t, std::max(f.j0 - 1, 0)), yb = node_y(t, std::min(f.j1 + 1, ny - 1));
   std::vector<Vec3> pts;
   for (double y = ya + r; y <= yb - r; y += dd)
     for (double x = xa + r; x <= xb - r; x += dd) {
       const int i = std::clamp(static_cast<int>(std::lround((x - t.x0()) / t.dx())), 0, nx - 1);
       const int j = std::clamp(static_cast<int>(std::lround((y - t.y0()) / t.dy())), 0, ny - 1);
       if (!in[static_cast<size_t>(j) * nx + i]) continue;
-      if (crosses_any_wall(m, node_x(i), node_y(j), x, y)) continue;
+      if (crosses_any_wall(m, node_x(t, i), node_y(t, j), x, y)) continue;
       if (wall_clearance(m, x, y) < r) continue;
       const double ground = t.height(static_cast<float>(x), static_cast<float>(y));
       if (ground >= level) continue;
@@ -116,6 +135,19 @@ ReservoirFill fill_reservoir(const Model& m, const DamSettings& d, State& s) {
                                 " particles (max_particles); expected a larger radius, a lower "
                                 "water_level or a higher max_particles");
     }
+  return pts;
+}
+
+}  // namespace
+
+ReservoirFill fill_reservoir(const Model& m, const DamSettings& d, State& s) {
+  ReservoirFill out;
+  int si = -1, sj = -1;
+  if (!seed_sample(m, d, si, sj)) return out;
+  const FilledSamples f = flood_fill(m, d.water_level, si, sj);
+  const std::vector<Vec3> pts = lattice(m, d, f, out);
+  const float vol = particle_volume(d.radius);
+  const float mass = m.sph.rest_density * vol;
   for (const Vec3& q : pts) {
     s.p.push(q, {0, 0, 0}, d.radius, mass, s.next_id++);
     s.p.density.back() = m.sph.rest_density;

@@ -25,14 +25,8 @@ struct Segment {
   double dam_len;  // length of the whole wall
 };
 
-}  // namespace
-
-double dam_top(const DamSettings& d, double along, double t) {
-  return top_of(d, polyline_length(d.line), along, t);
-}
-
-void collide_walls(const Model& m, Particles& p, const float* start_x, const float* start_y, double t,
-                   Counters& c) {
+// The straight pieces of every dam's wall.
+std::vector<Segment> wall_segments(const Model& m) {
   std::vector<Segment> segs;
   for (const DamSettings& d : m.dams) {
     const double dam_len = polyline_length(d.line);
@@ -44,6 +38,80 @@ void collide_walls(const Model& m, Particles& p, const float* start_x, const flo
       along += l;
     }
   }
+  return segs;
+}
+
+// Pushes particle k (radius r), which moved from (start_x, start_y), out of the walls
+// it crossed or overlaps below their top at time t; e: the restitution. Returns the contacts.
+uint64_t push_off_walls(const std::vector<Segment>& segs, Particles& p, size_t k, double r, float start_x,
+                        float start_y, double t, float e) {
+  uint64_t contacts = 0;
+  for (const Segment& s : segs) {
+    const double half = 0.5 * s.dam->thickness + r;
+    const double px = p.x[k] - s.ax, py = p.y[k] - s.ay;
+    const double qx = start_x - s.ax, qy = start_y - s.ay;
+    // Along the segment (u) and across it (signed distance, + on the left).
+    const double u = px * s.ex + py * s.ey, sd = -px * s.ey + py * s.ex;
+    const double u0 = qx * s.ex + qy * s.ey, sd0 = -qx * s.ey + qy * s.ex;
+    const bool crossed = (sd0 > 0) != (sd > 0) && sd0 != sd &&
+                         [&] {
+                           const double f = sd0 / (sd0 - sd);
+                           const double uc = u0 + f * (u - u0);
+                           return uc >= 0 && uc <= s.len;
+                         }();
+    const bool overlap = std::abs(sd) < half && u >= 0 && u <= s.len;
+    if (!crossed && !overlap) continue;
+    const double top = top_of(*s.dam, s.dam_len, s.along0 + std::clamp(u, 0.0, s.len), t);
+    if (p.z[k] - r >= top) continue;  // above the wall (overtopping)
+    // Back to the side it came from, touching the wall face.
+    const double side = sd0 != 0 ? (sd0 > 0 ? 1.0 : -1.0) : (sd >= 0 ? 1.0 : -1.0);
+    const double uu = std::clamp(u, 0.0, s.len);
+    const double nx = -s.ey * side, ny = s.ex * side;  // outward normal of the face
+    p.x[k] = static_cast<float>(s.ax + uu * s.ex + nx * half);
+    p.y[k] = static_cast<float>(s.ay + uu * s.ey + ny * half);
+    const double vn = p.vx[k] * nx + p.vy[k] * ny;
+    if (vn < 0) {
+      p.vx[k] -= static_cast<float>((1 + e) * vn * nx);
+      p.vy[k] -= static_cast<float>((1 + e) * vn * ny);
+    }
+    ++contacts;
+  }
+  return contacts;
+}
+
+// Keeps particle k (radius r) inside the terrain's closed edges. Returns the contacts.
+uint64_t push_off_edges(const Model& m, Particles& p, size_t k, double r, float e) {
+  const Heightfield& tr = m.terrain;
+  uint64_t contacts = 0;
+  const float lo[2] = {static_cast<float>(tr.x0()), static_cast<float>(tr.y0())};
+  const float hi[2] = {static_cast<float>(tr.x1()), static_cast<float>(tr.y1())};
+  float* pos[2] = {&p.x[k], &p.y[k]};
+  float* vel[2] = {&p.vx[k], &p.vy[k]};
+  const float rf = static_cast<float>(r);
+  for (int a = 0; a < 2; ++a) {
+    if (m.edges.edge[2 * a] == EdgeKind::closed && *pos[a] < lo[a] + rf) {
+      *pos[a] = std::min(lo[a] + rf, hi[a]);
+      if (*vel[a] < 0) *vel[a] = -e * *vel[a];
+      ++contacts;
+    }
+    if (m.edges.edge[2 * a + 1] == EdgeKind::closed && *pos[a] > hi[a] - rf) {
+      *pos[a] = std::max(hi[a] - rf, lo[a]);
+      if (*vel[a] > 0) *vel[a] = -e * *vel[a];
+      ++contacts;
+    }
+  }
+  return contacts;
+}
+
+}  // namespace
+
+double dam_top(const DamSettings& d, double along, double t) {
+  return top_of(d, polyline_length(d.line), along, t);
+}
+
+void collide_walls(const Model& m, Particles& p, const float* start_x, const float* start_y, double t,
+                   Counters& c) {
+  const std::vector<Segment> segs = wall_segments(m);
   const bool edges = m.edges.any_closed();
   if (segs.empty() && !edges) return;
   const Heightfield& tr = m.terrain;
@@ -53,60 +121,10 @@ void collide_walls(const Model& m, Particles& p, const float* start_x, const flo
 #pragma omp parallel for schedule(static, loop_chunk(n)) reduction(+ : contacts)
   for (size_t k = 0; k < n; ++k) {
     const double r = p.radius[k];
-    bool pushed = false;
-    for (const Segment& s : segs) {
-      const double half = 0.5 * s.dam->thickness + r;
-      const double px = p.x[k] - s.ax, py = p.y[k] - s.ay;
-      const double qx = start_x[k] - s.ax, qy = start_y[k] - s.ay;
-      // Along the segment (u) and across it (signed distance, + on the left).
-      const double u = px * s.ex + py * s.ey, sd = -px * s.ey + py * s.ex;
-      const double u0 = qx * s.ex + qy * s.ey, sd0 = -qx * s.ey + qy * s.ex;
-      const bool crossed = (sd0 > 0) != (sd > 0) && sd0 != sd &&
-                           [&] {
-                             const double f = sd0 / (sd0 - sd);
-                             const double uc = u0 + f * (u - u0);
-                             return uc >= 0 && uc <= s.len;
-                           }();
-      const bool overlap = std::abs(sd) < half && u >= 0 && u <= s.len;
-      if (!crossed && !overlap) continue;
-      const double top = top_of(*s.dam, s.dam_len, s.along0 + std::clamp(u, 0.0, s.len), t);
-      if (p.z[k] - r >= top) continue;  // above the wall (overtopping)
-      // Back to the side it came from, touching the wall face.
-      const double side = sd0 != 0 ? (sd0 > 0 ? 1.0 : -1.0) : (sd >= 0 ? 1.0 : -1.0);
-      const double uu = std::clamp(u, 0.0, s.len);
-      const double nx = -s.ey * side, ny = s.ex * side;  // outward normal of the face
-      p.x[k] = static_cast<float>(s.ax + uu * s.ex + nx * half);
-      p.y[k] = static_cast<float>(s.ay + uu * s.ey + ny * half);
-      const double vn = p.vx[k] * nx + p.vy[k] * ny;
-      if (vn < 0) {
-        p.vx[k] -= static_cast<float>((1 + e) * vn * nx);
-        p.vy[k] -= static_cast<float>((1 + e) * vn * ny);
-      }
-      pushed = true;
-      ++contacts;
-    }
-    if (edges) {
-      const float lo[2] = {static_cast<float>(tr.x0()), static_cast<float>(tr.y0())};
-      const float hi[2] = {static_cast<float>(tr.x1()), static_cast<float>(tr.y1())};
-      float* pos[2] = {&p.x[k], &p.y[k]};
-      float* vel[2] = {&p.vx[k], &p.vy[k]};
-      const float rf = static_cast<float>(r);
-      for (int a = 0; a < 2; ++a) {
-        if (m.edges.edge[2 * a] == EdgeKind::closed && *pos[a] < lo[a] + rf) {
-          *pos[a] = std::min(lo[a] + rf, hi[a]);
-          if (*vel[a] < 0) *vel[a] = -e * *vel[a];
-          pushed = true;
-          ++contacts;
-        }
-        if (m.edges.edge[2 * a + 1] == EdgeKind::closed && *pos[a] > hi[a] - rf) {
-          *pos[a] = std::max(hi[a] - rf, lo[a]);
-          if (*vel[a] > 0) *vel[a] = -e * *vel[a];
-          pushed = true;
-          ++contacts;
-        }
-      }
-    }
-    if (pushed) {
+    uint64_t hits = push_off_walls(segs, p, k, r, start_x[k], start_y[k], t, e);
+    if (edges) hits += push_off_edges(m, p, k, r, e);
+    contacts += hits;
+    if (hits > 0) {
       // The move is not on the path the terrain test saw: no frozen shortcut next step.
       p.budget[k] = 0;
       p.flags[k] &= static_cast<uint8_t>(~kFrozen);

@@ -170,6 +170,22 @@ void main() {
 }
 )";
 
+// The mesh VAOs: position and normal, then `extra` floats (depth and class, the water's
+// velocity), from one buffer with its index buffer.
+void create_mesh_vao(GLuint& vao, GLuint& vbo, GLuint& ibo, int extra) {
+  glCreateVertexArrays(1, &vao);
+  glCreateBuffers(1, &vbo);
+  glCreateBuffers(1, &ibo);
+  const int stride = (6 + extra) * sizeof(float);
+  glVertexArrayVertexBuffer(vao, 0, vbo, 0, stride);
+  glVertexArrayElementBuffer(vao, ibo);
+  for (int a = 0; a < (extra ? 3 : 2); ++a) {
+    glEnableVertexArrayAttrib(vao, a);
+    glVertexArrayAttribFormat(vao, a, a == 2 ? 2 : 3, GL_FLOAT, GL_FALSE, a * 3 * sizeof(float));
+    glVertexArrayAttribBinding(vao, a, 0);
+  }
+}
+
 }  // namespace
 
 struct Renderer::Impl {
@@ -188,7 +204,96 @@ struct Renderer::Impl {
   float zlo = 0, zhi = 1, scale = 1;
   std::vector<float> water_v, point_v;
   std::vector<uint32_t> water_i, quads;
+
+  // Setup, in the constructor's order.
+  void create_target();
+  void create_terrain_mesh(const Heightfield& t);
+  void create_vertex_arrays();
+  void frame_camera(const Heightfield& t);
+  // One frame, in draw()'s order.
+  void begin_frame();
+  void draw_terrain();
+  void draw_points();
+  void draw_particles(const Particles& p);
+  void build_water(const Carpet& carpet);
+  void draw_water(const Carpet& carpet, float time);
+  void read_pixels(std::vector<uint8_t>& rgb) const;
 };
+
+// The framebuffer drawn into: colour and depth at the image size.
+void Renderer::Impl::create_target() {
+  glCreateTextures(GL_TEXTURE_2D, 1, &colour);
+  glTextureStorage2D(colour, 1, GL_RGBA8, s.width, s.height);
+  glCreateTextures(GL_TEXTURE_2D, 1, &depth);
+  glTextureStorage2D(depth, 1, GL_DEPTH_COMPONENT32F, s.width, s.height);
+  glCreateFramebuffers(1, &fbo);
+  glNamedFramebufferTexture(fbo, GL_COLOR_ATTACHMENT0, colour, 0);
+  glNamedFramebufferTexture(fbo, GL_DEPTH_ATTACHMENT, depth, 0);
+  if (glCheckNamedFramebufferStatus(fbo, GL_FRAMEBUFFER) != GL_FRAMEBUFFER_COMPLETE)
+    throw UserError("render", "the framebuffer is not complete on " + renderer);
+}
+
+// The terrain mesh: one vertex per sample, with its normal.
+void Renderer::Impl::create_terrain_mesh(const Heightfield& t) {
+  const int nx = t.nx(), ny = t.ny();
+  std::vector<float> v;
+  v.reserve(static_cast<size_t>(nx) * ny * 6);
+  zlo = t.min_height();
+  zhi = t.max_height();
+  for (int j = 0; j < ny; ++j)
+    for (int i = 0; i < nx; ++i) {
+      const float x = static_cast<float>(t.x0() + i * t.dx()), y = static_cast<float>(t.y0() + j * t.dy());
+      const Vec3 n = t.normal(x, y);
+      v.insert(v.end(), {x, y, std::max(t.at(i, j), zlo), n.x, n.y, n.z});
+    }
+  std::vector<uint32_t> idx;
+  for (int j = 0; j + 1 < ny; ++j)
+    for (int i = 0; i + 1 < nx; ++i) {
+      const uint32_t a = static_cast<uint32_t>(j * nx + i), b = a + 1, c = a + static_cast<uint32_t>(nx), e = c + 1;
+      idx.insert(idx.end(), {a, b, e, a, e, c});
+    }
+  terrain_count = static_cast<GLsizei>(idx.size());
+  create_mesh_vao(terrain_vao, terrain_vbo, terrain_ibo, 0);
+  glNamedBufferData(terrain_vbo, static_cast<GLsizeiptr>(v.size() * sizeof(float)), v.data(), GL_STATIC_DRAW);
+  glNamedBufferData(terrain_ibo, static_cast<GLsizeiptr>(idx.size() * sizeof(uint32_t)), idx.data(), GL_STATIC_DRAW);
+}
+
+// The VAOs filled later: walls, water and point sprites.
+void Renderer::Impl::create_vertex_arrays() {
+  create_mesh_vao(wall_vao, wall_vbo, wall_ibo, 0);
+  create_mesh_vao(water_vao, water_vbo, water_ibo, 4);
+  // The water's fourth attribute, the surface velocity, follows depth and class.
+  glEnableVertexArrayAttrib(water_vao, 3);
+  glVertexArrayAttribFormat(water_vao, 3, 2, GL_FLOAT, GL_FALSE, 8 * sizeof(float));
+  glVertexArrayAttribBinding(water_vao, 3, 0);
+  glCreateVertexArrays(1, &point_vao);
+  glCreateBuffers(1, &point_vbo);
+  glVertexArrayVertexBuffer(point_vao, 0, point_vbo, 0, 8 * sizeof(float));
+  for (int a = 0; a < 2; ++a) {
+    glEnableVertexArrayAttrib(point_vao, a);
+    glVertexArrayAttribFormat(point_vao, a, 4, GL_FLOAT, GL_FALSE, a * 4 * sizeof(float));
+    glVertexArrayAttribBinding(point_vao, a, 0);
+  }
+}
+
+// The camera (eye, target): as set, or framing the terrain from the south-south-east at
+// 35 degrees. Sets scale to the radius of the terrain's bounding sphere.
+void Renderer::Impl::frame_camera(const Heightfield& t) {
+  const float cx = static_cast<float>(0.5 * (t.x0() + t.x1())), cy = static_cast<float>(0.5 * (t.y0() + t.y1()));
+  const float ex = static_cast<float>(t.x1() - t.x0()), ey = static_cast<float>(t.y1() - t.y0());
+  const float radius = 0.5f * std::sqrt(ex * ex + ey * ey + (zhi - zlo) * (zhi - zlo));
+  scale = radius;
+  const float fov = s.camera.fov_deg * 3.14159265f / 180.0f;
+  target = {cx, cy, 0.5f * (zlo + zhi)};
+  if (s.camera.set) {
+    eye = s.camera.position;
+    target = s.camera.target;
+  } else {
+    const float dist = radius / std::sin(0.5f * fov) * 0.72f;
+    const float el = 35.0f * 3.14159265f / 180.0f, az = -55.0f * 3.14159265f / 180.0f;
+    eye = target + dist * Vec3{std::cos(el) * std::cos(az), std::cos(el) * std::sin(az), std::sin(el)};
+  }
+}
 
 Renderer::Renderer(const Heightfield& t, const RenderSettings& s) : d_(new Impl) {
   Impl& d = *d_;
@@ -198,86 +303,16 @@ Renderer::Renderer(const Heightfield& t, const RenderSettings& s) : d_(new Impl)
     throw UserError("render", d.ctx.error + ": " + gl::kInstall + "; or run with --no-render");
   d.s = s;
   d.renderer = reinterpret_cast<const char*>(glGetString(GL_RENDERER));
-  // Render target.
-  glCreateTextures(GL_TEXTURE_2D, 1, &d.colour);
-  glTextureStorage2D(d.colour, 1, GL_RGBA8, s.width, s.height);
-  glCreateTextures(GL_TEXTURE_2D, 1, &d.depth);
-  glTextureStorage2D(d.depth, 1, GL_DEPTH_COMPONENT32F, s.width, s.height);
-  glCreateFramebuffers(1, &d.fbo);
-  glNamedFramebufferTexture(d.fbo, GL_COLOR_ATTACHMENT0, d.colour, 0);
-  glNamedFramebufferTexture(d.fbo, GL_DEPTH_ATTACHMENT, d.depth, 0);
-  if (glCheckNamedFramebufferStatus(d.fbo, GL_FRAMEBUFFER) != GL_FRAMEBUFFER_COMPLETE)
-    throw UserError("render", "the framebuffer is not complete on " + d.renderer);
+  d.create_target();
   d.terrain_prog = gl::program(kTerrainVs, kTerrainFs);
   d.water_prog = gl::program(kWaterVs, kWaterFs);
   d.point_prog = gl::program(kPointVs, kPointFs);
-  // The terrain mesh: one vertex per sample, with its normal.
-  const int nx = t.nx(), ny = t.ny();
-  std::vector<float> v;
-  v.reserve(static_cast<size_t>(nx) * ny * 6);
-  d.zlo = t.min_height();
-  d.zhi = t.max_height();
-  for (int j = 0; j < ny; ++j)
-    for (int i = 0; i < nx; ++i) {
-      const float x = static_cast<float>(t.x0() + i * t.dx()), y = static_cast<float>(t.y0() + j * t.dy());
-      const Vec3 n = t.normal(x, y);
-      v.insert(v.end(), {x, y, std::max(t.at(i, j), d.zlo), n.x, n.y, n.z});
-    }
-  std::vector<uint32_t> idx;
-  for (int j = 0; j + 1 < ny; ++j)
-    for (int i = 0; i + 1 < nx; ++i) {
-      const uint32_t a = static_cast<uint32_t>(j * nx + i), b = a + 1, c = a + static_cast<uint32_t>(nx), e = c + 1;
-      idx.insert(idx.end(), {a, b, e, a, e, c});
-    }
-  d.terrain_count = static_cast<GLsizei>(idx.size());
-  auto vao6 = [](GLuint& vao, GLuint& vbo, GLuint& ibo, int extra) {
-    glCreateVertexArrays(1, &vao);
-    glCreateBuffers(1, &vbo);
-    glCreateBuffers(1, &ibo);
-    const int stride = (6 + extra) * sizeof(float);
-    glVertexArrayVertexBuffer(vao, 0, vbo, 0, stride);
-    glVertexArrayElementBuffer(vao, ibo);
-    for (int a = 0; a < (extra ? 3 : 2); ++a) {
-      glEnableVertexArrayAttrib(vao, a);
-      glVertexArrayAttribFormat(vao, a, a == 2 ? 2 : 3, GL_FLOAT, GL_FALSE, a * 3 * sizeof(float));
-      glVertexArrayAttribBinding(vao, a, 0);
-    }
-  };
-  vao6(d.terrain_vao, d.terrain_vbo, d.terrain_ibo, 0);
-  glNamedBufferData(d.terrain_vbo, static_cast<GLsizeiptr>(v.size() * sizeof(float)), v.data(), GL_STATIC_DRAW);
-  glNamedBufferData(d.terrain_ibo, static_cast<GLsizeiptr>(idx.size() * sizeof(uint32_t)), idx.data(), GL_STATIC_DRAW);
-  vao6(d.wall_vao, d.wall_vbo, d.wall_ibo, 0);
+  d.create_terrain_mesh(t);
   d.terrain = &t;
-  vao6(d.water_vao, d.water_vbo, d.water_ibo, 4);
-  // The water's fourth attribute, the surface velocity, follows depth and class.
-  glEnableVertexArrayAttrib(d.water_vao, 3);
-  glVertexArrayAttribFormat(d.water_vao, 3, 2, GL_FLOAT, GL_FALSE, 8 * sizeof(float));
-  glVertexArrayAttribBinding(d.water_vao, 3, 0);
-  glCreateVertexArrays(1, &d.point_vao);
-  glCreateBuffers(1, &d.point_vbo);
-  glVertexArrayVertexBuffer(d.point_vao, 0, d.point_vbo, 0, 8 * sizeof(float));
-  for (int a = 0; a < 2; ++a) {
-    glEnableVertexArrayAttrib(d.point_vao, a);
-    glVertexArrayAttribFormat(d.point_vao, a, 4, GL_FLOAT, GL_FALSE, a * 4 * sizeof(float));
-    glVertexArrayAttribBinding(d.point_vao, a, 0);
-  }
-  // The camera: as set, or framing the terrain from the south-south-east at 35 degrees.
-  const float cx = static_cast<float>(0.5 * (t.x0() + t.x1())), cy = static_cast<float>(0.5 * (t.y0() + t.y1()));
-  const float ex = static_cast<float>(t.x1() - t.x0()), ey = static_cast<float>(t.y1() - t.y0());
-  const float radius = 0.5f * std::sqrt(ex * ex + ey * ey + (d.zhi - d.zlo) * (d.zhi - d.zlo));
-  d.scale = radius;
-  const float fov = s.camera.fov_deg * 3.14159265f / 180.0f;
-  Vec3 target{cx, cy, 0.5f * (d.zlo + d.zhi)}, eye;
-  if (s.camera.set) {
-    eye = s.camera.position;
-    target = s.camera.target;
-  } else {
-    const float dist = radius / std::sin(0.5f * fov) * 0.72f;
-    const float el = 35.0f * 3.14159265f / 180.0f, az = -55.0f * 3.14159265f / 180.0f;
-    eye = target + dist * Vec3{std::cos(el) * std::cos(az), std::cos(el) * std::sin(az), std::sin(el)};
-  }
+  d.create_vertex_arrays();
+  d.frame_camera(t);
   d.sun = normalize(Vec3{-0.4f, -0.5f, 0.75f});
-  set_camera(eye, target);
+  set_camera(d.eye, d.target);
   glEnable(GL_PROGRAM_POINT_SIZE);
 }
 
@@ -412,110 +447,119 @@ void Renderer::set_walls(const std::vector<DamSettings>& dams, double t) {
   d.wall_count = static_cast<GLsizei>(idx.size());
 }
 
-void Renderer::draw(const Carpet* carpet, const Particles& p, std::vector<uint8_t>& rgb, float time) {
-  Impl& d = *d_;
+void Renderer::Impl::begin_frame() {
   // The context may not be current (a window's context may have been in between).
-  if (!d.s.use_current_context) eglMakeCurrent(d.ctx.display, EGL_NO_SURFACE, EGL_NO_SURFACE, d.ctx.context);
-  glBindFramebuffer(GL_FRAMEBUFFER, d.fbo);
-  glViewport(0, 0, d.s.width, d.s.height);
+  if (!s.use_current_context) eglMakeCurrent(ctx.display, EGL_NO_SURFACE, EGL_NO_SURFACE, ctx.context);
+  glBindFramebuffer(GL_FRAMEBUFFER, fbo);
+  glViewport(0, 0, s.width, s.height);
   // Sky.
   const float sky[4] = {0.70f, 0.80f, 0.92f, 1.0f};
-  glClearNamedFramebufferfv(d.fbo, GL_COLOR, 0, sky);
+  glClearNamedFramebufferfv(fbo, GL_COLOR, 0, sky);
   const float one = 1.0f;
-  glClearNamedFramebufferfv(d.fbo, GL_DEPTH, 0, &one);
+  glClearNamedFramebufferfv(fbo, GL_DEPTH, 0, &one);
   glEnable(GL_DEPTH_TEST);
   glDepthFunc(GL_LESS);
   glDisable(GL_BLEND);
-  // Sprites from d.point_v (position, radius, colour: 8 floats each).
-  auto draw_points = [&d]() {
-    if (d.point_v.empty()) return;
-    glNamedBufferData(d.point_vbo, static_cast<GLsizeiptr>(d.point_v.size() * sizeof(float)), d.point_v.data(),
-                      GL_STREAM_DRAW);
-    glUseProgram(d.point_prog);
-    glUniformMatrix4fv(glGetUniformLocation(d.point_prog, "mvp"), 1, GL_FALSE, d.mvp.data());
-    const float f = 1.0f / std::tan(0.5f * d.s.camera.fov_deg * 3.14159265f / 180.0f);
-    glUniform1f(glGetUniformLocation(d.point_prog, "px_per_m"), 0.5f * d.s.height * f);
-    glBindVertexArray(d.point_vao);
-    glDrawArrays(GL_POINTS, 0, static_cast<GLsizei>(d.point_v.size() / 8));
-  };
-  if (d.s.terrain) {
-    glUseProgram(d.terrain_prog);
-    glUniformMatrix4fv(glGetUniformLocation(d.terrain_prog, "mvp"), 1, GL_FALSE, d.mvp.data());
-    glUniform2f(glGetUniformLocation(d.terrain_prog, "zrange"), d.zlo, d.zhi);
-    glUniform3f(glGetUniformLocation(d.terrain_prog, "sun"), d.sun.x, d.sun.y, d.sun.z);
-    glBindVertexArray(d.terrain_vao);
-    glDrawElements(GL_TRIANGLES, d.terrain_count, GL_UNSIGNED_INT, nullptr);
-    if (d.wall_count > 0) {
-      glBindVertexArray(d.wall_vao);
-      glDrawElements(GL_TRIANGLES, d.wall_count, GL_UNSIGNED_INT, nullptr);
-    }
+}
+
+// The terrain, and the walls on it.
+void Renderer::Impl::draw_terrain() {
+  glUseProgram(terrain_prog);
+  glUniformMatrix4fv(glGetUniformLocation(terrain_prog, "mvp"), 1, GL_FALSE, mvp.data());
+  glUniform2f(glGetUniformLocation(terrain_prog, "zrange"), zlo, zhi);
+  glUniform3f(glGetUniformLocation(terrain_prog, "sun"), sun.x, sun.y, sun.z);
+  glBindVertexArray(terrain_vao);
+  glDrawElements(GL_TRIANGLES, terrain_count, GL_UNSIGNED_INT, nullptr);
+  if (wall_count > 0) {
+    glBindVertexArray(wall_vao);
+    glDrawElements(GL_TRIANGLES, wall_count, GL_UNSIGNED_INT, nullptr);
   }
-  if (d.s.particles && p.size() > 0) {
-    d.point_v.clear();
-    for (size_t k = 0; k < p.size(); ++k) {
-      const float sp = std::sqrt(p.vx[k] * p.vx[k] + p.vy[k] * p.vy[k] + p.vz[k] * p.vz[k]);
-      float r = 0.2f + 0.8f * std::min(sp / 10.0f, 1.0f), g = 0.85f, b = 0.3f;  // by speed: green to yellow
-      if (p.flags[k] & kTouched) r = 0.9f, g = 0.15f, b = 0.1f;                // terrain contact: red
-      if (p.flags[k] & kFrozen) r = 0.1f, g = 0.3f, b = 0.95f;                 // frozen: blue
-      d.point_v.insert(d.point_v.end(), {p.x[k], p.y[k], p.z[k], p.radius[k], r, g, b, 1.0f});
-    }
-    draw_points();
+}
+
+// Sprites from point_v (position, radius, colour: 8 floats each).
+void Renderer::Impl::draw_points() {
+  if (point_v.empty()) return;
+  glNamedBufferData(point_vbo, static_cast<GLsizeiptr>(point_v.size() * sizeof(float)), point_v.data(),
+                    GL_STREAM_DRAW);
+  glUseProgram(point_prog);
+  glUniformMatrix4fv(glGetUniformLocation(point_prog, "mvp"), 1, GL_FALSE, mvp.data());
+  const float f = 1.0f / std::tan(0.5f * s.camera.fov_deg * 3.14159265f / 180.0f);
+  glUniform1f(glGetUniformLocation(point_prog, "px_per_m"), 0.5f * s.height * f);
+  glBindVertexArray(point_vao);
+  glDrawArrays(GL_POINTS, 0, static_cast<GLsizei>(point_v.size() / 8));
+}
+
+// The particles as sprites, coloured by speed and state.
+void Renderer::Impl::draw_particles(const Particles& p) {
+  point_v.clear();
+  for (size_t k = 0; k < p.size(); ++k) {
+    const float sp = std::sqrt(p.vx[k] * p.vx[k] + p.vy[k] * p.vy[k] + p.vz[k] * p.vz[k]);
+    float r = 0.2f + 0.8f * std::min(sp / 10.0f, 1.0f), g = 0.85f, b = 0.3f;  // by speed: green to yellow
+    if (p.flags[k] & kTouched) r = 0.9f, g = 0.15f, b = 0.1f;                // terrain contact: red
+    if (p.flags[k] & kFrozen) r = 0.1f, g = 0.3f, b = 0.95f;                 // frozen: blue
+    point_v.insert(point_v.end(), {p.x[k], p.y[k], p.z[k], p.radius[k], r, g, b, 1.0f});
   }
-  d.quads.clear();
-  if (d.s.carpet && carpet) {
-    const CarpetView view = frustum();  // only what the camera sees
-    carpet->traverse(d.quads, &view);
-    d.water_v.clear();
-    d.water_i.clear();
-    const int nv1 = carpet->vertices_x();
-    d.point_v.clear();
-    for (uint32_t q : d.quads) {
-      const int i = static_cast<int>(q % nv1), j = static_cast<int>(q / nv1);
-      // A quad at a drop is not drawn as surface: the drop becomes a foam sprite.
-      bool drop = false;
-      for (int b = 0; b < 2; ++b)
-        for (int a = 0; a < 2; ++a) drop |= carpet->vertex_class(i + a, j + b) == CarpetClass::drop;
-      if (drop) {
-        // One sprite per drop vertex: from the quad whose lower-left corner it is.
-        if (carpet->vertex_class(i, j) == CarpetClass::drop)
-          d.point_v.insert(d.point_v.end(), {carpet->vertex_x(i), carpet->vertex_y(j), carpet->height(i, j),
-                                             0.5f * carpet->spacing(), 0.88f, 0.94f, 0.98f, 1.0f});
-        continue;
+  draw_points();
+}
+
+// The water mesh of the carpet quads in `quads` (water_v, water_i), and a foam sprite
+// per drop vertex (point_v).
+void Renderer::Impl::build_water(const Carpet& carpet) {
+  water_v.clear();
+  water_i.clear();
+  const int nv1 = carpet.vertices_x();
+  point_v.clear();
+  for (uint32_t q : quads) {
+    const int i = static_cast<int>(q % nv1), j = static_cast<int>(q / nv1);
+    // A quad at a drop is not drawn as surface: the drop becomes a foam sprite.
+    bool drop = false;
+    for (int b = 0; b < 2; ++b)
+      for (int a = 0; a < 2; ++a) drop |= carpet.vertex_class(i + a, j + b) == CarpetClass::drop;
+    if (drop) {
+      // One sprite per drop vertex: from the quad whose lower-left corner it is.
+      if (carpet.vertex_class(i, j) == CarpetClass::drop)
+        point_v.insert(point_v.end(), {carpet.vertex_x(i), carpet.vertex_y(j), carpet.height(i, j),
+                                       0.5f * carpet.spacing(), 0.88f, 0.94f, 0.98f, 1.0f});
+      continue;
+    }
+    const uint32_t base = static_cast<uint32_t>(water_v.size() / 10);
+    for (int b = 0; b < 2; ++b)
+      for (int a = 0; a < 2; ++a) {
+        const Vec3 n = carpet.normal(i + a, j + b);
+        const float h = carpet.height(i + a, j + b), t = carpet.terrain_at(i + a, j + b);
+        const auto u = carpet.velocity(i + a, j + b);
+        water_v.insert(water_v.end(), {carpet.vertex_x(i + a), carpet.vertex_y(j + b), h, n.x, n.y, n.z, h - t,
+                                       float(int(carpet.vertex_class(i + a, j + b))), u[0], u[1]});
       }
-      const uint32_t base = static_cast<uint32_t>(d.water_v.size() / 10);
-      for (int b = 0; b < 2; ++b)
-        for (int a = 0; a < 2; ++a) {
-          const Vec3 n = carpet->normal(i + a, j + b);
-          const float h = carpet->height(i + a, j + b), t = carpet->terrain_at(i + a, j + b);
-          const auto u = carpet->velocity(i + a, j + b);
-          d.water_v.insert(d.water_v.end(), {carpet->vertex_x(i + a), carpet->vertex_y(j + b), h, n.x, n.y, n.z, h - t,
-                                             float(int(carpet->vertex_class(i + a, j + b))), u[0], u[1]});
-        }
-      d.water_i.insert(d.water_i.end(), {base, base + 1, base + 3, base, base + 3, base + 2});
-    }
-    if (!d.water_i.empty()) {
-      glNamedBufferData(d.water_vbo, static_cast<GLsizeiptr>(d.water_v.size() * sizeof(float)), d.water_v.data(),
-                        GL_STREAM_DRAW);
-      glNamedBufferData(d.water_ibo, static_cast<GLsizeiptr>(d.water_i.size() * sizeof(uint32_t)), d.water_i.data(),
-                        GL_STREAM_DRAW);
-      glEnable(GL_BLEND);
-      glBlendFunc(GL_SRC_ALPHA, GL_ONE_MINUS_SRC_ALPHA);
-      glUseProgram(d.water_prog);
-      glUniformMatrix4fv(glGetUniformLocation(d.water_prog, "mvp"), 1, GL_FALSE, d.mvp.data());
-      glUniform3f(glGetUniformLocation(d.water_prog, "eye"), d.eye.x, d.eye.y, d.eye.z);
-      glUniform3f(glGetUniformLocation(d.water_prog, "sun"), d.sun.x, d.sun.y, d.sun.z);
-      glUniform1f(glGetUniformLocation(d.water_prog, "depth_scale"), 2.0f * carpet->spacing());
-      glUniform1f(glGetUniformLocation(d.water_prog, "lift"), 0.05f * carpet->spacing());
-      glUniform1f(glGetUniformLocation(d.water_prog, "streak_scale"), d.s.streaks ? carpet->spacing() : 0.0f);
-      glUniform1f(glGetUniformLocation(d.water_prog, "time"), time);
-      glUniform1f(glGetUniformLocation(d.water_prog, "wave_amp"), d.s.waves ? 0.15f : 0.0f);
-      glBindVertexArray(d.water_vao);
-      glDrawElements(GL_TRIANGLES, static_cast<GLsizei>(d.water_i.size()), GL_UNSIGNED_INT, nullptr);
-      glDisable(GL_BLEND);
-    }
-    draw_points();  // the drops
+    water_i.insert(water_i.end(), {base, base + 1, base + 3, base, base + 3, base + 2});
   }
-  const int w = d.s.width, h = d.s.height;
+}
+
+// The water mesh, blended over what is drawn.
+void Renderer::Impl::draw_water(const Carpet& carpet, float time) {
+  glNamedBufferData(water_vbo, static_cast<GLsizeiptr>(water_v.size() * sizeof(float)), water_v.data(),
+                    GL_STREAM_DRAW);
+  glNamedBufferData(water_ibo, static_cast<GLsizeiptr>(water_i.size() * sizeof(uint32_t)), water_i.data(),
+                    GL_STREAM_DRAW);
+  glEnable(GL_BLEND);
+  glBlendFunc(GL_SRC_ALPHA, GL_ONE_MINUS_SRC_ALPHA);
+  glUseProgram(water_prog);
+  glUniformMatrix4fv(glGetUniformLocation(water_prog, "mvp"), 1, GL_FALSE, mvp.data());
+  glUniform3f(glGetUniformLocation(water_prog, "eye"), eye.x, eye.y, eye.z);
+  glUniform3f(glGetUniformLocation(water_prog, "sun"), sun.x, sun.y, sun.z);
+  glUniform1f(glGetUniformLocation(water_prog, "depth_scale"), 2.0f * carpet.spacing());
+  glUniform1f(glGetUniformLocation(water_prog, "lift"), 0.05f * carpet.spacing());
+  glUniform1f(glGetUniformLocation(water_prog, "streak_scale"), s.streaks ? carpet.spacing() : 0.0f);
+  glUniform1f(glGetUniformLocation(water_prog, "time"), time);
+  glUniform1f(glGetUniformLocation(water_prog, "wave_amp"), s.waves ? 0.15f : 0.0f);
+  glBindVertexArray(water_vao);
+  glDrawElements(GL_TRIANGLES, static_cast<GLsizei>(water_i.size()), GL_UNSIGNED_INT, nullptr);
+  glDisable(GL_BLEND);
+}
+
+// The frame as RGB, top row first.
+void Renderer::Impl::read_pixels(std::vector<uint8_t>& rgb) const {
+  const int w = s.width, h = s.height;
   std::vector<uint8_t> rgba(static_cast<size_t>(w) * h * 4);
   glPixelStorei(GL_PACK_ALIGNMENT, 1);
   glReadPixels(0, 0, w, h, GL_RGBA, GL_UNSIGNED_BYTE, rgba.data());
@@ -524,6 +568,22 @@ void Renderer::draw(const Carpet* carpet, const Particles& p, std::vector<uint8_
     for (int x = 0; x < w; ++x)
       for (int c = 0; c < 3; ++c)
         rgb[(static_cast<size_t>(y) * w + x) * 3 + c] = rgba[(static_cast<size_t>(h - 1 - y) * w + x) * 4 + c];
+}
+
+void Renderer::draw(const Carpet* carpet, const Particles& p, std::vector<uint8_t>& rgb, float time) {
+  Impl& d = *d_;
+  d.begin_frame();
+  if (d.s.terrain) d.draw_terrain();
+  if (d.s.particles && p.size() > 0) d.draw_particles(p);
+  d.quads.clear();
+  if (d.s.carpet && carpet) {
+    const CarpetView view = frustum();  // only what the camera sees
+    carpet->traverse(d.quads, &view);
+    d.build_water(*carpet);
+    if (!d.water_i.empty()) d.draw_water(*carpet, time);
+    d.draw_points();  // the drops
+  }
+  d.read_pixels(rgb);
 }
 
 CameraSettings camera_settings(const OutputSettings& o) {

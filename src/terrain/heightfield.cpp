@@ -103,55 +103,33 @@ std::array<float, 2> Heightfield::min_max(float xa, float ya, float xb, float yb
   return {lo, hi};
 }
 
-float Heightfield::first_contact(Vec3 a, Vec3 b, float r, int iterations, float tolerance) const {
-  const Vec3 d = b - a;
-  if (!std::isfinite(a.x + a.y + a.z + b.x + b.y + b.z)) return -1.0f;  // removed later
-  // Conservative early out: along the segment the clearance g(t) can fall at most
-  // by |dz| + L * |d_horizontal| (L = the local slope bound), so a large start
-  // clearance proves the path clear without sampling.
-  const float dh = std::sqrt(d.x * d.x + d.y * d.y);
-  const float g0 = clearance(a, r);
-  if (g0 < 0) return 0.0f;
-  const float fall = std::abs(d.z);
-  if (g0 > fall + slope_bound_ * dh) return -1.0f;  // the global bound is free
-  if (g0 > fall && g0 > fall + slope_bound(a.x, a.y, b.x, b.y) * dh) return -1.0f;
-  const float len = std::sqrt(dh * dh + d.z * d.z);
-  // Bisection between a clear parameter lo and a parameter hi inside, until the
-  // bracket is shorter than the tolerance along the path or the iterations are spent.
-  // Inside one piece the clearance is exactly the quadratic through the piece's
-  // start, middle and end (t0, tm, t1 with values gs, gm, g1), so the bisection
-  // halves on that quadratic; the surface is read again only to confirm the
-  // result is clear (rounding), else the bisection reruns on the surface itself.
-  float q0 = 0, qm = 0, q1 = 0, qa = 0, qw = 1;  // the piece's quadratic
-  auto model = [&](float t) {
-    const float u = (t - qa) * qw;  // 0 at t0, 1 at t1
-    return 2 * (u - 0.5f) * (u - 1) * q0 - 4 * u * (u - 1) * qm + 2 * u * (u - 0.5f) * q1;
-  };
-  auto halve = [&](float lo, float hi, auto&& g) {
-    for (int it = 0; it < iterations && (hi - lo) * len > tolerance; ++it) {
-      const float mid = 0.5f * (lo + hi);
-      (g(mid) < 0 ? hi : lo) = mid;
-    }
-    return lo;
-  };
-  auto surface = [&](float t) { return clearance(a + t * d, r); };
-  auto bisect = [&](float lo0, float hi0) {
-    const float lo = halve(lo0, hi0, model);
-    if (lo == lo0 || surface(lo) >= 0) return lo;  // lo0 is known clear
-    return halve(lo0, hi0, surface);
-  };
+namespace {
+
+// The search along one path a + t d (t in [0, 1]) for a sphere of radius r, one piece
+// between grid lines at a time. Bisection runs between a clear parameter lo and a
+// parameter hi inside, until the bracket is shorter than the tolerance along the path
+// (len: the path's length) or the iterations are spent.
+class ContactSearch {
+ public:
+  ContactSearch(const Heightfield& hf, Vec3 a, Vec3 d, float r, float len, int iterations, float tolerance)
+      : hf_(hf), a_(a), d_(d), r_(r), len_(len), iterations_(iterations), tolerance_(tolerance) {}
+
+  // The clearance read from the surface at t.
+  float surface(float t) const { return hf_.clearance(a_ + t * d_, r_); }
+
   // One piece [t0, t1] of the path, inside one cell, with its clearance gs, gm, g1 at
   // start, middle and end; `sample` reads the clearance on the piece. Inside a cell
   // the bilinear height along a straight line is a quadratic in t, so the clearance
   // on the piece is the quadratic through those three values: where it is convex its
   // minimum is at the vertex, which is checked too. No ridge top between two samples
   // can be stepped over. Returns the contact's t, or -1 when the piece is clear.
-  auto piece = [&](float t0, float t1, float gs, float gm, float g1, auto&& sample) {
-    q0 = gs;
-    qm = gm;
-    q1 = g1;
-    qa = t0;
-    qw = 1.0f / (t1 - t0);
+  template <class Sample>
+  float piece(float t0, float t1, float gs, float gm, float g1, Sample&& sample) {
+    q0_ = gs;
+    qm_ = gm;
+    q1_ = g1;
+    qa_ = t0;
+    qw_ = 1.0f / (t1 - t0);
     const float tm = 0.5f * (t0 + t1);
     if (gm < 0) return bisect(t0, tm);
     float t_clear = tm;
@@ -165,7 +143,55 @@ float Heightfield::first_contact(Vec3 a, Vec3 b, float r, int iterations, float 
     }
     if (g1 < 0) return bisect(t_clear, t1);
     return -1.0f;
-  };
+  }
+
+ private:
+  // The piece's quadratic: exactly the clearance inside one piece (rounding aside).
+  float model(float t) const {
+    const float u = (t - qa_) * qw_;  // 0 at t0, 1 at t1
+    return 2 * (u - 0.5f) * (u - 1) * q0_ - 4 * u * (u - 1) * qm_ + 2 * u * (u - 0.5f) * q1_;
+  }
+  template <class G>
+  float halve(float lo, float hi, G&& g) const {
+    for (int it = 0; it < iterations_ && (hi - lo) * len_ > tolerance_; ++it) {
+      const float mid = 0.5f * (lo + hi);
+      (g(mid) < 0 ? hi : lo) = mid;
+    }
+    return lo;
+  }
+  // Halves on the piece's quadratic; the surface is read again only to confirm the
+  // result is clear (rounding), else the bisection reruns on the surface itself.
+  float bisect(float lo0, float hi0) const {
+    const float lo = halve(lo0, hi0, [this](float t) { return model(t); });
+    if (lo == lo0 || surface(lo) >= 0) return lo;  // lo0 is known clear
+    return halve(lo0, hi0, [this](float t) { return surface(t); });
+  }
+
+  const Heightfield& hf_;
+  const Vec3 a_, d_;
+  const float r_, len_;
+  const int iterations_;
+  const float tolerance_;
+  float q0_ = 0, qm_ = 0, q1_ = 0, qa_ = 0, qw_ = 1;  // the piece's quadratic, from t0 to t1
+};
+
+}  // namespace
+
+float Heightfield::first_contact(Vec3 a, Vec3 b, float r, int iterations, float tolerance) const {
+  const Vec3 d = b - a;
+  if (!std::isfinite(a.x + a.y + a.z + b.x + b.y + b.z)) return -1.0f;  // removed later
+  // Conservative early out: along the segment the clearance g(t) can fall at most
+  // by |dz| + L * |d_horizontal| (L = the local slope bound), so a large start
+  // clearance proves the path clear without sampling.
+  const float dh = std::sqrt(d.x * d.x + d.y * d.y);
+  const float g0 = clearance(a, r);
+  if (g0 < 0) return 0.0f;
+  const float fall = std::abs(d.z);
+  if (g0 > fall + slope_bound_ * dh) return -1.0f;  // the global bound is free
+  if (g0 > fall && g0 > fall + slope_bound(a.x, a.y, b.x, b.y) * dh) return -1.0f;
+  const float len = std::sqrt(dh * dh + d.z * d.z);
+  ContactSearch search(*this, a, d, r, len, iterations, tolerance);
+  auto surface = [&](float t) { return search.surface(t); };
   // A path inside one cell, the common case (a step moves a particle far less than a
   // cell): its one piece's clearance g0 + t (c1 + t c2) comes from the cell's corners,
   // with no more lookups.
@@ -183,7 +209,7 @@ float Heightfield::first_contact(Vec3 a, Vec3 b, float r, int iterations, float 
     auto g = [&](float t) { return g0 + t * (c1 + t * c2); };
     // The end is read from the surface, so that a path judged clear ends clear of
     // it to the last bit (the quadratic rounds differently at large heights).
-    return piece(0.0f, 1.0f, g0, g(0.5f), surface(1.0f), g);
+    return search.piece(0.0f, 1.0f, g0, g(0.5f), surface(1.0f), g);
   }
   // Otherwise walk the pieces of the path between grid-line crossings.
   auto line_t = [](float p, float dp, double o, double cell, double k) {
@@ -204,7 +230,7 @@ float Heightfield::first_contact(Vec3 a, Vec3 b, float r, int iterations, float 
     if (ty <= t1) ty = line_t(a.y, d.y, y0_, dy_, ky += sy);
     if (t1 <= t0) continue;
     const float g1 = surface(t1);
-    const float hit = piece(t0, t1, gs, surface(0.5f * (t0 + t1)), g1, surface);
+    const float hit = search.piece(t0, t1, gs, surface(0.5f * (t0 + t1)), g1, surface);
     if (hit >= 0) return hit;
     if (t1 >= 1.0f) return -1.0f;
     t0 = t1;

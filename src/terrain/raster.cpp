@@ -201,11 +201,9 @@ std::string nan_message(int col, int row) {
          std::to_string(row) + "); declare a nodata value";
 }
 
-}  // namespace
-
-Heightfield load_raster(const RasterSettings& s) {
+// Rejects settings that no raster satisfies, before the file is opened.
+void check_settings(const RasterSettings& s) {
   const std::string& path = s.path;
-  QuietGdal quiet;
   if (path.empty()) throw UserError("terrain", "raster path is empty; expected a file name");
   if (s.stride < 1)
     throw UserError(path, "stride " + std::to_string(s.stride) + " is invalid; expected >= 1");
@@ -215,30 +213,36 @@ Heightfield load_raster(const RasterSettings& s) {
   if (!std::isfinite(s.wall_height) || s.wall_height < 0)
     throw UserError(path, "wall_height " + fmt(s.wall_height) +
                               " is invalid; expected a finite height >= 0 (m)");
+}
 
-  DatasetPtr ds = open_raster(path);
-  const int W = ds->GetRasterXSize(), H = ds->GetRasterYSize(), nb = ds->GetRasterCount();
-  if (s.band < 1 || s.band > nb)
-    throw UserError(path, "band " + std::to_string(s.band) + " does not exist; expected 1.." +
-                              std::to_string(nb));
+std::string crop_text(const std::array<int, 4>& c) {
+  return "crop (col " + std::to_string(c[0]) + ", row " + std::to_string(c[1]) + ", width " +
+         std::to_string(c[2]) + ", height " + std::to_string(c[3]) + ")";
+}
 
-  // Crop window in source pixels.
+// The source pixels a load keeps: a crop window, and every stride-th pixel of it.
+struct Window {
+  int col0 = 0, row0 = 0, cw = 0, ch = 0;  // crop window in source pixels
+  int st = 1, nx = 0, ny = 0;              // stride; kept samples per axis
+};
+
+// The window of a W x H raster that `s` keeps; throws when the crop lies outside the
+// raster or keeps fewer than 2 x 2 samples.
+Window sample_window(const RasterSettings& s, int W, int H) {
+  const std::string& path = s.path;
   const auto& c = s.crop;
-  const std::string crop_text = "crop (col " + std::to_string(c[0]) + ", row " +
-                                std::to_string(c[1]) + ", width " + std::to_string(c[2]) +
-                                ", height " + std::to_string(c[3]) + ")";
   const std::string size_text =
       "the raster is " + std::to_string(W) + " x " + std::to_string(H) + " pixels";
   int col0 = 0, row0 = 0, cw = W, ch = H;
   if (c[2] == 0) {
     if (c[0] != 0 || c[1] != 0 || c[3] != 0)
-      throw UserError(path, crop_text +
+      throw UserError(path, crop_text(c) +
                                 " has width 0, which means the whole raster; expected "
                                 "col, row and height 0 too, or a width > 0");
   } else {
     if (c[0] < 0 || c[1] < 0 || c[2] < 0 || c[3] < 1 || static_cast<long long>(c[0]) + c[2] > W ||
         static_cast<long long>(c[1]) + c[3] > H)
-      throw UserError(path, crop_text + " lies outside the raster; " + size_text +
+      throw UserError(path, crop_text(c) + " lies outside the raster; " + size_text +
                                 ", expected 0 <= col, col + width <= " + std::to_string(W) +
                                 ", 0 <= row, row + height <= " + std::to_string(H));
     col0 = c[0];
@@ -253,10 +257,21 @@ Heightfield load_raster(const RasterSettings& s) {
                               " pixels with stride " + std::to_string(st) + " leaves " +
                               std::to_string(nx) + " x " + std::to_string(ny) +
                               " samples; expected at least 2 x 2 (" + size_text + ")");
+  return {col0, row0, cw, ch, st, nx, ny};
+}
 
-  const Georef g = georef(*ds, path);
+// Where the kept samples lie in the world.
+struct Placement {
+  bool flip_rows = false;  // output row 0 is the last kept row
+  bool flip_cols = false;  // output column 0 is the last kept column
+  double lon0 = 0, lat0 = 0;  // the crop centre, in the geotransform's units
+  Scale m;
+  double dx = 0, dy = 0, x0 = 0, y0 = 0;  // sample spacing and first sample (m)
+};
+
+Placement place_samples(const Georef& g, const Window& w) {
   const auto& gt = g.gt;
-
+  const int col0 = w.col0, row0 = w.row0, cw = w.cw, ch = w.ch, st = w.st, nx = w.nx, ny = w.ny;
   // World placement. Sample centre of source pixel (C, R) is at
   // (gt0 + (C + 1/2) gt1, gt3 + (R + 1/2) gt5). Kept samples are crop-relative
   // columns/rows 0, st, 2 st, ...; output j runs north, i runs east.
@@ -274,58 +289,103 @@ Heightfield load_raster(const RasterSettings& s) {
   const Scale m = metres_per_unit(g, lat0);
   const double dx = std::abs(gt[1]) * st * m.mx, dy = std::abs(gt[5]) * st * m.my;
   const double x0 = (ux(src_col(0)) - lon0) * m.mx, y0 = (uy(src_row(0)) - lat0) * m.my;
+  return {flip_rows, flip_cols, lon0, lat0, m, dx, dy, x0, y0};
+}
 
-  // Read the kept rows, classify each sample, then resolve nodata.
-  GDALRasterBand* band = ds->GetRasterBand(s.band);
-  const Nodata nd = band_nodata(*band);
-  std::vector<double> h(static_cast<size_t>(nx) * ny);
-  std::vector<unsigned char> missing(h.size(), 0);
-  std::vector<double> buf;
-  double hi = -std::numeric_limits<double>::infinity();
+// The kept samples, j * nx + i: heights (scaled), and which are nodata.
+struct Samples {
+  std::vector<double> h;
+  std::vector<unsigned char> missing;
+  double hi = -std::numeric_limits<double>::infinity();  // highest valid height
   size_t n_missing = 0;
+};
+
+// Reads the kept rows and classifies each sample; throws at the first undeclared NaN.
+Samples read_samples(GDALRasterBand& band, const Nodata& nd, const RasterSettings& s, const Window& w,
+                     const Placement& pl) {
+  const std::string& path = s.path;
+  const int col0 = w.col0, row0 = w.row0, cw = w.cw, st = w.st, nx = w.nx, ny = w.ny;
+  const bool flip_rows = pl.flip_rows, flip_cols = pl.flip_cols;
+  Samples out;
+  std::vector<double>& h = out.h;
+  std::vector<unsigned char>& missing = out.missing;
+  h.resize(static_cast<size_t>(nx) * ny);
+  missing.assign(h.size(), 0);
+  std::vector<double> buf;
   // Rows and columns are visited in source order, so "first" NaN means first in the file.
   for (int kr = 0; kr < ny; ++kr) {
     const int j = flip_rows ? ny - 1 - kr : kr, R = row0 + kr * st;
-    read_row(*band, col0, R, cw, buf, path);
+    read_row(band, col0, R, cw, buf, path);
     for (int kc = 0; kc < nx; ++kc) {
       const int i = flip_cols ? nx - 1 - kc : kc, C = col0 + kc * st;
       const double v = buf[static_cast<size_t>(kc) * st];
       const size_t k = static_cast<size_t>(j) * nx + i;
       if (nd.matches(v)) {
         missing[k] = 1;
-        ++n_missing;
+        ++out.n_missing;
         continue;
       }
       if (std::isnan(v)) throw UserError(path, nan_message(C, R));
       h[k] = v * s.height_scale;
-      if (h[k] > hi) hi = h[k];
+      if (h[k] > out.hi) out.hi = h[k];
     }
   }
-  if (n_missing == h.size())
-    throw UserError(path, "every sample of band " + std::to_string(s.band) +
-                              (c[2] == 0 ? std::string() : " in the " + crop_text) +
-                              " is nodata (" + fmt(nd.value) +
-                              "); expected at least one valid height");
+  return out;
+}
 
-  const double fill = s.nodata == NodataPolicy::wall ? hi + s.wall_height
+// The heights as stored: nodata samples follow the nodata policy.
+std::vector<float> resolve_nodata(const Samples& smp, const RasterSettings& s) {
+  const std::vector<double>& h = smp.h;
+  const double fill = s.nodata == NodataPolicy::wall ? smp.hi + s.wall_height
                                                      : std::numeric_limits<double>::quiet_NaN();
   std::vector<float> heights(h.size());
-  for (size_t k = 0; k < h.size(); ++k) heights[k] = static_cast<float>(missing[k] ? fill : h[k]);
+  for (size_t k = 0; k < h.size(); ++k) heights[k] = static_cast<float>(smp.missing[k] ? fill : h[k]);
+  return heights;
+}
+
+}  // namespace
+
+Heightfield load_raster(const RasterSettings& s) {
+  const std::string& path = s.path;
+  QuietGdal quiet;
+  check_settings(s);
+
+  DatasetPtr ds = open_raster(path);
+  const int W = ds->GetRasterXSize(), H = ds->GetRasterYSize(), nb = ds->GetRasterCount();
+  if (s.band < 1 || s.band > nb)
+    throw UserError(path, "band " + std::to_string(s.band) + " does not exist; expected 1.." +
+                              std::to_string(nb));
+
+  const Window w = sample_window(s, W, H);
+  const Georef g = georef(*ds, path);
+  const auto& gt = g.gt;
+  const Placement pl = place_samples(g, w);
+
+  // Read the kept rows, classify each sample, then resolve nodata.
+  GDALRasterBand* band = ds->GetRasterBand(s.band);
+  const Nodata nd = band_nodata(*band);
+  const Samples smp = read_samples(*band, nd, s, w, pl);
+  if (smp.n_missing == smp.h.size())
+    throw UserError(path, "every sample of band " + std::to_string(s.band) +
+                              (s.crop[2] == 0 ? std::string() : " in the " + crop_text(s.crop)) +
+                              " is nodata (" + fmt(nd.value) +
+                              "); expected at least one valid height");
+  std::vector<float> heights = resolve_nodata(smp, s);
 
   Heightfield hf;
   try {
-    hf = Heightfield(nx, ny, dx, dy, x0, y0, std::move(heights));
+    hf = Heightfield(w.nx, w.ny, pl.dx, pl.dy, pl.x0, pl.y0, std::move(heights));
   } catch (const UserError& e) {
     if (!e.where().empty()) throw;
     throw UserError(path, e.what());
   }
-  hf.geotransform = {gt[0] + col0 * gt[1], gt[1], 0, gt[3] + row0 * gt[5], 0, gt[5]};
+  hf.geotransform = {gt[0] + w.col0 * gt[1], gt[1], 0, gt[3] + w.row0 * gt[5], 0, gt[5]};
   hf.projection_wkt = g.wkt;
   hf.geographic = g.geographic;
   hf.georeferenced = true;
-  hf.stride = st;
-  hf.map_origin = {lon0, lat0};
-  hf.map_scale = {m.mx, m.my};
+  hf.stride = w.st;
+  hf.map_origin = {pl.lon0, pl.lat0};
+  hf.map_scale = {pl.m.mx, pl.m.my};
   return hf;
 }
 
