@@ -91,59 +91,77 @@ int cmd_info(const std::string& path) {
   return 0;
 }
 
-}  // namespace
-
-int main(int argc, char** argv) {
-  CLI::App app{"rivulet: SPH rivers and floods on terrain"};
-  app.require_subcommand(1);
-  app.set_version_flag("--version", RIVULET_VERSION);
-
+// What `rivulet run` reads from its command line.
+struct RunArgs {
   std::string scene = "cascade", out;
   int64_t steps = -1, seed = -1;
   double duration = -1;
   int threads = 0;
   std::vector<std::string> sets;
   bool no_render = false, quiet = false;
+};
+
+CLI::App* add_run(CLI::App& app, RunArgs& a) {
   CLI::App* run = app.add_subcommand("run", "run a scene and write summary.json and particle files");
-  run->add_option("scene", scene, "built-in scene name or path to a .toml file")->capture_default_str();
-  auto* o_steps = run->add_option("--steps", steps, "number of steps");
-  auto* o_dur = run->add_option("--duration", duration, "simulated seconds");
+  run->add_option("scene", a.scene, "built-in scene name or path to a .toml file")->capture_default_str();
+  auto* o_steps = run->add_option("--steps", a.steps, "number of steps");
+  auto* o_dur = run->add_option("--duration", a.duration, "simulated seconds");
   o_steps->excludes(o_dur);
-  run->add_option("--out", out, "output directory (default out/NAME)");
-  run->add_option("--threads", threads, "worker threads (0: all cores)");
-  run->add_option("--seed", seed, "random seed (overrides sim.seed)")->check(CLI::NonNegativeNumber);
-  run->add_option("--set", sets, "override a scene key: key=value")->allow_extra_args(false);
-  run->add_flag("--no-render", no_render, "skip images and video");
-  run->add_flag("--quiet,-q", quiet, "no progress bar");
+  run->add_option("--out", a.out, "output directory (default out/NAME)");
+  run->add_option("--threads", a.threads, "worker threads (0: all cores)");
+  run->add_option("--seed", a.seed, "random seed (overrides sim.seed)")->check(CLI::NonNegativeNumber);
+  run->add_option("--set", a.sets, "override a scene key: key=value")->allow_extra_args(false);
+  run->add_flag("--no-render", a.no_render, "skip images and video");
+  run->add_flag("--quiet,-q", a.quiet, "no progress bar");
+  return run;
+}
 
+// What `rivulet view` reads from its command line.
+struct ViewArgs {
+  std::string scene = "cascade", script;
+  std::vector<std::string> sets;
+};
+
+CLI::App* add_view(CLI::App& app, ViewArgs& a) {
   CLI::App* view = app.add_subcommand("view", "a window to play with the scene (orbit, springs, wind, toggles)");
-  std::string view_scene = "cascade", script;
-  std::vector<std::string> view_sets;
-  view->add_option("scene", view_scene, "built-in scene name or path to a .toml file")->capture_default_str();
-  view->add_option("--set", view_sets, "override a scene key: key=value")->allow_extra_args(false);
-  view->add_option("--script", script,
+  view->add_option("scene", a.scene, "built-in scene name or path to a .toml file")->capture_default_str();
+  view->add_option("--set", a.sets, "override a scene key: key=value")->allow_extra_args(false);
+  view->add_option("--script", a.script,
                    "commands separated by ';': step N, run N, pause, spring X Y, toggle NAME, screenshot FILE, quit");
+  return view;
+}
 
-  CLI::App* scenes = app.add_subcommand("scenes", "list the built-in scenes");
-  std::string raster;
+CLI::App* add_info(CLI::App& app, std::string& raster) {
   CLI::App* info = app.add_subcommand("info", "describe a raster: size, cell size, georeference, heights");
   info->add_option("raster", raster, "any raster GDAL reads")->required();
+  return info;
+}
 
-  CLI::App* bench = app.add_subcommand("bench", "benchmarks: step (whole steps), neighbors (the search family), carpet, paper (the three results in frames/s)");
-  BenchStepOptions bopt;
-  BenchNeighborsOptions nopt;
+// What `rivulet bench` reads from its command line: one set of options for all the
+// benchmarks, each taking the ones it knows.
+struct BenchArgs {
+  BenchStepOptions step;
+  BenchNeighborsOptions neighbors;
   std::string what = "step";
-  std::vector<int> bench_threads;
-  int bench_repeats = -1;
-  bench->add_option("what", what, "what to measure: step, neighbors, carpet or paper")->capture_default_str();
+  std::vector<int> threads;
+  int repeats = -1;
+  double carpet_spacing = 0;
+};
+
+CLI::App* add_bench(CLI::App& app, BenchArgs& a) {
+  CLI::App* bench = app.add_subcommand("bench", "benchmarks: step (whole steps), neighbors (the search family), carpet, paper (the three results in frames/s)");
+  BenchStepOptions& bopt = a.step;
+  BenchNeighborsOptions& nopt = a.neighbors;
+  bench->add_option("what", a.what, "what to measure: step, neighbors, carpet or paper")->capture_default_str();
   bench->add_option("--scenes", bopt.scenes,
                     "step: scenes to measure; built-in names, .toml files, or synthetic river-N / dense-N "
                     "(N like 20k, 1m)")
       ->delimiter(',');
-  bench->add_option("--threads", bench_threads, "step: thread counts (default 1,2); neighbors: one count (default all cores)")
+  bench->add_option("--threads", a.threads,
+                    "step: thread counts (default 1,2); neighbors: one count (default all cores)")
       ->delimiter(',');
   bench->add_option("--steps", bopt.steps, "step: timed steps per scene")->capture_default_str();
-  bench->add_option("--repeats", bench_repeats, "timed repeats; the median is reported (default 5)");
+  bench->add_option("--repeats", a.repeats, "timed repeats; the median is reported (default 5)");
   bench->add_option("--csv", bopt.csv, "CSV file to write");
   bench->add_option("--sizes", nopt.sizes, "neighbors: point counts")->delimiter(',');
   bench->add_option("--layouts", nopt.layouts, "neighbors: river, dense")->delimiter(',');
@@ -155,8 +173,68 @@ int main(int argc, char** argv) {
   bench->add_option("--pairs-plot", nopt.pairs_plot, "neighbors: the same PNG for the pairs query (the paper's Figure 3)");
   bench->add_option("--points", nopt.points, "neighbors: raw little-endian float32 x, y, z triples to measure on");
   bench->add_option("--radius", nopt.radius, "neighbors: cut-off radius for --points (m)");
-  double carpet_spacing = 0;
-  bench->add_option("--spacing", carpet_spacing, "carpet: vertex spacing (m; default twice the largest radius)");
+  bench->add_option("--spacing", a.carpet_spacing, "carpet: vertex spacing (m; default twice the largest radius)");
+  return bench;
+}
+
+// Runs the benchmark `bench` names, with the options it takes.
+int cmd_bench(const CLI::App& bench, BenchArgs& a) {
+  // The benchmarks that run in one thread count: the count given, if one was.
+  auto one_thread_count = [&](const std::string& name) -> std::optional<int> {
+    if (a.threads.size() > 1) throw rivulet::UserError("--threads", "bench " + name + " takes one thread count");
+    if (a.threads.empty()) return std::nullopt;
+    return a.threads[0];
+  };
+  const std::string& what = a.what;
+  BenchStepOptions& bopt = a.step;
+  if (what == "neighbors") {
+    BenchNeighborsOptions& nopt = a.neighbors;
+    if (auto t = one_thread_count(what)) nopt.threads = *t;
+    if (a.repeats >= 0) nopt.repeats = a.repeats;
+    nopt.csv = bopt.csv;
+    return bench_neighbors(nopt);
+  }
+  if (what == "carpet") {
+    BenchCarpetOptions copt;
+    if (bench.count("--scenes")) copt.scenes = bopt.scenes;
+    if (bench.count("--steps")) copt.steps = bopt.steps;
+    if (a.repeats >= 0) copt.repeats = a.repeats;
+    if (auto t = one_thread_count(what)) rivulet::set_thread_count(*t);
+    copt.spacing = a.carpet_spacing;
+    copt.csv = bopt.csv;
+    return bench_carpet(copt);
+  }
+  if (what == "paper") {
+    BenchPaperOptions popt;
+    if (bench.count("--scenes")) popt.scenes = bopt.scenes;
+    if (bench.count("--steps")) popt.frames = bopt.steps;
+    if (a.repeats >= 0) popt.repeats = a.repeats;
+    if (auto t = one_thread_count(what)) rivulet::set_thread_count(*t);
+    popt.csv = bopt.csv;
+    return bench_paper(popt);
+  }
+  if (what != "step")
+    throw rivulet::UserError("bench", "unknown benchmark '" + what + "' (expected: step, neighbors, carpet, paper)");
+  if (!a.threads.empty()) bopt.threads = a.threads;
+  if (a.repeats >= 0) bopt.repeats = a.repeats;
+  return bench_step(bopt);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"rivulet: SPH rivers and floods on terrain"};
+  app.require_subcommand(1);
+  app.set_version_flag("--version", RIVULET_VERSION);
+  RunArgs ra;
+  ViewArgs va;
+  std::string raster;
+  BenchArgs ba;
+  CLI::App* run = add_run(app, ra);
+  CLI::App* view = add_view(app, va);
+  CLI::App* scenes = app.add_subcommand("scenes", "list the built-in scenes");
+  CLI::App* info = add_info(app, raster);
+  CLI::App* bench = add_bench(app, ba);
 
   try {
     app.parse(argc, argv);
@@ -166,48 +244,12 @@ int main(int argc, char** argv) {
     return 2;
   }
   try {
-    if (*run) return cmd_run(scene, steps, duration, out, threads, seed, sets, quiet, no_render);
+    if (*run)
+      return cmd_run(ra.scene, ra.steps, ra.duration, ra.out, ra.threads, ra.seed, ra.sets, ra.quiet, ra.no_render);
     if (*scenes) return cmd_scenes();
-    if (*view) return cmd_view(view_scene, view_sets, script);
+    if (*view) return cmd_view(va.scene, va.sets, va.script);
     if (*info) return cmd_info(raster);
-    if (*bench) {
-      // The benchmarks that run in one thread count: the count given, if one was.
-      auto one_thread_count = [&](const std::string& name) -> std::optional<int> {
-        if (bench_threads.size() > 1) throw rivulet::UserError("--threads", "bench " + name + " takes one thread count");
-        if (bench_threads.empty()) return std::nullopt;
-        return bench_threads[0];
-      };
-      if (what == "neighbors") {
-        if (auto t = one_thread_count(what)) nopt.threads = *t;
-        if (bench_repeats >= 0) nopt.repeats = bench_repeats;
-        nopt.csv = bopt.csv;
-        return bench_neighbors(nopt);
-      }
-      if (what == "carpet") {
-        BenchCarpetOptions copt;
-        if (bench->count("--scenes")) copt.scenes = bopt.scenes;
-        if (bench->count("--steps")) copt.steps = bopt.steps;
-        if (bench_repeats >= 0) copt.repeats = bench_repeats;
-        if (auto t = one_thread_count(what)) rivulet::set_thread_count(*t);
-        copt.spacing = carpet_spacing;
-        copt.csv = bopt.csv;
-        return bench_carpet(copt);
-      }
-      if (what == "paper") {
-        BenchPaperOptions popt;
-        if (bench->count("--scenes")) popt.scenes = bopt.scenes;
-        if (bench->count("--steps")) popt.frames = bopt.steps;
-        if (bench_repeats >= 0) popt.repeats = bench_repeats;
-        if (auto t = one_thread_count(what)) rivulet::set_thread_count(*t);
-        popt.csv = bopt.csv;
-        return bench_paper(popt);
-      }
-      if (what != "step")
-        throw rivulet::UserError("bench", "unknown benchmark '" + what + "' (expected: step, neighbors, carpet, paper)");
-      if (!bench_threads.empty()) bopt.threads = bench_threads;
-      if (bench_repeats >= 0) bopt.repeats = bench_repeats;
-      return bench_step(bopt);
-    }
+    if (*bench) return cmd_bench(*bench, ba);
   } catch (const rivulet::UserError& e) {
     std::fprintf(stderr, "rivulet: error: %s\n", e.what());
     return 2;

@@ -5,6 +5,8 @@
 #pragma once
 
 #include <memory>
+#include <string>
+#include <utility>
 #include <vector>
 
 #include "rivulet/model.h"
@@ -37,13 +39,16 @@ struct SolverContext {
 class Solver {
  public:
   virtual ~Solver() = default;
-  /// The name summary.json reports (the integrator's, for the paper's model).
+  /// The model's name, as summary.json reports it under solver.model ("paper").
   virtual const char* name() const = 0;
   /// Advances one step of s.dt (or an accepted adaptive step); the neighbourhood is
   /// prepared for the particles' positions at entry. Returns the step taken (s).
   virtual double advance(SolverContext& c) = 0;
   /// Bytes its own arrays hold (capacity).
   virtual size_t bytes() const = 0;
+  /// Figures of the run so far that summary.json reports under "solver" beside the
+  /// name, e.g. an iterative solver's iterations and residuals per step.
+  virtual std::vector<std::pair<std::string, double>> stats() const { return {}; }
 };
 
 /// The solver the model asks for: the paper's SPH with the model's integrator.

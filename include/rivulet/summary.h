@@ -26,6 +26,8 @@ struct RunSummary {
   double peak_rss_mb = 0;
   bool interrupted = false;
   std::string integrator;
+  std::string solver;  ///< the solver's model ("paper")
+  std::vector<std::pair<std::string, double>> solver_stats;  ///< its figures (Solver::stats)
   // The carpet, when the scene writes it (output.carpet).
   bool carpet = false;
   double carpet_spacing_m = 0, carpet_ms = 0;  ///< vertex spacing; total build time

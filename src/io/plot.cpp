@@ -539,6 +539,237 @@ void draw_marker(Canvas& c, int x, int y, int half, uint32_t rgb, std::vector<ui
       if (c.set(xx, yy, rgb) && mask) (*mask)[static_cast<size_t>(yy) * c.width() + xx] = 1;
 }
 
+// The usable points of each series in axis units, with breaks where points were skipped;
+// sets both axes' ranges from them.
+std::vector<Prepared> prepare_series(const PlotSpec& spec, const std::string& path, Axis& ax, Axis& ay) {
+  std::vector<Prepared> series;
+  std::vector<double> all_x, all_y;
+  for (size_t i = 0; i < spec.series.size(); ++i) {
+    const PlotSeries& s = spec.series[i];
+    if (s.x.size() != s.y.size())
+      throw UserError(path, "series " + std::to_string(i) + " ('" + s.label + "') has " +
+                                std::to_string(s.x.size()) + " x values but " +
+                                std::to_string(s.y.size()) + " y values; expected equal counts");
+    Prepared p{s.rgb != 0 ? (s.rgb & 0xFFFFFF) : kPalette[i % 8], s.dashed, printable(s.label), {}};
+    for (size_t k = 0; k < s.x.size(); ++k) {
+      if (ax.usable(s.x[k]) && ay.usable(s.y[k])) {
+        const double tx = Axis::to_units(ax.log, s.x[k]), ty = Axis::to_units(ay.log, s.y[k]);
+        p.pts.emplace_back(tx, ty);
+        all_x.push_back(tx), all_y.push_back(ty);
+      } else if (!p.pts.empty() && !std::isnan(p.pts.back().first)) {
+        p.pts.emplace_back(std::nan(""), std::nan(""));
+      }
+    }
+    series.push_back(std::move(p));
+  }
+  if (all_x.empty())
+    throw UserError(path, std::string("nothing to plot: no point has finite coordinates") +
+                              (ax.log || ay.log ? " (and positive ones on log axes)" : ""));
+  set_range(ax, all_x, path, "x");
+  set_range(ay, all_y, path, "y");
+  return series;
+}
+
+// The texts around the chart (those that fit) and the data area they leave.
+struct Layout {
+  std::string title, x_label, y_label;
+  int title_scale = 1;
+  Rect plot{0, 0, 0, 0};
+};
+
+// Vertical first: the y tick labels (and so the left margin) depend on the plot height.
+// Small images give up the x label, then the title, before the data area drops below half
+// the height; the same goes for the y label and half the width. Places both axes and
+// makes their ticks.
+Layout lay_out(const PlotSpec& spec, Axis& ax, Axis& ay) {
+  const int W = spec.width, H = spec.height;
+  Layout l;
+  l.title = printable(spec.title);
+  l.x_label = printable(spec.x_label), l.y_label = printable(spec.y_label);
+  l.title_scale = text_width(l.title, 2) <= W - 2 * kPad ? 2 : 1;
+  int top = 0, bottom = 0;
+  for (int dropped = 0; dropped < 3; ++dropped) {
+    top = kPad + (l.title.empty() ? 4 : kGlyphH * l.title_scale + 10);
+    bottom = kTickMajor + kLabelGap + kGlyphH + (l.x_label.empty() ? 0 : 8 + kGlyphH) + kPad;
+    if (H - top - bottom >= H / 2) break;
+    (l.x_label.empty() ? l.title : l.x_label).clear();
+  }
+  if (H - top - bottom < H / 2) {  // still too small: squeeze the margins, text may be clipped
+    top = std::min(top, H / 4);
+    bottom = std::min(bottom, H / 4);
+  }
+  const int plot_top = top, plot_bottom = H - 1 - bottom;
+  ay.p0 = plot_bottom, ay.p1 = plot_top;
+  make_ticks(ay, false);
+  int y_tick_w = 0;
+  for (const Tick& t : ay.ticks) y_tick_w = std::max(y_tick_w, text_width(t.label));
+  const int right = std::min(28, W / 6);  // room for half of the last x tick label
+  auto left_margin = [&] {
+    return kPad + (l.y_label.empty() ? 0 : kGlyphH + 8) + y_tick_w + kLabelGap + kTickMajor + 1;
+  };
+  if (W - left_margin() - right < W / 2) l.y_label.clear();
+  const int left = std::min(left_margin(), W / 3);
+  const int plot_left = left, plot_right = W - 1 - right;
+  ax.p0 = plot_left, ax.p1 = plot_right;
+  make_ticks(ax, true);
+  l.plot = {plot_left, plot_top, plot_right, plot_bottom};
+  return l;
+}
+
+// Grid at labelled ticks, under the data.
+void draw_grid(Canvas& c, const Axis& ax, const Axis& ay, const Rect& plot) {
+  for (const Tick& t : ax.ticks)
+    if (!t.label.empty())
+      c.vline(static_cast<int>(std::lround(ax.pixel(t.t))), plot.y0, plot.y1, kGrid);
+  for (const Tick& t : ay.ticks)
+    if (!t.label.empty())
+      c.hline(plot.x0, plot.x1, static_cast<int>(std::lround(ay.pixel(t.t))), kGrid);
+}
+
+// Data: polylines, then markers on top, each series over the previous ones, clipped to
+// the data area. The mask records data pixels so that the legend can avoid them.
+void draw_data(Canvas& c, const std::vector<Prepared>& series, const Axis& ax, const Axis& ay, const Rect& plot,
+               std::vector<uint8_t>& mask) {
+  size_t total_points = 0;
+  for (const Prepared& p : series) total_points += p.pts.size();
+  const int marker_half =
+      total_points > static_cast<size_t>(plot.x1 - plot.x0) / 3 ? 1 : 2;  // dense data: smaller
+  c.set_clip(plot);
+  auto to_px = [&](const std::pair<double, double>& q) {
+    return std::pair<int, int>(static_cast<int>(std::lround(ax.pixel(q.first))),
+                               static_cast<int>(std::lround(ay.pixel(q.second))));
+  };
+  for (const Prepared& p : series) {
+    Pen pen{p.rgb, p.dashed};
+    for (size_t k = 1; k < p.pts.size(); ++k) {
+      if (std::isnan(p.pts[k - 1].first) || std::isnan(p.pts[k].first)) continue;
+      const auto [x0, y0] = to_px(p.pts[k - 1]);
+      const auto [x1, y1] = to_px(p.pts[k]);
+      draw_line(c, x0, y0, x1, y1, pen, &mask);
+    }
+    for (const auto& q : p.pts) {
+      if (std::isnan(q.first)) continue;
+      const auto [x, y] = to_px(q);
+      draw_marker(c, x, y, marker_half, p.rgb, &mask);
+    }
+  }
+  c.reset_clip();
+}
+
+// Frame just outside the data area, ticks outside the frame, tick labels; returns the frame.
+Rect draw_axes(Canvas& c, const Axis& ax, const Axis& ay, const Rect& plot) {
+  const int W = c.width();
+  const Rect frame{plot.x0 - 1, plot.y0 - 1, plot.x1 + 1, plot.y1 + 1};
+  c.frame(frame, kBlack);
+  for (const Tick& t : ax.ticks) {
+    const int x = static_cast<int>(std::lround(ax.pixel(t.t)));
+    const int len = t.label.empty() ? kTickMinor : kTickMajor;
+    c.vline(x, frame.y1 + 1, frame.y1 + len, kBlack);
+    // Centred under the tick, but pushed back inside the image at its edges.
+    const int w = text_width(t.label);
+    if (!t.label.empty())
+      draw_text(c, std::clamp(x - w / 2, 0, std::max(0, W - w)), frame.y1 + kTickMajor + kLabelGap,
+                t.label, kText);
+  }
+  for (const Tick& t : ay.ticks) {
+    const int y = static_cast<int>(std::lround(ay.pixel(t.t)));
+    const int len = t.label.empty() ? kTickMinor : kTickMajor;
+    c.hline(frame.x0 - len, frame.x0 - 1, y, kBlack);
+    if (!t.label.empty())
+      draw_text(c, frame.x0 - kTickMajor - kLabelGap - text_width(t.label), y - kCapH / 2, t.label,
+                kText);
+  }
+  return frame;
+}
+
+// Title centred on the image, axis labels centred on the plot area.
+void draw_titles(Canvas& c, const Layout& l, const Rect& frame) {
+  const int W = c.width();
+  const Rect& plot = l.plot;
+  if (!l.title.empty()) {
+    const std::string s = fit_text(l.title, W - 2 * kPad, l.title_scale);
+    draw_text(c, (W - text_width(s, l.title_scale)) / 2, kPad, s, kText, l.title_scale);
+  }
+  if (!l.x_label.empty()) {
+    const std::string s = fit_text(l.x_label, W - 2 * kPad);
+    const int cx = (plot.x0 + plot.x1) / 2;
+    draw_text(c, std::max(kPad, cx - text_width(s) / 2),
+              frame.y1 + kTickMajor + kLabelGap + kGlyphH + 8, s, kText);
+  }
+  if (!l.y_label.empty()) {
+    const std::string s = fit_text(l.y_label, plot.y1 - plot.y0 + 1);
+    const int cy = (plot.y0 + plot.y1) / 2;
+    draw_text_up(c, kPad, cy + text_width(s) / 2, s, kText);
+  }
+}
+
+// The top-left corner of a bw x bh box in the plot corner that covers the fewest data
+// pixels (ties go to top-right, top-left, bottom-right, bottom-left in that order).
+std::pair<int, int> emptiest_corner(const Rect& plot, int inset, int bw, int bh, const std::vector<uint8_t>& mask,
+                                    int W, int H) {
+  const int xl = plot.x0 + inset, xr = plot.x1 - inset - bw + 1;
+  const int yt = plot.y0 + inset, yb = plot.y1 - inset - bh + 1;
+  const std::pair<int, int> corners[4] = {{xr, yt}, {xl, yt}, {xr, yb}, {xl, yb}};
+  size_t best_cost = SIZE_MAX;
+  std::pair<int, int> best = corners[0];
+  for (const auto& [bx, by] : corners) {
+    size_t cost = 0;
+    for (int y = std::max(by, 0); y < std::min(by + bh, H); ++y)
+      for (int x = std::max(bx, 0); x < std::min(bx + bw, W); ++x)
+        cost += mask[static_cast<size_t>(y) * W + x];
+    if (cost < best_cost) best_cost = cost, best = {bx, by};
+  }
+  return best;
+}
+
+// Legend: series with a label, in the plot corner that covers the fewest data pixels. It
+// must fit inside the plot area: labels are shortened and surplus rows summarised as
+// "+N more"; in a plot area too small even for that there is no legend.
+void draw_legend(Canvas& c, const std::vector<Prepared>& series, const Rect& plot, const std::vector<uint8_t>& mask) {
+  std::vector<const Prepared*> entries;
+  for (const Prepared& p : series)
+    if (!p.label.empty()) entries.push_back(&p);
+  const int inset = 8;
+  const int legend_fixed_w = 6 + kSwatch + 6 + 7;  // everything but the label text
+  const int room_w = plot.x1 - plot.x0 + 1 - 2 * inset;
+  const int room_h = plot.y1 - plot.y0 + 1 - 2 * inset;
+  const int max_label_px =
+      std::min(std::max(6 * kAdvance, (plot.x1 - plot.x0) / 2), room_w - legend_fixed_w);
+  const int max_rows = std::max(0, (room_h - 12 + (kLegendRow - kCapH)) / kLegendRow);
+  const size_t shown = entries.size() <= static_cast<size_t>(max_rows)
+                           ? entries.size()
+                           : static_cast<size_t>(std::max(0, max_rows - 1));
+  if (shown == 0 || max_label_px < text_width("abc")) return;
+  std::vector<std::string> labels;
+  int label_w = 0;
+  for (size_t i = 0; i < shown; ++i) labels.push_back(fit_text(entries[i]->label, max_label_px));
+  if (shown < entries.size()) {
+    // Built by appending: GCC 12 warns (-Wrestrict, wrongly) on "+" + std::string.
+    std::string more(1, '+');
+    more += std::to_string(entries.size() - shown);
+    more += " more";
+    labels.push_back(fit_text(more, max_label_px));
+  }
+  for (const std::string& l : labels) label_w = std::max(label_w, text_width(l));
+  const int bw = 6 + kSwatch + 6 + label_w + 7;
+  const int bh = 6 + static_cast<int>(labels.size()) * kLegendRow - (kLegendRow - kCapH) + 6;
+  const auto [bx, by] = emptiest_corner(plot, inset, bw, bh, mask, c.width(), c.height());
+  c.fill({bx, by, bx + bw - 1, by + bh - 1}, kWhite);
+  c.frame({bx, by, bx + bw - 1, by + bh - 1}, kLegendFrame);
+  for (size_t i = 0; i < labels.size(); ++i) {
+    const int ty = by + 6 + static_cast<int>(i) * kLegendRow;
+    if (i == shown) {  // the "+N more" row has no colour sample
+      draw_text(c, bx + 6, ty, labels[i], kText);
+      break;
+    }
+    const int ly = ty + kCapH / 2;
+    Pen pen{entries[i]->rgb, entries[i]->dashed};
+    draw_line(c, bx + 6, ly, bx + 6 + kSwatch - 1, ly, pen);
+    draw_marker(c, bx + 6 + kSwatch / 2, ly, 2, entries[i]->rgb, nullptr);
+    draw_text(c, bx + 6 + kSwatch + 6, ty, labels[i], kText);
+  }
+}
+
 }  // namespace
 
 void write_png_rgb(const std::string& path, int width, int height, const uint8_t* rgb) {
@@ -598,206 +829,17 @@ void write_line_plot_png(const PlotSpec& spec, const std::string& path) {
     throw UserError(path, "plot size " + std::to_string(W) + " x " + std::to_string(H) +
                               " is out of range; expected width and height in [64, 8192]");
   if (spec.series.empty()) throw UserError(path, "nothing to plot; expected at least one series");
-
-  // Usable points in axis units, per series, with breaks where points were skipped.
   Axis ax, ay;
   ax.log = spec.log_x, ay.log = spec.log_y;
-  std::vector<Prepared> series;
-  std::vector<double> all_x, all_y;
-  for (size_t i = 0; i < spec.series.size(); ++i) {
-    const PlotSeries& s = spec.series[i];
-    if (s.x.size() != s.y.size())
-      throw UserError(path, "series " + std::to_string(i) + " ('" + s.label + "') has " +
-                                std::to_string(s.x.size()) + " x values but " +
-                                std::to_string(s.y.size()) + " y values; expected equal counts");
-    Prepared p{s.rgb != 0 ? (s.rgb & 0xFFFFFF) : kPalette[i % 8], s.dashed, printable(s.label), {}};
-    for (size_t k = 0; k < s.x.size(); ++k) {
-      if (ax.usable(s.x[k]) && ay.usable(s.y[k])) {
-        const double tx = Axis::to_units(ax.log, s.x[k]), ty = Axis::to_units(ay.log, s.y[k]);
-        p.pts.emplace_back(tx, ty);
-        all_x.push_back(tx), all_y.push_back(ty);
-      } else if (!p.pts.empty() && !std::isnan(p.pts.back().first)) {
-        p.pts.emplace_back(std::nan(""), std::nan(""));
-      }
-    }
-    series.push_back(std::move(p));
-  }
-  if (all_x.empty())
-    throw UserError(path, std::string("nothing to plot: no point has finite coordinates") +
-                              (ax.log || ay.log ? " (and positive ones on log axes)" : ""));
-  set_range(ax, all_x, path, "x");
-  set_range(ay, all_y, path, "y");
-
-  // Layout. Vertical first: the y tick labels (and so the left margin) depend on the plot height.
-  // Small images give up the x label, then the title, before the data area drops below half the
-  // height; the same goes for the y label and half the width.
-  std::string title = printable(spec.title);
-  std::string x_label = printable(spec.x_label), y_label = printable(spec.y_label);
-  const int title_scale = text_width(title, 2) <= W - 2 * kPad ? 2 : 1;
-  int top = 0, bottom = 0;
-  for (int dropped = 0; dropped < 3; ++dropped) {
-    top = kPad + (title.empty() ? 4 : kGlyphH * title_scale + 10);
-    bottom = kTickMajor + kLabelGap + kGlyphH + (x_label.empty() ? 0 : 8 + kGlyphH) + kPad;
-    if (H - top - bottom >= H / 2) break;
-    (x_label.empty() ? title : x_label).clear();
-  }
-  if (H - top - bottom < H / 2) {  // still too small: squeeze the margins, text may be clipped
-    top = std::min(top, H / 4);
-    bottom = std::min(bottom, H / 4);
-  }
-  const int plot_top = top, plot_bottom = H - 1 - bottom;
-  ay.p0 = plot_bottom, ay.p1 = plot_top;
-  make_ticks(ay, false);
-  int y_tick_w = 0;
-  for (const Tick& t : ay.ticks) y_tick_w = std::max(y_tick_w, text_width(t.label));
-  const int right = std::min(28, W / 6);  // room for half of the last x tick label
-  auto left_margin = [&] {
-    return kPad + (y_label.empty() ? 0 : kGlyphH + 8) + y_tick_w + kLabelGap + kTickMajor + 1;
-  };
-  if (W - left_margin() - right < W / 2) y_label.clear();
-  const int left = std::min(left_margin(), W / 3);
-  const int plot_left = left, plot_right = W - 1 - right;
-  ax.p0 = plot_left, ax.p1 = plot_right;
-  make_ticks(ax, true);
-  const Rect plot{plot_left, plot_top, plot_right, plot_bottom};
-
+  const std::vector<Prepared> series = prepare_series(spec, path, ax, ay);
+  const Layout layout = lay_out(spec, ax, ay);
   Canvas c(W, H);
-
-  // Grid at labelled ticks, under the data.
-  for (const Tick& t : ax.ticks)
-    if (!t.label.empty())
-      c.vline(static_cast<int>(std::lround(ax.pixel(t.t))), plot.y0, plot.y1, kGrid);
-  for (const Tick& t : ay.ticks)
-    if (!t.label.empty())
-      c.hline(plot.x0, plot.x1, static_cast<int>(std::lround(ay.pixel(t.t))), kGrid);
-
-  // Data: polylines, then markers on top, each series over the previous ones. The mask records
-  // data pixels so that the legend can avoid them.
+  draw_grid(c, ax, ay, layout.plot);
   std::vector<uint8_t> mask(static_cast<size_t>(W) * H, 0);
-  size_t total_points = 0;
-  for (const Prepared& p : series) total_points += p.pts.size();
-  const int marker_half =
-      total_points > static_cast<size_t>(plot.x1 - plot.x0) / 3 ? 1 : 2;  // dense data: smaller
-  c.set_clip(plot);
-  auto to_px = [&](const std::pair<double, double>& q) {
-    return std::pair<int, int>(static_cast<int>(std::lround(ax.pixel(q.first))),
-                               static_cast<int>(std::lround(ay.pixel(q.second))));
-  };
-  for (const Prepared& p : series) {
-    Pen pen{p.rgb, p.dashed};
-    for (size_t k = 1; k < p.pts.size(); ++k) {
-      if (std::isnan(p.pts[k - 1].first) || std::isnan(p.pts[k].first)) continue;
-      const auto [x0, y0] = to_px(p.pts[k - 1]);
-      const auto [x1, y1] = to_px(p.pts[k]);
-      draw_line(c, x0, y0, x1, y1, pen, &mask);
-    }
-    for (const auto& q : p.pts) {
-      if (std::isnan(q.first)) continue;
-      const auto [x, y] = to_px(q);
-      draw_marker(c, x, y, marker_half, p.rgb, &mask);
-    }
-  }
-  c.reset_clip();
-
-  // Frame just outside the data area, ticks outside the frame, tick labels.
-  const Rect frame{plot.x0 - 1, plot.y0 - 1, plot.x1 + 1, plot.y1 + 1};
-  c.frame(frame, kBlack);
-  for (const Tick& t : ax.ticks) {
-    const int x = static_cast<int>(std::lround(ax.pixel(t.t)));
-    const int len = t.label.empty() ? kTickMinor : kTickMajor;
-    c.vline(x, frame.y1 + 1, frame.y1 + len, kBlack);
-    // Centred under the tick, but pushed back inside the image at its edges.
-    const int w = text_width(t.label);
-    if (!t.label.empty())
-      draw_text(c, std::clamp(x - w / 2, 0, std::max(0, W - w)), frame.y1 + kTickMajor + kLabelGap,
-                t.label, kText);
-  }
-  for (const Tick& t : ay.ticks) {
-    const int y = static_cast<int>(std::lround(ay.pixel(t.t)));
-    const int len = t.label.empty() ? kTickMinor : kTickMajor;
-    c.hline(frame.x0 - len, frame.x0 - 1, y, kBlack);
-    if (!t.label.empty())
-      draw_text(c, frame.x0 - kTickMajor - kLabelGap - text_width(t.label), y - kCapH / 2, t.label,
-                kText);
-  }
-
-  // Title centred on the image, axis labels centred on the plot area.
-  if (!title.empty()) {
-    const std::string s = fit_text(title, W - 2 * kPad, title_scale);
-    draw_text(c, (W - text_width(s, title_scale)) / 2, kPad, s, kText, title_scale);
-  }
-  if (!x_label.empty()) {
-    const std::string s = fit_text(x_label, W - 2 * kPad);
-    const int cx = (plot.x0 + plot.x1) / 2;
-    draw_text(c, std::max(kPad, cx - text_width(s) / 2),
-              frame.y1 + kTickMajor + kLabelGap + kGlyphH + 8, s, kText);
-  }
-  if (!y_label.empty()) {
-    const std::string s = fit_text(y_label, plot.y1 - plot.y0 + 1);
-    const int cy = (plot.y0 + plot.y1) / 2;
-    draw_text_up(c, kPad, cy + text_width(s) / 2, s, kText);
-  }
-
-  // Legend: series with a label, in the plot corner that covers the fewest data pixels (ties go
-  // to top-right, top-left, bottom-right, bottom-left in that order). It must fit inside the plot
-  // area: labels are shortened and surplus rows summarised as "+N more"; in a plot area too small
-  // even for that there is no legend.
-  std::vector<const Prepared*> entries;
-  for (const Prepared& p : series)
-    if (!p.label.empty()) entries.push_back(&p);
-  const int inset = 8;
-  const int legend_fixed_w = 6 + kSwatch + 6 + 7;  // everything but the label text
-  const int room_w = plot.x1 - plot.x0 + 1 - 2 * inset;
-  const int room_h = plot.y1 - plot.y0 + 1 - 2 * inset;
-  const int max_label_px =
-      std::min(std::max(6 * kAdvance, (plot.x1 - plot.x0) / 2), room_w - legend_fixed_w);
-  const int max_rows = std::max(0, (room_h - 12 + (kLegendRow - kCapH)) / kLegendRow);
-  const size_t shown = entries.size() <= static_cast<size_t>(max_rows)
-                           ? entries.size()
-                           : static_cast<size_t>(std::max(0, max_rows - 1));
-  if (shown > 0 && max_label_px >= text_width("abc")) {
-    std::vector<std::string> labels;
-    int label_w = 0;
-    for (size_t i = 0; i < shown; ++i) labels.push_back(fit_text(entries[i]->label, max_label_px));
-    if (shown < entries.size()) {
-      // Built by appending: GCC 12 warns (-Wrestrict, wrongly) on "+" + std::string.
-      std::string more(1, '+');
-      more += std::to_string(entries.size() - shown);
-      more += " more";
-      labels.push_back(fit_text(more, max_label_px));
-    }
-    for (const std::string& l : labels) label_w = std::max(label_w, text_width(l));
-    const int bw = 6 + kSwatch + 6 + label_w + 7;
-    const int bh = 6 + static_cast<int>(labels.size()) * kLegendRow - (kLegendRow - kCapH) + 6;
-    const int xl = plot.x0 + inset, xr = plot.x1 - inset - bw + 1;
-    const int yt = plot.y0 + inset, yb = plot.y1 - inset - bh + 1;
-    const std::pair<int, int> corners[4] = {{xr, yt}, {xl, yt}, {xr, yb}, {xl, yb}};
-    size_t best_cost = SIZE_MAX;
-    std::pair<int, int> best = corners[0];
-    for (const auto& [bx, by] : corners) {
-      size_t cost = 0;
-      for (int y = std::max(by, 0); y < std::min(by + bh, H); ++y)
-        for (int x = std::max(bx, 0); x < std::min(bx + bw, W); ++x)
-          cost += mask[static_cast<size_t>(y) * W + x];
-      if (cost < best_cost) best_cost = cost, best = {bx, by};
-    }
-    const auto [bx, by] = best;
-    c.fill({bx, by, bx + bw - 1, by + bh - 1}, kWhite);
-    c.frame({bx, by, bx + bw - 1, by + bh - 1}, kLegendFrame);
-    for (size_t i = 0; i < labels.size(); ++i) {
-      const int ty = by + 6 + static_cast<int>(i) * kLegendRow;
-      if (i == shown) {  // the "+N more" row has no colour sample
-        draw_text(c, bx + 6, ty, labels[i], kText);
-        break;
-      }
-      const int ly = ty + kCapH / 2;
-      Pen pen{entries[i]->rgb, entries[i]->dashed};
-      draw_line(c, bx + 6, ly, bx + 6 + kSwatch - 1, ly, pen);
-      draw_marker(c, bx + 6 + kSwatch / 2, ly, 2, entries[i]->rgb, nullptr);
-      draw_text(c, bx + 6 + kSwatch + 6, ty, labels[i], kText);
-    }
-  }
-
+  draw_data(c, series, ax, ay, layout.plot, mask);
+  const Rect frame = draw_axes(c, ax, ay, layout.plot);
+  draw_titles(c, layout, frame);
+  draw_legend(c, series, layout.plot, mask);
   write_png_rgb(path, W, H, c.data());
 }
 

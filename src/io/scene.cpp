@@ -17,14 +17,14 @@ namespace rivulet {
 
 namespace {
 
-// Reads one table strictly: every key must be consumed, every value must have the
-// expected type. Records where each key was found for later messages.
 std::string fmt_int(double v) {
   char b[32];
   std::snprintf(b, sizeof b, "%.0f", v);
   return b;
 }
 
+// Reads one table strictly: every key must be consumed, every value must have the
+// expected type. Records where each key was found for later messages.
 class Reader {
  public:
   Reader(const toml::table& t, std::string prefix, SceneSettings& s, const std::set<std::string>& set_keys)
@@ -404,8 +404,7 @@ void read_array(Reader& top, const std::string& name, SceneSettings& s, const st
   }
 }
 
-void read_scenario(Reader& top, const toml::table& root, SceneSettings& s,
-                   const std::set<std::string>& keys) {
+void read_dams(Reader& top, SceneSettings& s, const std::set<std::string>& keys) {
   read_array(top, "dams", s, keys, [&](Reader& r, const toml::table& t, size_t q) {
     DamSettings d;
     d.name = "dam" + std::to_string(q);
@@ -435,6 +434,9 @@ void read_scenario(Reader& top, const toml::table& root, SceneSettings& s,
     r.finish("name, coords, line, crest, thickness, water_level, reservoir, radius, max_particles, breach");
     s.dams.push_back(d);
   });
+}
+
+void read_hydrographs(Reader& top, SceneSettings& s, const std::set<std::string>& keys) {
   read_array(top, "hydrographs", s, keys, [&](Reader& r, const toml::table& t, size_t q) {
     HydrographSettings h;
     h.name = "hydrograph" + std::to_string(q);
@@ -458,6 +460,9 @@ void read_scenario(Reader& top, const toml::table& root, SceneSettings& s,
     r.finish("name, coords, point, line, table, radius, spread, above_terrain, velocity");
     s.hydrographs.push_back(h);
   });
+}
+
+void read_places(Reader& top, SceneSettings& s, const std::set<std::string>& keys) {
   read_array(top, "places", s, keys, [&](Reader& r, const toml::table&, size_t q) {
     PlaceSettings p;
     p.name = "place" + std::to_string(q);
@@ -467,37 +472,184 @@ void read_scenario(Reader& top, const toml::table& root, SceneSettings& s,
     r.finish("name, coords, point, line, polygon");
     s.places.push_back(p);
   });
+}
+
+// [boundary]: "edges" sets all four, then each edge by its name.
+void read_boundary(Reader& top, const toml::table& root, SceneSettings& s, const std::set<std::string>& keys) {
   static const toml::table empty;
-  {
-    Reader r(sub_table(top, root, "boundary", empty), "boundary", s, keys);
-    auto edge = [&](const std::string& k, EdgeKind& e) {
-      std::string v;
-      if (!r.string(k, v)) return;
-      if (v == "open") e = EdgeKind::open;
-      else if (v == "closed") e = EdgeKind::closed;
-      else r.fail(*r.table().get(k), k, "expected \"open\" (outflow) or \"closed\" (a wall)");
-    };
-    EdgeKind all = EdgeKind::open;
-    if (r.table().get("edges")) {
-      edge("edges", all);
-      s.edges.edge = {all, all, all, all};
-    }
-    for (int k = 0; k < 4; ++k) edge(edge_name(k), s.edges.edge[k]);
-    r.finish("edges, west, east, south, north");
+  Reader r(sub_table(top, root, "boundary", empty), "boundary", s, keys);
+  auto edge = [&](const std::string& k, EdgeKind& e) {
+    std::string v;
+    if (!r.string(k, v)) return;
+    if (v == "open") e = EdgeKind::open;
+    else if (v == "closed") e = EdgeKind::closed;
+    else r.fail(*r.table().get(k), k, "expected \"open\" (outflow) or \"closed\" (a wall)");
+  };
+  EdgeKind all = EdgeKind::open;
+  if (r.table().get("edges")) {
+    edge("edges", all);
+    s.edges.edge = {all, all, all, all};
   }
-  {
-    const bool present = root.get("flood") != nullptr;
-    Reader r(sub_table(top, root, "flood", empty), "flood", s, keys);
-    FloodSettings& f = s.flood;
-    f.enabled = present || !s.dams.empty() || !s.hydrographs.empty() || !s.places.empty();
-    r.boolean("enabled", f.enabled);
-    r.number("threshold", f.threshold);
-    r.number("interval", f.interval);
-    r.number("gauge_interval", f.gauge_interval);
-    r.string("places_file", f.places_file);
-    r.coords("places_coords", f.places_coords);
-    r.finish("enabled, threshold, interval, gauge_interval, places_file, places_coords");
+  for (int k = 0; k < 4; ++k) edge(edge_name(k), s.edges.edge[k]);
+  r.finish("edges, west, east, south, north");
+}
+
+// [flood]: on when the table is there, or when the scene has dams, hydrographs or
+// places (read before it), unless it says otherwise.
+void read_flood(Reader& top, const toml::table& root, SceneSettings& s, const std::set<std::string>& keys) {
+  static const toml::table empty;
+  const bool present = root.get("flood") != nullptr;
+  Reader r(sub_table(top, root, "flood", empty), "flood", s, keys);
+  FloodSettings& f = s.flood;
+  f.enabled = present || !s.dams.empty() || !s.hydrographs.empty() || !s.places.empty();
+  r.boolean("enabled", f.enabled);
+  r.number("threshold", f.threshold);
+  r.number("interval", f.interval);
+  r.number("gauge_interval", f.gauge_interval);
+  r.string("places_file", f.places_file);
+  r.coords("places_coords", f.places_coords);
+  r.finish("enabled, threshold, interval, gauge_interval, places_file, places_coords");
+}
+
+// The flood scenario: dams, hydrographs, places, the domain's edges and the flood
+// answers, in that order.
+void read_scenario(Reader& top, const toml::table& root, SceneSettings& s,
+                   const std::set<std::string>& keys) {
+  read_dams(top, s, keys);
+  read_hydrographs(top, s, keys);
+  read_places(top, s, keys);
+  read_boundary(top, root, s, keys);
+  read_flood(top, root, s, keys);
+}
+
+void read_sim(Reader& top, const toml::table& root, SceneSettings& s, const std::set<std::string>& keys) {
+  static const toml::table empty;
+  Reader r(sub_table(top, root, "sim", empty), "sim", s, keys);
+  r.number("duration", s.duration);
+  r.number("dt", s.integrator.dt);
+  r.number("seed", s.seed);
+  r.number("threads", s.threads);
+  std::string v;
+  if (r.string("integrator", v)) {
+    if (!parse_integrator(v, s.integrator.scheme))
+      r.fail(*root["sim"]["integrator"].node(), "integrator", std::string("expected ") + integrator_names());
   }
+  r.number("tolerance", s.integrator.tolerance);
+  r.number("dt_min", s.integrator.dt_min);
+  r.number("dt_max", s.integrator.dt_max);
+  r.number("cfl", s.integrator.cfl);
+  if (r.string("neighbors", v)) {
+    if (!parse_neighbor_method(v, s.neighbors))
+      r.fail(*root["sim"]["neighbors"].node(), "neighbors", std::string("expected one of ") + neighbor_method_names());
+  }
+  r.finish("duration, dt, seed, threads, integrator, tolerance, dt_min, dt_max, cfl, neighbors");
+}
+
+void read_sph(Reader& top, const toml::table& root, SceneSettings& s, const std::set<std::string>& keys) {
+  static const toml::table empty;
+  Reader r(sub_table(top, root, "sph", empty), "sph", s, keys);
+  SphSettings& p = s.sph;
+  r.number("rest_density", p.rest_density);
+  r.number("stiffness", p.stiffness);
+  r.number("viscosity", p.viscosity);
+  r.number("h", p.h);
+  r.boolean("clamp_negative_pressure", p.clamp_negative_pressure);
+  r.vec3("gravity", p.gravity);
+  r.vec3("wind", p.wind);
+  r.number("wind_drag", p.wind_drag);
+  r.finish("rest_density, stiffness, viscosity, h, clamp_negative_pressure, gravity, wind, wind_drag");
+}
+
+void read_collision(Reader& top, const toml::table& root, SceneSettings& s, const std::set<std::string>& keys) {
+  static const toml::table empty;
+  Reader r(sub_table(top, root, "collision", empty), "collision", s, keys);
+  CollisionSettings& c = s.collision;
+  r.boolean("particles", c.particles);
+  r.number("particle_restitution", c.particle_restitution);
+  r.number("terrain_restitution", c.terrain_restitution);
+  r.number("terrain_friction", c.terrain_friction);
+  r.number("bisection_iterations", c.bisection_iterations);
+  r.number("contact_tolerance", c.contact_tolerance);
+  r.number("max_bounces", c.max_bounces);
+  r.boolean("frozen", c.frozen);
+  r.number("frozen_speed", c.frozen_speed);
+  r.finish("particles, particle_restitution, terrain_restitution, terrain_friction, "
+           "bisection_iterations, contact_tolerance, max_bounces, frozen, frozen_speed");
+}
+
+// output.carpet: a comma-separated list of mesh formats, each once.
+void read_carpet_formats(Reader& r, const toml::table& root, const std::string& formats,
+                         std::vector<std::string>& carpet) {
+  carpet.clear();
+  size_t at = 0;
+  while (at <= formats.size()) {
+    const size_t comma = std::min(formats.find(',', at), formats.size());
+    std::string f = formats.substr(at, comma - at);
+    f.erase(0, f.find_first_not_of(' '));
+    f.erase(f.find_last_not_of(' ') + 1);
+    if (!is_carpet_mesh_format(f))
+      r.fail(*root["output"]["carpet"].node(), "carpet",
+             "expected a comma-separated list of " + carpet_mesh_format_list() + " (got \"" + f + "\")");
+    if (std::find(carpet.begin(), carpet.end(), f) == carpet.end()) carpet.push_back(f);
+    at = comma + 1;
+  }
+}
+
+void read_output(Reader& top, const toml::table& root, SceneSettings& s, const std::set<std::string>& keys) {
+  static const toml::table empty;
+  Reader r(sub_table(top, root, "output", empty), "output", s, keys);
+  r.number("interval", s.output.interval);
+  r.boolean("vtp", s.output.vtp);
+  std::string formats;
+  if (r.string("carpet", formats)) read_carpet_formats(r, root, formats, s.output.carpet);
+  r.number("carpet_spacing", s.output.carpet_spacing);
+  r.number("carpet_leaf", s.output.carpet_leaf);
+  r.boolean("render", s.output.render);
+  r.number("frame_interval", s.output.frame_interval);
+  r.number("fps", s.output.fps);
+  r.number("width", s.output.width);
+  r.number("height", s.output.height);
+  r.boolean("particles", s.output.render_particles);
+  r.boolean("waves", s.output.render_waves);
+  r.finish("interval, vtp, carpet, carpet_spacing, carpet_leaf, render, frame_interval, fps, width, height, particles, waves");
+}
+
+// [camera]: position and target together, or neither (automatic framing).
+void read_camera(Reader& top, const toml::table& root, SceneSettings& s, const std::set<std::string>& keys) {
+  static const toml::table empty;
+  Reader r(sub_table(top, root, "camera", empty), "camera", s, keys);
+  bool pos = false, tgt = false;
+  if (root["camera"]["position"]) {
+    r.vec3("position", s.output.camera_position);
+    pos = true;
+  }
+  if (root["camera"]["target"]) {
+    r.vec3("target", s.output.camera_target);
+    tgt = true;
+  }
+  if (pos != tgt) r.fail(*root["camera"][pos ? "position" : "target"].node(), pos ? "position" : "target",
+                         "expected both camera.position and camera.target (or neither, for automatic framing)");
+  s.output.camera_set = pos && tgt;
+  r.number("fov", s.output.camera_fov);
+  r.finish("position, target, fov");
+}
+
+// The TOML document, its syntax errors reported at their line.
+toml::table parse_toml(const std::string& text, const std::string& source) {
+  try {
+    return toml::parse(text, source);
+  } catch (const toml::parse_error& e) {
+    throw UserError(source + ":" + std::to_string(e.source().begin.line),
+                    std::string("not valid TOML: ") + std::string(e.description()));
+  }
+}
+
+// The places of flood.places_file (relative to the scene's directory) join the scene's.
+void read_places_file(SceneSettings& s) {
+  if (s.flood.places_file.empty()) return;
+  std::filesystem::path pf(s.flood.places_file);
+  if (pf.is_relative()) pf = std::filesystem::path(s.source_dir) / pf;
+  for (PlaceSettings& p : read_places_geojson(pf.string(), s.flood.places_coords)) s.places.push_back(p);
 }
 
 }  // namespace
@@ -507,13 +659,7 @@ SceneSettings parse_scene(const std::string& text, const std::string& source,
   SceneSettings s;
   s.source = source;
   s.source_dir = source_dir;
-  toml::table root;
-  try {
-    root = toml::parse(text, source);
-  } catch (const toml::parse_error& e) {
-    throw UserError(source + ":" + std::to_string(e.source().begin.line),
-                    std::string("not valid TOML: ") + std::string(e.description()));
-  }
+  toml::table root = parse_toml(text, source);
   std::set<std::string> keys;
   for (const auto& o : overrides) apply_override(root, o, keys);
 
@@ -521,116 +667,17 @@ SceneSettings parse_scene(const std::string& text, const std::string& source,
   top.string("name", s.name);
   top.string("description", s.description);
   read_terrain(top, root, s, keys);
-  static const toml::table empty;
-  {
-    Reader r(sub_table(top, root, "sim", empty), "sim", s, keys);
-    r.number("duration", s.duration);
-    r.number("dt", s.integrator.dt);
-    r.number("seed", s.seed);
-    r.number("threads", s.threads);
-    std::string v;
-    if (r.string("integrator", v)) {
-      if (!parse_integrator(v, s.integrator.scheme))
-        r.fail(*root["sim"]["integrator"].node(), "integrator", std::string("expected ") + integrator_names());
-    }
-    r.number("tolerance", s.integrator.tolerance);
-    r.number("dt_min", s.integrator.dt_min);
-    r.number("dt_max", s.integrator.dt_max);
-    r.number("cfl", s.integrator.cfl);
-    if (r.string("neighbors", v)) {
-      if (!parse_neighbor_method(v, s.neighbors))
-        r.fail(*root["sim"]["neighbors"].node(), "neighbors", std::string("expected one of ") + neighbor_method_names());
-    }
-    r.finish("duration, dt, seed, threads, integrator, tolerance, dt_min, dt_max, cfl, neighbors");
-  }
-  {
-    Reader r(sub_table(top, root, "sph", empty), "sph", s, keys);
-    SphSettings& p = s.sph;
-    r.number("rest_density", p.rest_density);
-    r.number("stiffness", p.stiffness);
-    r.number("viscosity", p.viscosity);
-    r.number("h", p.h);
-    r.boolean("clamp_negative_pressure", p.clamp_negative_pressure);
-    r.vec3("gravity", p.gravity);
-    r.vec3("wind", p.wind);
-    r.number("wind_drag", p.wind_drag);
-    r.finish("rest_density, stiffness, viscosity, h, clamp_negative_pressure, gravity, wind, wind_drag");
-  }
-  {
-    Reader r(sub_table(top, root, "collision", empty), "collision", s, keys);
-    CollisionSettings& c = s.collision;
-    r.boolean("particles", c.particles);
-    r.number("particle_restitution", c.particle_restitution);
-    r.number("terrain_restitution", c.terrain_restitution);
-    r.number("terrain_friction", c.terrain_friction);
-    r.number("bisection_iterations", c.bisection_iterations);
-    r.number("contact_tolerance", c.contact_tolerance);
-    r.number("max_bounces", c.max_bounces);
-    r.boolean("frozen", c.frozen);
-    r.number("frozen_speed", c.frozen_speed);
-    r.finish("particles, particle_restitution, terrain_restitution, terrain_friction, "
-             "bisection_iterations, contact_tolerance, max_bounces, frozen, frozen_speed");
-  }
+  read_sim(top, root, s, keys);
+  read_sph(top, root, s, keys);
+  read_collision(top, root, s, keys);
   read_springs(top, root, s, keys);
   read_sinks(top, root, s, keys);
   read_scenario(top, root, s, keys);
-  {
-    Reader r(sub_table(top, root, "output", empty), "output", s, keys);
-    r.number("interval", s.output.interval);
-    r.boolean("vtp", s.output.vtp);
-    std::string formats;
-    if (r.string("carpet", formats)) {
-      // A comma-separated list of mesh formats.
-      s.output.carpet.clear();
-      size_t at = 0;
-      while (at <= formats.size()) {
-        const size_t comma = std::min(formats.find(',', at), formats.size());
-        std::string f = formats.substr(at, comma - at);
-        f.erase(0, f.find_first_not_of(' '));
-        f.erase(f.find_last_not_of(' ') + 1);
-        if (!is_carpet_mesh_format(f))
-          r.fail(*root["output"]["carpet"].node(), "carpet",
-                 "expected a comma-separated list of " + carpet_mesh_format_list() + " (got \"" + f + "\")");
-        if (std::find(s.output.carpet.begin(), s.output.carpet.end(), f) == s.output.carpet.end())
-          s.output.carpet.push_back(f);
-        at = comma + 1;
-      }
-    }
-    r.number("carpet_spacing", s.output.carpet_spacing);
-    r.number("carpet_leaf", s.output.carpet_leaf);
-    r.boolean("render", s.output.render);
-    r.number("frame_interval", s.output.frame_interval);
-    r.number("fps", s.output.fps);
-    r.number("width", s.output.width);
-    r.number("height", s.output.height);
-    r.boolean("particles", s.output.render_particles);
-    r.boolean("waves", s.output.render_waves);
-    r.finish("interval, vtp, carpet, carpet_spacing, carpet_leaf, render, frame_interval, fps, width, height, particles, waves");
-  }
-  {
-    Reader r(sub_table(top, root, "camera", empty), "camera", s, keys);
-    bool pos = false, tgt = false;
-    if (root["camera"]["position"]) {
-      r.vec3("position", s.output.camera_position);
-      pos = true;
-    }
-    if (root["camera"]["target"]) {
-      r.vec3("target", s.output.camera_target);
-      tgt = true;
-    }
-    if (pos != tgt) r.fail(*root["camera"][pos ? "position" : "target"].node(), pos ? "position" : "target",
-                           "expected both camera.position and camera.target (or neither, for automatic framing)");
-    s.output.camera_set = pos && tgt;
-    r.number("fov", s.output.camera_fov);
-    r.finish("position, target, fov");
-  }
+  read_output(top, root, s, keys);
+  read_camera(top, root, s, keys);
   top.finish("name, description, terrain, sim, sph, collision, springs, sinks, dams, hydrographs, places, "
              "boundary, flood, output, camera");
-  if (!s.flood.places_file.empty()) {
-    std::filesystem::path pf(s.flood.places_file);
-    if (pf.is_relative()) pf = std::filesystem::path(s.source_dir) / pf;
-    for (PlaceSettings& p : read_places_geojson(pf.string(), s.flood.places_coords)) s.places.push_back(p);
-  }
+  read_places_file(s);
   try {
     validate(s);
   } catch (const SettingsError& e) {

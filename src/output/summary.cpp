@@ -6,9 +6,12 @@
 #include <cstdio>
 
 namespace rivulet {
+namespace {
 
-std::string summary_json(const RunSummary& s) {
-  nlohmann::ordered_json j;
+using Json = nlohmann::ordered_json;
+
+// The run as a whole: scene, steps, particles, volumes, stage times and counters.
+void add_run(Json& j, const RunSummary& s) {
   j["version"] = RIVULET_VERSION;
   j["scene"] = s.scene;
   j["seed"] = s.seed;
@@ -24,17 +27,76 @@ std::string summary_json(const RunSummary& s) {
   j["volume_m3"] = {{"emitted", s.counters.volume_emitted}, {"alive", s.diag.volume_alive}};
   j["below_terrain"] = s.diag.below_terrain;
   j["nan_particles"] = s.diag.nan_particles + s.counters.nan_removed;
-  nlohmann::ordered_json t;
+  Json t;
   for (size_t k = 0; k < s.timing_ms.size(); ++k) t[stage_name(static_cast<Stage>(k))] = s.timing_ms[k];
   j["timing_ms"] = t;
   j["peak_rss_mb"] = s.peak_rss_mb;
   j["integrator"] = s.integrator;
+  nlohmann::ordered_json solver;
+  solver["model"] = s.solver;
+  for (const auto& [name, value] : s.solver_stats) solver[name] = value;
+  j["solver"] = solver;
   j["interrupted"] = s.interrupted;
   j["terrain_tests"] = {{"run", s.counters.terrain_tests}, {"skipped_frozen", s.counters.terrain_skipped}, {"in_cell", s.counters.terrain_in_cell}};
   j["cfl_warning_steps"] = s.counters.cfl_warnings;
   j["rejected_steps"] = s.counters.rejected_steps;
   j["neighbor_list_rebuilds"] = s.counters.list_rebuilds;
   j["kinetic_energy_j"] = s.diag.kinetic_energy;
+}
+
+// One place's answer; its length or area as its kind has one.
+Json place_json(const PlaceAnswer& a) {
+  auto num_or_null = [](double v) { return std::isfinite(v) ? Json(v) : Json(); };
+  Json p;
+  p["name"] = a.name;
+  p["kind"] = a.kind == PlaceKind::point ? "point" : a.kind == PlaceKind::line ? "line" : "polygon";
+  p["reached"] = a.reached;
+  p["first_arrival_s"] = num_or_null(a.first_arrival_s);
+  p["max_depth_m"] = a.max_depth_m;
+  p["wet_fraction"] = a.wet_fraction;
+  if (a.kind == PlaceKind::line) p["length_m"] = a.size;
+  if (a.kind == PlaceKind::polygon) p["area_m2"] = a.size;
+  return p;
+}
+
+// The flood answers: places, volumes, inflows, outflows, breaches, areas and files.
+Json flood_json(const RunSummary& s) {
+  const FloodReport& f = s.flood_report;
+  Json places = Json::array();
+  for (const PlaceAnswer& a : f.places) places.push_back(place_json(a));
+  Json fl;
+  fl["threshold_m"] = f.threshold_m;
+  fl["samples"] = f.samples;
+  fl["places"] = places;
+  fl["volume_m3"] = {{"particles", f.particle_volume_m3},
+                     {"grid", f.grid_volume_m3},
+                     {"max_relative_difference", f.max_grid_volume_error},
+                     {"reservoirs", s.reservoir_volume_m3},
+                     {"reservoirs_geometric", s.reservoir_geometric_m3}};
+  Json hy = Json::array();
+  for (const auto& [name, v] : s.hydrograph_volumes)
+    hy.push_back({{"name", name}, {"table_m3", v[0]}, {"delivered_m3", v[1]}});
+  fl["hydrographs"] = hy;
+  fl["outflow_m3"] = {{"west", s.counters.outflow_volume[0]},
+                      {"east", s.counters.outflow_volume[1]},
+                      {"south", s.counters.outflow_volume[2]},
+                      {"north", s.counters.outflow_volume[3]}};
+  Json br = Json::array();
+  for (const auto& [name, t] : s.breaches) br.push_back({{"dam", name}, {"time_s", t}});
+  fl["breaches"] = br;
+  fl["dam_contacts"] = s.counters.dam_contacts;
+  fl["max_wet_area_m2"] = f.max_wet_area_m2;
+  fl["ever_wet_area_m2"] = f.ever_wet_area_m2;
+  fl["gauges"] = f.gauges.size();
+  fl["files"] = f.files;
+  return fl;
+}
+
+}  // namespace
+
+std::string summary_json(const RunSummary& s) {
+  Json j;
+  add_run(j, s);
   if (s.rendered)
     j["render"] = {{"frames", s.frames},
                    {"video", s.video},
@@ -46,49 +108,7 @@ std::string summary_json(const RunSummary& s) {
                    {"frames", s.carpet_frames},
                    {"quads_last_frame", s.carpet_quads},
                    {"ms_per_step", s.steps ? s.carpet_ms / s.steps : 0.0}};
-  if (s.flood) {
-    const FloodReport& f = s.flood_report;
-    auto num_or_null = [](double v) { return std::isfinite(v) ? nlohmann::ordered_json(v) : nlohmann::ordered_json(); };
-    nlohmann::ordered_json places = nlohmann::ordered_json::array();
-    for (const PlaceAnswer& a : f.places) {
-      nlohmann::ordered_json p;
-      p["name"] = a.name;
-      p["kind"] = a.kind == PlaceKind::point ? "point" : a.kind == PlaceKind::line ? "line" : "polygon";
-      p["reached"] = a.reached;
-      p["first_arrival_s"] = num_or_null(a.first_arrival_s);
-      p["max_depth_m"] = a.max_depth_m;
-      p["wet_fraction"] = a.wet_fraction;
-      if (a.kind == PlaceKind::line) p["length_m"] = a.size;
-      if (a.kind == PlaceKind::polygon) p["area_m2"] = a.size;
-      places.push_back(p);
-    }
-    nlohmann::ordered_json fl;
-    fl["threshold_m"] = f.threshold_m;
-    fl["samples"] = f.samples;
-    fl["places"] = places;
-    fl["volume_m3"] = {{"particles", f.particle_volume_m3},
-                       {"grid", f.grid_volume_m3},
-                       {"max_relative_difference", f.max_grid_volume_error},
-                       {"reservoirs", s.reservoir_volume_m3},
-                       {"reservoirs_geometric", s.reservoir_geometric_m3}};
-    nlohmann::ordered_json hy = nlohmann::ordered_json::array();
-    for (const auto& [name, v] : s.hydrograph_volumes)
-      hy.push_back({{"name", name}, {"table_m3", v[0]}, {"delivered_m3", v[1]}});
-    fl["hydrographs"] = hy;
-    fl["outflow_m3"] = {{"west", s.counters.outflow_volume[0]},
-                        {"east", s.counters.outflow_volume[1]},
-                        {"south", s.counters.outflow_volume[2]},
-                        {"north", s.counters.outflow_volume[3]}};
-    nlohmann::ordered_json br = nlohmann::ordered_json::array();
-    for (const auto& [name, t] : s.breaches) br.push_back({{"dam", name}, {"time_s", t}});
-    fl["breaches"] = br;
-    fl["dam_contacts"] = s.counters.dam_contacts;
-    fl["max_wet_area_m2"] = f.max_wet_area_m2;
-    fl["ever_wet_area_m2"] = f.ever_wet_area_m2;
-    fl["gauges"] = f.gauges.size();
-    fl["files"] = f.files;
-    j["flood"] = fl;
-  }
+  if (s.flood) j["flood"] = flood_json(s);
   return j.dump(2);
 }
 

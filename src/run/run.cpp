@@ -41,7 +41,11 @@ void fill_summary(const Model& m, const State& s, const Workspace& w, double wal
   r.diag = diagnose(m, s);
   r.timing_ms = s.timing_ms;
   r.peak_rss_mb = peak_rss_mb();
-  r.integrator = w.solver ? w.solver->name() : make_solver(m)->name();
+  r.integrator = integrator_name(m.integrator.scheme);
+  const std::unique_ptr<Solver> fresh = w.solver ? nullptr : make_solver(m);  // a run of no step
+  const Solver& solver = w.solver ? *w.solver : *fresh;
+  r.solver = solver.name();
+  r.solver_stats = solver.stats();
 }
 
 }  // namespace

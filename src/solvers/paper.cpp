@@ -15,7 +15,7 @@ namespace {
 class PaperSolver final : public Solver {
  public:
   explicit PaperSolver(Integrator scheme) : scheme_(scheme) {}
-  const char* name() const override { return integrator_name(scheme_); }
+  const char* name() const override { return "paper"; }
   double advance(SolverContext& c) override {
     switch (scheme_) {
       case Integrator::euler: euler(c, static_cast<float>(c.s.dt)); break;
