@@ -76,7 +76,8 @@ class VerletNeighbors {
   /// At the start of a step: reorders the particles when due, and builds the
   /// neighbourhood afresh when it is due, the particles were added, removed or
   /// reordered, or the last build fell back to rows. Times the work as Stage::neighbors.
-  void prepare(const VerletSettings& vs, State& s);
+  /// A reorder gathers through the pass scratch's floats (not live between passes).
+  void prepare(const VerletSettings& vs, State& s, PassScratch& scratch);
   /// Keeps the neighbourhood exact for positions `pos` (the particles' own arrays
   /// when own is true, else a solver's stage positions): a particle that moved more
   /// than its skin since the build grows it, and the neighbourhood is rebuilt. With
@@ -84,7 +85,7 @@ class VerletNeighbors {
   /// and with them every array in `follow` (one float per particle each). Counts the
   /// rebuild in s.counters.list_rebuilds and times it as Stage::neighbors.
   void ensure(const VerletSettings& vs, State& s, PointsView pos, bool own,
-              std::initializer_list<std::vector<float>*> follow);
+              std::initializer_list<std::vector<float>*> follow, PassScratch& scratch);
   /// The particles' indices changed (a removal): the next prepare() reorders and rebuilds.
   void particles_removed() { removed_ = true; }
   const Neighborhood& hood() const { return hood_; }
@@ -97,14 +98,14 @@ class VerletNeighbors {
 
  private:
   void build_rows(const VerletSettings& vs, PointsView pos, float skin_cap);
-  void rebin(const VerletSettings& vs, State& s, std::initializer_list<std::vector<float>*> follow);
+  void rebin(const VerletSettings& vs, State& s, std::initializer_list<std::vector<float>*> follow,
+             std::vector<float>& gather);
   void keep_build_positions(PointsView pos);
   Neighborhood hood_;
   NeighborScratch search_;
   std::vector<float> bx_, by_, bz_;  // positions the neighbourhood was built at (m)
   std::vector<float> skin_;          // per-particle skin (m)
   std::vector<uint32_t> perm_;       // the spatial reorder's permutation
-  std::vector<float> gather_;        // the reorders' buffer
   int steps_since_reorder_ = kReorderEvery - 1;  // the first step reorders
   int steps_since_build_ = 0;
   bool removed_ = false;

@@ -42,15 +42,16 @@ void VerletNeighbors::build_rows(const VerletSettings& vs, PointsView pos, float
 // Puts the particles in bin order for their positions and skins now, with the arrays
 // in `follow`, and builds the bins (rows when that fails, which it cannot for
 // particles in that order).
-void VerletNeighbors::rebin(const VerletSettings& vs, State& s, std::initializer_list<std::vector<float>*> follow) {
+void VerletNeighbors::rebin(const VerletSettings& vs, State& s, std::initializer_list<std::vector<float>*> follow,
+                            std::vector<float>& gather) {
   Particles& p = s.p;
   const size_t n = p.size();
   const float skin_cap = sorted_skin_cap(vs.radius, skin_.data(), n, search_);
   const std::vector<uint32_t>& perm =
       bin_order(PointsView{p.x.data(), p.y.data(), p.z.data(), n}, vs.radius, skin_.data(), skin_cap, search_);
-  p.permute(perm, gather_);
-  permute_arrays({&skin_}, perm, gather_);
-  for (std::vector<float>* a : follow) permute_arrays({a}, perm, gather_);
+  p.permute(perm, gather);
+  permute_arrays({&skin_}, perm, gather);
+  for (std::vector<float>* a : follow) permute_arrays({a}, perm, gather);
   const PointsView pos{p.x.data(), p.y.data(), p.z.data(), n};
   if (!build_bins_sorted(pos, vs.radius, skin_.data(), skin_cap, hood_.use_bins(), search_)) {
     build_rows(vs, pos, skin_cap);
@@ -59,7 +60,7 @@ void VerletNeighbors::rebin(const VerletSettings& vs, State& s, std::initializer
   keep_build_positions(pos);
 }
 
-void VerletNeighbors::prepare(const VerletSettings& vs, State& s) {
+void VerletNeighbors::prepare(const VerletSettings& vs, State& s, PassScratch& scratch) {
   StageTimer t(s, Stage::neighbors);
   Particles& p = s.p;
   const size_t n = p.size();
@@ -69,7 +70,7 @@ void VerletNeighbors::prepare(const VerletSettings& vs, State& s) {
   const bool reorder = !aligned && (removed_ || ++steps_since_reorder_ >= kReorderEvery);
   if (reorder) {
     spatial_order(PointsView{p.x.data(), p.y.data(), p.z.data(), n}, vs.radius, perm_, search_);
-    p.permute(perm_, gather_);
+    p.permute(perm_, scratch.floats);
     steps_since_reorder_ = 0;
   }
   // Kept for kListSteps steps, each particle's skin covering its own motion over that
@@ -90,14 +91,14 @@ void VerletNeighbors::prepare(const VerletSettings& vs, State& s) {
     const float v = std::sqrt(p.vx[k] * p.vx[k] + p.vy[k] * p.vy[k] + p.vz[k] * p.vz[k]);
     skin[k] = 1.2f * dt_skin * v + floor_skin;
   }
-  if (aligned) rebin(vs, s, {});
+  if (aligned) rebin(vs, s, {}, scratch.floats);
   else build_rows(vs, PointsView{p.x.data(), p.y.data(), p.z.data(), n}, -1);
   steps_since_build_ = 0;
   removed_ = false;
 }
 
 void VerletNeighbors::ensure(const VerletSettings& vs, State& s, PointsView pos, bool own,
-                             std::initializer_list<std::vector<float>*> follow) {
+                             std::initializer_list<std::vector<float>*> follow, PassScratch& scratch) {
   // A pair closer than h now was closer than h + skin_i + skin_j at the build while
   // no particle has moved more than its skin since.
   int stale = 0;
@@ -117,13 +118,13 @@ void VerletNeighbors::ensure(const VerletSettings& vs, State& s, PointsView pos,
   if (stale == 0) return;
   ++s.counters.list_rebuilds;
   StageTimer t(s, Stage::neighbors);
-  if (vs.method == NeighborMethod::sorted && own) rebin(vs, s, follow);
+  if (vs.method == NeighborMethod::sorted && own) rebin(vs, s, follow, scratch.floats);
   else build_rows(vs, pos, -1);
 }
 
 size_t VerletNeighbors::bytes() const {
   auto b = [](const auto& v) { return v.capacity() * sizeof(v[0]); };
-  return hood_.bytes() + neighbor_scratch_bytes(search_) + b(bx_) + b(by_) + b(bz_) + b(skin_) + b(perm_) + b(gather_);
+  return hood_.bytes() + neighbor_scratch_bytes(search_) + b(bx_) + b(by_) + b(bz_) + b(skin_) + b(perm_);
 }
 
 }  // namespace rivulet

@@ -181,7 +181,7 @@ void step(const Model& m, State& s, Workspace& w) {
   }
   if (!w.solver) w.solver = make_solver(m);
   const VerletSettings vs = verlet_settings(m, s);
-  w.neighbors.prepare(vs, s);
+  w.neighbors.prepare(vs, s, w.scratch);
   SolverContext ctx{m, s, w.neighbors, vs, w.scratch, w.x0, w.y0, w.z0};
   const double taken = w.solver->advance(ctx);
   {
@@ -192,7 +192,8 @@ void step(const Model& m, State& s, Workspace& w) {
     collide_walls(m, p, w.x0.data(), w.y0.data(), s.time + taken, s.counters);
   }
   if (m.collision.particles) {
-    w.neighbors.ensure(vs, s, PointsView{p.x.data(), p.y.data(), p.z.data(), p.size()}, true, {&w.x0, &w.y0, &w.z0});
+    w.neighbors.ensure(vs, s, PointsView{p.x.data(), p.y.data(), p.z.data(), p.size()}, true, {&w.x0, &w.y0, &w.z0},
+                       w.scratch);
     StageTimer t(s, Stage::collide);
     collide_particles(m.collision, p, w.neighbors.hood(), w.scratch);
   }

@@ -58,7 +58,7 @@ void PaperSolver::evaluate(SolverContext& c, KinematicView kin, bool own) {
   const size_t n = s.p.size();
   for (auto* v : {&ax_, &ay_, &az_}) v->resize(n);
   c.neighbors.ensure(c.verlet, s, PointsView{kin.x, kin.y, kin.z, n}, own,
-                     {&c.x0, &c.y0, &c.z0, &vxs_, &vys_, &vzs_});
+                     {&c.x0, &c.y0, &c.z0, &vxs_, &vys_, &vzs_}, c.scratch);
   const Neighborhood& hood = c.neighbors.hood();
   {
     StageTimer t(s, Stage::density);

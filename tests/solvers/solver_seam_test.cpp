@@ -26,7 +26,7 @@ class BallisticSolver final : public Solver {
     ++calls;
     Particles& p = c.s.p;
     const size_t n = p.size();
-    c.neighbors.ensure(c.verlet, c.s, {p.x.data(), p.y.data(), p.z.data(), n}, true, {});
+    c.neighbors.ensure(c.verlet, c.s, {p.x.data(), p.y.data(), p.z.data(), n}, true, {}, c.scratch);
     hood_points = c.neighbors.hood().size();
     c.x0 = p.x;
     c.y0 = p.y;
