@@ -7,6 +7,10 @@ target_compile_options(rivulet_tests PRIVATE ${RIVULET_WARNINGS})
 target_include_directories(rivulet_tests PRIVATE ${CMAKE_SOURCE_DIR}/src ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(rivulet_tests PRIVATE rivulet_lib GTest::gtest GTest::gtest_main GDAL::GDAL)
 target_compile_definitions(rivulet_tests PRIVATE RIVULET_BINARY="$<TARGET_FILE:rivulet>")
+# The golden hashes (tests/sim/golden_test.cpp) are those of the default build.
+if(CMAKE_BUILD_TYPE STREQUAL "Release" AND NOT RIVULET_SANITIZE AND RIVULET_NATIVE)
+  target_compile_definitions(rivulet_tests PRIVATE RIVULET_GOLDEN_BUILD=1)
+endif()
 # ctest runs tests side by side (-j), each with its own OpenMP team: threads that
 # spin while they wait would take the cores from the others (a whole run 92 s -> 32 s
 # on 2 cores with passive waiting).

@@ -2,7 +2,10 @@
 // the synthetic scenes, through each path of the passes (the bins of the sorted
 // search, the rows of the octree, rk32's stage evaluations, the particle collisions,
 // one and two threads). A change that moves any result by one bit fails here; a
-// change meant to alter the physics updates the table and says so.
+// change meant to alter the physics updates the table and says so. The table holds
+// the release build's results on an AVX-512 CPU with FMA (-O3 -march=native, the
+// default build); other builds (sanitizers, other optimisation levels, other
+// instruction sets) round differently and check only that 1 and 2 threads agree.
 #include <gtest/gtest.h>
 
 #include <cstdio>
@@ -77,6 +80,10 @@ TEST(Golden, StepResultsAreBitIdenticalToTheTable) {
   for (const Case& c : cases) {
     const uint64_t one = run_case(c, 1), two = run_case(c, 2);
     EXPECT_EQ(hex(one), hex(two)) << c.name << ": 1 and 2 threads differ";
+#if defined(RIVULET_GOLDEN_BUILD) && defined(__AVX512F__) && defined(__FMA__)
     EXPECT_EQ(hex(one), hex(c.golden)) << c.name;
+#else
+    (void)c.golden;
+#endif
   }
 }
