@@ -77,6 +77,10 @@ class FloodRecorder {
   /// gauges.csv and gauges.png (when there are point places) and max_depth.png (a map).
   /// Returns the report with the files listed.
   FloodReport write(const std::string& dir) const;
+  /// The rasters and the depth map of write(), their files added to r.files.
+  void write_rasters(const std::string& dir, FloodReport& r) const;
+  /// The gauges of write() (nothing without point places), their files added to r.files.
+  void write_gauges(const std::string& dir, FloodReport& r) const;
 
  private:
   struct PlaceCells {

@@ -46,8 +46,8 @@ struct SinkOptions {
   double duration = 0;  ///< the run's simulated length (s)
 };
 
-/// The sinks the scene asks for, in the order they run: flood (flood.enabled),
-/// carpet (output.carpet, or frames to draw it in), frames (output.render with files
+/// The sinks the scene asks for, in the order they run: flood (flood.enabled), gauges
+/// (with it, with files), carpet (output.carpet, or frames to draw it in), frames (output.render with files
 /// and rendering allowed), particles (output.vtp with files), and the summary last
 /// (with files). Throws UserError when one cannot be made.
 std::vector<std::unique_ptr<OutputSink>> make_sinks(const Model& m, const SinkOptions& o);

@@ -395,12 +395,27 @@ void write_depth_map(const std::string& path, const Model& m, const std::vector<
 }  // namespace
 
 FloodReport FloodRecorder::write(const std::string& dir) const {
-  namespace fs = std::filesystem;
-  const fs::path fd = fs::path(dir) / "flood";
-  std::error_code ec;
-  fs::create_directories(fd, ec);
-  if (ec) throw UserError(fd.string(), "cannot create the flood directory: " + ec.message());
   FloodReport r = report();
+  write_rasters(dir, r);
+  write_gauges(dir, r);
+  return r;
+}
+
+namespace {
+
+// DIR/flood, made if missing.
+std::filesystem::path flood_dir(const std::string& dir) {
+  const std::filesystem::path fd = std::filesystem::path(dir) / "flood";
+  std::error_code ec;
+  std::filesystem::create_directories(fd, ec);
+  if (ec) throw UserError(fd.string(), "cannot create the flood directory: " + ec.message());
+  return fd;
+}
+
+}  // namespace
+
+void FloodRecorder::write_rasters(const std::string& dir, FloodReport& r) const {
+  const std::filesystem::path fd = flood_dir(dir);
   const double nodata = -9999;
   auto tif = [&](const char* name, const std::vector<float>& v) {
     write_geotiff((fd / name).string(), m_.terrain, v, nodata);
@@ -413,7 +428,12 @@ FloodReport FloodRecorder::write(const std::string& dir) const {
   tif("max_speed.tif", max_speed_);
   write_depth_map((fd / "max_depth.png").string(), m_, max_depth_, r.places);
   r.files.push_back("flood/max_depth.png");
-  if (!gauges_.empty()) {
+}
+
+void FloodRecorder::write_gauges(const std::string& dir, FloodReport& r) const {
+  if (gauges_.empty()) return;
+  const std::filesystem::path fd = flood_dir(dir);
+  {
     write_atomic((fd / "gauges.csv").string(), [&](std::ostream& out) {
       out << "time_s";
       for (const GaugeSeries& g : gauges_) out << ',' << g.name << "_depth_m," << g.name << "_level_m," << g.name << "_speed_m_s";
@@ -444,7 +464,6 @@ FloodReport FloodRecorder::write(const std::string& dir) const {
     write_line_plot_png(ps, (fd / "gauges.png").string());
     r.files.push_back("flood/gauges.png");
   }
-  return r;
 }
 
 }  // namespace rivulet

@@ -29,16 +29,16 @@ std::string numbered(long long k, const char* suffix) {
   return name;
 }
 
-// The flood answers (flood.enabled): depth sampled over the run, rasters, gauges and
-// places at the end.
+// The flood answers (flood.enabled): depth sampled over the run, the places' answers,
+// rasters and the depth map at the end.
 class FloodSink final : public OutputSink {
  public:
   FloodSink(const Model& m, double duration) : rec_(m, duration) {}
   const char* name() const override { return "flood"; }
   const char* writes() const override {
-    return "flood/{max_depth,arrival_time,max_depth_time,wet_duration,max_speed}.tif, flood/gauges.{csv,png}, "
-           "flood/max_depth.png";
+    return "flood/{max_depth,arrival_time,max_depth_time,wet_duration,max_speed}.tif, flood/max_depth.png";
   }
+  const FloodRecorder& recorder() const { return rec_; }
   void begin(const SinkContext& c) override { rec_.sample(c.s.p, c.s.time); }  // the reservoirs at rest
   void after_step(const SinkContext& c) override { rec_.after_step(c.s.p, c.s.time); }
   void end(const SinkContext& c, RunSummary& r) override {
@@ -46,7 +46,8 @@ class FloodSink final : public OutputSink {
     const State& s = c.s;
     rec_.finish(s.p, s.time);
     r.flood = true;
-    r.flood_report = c.files() ? rec_.write(c.dir) : rec_.report();
+    r.flood_report = rec_.report();
+    if (c.files()) rec_.write_rasters(c.dir, r.flood_report);
     r.reservoir_volume_m3 = s.reservoir_volume;
     r.reservoir_geometric_m3 = s.reservoir_geometric_volume;
     for (size_t k = 0; k < m.hydrographs.size(); ++k)
@@ -58,6 +59,19 @@ class FloodSink final : public OutputSink {
 
  private:
   FloodRecorder rec_;
+};
+
+// The gauges of the flood (its point places): depth, level and speed over time, as
+// a table and a plot, from the flood sink's samples.
+class GaugeSink final : public OutputSink {
+ public:
+  explicit GaugeSink(const FloodSink& flood) : flood_(flood) {}
+  const char* name() const override { return "gauges"; }
+  const char* writes() const override { return "flood/gauges.csv, flood/gauges.png (point places)"; }
+  void end(const SinkContext& c, RunSummary& r) override { flood_.recorder().write_gauges(c.dir, r.flood_report); }
+
+ private:
+  const FloodSink& flood_;
 };
 
 // The carpet, built after every step (it falls and is pushed incrementally) and, with
@@ -200,7 +214,12 @@ std::vector<std::unique_ptr<OutputSink>> make_sinks(const Model& m, const SinkOp
   std::unique_ptr<CarpetSink> carpet;
   if (!m.output.carpet.empty() || frames) carpet = std::make_unique<CarpetSink>(m);
   if (frames) frame_sink = std::make_unique<FrameSink>(m, carpet.get());
-  if (m.flood.enabled) sinks.push_back(std::make_unique<FloodSink>(m, o.duration));
+  if (m.flood.enabled) {
+    auto flood = std::make_unique<FloodSink>(m, o.duration);
+    const FloodSink& f = *flood;
+    sinks.push_back(std::move(flood));
+    if (o.files) sinks.push_back(std::make_unique<GaugeSink>(f));
+  }
   if (carpet) sinks.push_back(std::move(carpet));
   if (frame_sink) sinks.push_back(std::move(frame_sink));
   if (o.files && m.output.vtp) sinks.push_back(std::make_unique<ParticleSink>());
