@@ -31,7 +31,7 @@ class OutputSink {
   virtual ~OutputSink() = default;
   /// Its name, for messages and docs ("particles", "carpet", ...).
   virtual const char* name() const = 0;
-  /// What it writes under the output directory, for docs and `rivulet run --help`.
+  /// What it writes under the output directory (for messages and docs).
   virtual const char* writes() const = 0;
   virtual void begin(const SinkContext&) {}
   virtual void after_step(const SinkContext&) {}
