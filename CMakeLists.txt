@@ -28,6 +28,11 @@ if(NOT GDAL_FOUND)
 endif()
 
 set(RIVULET_WARNINGS -Wall -Wextra -Wpedantic)
+# The SIMD layer's lane types are wider than a generic target's registers; GCC then
+# notes that passing them changes the ABI. They never cross a library boundary.
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+  list(APPEND RIVULET_WARNINGS -Wno-psabi)
+endif()
 if(RIVULET_WERROR)
   list(APPEND RIVULET_WARNINGS -Werror)
 endif()
