@@ -410,6 +410,23 @@ struct WorldPoints {
                ? std::string()
                : what + " lies outside the terrain, at " + pair_text(q) + " m (world); " + extent;
   }
+  // q moved onto the terrain's edge when it lies beyond it by no more than a
+  // thousandth of a cell: an edge given in decimal (0.6 m) is not exact in binary,
+  // and the terrain's float test must then find the point inside.
+  Point2 onto_edge(Point2 q) const {
+    auto clamp = [](double v, double lo, double hi, double tol) {
+      if (v < lo && v >= lo - tol) v = lo;
+      if (v > hi && v <= hi + tol) v = hi;
+      float f = static_cast<float>(v);
+      if (v < lo || v > hi || (f >= lo && f <= hi)) return v;  // outside (refused after), or inside as it is
+      constexpr float inf = std::numeric_limits<float>::infinity();
+      while (f > hi) f = std::nextafter(f, -inf);  // the nearest float inside
+      while (f < lo) f = std::nextafter(f, inf);
+      return static_cast<double>(f);
+    };
+    const double tol = 1e-3 * std::min(t.dx(), t.dy());
+    return {clamp(q[0], t.x0(), t.x1(), tol), clamp(q[1], t.y0(), t.y1(), tol)};
+  }
   void inside(const Point2& q, const std::string& key, const std::string& what) const {
     const std::string why = outside(q, what);
     check(why.empty(), key, why);
@@ -436,7 +453,7 @@ void place_dams(Model& m, const WorldPoints& w) {
     DamSettings& d = m.dams[k];
     const std::string key = "dams[" + std::to_string(k) + "]";
     for (size_t v = 0; v < d.line.size(); ++v) {
-      d.line[v] = w.to_world(d.coords, d.line[v], key + ".line");
+      d.line[v] = w.onto_edge(w.to_world(d.coords, d.line[v], key + ".line"));
       w.inside(d.line[v], key + ".line", "vertex " + std::to_string(v) + " of dam '" + d.name + "'");
     }
     if (!std::isnan(d.water_level)) {

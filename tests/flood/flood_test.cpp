@@ -391,6 +391,24 @@ std::string scene_error(const std::string& toml) {
   return "";
 }
 
+TEST(ScenarioInput, ADamVertexOnTheEdgeIsInside) {
+  // 0.6 m is not exact in binary: the vertex on the east edge used to be refused.
+  for (const char* size : {"0.6", "1.2", "7.8"}) {
+    const std::string base = std::string("[terrain]\ngenerator = \"plane\"\nsize = [") + size + ", " + size +
+                             "]\ncells = [13, 13]\n[sph]\nh = 0.1\n[[dams]]\nline = [[0.0, 0.3], [" + size +
+                             ", 0.3]]\ncrest = 3.0\n";
+    EXPECT_EQ(scene_error(base), "") << size;
+    const rivulet::Model m = rivulet::test::model_from(base);
+    ASSERT_EQ(m.dams.size(), 1u);
+    EXPECT_TRUE(m.terrain.contains(static_cast<float>(m.dams[0].line[1][0]), static_cast<float>(m.dams[0].line[1][1])));
+    EXPECT_NEAR(m.dams[0].line[1][0], std::stod(size), 1e-6);
+  }
+  // Beyond the edge by more than a thousandth of a cell: still outside.
+  const std::string far = scene_error("[terrain]\ngenerator = \"plane\"\nsize = [6.0, 6.0]\ncells = [13, 13]\n[sph]\nh = 0.1\n"
+                                      "[[dams]]\nline = [[0.0, 3.0], [6.01, 3.0]]\ncrest = 3.0\n");
+  EXPECT_NE(far.find("vertex 1 of dam 'dam0' lies outside the terrain"), std::string::npos) << far;
+}
+
 TEST(ScenarioInput, BadValuesNameTheirKey) {
   const std::string base = R"(
 [terrain]
