@@ -23,8 +23,6 @@ class Neighborhood {
   Form form() const { return form_; }
   /// Points it covers (0 when none).
   size_t size() const { return form_ == Form::bins ? bins_.n : form_ == Form::rows ? rows_.rows() : 0; }
-  /// Radius it is exact for (m).
-  float radius() const { return form_ == Form::bins ? bins_.radius : rows_.radius; }
   const NeighborBins& bins() const { return bins_; }
   const NeighborList& rows() const { return rows_; }
   /// The bins to build into; the neighbourhood holds bins from now on.

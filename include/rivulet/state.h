@@ -33,11 +33,11 @@ struct Particles {
   /// Calls f(field) for every field, in declaration order.
   template <typename F>
   void each_field(F&& f) {
-    f(x), f(y), f(z), f(vx), f(vy), f(vz), f(radius), f(mass), f(density), f(pressure), f(budget), f(flags), f(id);
+    fields(*this, f);
   }
   template <typename F>
   void each_field(F&& f) const {
-    const_cast<Particles*>(this)->each_field([&f](const auto& v) { f(v); });
+    fields(*this, f);
   }
   /// Bytes the fields hold (capacity).
   size_t bytes() const {
@@ -58,6 +58,13 @@ struct Particles {
   void permute(const std::vector<uint32_t>& perm);
   /// Appends one particle at rest state (density = rho0 is set by the caller).
   void push(Vec3 p, Vec3 v, float r, float m, uint32_t ident);
+
+ private:
+  template <typename Self, typename F>
+  static void fields(Self& p, F& f) {
+    f(p.x), f(p.y), f(p.z), f(p.vx), f(p.vy), f(p.vz), f(p.radius), f(p.mass), f(p.density), f(p.pressure),
+        f(p.budget), f(p.flags), f(p.id);
+  }
 };
 
 /// Positions and velocities a pass reads (arrays of n floats).

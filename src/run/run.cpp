@@ -42,10 +42,8 @@ void fill_summary(const Model& m, const State& s, const Workspace& w, double wal
   r.timing_ms = s.timing_ms;
   r.peak_rss_mb = peak_rss_mb();
   r.integrator = integrator_name(m.integrator.scheme);
-  const std::unique_ptr<Solver> fresh = w.solver ? nullptr : make_solver(m);  // a run of no step
-  const Solver& solver = w.solver ? *w.solver : *fresh;
-  r.solver = solver.name();
-  r.solver_stats = solver.stats();
+  r.solver = w.solver->name();
+  r.solver_stats = w.solver->stats();
 }
 
 }  // namespace
@@ -65,6 +63,7 @@ RunSummary run_simulation(const Model& m, const RunOptions& o, State* final_stat
   const SinkContext ctx{m, s, o.out_dir};
   for (auto& k : sinks) k->begin(ctx);
   Workspace w;
+  w.solver = make_solver(m);  // made here, not at the first step: a run of no step reports it too
   const bool by_steps = o.steps >= 0;
   const bool tty = o.progress && ::isatty(2);
   double next_frame = m.output.interval > 0 ? m.output.interval : 1e300;

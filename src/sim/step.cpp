@@ -192,8 +192,7 @@ void step(const Model& m, State& s, Workspace& w) {
     collide_walls(m, p, w.x0.data(), w.y0.data(), s.time + taken, s.counters);
   }
   if (m.collision.particles) {
-    w.neighbors.ensure(vs, s, PointsView{p.x.data(), p.y.data(), p.z.data(), p.size()}, true, {&w.x0, &w.y0, &w.z0},
-                       w.scratch);
+    w.neighbors.ensure(vs, s, PointsView{p.x.data(), p.y.data(), p.z.data(), p.size()}, true, {}, w.scratch);
     StageTimer t(s, Stage::collide);
     collide_particles(m.collision, p, w.neighbors.hood(), w.scratch);
   }
