@@ -34,6 +34,7 @@ inline void grow_to(V& v, size_t n) {
 // seldom has to grow (a part per thread grew, and was copied, whenever the
 // scheduling gave its thread more rows than the build before). A row depends only on
 // its particle, so every row is identical for any blocking and any thread count.
+// A block state of nothing: the callbacks of assemble() and pair_blocks() without one.
 struct NoBlockState {};
 template <typename BlockState = NoBlockState, typename Emit>
 void assemble(size_t n, const std::vector<uint32_t>& order, NeighborList& out, Emit emit) {

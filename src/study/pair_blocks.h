@@ -6,6 +6,7 @@
 #include <type_traits>
 #include <vector>
 
+#include "neighbors/assemble.h"
 #include "neighbors/pairs.h"
 #include "rivulet/neighbor_study.h"
 
@@ -16,8 +17,7 @@ namespace rivulet::detail {
 // points alone. query(i, block, kept) writes point i's pairs from block[kept] on,
 // making room with room_for(), and returns the new count. With a BlockState,
 // query(i, block, kept, state) also gets a BlockState made afresh for each block.
-struct NoPairState {};
-template <typename BlockState = NoPairState, typename Query>
+template <typename BlockState = NoBlockState, typename Query>
 void pair_blocks(size_t n, PairList& out, Query query) {
   const size_t blocks = std::clamp<size_t>(n / 512, 1, 256);
   out.blocks.resize(blocks);
@@ -28,7 +28,7 @@ void pair_blocks(size_t n, PairList& out, Query query) {
     size_t kept = 0;
     [[maybe_unused]] BlockState state{};
     for (size_t i = n * b / blocks, e = n * (b + 1) / blocks; i < e; ++i) {
-      if constexpr (std::is_same_v<BlockState, NoPairState>) kept = query(static_cast<uint32_t>(i), block, kept);
+      if constexpr (std::is_same_v<BlockState, NoBlockState>) kept = query(static_cast<uint32_t>(i), block, kept);
       else kept = query(static_cast<uint32_t>(i), block, kept, state);
     }
     block.resize(kept);
