@@ -51,7 +51,7 @@ void VerletNeighbors::rebin(const VerletSettings& vs, State& s, std::initializer
       bin_order(PointsView{p.x.data(), p.y.data(), p.z.data(), n}, vs.radius, skin_.data(), skin_cap, search_);
   p.permute(perm, gather);
   permute_arrays({&skin_}, perm, gather);
-  for (std::vector<float>* a : follow) permute_arrays({a}, perm, gather);
+  permute_arrays(follow, perm, gather);  // one parallel region for all of them
   const PointsView pos{p.x.data(), p.y.data(), p.z.data(), n};
   if (!build_bins_sorted(pos, vs.radius, skin_.data(), skin_cap, hood_.use_bins(), search_)) {
     build_rows(vs, pos, skin_cap);
