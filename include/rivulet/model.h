@@ -15,9 +15,10 @@
 namespace rivulet {
 
 /// The fluid models (docs/physics.md): the paper's SPH (Müller et al. 2003 as
-/// Kipfer & Westermann use it) and a weakly compressible SPH with density diffusion
-/// and a boundary the fluid feels.
-enum class SphModel { paper, wcsph };
+/// Kipfer & Westermann use it), a weakly compressible SPH with density diffusion,
+/// and the divergence-free SPH of Bender & Koschier (2017); the last two with a
+/// boundary the fluid feels.
+enum class SphModel { paper, wcsph, dfsph };
 /// The scene and summary name of a model ("paper", ...).
 const char* sph_model_name(SphModel m);
 /// Parses a model name; false when unknown.
@@ -44,6 +45,10 @@ struct SphSettings {
   float kinematic_viscosity = 0; ///< laminar viscosity nu (m^2/s; water 1e-6)
   float delta = 0.1f;            ///< density diffusion coefficient (wcsph; 0: none)
   float manning = 0;             ///< Manning's n of the bed (s/m^(1/3)); 0: a frictionless bed
+  // dfsph.
+  float density_tolerance = 5e-4f;     ///< the density solve stops at this mean compression (rho / rho0 - 1)
+  float divergence_tolerance = 1e-3f;  ///< the divergence solve stops at this mean compression rate times dt
+  int max_iterations = 100;            ///< most iterations of each solve per step
 };
 
 /// Particle-particle and particle-terrain collision constants.

@@ -3,6 +3,7 @@
 #pragma once
 
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "rivulet/model.h"
@@ -41,6 +42,8 @@ struct ValidationResult {
   double simulated_s = 0;
   double wall_s = 0;
   std::vector<ValidationCheck> checks;
+  /// The solver's figures of the run (summary.json's "solver"), when the case has one run.
+  std::vector<std::pair<std::string, double>> solver;
   std::vector<std::string> files;  ///< written (relative to the output directory)
   bool pass() const;
 };

@@ -33,12 +33,13 @@ const char* sph_model_name(SphModel m) {
   switch (m) {
     case SphModel::paper: return "paper";
     case SphModel::wcsph: return "wcsph";
+    case SphModel::dfsph: return "dfsph";
   }
   return "?";
 }
 
 bool parse_sph_model(const std::string& name, SphModel& m) {
-  for (SphModel c : {SphModel::paper, SphModel::wcsph})
+  for (SphModel c : {SphModel::paper, SphModel::wcsph, SphModel::dfsph})
     if (name == sph_model_name(c)) {
       m = c;
       return true;
@@ -46,7 +47,7 @@ bool parse_sph_model(const std::string& name, SphModel& m) {
   return false;
 }
 
-const char* sph_model_names() { return "\"paper\" or \"wcsph\""; }
+const char* sph_model_names() { return "\"paper\", \"wcsph\" or \"dfsph\""; }
 
 bool adaptive_step(const Model& m) {
   return m.sph.model == SphModel::paper ? m.integrator.scheme == Integrator::rk32 : !m.integrator.dt_given;
@@ -208,6 +209,12 @@ void validate_sph(const SphSettings& p) {
         "expected a kinematic viscosity in [0, 10] m^2/s");
   check(p.delta >= 0 && p.delta <= 1, "sph.delta", "expected a density diffusion coefficient in [0, 1]");
   check(p.manning >= 0 && p.manning <= 1, "sph.manning", "expected Manning's n in [0, 1] s/m^(1/3)");
+  check(p.density_tolerance >= 1e-6f && p.density_tolerance <= 0.1f, "sph.density_tolerance",
+        "expected a mean density error in [1e-6, 0.1]");
+  check(p.divergence_tolerance >= 1e-6f && p.divergence_tolerance <= 0.1f, "sph.divergence_tolerance",
+        "expected a mean density change per step in [1e-6, 0.1]");
+  check(p.max_iterations >= 1 && p.max_iterations <= 10000, "sph.max_iterations",
+        "expected a number of iterations in [1, 10000]");
 }
 
 void validate_collision(const CollisionSettings& c) {
@@ -573,9 +580,10 @@ float expected_speed(const Model& m) {
 void resolve_fluid(Model& m, const SceneSettings& s) {
   if (m.sph.expected_speed <= 0) m.sph.expected_speed = expected_speed(m);
   if (m.sph.sound_speed <= 0) m.sph.sound_speed = 10.0f * m.sph.expected_speed;
-  // A fixed step far past the stable one gives nonsense, not a slow run: refuse it.
+  // A fixed step far past the stable one gives nonsense, not a slow run: refuse it
+  // (the weakly compressible model's bound, from the speed of sound).
   const double stable = m.integrator.cfl * 0.5 * m.sph.h / m.sph.sound_speed;
-  if (m.integrator.dt_given && m.integrator.dt > 4 * stable)
+  if (m.sph.model == SphModel::wcsph && m.integrator.dt_given && m.integrator.dt > 4 * stable)
     throw SettingsError("sim.dt", "sim.dt = " + std::to_string(m.integrator.dt) + " s is more than four times the step "
                         "the weakly compressible model is stable at (sim.cfl * sph.h / 2 / c0 = " +
                         std::to_string(stable) + " s with c0 = " + std::to_string(m.sph.sound_speed) +

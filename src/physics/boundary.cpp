@@ -82,6 +82,7 @@ BoundarySample FluidBoundary::at(float x, float y, float z, double t) const {
   const float H = k_.support();
   auto face = [&](float d, float nx, float ny, float nz) {
     if (d >= H) return;
+    b.gamma += k_.volume(d);
     const float s = k_.slope(d);
     b.gx += s * nx;
     b.gy += s * ny;

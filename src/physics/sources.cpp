@@ -448,7 +448,7 @@ void emit_hydrographs(const Model& m, State& s, double span) {
   // volume for good, so it places only where there is room (EmissionSpace) and
   // carries what it could not place to the next step. The paper's model places at
   // random, as it always has.
-  const bool spaced = m.sph.model == SphModel::wcsph;
+  const bool spaced = m.sph.model != SphModel::paper;
   for (size_t k = 0; k < m.hydrographs.size(); ++k) {
     const HydrographSettings& h = m.hydrographs[k];
     HydrographState& hs = s.hydrographs[k];

@@ -21,9 +21,9 @@ double mean_volume(float a, float b) {
 // Emits what each spring owes for `span` seconds (the fixed step; with rk32 the
 // step taken last, since the coming one is not known until it is accepted).
 void emit(const Model& m, State& s, double span) {
-  // wcsph places a particle only where it overlaps none (EmissionSpace, as the
-  // hydrographs); what finds no room is carried to the next step.
-  const bool spaced = m.sph.model == SphModel::wcsph;
+  // wcsph and dfsph place a particle only where it overlaps none (EmissionSpace, as
+  // the hydrographs); what finds no room is carried to the next step.
+  const bool spaced = m.sph.model != SphModel::paper;
   for (size_t k = 0; k < m.springs.size(); ++k) {
     const SpringSettings& sp = m.springs[k];
     SpringState& ss = s.springs[k];
@@ -66,7 +66,7 @@ void emit(const Model& m, State& s, double span) {
 
 // How the neighbourhood is kept: the skins cover two steps of the fixed step, or of
 // the largest adaptive one.
-// wcsph chooses its step from the state: its skins cover the last one.
+// wcsph and dfsph choose their step from the state: the skins cover the last one.
 VerletSettings verlet_settings(const Model& m, const State& s) {
   const bool rk32 = m.integrator.scheme == Integrator::rk32 && m.sph.model == SphModel::paper;
   return {m.neighbors, m.sph.h, rk32 ? static_cast<float>(m.integrator.dt_max) : static_cast<float>(s.dt)};
@@ -225,8 +225,10 @@ void step(const Model& m, State& s, Workspace& w) {
       const float c = std::sqrt(m.sph.stiffness);
       if (taken * std::max(s.max_speed, c) > m.integrator.cfl * m.sph.h) ++s.counters.cfl_warnings;
     } else if (!adaptive_step(m)) {
-      // A fixed step past the Courant number the solver would have kept (on hs = h / 2).
-      if (taken * (s.max_speed + m.sph.sound_speed) > m.integrator.cfl * 0.5 * m.sph.h) ++s.counters.cfl_warnings;
+      // A fixed step past the Courant number the solver would have kept (on hs = h / 2):
+      // at the speed of sound (wcsph) or of the flow (dfsph).
+      const double c = m.sph.model == SphModel::wcsph ? m.sph.sound_speed : 0.0;
+      if (taken * (s.max_speed + c) > m.integrator.cfl * 0.5 * m.sph.h) ++s.counters.cfl_warnings;
     }
   }
   advance_clock(m, s, taken);

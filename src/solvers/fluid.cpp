@@ -9,7 +9,7 @@ namespace rivulet {
 
 void FluidArrays::sample(const FluidBoundary& b, const Particles& p, double t) {
   const size_t n = p.size();
-  for (auto* v : {&gx, &gy, &gz, &bnx, &bny, &bnz, &bd}) v->resize(n);
+  for (auto* v : {&gamma, &gx, &gy, &gz, &bnx, &bny, &bnz, &bd}) v->resize(n);
   for (int q = 0; q < 6; ++q) {
     ma[q].resize(n);
     mb[q].resize(n);
@@ -17,6 +17,7 @@ void FluidArrays::sample(const FluidBoundary& b, const Particles& p, double t) {
 #pragma omp parallel for schedule(static, loop_chunk(n))
   for (size_t k = 0; k < n; ++k) {
     const BoundarySample s = b.at(p.x[k], p.y[k], p.z[k], t);
+    gamma[k] = s.gamma;
     gx[k] = s.gx;
     gy[k] = s.gy;
     gz[k] = s.gz;
@@ -33,7 +34,7 @@ void FluidArrays::sample(const FluidBoundary& b, const Particles& p, double t) {
 
 size_t FluidArrays::bytes() const {
   size_t t = 0;
-  for (const auto* v : {&gx, &gy, &gz, &bnx, &bny, &bnz, &bd}) t += v->capacity() * sizeof(float);
+  for (const auto* v : {&gamma, &gx, &gy, &gz, &bnx, &bny, &bnz, &bd}) t += v->capacity() * sizeof(float);
   for (int q = 0; q < 6; ++q) t += (ma[q].capacity() + mb[q].capacity()) * sizeof(float);
   return t;
 }

@@ -3,6 +3,7 @@
 // for the bed friction and the log the summary reports.
 #pragma once
 
+#include <cmath>
 #include <memory>
 #include <string>
 #include <utility>
@@ -17,9 +18,12 @@ class Solver;
 struct Model;
 /// The weakly compressible solver (wcsph.cpp).
 std::unique_ptr<Solver> make_wcsph_solver(const Model& m);
+/// The divergence-free solver (dfsph.cpp).
+std::unique_ptr<Solver> make_dfsph_solver(const Model& m);
 
 /// The boundary under each particle (FluidBoundary::at), as arrays.
 struct FluidArrays {
+  std::vector<float> gamma;       ///< the solid's volume fraction Gamma
   std::vector<float> gx, gy, gz;  ///< the gradient of the solid's volume fraction (1/m)
   std::vector<float> ma[6], mb[6];  ///< BoundarySample::ma, mb: the solid's pressure extrapolation along and across its faces
   std::vector<float> bnx, bny, bnz, bd;  ///< the terrain's normal and the distance to its plane (m)
@@ -39,6 +43,20 @@ struct DepthGrid {
   float at(float x, float y) const;
   size_t bytes() const { return top.capacity() * sizeof(uint32_t); }
 };
+
+/// Manning's bed stress on velocity (ux, uy, uz) over step dt (s): the acceleration
+/// -g n^2 |u_t| u_t / d^(4/3) on the part u_t along the bed of normal (nx, ny, nz),
+/// over the whole water column of depth d (m), taken implicitly in |u_t|. fric is
+/// |g| n^2.
+inline void manning_drag(float fric, float dt, float d, float nx, float ny, float nz, float& ux, float& uy, float& uz) {
+  const float un = ux * nx + uy * ny + uz * nz;
+  const float tx = ux - un * nx, ty = uy - un * ny, tz = uz - un * nz;
+  const float kf = fric * std::sqrt(tx * tx + ty * ty + tz * tz) / (d * std::cbrt(d));
+  const float f = 1.0f / (1.0f + dt * kf);
+  ux = un * nx + f * tx;
+  uy = un * ny + f * ty;
+  uz = un * nz + f * tz;
+}
 
 /// Copies the particles' positions into x0, y0, z0.
 void save_start(const Particles& p, std::vector<float>& x0, std::vector<float>& y0, std::vector<float>& z0);

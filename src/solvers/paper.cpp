@@ -226,6 +226,7 @@ double PaperSolver::rk32(SolverContext& c) {
 std::unique_ptr<Solver> make_solver(const Model& m) {
   switch (m.sph.model) {
     case SphModel::wcsph: return make_wcsph_solver(m);
+    case SphModel::dfsph: return make_dfsph_solver(m);
     case SphModel::paper: break;
   }
   return std::make_unique<PaperSolver>(m.integrator.scheme);

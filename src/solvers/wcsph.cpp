@@ -308,17 +308,9 @@ double WcsphSolver::advance(SolverContext& c) {
     a2max = std::max(a2max, ax[q] * ax[q] + ay[q] * ay[q] + az[q] * az[q]);
     float ux = vx[q] + fdt * ax[q], uy = vy[q] + fdt * ay[q], uz = vz[q] + fdt * az[q];
     if (fric > 0) {
-      // Manning: a = -g n^2 |u_t| u_t / d^(4/3) on the velocity along the bed, over the
-      // whole water column of depth d (normal to the bed), implicitly in |u_t|.
-      const float nx = arrays_.bnx[q], ny = arrays_.bny[q], nz = arrays_.bnz[q];
-      const float un = ux * nx + uy * ny + uz * nz;
-      const float tx = ux - un * nx, ty = uy - un * ny, tz = uz - un * nz;
-      const float d = std::max(depth_.at(x[q], y[q]) * nz, 0.25f * p.radius[q]);
-      const float kf = fric * std::sqrt(tx * tx + ty * ty + tz * tz) / (d * std::cbrt(d));
-      const float f = 1.0f / (1.0f + fdt * kf);
-      ux = un * nx + f * tx;
-      uy = un * ny + f * ty;
-      uz = un * nz + f * tz;
+      // The depth normal to the bed.
+      const float d = std::max(depth_.at(x[q], y[q]) * arrays_.bnz[q], 0.25f * p.radius[q]);
+      manning_drag(fric, fdt, d, arrays_.bnx[q], arrays_.bny[q], arrays_.bnz[q], ux, uy, uz);
     }
     vx[q] = ux;
     vy[q] = uy;

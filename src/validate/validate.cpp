@@ -93,6 +93,7 @@ struct Run {
     res.wall_s = wall;
     res.steps = s.steps;
     res.simulated_s = s.time;
+    if (w.solver) res.solver = w.solver->stats();
   }
 };
 
@@ -767,7 +768,10 @@ void write_validation_report(const std::vector<ValidationResult>& results, const
       out << (q ? ", " : "") << "\n  {\"name\": \"" << r.name << "\", \"model\": \"" << r.model << "\", \"resolution\": \""
           << r.resolution << "\", \"spacing_m\": " << num(r.spacing) << ", \"particles\": " << r.particles
           << ", \"steps\": " << r.steps << ", \"simulated_s\": " << num(r.simulated_s) << ", \"wall_s\": " << num(r.wall_s)
-          << ", \"pass\": " << (r.pass() ? "true" : "false") << ", \"checks\": [";
+          << ", \"pass\": " << (r.pass() ? "true" : "false") << ", \"solver\": {";
+      for (size_t c = 0; c < r.solver.size(); ++c)
+        out << (c ? ", " : "") << "\"" << r.solver[c].first << "\": " << num(r.solver[c].second);
+      out << "}, \"checks\": [";
       for (size_t c = 0; c < r.checks.size(); ++c) {
         const ValidationCheck& k = r.checks[c];
         out << (c ? ", " : "") << "{\"name\": \"" << k.name << "\", \"unit\": \"" << k.unit << "\", \"value\": "
