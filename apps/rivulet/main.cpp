@@ -2,9 +2,11 @@
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
 
+#include <signal.h>
+#include <unistd.h>
+
 #include <algorithm>
 #include <atomic>
-#include <csignal>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -21,13 +23,33 @@
 
 namespace {
 
-std::atomic<bool> g_stop{false};  // set by SIGINT/SIGTERM: the run ends cleanly
+// SIGINT and SIGTERM: before the run writes anything (the scene, the raster, the
+// model) they end the process at once, as nothing would be lost; once it writes,
+// the first one asks it to stop cleanly (RunOptions::stop, polled every step and by
+// the long outputs), and a second one ends it at once. Exit status 130 either way.
+std::atomic<int> g_signal{0};        // the signal that asked the run to stop
+std::atomic<bool> g_writing{false};  // the run has begun: stop it cleanly
+static_assert(std::atomic<int>::is_always_lock_free && std::atomic<bool>::is_always_lock_free,
+              "the signal handler needs lock-free atomics");
 
-void on_signal(int) { g_stop.store(true); }
+void on_signal(int sig) {
+  if (!g_writing.load() || g_signal.load() != 0) ::_exit(130);
+  g_signal.store(sig);
+}
+
+void install_signal_handlers() {
+  struct sigaction sa {};
+  sa.sa_handler = on_signal;
+  sigemptyset(&sa.sa_mask);
+  sa.sa_flags = SA_RESTART;  // the reads and writes under way carry on; the run polls the flag
+  ::sigaction(SIGINT, &sa, nullptr);
+  ::sigaction(SIGTERM, &sa, nullptr);
+}
 
 int cmd_run(const std::string& scene, int64_t steps, double duration, std::string out, int threads,
             int64_t seed, const std::vector<std::string>& sets, bool quiet, bool no_render) {
   using namespace rivulet;
+  install_signal_handlers();
   std::vector<std::string> overrides = sets;
   if (seed >= 0) overrides.push_back("sim.seed=" + std::to_string(seed));
   const SceneSettings ss = load_scene(scene, overrides);
@@ -39,14 +61,13 @@ int cmd_run(const std::string& scene, int64_t steps, double duration, std::strin
   o.duration = duration;
   o.out_dir = out;
   o.progress = !quiet;
-  o.stop = &g_stop;
+  o.stop = &g_signal;
   o.render = !no_render;
-  std::signal(SIGINT, on_signal);
-  std::signal(SIGTERM, on_signal);
   if (!quiet)
     std::fprintf(stderr, "rivulet: %s on a %d x %d terrain (%.1f x %.1f m), %d thread(s)\n",
                  m.name.c_str(), m.terrain.nx(), m.terrain.ny(), m.terrain.x1() - m.terrain.x0(),
                  m.terrain.y1() - m.terrain.y0(), thread_count());
+  g_writing.store(true);
   RunSummary r = run_simulation(m, o);
   if (r.flood) std::printf("%s", flood_text(r).c_str());
   if (r.counters.cfl_warnings > 0)
@@ -67,7 +88,11 @@ int cmd_run(const std::string& scene, int64_t steps, double duration, std::strin
               static_cast<unsigned long long>(r.counters.absorbed),
               static_cast<unsigned long long>(r.counters.left_domain),
               static_cast<unsigned long long>(r.diag.below_terrain), out.c_str());
-  return r.interrupted ? 130 : 0;
+  if (r.status == RunStatus::interrupted)
+    std::fprintf(stderr, "rivulet: %s at step %lld; the outputs so far are written (no video)\n", r.reason.c_str(),
+                 static_cast<long long>(r.steps));
+  // 130 as a shell reports a process ended by SIGINT.
+  return r.status == RunStatus::interrupted ? 130 : 0;
 }
 
 int cmd_scenes() {

@@ -17,14 +17,20 @@ struct RunOptions {
   double duration = -1;     ///< simulated seconds (-1: the model's duration)
   std::string out_dir;      ///< where files go; empty writes nothing
   bool progress = false;    ///< draw a progress bar on stderr
-  const std::atomic<bool>* stop = nullptr;  ///< set to end the run cleanly
+  /// Set nonzero (the number of the signal that asks, SIGINT or SIGTERM) to end the
+  /// run cleanly: the step under way finishes, the sinks write what they have (no
+  /// video) and the summary's status is "interrupted".
+  const std::atomic<int>* stop = nullptr;
   bool render = true;       ///< false (--no-render): no frames, poster or video whatever the scene says
 };
 
 /// Runs the model from a fresh state, stepping it and calling the output sinks the
 /// scene asks for (make_sinks(), include/rivulet/sinks.h): when out_dir is set they
 /// write the particle files, carpet meshes, frames and video, flood rasters and
-/// gauges, and summary.json.
+/// gauges, and summary.json. The summary's status says how it ended: "interrupted"
+/// (o.stop) or "ok". Once the output directory exists, an exception from a step or
+/// a sink still ends every sink (the summary is written, status "failed") and is
+/// rethrown after.
 RunSummary run_simulation(const Model& m, const RunOptions& o, State* final_state = nullptr);
 
 

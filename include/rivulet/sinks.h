@@ -3,6 +3,7 @@
 // model and the state and writes under the output directory, nothing else.
 #pragma once
 
+#include <atomic>
 #include <memory>
 #include <string>
 #include <vector>
@@ -18,14 +19,19 @@ struct SinkContext {
   const Model& m;
   const State& s;
   const std::string& dir;  ///< the output directory; empty: write no files
+  const std::atomic<int>* stop = nullptr;  ///< nonzero: the run is being interrupted (RunOptions::stop)
   bool files() const { return !dir.empty(); }
+  /// Whether the run is being interrupted: a long output skips or cuts short its work.
+  bool stopping() const { return stop && stop->load() != 0; }
 };
 
 /// One output of a run. The run calls begin() once after the first state exists and
 /// the output directory is made, after_step() after every step, on_frame() at every
 /// output interval (output.interval), then end() once, in the sinks' order; end()
 /// adds the sink's part of the summary. A sink that cannot work (no EGL for the
-/// frames) throws from its constructor, before anything is written.
+/// frames) throws from its constructor, before anything is written. end() is
+/// called also when the run was interrupted, failed, or an earlier sink's end()
+/// threw: it writes what it has.
 class OutputSink {
  public:
   virtual ~OutputSink() = default;

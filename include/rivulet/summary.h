@@ -12,6 +12,15 @@
 
 namespace rivulet {
 
+/// How a run ended.
+enum class RunStatus {
+  ok,           ///< it ran to its end and wrote everything
+  interrupted,  ///< a signal (SIGINT, SIGTERM) stopped it; what it had is written
+  failed,       ///< it could not go on or could not write an output; the reason says why
+};
+/// The status as summary.json writes it: "ok", "interrupted" or "failed".
+const char* run_status_name(RunStatus s);
+
 /// What summary.json reports (see docs/architecture.md for the schema).
 struct RunSummary {
   std::string scene;
@@ -24,7 +33,8 @@ struct RunSummary {
   Diagnostics diag;
   std::array<double, static_cast<size_t>(Stage::count)> timing_ms{};
   double peak_rss_mb = 0;
-  bool interrupted = false;
+  RunStatus status = RunStatus::ok;
+  std::string reason;  ///< why the status is not ok ("" when it is)
   std::string integrator;
   std::string solver;  ///< the solver's model ("paper")
   std::vector<std::pair<std::string, double>> solver_stats;  ///< its figures (Solver::stats)

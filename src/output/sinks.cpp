@@ -138,13 +138,15 @@ class FrameSink final : public OutputSink {
     draw(c);  // the final state; the frames become the video
     const std::string poster = c.m.name + ".png", video = c.m.name + ".mp4";
     write_png_rgb((fs::path(c.dir) / poster).string(), renderer_.width(), renderer_.height(), poster_image_.data());
-    encode_video((fs::path(c.dir) / "frames").string(), c.m.output.fps, (fs::path(c.dir) / video).string());
     r.rendered = true;
     r.frames = frames_;
     r.render_ms = ms_;
     r.poster = poster;
-    r.video = video;
     r.gl_renderer = renderer_.renderer();
+    // An interrupted run keeps its frames but is not held up by their encoding.
+    if (c.stopping()) return;
+    encode_video((fs::path(c.dir) / "frames").string(), c.m.output.fps, (fs::path(c.dir) / video).string());
+    r.video = video;
   }
 
  private:

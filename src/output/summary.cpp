@@ -36,7 +36,9 @@ void add_run(Json& j, const RunSummary& s) {
   solver["model"] = s.solver;
   for (const auto& [name, value] : s.solver_stats) solver[name] = value;
   j["solver"] = solver;
-  j["interrupted"] = s.interrupted;
+  j["interrupted"] = s.status == RunStatus::interrupted;
+  j["status"] = run_status_name(s.status);
+  if (s.status != RunStatus::ok) j["reason"] = s.reason;
   j["terrain_tests"] = {{"run", s.counters.terrain_tests}, {"skipped_frozen", s.counters.terrain_skipped}, {"in_cell", s.counters.terrain_in_cell}};
   j["cfl_warning_steps"] = s.counters.cfl_warnings;
   j["rejected_steps"] = s.counters.rejected_steps;
@@ -94,12 +96,21 @@ Json flood_json(const RunSummary& s) {
 
 }  // namespace
 
+const char* run_status_name(RunStatus s) {
+  switch (s) {
+    case RunStatus::ok: return "ok";
+    case RunStatus::interrupted: return "interrupted";
+    case RunStatus::failed: return "failed";
+  }
+  return "?";
+}
+
 std::string summary_json(const RunSummary& s) {
   Json j;
   add_run(j, s);
   if (s.rendered)
     j["render"] = {{"frames", s.frames},
-                   {"video", s.video},
+                   {"video", s.video.empty() ? Json() : Json(s.video)},  // null: interrupted or failed
                    {"poster", s.poster},
                    {"ms_per_frame", s.frames ? s.render_ms / s.frames : 0.0},
                    {"renderer", s.gl_renderer}};

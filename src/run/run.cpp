@@ -3,7 +3,9 @@
 #include <unistd.h>
 
 #include <cmath>
+#include <csignal>
 #include <cstdio>
+#include <exception>
 #include <filesystem>
 #include <memory>
 #include <sstream>
@@ -46,6 +48,12 @@ void fill_summary(const Model& m, const State& s, const Workspace& w, double wal
   r.solver_stats = w.solver->stats();
 }
 
+// Why a run stopped at a signal (the number RunOptions::stop holds).
+std::string interrupt_reason(int signal) {
+  const char* name = signal == SIGINT ? "SIGINT" : signal == SIGTERM ? "SIGTERM" : nullptr;
+  return name ? std::string("interrupted by ") + name : "interrupted by signal " + std::to_string(signal);
+}
+
 }  // namespace
 
 RunSummary run_simulation(const Model& m, const RunOptions& o, State* final_state) {
@@ -60,8 +68,7 @@ RunSummary run_simulation(const Model& m, const RunOptions& o, State* final_stat
     std::filesystem::create_directories(o.out_dir, ec);
     if (ec) throw UserError(o.out_dir, "cannot create the output directory: " + ec.message());
   }
-  const SinkContext ctx{m, s, o.out_dir};
-  for (auto& k : sinks) k->begin(ctx);
+  const SinkContext ctx{m, s, o.out_dir, o.stop};
   Workspace w;
   w.solver = make_solver(m);  // made here, not at the first step: a run of no step reports it too
   const bool by_steps = o.steps >= 0;
@@ -70,31 +77,58 @@ RunSummary run_simulation(const Model& m, const RunOptions& o, State* final_stat
   Stopwatch wall;
   double last_draw = -1;
   RunSummary r;
-  while (by_steps ? s.steps < o.steps : s.time < duration - 1e-9) {
-    if (o.stop && o.stop->load()) {
-      r.interrupted = true;
-      break;
+  // From here on whatever stops the run (a signal, a sink that throws) still ends every sink, so that summary.json and the outputs so far are
+  // written; the first exception is rethrown after.
+  std::exception_ptr failure;
+  try {
+    for (auto& k : sinks) k->begin(ctx);
+    while (by_steps ? s.steps < o.steps : s.time < duration - 1e-9) {
+      if (ctx.stopping()) {
+        r.status = RunStatus::interrupted;
+        r.reason = interrupt_reason(o.stop->load());
+        break;
+      }
+      step(m, s, w);
+      for (auto& k : sinks) k->after_step(ctx);
+      if (s.time >= next_frame - 1e-9) {
+        for (auto& k : sinks) k->on_frame(ctx);
+        while (next_frame <= s.time + 1e-9) next_frame += m.output.interval;
+      }
+      if (tty && wall.ms() - last_draw > 100) {
+        last_draw = wall.ms();
+        const double frac = by_steps ? double(s.steps) / std::max<int64_t>(o.steps, 1) : s.time / std::max(duration, 1e-12);
+        const double sps = s.steps / std::max(wall.ms() * 1e-3, 1e-9);
+        draw_progress(frac, s, sps, frac > 0 ? wall.ms() * 1e-3 * (1 - frac) / frac : 0);
+      }
     }
-    step(m, s, w);
-    for (auto& k : sinks) k->after_step(ctx);
-    if (s.time >= next_frame - 1e-9) {
-      for (auto& k : sinks) k->on_frame(ctx);
-      while (next_frame <= s.time + 1e-9) next_frame += m.output.interval;
-    }
-    if (tty && wall.ms() - last_draw > 100) {
-      last_draw = wall.ms();
-      const double frac = by_steps ? double(s.steps) / std::max<int64_t>(o.steps, 1) : s.time / std::max(duration, 1e-12);
-      const double sps = s.steps / std::max(wall.ms() * 1e-3, 1e-9);
-      draw_progress(frac, s, sps, frac > 0 ? wall.ms() * 1e-3 * (1 - frac) / frac : 0);
-    }
+  } catch (const std::exception& e) {
+    failure = std::current_exception();
+    r.status = RunStatus::failed;
+    r.reason = e.what();
   }
   const double wall_s = wall.ms() * 1e-3;
   if (tty) {
-    draw_progress(1.0, s, s.steps / std::max(wall_s, 1e-9), 0);
+    if (r.status == RunStatus::ok) draw_progress(1.0, s, s.steps / std::max(wall_s, 1e-9), 0);
     std::fprintf(stderr, "\n");
   }
   fill_summary(m, s, w, wall_s, r);
-  for (auto& k : sinks) k->end(ctx, r);
+  for (auto& k : sinks) {
+    // A signal during the sinks' ends (a long encoding) is an interruption too.
+    if (r.status == RunStatus::ok && ctx.stopping()) {
+      r.status = RunStatus::interrupted;
+      r.reason = interrupt_reason(o.stop->load());
+    }
+    try {
+      k->end(ctx, r);
+    } catch (const std::exception& e) {
+      if (!failure) failure = std::current_exception();
+      if (r.status != RunStatus::failed) {
+        r.status = RunStatus::failed;
+        r.reason = e.what();
+      }
+    }
+  }
+  if (failure) std::rethrow_exception(failure);
   if (final_state) *final_state = std::move(s);
   return r;
 }

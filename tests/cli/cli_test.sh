@@ -375,10 +375,31 @@ sleep 0.5
 kill -INT $pid
 wait $pid
 rc=$?
-if [ $rc -eq 130 ] && grep -q '"interrupted": true' "$T/intr/summary.json"; then
+if [ $rc -eq 130 ] && grep -q '"interrupted": true' "$T/intr/summary.json" &&
+  grep -q '"status": "interrupted"' "$T/intr/summary.json" && grep -q '"reason": "interrupted by SIGINT"' "$T/intr/summary.json"; then
   pass "SIGINT: exit 130, summary.json written and marked interrupted"
 else
   fail "SIGINT: exit $rc, summary: $(head -c 200 "$T/intr/summary.json" 2>/dev/null)"
+fi
+
+# SIGTERM, as a scheduler or `timeout` sends it, stops a rendering run within a
+# second or two: exit 130, summary.json marked interrupted, the frames kept, no video.
+"$BIN" run "$T/good.toml" --out "$T/term" --duration 1000 -q --set output.width=160 --set output.height=96 \
+  >/dev/null 2>"$T/term.err" &
+pid=$!
+for _ in $(seq 50); do [ -d "$T/term/frames" ] && break; sleep 0.1; done
+sleep 1
+start=$(date +%s%N)
+kill -TERM $pid
+wait $pid
+rc=$?
+ms=$((($(date +%s%N) - start) / 1000000))
+if [ $rc -eq 130 ] && [ $ms -lt 2500 ] && grep -q '"status": "interrupted"' "$T/term/summary.json" &&
+  grep -q '"reason": "interrupted by SIGTERM"' "$T/term/summary.json" && [ -s "$T/term/frames/000000.png" ] &&
+  [ ! -e "$T/term/t.mp4" ]; then
+  pass "SIGTERM: exit 130 in $ms ms, summary.json marked interrupted"
+else
+  fail "SIGTERM: exit $rc after $ms ms: $(cat "$T/term.err") $(head -c 300 "$T/term/summary.json" 2>/dev/null)"
 fi
 
 # The fluid models and the validation suite.
