@@ -2,6 +2,7 @@
 // through OpenGL 4.5 and EGL (Mesa's llvmpipe without a GPU).
 #pragma once
 
+#include <atomic>
 #include <cstdint>
 #include <memory>
 #include <string>
@@ -84,9 +85,21 @@ CameraSettings camera_settings(const OutputSettings& o);
 /// What `rivulet run` draws for a scene: its image size, camera, waves and particles.
 RenderSettings render_settings(const OutputSettings& o);
 
-/// Encodes numbered PNG frames (DIR/frames/000000.png, ...) into an H.264 MP4 with
-/// ffmpeg, written under a temporary name and renamed. Throws UserError when ffmpeg
-/// is missing or fails.
-void encode_video(const std::string& frames_dir, int fps, const std::string& mp4);
+/// The path of an executable `name` in the directories of $PATH, as execvp would
+/// find it; "" when there is none.
+std::string find_program(const std::string& name);
+
+/// The path of ffmpeg (find_program). Throws UserError, saying what to install, when
+/// there is none: a run that makes a video calls it before it simulates anything.
+std::string require_ffmpeg();
+
+/// Encodes numbered PNG frames (frames_dir/000000.png, ...) into an H.264 MP4 by
+/// running `ffmpeg` (a path, from require_ffmpeg) with an argument vector, no shell.
+/// The video is written under a temporary name and renamed; ffmpeg's messages go to
+/// ffmpeg.log beside it (removed when empty). A nonzero `stop` ends the encoding: the
+/// function then returns false and leaves no video. Throws std::runtime_error, naming
+/// the log, when ffmpeg fails.
+bool encode_video(const std::string& ffmpeg, const std::string& frames_dir, int fps, const std::string& mp4,
+                  const std::atomic<int>* stop = nullptr);
 
 }  // namespace rivulet

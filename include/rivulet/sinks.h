@@ -28,8 +28,8 @@ struct SinkContext {
 /// One output of a run. The run calls begin() once after the first state exists and
 /// the output directory is made, after_step() after every step, on_frame() at every
 /// output interval (output.interval), then end() once, in the sinks' order; end()
-/// adds the sink's part of the summary. A sink that cannot work (no EGL for the
-/// frames) throws from its constructor, before anything is written. end() is
+/// adds the sink's part of the summary. A sink that cannot work (no EGL or ffmpeg
+/// for the frames) throws from its constructor, before anything is written. end() is
 /// called also when the run was interrupted, failed, or an earlier sink's end()
 /// threw: it writes what it has.
 class OutputSink {

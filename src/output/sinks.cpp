@@ -121,11 +121,12 @@ class CarpetSink final : public OutputSink {
 
 // Rendered frames (frames/NNNNNN.png every output.frame_interval), the poster (the
 // frame with the most water drawn) and the video of the frames. The renderer is made
-// first, so that a run without EGL stops before it writes anything.
+// and ffmpeg found first, so that a run without EGL or ffmpeg stops before it writes
+// anything.
 class FrameSink final : public OutputSink {
  public:
   FrameSink(const Model& m, const CarpetSink* carpet)
-      : renderer_(m.terrain, render_settings(m.output)), carpet_(carpet) {}
+      : renderer_(m.terrain, render_settings(m.output)), ffmpeg_(require_ffmpeg()), carpet_(carpet) {}
   const char* name() const override { return "frames"; }
   const char* writes() const override { return "frames/NNNNNN.png, NAME.png (poster), NAME.mp4"; }
   void begin(const SinkContext& c) override { make_dir(c.dir, "frames", "frames directory"); }
@@ -145,8 +146,9 @@ class FrameSink final : public OutputSink {
     r.gl_renderer = renderer_.renderer();
     // An interrupted run keeps its frames but is not held up by their encoding.
     if (c.stopping()) return;
-    encode_video((fs::path(c.dir) / "frames").string(), c.m.output.fps, (fs::path(c.dir) / video).string());
-    r.video = video;
+    if (encode_video(ffmpeg_, (fs::path(c.dir) / "frames").string(), c.m.output.fps,
+                     (fs::path(c.dir) / video).string(), c.stop))
+      r.video = video;
   }
 
  private:
@@ -164,6 +166,7 @@ class FrameSink final : public OutputSink {
     ms_ += rw.ms();
   }
   Renderer renderer_;
+  std::string ffmpeg_;  ///< its path
   const CarpetSink* carpet_;
   std::vector<uint8_t> image_, poster_image_;
   size_t poster_quads_ = 0;

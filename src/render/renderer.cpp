@@ -1,12 +1,21 @@
 #include "rivulet/render.h"
 
+#include <fcntl.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include <algorithm>
 #include <array>
+#include <cerrno>
+#include <chrono>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
+#include <stdexcept>
+#include <thread>
 
 #include "render/gl_context.h"
 #include "rivulet/collide.h"
@@ -605,26 +614,109 @@ RenderSettings render_settings(const OutputSettings& o) {
   return rs;
 }
 
-void encode_video(const std::string& frames_dir, int fps, const std::string& mp4) {
-  namespace fs = std::filesystem;
-  if (std::system("command -v ffmpeg >/dev/null 2>&1") != 0)
-    throw UserError(mp4, "ffmpeg is not installed (Debian: apt-get install ffmpeg); or run with --no-render");
-  const std::string tmp = mp4 + ".tmp" + std::to_string(::getpid()) + ".mp4";
-  // Even sizes for yuv420p; the frames are numbered from 000000.
-  const std::string cmd = "ffmpeg -hide_banner -loglevel error -y -framerate " + std::to_string(fps) + " -i '" +
-                          frames_dir + "/%06d.png' -vf 'pad=ceil(iw/2)*2:ceil(ih/2)*2' -c:v libx264 -pix_fmt yuv420p '" +
-                          tmp + "'";
-  if (std::system(cmd.c_str()) != 0) {
-    std::error_code ec;
-    fs::remove(tmp, ec);
-    throw UserError(mp4, "ffmpeg failed to encode the frames in " + frames_dir);
+std::string find_program(const std::string& name) {
+  const char* path = std::getenv("PATH");
+  // POSIX: an unset PATH searches an implementation-defined list; this is glibc's.
+  const std::string dirs = path ? path : "/bin:/usr/bin";
+  size_t from = 0;
+  for (;;) {
+    const size_t colon = dirs.find(':', from);
+    const std::string dir = dirs.substr(from, colon == std::string::npos ? std::string::npos : colon - from);
+    // An empty entry is the working directory.
+    const std::string candidate = (std::filesystem::path(dir.empty() ? "." : dir) / name).string();
+    struct stat st {};
+    if (::stat(candidate.c_str(), &st) == 0 && S_ISREG(st.st_mode) && ::access(candidate.c_str(), X_OK) == 0)
+      return candidate;
+    if (colon == std::string::npos) return "";
+    from = colon + 1;
   }
+}
+
+std::string require_ffmpeg() {
+  const std::string ffmpeg = find_program("ffmpeg");
+  if (ffmpeg.empty())
+    throw UserError("render", "the video needs ffmpeg, which is not on PATH (Debian: apt-get install ffmpeg); "
+                              "or run with --no-render or output.render = false");
+  return ffmpeg;
+}
+
+namespace {
+
+// Runs argv[0] with argv (no shell: nothing in an argument is interpreted), its
+// stdout and stderr written to `log`, and waits for it. While it runs, a set `stop`
+// ends it (SIGTERM). Returns its exit status, or -1 when it could not start, died of
+// a signal or was stopped.
+int run_program(const std::vector<std::string>& argv, const std::string& log, const std::atomic<int>* stop) {
+  posix_spawn_file_actions_t fa;
+  posix_spawn_file_actions_init(&fa);
+  posix_spawn_file_actions_addopen(&fa, 0, "/dev/null", O_RDONLY, 0);
+  posix_spawn_file_actions_addopen(&fa, 1, log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  posix_spawn_file_actions_adddup2(&fa, 1, 2);
+  std::vector<char*> args;
+  for (const std::string& a : argv) args.push_back(const_cast<char*>(a.c_str()));
+  args.push_back(nullptr);
+  pid_t pid = 0;
+  const int err = posix_spawn(&pid, argv[0].c_str(), &fa, nullptr, args.data(), environ);
+  posix_spawn_file_actions_destroy(&fa);
+  if (err != 0) return -1;
+  // Polled rather than blocking, so that an interrupt is seen within 50 ms.
+  int status = 0;
+  bool stopped = false;
+  for (;;) {
+    const pid_t w = ::waitpid(pid, &status, WNOHANG);
+    if (w == pid) break;
+    if (w < 0 && errno != EINTR) return -1;
+    if (!stopped && stop && stop->load() != 0) {
+      ::kill(pid, SIGTERM);
+      stopped = true;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  if (stopped || !WIFEXITED(status)) return -1;
+  return WEXITSTATUS(status);
+}
+
+}  // namespace
+
+bool encode_video(const std::string& ffmpeg, const std::string& frames_dir, int fps, const std::string& mp4,
+                  const std::atomic<int>* stop) {
+  namespace fs = std::filesystem;
+  // Absolute paths: ffmpeg takes an argument starting with '-' for an option and one
+  // with "name:" before any '/' for a protocol. Its image sequence pattern reads '%'
+  // as a conversion, so a literal one in the directory is doubled.
+  std::string pattern;
+  for (char c : fs::absolute(frames_dir).string()) {
+    if (c == '%') pattern += '%';
+    pattern += c;
+  }
+  pattern += "/%06d.png";  // the frames are numbered from 000000
+  const std::string out = fs::absolute(mp4).string();
+  const std::string tmp = out + ".tmp" + std::to_string(::getpid()) + ".mp4";
+  const std::string log = (fs::absolute(mp4).parent_path() / "ffmpeg.log").string();
+  // Even sizes for yuv420p.
+  const int rc = run_program({ffmpeg, "-nostdin", "-hide_banner", "-loglevel", "error", "-y", "-framerate",
+                              std::to_string(fps), "-i", pattern, "-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2", "-c:v",
+                              "libx264", "-pix_fmt", "yuv420p", "-f", "mp4", tmp},
+                             log, stop);
   std::error_code ec;
-  fs::rename(tmp, mp4, ec);
+  if (stop && stop->load() != 0) {
+    fs::remove(tmp, ec);
+    return false;
+  }
+  if (rc != 0) {
+    fs::remove(tmp, ec);
+    throw std::runtime_error(mp4 + ": ffmpeg " + (rc < 0 ? std::string("did not run to its end")
+                                                         : "exited with status " + std::to_string(rc)) +
+                             " encoding the frames in " + frames_dir + " (its messages: " + log + ")");
+  }
+  fs::rename(tmp, out, ec);
   if (ec) {
     fs::remove(tmp, ec);
-    throw UserError(mp4, "cannot rename the finished video into place");
+    throw std::runtime_error(mp4 + ": cannot rename the finished video into place: " + ec.message());
   }
+  // A clean encode leaves an empty log: nothing to keep.
+  if (fs::is_regular_file(log, ec) && fs::file_size(log, ec) == 0) fs::remove(log, ec);
+  return true;
 }
 
 }  // namespace rivulet

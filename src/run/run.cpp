@@ -59,8 +59,8 @@ std::string interrupt_reason(int signal) {
 RunSummary run_simulation(const Model& m, const RunOptions& o, State* final_state) {
   const bool files = !o.out_dir.empty();
   const double duration = o.duration >= 0 ? o.duration : m.duration;
-  // The sinks first (the renderer fails here without EGL), then the first state (a
-  // reservoir that cannot be filled stops here), and only then any directory.
+  // The sinks first (the renderer fails here without EGL or ffmpeg), then the first
+  // state (a reservoir that cannot be filled stops here), and only then any directory.
   std::vector<std::unique_ptr<OutputSink>> sinks = make_sinks(m, {files, o.render, duration});
   State s = make_state(m);
   if (files) {

@@ -275,6 +275,52 @@ else
   fail "--no-render wrote images: $(ls "$T/norender")"
 fi
 
+# No shell: a scene name and an output directory full of quotes, '%' and shell
+# syntax render and encode, and nothing in them runs.
+mkdir -p "$T/q'uote %d \$(touch PWNED2)"
+sed "s|^name = \"t\"|name = \"x'; touch PWNED; echo '\"|" "$T/good.toml" >"$T/q'uote %d \$(touch PWNED2)/odd.toml"
+abs_bin=$(realpath "$BIN")
+(cd "$T/q'uote %d \$(touch PWNED2)" && "$abs_bin" run odd.toml --out "o'%06d; touch PWNED3" --steps 40 -q \
+  --set output.width=160 --set output.height=96 >/dev/null 2>"$T/odd.err")
+rc=$?
+odd="$T/q'uote %d \$(touch PWNED2)/o'%06d; touch PWNED3"
+oddframes=$(ffprobe -v error -count_frames -show_entries stream=nb_read_frames -of csv=p=0 \
+  "$odd/x'; touch PWNED; echo '.mp4" 2>&1)
+if [ $rc -eq 0 ] && [ -z "$(find "$T" -name 'PWNED*')" ] && [ "$oddframes" = "$(ls "$odd/frames" | wc -l)" ] &&
+  grep -q '"status": "ok"' "$odd/summary.json"; then
+  pass "a scene name and --out with quotes and shell syntax: video of $oddframes frames, nothing run"
+else
+  fail "odd names: exit $rc, frames '$oddframes', $(find "$T" -name 'PWNED*') $(cat "$T/odd.err")"
+fi
+
+# ffmpeg is looked for before the run: without it a rendering run stops at once
+# (exit 2, nothing written); --no-render needs none.
+PATH=/nonexistent "$BIN" run "$T/good.toml" --out "$T/noff" --steps 5 -q >/dev/null 2>"$T/noff.err"
+rc=$?
+if [ $rc -eq 2 ] && grep -q 'rivulet: error: render: the video needs ffmpeg.*apt-get install ffmpeg.*--no-render' "$T/noff.err" &&
+  [ ! -e "$T/noff" ]; then
+  pass "no ffmpeg: exit 2 before the run, nothing written"
+else
+  fail "no ffmpeg: exit $rc: $(cat "$T/noff.err")"
+fi
+
+# An ffmpeg that fails costs neither summary.json nor the particle files: they are
+# written, the summary says why the run failed, ffmpeg's messages are kept.
+mkdir -p "$T/badff"
+printf '#!/bin/sh\necho "this ffmpeg always fails" >&2\nexit 1\n' >"$T/badff/ffmpeg"
+chmod +x "$T/badff/ffmpeg"
+PATH="$T/badff:$PATH" "$BIN" run "$T/good.toml" --out "$T/ffail" --steps 40 -q --set output.width=160 \
+  --set output.height=96 >/dev/null 2>"$T/ffail.err"
+rc=$?
+if [ $rc -eq 1 ] && grep -q 'ffmpeg exited with status 1.*ffmpeg\.log' "$T/ffail.err" &&
+  grep -q '"status": "failed"' "$T/ffail/summary.json" && grep -q '"reason": ".*ffmpeg exited' "$T/ffail/summary.json" &&
+  grep -q '"video": null' "$T/ffail/summary.json" && [ -s "$T/ffail/particles/000040.vtp" ] &&
+  grep -q 'this ffmpeg always fails' "$T/ffail/ffmpeg.log" && [ -z "$(find "$T/ffail" -name '*.tmp*')" ]; then
+  pass "failed encode: exit 1, summary.json (status failed) and particles written, ffmpeg.log kept"
+else
+  fail "failed encode: exit $rc: $(cat "$T/ffail.err") $(ls "$T/ffail" 2>&1)"
+fi
+
 # Without EGL (no vendor library found) a rendering run says why and what to install,
 # exits 2 and writes nothing; --no-render still runs.
 __EGL_VENDOR_LIBRARY_FILENAMES=/nonexistent.json "$BIN" run "$T/good.toml" --out "$T/noegl" --steps 5 -q \
