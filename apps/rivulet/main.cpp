@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -44,6 +45,18 @@ void install_signal_handlers() {
   sa.sa_flags = SA_RESTART;  // the reads and writes under way carry on; the run polls the flag
   ::sigaction(SIGINT, &sa, nullptr);
   ::sigaction(SIGTERM, &sa, nullptr);
+}
+
+// The options of `rivulet run` that the scene does not check.
+void check_run_options(const CLI::App& run, int64_t steps, double duration, int threads) {
+  using rivulet::UserError;
+  if (run.count("--steps") && steps < 0)
+    throw UserError("--steps", "expected a number of steps >= 0, not " + std::to_string(steps));
+  if (run.count("--duration") && !(std::isfinite(duration) && duration >= 0))
+    throw UserError("--duration", fmt::format("expected a finite duration >= 0 s, not {}", duration));
+  if (threads < 0 || threads > 4096)
+    throw UserError("--threads",
+                    "expected a thread count in [0, 4096] (0: all cores), not " + std::to_string(threads));
 }
 
 int cmd_run(const std::string& scene, int64_t steps, double duration, std::string out, int threads,
@@ -329,8 +342,10 @@ int main(int argc, char** argv) {
     return 2;
   }
   try {
-    if (*run)
+    if (*run) {
+      check_run_options(*run, ra.steps, ra.duration, ra.threads);
       return cmd_run(ra.scene, ra.steps, ra.duration, ra.out, ra.threads, ra.seed, ra.sets, ra.quiet, ra.no_render);
+    }
     if (*scenes) return cmd_scenes();
     if (*view) return cmd_view(va.scene, va.sets, va.script);
     if (*info) return cmd_info(raster);

@@ -60,6 +60,12 @@ class Rng {
 /// Mixes two 64-bit values into one seed (for per-spring streams).
 uint64_t mix_seed(uint64_t a, uint64_t b);
 
+/// When an output every `interval` seconds falls due next, given that it was due at
+/// `next` and time has reached `t` >= next - 1e-9 (s): the first of next + interval,
+/// next + 2 interval, ... past t + 1e-9. Constant time, however many intervals one
+/// step spans.
+double next_due(double next, double interval, double t);
+
 /// Wall-clock stopwatch in milliseconds.
 class Stopwatch {
  public:

@@ -166,6 +166,14 @@ class SettingsError : public std::runtime_error {
   std::string key;
 };
 
+/// The shortest interval an output key (output.interval, output.frame_interval,
+/// flood.interval, flood.gauge_interval) may give: a shorter one would ask for more
+/// outputs than a run could write (s).
+inline constexpr double kMinOutputInterval = 1e-6;
+/// The most particles per second one source (a spring, a hydrograph at its peak) may
+/// emit: more would allocate without bound in one step.
+inline constexpr double kMaxEmissionRate = 1e7;
+
 /// Checks every value; throws SettingsError naming the key and the expected range.
 void validate(const SceneSettings& s);
 

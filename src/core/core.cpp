@@ -3,6 +3,8 @@
 #include <omp.h>
 #include <sys/resource.h>
 
+#include <cmath>
+
 namespace rivulet {
 
 static uint64_t splitmix64(uint64_t& x) {
@@ -37,6 +39,15 @@ double Rng::uniform() { return static_cast<double>(next_u64() >> 11) * 0x1.0p-53
 uint64_t mix_seed(uint64_t a, uint64_t b) {
   uint64_t x = a ^ (b * 0xD1B54A32D192ED03ull);
   return splitmix64(x);
+}
+
+double next_due(double next, double interval, double t) {
+  next += interval;  // the usual case, a step shorter than the interval: one addition
+  // A step spanning many intervals skips them at once; rounding may leave the
+  // product one interval short.
+  if (next <= t + 1e-9) next += std::ceil((t + 1e-9 - next) / interval) * interval;
+  if (next <= t + 1e-9) next += interval;
+  return next;
 }
 
 void set_thread_count(int threads) {

@@ -223,7 +223,7 @@ void FloodRecorder::record_gauges(double t) {
     s.level.push_back(tr.height(static_cast<float>(s.x), static_cast<float>(s.y)) + d);
     s.speed.push_back(v > 0 ? std::hypot(qx, qy) / v : 0.0);
   }
-  while (next_gauge_ <= t + 1e-9) next_gauge_ += gauge_interval_;
+  if (next_gauge_ <= t + 1e-9) next_gauge_ = next_due(next_gauge_, gauge_interval_, t);
 }
 
 void FloodRecorder::sample(const Particles& p, double t) {
@@ -238,8 +238,7 @@ void FloodRecorder::sample(const Particles& p, double t) {
   update_places(t);
   // Gauges, at their own interval.
   if (!gauges_.empty() && (!sampled_ || t >= next_gauge_ - 1e-9)) record_gauges(t);
-  if (interval_ > 0)
-    while (next_sample_ <= t + 1e-9) next_sample_ += interval_;
+  if (interval_ > 0 && next_sample_ <= t + 1e-9) next_sample_ = next_due(next_sample_, interval_, t);
   last_t_ = t;
   sampled_ = true;
   ++samples_;

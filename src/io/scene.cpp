@@ -3,6 +3,7 @@
 #include <toml++/toml.h>
 
 #include <algorithm>
+#include <charconv>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -86,6 +87,8 @@ class Reader {
     if (!n) return false;
     if (auto v = n->as_string()) out = v->get();
     else fail(*n, k, "expected a string");
+    // A NUL would cut a path short where the system reads it: another file.
+    if (out.find('\0') != std::string::npos) fail(*n, k, "expected a string without NUL characters");
     return true;
   }
 
@@ -236,8 +239,9 @@ void apply_override(toml::table& root, const std::string& item, std::set<std::st
     const std::string& p = parts[q];
     toml::node* next = nullptr;
     if (array) {
+      size_t i = std::numeric_limits<size_t>::max();  // past any array: a number too large for size_t stays it
       const bool idx = std::all_of(p.begin(), p.end(), ::isdigit);
-      const size_t i = idx ? std::stoul(p) : std::numeric_limits<size_t>::max();
+      if (idx) std::from_chars(p.data(), p.data() + p.size(), i);
       if (!idx || i >= array->size())
         throw UserError("--set " + norm, "index " + p + " is not in the array (it has " +
                                              std::to_string(array->size()) + " entries)");

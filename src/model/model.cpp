@@ -245,8 +245,10 @@ void validate_sim(const SceneSettings& s) {
 
 // The output.* and camera.* keys.
 void validate_output(const OutputSettings& o) {
-  check(o.interval >= 0, "output.interval", "expected an interval >= 0 s");
-  check(o.frame_interval > 0, "output.frame_interval", "expected a frame interval > 0 s");
+  check(o.interval == 0 || o.interval >= kMinOutputInterval, "output.interval",
+        "expected an interval >= " + num(kMinOutputInterval) + " s (0: the final particles only)");
+  check(o.frame_interval >= kMinOutputInterval, "output.frame_interval",
+        "expected a frame interval >= " + num(kMinOutputInterval) + " s");
   check(o.fps >= 1 && o.fps <= 240, "output.fps", "expected 1 .. 240 frames per second");
   check(o.width >= 16 && o.width <= 8192, "output.width", "expected 16 .. 8192 pixels");
   check(o.height >= 16 && o.height <= 8192, "output.height", "expected 16 .. 8192 pixels");
@@ -271,9 +273,13 @@ void validate_springs(const std::vector<SpringSettings>& springs, float h) {
           "expected [r_min, r_max] with r_min <= r_max");
     check(2 * sp.r_max <= h, key + ".radius",
           "expected r_max <= sph.h / 2 (collisions are found among SPH neighbours)");
-    check(sp.rate >= 0 && std::isfinite(sp.rate), key + ".rate",
-          "expected a rate >= 0 particles/s");
-    check(sp.flow >= 0 && std::isfinite(sp.flow), key + ".flow", "expected a flow >= 0 m^3/s");
+    check(sp.rate >= 0 && sp.rate <= kMaxEmissionRate, key + ".rate",
+          "expected a rate in [0, " + num(kMaxEmissionRate) + "] particles/s");
+    // The particles it asks for: at most that rate even were every one the smallest.
+    const double most_flow = kMaxEmissionRate * particle_volume(sp.r_min);
+    check(sp.flow >= 0 && sp.flow <= most_flow, key + ".flow",
+          "expected a flow in [0, " + num(most_flow) + "] m^3/s (" + num(kMaxEmissionRate) +
+              " particles/s of radius r_min)");
     check(sp.spread >= 0, key + ".spread", "expected a radius >= 0 m");
     check(sp.above_terrain >= 0 && std::isfinite(sp.above_terrain), key + ".above_terrain",
           "expected a height >= 0 m");
@@ -339,6 +345,12 @@ void validate_hydrograph(const HydrographSettings& hg, const std::string& key, f
   }
   check(hg.table.front()[0] >= 0, key + ".table", "expected times >= 0 s");
   check(hg.r_min > 0 && hg.r_min <= hg.r_max, key + ".radius", "expected 0 < r_min <= r_max (m)");
+  // The particles it asks for: at most kMaxEmissionRate even were every one the smallest.
+  const double most_flow = kMaxEmissionRate * particle_volume(hg.r_min);
+  for (size_t r = 0; r < hg.table.size(); ++r)
+    check(hg.table[r][1] <= most_flow, key + ".table",
+          "row " + std::to_string(r) + " has a flow of " + num(hg.table[r][1]) + " m^3/s; expected Q <= " +
+              num(most_flow) + " m^3/s (" + num(kMaxEmissionRate) + " particles/s of radius r_min)");
   check(2 * hg.r_max <= h, key + ".radius",
         "expected r_max <= sph.h / 2 (collisions are found among SPH neighbours)");
   check(hg.spread >= 0, key + ".spread", "expected a radius >= 0 m");
@@ -348,13 +360,18 @@ void validate_hydrograph(const HydrographSettings& hg, const std::string& key, f
 
 void validate_flood(const FloodSettings& f) {
   check(f.threshold > 0 && std::isfinite(f.threshold), "flood.threshold", "expected a depth > 0 m");
-  check(f.interval >= 0, "flood.interval", "expected an interval >= 0 s (0: every step)");
-  check(f.gauge_interval >= 0, "flood.gauge_interval", "expected an interval >= 0 s (0: automatic)");
+  check(f.interval == 0 || f.interval >= kMinOutputInterval, "flood.interval",
+        "expected an interval >= " + num(kMinOutputInterval) + " s (0: every step)");
+  check(f.gauge_interval == 0 || f.gauge_interval >= kMinOutputInterval, "flood.gauge_interval",
+        "expected an interval >= " + num(kMinOutputInterval) + " s (0: automatic)");
 }
 
 }  // namespace
 
 void validate(const SceneSettings& s) {
+  // The name names the output directory (out/NAME) and files in it.
+  check(!s.name.empty() && s.name != "." && s.name != ".." && s.name.find_first_of("/\\") == std::string::npos,
+        "name", "expected a name usable as a file name: not empty, '.' or '..', without '/' or '\\'");
   if (!s.terrain_from_raster)
     validate_generator(s.generator);
   else

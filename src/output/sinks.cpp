@@ -133,7 +133,7 @@ class FrameSink final : public OutputSink {
   void after_step(const SinkContext& c) override {
     if (c.s.time < next_ - 1e-9) return;
     draw(c);
-    while (next_ <= c.s.time + 1e-9) next_ += c.m.output.frame_interval;
+    next_ = next_due(next_, c.m.output.frame_interval, c.s.time);
   }
   void end(const SinkContext& c, RunSummary& r) override {
     draw(c);  // the final state; the frames become the video

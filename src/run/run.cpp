@@ -92,7 +92,7 @@ RunSummary run_simulation(const Model& m, const RunOptions& o, State* final_stat
       for (auto& k : sinks) k->after_step(ctx);
       if (s.time >= next_frame - 1e-9) {
         for (auto& k : sinks) k->on_frame(ctx);
-        while (next_frame <= s.time + 1e-9) next_frame += m.output.interval;
+        next_frame = next_due(next_frame, m.output.interval, s.time);
       }
       if (tty && wall.ms() - last_draw > 100) {
         last_draw = wall.ms();

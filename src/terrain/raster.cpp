@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <filesystem>
 #include <limits>
 #include <memory>
@@ -53,6 +54,17 @@ DatasetPtr open_raster(const std::string& path) {
                     "cannot be read as a raster; expected a height raster GDAL reads "
                     "(GeoTIFF, ESRI ASCII grid, netCDF, SRTM .hgt, ...)" +
                         gdal_suffix());
+  // GDAL types an ESRI ASCII grid of integer-looking heights as Int32 and reads a
+  // "nan" among them as 0; read as Float64 (exact for those integers) the NaN is
+  // kept, and is then a nodata sample or the error every undeclared NaN is.
+  const GDALDriver* driver = ds->GetDriver();
+  if (driver && std::strcmp(driver->GetDescription(), "AAIGrid") == 0 && ds->GetRasterCount() >= 1 &&
+      GDALDataTypeIsInteger(ds->GetRasterBand(1)->GetRasterDataType())) {
+    const char* const float_grid[] = {"DATATYPE=Float64", nullptr};
+    ds.reset(GDALDataset::FromHandle(GDALOpenEx(path.c_str(), GDAL_OF_RASTER | GDAL_OF_READONLY | GDAL_OF_VERBOSE_ERROR,
+                                                nullptr, float_grid, nullptr)));
+    if (!ds) throw UserError(path, "cannot be read as an ESRI ASCII grid" + gdal_suffix());
+  }
   if (ds->GetRasterCount() < 1) {
     std::string what = "has no raster band";
     char** sub = ds->GetMetadata("SUBDATASETS");

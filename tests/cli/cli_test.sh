@@ -79,6 +79,13 @@ printf 'NROWS 3\nNCOLS 4\nNBITS 32\nPIXELTYPE FLOAT\nBYTEORDER I\nLAYOUT BIL\nUL
 if "$BIN" info "$T/nan.bil" 2>&1 | grep -q 'NaN samples: 1'; then pass "info counts NaN heights"; else fail "info does not count the NaN height"; fi
 sed 's|missing\.tif|nan.bil|' "$T/noraster.toml" >"$T/nan.toml"
 expect_error nan_heights 2 'nan\.bil.*NaN' -- run "$T/nan.toml"
+# An ESRI ASCII grid of integer heights with one "nan": GDAL alone reads it as 0.
+printf 'ncols 4\nnrows 3\nxllcorner 0\nyllcorner 0\ncellsize 10\n1 1 1 1\n1 nan 1 1\n1 1 1 1\n' >"$T/nan.asc"
+sed 's|missing\.tif|nan.asc|' "$T/noraster.toml" >"$T/nanasc.toml"
+expect_error nan_ascii_grid 2 'nan\.asc: raster contains NaN heights \(first at column 1, row 1\)' -- run "$T/nanasc.toml"
+# A NUL in a path would open the file named by the part before it.
+printf 'name = "t"\n[terrain]\nraster = "nan.asc\\u0000.tif"\n' >"$T/nul.toml"
+expect_error nul_in_raster_path 2 'nul\.toml:3: terrain\.raster: expected a string without NUL' -- run "$T/nul.toml"
 
 # Flood scenario inputs.
 scene "$T/poly.toml" '[[places]]' 'name = "town"' 'polygon = [[1.0, 1.0], [4.0, 1.0], [4.0, 4.0], [1.0, 4.0]]'
@@ -101,6 +108,22 @@ scene "$T/big.toml" '[sph]' 'h = 0.8' '[[dams]]' 'line = [[0.0, 5.0], [10.0, 5.0
 expect_error reservoir_too_big 2 "reservoir of 'dam0' needs more than 1000 particles" -- run "$T/big.toml"
 expect_error bad_steps 2 'steps' -- run cascade --steps abc
 expect_error bad_option 2 'frobnicate' -- run cascade --frobnicate
+
+# Values out of range, each named with what is expected.
+expect_error threads_too_many 2 '--threads: expected a thread count in \[0, 4096\]' -- run cascade --threads 100000
+expect_error steps_negative 2 '--steps: expected a number of steps >= 0' -- run cascade --steps -5
+for d in nan -3 inf; do
+  expect_error "duration_$d" 2 '--duration: expected a finite duration >= 0 s' -- run cascade --duration "$d"
+done
+expect_error output_interval_tiny 2 'output\.interval: expected an interval >= 1e-06 s' -- run cascade --set output.interval=1e-12
+expect_error flood_interval_tiny 2 'flood\.interval: expected an interval >= 1e-06 s' -- run flood --set flood.interval=1e-300
+expect_error gauge_interval_tiny 2 'flood\.gauge_interval: expected an interval >= 1e-06 s' -- \
+  run flood --set flood.gauge_interval=1e-300
+expect_error spring_rate_huge 2 'springs\[0\]\.rate: expected a rate in \[0, 1e\+07\] particles/s' -- \
+  run cascade --set 'springs[0].rate=1e300'
+expect_error set_index_huge 2 'index 99999999999999999999999 is not in the array' -- \
+  run cascade --set springs.99999999999999999999999.rate=1
+expect_error name_escapes_out 2 'name: expected a name usable as a file name' -- run cascade --set 'name="../../x"'
 
 "$BIN" info "$T/garbage.tif" >/dev/null 2>"$T/info.err"
 rc=$?
