@@ -101,11 +101,16 @@ int cmd_run(const std::string& scene, int64_t steps, double duration, std::strin
               static_cast<unsigned long long>(r.counters.absorbed),
               static_cast<unsigned long long>(r.counters.left_domain),
               static_cast<unsigned long long>(r.diag.below_terrain), out.c_str());
+  if (r.counters.nan_removed > 0 && m.on_instability == OnInstability::remove)
+    std::fprintf(stderr, "rivulet: warning: %llu particle(s) became non-finite in %llu step(s) and were removed\n",
+                 static_cast<unsigned long long>(r.counters.nan_removed),
+                 static_cast<unsigned long long>(r.counters.nonfinite_steps));
   if (r.status == RunStatus::interrupted)
     std::fprintf(stderr, "rivulet: %s at step %lld; the outputs so far are written (no video)\n", r.reason.c_str(),
                  static_cast<long long>(r.steps));
-  // 130 as a shell reports a process ended by SIGINT.
-  return r.status == RunStatus::interrupted ? 130 : 0;
+  // 130 as a shell reports a process ended by SIGINT; 3: the simulation failed (the
+  // error was printed when it happened).
+  return r.status == RunStatus::interrupted ? 130 : r.status == RunStatus::failed ? 3 : 0;
 }
 
 int cmd_scenes() {

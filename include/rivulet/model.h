@@ -69,6 +69,12 @@ bool parse_integrator(const std::string& name, Integrator& i);
 /// The accepted names, for messages: "rk2", "euler" or "rk32".
 const char* integrator_names();
 
+/// What a run does when a particle's position or velocity becomes NaN or infinite.
+enum class OnInstability {
+  stop,    ///< report the step, the count and the first particle, and end the run as failed
+  remove,  ///< drop those particles with a warning, count them, and go on
+};
+
 /// Time stepping.
 struct IntegratorSettings {
   Integrator scheme = Integrator::rk2;
@@ -154,6 +160,7 @@ struct SceneSettings {
   double duration = 10;  ///< simulated time of a run (s)
   uint64_t seed = 1;
   int threads = 0;       ///< worker threads (0: all cores)
+  OnInstability on_instability = OnInstability::stop;  ///< sim.on_instability
   std::string source = "scene";  ///< where the settings came from, for messages
   std::map<std::string, std::string> where;  ///< key -> "file:line" or "--set key"
 };
@@ -195,6 +202,7 @@ struct Model {
   OutputSettings output;
   double duration = 10;
   uint64_t seed = 1;
+  OnInstability on_instability = OnInstability::stop;
   float max_radius = 0;  ///< largest particle radius any source emits (m)
 };
 

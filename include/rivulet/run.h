@@ -28,9 +28,10 @@ struct RunOptions {
 /// scene asks for (make_sinks(), include/rivulet/sinks.h): when out_dir is set they
 /// write the particle files, carpet meshes, frames and video, flood rasters and
 /// gauges, and summary.json. The summary's status says how it ended: "interrupted"
-/// (o.stop) or "ok". Once the output directory exists, an exception from a step or
-/// a sink still ends every sink (the summary is written, status "failed") and is
-/// rethrown after.
+/// (o.stop), "failed" when a step made particles non-finite under
+/// sim.on_instability = "stop" (the error is printed on stderr). Once the output
+/// directory exists, an exception from a step or a sink still ends every sink (the
+/// summary is written, status "failed") and is rethrown after.
 RunSummary run_simulation(const Model& m, const RunOptions& o, State* final_state = nullptr);
 
 

@@ -88,7 +88,8 @@ const char* stage_name(Stage s);
 /// Counts that hold over the run: emitted == alive + absorbed + left_domain.
 struct Counters {
   uint64_t emitted = 0, absorbed = 0, left_domain = 0, max_alive = 0;
-  uint64_t nan_removed = 0;    ///< particles removed because a value became NaN
+  uint64_t nan_removed = 0;    ///< particles removed because a position or velocity became NaN or infinite
+  uint64_t nonfinite_steps = 0;  ///< steps that found such particles
   double volume_emitted = 0;   ///< (m^3)
   uint64_t terrain_tests = 0;  ///< full particle-terrain tests run
   uint64_t terrain_skipped = 0;  ///< tests skipped for frozen particles
@@ -131,6 +132,10 @@ struct State {
   double reservoir_geometric_volume = 0;  ///< the reservoirs' water between terrain and level (m^3)
   std::array<double, static_cast<size_t>(Stage::count)> timing_ms{};  ///< per stage, summed
   float max_speed = 0;  ///< largest particle speed after the last step (m/s)
+  /// The particles the last step found with a NaN or infinite position or velocity
+  /// (it removed them): how many, and the smallest id among them.
+  uint64_t nonfinite = 0;
+  uint32_t nonfinite_first_id = 0;
 };
 
 /// Adds the wall time of its scope to the state's entry for a stage.

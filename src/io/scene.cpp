@@ -546,7 +546,12 @@ void read_sim(Reader& top, const toml::table& root, SceneSettings& s, const std:
     if (!parse_neighbor_method(v, s.neighbors))
       r.fail(*root["sim"]["neighbors"].node(), "neighbors", std::string("expected one of ") + neighbor_method_names());
   }
-  r.finish("duration, dt, seed, threads, integrator, tolerance, dt_min, dt_max, cfl, neighbors");
+  if (r.string("on_instability", v)) {
+    if (v == "stop") s.on_instability = OnInstability::stop;
+    else if (v == "remove") s.on_instability = OnInstability::remove;
+    else r.fail(*root["sim"]["on_instability"].node(), "on_instability", "expected \"stop\" or \"remove\"");
+  }
+  r.finish("duration, dt, seed, threads, integrator, tolerance, dt_min, dt_max, cfl, neighbors, on_instability");
 }
 
 void read_sph(Reader& top, const toml::table& root, SceneSettings& s, const std::set<std::string>& keys) {

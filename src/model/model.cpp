@@ -631,6 +631,7 @@ Model build_model(const SceneSettings& s) {
   m.output = s.output;
   m.duration = s.duration;
   m.seed = s.seed;
+  m.on_instability = s.on_instability;
   place_springs(m, s);
   const WorldPoints w{m.terrain, s};
   m.dams = s.dams;

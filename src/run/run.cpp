@@ -54,6 +54,26 @@ std::string interrupt_reason(int signal) {
   return name ? std::string("interrupted by ") + name : "interrupted by signal " + std::to_string(signal);
 }
 
+// A step found particles with a NaN or infinite position or velocity (and removed
+// them). sim.on_instability = "stop" ends the run as failed; "remove" warns, at the
+// first such step, and goes on. Returns whether the run goes on.
+bool unstable_step(const Model& m, const State& s, RunSummary& r, bool tty) {
+  char what[200];
+  std::snprintf(what, sizeof what, "step %lld (t = %.6g s): %llu particle(s) became non-finite (first id %u)",
+                static_cast<long long>(s.steps), s.time, static_cast<unsigned long long>(s.nonfinite),
+                s.nonfinite_first_id);
+  if (m.on_instability == OnInstability::remove) {
+    if (s.counters.nonfinite_steps == 1)
+      std::fprintf(stderr, "rivulet: warning: %s; removed (sim.on_instability = \"remove\"), as any later ones are "
+                   "(summary.json: nan_particles)\n", what);
+    return true;
+  }
+  r.status = RunStatus::failed;
+  r.reason = std::string(what) + "; the run stopped (sim.on_instability = \"remove\" drops them and goes on)";
+  std::fprintf(stderr, "%srivulet: error: %s\n", tty ? "\n" : "", r.reason.c_str());
+  return false;
+}
+
 }  // namespace
 
 RunSummary run_simulation(const Model& m, const RunOptions& o, State* final_state) {
@@ -77,7 +97,8 @@ RunSummary run_simulation(const Model& m, const RunOptions& o, State* final_stat
   Stopwatch wall;
   double last_draw = -1;
   RunSummary r;
-  // From here on whatever stops the run (a signal, a sink that throws) still ends every sink, so that summary.json and the outputs so far are
+  // From here on whatever stops the run (a signal, an unstable step, a sink that
+  // throws) still ends every sink, so that summary.json and the outputs so far are
   // written; the first exception is rethrown after.
   std::exception_ptr failure;
   try {
@@ -89,6 +110,7 @@ RunSummary run_simulation(const Model& m, const RunOptions& o, State* final_stat
         break;
       }
       step(m, s, w);
+      if (s.nonfinite > 0 && !unstable_step(m, s, r, tty)) break;
       for (auto& k : sinks) k->after_step(ctx);
       if (s.time >= next_frame - 1e-9) {
         for (auto& k : sinks) k->on_frame(ctx);

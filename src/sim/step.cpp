@@ -129,7 +129,11 @@ void finish_particles(const Model& m, State& s, Workspace& w) {
       why[k] = 1;  // keep
       continue;
     }
-    if (r == 1) ++s.counters.nan_removed;
+    if (r == 1) {
+      s.nonfinite_first_id = s.nonfinite == 0 ? p.id[k] : std::min(s.nonfinite_first_id, p.id[k]);
+      ++s.nonfinite;
+      ++s.counters.nan_removed;
+    }
     if (r == 3) ++s.counters.absorbed;
     else ++s.counters.left_domain;
     if (r == 2 && !m.terrain.contains(p.x[k], p.y[k])) {
@@ -141,6 +145,7 @@ void finish_particles(const Model& m, State& s, Workspace& w) {
     why[k] = 0;
     ++removed;
   }
+  if (s.nonfinite) ++s.counters.nonfinite_steps;
   if (removed) {
     p.compact(w.keep);
     w.neighbors.particles_removed();  // indices changed: reorder and rebuild on the next step
@@ -190,6 +195,7 @@ size_t Workspace::bytes() const {
 
 void step(const Model& m, State& s, Workspace& w) {
   Particles& p = s.p;
+  s.nonfinite = 0;
   {
     StageTimer t(s, Stage::emit);
     emit(m, s, adaptive_step(m) ? s.last_taken : s.dt);

@@ -124,6 +124,8 @@ expect_error spring_rate_huge 2 'springs\[0\]\.rate: expected a rate in \[0, 1e\
 expect_error set_index_huge 2 'index 99999999999999999999999 is not in the array' -- \
   run cascade --set springs.99999999999999999999999.rate=1
 expect_error name_escapes_out 2 'name: expected a name usable as a file name' -- run cascade --set 'name="../../x"'
+expect_error bad_on_instability 2 'sim\.on_instability: expected "stop" or "remove"' -- \
+  run cascade --set 'sim.on_instability="maybe"'
 
 "$BIN" info "$T/garbage.tif" >/dev/null 2>"$T/info.err"
 rc=$?
@@ -469,6 +471,27 @@ if [ $rc -eq 130 ] && [ $ms -lt 2500 ] && grep -q '"status": "interrupted"' "$T/
   pass "SIGTERM: exit 130 in $ms ms, summary.json marked interrupted"
 else
   fail "SIGTERM: exit $rc after $ms ms: $(cat "$T/term.err") $(head -c 300 "$T/term/summary.json" 2>/dev/null)"
+fi
+
+# A particle going non-finite stops the run at that step (exit 3), said on stderr
+# and in summary.json; sim.on_instability = "remove" drops them and goes on.
+"$BIN" run "$T/good.toml" --out "$T/unst" -q --no-render --set sph.h=3e9 >/dev/null 2>"$T/unst.err"
+rc=$?
+if [ $rc -eq 3 ] && grep -Eq 'rivulet: error: step [0-9]+ \(t = .* s\): [0-9]+ particle\(s\) became non-finite \(first id [0-9]+\)' "$T/unst.err" &&
+  grep -q '"status": "failed"' "$T/unst/summary.json" && grep -q '"reason": "step ' "$T/unst/summary.json"; then
+  pass "non-finite particles: exit 3 at the step, summary.json status failed"
+else
+  fail "non-finite particles: exit $rc: $(cat "$T/unst.err")"
+fi
+"$BIN" run "$T/good.toml" --out "$T/unsr" -q --no-render --set sph.h=3e9 --set 'sim.on_instability="remove"' \
+  >/dev/null 2>"$T/unsr.err"
+rc=$?
+if [ $rc -eq 0 ] && grep -q 'warning: step .* became non-finite .*removed' "$T/unsr.err" &&
+  grep -q '"status": "ok"' "$T/unsr/summary.json" && grep -Eq '"nan_particles": [1-9]' "$T/unsr/summary.json" &&
+  grep -q '"steps": 40' "$T/unsr/summary.json"; then
+  pass "sim.on_instability = remove: the run goes on, the removed particles counted"
+else
+  fail "on_instability remove: exit $rc: $(cat "$T/unsr.err")"
 fi
 
 # The fluid models and the validation suite.

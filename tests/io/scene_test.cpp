@@ -82,3 +82,9 @@ TEST(SceneRanges, StringsWithNulAreRefused) {
   EXPECT_NE(error_of({"terrain.raster=\"a.tif\\u0000.png\"", "terrain.generator=\"\""}).find("without NUL"),
             std::string::npos);
 }
+
+TEST(SceneRanges, OnInstabilityIsStopOrRemove) {
+  EXPECT_EQ(error_of({"sim.on_instability=\"remove\""}), "");
+  EXPECT_NE(error_of({"sim.on_instability=\"maybe\""}).find("sim.on_instability: expected \"stop\" or \"remove\""),
+            std::string::npos);
+}

@@ -1,5 +1,5 @@
-// How a run ends: interrupted by its stop flag or run to its end; each writes
-// summary.json with its status.
+// How a run ends: interrupted by its stop flag, failed at an unstable step, or
+// going on past one; each writes summary.json with its status.
 #include <gtest/gtest.h>
 
 #include <atomic>
@@ -74,4 +74,34 @@ TEST(RunEnd, CompletedRunIsOk) {
   const std::string json = read(dir.file("summary.json"));
   EXPECT_NE(json.find("\"status\": \"ok\""), std::string::npos) << json;
   EXPECT_EQ(json.find("\"reason\""), std::string::npos) << json;  // only when not ok
+}
+
+// A kernel radius so wide that the first particles' forces overflow.
+TEST(RunEnd, NonFiniteParticlesStopTheRunAsFailed) {
+  const rivulet::Model m = model_from(kPlane, {"sph.h=3e9"});
+  TempDir dir("run_unstable");
+  RunOptions o;
+  o.out_dir = dir.str();
+  const RunSummary r = rivulet::run_simulation(m, o);
+  EXPECT_EQ(r.status, RunStatus::failed);
+  EXPECT_LT(r.steps, 100);
+  EXPECT_NE(r.reason.find("became non-finite (first id "), std::string::npos) << r.reason;
+  EXPECT_NE(r.reason.find("step " + std::to_string(r.steps) + " "), std::string::npos) << r.reason;
+  EXPECT_EQ(r.counters.nonfinite_steps, 1u);
+  EXPECT_GT(r.counters.nan_removed, 0u);
+  // Removed from the state, counted as having left: the invariant holds.
+  EXPECT_EQ(r.counters.emitted, r.alive + r.counters.absorbed + r.counters.left_domain);
+  const std::string json = read(dir.file("summary.json"));
+  EXPECT_NE(json.find("\"status\": \"failed\""), std::string::npos) << json;
+}
+
+TEST(RunEnd, RemoveDropsNonFiniteParticlesAndGoesOn) {
+  const rivulet::Model m = model_from(kPlane, {"sph.h=3e9", "sim.on_instability=\"remove\""});
+  RunOptions o;
+  const RunSummary r = rivulet::run_simulation(m, o);
+  EXPECT_EQ(r.status, RunStatus::ok);
+  EXPECT_EQ(r.steps, 100);
+  EXPECT_GT(r.counters.nonfinite_steps, 1u);
+  EXPECT_GT(r.counters.nan_removed, 0u);
+  EXPECT_EQ(r.diag.nan_particles, 0u);  // none left in the state
 }
