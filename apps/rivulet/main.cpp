@@ -2,9 +2,12 @@
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
 
+#include <signal.h>
+#include <unistd.h>
+
 #include <algorithm>
 #include <atomic>
-#include <csignal>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -21,13 +24,45 @@
 
 namespace {
 
-std::atomic<bool> g_stop{false};  // set by SIGINT/SIGTERM: the run ends cleanly
+// SIGINT and SIGTERM: before the run writes anything (the scene, the raster, the
+// model) they end the process at once, as nothing would be lost; once it writes,
+// the first one asks it to stop cleanly (RunOptions::stop, polled every step and by
+// the long outputs), and a second one ends it at once. Exit status 130 either way.
+std::atomic<int> g_signal{0};        // the signal that asked the run to stop
+std::atomic<bool> g_writing{false};  // the run has begun: stop it cleanly
+static_assert(std::atomic<int>::is_always_lock_free && std::atomic<bool>::is_always_lock_free,
+              "the signal handler needs lock-free atomics");
 
-void on_signal(int) { g_stop.store(true); }
+void on_signal(int sig) {
+  if (!g_writing.load() || g_signal.load() != 0) ::_exit(130);
+  g_signal.store(sig);
+}
+
+void install_signal_handlers() {
+  struct sigaction sa {};
+  sa.sa_handler = on_signal;
+  sigemptyset(&sa.sa_mask);
+  sa.sa_flags = SA_RESTART;  // the reads and writes under way carry on; the run polls the flag
+  ::sigaction(SIGINT, &sa, nullptr);
+  ::sigaction(SIGTERM, &sa, nullptr);
+}
+
+// The options of `rivulet run` that the scene does not check.
+void check_run_options(const CLI::App& run, int64_t steps, double duration, int threads) {
+  using rivulet::UserError;
+  if (run.count("--steps") && steps < 0)
+    throw UserError("--steps", "expected a number of steps >= 0, not " + std::to_string(steps));
+  if (run.count("--duration") && !(std::isfinite(duration) && duration >= 0))
+    throw UserError("--duration", fmt::format("expected a finite duration >= 0 s, not {}", duration));
+  if (threads < 0 || threads > 4096)
+    throw UserError("--threads",
+                    "expected a thread count in [0, 4096] (0: all cores), not " + std::to_string(threads));
+}
 
 int cmd_run(const std::string& scene, int64_t steps, double duration, std::string out, int threads,
             int64_t seed, const std::vector<std::string>& sets, bool quiet, bool no_render) {
   using namespace rivulet;
+  install_signal_handlers();
   std::vector<std::string> overrides = sets;
   if (seed >= 0) overrides.push_back("sim.seed=" + std::to_string(seed));
   const SceneSettings ss = load_scene(scene, overrides);
@@ -39,14 +74,13 @@ int cmd_run(const std::string& scene, int64_t steps, double duration, std::strin
   o.duration = duration;
   o.out_dir = out;
   o.progress = !quiet;
-  o.stop = &g_stop;
+  o.stop = &g_signal;
   o.render = !no_render;
-  std::signal(SIGINT, on_signal);
-  std::signal(SIGTERM, on_signal);
   if (!quiet)
     std::fprintf(stderr, "rivulet: %s on a %d x %d terrain (%.1f x %.1f m), %d thread(s)\n",
                  m.name.c_str(), m.terrain.nx(), m.terrain.ny(), m.terrain.x1() - m.terrain.x0(),
                  m.terrain.y1() - m.terrain.y0(), thread_count());
+  g_writing.store(true);
   RunSummary r = run_simulation(m, o);
   if (r.flood) std::printf("%s", flood_text(r).c_str());
   if (r.counters.cfl_warnings > 0)
@@ -67,7 +101,16 @@ int cmd_run(const std::string& scene, int64_t steps, double duration, std::strin
               static_cast<unsigned long long>(r.counters.absorbed),
               static_cast<unsigned long long>(r.counters.left_domain),
               static_cast<unsigned long long>(r.diag.below_terrain), out.c_str());
-  return r.interrupted ? 130 : 0;
+  if (r.counters.nan_removed > 0 && m.on_instability == OnInstability::remove)
+    std::fprintf(stderr, "rivulet: warning: %llu particle(s) became non-finite in %llu step(s) and were removed\n",
+                 static_cast<unsigned long long>(r.counters.nan_removed),
+                 static_cast<unsigned long long>(r.counters.nonfinite_steps));
+  if (r.status == RunStatus::interrupted)
+    std::fprintf(stderr, "rivulet: %s at step %lld; the outputs so far are written (no video)\n", r.reason.c_str(),
+                 static_cast<long long>(r.steps));
+  // 130 as a shell reports a process ended by SIGINT; 3: the simulation failed (the
+  // error was printed when it happened).
+  return r.status == RunStatus::interrupted ? 130 : r.status == RunStatus::failed ? 3 : 0;
 }
 
 int cmd_scenes() {
@@ -304,8 +347,10 @@ int main(int argc, char** argv) {
     return 2;
   }
   try {
-    if (*run)
+    if (*run) {
+      check_run_options(*run, ra.steps, ra.duration, ra.threads);
       return cmd_run(ra.scene, ra.steps, ra.duration, ra.out, ra.threads, ra.seed, ra.sets, ra.quiet, ra.no_render);
+    }
     if (*scenes) return cmd_scenes();
     if (*view) return cmd_view(va.scene, va.sets, va.script);
     if (*info) return cmd_info(raster);

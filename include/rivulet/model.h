@@ -74,6 +74,12 @@ bool parse_integrator(const std::string& name, Integrator& i);
 /// The accepted names, for messages: "rk2", "euler" or "rk32".
 const char* integrator_names();
 
+/// What a run does when a particle's position or velocity becomes NaN or infinite.
+enum class OnInstability {
+  stop,    ///< report the step, the count and the first particle, and end the run as failed
+  remove,  ///< drop those particles with a warning, count them, and go on
+};
+
 /// Time stepping.
 struct IntegratorSettings {
   Integrator scheme = Integrator::rk2;
@@ -159,6 +165,7 @@ struct SceneSettings {
   double duration = 10;  ///< simulated time of a run (s)
   uint64_t seed = 1;
   int threads = 0;       ///< worker threads (0: all cores)
+  OnInstability on_instability = OnInstability::stop;  ///< sim.on_instability
   std::string source = "scene";  ///< where the settings came from, for messages
   std::map<std::string, std::string> where;  ///< key -> "file:line" or "--set key"
 };
@@ -170,6 +177,14 @@ class SettingsError : public std::runtime_error {
       : std::runtime_error(what), key(std::move(key)) {}
   std::string key;
 };
+
+/// The shortest interval an output key (output.interval, output.frame_interval,
+/// flood.interval, flood.gauge_interval) may give: a shorter one would ask for more
+/// outputs than a run could write (s).
+inline constexpr double kMinOutputInterval = 1e-6;
+/// The most particles per second one source (a spring, a hydrograph at its peak) may
+/// emit: more would allocate without bound in one step.
+inline constexpr double kMaxEmissionRate = 1e7;
 
 /// Checks every value; throws SettingsError naming the key and the expected range.
 void validate(const SceneSettings& s);
@@ -192,6 +207,7 @@ struct Model {
   OutputSettings output;
   double duration = 10;
   uint64_t seed = 1;
+  OnInstability on_instability = OnInstability::stop;
   float max_radius = 0;  ///< largest particle radius any source emits (m)
 };
 

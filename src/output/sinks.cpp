@@ -121,30 +121,34 @@ class CarpetSink final : public OutputSink {
 
 // Rendered frames (frames/NNNNNN.png every output.frame_interval), the poster (the
 // frame with the most water drawn) and the video of the frames. The renderer is made
-// first, so that a run without EGL stops before it writes anything.
+// and ffmpeg found first, so that a run without EGL or ffmpeg stops before it writes
+// anything.
 class FrameSink final : public OutputSink {
  public:
   FrameSink(const Model& m, const CarpetSink* carpet)
-      : renderer_(m.terrain, render_settings(m.output)), carpet_(carpet) {}
+      : renderer_(m.terrain, render_settings(m.output)), ffmpeg_(require_ffmpeg()), carpet_(carpet) {}
   const char* name() const override { return "frames"; }
   const char* writes() const override { return "frames/NNNNNN.png, NAME.png (poster), NAME.mp4"; }
   void begin(const SinkContext& c) override { make_dir(c.dir, "frames", "frames directory"); }
   void after_step(const SinkContext& c) override {
     if (c.s.time < next_ - 1e-9) return;
     draw(c);
-    while (next_ <= c.s.time + 1e-9) next_ += c.m.output.frame_interval;
+    next_ = next_due(next_, c.m.output.frame_interval, c.s.time);
   }
   void end(const SinkContext& c, RunSummary& r) override {
     draw(c);  // the final state; the frames become the video
     const std::string poster = c.m.name + ".png", video = c.m.name + ".mp4";
     write_png_rgb((fs::path(c.dir) / poster).string(), renderer_.width(), renderer_.height(), poster_image_.data());
-    encode_video((fs::path(c.dir) / "frames").string(), c.m.output.fps, (fs::path(c.dir) / video).string());
     r.rendered = true;
     r.frames = frames_;
     r.render_ms = ms_;
     r.poster = poster;
-    r.video = video;
     r.gl_renderer = renderer_.renderer();
+    // An interrupted run keeps its frames but is not held up by their encoding.
+    if (c.stopping()) return;
+    if (encode_video(ffmpeg_, (fs::path(c.dir) / "frames").string(), c.m.output.fps,
+                     (fs::path(c.dir) / video).string(), c.stop))
+      r.video = video;
   }
 
  private:
@@ -162,6 +166,7 @@ class FrameSink final : public OutputSink {
     ms_ += rw.ms();
   }
   Renderer renderer_;
+  std::string ffmpeg_;  ///< its path
   const CarpetSink* carpet_;
   std::vector<uint8_t> image_, poster_image_;
   size_t poster_quads_ = 0;

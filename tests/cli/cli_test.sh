@@ -79,6 +79,13 @@ printf 'NROWS 3\nNCOLS 4\nNBITS 32\nPIXELTYPE FLOAT\nBYTEORDER I\nLAYOUT BIL\nUL
 if "$BIN" info "$T/nan.bil" 2>&1 | grep -q 'NaN samples: 1'; then pass "info counts NaN heights"; else fail "info does not count the NaN height"; fi
 sed 's|missing\.tif|nan.bil|' "$T/noraster.toml" >"$T/nan.toml"
 expect_error nan_heights 2 'nan\.bil.*NaN' -- run "$T/nan.toml"
+# An ESRI ASCII grid of integer heights with one "nan": GDAL alone reads it as 0.
+printf 'ncols 4\nnrows 3\nxllcorner 0\nyllcorner 0\ncellsize 10\n1 1 1 1\n1 nan 1 1\n1 1 1 1\n' >"$T/nan.asc"
+sed 's|missing\.tif|nan.asc|' "$T/noraster.toml" >"$T/nanasc.toml"
+expect_error nan_ascii_grid 2 'nan\.asc: raster contains NaN heights \(first at column 1, row 1\)' -- run "$T/nanasc.toml"
+# A NUL in a path would open the file named by the part before it.
+printf 'name = "t"\n[terrain]\nraster = "nan.asc\\u0000.tif"\n' >"$T/nul.toml"
+expect_error nul_in_raster_path 2 'nul\.toml:3: terrain\.raster: expected a string without NUL' -- run "$T/nul.toml"
 
 # Flood scenario inputs.
 scene "$T/poly.toml" '[[places]]' 'name = "town"' 'polygon = [[1.0, 1.0], [4.0, 1.0], [4.0, 4.0], [1.0, 4.0]]'
@@ -101,6 +108,24 @@ scene "$T/big.toml" '[sph]' 'h = 0.8' '[[dams]]' 'line = [[0.0, 5.0], [10.0, 5.0
 expect_error reservoir_too_big 2 "reservoir of 'dam0' needs more than 1000 particles" -- run "$T/big.toml"
 expect_error bad_steps 2 'steps' -- run cascade --steps abc
 expect_error bad_option 2 'frobnicate' -- run cascade --frobnicate
+
+# Values out of range, each named with what is expected.
+expect_error threads_too_many 2 '--threads: expected a thread count in \[0, 4096\]' -- run cascade --threads 100000
+expect_error steps_negative 2 '--steps: expected a number of steps >= 0' -- run cascade --steps -5
+for d in nan -3 inf; do
+  expect_error "duration_$d" 2 '--duration: expected a finite duration >= 0 s' -- run cascade --duration "$d"
+done
+expect_error output_interval_tiny 2 'output\.interval: expected an interval >= 1e-06 s' -- run cascade --set output.interval=1e-12
+expect_error flood_interval_tiny 2 'flood\.interval: expected an interval >= 1e-06 s' -- run flood --set flood.interval=1e-300
+expect_error gauge_interval_tiny 2 'flood\.gauge_interval: expected an interval >= 1e-06 s' -- \
+  run flood --set flood.gauge_interval=1e-300
+expect_error spring_rate_huge 2 'springs\[0\]\.rate: expected a rate in \[0, 1e\+07\] particles/s' -- \
+  run cascade --set 'springs[0].rate=1e300'
+expect_error set_index_huge 2 'index 99999999999999999999999 is not in the array' -- \
+  run cascade --set springs.99999999999999999999999.rate=1
+expect_error name_escapes_out 2 'name: expected a name usable as a file name' -- run cascade --set 'name="../../x"'
+expect_error bad_on_instability 2 'sim\.on_instability: expected "stop" or "remove"' -- \
+  run cascade --set 'sim.on_instability="maybe"'
 
 "$BIN" info "$T/garbage.tif" >/dev/null 2>"$T/info.err"
 rc=$?
@@ -275,6 +300,52 @@ else
   fail "--no-render wrote images: $(ls "$T/norender")"
 fi
 
+# No shell: a scene name and an output directory full of quotes, '%' and shell
+# syntax render and encode, and nothing in them runs.
+mkdir -p "$T/q'uote %d \$(touch PWNED2)"
+sed "s|^name = \"t\"|name = \"x'; touch PWNED; echo '\"|" "$T/good.toml" >"$T/q'uote %d \$(touch PWNED2)/odd.toml"
+abs_bin=$(realpath "$BIN")
+(cd "$T/q'uote %d \$(touch PWNED2)" && "$abs_bin" run odd.toml --out "o'%06d; touch PWNED3" --steps 40 -q \
+  --set output.width=160 --set output.height=96 >/dev/null 2>"$T/odd.err")
+rc=$?
+odd="$T/q'uote %d \$(touch PWNED2)/o'%06d; touch PWNED3"
+oddframes=$(ffprobe -v error -count_frames -show_entries stream=nb_read_frames -of csv=p=0 \
+  "$odd/x'; touch PWNED; echo '.mp4" 2>&1)
+if [ $rc -eq 0 ] && [ -z "$(find "$T" -name 'PWNED*')" ] && [ "$oddframes" = "$(ls "$odd/frames" | wc -l)" ] &&
+  grep -q '"status": "ok"' "$odd/summary.json"; then
+  pass "a scene name and --out with quotes and shell syntax: video of $oddframes frames, nothing run"
+else
+  fail "odd names: exit $rc, frames '$oddframes', $(find "$T" -name 'PWNED*') $(cat "$T/odd.err")"
+fi
+
+# ffmpeg is looked for before the run: without it a rendering run stops at once
+# (exit 2, nothing written); --no-render needs none.
+PATH=/nonexistent "$BIN" run "$T/good.toml" --out "$T/noff" --steps 5 -q >/dev/null 2>"$T/noff.err"
+rc=$?
+if [ $rc -eq 2 ] && grep -q 'rivulet: error: render: the video needs ffmpeg.*apt-get install ffmpeg.*--no-render' "$T/noff.err" &&
+  [ ! -e "$T/noff" ]; then
+  pass "no ffmpeg: exit 2 before the run, nothing written"
+else
+  fail "no ffmpeg: exit $rc: $(cat "$T/noff.err")"
+fi
+
+# An ffmpeg that fails costs neither summary.json nor the particle files: they are
+# written, the summary says why the run failed, ffmpeg's messages are kept.
+mkdir -p "$T/badff"
+printf '#!/bin/sh\necho "this ffmpeg always fails" >&2\nexit 1\n' >"$T/badff/ffmpeg"
+chmod +x "$T/badff/ffmpeg"
+PATH="$T/badff:$PATH" "$BIN" run "$T/good.toml" --out "$T/ffail" --steps 40 -q --set output.width=160 \
+  --set output.height=96 >/dev/null 2>"$T/ffail.err"
+rc=$?
+if [ $rc -eq 1 ] && grep -q 'ffmpeg exited with status 1.*ffmpeg\.log' "$T/ffail.err" &&
+  grep -q '"status": "failed"' "$T/ffail/summary.json" && grep -q '"reason": ".*ffmpeg exited' "$T/ffail/summary.json" &&
+  grep -q '"video": null' "$T/ffail/summary.json" && [ -s "$T/ffail/particles/000040.vtp" ] &&
+  grep -q 'this ffmpeg always fails' "$T/ffail/ffmpeg.log" && [ -z "$(find "$T/ffail" -name '*.tmp*')" ]; then
+  pass "failed encode: exit 1, summary.json (status failed) and particles written, ffmpeg.log kept"
+else
+  fail "failed encode: exit $rc: $(cat "$T/ffail.err") $(ls "$T/ffail" 2>&1)"
+fi
+
 # Without EGL (no vendor library found) a rendering run says why and what to install,
 # exits 2 and writes nothing; --no-render still runs.
 __EGL_VENDOR_LIBRARY_FILENAMES=/nonexistent.json "$BIN" run "$T/good.toml" --out "$T/noegl" --steps 5 -q \
@@ -375,10 +446,52 @@ sleep 0.5
 kill -INT $pid
 wait $pid
 rc=$?
-if [ $rc -eq 130 ] && grep -q '"interrupted": true' "$T/intr/summary.json"; then
+if [ $rc -eq 130 ] && grep -q '"interrupted": true' "$T/intr/summary.json" &&
+  grep -q '"status": "interrupted"' "$T/intr/summary.json" && grep -q '"reason": "interrupted by SIGINT"' "$T/intr/summary.json"; then
   pass "SIGINT: exit 130, summary.json written and marked interrupted"
 else
   fail "SIGINT: exit $rc, summary: $(head -c 200 "$T/intr/summary.json" 2>/dev/null)"
+fi
+
+# SIGTERM, as a scheduler or `timeout` sends it, stops a rendering run within a
+# second or two: exit 130, summary.json marked interrupted, the frames kept, no video.
+"$BIN" run "$T/good.toml" --out "$T/term" --duration 1000 -q --set output.width=160 --set output.height=96 \
+  >/dev/null 2>"$T/term.err" &
+pid=$!
+for _ in $(seq 50); do [ -d "$T/term/frames" ] && break; sleep 0.1; done
+sleep 1
+start=$(date +%s%N)
+kill -TERM $pid
+wait $pid
+rc=$?
+ms=$((($(date +%s%N) - start) / 1000000))
+if [ $rc -eq 130 ] && [ $ms -lt 2500 ] && grep -q '"status": "interrupted"' "$T/term/summary.json" &&
+  grep -q '"reason": "interrupted by SIGTERM"' "$T/term/summary.json" && [ -s "$T/term/frames/000000.png" ] &&
+  [ ! -e "$T/term/t.mp4" ]; then
+  pass "SIGTERM: exit 130 in $ms ms, summary.json marked interrupted"
+else
+  fail "SIGTERM: exit $rc after $ms ms: $(cat "$T/term.err") $(head -c 300 "$T/term/summary.json" 2>/dev/null)"
+fi
+
+# A particle going non-finite stops the run at that step (exit 3), said on stderr
+# and in summary.json; sim.on_instability = "remove" drops them and goes on.
+"$BIN" run "$T/good.toml" --out "$T/unst" -q --no-render --set sph.h=3e9 >/dev/null 2>"$T/unst.err"
+rc=$?
+if [ $rc -eq 3 ] && grep -Eq 'rivulet: error: step [0-9]+ \(t = .* s\): [0-9]+ particle\(s\) became non-finite \(first id [0-9]+\)' "$T/unst.err" &&
+  grep -q '"status": "failed"' "$T/unst/summary.json" && grep -q '"reason": "step ' "$T/unst/summary.json"; then
+  pass "non-finite particles: exit 3 at the step, summary.json status failed"
+else
+  fail "non-finite particles: exit $rc: $(cat "$T/unst.err")"
+fi
+"$BIN" run "$T/good.toml" --out "$T/unsr" -q --no-render --set sph.h=3e9 --set 'sim.on_instability="remove"' \
+  >/dev/null 2>"$T/unsr.err"
+rc=$?
+if [ $rc -eq 0 ] && grep -q 'warning: step .* became non-finite .*removed' "$T/unsr.err" &&
+  grep -q '"status": "ok"' "$T/unsr/summary.json" && grep -Eq '"nan_particles": [1-9]' "$T/unsr/summary.json" &&
+  grep -q '"steps": 40' "$T/unsr/summary.json"; then
+  pass "sim.on_instability = remove: the run goes on, the removed particles counted"
+else
+  fail "on_instability remove: exit $rc: $(cat "$T/unsr.err")"
 fi
 
 # The fluid models and the validation suite.
