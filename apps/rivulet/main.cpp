@@ -202,7 +202,7 @@ CLI::App* add_bench(CLI::App& app, BenchArgs& a) {
   bench->add_option("what", a.what, "what to measure: step, neighbors, carpet or paper")->capture_default_str();
   bench->add_option("--scenes", bopt.scenes,
                     "step: scenes to measure; built-in names, .toml files, or synthetic river-N / dense-N "
-                    "(N like 20k, 1m); NAME@wcsph runs it with the weakly compressible model")
+                    "(N like 20k, 1m); NAME@wcsph or NAME@dfsph runs it with that fluid model")
       ->delimiter(',');
   bench->add_option("--threads", a.threads,
                     "step: thread counts (default 1,2); neighbors: one count (default all cores)")

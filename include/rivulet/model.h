@@ -49,6 +49,7 @@ struct SphSettings {
   float density_tolerance = 5e-4f;     ///< the density solve stops at this mean compression (rho / rho0 - 1)
   float divergence_tolerance = 1e-3f;  ///< the divergence solve stops at this mean compression rate times dt
   int max_iterations = 100;            ///< most iterations of each solve per step
+  float warm_start = 0.5f;             ///< share of the last step's stiffnesses each solve starts from
 };
 
 /// Particle-particle and particle-terrain collision constants.

@@ -213,6 +213,7 @@ void validate_sph(const SphSettings& p) {
         "expected a mean density error in [1e-6, 0.1]");
   check(p.divergence_tolerance >= 1e-6f && p.divergence_tolerance <= 0.1f, "sph.divergence_tolerance",
         "expected a mean density change per step in [1e-6, 0.1]");
+  check(p.warm_start >= 0 && p.warm_start <= 1, "sph.warm_start", "expected a share in [0, 1]");
   check(p.max_iterations >= 1 && p.max_iterations <= 10000, "sph.max_iterations",
         "expected a number of iterations in [1, 10000]");
 }

@@ -20,8 +20,9 @@
 // k_i = D rho_i alpha_i / dt (divergence) or (rho_i + dt D rho_i - rho0) alpha_i / dt^2
 // (density) would cancel particle i's error alone. Jacobi's update takes each
 // particle alone, so it is relaxed (kRelax); the stiffness may fall as well as rise
-// but stays >= 0; the warm start is half the last step's (kWarm): with all of it, a
-// transient push of one step (a correction) was repeated in the next and grew.
+// but stays >= 0; the warm start is a share of the last step's (sph.warm_start, half
+// by default: with all of it, a transient push of one step, a correction, was
+// repeated in the next and grew).
 #include <algorithm>
 #include <cmath>
 #include <unordered_map>
@@ -41,7 +42,6 @@ using simd::pair_of;
 using simd::twice;
 
 constexpr float kRelax = 0.5f;  // Jacobi's relaxation
-constexpr float kWarm = 0.5f;   // share of the last step's stiffness the solves start from
 
 inline float vsqrt(float x) { return std::sqrt(x); }
 inline Float16 vsqrt(Float16 x) { return simd::sqrt16(x); }
@@ -349,7 +349,7 @@ void DfsphSolver::solve(SolverContext& c, std::vector<float>& total, float gain,
   // The warm start: a share of last step's stiffnesses, applied first.
 #pragma omp parallel for schedule(static, loop_chunk(n))
   for (size_t q = 0; q < n; ++q) {
-    tot[q] *= kWarm;
+    tot[q] *= c.m.sph.warm_start;
     kk[q] = scale * tot[q];
   }
   push();

@@ -179,11 +179,11 @@ TEST(Wcsph, SceneKeys) {
   EXPECT_TRUE(paper.collision.particles);
   EXPECT_FLOAT_EQ(paper.collision.contact_radius, 1.0f);
   try {
-    test::model_from(blob_scene(), {"sph.model=\"dfsph\""});
+    test::model_from(blob_scene(), {"sph.model=\"isph\""});
     FAIL() << "an unknown model was accepted";
   } catch (const UserError& e) {
     EXPECT_NE(std::string(e.what()).find("sph.model"), std::string::npos) << e.what();
-    EXPECT_NE(std::string(e.what()).find("wcsph"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("dfsph"), std::string::npos) << e.what();
   }
   try {
     test::model_from(blob_scene(), {"sph.alpha=2"});

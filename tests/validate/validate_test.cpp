@@ -62,6 +62,26 @@ TEST(Validate, LakeFillLevel) {
   EXPECT_EQ(r.particles, 500u);  // all emitted, none lost
 }
 
+// The divergence-free model through the same cases: the collapse within 10 % of
+// the experiment, no energy created, Ritter's profile, the lake's level, and the
+// tank settled (its pressure misses rho g d by 20-70 %: docs/validation.md).
+TEST(Validate, DivergenceFreeModel) {
+  ValidateOptions o;
+  o.model = SphModel::dfsph;
+  for (const char* c : {"column_collapse", "energy", "ritter", "lake_fill"}) {
+    const ValidationResult r = run_validation(c, o);
+    EXPECT_EQ(r.model, "dfsph");
+    for (const ValidationCheck& k : r.checks) EXPECT_TRUE(k.pass()) << c << " " << k.name << " " << k.value;
+    bool logged = false;
+    for (const auto& [name, v] : r.solver) logged = logged || (name == "pressure_iterations_mean" && v >= 2);
+    EXPECT_TRUE(logged) << c;
+  }
+  const ValidationResult tank = run_validation("hydrostatic_tank", o);
+  EXPECT_LE(check_of(tank, "density_error_mean").value, 0.01);
+  EXPECT_LE(check_of(tank, "rms_speed_over_sqrt_gH").value, 0.001);
+  EXPECT_LE(check_of(tank, "kinetic_energy_late_over_early").value, 1.0);
+}
+
 TEST(Validate, UnknownCaseIsAUserError) {
   EXPECT_THROW(run_validation("no_such_case", ValidateOptions{}), UserError);
 }
