@@ -8,14 +8,20 @@ steps=${2:-300}
 [ -x "$bin" ] || { echo "result_hashes: $bin: not an executable" >&2; exit 2; }
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
-for scene in cascade canyon flood rock; do
+# flood@paper: the flood scene with the paper's model (its default is dfsph), the
+# reference for the paper's Figure 13.
+for run in cascade canyon flood flood@paper rock; do
+  scene=${run%@*}
+  model=()
+  [ "$run" = "$scene" ] || model=(--set "sph.model=\"${run#*@}\"")
   for t in 1 2; do
     out="$work/$scene-$t"
-    "$bin" run "$scene" --steps "$steps" --threads "$t" --no-render --out "$out" \
+    rm -rf "$out"
+    "$bin" run "$scene" --steps "$steps" --threads "$t" --no-render --out "$out" "${model[@]}" \
       --set output.interval=0.5 --set output.carpet=ply,obj,vtp >/dev/null
     # Every file but summary.json (it holds wall times) and the pvd index (it names
     # the same files), in a fixed order.
     (cd "$out" && find . -type f ! -name summary.json ! -name '*.aux.xml' | LC_ALL=C sort |
-      xargs sha256sum) | sha256sum | cut -c1-16 | sed "s/^/$scene threads=$t files=$(find "$out" -type f | wc -l) /"
+      xargs sha256sum) | sha256sum | cut -c1-16 | sed "s/^/$run threads=$t files=$(find "$out" -type f | wc -l) /"
   done
 done

@@ -83,16 +83,14 @@ int cmd_run(const std::string& scene, int64_t steps, double duration, std::strin
   g_writing.store(true);
   RunSummary r = run_simulation(m, o);
   if (r.flood) std::printf("%s", flood_text(r).c_str());
-  if (r.counters.cfl_warnings > 0)
-    std::fprintf(stderr,
-                 m.sph.model == SphModel::paper
-                     ? "rivulet: warning: %llu of %lld steps broke the CFL condition "
-                       "(dt * max(speed, sqrt(stiffness)) > sim.cfl * sph.h); lower sim.dt\n"
-                     : "rivulet: warning: %llu of %lld steps broke the CFL condition "
-                       "(dt * (speed + sound speed) > sim.cfl * sph.h / 2); lower sim.dt or remove it "
-                       "(the solver then chooses the step)\n",
-                 static_cast<unsigned long long>(r.counters.cfl_warnings),
-                 static_cast<long long>(r.steps));
+  if (r.counters.cfl_warnings > 0) {
+    const char* condition = m.sph.model == SphModel::paper   ? "dt * max(speed, sqrt(stiffness)) > sim.cfl * sph.h"
+                            : m.sph.model == SphModel::wcsph ? "dt * (speed + sound speed) > sim.cfl * sph.h / 2"
+                                                             : "dt * speed > sim.cfl * sph.h / 2";
+    std::fprintf(stderr, "rivulet: warning: %llu of %lld steps broke the CFL condition (%s); lower sim.dt%s\n",
+                 static_cast<unsigned long long>(r.counters.cfl_warnings), static_cast<long long>(r.steps), condition,
+                 m.sph.model == SphModel::paper ? "" : " or remove it (the solver then chooses the step)");
+  }
   std::printf("%s: %lld steps, %.2f s simulated in %.2f s (%.0f steps/s); particles %llu emitted, "
               "%llu alive, %llu absorbed, %llu left; below terrain %llu; summary in %s/summary.json\n",
               r.scene.c_str(), static_cast<long long>(r.steps), r.sim_time_s, r.wall_s, r.steps_per_s,
