@@ -157,7 +157,7 @@ CLI::App* add_run(CLI::App& app, RunArgs& a) {
   run->add_option("--seed", a.seed, "random seed (overrides sim.seed)")->check(CLI::NonNegativeNumber);
   run->add_option("--set", a.sets, "override a scene key: key=value")->allow_extra_args(false);
   run->add_flag("--no-render", a.no_render, "skip images and video");
-  run->add_flag("--quiet,-q", a.quiet, "no progress bar");
+  run->add_flag("--quiet,-q", a.quiet, "no progress (a bar on a terminal, a line every 10 s or 5 % otherwise)");
   return run;
 }
 

@@ -4,6 +4,7 @@
 #include <sys/resource.h>
 
 #include <cmath>
+#include <cstdio>
 
 namespace rivulet {
 
@@ -56,7 +57,17 @@ void set_thread_count(int threads) {
 
 int thread_count() { return omp_get_max_threads(); }
 
+// VmHWM of /proc/self/status: the process's own peak. getrusage's ru_maxrss is kept
+// across exec, so a process started by a large parent reported the parent's peak.
 double peak_rss_mb() {
+  if (std::FILE* f = std::fopen("/proc/self/status", "r")) {
+    char line[256];
+    double kb = -1;
+    while (std::fgets(line, sizeof line, f))
+      if (std::sscanf(line, "VmHWM: %lf kB", &kb) == 1) break;
+    std::fclose(f);
+    if (kb >= 0) return kb / 1024.0;
+  }
   rusage ru{};
   getrusage(RUSAGE_SELF, &ru);
   return static_cast<double>(ru.ru_maxrss) / 1024.0;

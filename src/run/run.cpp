@@ -57,6 +57,13 @@ std::string interrupt_reason(int signal) {
 // A step found particles with a NaN or infinite position or velocity (and removed
 // them). sim.on_instability = "stop" ends the run as failed; "remove" warns, at the
 // first such step, and goes on. Returns whether the run goes on.
+// The progress as one line, for a log: stderr that is not a terminal.
+void log_progress(double frac, const State& s, double steps_per_s, double eta_s) {
+  std::fprintf(stderr, "rivulet: %3d%%  t=%.2fs  step %lld  %zu particles  %.0f steps/s  ETA %.0fs\n",
+               static_cast<int>(frac * 100), s.time, static_cast<long long>(s.steps), s.p.size(), steps_per_s, eta_s);
+  std::fflush(stderr);
+}
+
 bool unstable_step(const Model& m, const State& s, RunSummary& r, bool tty) {
   char what[200];
   std::snprintf(what, sizeof what, "step %lld (t = %.6g s): %llu particle(s) became non-finite (first id %u)",
@@ -93,6 +100,10 @@ RunSummary run_simulation(const Model& m, const RunOptions& o, State* final_stat
   w.solver = make_solver(m);  // made here, not at the first step: a run of no step reports it too
   const bool by_steps = o.steps >= 0;
   const bool tty = o.progress && ::isatty(2);
+  // Without a terminal the progress is a line every 10 s of wall time or 5 % of the
+  // run, whichever comes first.
+  const bool log = o.progress && !tty;
+  double last_log = 0, last_frac = 0;
   double next_frame = m.output.interval > 0 ? m.output.interval : 1e300;
   Stopwatch wall;
   double last_draw = -1;
@@ -121,6 +132,15 @@ RunSummary run_simulation(const Model& m, const RunOptions& o, State* final_stat
         const double frac = by_steps ? double(s.steps) / std::max<int64_t>(o.steps, 1) : s.time / std::max(duration, 1e-12);
         const double sps = s.steps / std::max(wall.ms() * 1e-3, 1e-9);
         draw_progress(frac, s, sps, frac > 0 ? wall.ms() * 1e-3 * (1 - frac) / frac : 0);
+      }
+      if (log) {
+        const double frac = by_steps ? double(s.steps) / std::max<int64_t>(o.steps, 1) : s.time / std::max(duration, 1e-12);
+        if (wall.ms() - last_log >= 10000 || frac - last_frac >= 0.05) {
+          last_log = wall.ms();
+          last_frac = frac;
+          const double sps = s.steps / std::max(wall.ms() * 1e-3, 1e-9);
+          log_progress(frac, s, sps, frac > 0 ? wall.ms() * 1e-3 * (1 - frac) / frac : 0);
+        }
       }
     }
   } catch (const std::exception& e) {

@@ -410,6 +410,33 @@ else
   fail "CFL warning: $(cat "$T/cfl.err")"
 fi
 
+# Progress without a terminal: a line every 10 s or 5 % on stderr (here stderr is a
+# file); -q silences it.
+scene "$T/prog.toml" '[[springs]]' 'position = [5.0, 5.0, 3.0]' 'rate = 200' 'radius = [0.1, 0.1]' \
+  '[sph]' 'h = 0.5' '[output]' 'render = false'
+"$BIN" run "$T/prog.toml" --duration 1 --out "$T/prog" >/dev/null 2>"$T/prog.err"
+"$BIN" run "$T/prog.toml" --duration 1 --out "$T/progq" -q >/dev/null 2>"$T/progq.err"
+lines=$(grep -c '^rivulet: *[0-9]*%  t=' "$T/prog.err")
+if [ "$lines" -ge 10 ] && ! grep -q '%  t=' "$T/progq.err"; then
+  pass "progress without a terminal: $lines lines, none with -q"
+else
+  fail "progress without a terminal: $lines lines ($(head -c 200 "$T/prog.err")); with -q: $(head -c 200 "$T/progq.err")"
+fi
+
+# peak_rss_mb is the process's own: started by a parent holding 400 MiB, a small run
+# reports far less (getrusage's peak is kept across exec).
+python3 -c '
+import os, sys
+hold = bytearray(400 << 20)
+for i in range(0, len(hold), 4096): hold[i] = 1
+os.execv(sys.argv[1], sys.argv[1:])' "$BIN" run "$T/prog.toml" --steps 5 --out "$T/rss" -q >/dev/null 2>&1
+rss=$(sed -n 's/.*"peak_rss_mb": \([0-9.]*\).*/\1/p' "$T/rss/summary.json")
+if [ -n "$rss" ] && awk -v r="$rss" 'BEGIN { exit !(r > 1 && r < 300) }'; then
+  pass "peak_rss_mb is the process's own ($rss MiB under a 400 MiB parent)"
+else
+  fail "peak_rss_mb: '$rss' MiB under a 400 MiB parent"
+fi
+
 # A flood run writes its answers: five GeoTIFFs, gauges, a map, the report in
 # summary.json and on stdout.
 scene "$T/flood.toml" '[sph]' 'h = 0.8' \
