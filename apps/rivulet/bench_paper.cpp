@@ -13,7 +13,8 @@ namespace {
 
 // The paper's frame rates with every particle released (Figures 11, 12, 13; an Athlon64
 // 2.2 GHz with a GeForce 6800 GT, GPU carpet).
-double paper_fps(const std::string& scene) {
+double paper_fps(const std::string& full_name) {
+  const std::string scene = full_name.substr(0, full_name.find('@'));  // NAME@MODEL
   if (scene == "cascade") return 68.0;
   if (scene == "canyon") return 26.0;
   if (scene == "flood") return 12.7;

@@ -6,7 +6,8 @@
 #include <vector>
 
 struct BenchPaperOptions {
-  std::vector<std::string> scenes{"cascade", "canyon", "flood"};
+  // The paper's three results with the paper's model (the flood scene's own is dfsph).
+  std::vector<std::string> scenes{"cascade", "canyon", "flood@paper"};
   int frames = 120;     ///< timed frames per scene
   int repeats = 4;      ///< chunks of frames; the median chunk is reported
   std::string csv;

@@ -235,7 +235,7 @@ CLI::App* add_validate(CLI::App& app, ValidateArgs& a) {
   CLI::App* v = app.add_subcommand("validate", "the fluid model against analytic solutions and experiments (docs/validation.md)");
   v->add_option("cases", a.cases, "cases to run (default: all)");
   v->add_option("--resolution", a.resolution, "coarse, medium or fine")->capture_default_str();
-  v->add_option("--model", a.model, "fluid model: wcsph or paper")->capture_default_str();
+  v->add_option("--model", a.model, "fluid model: wcsph, dfsph or paper")->capture_default_str();
   v->add_option("--out", a.out, "output directory: a CSV and a PNG per case, validation.json, validation.md")
       ->capture_default_str();
   v->add_option("--threads", a.threads, "worker threads (0: all cores)");
