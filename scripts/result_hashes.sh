@@ -17,7 +17,7 @@ for run in cascade canyon flood flood@paper rock; do
   for t in 1 2; do
     out="$work/$scene-$t"
     rm -rf "$out"
-    "$bin" run "$scene" --steps "$steps" --threads "$t" --no-render --out "$out" "${model[@]}" \
+    "$bin" run "$scene" --steps "$steps" --threads "$t" --no-render -q --out "$out" "${model[@]}" \
       --set output.interval=0.5 --set output.carpet=ply,obj,vtp >/dev/null
     # Every file but summary.json (it holds wall times) and the pvd index (it names
     # the same files), in a fixed order.
