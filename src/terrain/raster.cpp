@@ -5,8 +5,11 @@
 #include <gdal_priv.h>
 #include <ogr_spatialref.h>
 
+#include <unistd.h>
+
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <filesystem>
 #include <limits>
@@ -357,6 +360,28 @@ std::vector<float> resolve_nodata(const Samples& smp, const RasterSettings& s) {
 
 }  // namespace
 
+// Bytes a kept sample costs while the raster is read and the terrain built (the read
+// row, the sample and its class, the resolved heights, the terrain's copy and its
+// derived fields), and the share of the machine's memory a terrain may take.
+constexpr double kBytesPerSample = 32;
+constexpr double kMemoryShare = 0.5;
+
+// Refuses a window whose samples would not fit: a sparse GeoTIFF of 200,000 x 200,000
+// is 7 MB on disk and would ask for hundreds of GB.
+void check_raster_memory(const std::string& path, const Window& w) {
+  const double pages = static_cast<double>(sysconf(_SC_PHYS_PAGES)), page = static_cast<double>(sysconf(_SC_PAGESIZE));
+  if (pages <= 0 || page <= 0) return;
+  const double limit = kMemoryShare * pages * page;
+  const double need = static_cast<double>(w.nx) * static_cast<double>(w.ny) * kBytesPerSample;
+  if (need <= limit) return;
+  char b[320];
+  std::snprintf(b, sizeof b,
+                "the window keeps %d x %d samples, about %.1f GB in memory, more than half of this machine's "
+                "%.1f GB; expected a smaller terrain.crop or a larger terrain.stride",
+                w.nx, w.ny, need / 1e9, pages * page / 1e9);
+  throw UserError(path, b);
+}
+
 Heightfield load_raster(const RasterSettings& s) {
   const std::string& path = s.path;
   QuietGdal quiet;
@@ -369,6 +394,7 @@ Heightfield load_raster(const RasterSettings& s) {
                               std::to_string(nb));
 
   const Window w = sample_window(s, W, H);
+  check_raster_memory(path, w);
   const Georef g = georef(*ds, path);
   const auto& gt = g.gt;
   const Placement pl = place_samples(g, w);

@@ -553,6 +553,39 @@ TEST_F(RasterTest, SrtmHgtTile) {
   EXPECT_EQ(hf.at(600, n - 1 - 300), 2999 + 1);
 }
 
+// A raster too large for memory is refused before a sample is read, naming the
+// file, how much it would take and what to change: a sparse GeoTIFF of 200,000 x
+// 200,000 samples (a few MB on disk) asked for 320 GB and ended in bad_alloc. Its
+// crop loads.
+TEST_F(RasterTest, HugeRasterIsRefusedBeforeReading) {
+  GDALAllRegister();
+  const std::string p = file("huge.tif");
+  char sparse[] = "SPARSE_OK=TRUE", tiled[] = "TILED=YES", big[] = "BIGTIFF=YES";
+  char* opts[] = {sparse, tiled, big, nullptr};
+  GDALDataset* ds = GetGDALDriverManager()->GetDriverByName("GTiff")->Create(p.c_str(), 200000, 200000, 1,
+                                                                             GDT_Float32, opts);
+  ASSERT_NE(ds, nullptr);
+  double gt[6] = {500000, 30, 0, 4200000, 0, -30};
+  ds->SetGeoTransform(gt);
+  GDALClose(GDALDataset::ToHandle(ds));
+  ASSERT_LT(std::filesystem::file_size(p), 50u << 20);
+  RasterSettings s;
+  s.path = p;
+  try {
+    rivulet::load_raster(s);
+    FAIL() << "a 200,000 x 200,000 raster was read";
+  } catch (const rivulet::UserError& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("huge.tif"), std::string::npos) << m;
+    EXPECT_NE(m.find("200000 x 200000 samples"), std::string::npos) << m;
+    EXPECT_NE(m.find("terrain.crop"), std::string::npos) << m;
+  }
+  s.crop = {1000, 1000, 50, 40};
+  const Heightfield hf = rivulet::load_raster(s);
+  EXPECT_EQ(hf.nx(), 50);
+  EXPECT_EQ(hf.ny(), 40);
+}
+
 TEST_F(RasterTest, ConcurrentLoadsAgree) {
   const std::string p = ascii_grid();
   std::vector<float> sums(4, 0);
