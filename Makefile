@@ -14,7 +14,7 @@ build: setup
 	@cmake --build $(BUILD) -j $(JOBS)
 
 run: build
-	./$(BUILD)/rivulet run cascade --out out/cascade
+	./$(BUILD)/rivulet run cascade --out out/cascade --overwrite
 
 test: build
 	cd $(BUILD) && ctest --output-on-failure -j $(JOBS) --timeout 600

@@ -60,7 +60,7 @@ void check_run_options(const CLI::App& run, int64_t steps, double duration, int 
 }
 
 int cmd_run(const std::string& scene, int64_t steps, double duration, std::string out, int threads,
-            int64_t seed, const std::vector<std::string>& sets, bool quiet, bool no_render) {
+            int64_t seed, const std::vector<std::string>& sets, bool quiet, bool no_render, bool overwrite) {
   using namespace rivulet;
   install_signal_handlers();
   std::vector<std::string> overrides = sets;
@@ -76,6 +76,7 @@ int cmd_run(const std::string& scene, int64_t steps, double duration, std::strin
   o.progress = !quiet;
   o.stop = &g_signal;
   o.render = !no_render;
+  o.overwrite = overwrite;
   if (!quiet)
     std::fprintf(stderr, "rivulet: %s on a %d x %d terrain (%.1f x %.1f m), %d thread(s)\n",
                  m.name.c_str(), m.terrain.nx(), m.terrain.ny(), m.terrain.x1() - m.terrain.x0(),
@@ -143,7 +144,7 @@ struct RunArgs {
   double duration = -1;
   int threads = 0;
   std::vector<std::string> sets;
-  bool no_render = false, quiet = false;
+  bool no_render = false, quiet = false, overwrite = false;
 };
 
 CLI::App* add_run(CLI::App& app, RunArgs& a) {
@@ -157,6 +158,7 @@ CLI::App* add_run(CLI::App& app, RunArgs& a) {
   run->add_option("--seed", a.seed, "random seed (overrides sim.seed)")->check(CLI::NonNegativeNumber);
   run->add_option("--set", a.sets, "override a scene key: key=value")->allow_extra_args(false);
   run->add_flag("--no-render", a.no_render, "skip images and video");
+  run->add_flag("--overwrite", a.overwrite, "replace an earlier run's files in the output directory (its manifest.txt)");
   run->add_flag("--quiet,-q", a.quiet, "no progress (a bar on a terminal, a line every 10 s or 5 % otherwise)");
   return run;
 }
@@ -347,7 +349,7 @@ int main(int argc, char** argv) {
   try {
     if (*run) {
       check_run_options(*run, ra.steps, ra.duration, ra.threads);
-      return cmd_run(ra.scene, ra.steps, ra.duration, ra.out, ra.threads, ra.seed, ra.sets, ra.quiet, ra.no_render);
+      return cmd_run(ra.scene, ra.steps, ra.duration, ra.out, ra.threads, ra.seed, ra.sets, ra.quiet, ra.no_render, ra.overwrite);
     }
     if (*scenes) return cmd_scenes();
     if (*view) return cmd_view(va.scene, va.sets, va.script);

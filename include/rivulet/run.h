@@ -22,7 +22,20 @@ struct RunOptions {
   /// video) and the summary's status is "interrupted".
   const std::atomic<int>* stop = nullptr;
   bool render = true;       ///< false (--no-render): no frames, poster or video whatever the scene says
+  /// An out_dir that holds an earlier run's files (its manifest.txt) is refused unless
+  /// this is set, which removes those files first (--overwrite).
+  bool overwrite = false;
 };
+
+/// The run's claim on its output directory: refuses one that holds an earlier run's
+/// files (its manifest.txt, or a summary.json) unless `overwrite`, which removes the
+/// files that manifest lists (an unfinished run's: every file but those it found
+/// there), then writes a manifest marking the run unfinished, listing the files
+/// already there (which are kept). finish_manifest() lists what the run wrote.
+void claim_output_dir(const std::string& dir, bool overwrite);
+/// Rewrites dir/manifest.txt with every file under dir the run wrote (every file
+/// but those claim_output_dir() found), atomically.
+void finish_manifest(const std::string& dir);
 
 /// Runs the model from a fresh state, stepping it and calling the output sinks the
 /// scene asks for (make_sinks(), include/rivulet/sinks.h): when out_dir is set they

@@ -94,6 +94,7 @@ RunSummary run_simulation(const Model& m, const RunOptions& o, State* final_stat
     std::error_code ec;
     std::filesystem::create_directories(o.out_dir, ec);
     if (ec) throw UserError(o.out_dir, "cannot create the output directory: " + ec.message());
+    claim_output_dir(o.out_dir, o.overwrite);
   }
   const SinkContext ctx{m, s, o.out_dir, o.stop};
   Workspace w;
@@ -168,6 +169,13 @@ RunSummary run_simulation(const Model& m, const RunOptions& o, State* final_stat
         r.status = RunStatus::failed;
         r.reason = e.what();
       }
+    }
+  }
+  if (files) {
+    try {
+      finish_manifest(o.out_dir);
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "rivulet: warning: %s/manifest.txt not written: %s\n", o.out_dir.c_str(), e.what());
     }
   }
   if (failure) std::rethrow_exception(failure);

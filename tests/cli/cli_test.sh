@@ -437,6 +437,43 @@ else
   fail "peak_rss_mb: '$rss' MiB under a 400 MiB parent"
 fi
 
+# A run directory the run owns: a second run into it is refused; --overwrite removes
+# the first run's files (and only those) first; a killed run's are removed too.
+mkdir -p "$T/own" && echo "mine" >"$T/own/notes.txt"
+"$BIN" run "$T/prog.toml" --duration 2 --set output.interval=0.1 --out "$T/own" -q >/dev/null 2>&1
+first=$(find "$T/own/particles" -name '*.vtp' | wc -l)
+"$BIN" run "$T/prog.toml" --duration 0.5 --set output.interval=0.1 --out "$T/own" -q >/dev/null 2>"$T/own2.err"
+rc=$?
+if [ "$rc" -eq 2 ] && grep -q 'holds the files of an earlier run' "$T/own2.err" &&
+   [ "$(find "$T/own/particles" -name '*.vtp' | wc -l)" -eq "$first" ]; then
+  pass "a second run into a run's directory is refused (exit 2), the first's files intact"
+else
+  fail "second run into a run's directory: exit $rc: $(cat "$T/own2.err")"
+fi
+"$BIN" run "$T/prog.toml" --duration 0.5 --set output.interval=0.1 --out "$T/own" --overwrite -q >/dev/null 2>&1
+vtp=$(find "$T/own/particles" -name '*.vtp' | wc -l)
+pvd=$(grep -c '<DataSet' "$T/own/particles.pvd")
+if [ "$first" -gt "$vtp" ] && [ "$vtp" -eq "$pvd" ] && [ "$(cat "$T/own/notes.txt")" = "mine" ] &&
+   grep -q '^status done' "$T/own/manifest.txt" && grep -q '^keep notes.txt' "$T/own/manifest.txt"; then
+  pass "--overwrite: $vtp particle files for $pvd in the index (the first run wrote $first), notes.txt kept"
+else
+  fail "--overwrite: $vtp particle files, $pvd in the index, first run $first; notes: $(cat "$T/own/notes.txt")"
+fi
+"$BIN" run "$T/prog.toml" --duration 1000 --set output.interval=0.1 --out "$T/killed" -q >/dev/null 2>&1 &
+kpid=$!
+for _ in $(seq 50); do [ -n "$(find "$T/killed/particles" -name '*.vtp' 2>/dev/null | head -1)" ] && break; sleep 0.1; done
+sleep 0.5
+kill -KILL "$kpid" 2>/dev/null
+wait "$kpid" 2>/dev/null
+"$BIN" run "$T/prog.toml" --duration 0.3 --set output.interval=0.1 --out "$T/killed" --overwrite -q >/dev/null 2>&1
+vtp=$(find "$T/killed/particles" -name '*.vtp' | wc -l)
+pvd=$(grep -c '<DataSet' "$T/killed/particles.pvd")
+if [ "$vtp" -eq "$pvd" ] && [ -z "$(find "$T/killed" -name '*.tmp*')" ]; then
+  pass "--overwrite after a SIGKILL: $vtp particle files, $pvd in the index, no temporary files"
+else
+  fail "--overwrite after a SIGKILL: $vtp particle files, $pvd in the index: $(find "$T/killed" -type f | head -5 | tr '\n' ' ')"
+fi
+
 # A flood run writes its answers: five GeoTIFFs, gauges, a map, the report in
 # summary.json and on stdout.
 scene "$T/flood.toml" '[sph]' 'h = 0.8' \
