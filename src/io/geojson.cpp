@@ -146,6 +146,14 @@ class GeoJsonReader {
 }  // namespace
 
 std::vector<PlaceSettings> read_places_geojson(const std::string& path, Coords coords) {
+  // A device, a FIFO or a huge file would be read until memory runs out (or forever).
+  constexpr std::uintmax_t kMaxBytes = 256u << 20;
+  std::error_code ec;
+  const auto st = std::filesystem::status(path, ec);
+  if (!ec && std::filesystem::exists(st) && !std::filesystem::is_regular_file(st))
+    throw UserError(path, "is not a regular file; expected a GeoJSON file (flood.places_file)");
+  if (!ec && std::filesystem::exists(st) && std::filesystem::file_size(path, ec) > kMaxBytes)
+    throw UserError(path, "is larger than 256 MB; expected a GeoJSON file of places (flood.places_file)");
   std::ifstream in(path, std::ios::binary);
   if (!in) throw UserError(path, "cannot open the places file (flood.places_file)");
   std::stringstream ss;

@@ -49,6 +49,10 @@ DatasetPtr open_raster(const std::string& path) {
   if (!std::filesystem::exists(path, ec) && path.rfind("/vsi", 0) != 0 &&
       path.find(':') == std::string::npos)
     throw UserError(path, "raster file not found; expected an existing file GDAL can read");
+  // A FIFO or a device would block GDAL's open (or be read forever).
+  const auto st = std::filesystem::status(path, ec);
+  if (!ec && std::filesystem::exists(st) && !std::filesystem::is_regular_file(st) && !std::filesystem::is_directory(st))
+    throw UserError(path, "is not a regular file; expected a raster file GDAL can read");
   DatasetPtr ds(GDALDataset::FromHandle(
       GDALOpenEx(path.c_str(), GDAL_OF_RASTER | GDAL_OF_READONLY | GDAL_OF_VERBOSE_ERROR, nullptr,
                  nullptr, nullptr)));

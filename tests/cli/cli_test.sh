@@ -83,6 +83,13 @@ expect_error nan_heights 2 'nan\.bil.*NaN' -- run "$T/nan.toml"
 printf 'ncols 4\nnrows 3\nxllcorner 0\nyllcorner 0\ncellsize 10\n1 1 1 1\n1 nan 1 1\n1 1 1 1\n' >"$T/nan.asc"
 sed 's|missing\.tif|nan.asc|' "$T/noraster.toml" >"$T/nanasc.toml"
 expect_error nan_ascii_grid 2 'nan\.asc: raster contains NaN heights \(first at column 1, row 1\)' -- run "$T/nanasc.toml"
+# A FIFO as the raster would block GDAL's open; /dev/zero as the places file would
+# be read until memory runs out.
+mkfifo "$T/fifo.tif"
+sed 's|missing\.tif|fifo.tif|' "$T/noraster.toml" >"$T/fifo.toml"
+expect_error raster_fifo 2 'fifo\.tif: is not a regular file' -- run "$T/fifo.toml"
+scene "$T/zero.toml" '[flood]' 'places_file = "/dev/zero"'
+expect_error places_dev_zero 2 '/dev/zero: is not a regular file' -- run "$T/zero.toml"
 # A NUL in a path would open the file named by the part before it.
 printf 'name = "t"\n[terrain]\nraster = "nan.asc\\u0000.tif"\n' >"$T/nul.toml"
 expect_error nul_in_raster_path 2 'nul\.toml:3: terrain\.raster: expected a string without NUL' -- run "$T/nul.toml"
