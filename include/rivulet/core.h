@@ -100,5 +100,12 @@ inline int loop_chunk(size_t n) {
 
 /// Peak resident set size of this process in MiB.
 double peak_rss_mb();
+/// This machine's physical memory (bytes); 0 when unknown.
+double machine_memory_bytes();
+/// Most particles a run may ask for up front: half the machine's memory at
+/// kBytesPerParticleBound bytes each (the fluid models' state and workspace are
+/// 150-260 bytes a particle), and never fewer than a million.
+inline constexpr double kBytesPerParticleBound = 300;
+double particle_limit();
 
 }  // namespace rivulet

@@ -2,7 +2,9 @@
 
 #include <omp.h>
 #include <sys/resource.h>
+#include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 
@@ -56,6 +58,15 @@ void set_thread_count(int threads) {
 }
 
 int thread_count() { return omp_get_max_threads(); }
+
+double machine_memory_bytes() {
+  const double pages = static_cast<double>(sysconf(_SC_PHYS_PAGES)), page = static_cast<double>(sysconf(_SC_PAGESIZE));
+  return pages > 0 && page > 0 ? pages * page : 0.0;
+}
+
+double particle_limit() {
+  return std::max(1e6, 0.5 * machine_memory_bytes() / kBytesPerParticleBound);
+}
 
 // VmHWM of /proc/self/status: the process's own peak. getrusage's ru_maxrss is kept
 // across exec, so a process started by a large parent reported the parent's peak.

@@ -79,6 +79,13 @@ std::string num(double v) {
   return b;
 }
 
+// A count or a large amount, in whole units ("42126848").
+std::string whole(double v) {
+  char b[64];
+  std::snprintf(b, sizeof b, "%.0f", std::floor(v));
+  return b;
+}
+
 std::string pair_text(const Point2& p) {
   char b[64];
   std::snprintf(b, sizeof b, "(%.6g, %.6g)", p[0], p[1]);
@@ -325,7 +332,9 @@ void validate_dam(const DamSettings& d, const std::string& key, float h) {
     check(d.radius > 0, key + ".radius", "expected a particle radius > 0 m");
     check(2 * d.radius <= h, key + ".radius",
           "expected radius <= sph.h / 2 (collisions are found among SPH neighbours)");
-    check(d.max_particles >= 1, key + ".max_particles", "expected a count >= 1");
+    check(d.max_particles >= 1 && static_cast<double>(d.max_particles) <= particle_limit(), key + ".max_particles",
+          "expected a count in [1, " + whole(particle_limit()) + "] (the particles half of this machine's memory "
+          "holds at " + num(kBytesPerParticleBound) + " bytes each)");
   } else {
     check(std::isnan(d.reservoir[0]), key + ".reservoir", "a reservoir point needs water_level = <m>");
   }
@@ -361,6 +370,13 @@ void validate_hydrograph(const HydrographSettings& hg, const std::string& key, f
               num(most_flow) + " m^3/s (" + num(kMaxEmissionRate) + " particles/s of radius r_min)");
   check(2 * hg.r_max <= h, key + ".radius",
         "expected r_max <= sph.h / 2 (collisions are found among SPH neighbours)");
+  // Everything it delivers, as particles of its mean size, must fit in memory.
+  const double r_mean = 0.5 * (double(hg.r_min) + double(hg.r_max));
+  const double count = hg.total_volume() / particle_volume(static_cast<float>(r_mean));
+  check(count <= particle_limit(), key + ".table",
+        "delivers " + whole(hg.total_volume()) + " m^3, about " + whole(count) + " particles of its radius, more than " +
+            whole(particle_limit()) + " (half of this machine's memory at " + num(kBytesPerParticleBound) +
+            " bytes a particle); expected a smaller volume or larger particles (radius)");
   check(hg.spread >= 0, key + ".spread", "expected a radius >= 0 m");
   check(hg.above_terrain >= 0, key + ".above_terrain", "expected a height >= 0 m");
   check(finite(hg.velocity), key + ".velocity", "expected three finite components (m/s)");

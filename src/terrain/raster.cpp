@@ -5,8 +5,6 @@
 #include <gdal_priv.h>
 #include <ogr_spatialref.h>
 
-#include <unistd.h>
-
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -373,16 +371,16 @@ constexpr double kMemoryShare = 0.5;
 // Refuses a window whose samples would not fit: a sparse GeoTIFF of 200,000 x 200,000
 // is 7 MB on disk and would ask for hundreds of GB.
 void check_raster_memory(const std::string& path, const Window& w) {
-  const double pages = static_cast<double>(sysconf(_SC_PHYS_PAGES)), page = static_cast<double>(sysconf(_SC_PAGESIZE));
-  if (pages <= 0 || page <= 0) return;
-  const double limit = kMemoryShare * pages * page;
+  const double memory = machine_memory_bytes();
+  if (memory <= 0) return;
+  const double limit = kMemoryShare * memory;
   const double need = static_cast<double>(w.nx) * static_cast<double>(w.ny) * kBytesPerSample;
   if (need <= limit) return;
   char b[320];
   std::snprintf(b, sizeof b,
                 "the window keeps %d x %d samples, about %.1f GB in memory, more than half of this machine's "
                 "%.1f GB; expected a smaller terrain.crop or a larger terrain.stride",
-                w.nx, w.ny, need / 1e9, pages * page / 1e9);
+                w.nx, w.ny, need / 1e9, memory / 1e9);
   throw UserError(path, b);
 }
 

@@ -90,6 +90,14 @@ sed 's|missing\.tif|fifo.tif|' "$T/noraster.toml" >"$T/fifo.toml"
 expect_error raster_fifo 2 'fifo\.tif: is not a regular file' -- run "$T/fifo.toml"
 scene "$T/zero.toml" '[flood]' 'places_file = "/dev/zero"'
 expect_error places_dev_zero 2 '/dev/zero: is not a regular file' -- run "$T/zero.toml"
+# Sources asking for more particles than memory holds are refused up front (they ran
+# for a minute to bad_alloc or the OOM killer).
+scene "$T/hugehg.toml" '[sph]' 'h = 0.5' '[[hydrographs]]' 'point = [5.0, 5.0]' 'radius = 0.1' \
+  'table = [[0.0, 1000.0], [1000.0, 1000.0]]'
+expect_error hydrograph_huge 2 'hydrographs\[0\]\.table: delivers 1000000 m\^3, about .* particles' -- run "$T/hugehg.toml"
+scene "$T/hugeres.toml" '[[dams]]' 'line = [[3.0, 3.0], [7.0, 3.0], [7.0, 7.0], [3.0, 7.0], [3.0, 3.0]]' \
+  'crest = 2.0' 'water_level = 1.0' 'reservoir = [5.0, 5.0]' 'radius = 0.1' 'max_particles = 1000000000000'
+expect_error reservoir_cap_huge 2 'dams\[0\]\.max_particles: expected a count in \[1, ' -- run "$T/hugeres.toml"
 # A NUL in a path would open the file named by the part before it.
 printf 'name = "t"\n[terrain]\nraster = "nan.asc\\u0000.tif"\n' >"$T/nul.toml"
 expect_error nul_in_raster_path 2 'nul\.toml:3: terrain\.raster: expected a string without NUL' -- run "$T/nul.toml"
