@@ -9,6 +9,7 @@
 #include <atomic>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <optional>
@@ -323,7 +324,31 @@ int cmd_bench(const CLI::App& bench, BenchArgs& a) {
 
 }  // namespace
 
+// On a machine busy when a run starts, OpenMP's threads should sleep, not
+// spin, while they wait at the end of a parallel loop: spinning takes the cores the
+// other jobs and the working thread need (the flood under a competing 2-thread load
+// took 3.7 times its quiet time, 2.0 times with passive waits), while on a quiet
+// machine the spin saves the wake-ups (passive waits cost 15 % there). libgomp reads
+// its wait policy once, before main, so the choice re-executes the program with
+// OMP_WAIT_POLICY set. A policy the user set is kept; benchmarks keep the default.
+void choose_wait_policy(int argc, char** argv) {
+  if (argc < 2 || std::getenv("OMP_WAIT_POLICY") || std::string(argv[1]) == "bench") return;
+  // Busy: another process runnable now (the fourth field of /proc/loadavg counts the
+  // runnable ones, this one included; the load averages would also count the tail of
+  // jobs that have just ended).
+  double l1 = 0, l5 = 0, l15 = 0;
+  int running = 0, total = 0;
+  if (std::FILE* f = std::fopen("/proc/loadavg", "r")) {
+    if (std::fscanf(f, "%lf %lf %lf %d/%d", &l1, &l5, &l15, &running, &total) != 5) running = 0;
+    std::fclose(f);
+  }
+  if (running < 2) return;
+  setenv("OMP_WAIT_POLICY", "PASSIVE", 1);
+  execv("/proc/self/exe", argv);  // returns only on failure: then run as we are
+}
+
 int main(int argc, char** argv) {
+  choose_wait_policy(argc, argv);
   CLI::App app{"rivulet: SPH rivers and floods on terrain"};
   app.require_subcommand(1);
   app.set_version_flag("--version", RIVULET_VERSION);
