@@ -181,13 +181,21 @@ class ParticleSink final : public OutputSink {
   const char* name() const override { return "particles"; }
   const char* writes() const override { return "particles/NNNNNN.vtp, particles.pvd"; }
   void begin(const SinkContext& c) override { make_dir(c.dir, "particles", "output directory"); }
+  // The index is rewritten (atomically) after every file, so that a run stopped
+  // any way, SIGKILL included, leaves one that lists the files written (all but the
+  // last, when the kill falls between that file and its index).
   void on_frame(const SinkContext& c) override {
     const std::string name = numbered(static_cast<long long>(c.s.steps), ".vtp");
     write_vtp((fs::path(c.dir) / "particles" / name).string(), c.s.p);
     frames_.emplace_back(c.s.time, "particles/" + name);
+    write_index(c);
   }
   void end(const SinkContext& c, RunSummary&) override {
     if (frames_.empty() || frames_.back().first != c.s.time) on_frame(c);
+  }
+
+ private:
+  void write_index(const SinkContext& c) const {
     write_atomic((fs::path(c.dir) / "particles.pvd").string(), [&](std::ostream& out) {
       out << "<?xml version=\"1.0\"?>\n<VTKFile type=\"Collection\" version=\"0.1\">\n  <Collection>\n";
       for (const auto& [t, f] : frames_) out << "    <DataSet timestep=\"" << t << "\" part=\"0\" file=\"" << f << "\"/>\n";
@@ -195,7 +203,6 @@ class ParticleSink final : public OutputSink {
     });
   }
 
- private:
   std::vector<std::pair<double, std::string>> frames_;  // (time, file)
 };
 

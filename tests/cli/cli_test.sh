@@ -480,6 +480,13 @@ for _ in $(seq 50); do [ -n "$(find "$T/killed/particles" -name '*.vtp' 2>/dev/n
 sleep 0.5
 kill -KILL "$kpid" 2>/dev/null
 wait "$kpid" 2>/dev/null
+kvtp=$(find "$T/killed/particles" -name '*.vtp' | wc -l)
+kpvd=$(grep -c '<DataSet' "$T/killed/particles.pvd" 2>/dev/null || echo 0)
+if [ "$kpvd" -gt 0 ] && [ "$kpvd" -le "$kvtp" ] && [ "$kpvd" -ge $((kvtp - 1)) ]; then
+  pass "a run killed with SIGKILL leaves a .pvd listing $kpvd of its $kvtp particle files"
+else
+  fail "after SIGKILL: $kvtp particle files, $kpvd in the .pvd"
+fi
 "$BIN" run "$T/prog.toml" --duration 0.3 --set output.interval=0.1 --out "$T/killed" --overwrite -q >/dev/null 2>&1
 vtp=$(find "$T/killed/particles" -name '*.vtp' | wc -l)
 pvd=$(grep -c '<DataSet' "$T/killed/particles.pvd")
