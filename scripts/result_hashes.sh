@@ -8,9 +8,8 @@ steps=${2:-300}
 [ -x "$bin" ] || { echo "result_hashes: $bin: not an executable" >&2; exit 2; }
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
-# flood@paper: the flood scene with the paper's model (its default is dfsph), the
-# reference for the paper's Figure 13.
-for run in cascade canyon flood flood@paper rock; do
+# NAME@MODEL: the scene with another fluid model (the flood's answers with dfsph).
+for run in cascade canyon flood flood@dfsph rock; do
   scene=${run%@*}
   model=()
   [ "$run" = "$scene" ] || model=(--set "sph.model=\"${run#*@}\"")

@@ -6,8 +6,7 @@
 #include <vector>
 
 struct BenchPaperOptions {
-  // The paper's three results with the paper's model (the flood scene's own is dfsph).
-  std::vector<std::string> scenes{"cascade", "canyon", "flood@paper"};
+  std::vector<std::string> scenes{"cascade", "canyon", "flood"};
   int frames = 120;     ///< timed frames per scene
   int repeats = 4;      ///< chunks of frames; the median chunk is reported
   std::string csv;

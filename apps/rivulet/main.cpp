@@ -61,7 +61,8 @@ void check_run_options(const CLI::App& run, int64_t steps, double duration, int 
 }
 
 int cmd_run(const std::string& scene, int64_t steps, double duration, std::string out, int threads,
-            int64_t seed, const std::vector<std::string>& sets, bool quiet, bool no_render, bool overwrite) {
+            int64_t seed, const std::vector<std::string>& sets, bool quiet, bool no_render, bool overwrite,
+            bool verbose) {
   using namespace rivulet;
   install_signal_handlers();
   std::vector<std::string> overrides = sets;
@@ -85,6 +86,15 @@ int cmd_run(const std::string& scene, int64_t steps, double duration, std::strin
   g_writing.store(true);
   RunSummary r = run_simulation(m, o);
   if (r.flood) std::printf("%s", flood_text(r).c_str());
+  if (verbose) {
+    // Where the wall time went, stage by stage (summary.json's timing_ms).
+    double total = 0;
+    for (double t : r.timing_ms) total += t;
+    std::fprintf(stderr, "rivulet: stage timings (%.0f ms in all):\n", total);
+    for (size_t k = 0; k < r.timing_ms.size(); ++k)
+      std::fprintf(stderr, "  %-12s %10.1f ms  %5.1f %%\n", stage_name(static_cast<Stage>(k)), r.timing_ms[k],
+                   total > 0 ? 100.0 * r.timing_ms[k] / total : 0.0);
+  }
   if (r.counters.cfl_warnings > 0) {
     const char* condition = m.sph.model == SphModel::paper   ? "dt * max(speed, sqrt(stiffness)) > sim.cfl * sph.h"
                             : m.sph.model == SphModel::wcsph ? "dt * (speed + sound speed) > sim.cfl * sph.h / 2"
@@ -145,7 +155,7 @@ struct RunArgs {
   double duration = -1;
   int threads = 0;
   std::vector<std::string> sets;
-  bool no_render = false, quiet = false, overwrite = false;
+  bool no_render = false, quiet = false, overwrite = false, verbose = false;
 };
 
 CLI::App* add_run(CLI::App& app, RunArgs& a) {
@@ -159,6 +169,7 @@ CLI::App* add_run(CLI::App& app, RunArgs& a) {
   run->add_option("--seed", a.seed, "random seed (overrides sim.seed)")->check(CLI::NonNegativeNumber);
   run->add_option("--set", a.sets, "override a scene key: key=value")->allow_extra_args(false);
   run->add_flag("--no-render", a.no_render, "skip images and video");
+  run->add_flag("--verbose,-v", a.verbose, "the stage timings on stderr at the end");
   run->add_flag("--overwrite", a.overwrite, "replace an earlier run's files in the output directory (its manifest.txt)");
   run->add_flag("--quiet,-q", a.quiet, "no progress (a bar on a terminal, a line every 10 s or 5 % otherwise)");
   return run;
@@ -374,7 +385,7 @@ int main(int argc, char** argv) {
   try {
     if (*run) {
       check_run_options(*run, ra.steps, ra.duration, ra.threads);
-      return cmd_run(ra.scene, ra.steps, ra.duration, ra.out, ra.threads, ra.seed, ra.sets, ra.quiet, ra.no_render, ra.overwrite);
+      return cmd_run(ra.scene, ra.steps, ra.duration, ra.out, ra.threads, ra.seed, ra.sets, ra.quiet, ra.no_render, ra.overwrite, ra.verbose);
     }
     if (*scenes) return cmd_scenes();
     if (*view) return cmd_view(va.scene, va.sets, va.script);

@@ -438,6 +438,14 @@ else
   fail "progress without a terminal: $lines lines ($(head -c 200 "$T/prog.err")); with -q: $(head -c 200 "$T/progq.err")"
 fi
 
+# -v: the stage timings at the end.
+"$BIN" run "$T/prog.toml" --steps 20 --out "$T/verbose" -q -v >/dev/null 2>"$T/verbose.err"
+if grep -q 'stage timings' "$T/verbose.err" && grep -Eq '^  forces +[0-9.]+ ms' "$T/verbose.err"; then
+  pass "-v prints the stage timings"
+else
+  fail "-v: $(head -c 300 "$T/verbose.err")"
+fi
+
 # peak_rss_mb is the process's own: started by a parent holding 400 MiB, a small run
 # reports far less (getrusage's peak is kept across exec).
 python3 -c '
