@@ -18,9 +18,9 @@ for run in cascade canyon flood flood@dfsph rock; do
     rm -rf "$out"
     "$bin" run "$scene" --steps "$steps" --threads "$t" --no-render -q --out "$out" "${model[@]}" \
       --set output.interval=0.5 --set output.carpet=ply,obj,vtp >/dev/null
-    # Every file but summary.json (it holds wall times) and the pvd index (it names
-    # the same files), in a fixed order.
-    (cd "$out" && find . -type f ! -name summary.json ! -name '*.aux.xml' | LC_ALL=C sort |
-      xargs sha256sum) | sha256sum | cut -c1-16 | sed "s/^/$run threads=$t files=$(find "$out" -type f | wc -l) /"
+    # Every file but summary.json (it holds wall times) and the run's manifest (it
+    # names the same files), in a fixed order.
+    (cd "$out" && find . -type f ! -name summary.json ! -name manifest.txt ! -name '*.aux.xml' | LC_ALL=C sort |
+      xargs sha256sum) | sha256sum | cut -c1-16 | sed "s/^/$run threads=$t files=$(find "$out" -type f ! -name manifest.txt | wc -l) /"
   done
 done
