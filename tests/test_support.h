@@ -2,6 +2,7 @@
 // scenes from TOML text, temporary directories.
 #pragma once
 
+#include <gtest/gtest.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -25,6 +26,23 @@ namespace rivulet::test {
 
 /// The model of a scene given as TOML text ("test.toml"), with --set overrides;
 /// relative paths resolve against dir.
+/// Expects two runs' particles to be the same, bit for bit and in the same order
+/// (the thread-count tests).
+inline void expect_same_particles(const Particles& a, const Particles& b) {
+  ASSERT_EQ(a.size(), b.size());
+  for (size_t k = 0; k < a.size(); ++k) {
+    ASSERT_EQ(a.id[k], b.id[k]) << k;
+    ASSERT_EQ(a.x[k], b.x[k]) << k;
+    ASSERT_EQ(a.y[k], b.y[k]) << k;
+    ASSERT_EQ(a.z[k], b.z[k]) << k;
+    ASSERT_EQ(a.vx[k], b.vx[k]) << k;
+    ASSERT_EQ(a.vy[k], b.vy[k]) << k;
+    ASSERT_EQ(a.vz[k], b.vz[k]) << k;
+    ASSERT_EQ(a.density[k], b.density[k]) << k;
+    ASSERT_EQ(a.pressure[k], b.pressure[k]) << k;
+  }
+}
+
 inline Model model_from(const std::string& toml, const std::vector<std::string>& sets = {},
                         const std::string& dir = ".") {
   return build_model(parse_scene(toml, "test.toml", dir, sets));

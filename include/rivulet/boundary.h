@@ -65,7 +65,7 @@ class HalfSpaceKernel {
 /// pressure extrapolation, and the terrain's face (normal and distance) for the bed
 /// friction.
 struct BoundarySample {
-  float gamma = 0;               ///< sum of Gamma: the solid's share of the kernel (dfsph's density)
+  float gamma = 0;               ///< sum of Gamma: the solid's share of the kernel (dfsph's density; 0 for wcsph, which does not read it)
   float gx = 0, gy = 0, gz = 0;  ///< sum of grad Gamma (1/m): points into the solid
   /// Sum of alpha (I - n n) (along the faces) and of beta n n (across them), each as
   /// xx, yy, zz, xy, xz, yz.
@@ -84,6 +84,7 @@ class FluidBoundary {
 
  private:
   const Model* m_;
+  bool volume_;  // sum Gamma (the summation density needs it; the continuity density does not)
   HalfSpaceKernel k_;
   std::vector<WallSegment> segs_;
 };

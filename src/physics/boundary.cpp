@@ -75,14 +75,15 @@ float HalfSpaceKernel::slope(float d) const {
   return s_[k] + u * (s_[k + 1] - s_[k]);
 }
 
-FluidBoundary::FluidBoundary(const Model& m) : m_(&m), k_(m.sph.h), segs_(wall_segments(m)) {}
+FluidBoundary::FluidBoundary(const Model& m)
+    : m_(&m), volume_(m.sph.model == SphModel::dfsph), k_(m.sph.h), segs_(wall_segments(m)) {}
 
 BoundarySample FluidBoundary::at(float x, float y, float z, double t) const {
   BoundarySample b;
   const float H = k_.support();
   auto face = [&](float d, float nx, float ny, float nz) {
     if (d >= H) return;
-    b.gamma += k_.volume(d);
+    if (volume_) b.gamma += k_.volume(d);
     const float s = k_.slope(d);
     b.gx += s * nx;
     b.gy += s * ny;

@@ -31,6 +31,7 @@
 #include "rivulet/boundary.h"
 #include "rivulet/solver.h"
 #include "solvers/fluid.h"
+#include "solvers/pair_terms.h"
 
 namespace rivulet {
 
@@ -85,20 +86,9 @@ inline void df_terms(const DfConst& k, F r2, F rx, F ry, F rz, F vx, F vy, F vz,
     s.x += c * rx;
     s.y += c * ry;
     s.z += c * rz;
-  } else {
-    const F vr = vx * rx + vy * ry + vz * rz;
-    const F inv = 1.0f / (r2 + k.eta2);
-    const F irs = 1.0f / (rhoi + rhoj);
-    const F c = vr < 0.0f ? mfw * (k.av * vr * inv * irs) : F{};
-    s.x += c * rx;
-    s.y += c * ry;
-    s.z += c * rz;
-    if constexpr (kLaminar) {
-      const F lam = mfw * k.nu4 * r2 * inv * irs;
-      s.x += lam * vx;
-      s.y += lam * vy;
-      s.z += lam * vz;
-    }
+  } else {  // the viscosity alone: the pressure is the solves'
+    add_pressure_and_viscosity<kLaminar>(mfw, r2, rx, ry, rz, vx, vy, vz, rhoi, rhoj, F{}, k.eta2, k.av, k.nu4, s.x,
+                                         s.y, s.z);
   }
 }
 

@@ -14,6 +14,7 @@
 #include "rivulet/boundary.h"
 #include "rivulet/solver.h"
 #include "solvers/fluid.h"
+#include "solvers/pair_terms.h"
 
 namespace rivulet {
 
@@ -69,25 +70,13 @@ inline F wc_fw(const WcConst& k, F r2) {
 template <WcPass kPass, bool kLaminar, typename F>
 inline void wc_terms(const WcConst& k, F fw, F r2, F rx, F ry, F rz, F vx, F vy, F vz, F rhoi, F rhoj, F mj,
                      F volj, F pri, F prj, WcSum<F>& s) {
-  const F vr = vx * rx + vy * ry + vz * rz;
   const F mfw = mj * fw;
   if constexpr (kPass == WcPass::rate) {
-    s.drho += mfw * vr;
+    s.drho += mfw * (vx * rx + vy * ry + vz * rz);
     s.diff += volj * fw * ((rhoj - rhoi) + (k.grx * rx + k.gry * ry + k.grz * rz));
   } else {
-    const F inv = 1.0f / (r2 + k.eta2);
-    const F irs = 1.0f / (rhoi + rhoj);
-    const F av = vr < 0.0f ? k.hs_alpha_c0_2 * vr * inv * irs : F{};  // -Pi_ij
-    const F c = mfw * (av - (pri + prj));
-    s.ax += c * rx;
-    s.ay += c * ry;
-    s.az += c * rz;
-    if constexpr (kLaminar) {
-      const F lam = mfw * k.nu4 * r2 * inv * irs;
-      s.ax += lam * vx;
-      s.ay += lam * vy;
-      s.az += lam * vz;
-    }
+    add_pressure_and_viscosity<kLaminar>(mfw, r2, rx, ry, rz, vx, vy, vz, rhoi, rhoj, pri + prj, k.eta2,
+                                         k.hs_alpha_c0_2, k.nu4, s.ax, s.ay, s.az);
   }
 }
 

@@ -113,15 +113,9 @@ TEST(Dfsph, ResultsDoNotDependOnTheThreadCount) {
   };
   const auto [a, sa] = run(1);
   const auto [b, sb] = run(2);
-  ASSERT_EQ(a.p.size(), b.p.size());
   EXPECT_EQ(a.time, b.time);
   EXPECT_EQ(sa.at("pressure_iterations_mean"), sb.at("pressure_iterations_mean"));
-  for (size_t k = 0; k < a.p.size(); ++k) {
-    ASSERT_EQ(a.p.id[k], b.p.id[k]);
-    ASSERT_EQ(a.p.x[k], b.p.x[k]) << k;
-    ASSERT_EQ(a.p.z[k], b.p.z[k]) << k;
-    ASSERT_EQ(a.p.pressure[k], b.p.pressure[k]) << k;
-  }
+  test::expect_same_particles(a.p, b.p);
 }
 
 // The warm start pays: a settled pool's steps take fewer pressure iterations with

@@ -123,14 +123,8 @@ TEST(Wcsph, ResultsDoNotDependOnTheThreadCount) {
     return s;
   };
   const State a = run(1), b = run(2);
-  ASSERT_EQ(a.p.size(), b.p.size());
   EXPECT_EQ(a.time, b.time);
-  for (size_t k = 0; k < a.p.size(); ++k) {
-    ASSERT_EQ(a.p.id[k], b.p.id[k]);
-    ASSERT_EQ(a.p.x[k], b.p.x[k]) << k;
-    ASSERT_EQ(a.p.z[k], b.p.z[k]) << k;
-    ASSERT_EQ(a.p.density[k], b.p.density[k]) << k;
-  }
+  test::expect_same_particles(a.p, b.p);
 }
 
 // wcsph emits a spring's particles only where they overlap none (the continuity
