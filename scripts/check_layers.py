@@ -9,7 +9,7 @@ import sys
 
 # Bottom to top. A folder of src/ and the public headers it implements share a layer.
 LAYERS = [
-    ("core", ["core"], ["core"]),
+    ("core", ["core"], ["core", "archive"]),
     ("terrain, neighbors", ["terrain", "neighbors"], ["terrain", "neighbors"]),
     ("model", ["model"], ["model", "scenario", "state"]),
     ("physics", ["physics"], ["neighborhood", "sph", "collide", "sources", "boundary"]),

@@ -48,9 +48,55 @@ void install_signal_handlers() {
   ::sigaction(SIGTERM, &sa, nullptr);
 }
 
+// What `rivulet run` reads from its command line.
+struct RunArgs {
+  std::string scene = "cascade", out;
+  int64_t steps = -1, seed = -1;
+  double duration = -1, checkpoint_interval = 0;
+  std::string max_memory;  // --max-memory as given ("8G"); empty: the default
+  int threads = 0;
+  std::vector<std::string> sets;
+  bool no_render = false, quiet = false, overwrite = false, verbose = false;
+};
+
+// What a checkpoint keeps of how the run was asked for (RunOptions::request): the
+// scene's text as it was read, the working directory, and the options, so that
+// `rivulet resume` makes the same model whatever became of the scene file since.
+std::string encode_request(const RunArgs& a, const rivulet::SceneSource& src, const std::string& cwd) {
+  rivulet::ArchiveWriter w;
+  w.tag("request");
+  w.str(src.text), w.str(src.source), w.str(src.dir), w.str(cwd);
+  w.str(a.scene), w.str(a.out);
+  w.pod(a.steps), w.pod(a.seed), w.pod(a.duration), w.pod(a.checkpoint_interval), w.pod(a.threads);
+  w.pod(a.no_render);
+  w.str(a.max_memory);
+  w.pod<uint64_t>(a.sets.size());
+  for (const std::string& k : a.sets) w.str(k);
+  return w.data();
+}
+
+RunArgs decode_request(const std::string& request, const std::string& dir, rivulet::SceneSource& src,
+                       std::string& cwd) {
+  rivulet::ArchiveReader r(request, dir + "/checkpoint.bin");
+  RunArgs a;
+  r.tag("request");
+  r.str(src.text), r.str(src.source), r.str(src.dir), r.str(cwd);
+  r.str(a.scene), r.str(a.out);
+  r.pod(a.steps), r.pod(a.seed), r.pod(a.duration), r.pod(a.checkpoint_interval), r.pod(a.threads);
+  r.pod(a.no_render);
+  r.str(a.max_memory);
+  for (uint64_t k = 0, n = r.get<uint64_t>(); k < n; ++k) a.sets.push_back(r.str());
+  if (!r.done()) r.fail("bytes after the request");
+  return a;
+}
+
 // The options of `rivulet run` that the scene does not check.
-void check_run_options(const CLI::App& run, int64_t steps, double duration, int threads) {
+void check_run_options(const CLI::App& run, int64_t steps, double duration, int threads, double checkpoint_interval) {
   using rivulet::UserError;
+  if (run.count("--checkpoint-interval") && !(std::isfinite(checkpoint_interval) && checkpoint_interval >= 1e-6))
+    throw UserError("--checkpoint-interval",
+                    fmt::format("expected simulated seconds between checkpoints, finite and >= 1e-6, not {}",
+                                checkpoint_interval));
   if (run.count("--steps") && steps < 0)
     throw UserError("--steps", "expected a number of steps >= 0, not " + std::to_string(steps));
   if (run.count("--duration") && !(std::isfinite(duration) && duration >= 0))
@@ -60,31 +106,49 @@ void check_run_options(const CLI::App& run, int64_t steps, double duration, int 
                     "expected a thread count in [0, 4096] (0: all cores), not " + std::to_string(threads));
 }
 
-int cmd_run(const std::string& scene, int64_t steps, double duration, std::string out, int threads,
-            int64_t seed, const std::vector<std::string>& sets, bool quiet, bool no_render, bool overwrite,
-            bool verbose) {
+// Runs a scene, or (src given) resumes the run whose checkpoint is in a.out with the
+// scene text it kept.
+int cmd_run(const RunArgs& a, const rivulet::SceneSource* resumed = nullptr) {
   using namespace rivulet;
   install_signal_handlers();
-  std::vector<std::string> overrides = sets;
-  if (seed >= 0) overrides.push_back("sim.seed=" + std::to_string(seed));
-  const SceneSettings ss = load_scene(scene, overrides);
+  double limit = 0;
+  if (!a.max_memory.empty() && !parse_byte_size(a.max_memory, limit))
+    throw UserError("--max-memory", "expected a size > 0 such as 512M, 8G or 1.5T (powers of 1024), not '" +
+                                        a.max_memory + "'");
+  set_memory_limit(limit);  // before the model: the raster and the sources are checked against it
+  const bool quiet = a.quiet;
+  std::vector<std::string> overrides = a.sets;
+  if (a.seed >= 0) overrides.push_back("sim.seed=" + std::to_string(a.seed));
+  SceneSource src = resumed ? *resumed : read_scene_source(a.scene);
+  if (!resumed) src.dir = std::filesystem::absolute(src.dir).lexically_normal().string();
+  const SceneSettings ss = parse_scene(src.text, src.source, src.dir, overrides);
   Model m = model_of_scene(ss);
-  set_thread_count(threads > 0 ? threads : ss.threads);
-  if (out.empty()) out = "out/" + m.name;
+  set_thread_count(a.threads > 0 ? a.threads : ss.threads);
+  const std::string out = a.out.empty() ? "out/" + m.name : a.out;
   RunOptions o;
-  o.steps = steps;
-  o.duration = duration;
+  o.steps = a.steps;
+  o.duration = a.duration;
   o.out_dir = out;
   o.progress = !quiet;
   o.stop = &g_signal;
-  o.render = !no_render;
-  o.overwrite = overwrite;
+  o.render = !a.no_render;
+  o.overwrite = a.overwrite;
+  o.checkpoint_interval = a.checkpoint_interval;
+  o.resume = resumed != nullptr;
+  if (o.checkpoint_interval > 0) {
+    RunArgs kept = a;
+    kept.out = std::filesystem::absolute(out).lexically_normal().string();
+    o.request = encode_request(kept, src, std::filesystem::current_path().string());
+  }
+  const bool verbose = a.verbose;
   if (!quiet)
     std::fprintf(stderr, "rivulet: %s on a %d x %d terrain (%.1f x %.1f m), %d thread(s)\n",
                  m.name.c_str(), m.terrain.nx(), m.terrain.ny(), m.terrain.x1() - m.terrain.x0(),
                  m.terrain.y1() - m.terrain.y0(), thread_count());
   g_writing.store(true);
   RunSummary r = run_simulation(m, o);
+  if (r.resumed_at_step >= 0 && !quiet)
+    std::fprintf(stderr, "rivulet: resumed at step %lld\n", static_cast<long long>(r.resumed_at_step));
   if (r.flood) std::printf("%s", flood_text(r).c_str());
   if (verbose) {
     // Where the wall time went, stage by stage (summary.json's timing_ms).
@@ -148,16 +212,6 @@ int cmd_info(const std::string& path) {
   return 0;
 }
 
-// What `rivulet run` reads from its command line.
-struct RunArgs {
-  std::string scene = "cascade", out;
-  int64_t steps = -1, seed = -1;
-  double duration = -1;
-  int threads = 0;
-  std::vector<std::string> sets;
-  bool no_render = false, quiet = false, overwrite = false, verbose = false;
-};
-
 CLI::App* add_run(CLI::App& app, RunArgs& a) {
   CLI::App* run = app.add_subcommand("run", "run a scene and write summary.json and particle files");
   run->add_option("scene", a.scene, "built-in scene name or path to a .toml file")->capture_default_str();
@@ -172,7 +226,52 @@ CLI::App* add_run(CLI::App& app, RunArgs& a) {
   run->add_flag("--verbose,-v", a.verbose, "the stage timings on stderr at the end");
   run->add_flag("--overwrite", a.overwrite, "replace an earlier run's files in the output directory (its manifest.txt)");
   run->add_flag("--quiet,-q", a.quiet, "no progress (a bar on a terminal, a line every 10 s or 5 % otherwise)");
+  run->add_option("--max-memory", a.max_memory,
+                  "memory the run may plan for: rasters, reservoirs and hydrographs past it are refused, and a run "
+                  "whose particles outgrow it stops (512M, 8G; default half of this machine's memory)");
+  run->add_option("--checkpoint-interval", a.checkpoint_interval,
+                  "simulated seconds between checkpoints (OUT/checkpoint.bin; `rivulet resume OUT` goes on from the "
+                  "last); an interrupted run takes one as it stops");
   return run;
+}
+
+// What `rivulet resume` reads from its command line.
+struct ResumeArgs {
+  std::string dir, max_memory;
+  int threads = 0;
+  bool quiet = false, verbose = false;
+};
+
+CLI::App* add_resume(CLI::App& app, ResumeArgs& a) {
+  CLI::App* r = app.add_subcommand("resume", "go on with a run from its last checkpoint (run --checkpoint-interval)");
+  r->add_option("dir", a.dir, "the run's output directory")->required();
+  r->add_option("--threads", a.threads, "worker threads (0: as the run had them; results do not depend on it)");
+  r->add_option("--max-memory", a.max_memory, "memory the run may plan for (default: as the run had it)");
+  r->add_flag("--verbose,-v", a.verbose, "the stage timings on stderr at the end");
+  r->add_flag("--quiet,-q", a.quiet, "no progress");
+  return r;
+}
+
+// Resumes the run in a.dir with the scene text and options its checkpoint kept,
+// from the working directory it was started in (its relative paths start there).
+int cmd_resume(const ResumeArgs& ra) {
+  using rivulet::UserError;
+  if (ra.threads < 0 || ra.threads > 4096)
+    throw UserError("--threads", "expected a thread count in [0, 4096] (0: as the run had them), not " +
+                                     std::to_string(ra.threads));
+  const std::string dir = std::filesystem::absolute(ra.dir).lexically_normal().string();
+  rivulet::SceneSource src;
+  std::string cwd;
+  RunArgs a = decode_request(rivulet::checkpoint_request(dir), dir, src, cwd);
+  std::error_code ec;
+  std::filesystem::current_path(cwd, ec);
+  if (ec) throw UserError(cwd, "cannot enter the directory the run was started in: " + ec.message());
+  a.out = dir;
+  if (ra.threads > 0) a.threads = ra.threads;
+  if (!ra.max_memory.empty()) a.max_memory = ra.max_memory;
+  a.quiet = ra.quiet;
+  a.verbose = ra.verbose;
+  return cmd_run(a, &src);
 }
 
 // What `rivulet view` reads from its command line.
@@ -368,6 +467,8 @@ int main(int argc, char** argv) {
   std::string raster;
   BenchArgs ba;
   CLI::App* run = add_run(app, ra);
+  ResumeArgs rsa;
+  CLI::App* resume = add_resume(app, rsa);
   CLI::App* view = add_view(app, va);
   CLI::App* scenes = app.add_subcommand("scenes", "list the built-in scenes");
   CLI::App* info = add_info(app, raster);
@@ -384,9 +485,10 @@ int main(int argc, char** argv) {
   }
   try {
     if (*run) {
-      check_run_options(*run, ra.steps, ra.duration, ra.threads);
-      return cmd_run(ra.scene, ra.steps, ra.duration, ra.out, ra.threads, ra.seed, ra.sets, ra.quiet, ra.no_render, ra.overwrite, ra.verbose);
+      check_run_options(*run, ra.steps, ra.duration, ra.threads, ra.checkpoint_interval);
+      return cmd_run(ra);
     }
+    if (*resume) return cmd_resume(rsa);
     if (*scenes) return cmd_scenes();
     if (*view) return cmd_view(va.scene, va.sets, va.script);
     if (*info) return cmd_info(raster);

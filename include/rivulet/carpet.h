@@ -104,6 +104,11 @@ class Carpet {
   Vec3 normal(int i, int j) const;
   /// Carpet height at world (x, y): bilinear over the quad (m).
   float surface(float x, float y) const;
+  /// What it carries from one update to the next (heights, fall speeds, the active
+  /// tiles, the tree's bounds), for a checkpoint.
+  void save(ArchiveWriter& a) const;
+  /// Reads back what save() wrote, into a carpet made with the same terrain and settings.
+  void load(ArchiveReader& a);
 
  private:
   struct Lane;

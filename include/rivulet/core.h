@@ -102,10 +102,24 @@ inline int loop_chunk(size_t n) {
 double peak_rss_mb();
 /// This machine's physical memory (bytes); 0 when unknown.
 double machine_memory_bytes();
-/// Most particles a run may ask for up front: half the machine's memory at
-/// kBytesPerParticleBound bytes each (the fluid models' state and workspace are
-/// 150-260 bytes a particle), and never fewer than a million.
+/// The memory a run may plan for (bytes): set_memory_limit()'s (--max-memory), or by
+/// default half of this machine's memory (1e300 when that is unknown).
+double memory_limit();
+/// Sets memory_limit() (bytes > 0); 0 restores the default. Before the model is built:
+/// the raster and source checks read it.
+void set_memory_limit(double bytes);
+/// Where memory_limit() comes from, for messages: "--max-memory (2.00 GB)" or "half
+/// of this machine's 24.0 GB".
+std::string memory_limit_text();
+/// Most particles a run may ask for: memory_limit() at kBytesPerParticleBound bytes
+/// each (the fluid models' state and workspace are 150-260 bytes a particle); by
+/// default never fewer than a million.
 inline constexpr double kBytesPerParticleBound = 300;
 double particle_limit();
+/// A size for messages: "512 kB", "10.0 MB", "2.15 GB" (powers of 1000).
+std::string format_bytes(double bytes);
+/// Parses a size in bytes: a number with an optional unit K, M, G or T (powers of
+/// 1024, an optional B or iB after them: 512M, 8GB, 1.5GiB). False when it is not one.
+bool parse_byte_size(const std::string& text, double& bytes);
 
 }  // namespace rivulet

@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "rivulet/archive.h"
 #include "rivulet/model.h"
 #include "rivulet/state.h"
 
@@ -82,6 +83,11 @@ class FloodRecorder {
   /// The gauges of write() (nothing without point places), their files added to r.files.
   void write_gauges(const std::string& dir, FloodReport& r) const;
 
+  /// Its accumulators and the last sample, for a checkpoint.
+  void save(ArchiveWriter& a) const;
+  /// Reads back what save() wrote, into a recorder made for the same model.
+  void load(ArchiveReader& a);
+
  private:
   struct PlaceCells {
     std::vector<uint32_t> cells;   // samples the place covers
@@ -104,7 +110,7 @@ class FloodRecorder {
   double next_sample_ = 0, next_gauge_ = 0, last_t_ = 0;
   bool sampled_ = false;
   std::vector<double> vol_, mx_, my_;  // per sample deposit: volume (m^3), momentum / rho (m^4/s)
-  std::vector<uint32_t> touched_, prev_;
+  std::vector<uint32_t> touched_;
   std::vector<uint8_t> mark_;
   std::vector<float> depth_, max_depth_, arrival_, max_time_, wet_time_, max_speed_;
   std::vector<PlaceCells> place_cells_;

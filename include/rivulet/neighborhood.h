@@ -33,6 +33,10 @@ class Neighborhood {
   /// Holds these rows (tests, and callers with a list of their own).
   void set_rows(NeighborList rows);
   size_t bytes() const;  ///< memory held (capacity)
+  /// Every array of the form held, for a checkpoint.
+  void save(ArchiveWriter& a) const;
+  /// Reads back what save() wrote; throws UserError on a damaged archive.
+  void load(ArchiveReader& a);
 
  private:
   Form form_ = Form::none;
@@ -86,6 +90,12 @@ class VerletNeighbors {
               std::initializer_list<std::vector<float>*> follow, PassScratch& scratch);
   /// The particles' indices changed (a removal): the next prepare() reorders and rebuilds.
   void particles_removed() { removed_ = true; }
+  /// The neighbourhood, the positions and skins it was built with and the schedule
+  /// of reorders and builds, for a checkpoint: a run resumed from them steps on
+  /// bit-identically (the searches' rows depend only on the points).
+  void save(ArchiveWriter& a) const;
+  /// Reads back what save() wrote.
+  void load(ArchiveReader& a);
   const Neighborhood& hood() const { return hood_; }
   /// Positions the neighbourhood was built at (m) and the skins (m), n each.
   const std::vector<float>& built_x() const { return bx_; }

@@ -1,6 +1,7 @@
 // rivulet: everything public.
 #pragma once
 
+#include "rivulet/archive.h"
 #include "rivulet/boundary.h"
 #include "rivulet/carpet.h"
 #include "rivulet/carpet_mesh.h"

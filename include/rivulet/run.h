@@ -2,6 +2,7 @@
 #pragma once
 
 #include <atomic>
+#include <functional>
 #include <string>
 
 #include "rivulet/model.h"
@@ -25,7 +26,26 @@ struct RunOptions {
   /// An out_dir that holds an earlier run's files (its manifest.txt) is refused unless
   /// this is set, which removes those files first (--overwrite).
   bool overwrite = false;
+  /// Simulated seconds between checkpoints (--checkpoint-interval; 0: none): the whole
+  /// state in out_dir/checkpoint.bin, written atomically after the first step at or
+  /// past each multiple, and when the run is interrupted. A run that ends ok removes it.
+  double checkpoint_interval = 0;
+  /// The caller's record of how the run was asked for, kept in each checkpoint for
+  /// `rivulet resume`, which reads it back (checkpoint_request()) to make the same
+  /// model and options.
+  std::string request;
+  /// Continue the run whose checkpoint is in out_dir instead of starting afresh: the
+  /// files it wrote after the checkpoint are removed, and the run goes on
+  /// bit-identically to one never stopped (the model must be the one it was taken of).
+  bool resume = false;
+  /// Called after every step and its outputs (and checkpoint), with the state: for a
+  /// caller that watches the run, or stops it through `stop`.
+  std::function<void(const State&)> after_step;
 };
+
+/// The request (RunOptions::request) kept in dir's checkpoint; throws UserError when
+/// dir holds none, or a damaged one or one of another build.
+std::string checkpoint_request(const std::string& dir);
 
 /// The run's claim on its output directory: refuses one that holds an earlier run's
 /// files (its manifest.txt, or a summary.json) unless `overwrite`, which removes the

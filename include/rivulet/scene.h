@@ -17,6 +17,15 @@ SceneSettings parse_scene(const std::string& text, const std::string& source,
                           const std::string& source_dir,
                           const std::vector<std::string>& overrides = {});
 
+/// A scene's TOML text, its name in messages and the directory its relative paths
+/// start from, as load_scene() reads them.
+struct SceneSource {
+  std::string text, source, dir;
+};
+/// Reads a scene by built-in name ("cascade") or by path to a .toml file; throws
+/// UserError when it is neither.
+SceneSource read_scene_source(const std::string& name_or_path);
+
 /// Loads a scene by built-in name ("cascade") or by path to a .toml file.
 SceneSettings load_scene(const std::string& name_or_path,
                          const std::vector<std::string>& overrides = {});

@@ -38,6 +38,13 @@ void step(const Model& m, State& s, Workspace& w);
 /// Bytes of memory the particles and the workspace hold (vector capacities).
 size_t memory_bytes(const State& s, const Workspace& w);
 
+/// Writes what the workspace carries from step to step, for a checkpoint between
+/// steps: the neighbourhood (VerletNeighbors::save()) and the solver's save(), under
+/// the solver's name. The rest of the workspace is scratch each step rewrites.
+void save_workspace(ArchiveWriter& a, const Workspace& w);
+/// Reads back what save_workspace() wrote, making the model's solver first.
+void load_workspace(ArchiveReader& a, const Model& m, Workspace& w);
+
 /// Checks of a state that summary.json reports.
 struct Diagnostics {
   uint64_t below_terrain = 0;  ///< alive particles whose centre is under the terrain

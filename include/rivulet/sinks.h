@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "rivulet/archive.h"
 #include "rivulet/model.h"
 #include "rivulet/state.h"
 #include "rivulet/summary.h"
@@ -43,6 +44,13 @@ class OutputSink {
   virtual void after_step(const SinkContext&) {}
   virtual void on_frame(const SinkContext&) {}
   virtual void end(const SinkContext&, RunSummary&) {}
+  /// What it carries from step to step (a flood's accumulators, the carpet, the files
+  /// it has listed), for a checkpoint taken after after_step() and on_frame(); a
+  /// sink that carries nothing writes nothing.
+  virtual void save(ArchiveWriter&) const {}
+  /// Reads back what save() wrote, into a sink made for the same model; begin() is
+  /// not called on a resumed run.
+  virtual void load(ArchiveReader&) {}
 };
 
 /// What the sinks may be asked for beyond the scene.

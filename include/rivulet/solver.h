@@ -9,6 +9,7 @@
 #include <utility>
 #include <vector>
 
+#include "rivulet/archive.h"
 #include "rivulet/model.h"
 #include "rivulet/neighborhood.h"
 #include "rivulet/state.h"
@@ -49,6 +50,13 @@ class Solver {
   /// Figures of the run so far that summary.json reports under "solver" beside the
   /// name, e.g. an iterative solver's iterations and residuals per step.
   virtual std::vector<std::pair<std::string, double>> stats() const { return {}; }
+  /// What it carries from one step to the next (a warm start, calibrations fixed at
+  /// the first step, the figures of stats()), for a checkpoint taken between steps;
+  /// scratch that a step recomputes is not kept. A solver that carries nothing
+  /// writes nothing.
+  virtual void save(ArchiveWriter&) const {}
+  /// Reads back what save() wrote, into a solver made for the same model.
+  virtual void load(ArchiveReader&) {}
 };
 
 /// The solver the model asks for: the paper's SPH with the model's integrator.

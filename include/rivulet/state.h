@@ -138,6 +138,13 @@ struct State {
   uint32_t nonfinite_first_id = 0;
 };
 
+class ArchiveWriter;
+class ArchiveReader;
+/// Writes every field of the state to a checkpoint's archive (include/rivulet/archive.h).
+void save_state(ArchiveWriter& a, const State& s);
+/// Reads back what save_state() wrote; throws UserError on a damaged archive.
+void load_state(ArchiveReader& a, State& s);
+
 /// Adds the wall time of its scope to the state's entry for a stage.
 class StageTimer {
  public:

@@ -35,6 +35,10 @@ struct RunSummary {
   double peak_rss_mb = 0;
   RunStatus status = RunStatus::ok;
   std::string reason;  ///< why the status is not ok ("" when it is)
+  // Checkpoints (RunOptions::checkpoint_interval) and resumption.
+  double checkpoint_interval_s = 0;  ///< 0: none were asked for
+  int64_t checkpoints = 0;           ///< written over the run, before a resumption included
+  int64_t resumed_at_step = -1;      ///< the step a resumed run went on from (-1: not resumed)
   std::string integrator;
   std::string solver;  ///< the solver's model ("paper")
   std::vector<std::pair<std::string, double>> solver_stats;  ///< its figures (Solver::stats)

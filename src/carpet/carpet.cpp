@@ -16,6 +16,7 @@
 #include <unordered_map>
 
 #include "carpet/wet_cells.h"
+#include "rivulet/archive.h"
 
 namespace rivulet {
 
@@ -1006,6 +1007,42 @@ Coverage splat_coverage(const Heightfield& t, const Particles& p, float wet_radi
     });
   });
   return cov;
+}
+
+void Carpet::save(ArchiveWriter& a) const {
+  a.tag("carpet");
+  a.pod(nq_), a.pod(clock_), a.pod(active_count_);
+  a.vec(h_), a.vec(vz_), a.vec(uv_), a.vec(support_), a.vec(leaf_mask_), a.vec(cls_), a.vec(in_active_);
+  a.vec(tiles_), a.vec(tile_mask_), a.vec(dirty_), a.vec(dirty_next_);
+  a.pod<uint64_t>(hmax_.size());
+  for (const auto& l : hmax_) a.vec(l);
+  a.pod<uint64_t>(stamp_.size());
+  for (const auto& l : stamp_) a.vec(l);
+}
+
+void Carpet::load(ArchiveReader& a) {
+  a.tag("carpet");
+  if (a.get<int>() != nq_) a.fail("a carpet of another size than the scene's");
+  a.pod(clock_), a.pod(active_count_);
+  const size_t nv = h_.size(), nl = leaf_mask_.size(), nc = cls_.size(), nt = tile_mask_.size();
+  a.vec(h_), a.vec(vz_), a.vec(uv_), a.vec(support_), a.vec(leaf_mask_), a.vec(cls_), a.vec(in_active_);
+  a.vec(tiles_), a.vec(tile_mask_), a.vec(dirty_), a.vec(dirty_next_);
+  if (h_.size() != nv || vz_.size() != nv || uv_.size() != 2 * nv || support_.size() != nv || in_active_.size() != nv ||
+      leaf_mask_.size() != nl || cls_.size() != nc || tile_mask_.size() != nt)
+    a.fail("carpet fields of other sizes than the scene's");
+  for (uint32_t t : tiles_)
+    if (t >= nt) a.fail("an active carpet tile outside the carpet");
+  auto levels = [&a](auto& tree) {
+    const uint64_t n = a.get<uint64_t>();
+    if (n != tree.size()) a.fail("a carpet tree of another depth than the scene's");
+    for (auto& l : tree) {
+      const size_t size = l.size();
+      a.vec(l);
+      if (l.size() != size) a.fail("a carpet tree level of another size than the scene's");
+    }
+  };
+  levels(hmax_);
+  levels(stamp_);
 }
 
 }  // namespace rivulet

@@ -5,8 +5,10 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 
 namespace rivulet {
 
@@ -64,8 +66,52 @@ double machine_memory_bytes() {
   return pages > 0 && page > 0 ? pages * page : 0.0;
 }
 
+namespace {
+double g_memory_limit = 0;  // set_memory_limit(); 0: the default
+}  // namespace
+
+double memory_limit() {
+  if (g_memory_limit > 0) return g_memory_limit;
+  const double machine = machine_memory_bytes();
+  return machine > 0 ? 0.5 * machine : 1e300;
+}
+
+void set_memory_limit(double bytes) { g_memory_limit = bytes > 0 ? bytes : 0; }
+
+std::string format_bytes(double bytes) {
+  char b[48];
+  if (bytes < 1e6) std::snprintf(b, sizeof b, "%.0f kB", bytes / 1e3);
+  else if (bytes < 1e9) std::snprintf(b, sizeof b, "%.1f MB", bytes / 1e6);
+  else std::snprintf(b, sizeof b, "%.2f GB", bytes / 1e9);
+  return b;
+}
+
+std::string memory_limit_text() {
+  if (g_memory_limit > 0) return "--max-memory " + format_bytes(g_memory_limit);
+  return "half of this machine's " + format_bytes(machine_memory_bytes());
+}
+
 double particle_limit() {
-  return std::max(1e6, 0.5 * machine_memory_bytes() / kBytesPerParticleBound);
+  const double n = memory_limit() / kBytesPerParticleBound;
+  return g_memory_limit > 0 ? n : std::max(1e6, n);
+}
+
+bool parse_byte_size(const std::string& text, double& bytes) {
+  char* end = nullptr;
+  const double v = std::strtod(text.c_str(), &end);
+  if (end == text.c_str() || !std::isfinite(v) || v <= 0) return false;
+  std::string unit(end);
+  for (char& c : unit) c = static_cast<char>(std::toupper(static_cast<unsigned char>(c)));
+  if (unit.size() >= 2 && unit.compare(unit.size() - 2, 2, "IB") == 0) unit.resize(unit.size() - 2);
+  else if (unit.size() >= 2 && unit.back() == 'B') unit.pop_back();
+  double scale = 1;
+  if (unit == "K") scale = 1024.0;
+  else if (unit == "M") scale = 1024.0 * 1024;
+  else if (unit == "G") scale = 1024.0 * 1024 * 1024;
+  else if (unit == "T") scale = 1024.0 * 1024 * 1024 * 1024;
+  else if (!unit.empty() && unit != "B") return false;
+  bytes = v * scale;
+  return std::isfinite(bytes);
 }
 
 // VmHWM of /proc/self/status: the process's own peak. getrusage's ru_maxrss is kept

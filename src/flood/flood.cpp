@@ -226,6 +226,56 @@ void FloodRecorder::record_gauges(double t) {
   if (next_gauge_ <= t + 1e-9) next_gauge_ = next_due(next_gauge_, gauge_interval_, t);
 }
 
+// The dense fields in full; of the last sample's deposit only its cells (the rest is
+// zero), so that a checkpoint holds five floats a terrain sample.
+void FloodRecorder::save(ArchiveWriter& a) const {
+  a.tag("flood");
+  a.pod(next_sample_), a.pod(next_gauge_), a.pod(last_t_), a.pod(sampled_), a.pod(samples_);
+  a.pod(particle_volume_), a.pod(grid_volume_), a.pod(max_error_), a.pod(max_wet_area_);
+  a.vec(touched_);
+  std::vector<double> vol, mx, my;
+  std::vector<float> depth;
+  for (uint32_t c : touched_) vol.push_back(vol_[c]), mx.push_back(mx_[c]), my.push_back(my_[c]), depth.push_back(depth_[c]);
+  a.vec(vol), a.vec(mx), a.vec(my), a.vec(depth);
+  for (const auto* f : {&max_depth_, &arrival_, &max_time_, &wet_time_, &max_speed_}) a.vec(*f);
+  a.pod<uint64_t>(answers_.size());
+  for (const PlaceAnswer& p : answers_) a.pod(p.reached), a.pod(p.first_arrival_s), a.pod(p.max_depth_m), a.pod(p.wet_fraction);
+  a.vec(gauge_times_);
+  a.pod<uint64_t>(gauges_.size());
+  for (const GaugeSeries& g : gauges_) a.vec(g.depth), a.vec(g.level), a.vec(g.speed);
+}
+
+void FloodRecorder::load(ArchiveReader& a) {
+  a.tag("flood");
+  a.pod(next_sample_), a.pod(next_gauge_), a.pod(last_t_), a.pod(sampled_), a.pod(samples_);
+  a.pod(particle_volume_), a.pod(grid_volume_), a.pod(max_error_), a.pod(max_wet_area_);
+  const size_t n = vol_.size();
+  std::vector<uint32_t> touched;
+  a.vec(touched);
+  std::vector<double> vol, mx, my;
+  std::vector<float> depth;
+  a.vec(vol), a.vec(mx), a.vec(my), a.vec(depth);
+  const size_t t = touched.size();
+  if (vol.size() != t || mx.size() != t || my.size() != t || depth.size() != t) a.fail("flood cells without their values");
+  for (uint32_t c : touched)
+    if (c >= n) a.fail("flood cells outside the terrain's grid");
+  for (uint32_t c : touched_) vol_[c] = mx_[c] = my_[c] = 0, depth_[c] = 0, mark_[c] = 0;
+  touched_ = touched;
+  for (size_t k = 0; k < touched_.size(); ++k) {
+    const uint32_t c = touched_[k];
+    vol_[c] = vol[k], mx_[c] = mx[k], my_[c] = my[k], depth_[c] = depth[k], mark_[c] = 1;
+  }
+  for (auto* f : {&max_depth_, &arrival_, &max_time_, &wet_time_, &max_speed_}) {
+    a.vec(*f);
+    if (f->size() != n) a.fail("a flood field of another size than the terrain's grid");
+  }
+  if (a.get<uint64_t>() != answers_.size()) a.fail("another number of places than the scene's");
+  for (PlaceAnswer& p : answers_) a.pod(p.reached), a.pod(p.first_arrival_s), a.pod(p.max_depth_m), a.pod(p.wet_fraction);
+  a.vec(gauge_times_);
+  if (a.get<uint64_t>() != gauges_.size()) a.fail("another number of gauges than the scene's");
+  for (GaugeSeries& g : gauges_) a.vec(g.depth), a.vec(g.level), a.vec(g.speed);
+}
+
 void FloodRecorder::sample(const Particles& p, double t) {
   const double dt = sampled_ ? t - last_t_ : 0.0;
   const double pv = deposit(p);

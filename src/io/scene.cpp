@@ -712,10 +712,9 @@ SceneSettings parse_scene(const std::string& text, const std::string& source,
   return s;
 }
 
-SceneSettings load_scene(const std::string& name_or_path, const std::vector<std::string>& overrides) {
+SceneSource read_scene_source(const std::string& name_or_path) {
   for (const BuiltinScene& b : builtin_scenes())
-    if (name_or_path == b.name)
-      return parse_scene(b.text, std::string(b.name) + ".toml", "/", overrides);
+    if (name_or_path == b.name) return {b.text, std::string(b.name) + ".toml", "/"};
   namespace fs = std::filesystem;
   const fs::path p(name_or_path);
   std::error_code ec;
@@ -728,8 +727,12 @@ SceneSettings load_scene(const std::string& name_or_path, const std::vector<std:
   std::stringstream ss;
   ss << in.rdbuf();
   if (!in.good() && !in.eof()) throw UserError(name_or_path, "cannot read the scene file");
-  return parse_scene(ss.str(), name_or_path, p.parent_path().empty() ? "." : p.parent_path().string(),
-                     overrides);
+  return {ss.str(), name_or_path, p.parent_path().empty() ? "." : p.parent_path().string()};
+}
+
+SceneSettings load_scene(const std::string& name_or_path, const std::vector<std::string>& overrides) {
+  const SceneSource src = read_scene_source(name_or_path);
+  return parse_scene(src.text, src.source, src.dir, overrides);
 }
 
 std::vector<SceneEntry> list_scenes() {

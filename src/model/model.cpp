@@ -333,8 +333,8 @@ void validate_dam(const DamSettings& d, const std::string& key, float h) {
     check(2 * d.radius <= h, key + ".radius",
           "expected radius <= sph.h / 2 (collisions are found among SPH neighbours)");
     check(d.max_particles >= 1 && static_cast<double>(d.max_particles) <= particle_limit(), key + ".max_particles",
-          "expected a count in [1, " + whole(particle_limit()) + "] (the particles half of this machine's memory "
-          "holds at " + num(kBytesPerParticleBound) + " bytes each)");
+          "expected a count in [1, " + whole(particle_limit()) + "] (the particles " + memory_limit_text() +
+          " holds at " + num(kBytesPerParticleBound) + " bytes each)");
   } else {
     check(std::isnan(d.reservoir[0]), key + ".reservoir", "a reservoir point needs water_level = <m>");
   }
@@ -375,7 +375,7 @@ void validate_hydrograph(const HydrographSettings& hg, const std::string& key, f
   const double count = hg.total_volume() / particle_volume(static_cast<float>(r_mean));
   check(count <= particle_limit(), key + ".table",
         "delivers " + whole(hg.total_volume()) + " m^3, about " + whole(count) + " particles of its radius, more than " +
-            whole(particle_limit()) + " (half of this machine's memory at " + num(kBytesPerParticleBound) +
+            whole(particle_limit()) + " (" + memory_limit_text() + " at " + num(kBytesPerParticleBound) +
             " bytes a particle); expected a smaller volume or larger particles (radius)");
   check(hg.spread >= 0, key + ".spread", "expected a radius >= 0 m");
   check(hg.above_terrain >= 0, key + ".above_terrain", "expected a height >= 0 m");

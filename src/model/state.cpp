@@ -4,6 +4,7 @@
 #include <cstring>
 #include <type_traits>
 
+#include "rivulet/archive.h"
 
 namespace rivulet {
 
@@ -103,6 +104,30 @@ const char* stage_name(Stage s) {
     case Stage::count: break;
   }
   return "?";
+}
+
+void save_state(ArchiveWriter& a, const State& s) {
+  a.tag("particles");
+  s.p.each_field([&a](const auto& v) { a.vec(v); });
+  a.tag("state");
+  a.pod(s.time), a.pod(s.steps), a.pod(s.dt), a.pod(s.last_taken), a.pod(s.next_id), a.pod(s.counters);
+  a.vec(s.springs), a.vec(s.hydrographs);
+  a.pod(s.reservoir_volume), a.pod(s.reservoir_geometric_volume), a.pod(s.timing_ms), a.pod(s.max_speed);
+  a.pod(s.nonfinite), a.pod(s.nonfinite_first_id);
+}
+
+void load_state(ArchiveReader& a, State& s) {
+  a.tag("particles");
+  s.p.each_field([&a](auto& v) { a.vec(v); });
+  const size_t n = s.p.size();
+  s.p.each_field([&](const auto& v) {
+    if (v.size() != n) a.fail("particle fields of different lengths");
+  });
+  a.tag("state");
+  a.pod(s.time), a.pod(s.steps), a.pod(s.dt), a.pod(s.last_taken), a.pod(s.next_id), a.pod(s.counters);
+  a.vec(s.springs), a.vec(s.hydrographs);
+  a.pod(s.reservoir_volume), a.pod(s.reservoir_geometric_volume), a.pod(s.timing_ms), a.pod(s.max_speed);
+  a.pod(s.nonfinite), a.pod(s.nonfinite_first_id);
 }
 
 }  // namespace rivulet

@@ -39,6 +39,8 @@ class FloodSink final : public OutputSink {
     return "flood/{max_depth,arrival_time,max_depth_time,wet_duration,max_speed}.tif, flood/max_depth.png";
   }
   const FloodRecorder& recorder() const { return rec_; }
+  void save(ArchiveWriter& a) const override { rec_.save(a); }
+  void load(ArchiveReader& a) override { rec_.load(a); }
   void begin(const SinkContext& c) override { rec_.sample(c.s.p, c.s.time); }  // the reservoirs at rest
   void after_step(const SinkContext& c) override { rec_.after_step(c.s.p, c.s.time); }
   void end(const SinkContext& c, RunSummary& r) override {
@@ -82,6 +84,14 @@ class CarpetSink final : public OutputSink {
   const char* name() const override { return "carpet"; }
   const char* writes() const override { return "carpet/NNNNNN.{ply,obj,vtp,glb} (output.carpet)"; }
   const Carpet& carpet() const { return carpet_; }
+  void save(ArchiveWriter& a) const override {
+    carpet_.save(a);
+    a.pod(ms_), a.pod(frames_), a.pod(last_step_), a.pod(last_quads_);
+  }
+  void load(ArchiveReader& a) override {
+    carpet_.load(a);
+    a.pod(ms_), a.pod(frames_), a.pod(last_step_), a.pod(last_quads_);
+  }
   void begin(const SinkContext& c) override {
     if (writing(c)) make_dir(c.dir, "carpet", "carpet directory");
   }
@@ -130,6 +140,12 @@ class FrameSink final : public OutputSink {
   const char* name() const override { return "frames"; }
   const char* writes() const override { return "frames/NNNNNN.png, NAME.png (poster), NAME.mp4"; }
   void begin(const SinkContext& c) override { make_dir(c.dir, "frames", "frames directory"); }
+  void save(ArchiveWriter& a) const override {
+    a.pod(frames_), a.pod(next_), a.pod(ms_), a.pod(poster_quads_), a.vec(poster_image_);
+  }
+  void load(ArchiveReader& a) override {
+    a.pod(frames_), a.pod(next_), a.pod(ms_), a.pod(poster_quads_), a.vec(poster_image_);
+  }
   void after_step(const SinkContext& c) override {
     if (c.s.time < next_ - 1e-9) return;
     draw(c);
@@ -181,6 +197,17 @@ class ParticleSink final : public OutputSink {
   const char* name() const override { return "particles"; }
   const char* writes() const override { return "particles/NNNNNN.vtp, particles.pvd"; }
   void begin(const SinkContext& c) override { make_dir(c.dir, "particles", "output directory"); }
+  void save(ArchiveWriter& a) const override {
+    a.pod<uint64_t>(frames_.size());
+    for (const auto& [t, f] : frames_) a.pod(t), a.str(f);
+  }
+  void load(ArchiveReader& a) override {
+    frames_.clear();
+    for (uint64_t k = 0, n = a.get<uint64_t>(); k < n; ++k) {  // a damaged count fails at the bytes' end
+      const double t = a.get<double>();
+      frames_.emplace_back(t, a.str());
+    }
+  }
   // The index is rewritten (atomically) after every file, so that a run stopped
   // any way, SIGKILL included, leaves one that lists the files written (all but the
   // last, when the kill falls between that file and its index).

@@ -39,6 +39,10 @@ void add_run(Json& j, const RunSummary& s) {
   j["interrupted"] = s.status == RunStatus::interrupted;
   j["status"] = run_status_name(s.status);
   if (s.status != RunStatus::ok) j["reason"] = s.reason;
+  if (s.checkpoint_interval_s > 0 || s.resumed_at_step >= 0)
+    j["checkpoint"] = {{"interval_s", s.checkpoint_interval_s},
+                       {"written", s.checkpoints},
+                       {"resumed_at_step", s.resumed_at_step >= 0 ? Json(s.resumed_at_step) : Json()}};
   j["nonfinite_steps"] = s.counters.nonfinite_steps;
   j["terrain_tests"] = {{"run", s.counters.terrain_tests}, {"skipped_frozen", s.counters.terrain_skipped}, {"in_cell", s.counters.terrain_in_cell}};
   j["cfl_warning_steps"] = s.counters.cfl_warnings;

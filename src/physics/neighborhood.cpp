@@ -2,6 +2,8 @@
 
 #include <cmath>
 
+#include "rivulet/archive.h"
+
 namespace rivulet {
 
 NeighborBins& Neighborhood::use_bins() {
@@ -125,6 +127,80 @@ void VerletNeighbors::ensure(const VerletSettings& vs, State& s, PointsView pos,
 size_t VerletNeighbors::bytes() const {
   auto b = [](const auto& v) { return v.capacity() * sizeof(v[0]); };
   return hood_.bytes() + neighbor_scratch_bytes(search_) + b(bx_) + b(by_) + b(bz_) + b(skin_) + b(perm_);
+}
+
+void Neighborhood::save(ArchiveWriter& a) const {
+  a.tag("neighborhood");
+  a.pod(form_);
+  if (form_ == Form::bins) {
+    const NeighborBins& b = bins_;
+    a.pod(b.radius), a.pod(b.n), a.pod(b.binned);
+    a.vec(b.start), a.vec(b.range), a.vec(b.near_start), a.vec(b.near), a.vec(b.partner_start);
+    std::vector<uint32_t> partners;
+    for (const auto& [i, j] : b.partners) partners.push_back(i), partners.push_back(j);
+    a.vec(partners);
+    a.vec(b.wide_start), a.vec(b.wide_rows);
+  } else if (form_ == Form::rows) {
+    const NeighborList& r = rows_;
+    a.pod(r.radius);
+    a.pod<uint64_t>(r.parts.size());
+    for (const NeighborRow& part : r.parts) {
+      a.pod<uint64_t>(part.size());
+      a.bytes(part.data(), part.size() * sizeof(uint32_t));
+    }
+    a.vec(r.offset), a.vec(r.count), a.vec(r.part);
+  }
+}
+
+void Neighborhood::load(ArchiveReader& a) {
+  a.tag("neighborhood");
+  a.pod(form_);
+  if (form_ == Form::bins) {
+    NeighborBins& b = bins_;
+    a.pod(b.radius), a.pod(b.n), a.pod(b.binned);
+    a.vec(b.start), a.vec(b.range), a.vec(b.near_start), a.vec(b.near), a.vec(b.partner_start);
+    std::vector<uint32_t> partners;
+    a.vec(partners);
+    if (partners.size() % 2) a.fail("an odd number of partner indices");
+    b.partners.clear();
+    for (size_t k = 0; k < partners.size(); k += 2) b.partners.emplace_back(partners[k], partners[k + 1]);
+    a.vec(b.wide_start), a.vec(b.wide_rows);
+    if (b.binned > b.n) a.fail("bins of more grouped points than points");
+  } else if (form_ == Form::rows) {
+    NeighborList& r = rows_;
+    a.pod(r.radius);
+    const uint64_t parts = a.get<uint64_t>();
+    if (parts > 1u << 16) a.fail("more row parts than a list holds");
+    r.parts.resize(parts);
+    for (NeighborRow& part : r.parts) {
+      const uint64_t n = a.get<uint64_t>();
+      a.check_left(n, sizeof(uint32_t));
+      part.resize(n);
+      a.bytes(part.data(), n * sizeof(uint32_t));
+    }
+    a.vec(r.offset), a.vec(r.count), a.vec(r.part);
+    const size_t n = r.count.size();
+    if (r.offset.size() != n || r.part.size() != n) a.fail("rows of different lengths");
+    for (size_t i = 0; i < n; ++i)
+      if (r.part[i] >= r.parts.size() || uint64_t{r.offset[i]} + r.count[i] > r.parts[r.part[i]].size())
+        a.fail("a row outside its part");
+  } else if (form_ != Form::none) {
+    a.fail("an unknown neighbourhood form");
+  }
+}
+
+void VerletNeighbors::save(ArchiveWriter& a) const {
+  a.tag("neighbors");
+  hood_.save(a);
+  a.vec(bx_), a.vec(by_), a.vec(bz_), a.vec(skin_);
+  a.pod(steps_since_reorder_), a.pod(steps_since_build_), a.pod(removed_);
+}
+
+void VerletNeighbors::load(ArchiveReader& a) {
+  a.tag("neighbors");
+  hood_.load(a);
+  a.vec(bx_), a.vec(by_), a.vec(bz_), a.vec(skin_);
+  a.pod(steps_since_reorder_), a.pod(steps_since_build_), a.pod(removed_);
 }
 
 }  // namespace rivulet

@@ -16,6 +16,7 @@
 
 #include "rivulet/io.h"
 #include "rivulet/run.h"
+#include "run/checkpoint.h"
 
 namespace rivulet {
 
@@ -143,6 +144,32 @@ void finish_manifest(const std::string& d) {
   m.files.clear();
   for (const std::string& f : files_under(dir))
     if (!m.keep.count(f)) m.files.insert(f);
+  write_manifest(dir, m);
+}
+
+std::vector<std::string> run_files(const std::string& d) {
+  const fs::path dir(d);
+  const Manifest m = read_manifest(dir / kManifest);
+  std::vector<std::string> out;
+  for (const std::string& f : files_under(dir))
+    if (!m.keep.count(f) && f != kCheckpointFile) out.push_back(f);
+  return out;
+}
+
+void reopen_output_dir(const std::string& d, const std::vector<std::string>& files) {
+  const fs::path dir(d);
+  if (!fs::exists(dir / kManifest))
+    throw UserError(d, std::string("holds no ") + kManifest + " of the run to resume (expected the output directory of that run)");
+  Manifest m = read_manifest(dir / kManifest);
+  const std::set<std::string> at_checkpoint(files.begin(), files.end());
+  std::error_code ec;
+  for (const std::string& f : files_under(dir)) {
+    if (m.keep.count(f) || at_checkpoint.count(f) || f == kCheckpointFile) continue;
+    fs::remove(dir / f, ec);  // written after the checkpoint: the resumed run writes it again
+    if (ec && fs::exists(dir / f)) throw UserError((dir / f).string(), "cannot remove a file written after the checkpoint: " + ec.message());
+  }
+  m.done = false;
+  m.files.clear();
   write_manifest(dir, m);
 }
 

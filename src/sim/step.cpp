@@ -242,6 +242,23 @@ void step(const Model& m, State& s, Workspace& w) {
 
 size_t memory_bytes(const State& s, const Workspace& w) { return s.p.bytes() + w.bytes(); }
 
+void save_workspace(ArchiveWriter& a, const Workspace& w) {
+  w.neighbors.save(a);
+  a.tag("solver");
+  a.str(w.solver ? w.solver->name() : "");
+  if (w.solver) w.solver->save(a);
+}
+
+void load_workspace(ArchiveReader& a, const Model& m, Workspace& w) {
+  w.neighbors.load(a);
+  a.tag("solver");
+  const std::string name = a.str();
+  if (!w.solver) w.solver = make_solver(m);
+  if (!name.empty() && name != w.solver->name())
+    a.fail("written by the solver '" + name + "', the scene's is '" + w.solver->name() + "'");
+  if (!name.empty()) w.solver->load(a);
+}
+
 Diagnostics diagnose(const Model& m, const State& s) {
   Diagnostics d;
   const Particles& p = s.p;

@@ -240,6 +240,13 @@ class DfsphSolver final : public Solver {
     density_.add(s, "pressure");
     return s;
   }
+  void save(ArchiveWriter& a) const override {
+    a.vec(kv_), a.vec(ids_), a.pod(factor_), a.pod(wall_), a.pod(log_), a.pod(divergence_), a.pod(density_);
+  }
+  void load(ArchiveReader& a) override {
+    a.vec(kv_), a.vec(ids_), a.pod(factor_), a.pod(wall_), a.pod(log_), a.pod(divergence_), a.pod(density_);
+    if (kv_.size() != ids_.size()) a.fail("divergence stiffnesses without their particles' ids");
+  }
 
  private:
   template <DfPass kPass>

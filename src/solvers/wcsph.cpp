@@ -190,6 +190,8 @@ class WcsphSolver final : public Solver {
     return arrays_.bytes() + b(ax_) + b(ay_) + b(az_) + b(drho_) + depth_.bytes();
   }
   std::vector<std::pair<std::string, double>> stats() const override { return log_.stats(); }
+  void save(ArchiveWriter& a) const override { a.pod(last_accel_), a.pod(log_); }
+  void load(ArchiveReader& a) override { a.pod(last_accel_), a.pod(log_); }
 
  private:
   FluidBoundary boundary_;

@@ -364,23 +364,21 @@ std::vector<float> resolve_nodata(const Samples& smp, const RasterSettings& s) {
 
 // Bytes a kept sample costs while the raster is read and the terrain built (the read
 // row, the sample and its class, the resolved heights, the terrain's copy and its
-// derived fields), and the share of the machine's memory a terrain may take.
+// derived fields).
 constexpr double kBytesPerSample = 32;
-constexpr double kMemoryShare = 0.5;
 
-// Refuses a window whose samples would not fit: a sparse GeoTIFF of 200,000 x 200,000
-// is 7 MB on disk and would ask for hundreds of GB.
+// Refuses a window whose samples would not fit in the run's memory limit: a sparse
+// GeoTIFF of 200,000 x 200,000 is 7 MB on disk and would ask for hundreds of GB.
 void check_raster_memory(const std::string& path, const Window& w) {
-  const double memory = machine_memory_bytes();
-  if (memory <= 0) return;
-  const double limit = kMemoryShare * memory;
+  const double limit = memory_limit();
   const double need = static_cast<double>(w.nx) * static_cast<double>(w.ny) * kBytesPerSample;
   if (need <= limit) return;
-  char b[320];
+  char b[400];
   std::snprintf(b, sizeof b,
-                "the window keeps %d x %d samples, about %.1f GB in memory, more than half of this machine's "
-                "%.1f GB; expected a smaller terrain.crop or a larger terrain.stride",
-                w.nx, w.ny, need / 1e9, memory / 1e9);
+                "the window keeps %d x %d samples, about %s in memory at %.0f bytes a sample, more than the %s "
+                "allowed (%s); expected a smaller terrain.crop or a larger terrain.stride",
+                w.nx, w.ny, format_bytes(need).c_str(), kBytesPerSample, format_bytes(limit).c_str(),
+                memory_limit_text().c_str());
   throw UserError(path, b);
 }
 

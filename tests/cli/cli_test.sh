@@ -601,6 +601,77 @@ else
   fail "validate: exit $rc: $(head -c 300 "$T/val.stdout")"
 fi
 
+# Checkpoint and resume: a flood killed with SIGKILL after a checkpoint, or stopped
+# with SIGTERM, and resumed (at another thread count) ends with the same files and
+# counts as a run never stopped.
+same_run() {  # same_run DIR_A DIR_B: the same files (but summary and manifest) and counts
+  local a=$1 b=$2 k
+  (cd "$a" && find . -type f ! -name summary.json ! -name manifest.txt | sort | xargs md5sum) >"$T/same_a.md5"
+  (cd "$b" && find . -type f ! -name summary.json ! -name manifest.txt | sort | xargs md5sum) >"$T/same_b.md5"
+  diff -q "$T/same_a.md5" "$T/same_b.md5" >/dev/null || return 1
+  for k in steps emitted alive run kinetic_energy_j neighbor_list_rebuilds dam_contacts samples; do
+    [ "$(grep -o "\"$k\": [-0-9.e+]*" "$a/summary.json")" = "$(grep -o "\"$k\": [-0-9.e+]*" "$b/summary.json")" ] || return 1
+  done
+}
+"$BIN" run flood --duration 4 --no-render --threads 2 --out "$T/ck_ref" -q >/dev/null 2>&1
+"$BIN" run flood --duration 4 --no-render --threads 2 --checkpoint-interval 0.5 --out "$T/ck_kill" -q >/dev/null 2>&1 &
+kpid=$!
+for _ in $(seq 300); do [ -e "$T/ck_kill/checkpoint.bin" ] && break; sleep 0.05; done
+sleep 0.3
+{ kill -KILL "$kpid"; wait "$kpid"; } 2>/dev/null
+written=$(grep -c '^file' "$T/ck_kill/manifest.txt")  # 0: the manifest of a run under way lists none
+"$BIN" resume "$T/ck_kill" --threads 1 >"$T/ck_resume.out" 2>&1
+rc=$?
+if [ $rc -eq 0 ] && [ "$written" -eq 0 ] && grep -q 'resumed at step' "$T/ck_resume.out" && same_run "$T/ck_ref" "$T/ck_kill" &&
+   [ ! -e "$T/ck_kill/checkpoint.bin" ] && grep -q '"resumed_at_step": [0-9]' "$T/ck_kill/summary.json"; then
+  pass "SIGKILL after a checkpoint, resume at 1 thread: files and counts identical to the uninterrupted run ($(grep -o 'resumed at step [0-9]*' "$T/ck_resume.out"))"
+else
+  fail "resume after SIGKILL: exit $rc: $(tail -c 300 "$T/ck_resume.out"); $(diff "$T/same_a.md5" "$T/same_b.md5" | head -4 | tr '\n' ' ')"
+fi
+"$BIN" run flood --duration 4 --no-render --threads 2 --checkpoint-interval 100 --out "$T/ck_term" -q >/dev/null 2>&1 &
+kpid=$!
+for _ in $(seq 300); do [ -d "$T/ck_term/particles" ] && break; sleep 0.05; done
+sleep 0.5
+kill -TERM "$kpid" 2>/dev/null
+wait "$kpid"
+rc=$?
+ckpt=$([ -e "$T/ck_term/checkpoint.bin" ] && echo yes || echo no)
+"$BIN" resume "$T/ck_term" -q >/dev/null 2>"$T/ck_term.err"
+rc2=$?
+if [ $rc -eq 130 ] && [ "$ckpt" = yes ] && [ $rc2 -eq 0 ] && same_run "$T/ck_ref" "$T/ck_term"; then
+  pass "SIGTERM takes a checkpoint (exit 130), resume finishes it identically"
+else
+  fail "SIGTERM then resume: exit $rc, checkpoint $ckpt, resume exit $rc2: $(cat "$T/ck_term.err")"
+fi
+"$BIN" resume "$T/ck_term" -q >/dev/null 2>"$T/ck_done.err"
+rc=$?
+if [ $rc -eq 2 ] && grep -q 'nothing to resume' "$T/ck_done.err"; then
+  pass "resume of a finished run: exit 2: $(cat "$T/ck_done.err")"
+else
+  fail "resume of a finished run: exit $rc: $(cat "$T/ck_done.err")"
+fi
+"$BIN" resume "$T/nowhere" -q >/dev/null 2>"$T/ck_none.err"
+rc=$?
+if [ $rc -eq 2 ] && grep -q 'no checkpoint here' "$T/ck_none.err"; then
+  pass "resume without a checkpoint: exit 2: $(cat "$T/ck_none.err")"
+else
+  fail "resume without a checkpoint: exit $rc: $(cat "$T/ck_none.err")"
+fi
+expect_error checkpoint_interval 2 '--checkpoint-interval.*>= 1e-6' -- run rock --checkpoint-interval -1
+expect_error checkpoint_interval_nan 2 '--checkpoint-interval.*>= 1e-6' -- run rock --checkpoint-interval nan
+
+# --max-memory: what a run may plan for.
+expect_error max_memory_bad 2 "--max-memory.*512M.*12X" -- run rock --max-memory 12X
+expect_error max_memory_reservoir 2 'dams\[0\]\.max_particles.*--max-memory 1\.0 MB' -- run flood --max-memory 1M --no-render
+"$BIN" run rock --max-memory 200K --no-render --out "$T/mm" -q >/dev/null 2>"$T/mm.err"
+rc=$?
+if [ $rc -eq 3 ] && grep -q 'more than the 205 kB allowed (--max-memory 205 kB)' "$T/mm.err" &&
+   grep -q '"status": "failed"' "$T/mm/summary.json"; then
+  pass "a run outgrowing --max-memory stops as failed (exit 3): $(cat "$T/mm.err")"
+else
+  fail "a run outgrowing --max-memory: exit $rc: $(cat "$T/mm.err")"
+fi
+
 if [ $fails -ne 0 ]; then
   echo "$fails CLI check(s) failed"
   exit 1

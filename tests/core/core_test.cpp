@@ -36,3 +36,30 @@ TEST(NextDue, SkipsManyIntervalsAtOnce) {
   // Exactly on an output time: the one after it.
   EXPECT_NEAR(rivulet::next_due(0.5, 0.5, 1.0), 1.5, 1e-12);
 }
+
+TEST(MemoryLimit, SizesParseInPowersOf1024) {
+  double b = 0;
+  EXPECT_TRUE(rivulet::parse_byte_size("512M", b));
+  EXPECT_EQ(b, 512.0 * 1024 * 1024);
+  EXPECT_TRUE(rivulet::parse_byte_size("8GB", b));
+  EXPECT_EQ(b, 8.0 * 1024 * 1024 * 1024);
+  EXPECT_TRUE(rivulet::parse_byte_size("1.5GiB", b));
+  EXPECT_EQ(b, 1.5 * 1024 * 1024 * 1024);
+  EXPECT_TRUE(rivulet::parse_byte_size("4096", b));
+  EXPECT_EQ(b, 4096.0);
+  EXPECT_TRUE(rivulet::parse_byte_size("2k", b));
+  EXPECT_EQ(b, 2048.0);
+  for (const char* bad : {"", "G", "12X", "-1G", "0", "nan", "inf", "1e400", "5 G", "3GBB"})
+    EXPECT_FALSE(rivulet::parse_byte_size(bad, b)) << bad;
+}
+
+TEST(MemoryLimit, TheLimitSetsTheParticleLimit) {
+  rivulet::set_memory_limit(300e6);
+  EXPECT_EQ(rivulet::memory_limit(), 300e6);
+  EXPECT_EQ(rivulet::particle_limit(), 1e6);  // 300 bytes a particle
+  EXPECT_NE(rivulet::memory_limit_text().find("--max-memory 300.0 MB"), std::string::npos)
+      << rivulet::memory_limit_text();
+  rivulet::set_memory_limit(0);  // the default again: half the machine
+  EXPECT_EQ(rivulet::memory_limit(), 0.5 * rivulet::machine_memory_bytes());
+  EXPECT_NE(rivulet::memory_limit_text().find("half of this machine's"), std::string::npos);
+}
