@@ -56,8 +56,11 @@ std::vector<WallSegment> wall_segments(const Model& m);
 /// overlaps a wall below its top, or whose path crossed it this step (from its start
 /// position), is put back on the side it came from, touching the wall, and its
 /// velocity into the wall is reflected with the terrain restitution. Closed edges of
-/// the terrain keep particles inside in the same way. A pushed particle loses its
-/// frozen budget. Counts the contacts in c.dam_contacts.
+/// the terrain keep particles inside in the same way. The pushes are repeated until
+/// the straight path from the start crosses no wall below its top and the particle is
+/// inside the closed edges; after four rounds it goes back to its start. A pushed
+/// particle loses its frozen budget; a particle with a non-finite position is left
+/// alone (the step removes it). Counts the contacts in c.dam_contacts.
 void collide_walls(const Model& m, Particles& p, const float* start_x, const float* start_y, double t,
                    Counters& c);
 

@@ -21,24 +21,36 @@ double top_of(const DamSettings& d, double len, double along, double t) {
 
 using Segment = WallSegment;
 
+// Where a particle at (x, y) that moved from (sx, sy) this step lies against segment s.
+struct Across {
+  double u, sd;    // along the segment and across it (signed distance, + on the left) now (m)
+  double u0, sd0;  // the same at the start
+  // Whether the straight path crossed the axis within slack (m) of the segment's ends.
+  bool crossed(double len, double slack) const {
+    if ((sd0 > 0) == (sd > 0) || sd0 == sd) return false;
+    const double f = sd0 / (sd0 - sd);
+    const double uc = u0 + f * (u - u0);
+    return uc >= -slack && uc <= len + slack;
+  }
+};
+
+Across across(const Segment& s, double x, double y, double sx, double sy) {
+  const double px = x - s.ax, py = y - s.ay;
+  const double qx = sx - s.ax, qy = sy - s.ay;
+  return {px * s.ex + py * s.ey, -px * s.ey + py * s.ex, qx * s.ex + qy * s.ey, -qx * s.ey + qy * s.ex};
+}
+
 // Pushes particle k (radius r), which moved from (start_x, start_y), out of the walls
-// it crossed or overlaps below their top at time t; e: the restitution. Returns the contacts.
+// it crossed (within slack of a segment's ends) or overlaps below their top at time t;
+// e: the restitution. Returns the contacts.
 uint64_t push_off_walls(const std::vector<Segment>& segs, Particles& p, size_t k, double r, float start_x,
-                        float start_y, double t, float e) {
+                        float start_y, double t, float e, double slack) {
   uint64_t contacts = 0;
   for (const Segment& s : segs) {
     const double half = 0.5 * s.dam->thickness + r;
-    const double px = p.x[k] - s.ax, py = p.y[k] - s.ay;
-    const double qx = start_x - s.ax, qy = start_y - s.ay;
-    // Along the segment (u) and across it (signed distance, + on the left).
-    const double u = px * s.ex + py * s.ey, sd = -px * s.ey + py * s.ex;
-    const double u0 = qx * s.ex + qy * s.ey, sd0 = -qx * s.ey + qy * s.ex;
-    const bool crossed = (sd0 > 0) != (sd > 0) && sd0 != sd &&
-                         [&] {
-                           const double f = sd0 / (sd0 - sd);
-                           const double uc = u0 + f * (u - u0);
-                           return uc >= 0 && uc <= s.len;
-                         }();
+    const Across a = across(s, p.x[k], p.y[k], start_x, start_y);
+    const double u = a.u, sd = a.sd, sd0 = a.sd0;
+    const bool crossed = a.crossed(s.len, slack);
     const bool overlap = std::abs(sd) < half && u >= 0 && u <= s.len;
     if (!crossed && !overlap) continue;
     const double top = top_of(*s.dam, s.dam_len, s.along0 + std::clamp(u, 0.0, s.len), t);
@@ -57,6 +69,39 @@ uint64_t push_off_walls(const std::vector<Segment>& segs, Particles& p, size_t k
     ++contacts;
   }
   return contacts;
+}
+
+// Whether particle k (radius r) holds: the straight path from (start_x, start_y) to
+// its position crosses no wall below the wall's top at time t (the test of
+// push_off_walls, with the segments' ends widened by slack), and it is inside the
+// closed edges. With reflect, the velocity into each wall crossed is reflected with
+// restitution e, as a push off that wall would.
+bool holds(const Model& m, const std::vector<Segment>& segs, Particles& p, size_t k, double r, float start_x,
+           float start_y, double t, double slack, bool reflect, float e) {
+  bool ok = true;
+  for (const Segment& s : segs) {
+    const Across a = across(s, p.x[k], p.y[k], start_x, start_y);
+    if (!a.crossed(s.len, slack)) continue;
+    if (p.z[k] - r >= top_of(*s.dam, s.dam_len, s.along0 + std::clamp(a.u, 0.0, s.len), t)) continue;
+    ok = false;
+    if (!reflect) return false;
+    const double side = a.sd0 > 0 ? 1.0 : -1.0;  // sd0 != 0 on a crossing path
+    const double nx = -s.ey * side, ny = s.ex * side;
+    const double vn = p.vx[k] * nx + p.vy[k] * ny;
+    if (vn < 0) {
+      p.vx[k] -= static_cast<float>((1 + e) * vn * nx);
+      p.vy[k] -= static_cast<float>((1 + e) * vn * ny);
+    }
+  }
+  const Heightfield& tr = m.terrain;
+  const EdgeSettings& ed = m.edges;
+  const float x = p.x[k], y = p.y[k];
+  if ((ed.edge[0] == EdgeKind::closed && x < static_cast<float>(tr.x0())) ||
+      (ed.edge[1] == EdgeKind::closed && x > static_cast<float>(tr.x1())) ||
+      (ed.edge[2] == EdgeKind::closed && y < static_cast<float>(tr.y0())) ||
+      (ed.edge[3] == EdgeKind::closed && y > static_cast<float>(tr.y1())))
+    ok = false;
+  return ok;
 }
 
 // Keeps particle k (radius r) inside the terrain's closed edges. Returns the contacts.
@@ -108,6 +153,8 @@ double dam_top(const DamSettings& d, double along, double t) {
 
 void collide_walls(const Model& m, Particles& p, const float* start_x, const float* start_y, double t,
                    Counters& c) {
+  constexpr int kPasses = 4;        // pushes of walls and edges before the fallback to the start
+  constexpr double kSlack = 1e-9;   // m; rounding of a crossing at a vertex is ~1e-14 m
   const std::vector<Segment> segs = wall_segments(m);
   const bool edges = m.edges.any_closed();
   if (segs.empty() && !edges) return;
@@ -117,9 +164,30 @@ void collide_walls(const Model& m, Particles& p, const float* start_x, const flo
   uint64_t contacts = 0;
 #pragma omp parallel for schedule(static, loop_chunk(n)) reduction(+ : contacts)
   for (size_t k = 0; k < n; ++k) {
+    // A particle the solver sent to a non-finite place is removed after the step (its
+    // height would be read outside the terrain here).
+    if (!std::isfinite(p.x[k]) || !std::isfinite(p.y[k]) || !std::isfinite(p.z[k])) continue;
     const double r = m.collision.contact_radius * p.radius[k];
-    uint64_t hits = push_off_walls(segs, p, k, r, start_x[k], start_y[k], t, e);
+    uint64_t hits = push_off_walls(segs, p, k, r, start_x[k], start_y[k], t, e, 0.0);
     if (edges) hits += push_off_edges(m, p, k, r, e);
+    // The pushes go one wall at a time, so one can put the particle across another
+    // (into an acute corner of a zig-zag) and the edge push can put it back across a
+    // wall that meets the edge. The start was legal: push again while the position
+    // does not hold, and after kPasses return the particle to its start, its
+    // velocity into the walls it crossed reflected. A position that holds is kept as
+    // the pushes left it. Later passes widen each segment by kSlack at its ends, so a
+    // path through a vertex cannot slip between two segments by rounding.
+    for (int pass = 1; !holds(m, segs, p, k, r, start_x[k], start_y[k], t, kSlack, false, e); ++pass) {
+      if (pass == kPasses) {
+        holds(m, segs, p, k, r, start_x[k], start_y[k], t, kSlack, true, e);
+        p.x[k] = start_x[k];
+        p.y[k] = start_y[k];
+        ++hits;
+        break;
+      }
+      hits += push_off_walls(segs, p, k, r, start_x[k], start_y[k], t, e, kSlack);
+      if (edges) hits += push_off_edges(m, p, k, r, e);
+    }
     contacts += hits;
     if (hits > 0) {
       // The move is not on the path the terrain test saw: no frozen shortcut next step.
