@@ -497,6 +497,9 @@ int main(int argc, char** argv) {
   } catch (const rivulet::UserError& e) {
     std::fprintf(stderr, "rivulet: error: %s\n", e.what());
     return 2;
+  } catch (const rivulet::ExternalError& e) {
+    std::fprintf(stderr, "rivulet: error: %s\n", e.what());
+    return 1;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "rivulet: internal error: %s\n", e.what());
     return 1;

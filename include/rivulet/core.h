@@ -41,6 +41,13 @@ class UserError : public std::runtime_error {
   std::string where_;
 };
 
+/// A program or resource outside rivulet failed (ffmpeg, the file system): not bad
+/// input and not a bug. The command line prints it as an error with exit status 1.
+class ExternalError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
 /// Deterministic 64-bit generator (splitmix64 seeding a xoshiro256**-style state).
 class Rng {
  public:

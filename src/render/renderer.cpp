@@ -705,14 +705,14 @@ bool encode_video(const std::string& ffmpeg, const std::string& frames_dir, int 
   }
   if (rc != 0) {
     fs::remove(tmp, ec);
-    throw std::runtime_error(mp4 + ": ffmpeg " + (rc < 0 ? std::string("did not run to its end")
+    throw ExternalError(mp4 + ": ffmpeg " + (rc < 0 ? std::string("did not run to its end")
                                                          : "exited with status " + std::to_string(rc)) +
-                             " encoding the frames in " + frames_dir + " (its messages: " + log + ")");
+                        " encoding the frames in " + frames_dir + " (its messages: " + log + ")");
   }
   fs::rename(tmp, out, ec);
   if (ec) {
     fs::remove(tmp, ec);
-    throw std::runtime_error(mp4 + ": cannot rename the finished video into place: " + ec.message());
+    throw ExternalError(mp4 + ": cannot rename the finished video into place: " + ec.message());
   }
   // A clean encode leaves an empty log: nothing to keep.
   if (fs::is_regular_file(log, ec) && fs::file_size(log, ec) == 0) fs::remove(log, ec);

@@ -213,10 +213,6 @@ void read_row(GDALRasterBand& b, int col, int row, int width, std::vector<double
                               gdal_suffix());
 }
 
-std::string nan_message(int col, int row) {
-  return "raster contains NaN heights (first at column " + std::to_string(col) + ", row " +
-         std::to_string(row) + "); declare a nodata value";
-}
 
 // Rejects settings that no raster satisfies, before the file is opened.
 void check_settings(const RasterSettings& s) {
@@ -315,9 +311,12 @@ struct Samples {
   std::vector<unsigned char> missing;
   double hi = -std::numeric_limits<double>::infinity();  // highest valid height
   size_t n_missing = 0;
+  size_t n_nan = 0;            // of n_missing, NaN heights the band does not declare as nodata
+  int nan_col = -1, nan_row = -1;  // the first of them in the file
 };
 
-// Reads the kept rows and classifies each sample; throws at the first undeclared NaN.
+// Reads the kept rows and classifies each sample; an undeclared NaN is nodata too
+// (counted, for the warning).
 Samples read_samples(GDALRasterBand& band, const Nodata& nd, const RasterSettings& s, const Window& w,
                      const Placement& pl) {
   const std::string& path = s.path;
@@ -342,7 +341,12 @@ Samples read_samples(GDALRasterBand& band, const Nodata& nd, const RasterSetting
         ++out.n_missing;
         continue;
       }
-      if (std::isnan(v)) throw UserError(path, nan_message(C, R));
+      if (std::isnan(v)) {
+        if (out.n_nan++ == 0) out.nan_col = C, out.nan_row = R;
+        missing[k] = 1;
+        ++out.n_missing;
+        continue;
+      }
       h[k] = v * s.height_scale;
       if (h[k] > out.hi) out.hi = h[k];
     }
@@ -406,8 +410,13 @@ Heightfield load_raster(const RasterSettings& s) {
   if (smp.n_missing == smp.h.size())
     throw UserError(path, "every sample of band " + std::to_string(s.band) +
                               (s.crop[2] == 0 ? std::string() : " in the " + crop_text(s.crop)) +
-                              " is nodata (" + fmt(nd.value) +
-                              "); expected at least one valid height");
+                              " is nodata (" + (nd.has ? fmt(nd.value) : std::string("none declared")) +
+                              (smp.n_nan ? ", or NaN" : "") + "); expected at least one valid height");
+  if (smp.n_nan > 0)
+    std::fprintf(stderr,
+                 "rivulet: warning: %s: %zu NaN height(s) (first at column %d, row %d), not declared nodata, taken as "
+                 "nodata (terrain.nodata = \"%s\")\n",
+                 path.c_str(), smp.n_nan, smp.nan_col, smp.nan_row, s.nodata == NodataPolicy::wall ? "wall" : "hole");
   std::vector<float> heights = resolve_nodata(smp, s);
 
   Heightfield hf;

@@ -78,11 +78,24 @@ done >"$T/nan.bil"
 printf 'NROWS 3\nNCOLS 4\nNBITS 32\nPIXELTYPE FLOAT\nBYTEORDER I\nLAYOUT BIL\nULXMAP 5\nULYMAP 25\nXDIM 10\nYDIM 10\n' >"$T/nan.hdr"
 if "$BIN" info "$T/nan.bil" 2>&1 | grep -q 'NaN samples: 1'; then pass "info counts NaN heights"; else fail "info does not count the NaN height"; fi
 sed 's|missing\.tif|nan.bil|' "$T/noraster.toml" >"$T/nan.toml"
-expect_error nan_heights 2 'nan\.bil.*NaN' -- run "$T/nan.toml"
+# NaN heights not declared nodata are nodata, with a warning that says where.
+"$BIN" run "$T/nan.toml" --out "$T/nan_run" -q >/dev/null 2>"$T/nan_run.err"
+rc=$?
+if [ $rc -eq 0 ] && grep -q 'warning: .*nan\.bil: 1 NaN height(s) (first at column 1, row 1), not declared nodata, taken as nodata (terrain.nodata = "wall")' "$T/nan_run.err"; then
+  pass "NaN heights become nodata with a warning: $(cat "$T/nan_run.err")"
+else
+  fail "NaN heights: exit $rc: $(cat "$T/nan_run.err")"
+fi
 # An ESRI ASCII grid of integer heights with one "nan": GDAL alone reads it as 0.
 printf 'ncols 4\nnrows 3\nxllcorner 0\nyllcorner 0\ncellsize 10\n1 1 1 1\n1 nan 1 1\n1 1 1 1\n' >"$T/nan.asc"
 sed 's|missing\.tif|nan.asc|' "$T/noraster.toml" >"$T/nanasc.toml"
-expect_error nan_ascii_grid 2 'nan\.asc: raster contains NaN heights \(first at column 1, row 1\)' -- run "$T/nanasc.toml"
+"$BIN" run "$T/nanasc.toml" --out "$T/nanasc_run" -q >/dev/null 2>"$T/nanasc_run.err"
+rc=$?
+if [ $rc -eq 0 ] && grep -q 'nan\.asc: 1 NaN height(s) (first at column 1, row 1)' "$T/nanasc_run.err"; then
+  pass "an integer ASCII grid's nan is nodata with a warning, not 0"
+else
+  fail "integer ASCII grid with nan: exit $rc: $(cat "$T/nanasc_run.err")"
+fi
 # A FIFO as the raster would block GDAL's open; /dev/zero as the places file would
 # be read until memory runs out.
 mkfifo "$T/fifo.tif"
@@ -352,7 +365,8 @@ chmod +x "$T/badff/ffmpeg"
 PATH="$T/badff:$PATH" "$BIN" run "$T/good.toml" --out "$T/ffail" --steps 40 -q --set output.width=160 \
   --set output.height=96 >/dev/null 2>"$T/ffail.err"
 rc=$?
-if [ $rc -eq 1 ] && grep -q 'ffmpeg exited with status 1.*ffmpeg\.log' "$T/ffail.err" &&
+if [ $rc -eq 1 ] && grep -q '^rivulet: error: .*ffmpeg exited with status 1.*ffmpeg\.log' "$T/ffail.err" &&
+  ! grep -q 'internal error' "$T/ffail.err" &&
   grep -q '"status": "failed"' "$T/ffail/summary.json" && grep -q '"reason": ".*ffmpeg exited' "$T/ffail/summary.json" &&
   grep -q '"video": null' "$T/ffail/summary.json" && [ -s "$T/ffail/particles/000040.vtp" ] &&
   grep -q 'this ffmpeg always fails' "$T/ffail/ffmpeg.log" && [ -z "$(find "$T/ffail" -name '*.tmp*')" ]; then

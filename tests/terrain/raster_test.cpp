@@ -363,34 +363,52 @@ TEST_F(RasterTest, HeightScaleMultipliesHeightsAndWall) {
   EXPECT_NEAR(hf.at(0, 3), wave(4, 3) * 0.3048 + 10, 1e-3);
 }
 
-TEST_F(RasterTest, NaNWithoutNodataIsAnError) {
+// A NaN height the band does not declare as nodata is nodata all the same (the
+// policy's wall or hole), with a warning that counts them and names the first.
+TEST_F(RasterTest, NaNWithoutNodataBecomesNodataWithAWarning) {
   std::vector<float> v = grid(5, 4, wave);
   v[1 * 5 + 2] = kNaN;
   v[3 * 5 + 4] = kNaN;
   RasterSettings s;
   s.path = utm_tiff(std::nullopt, v);
-  std::string where;
-  const std::string m = user_error([&] { rivulet::load_raster(s); }, &where);
-  EXPECT_EQ(where, s.path);
-  EXPECT_NE(m.find(s.path), std::string::npos) << m;
-  EXPECT_NE(m.find("NaN"), std::string::npos) << m;
-  EXPECT_NE(m.find("column 2, row 1"), std::string::npos) << m;
-  EXPECT_NE(m.find("nodata"), std::string::npos) << m;
+  s.nodata = NodataPolicy::hole;
+  testing::internal::CaptureStderr();
+  const Heightfield hf = rivulet::load_raster(s);
+  const std::string warning = testing::internal::GetCapturedStderr();
+  EXPECT_NE(warning.find(s.path + ": 2 NaN height(s) (first at column 2, row 1)"), std::string::npos) << warning;
+  EXPECT_NE(warning.find("terrain.nodata = \"hole\""), std::string::npos) << warning;
+  EXPECT_EQ(hf.at(2, 2), hf.hole_height());  // row 1 of 4, north up
+  EXPECT_EQ(hf.at(4, 0), hf.hole_height());
+  EXPECT_EQ(hf.at(3, 2), wave(3, 1));
 
   const rivulet::RasterInfo info = rivulet::raster_info(s.path);
   EXPECT_EQ(info.nan_count, 2);
   EXPECT_EQ(info.nodata_count, 0);
 }
 
-TEST_F(RasterTest, NaNWithNumericNodataIsAnError) {
+TEST_F(RasterTest, NaNBesideNumericNodataIsNodataToo) {
   std::vector<float> v = grid(5, 4, wave);
   v[0] = -9999;
   v[2 * 5 + 3] = kNaN;
   RasterSettings s;
   s.path = utm_tiff(-9999, v);
+  s.wall_height = 5;
+  testing::internal::CaptureStderr();
+  const Heightfield hf = rivulet::load_raster(s);
+  const std::string warning = testing::internal::GetCapturedStderr();
+  EXPECT_NE(warning.find("1 NaN height(s) (first at column 3, row 2)"), std::string::npos) << warning;
+  EXPECT_EQ(hf.at(3, 1), hf.at(0, 3));  // both walls
+  EXPECT_GT(hf.at(3, 1), wave(3, 1) + 4);
+}
+
+// Only NaN and declared nodata: nothing to stand on.
+TEST_F(RasterTest, AllNaNIsAnError) {
+  RasterSettings s;
+  s.path = utm_tiff(std::nullopt, std::vector<float>(20, kNaN));
+  testing::internal::CaptureStderr();
   const std::string m = user_error([&] { rivulet::load_raster(s); });
-  EXPECT_NE(m.find("NaN"), std::string::npos) << m;
-  EXPECT_NE(m.find("column 3, row 2"), std::string::npos) << m;
+  testing::internal::GetCapturedStderr();
+  EXPECT_NE(m.find("is nodata (none declared, or NaN)"), std::string::npos) << m;
 }
 
 TEST_F(RasterTest, NaNNodataMarksNaNSamples) {
