@@ -32,6 +32,9 @@ class GeoJsonReader {
     } catch (const json::parse_error& e) {
       throw UserError(path_ + ":" + std::to_string(line_of(text, e.byte > 0 ? e.byte - 1 : 0)),
                       std::string("not valid GeoJSON: ") + e.what());
+    } catch (const json::exception& e) {
+      // A number beyond a double's range (1e999) is nlohmann's out_of_range, not a parse_error.
+      throw UserError(path_, std::string("not valid GeoJSON: ") + e.what());
     }
     if (!doc.is_object() || !doc.contains("type") || !doc["type"].is_string())
       throw UserError(path_, "not a GeoJSON object: expected {\"type\": \"FeatureCollection\", ...}");
@@ -56,7 +59,7 @@ class GeoJsonReader {
 
   void feature(const json& f, size_t k) {
     const std::string where = "feature " + std::to_string(k);
-    if (!f.is_object() || f.value("type", "") != "Feature")
+    if (!f.is_object() || type_of(f) != "Feature")
       fail(where, "expected {\"type\": \"Feature\", \"geometry\": ..., \"properties\": ...}");
     std::string name = stem_ + " " + std::to_string(k);
     if (f.contains("properties") && f["properties"].is_object() && f["properties"].contains("name")) {
@@ -65,6 +68,13 @@ class GeoJsonReader {
     }
     if (!f.contains("geometry") || !f["geometry"].is_object()) fail(where, "expected a \"geometry\" object");
     geometry(f["geometry"], name, where + " ('" + name + "')");
+  }
+
+  // The "type" member of an object; "" when it is missing or not a string (json's
+  // value() would throw its own type_error for {"type": 1}).
+  static std::string type_of(const json& o) {
+    const auto it = o.find("type");
+    return it != o.end() && it->is_string() ? it->get<std::string>() : std::string();
   }
 
   Point2 position(const json& c, const std::string& where) const {
@@ -111,7 +121,7 @@ class GeoJsonReader {
   }
 
   void geometry(const json& g, const std::string& name, const std::string& where) {
-    const std::string type = g.value("type", "");
+    const std::string type = type_of(g);
     if (!g.contains("coordinates")) fail(where, "geometry of type '" + type + "' without \"coordinates\"");
     const json& c = g["coordinates"];
     if (type == "Point") {

@@ -378,6 +378,18 @@ TEST(GeoJson, RefusesBrokenFilesWithTheirLine) {
   EXPECT_NE(pos.find("expected a position"), std::string::npos) << pos;
 }
 
+// Found by fuzz/places_fuzz.cpp: nlohmann's out_of_range (a number beyond a double)
+// and type_error (a "type" that is not a string) escaped the reader, which answers
+// every bad file with a UserError.
+TEST(GeoJson, RefusesOutOfRangeNumbersAndNonStringTypes) {
+  const std::string big = geojson_error(R"({"type": "Point", "coordinates": [1e999, 0]})");
+  EXPECT_NE(big.find("not valid GeoJSON"), std::string::npos) << big;
+  const std::string feature = geojson_error(R"({"type": "FeatureCollection", "features": [{"type": 1}]})");
+  EXPECT_NE(feature.find("feature 0: expected {\"type\": \"Feature\""), std::string::npos) << feature;
+  const std::string geometry = geojson_error(R"({"type": "Feature", "geometry": {"type": [], "coordinates": [0, 0]}})");
+  EXPECT_NE(geometry.find("unsupported geometry type ''"), std::string::npos) << geometry;
+}
+
 // The message `rivulet run` would print for a scene file holding `toml`.
 std::string scene_error(const std::string& toml) {
   TempDir dir("scene");
