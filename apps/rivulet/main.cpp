@@ -139,9 +139,15 @@ int cmd_info(const std::string& path) {
   std::printf("origin:      %.9g, %.9g (top-left corner)\n", i.geotransform[0], i.geotransform[3]);
   std::printf("pixel:       %.9g, %.9g\n", i.geotransform[1], i.geotransform[5]);
   std::printf("projection:  %s\n", i.projection.c_str());
-  std::printf("heights:     %.3f .. %.3f (raw units)\n", i.min, i.max);
-  if (i.has_nodata) std::printf("nodata:      %g (%lld samples)\n", i.nodata_value, i.nodata_count);
-  else std::printf("nodata:      none declared\n");
+  if (i.range_scanned) {
+    std::printf("heights:     %.3f .. %.3f (raw units)\n", i.min, i.max);
+  } else {
+    std::printf("heights:     not read (more than %lld samples; crop the raster to see its range)\n",
+                rivulet::raster_info_scan_limit);
+  }
+  if (!i.has_nodata) std::printf("nodata:      none declared\n");
+  else if (i.range_scanned) std::printf("nodata:      %g (%lld samples)\n", i.nodata_value, i.nodata_count);
+  else std::printf("nodata:      %g\n", i.nodata_value);
   if (i.nan_count > 0)
     std::printf("NaN samples: %lld (a run needs them declared as nodata)\n",
                 static_cast<long long>(i.nan_count));

@@ -224,9 +224,16 @@ struct RasterInfo {
   /// Band-1 samples that are NaN but not nodata (load_raster rejects them); min and
   /// max are NaN when band 1 has no valid sample.
   long long nan_count = 0;
+  /// false when the raster holds more than raster_info_scan_limit samples: min and max
+  /// are then NaN and the two counts 0, not read (a sparse GeoTIFF of a few kB can
+  /// declare billions of samples, which the scan would read for minutes).
+  bool range_scanned = true;
   bool has_nodata = false;
   double nodata_value = 0;
 };
+
+/// The most samples raster_info reads for the height range (2^27: about a second).
+inline constexpr long long raster_info_scan_limit = 1LL << 27;
 
 /// Reads the description of a raster. Throws UserError when GDAL cannot open it.
 RasterInfo raster_info(const std::string& path);

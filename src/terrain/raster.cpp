@@ -449,11 +449,17 @@ RasterInfo raster_info(const std::string& path) {
   info.cell_x_m = std::abs(g.gt[1]) * m.mx;
   info.cell_y_m = std::abs(g.gt[5]) * m.my;
 
-  // Exact range of band 1 over valid samples (GDAL's statistics may be approximate).
+  // Exact range of band 1 over valid samples (GDAL's statistics may be approximate),
+  // of a raster of at most raster_info_scan_limit samples.
   GDALRasterBand* band = ds->GetRasterBand(1);
   const Nodata nd = band_nodata(*band);
   info.has_nodata = nd.has;
   info.nodata_value = nd.value;
+  if (static_cast<long long>(info.width) * info.height > raster_info_scan_limit) {
+    info.range_scanned = false;
+    info.min = info.max = std::numeric_limits<double>::quiet_NaN();
+    return info;
+  }
   double lo = std::numeric_limits<double>::infinity(), hi = -lo;
   std::vector<double> buf;
   for (int r = 0; r < info.height; ++r) {

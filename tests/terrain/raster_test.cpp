@@ -177,6 +177,29 @@ TEST_F(RasterTest, GeoTiffProjectedPlacesSamplesAndFlipsRowsNorth) {
   EXPECT_DOUBLE_EQ(hf.y1(), 45);
 }
 
+// Found fuzzing raster_info (fuzz/raster_fuzz.cpp): a sparse GeoTIFF of a few kB
+// can declare a raster of billions of samples, all of which the height range's scan
+// read (zeros, for minutes). Past raster_info_scan_limit samples it reads none.
+TEST_F(RasterTest, RasterInfoDoesNotScanAHugeSparseRaster) {
+  GDALAllRegister();
+  const std::string p = file("sparse.tif");
+  const char* const options[] = {"SPARSE_OK=TRUE", "TILED=YES", nullptr};
+  GDALDataset* ds = GetGDALDriverManager()->GetDriverByName("GTiff")->Create(
+      p.c_str(), 20000, 20000, 1, GDT_Float32, const_cast<char**>(options));
+  ASSERT_NE(ds, nullptr);
+  GDALClose(GDALDataset::ToHandle(ds));
+  ASSERT_LT(fs::file_size(p), 100000u);  // 4e8 samples, none written
+  ASSERT_GT(20000LL * 20000, rivulet::raster_info_scan_limit);
+  const rivulet::RasterInfo info = rivulet::raster_info(p);
+  EXPECT_EQ(info.width, 20000);
+  EXPECT_EQ(info.height, 20000);
+  EXPECT_FALSE(info.range_scanned);
+  EXPECT_TRUE(std::isnan(info.min)) << info.min;  // the scan would find the zeros
+  EXPECT_TRUE(std::isnan(info.max)) << info.max;
+  EXPECT_EQ(info.nodata_count, 0);
+  EXPECT_EQ(info.nan_count, 0);
+}
+
 TEST_F(RasterTest, RasterInfoOnGeoTiff) {
   Tiff t;
   std::vector<float> b1 = grid(t.w, t.h, wave);
