@@ -11,6 +11,7 @@ endif()
 
 option(RIVULET_WERROR "Treat warnings as errors" OFF)
 option(RIVULET_SANITIZE "Build with AddressSanitizer and UBSan" OFF)
+option(RIVULET_FUZZ "Build the libFuzzer harnesses in fuzz/ (clang), everything with ASan and UBSan" OFF)
 option(RIVULET_TESTS "Build the tests" ON)
 option(RIVULET_BENCH "Build the benchmarks" ON)
 
@@ -36,9 +37,20 @@ endif()
 if(RIVULET_WERROR)
   list(APPEND RIVULET_WARNINGS -Werror)
 endif()
-if(RIVULET_SANITIZE)
-  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
-  add_link_options(-fsanitize=address,undefined)
+# UBSan's float-cast-overflow is named: GCC's -fsanitize=undefined leaves it out (a
+# float out of an int's range cast to the int is undefined too). Every report halts.
+set(RIVULET_SANITIZERS address,undefined,float-cast-overflow)
+if(RIVULET_SANITIZE OR RIVULET_FUZZ)
+  add_compile_options(-fsanitize=${RIVULET_SANITIZERS} -fno-omit-frame-pointer -fno-sanitize-recover=all)
+  add_link_options(-fsanitize=${RIVULET_SANITIZERS})
+endif()
+if(RIVULET_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "RIVULET_FUZZ needs clang (libFuzzer): configure with the fuzz preset, "
+                        "or -DCMAKE_CXX_COMPILER=clang++")
+  endif()
+  # Coverage for libFuzzer in the library too; the harnesses link libFuzzer's main.
+  add_compile_options(-fsanitize=fuzzer-no-link)
 endif()
 if(CMAKE_BUILD_TYPE STREQUAL "Release")
   add_compile_options(-O3)
@@ -97,3 +109,5 @@ endif()
 if(RIVULET_BENCH)
   add_subdirectory(bench)
 endif()
+# The fuzz harnesses: libFuzzer's with RIVULET_FUZZ, else corpus replays among the tests.
+add_subdirectory(fuzz)

@@ -4,7 +4,7 @@ PRESET ?= release
 BUILD := build/$(PRESET)
 WERROR := $(if $(CI),ON,OFF)
 
-.PHONY: run test setup build bench clean asan
+.PHONY: run test setup build bench clean asan fuzz
 
 setup:
 	@./scripts/setup.sh
@@ -22,10 +22,15 @@ test: build
 bench: build
 	./$(BUILD)/rivulet bench step
 
-# Leak detection is off: Mesa's GL driver (llvmpipe) keeps allocations to the end of
-# the process, which LeakSanitizer reports from frames it cannot name.
+# The test suite under ASan and UBSan (float-cast-overflow included), halting on the
+# first report; leak detection off (Mesa's GL driver): scripts/sanitize.sh.
 asan:
-	@ASAN_OPTIONS=detect_leaks=0 $(MAKE) test PRESET=asan
+	@JOBS=$(JOBS) ./scripts/sanitize.sh
+
+# The libFuzzer harnesses (clang), FUZZ_ARGS for scripts/fuzz.sh (default 20 s each):
+# make fuzz FUZZ_ARGS="--runs 1000000 scene"
+fuzz:
+	@./scripts/fuzz.sh $(FUZZ_ARGS)
 
 clean:
 	rm -rf build

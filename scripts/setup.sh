@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Installs the Debian packages rivulet needs, if any are missing.
 # As root it runs apt-get; otherwise it prints the exact command to run.
+# Usage: scripts/setup.sh [EXTRA_PACKAGE ...]  (scripts/fuzz.sh adds clang's).
 set -euo pipefail
 packages=(
   build-essential cmake pkg-config python3
@@ -9,6 +10,7 @@ packages=(
   libgdal-dev gdal-bin libncarg-data
   libegl-dev libopengl-dev libgl-dev libegl-mesa0 libgl1-mesa-dri
   ffmpeg libglfw3-dev libimgui-dev libstb-dev xvfb xauth
+  "$@"
 )
 missing=()
 for p in "${packages[@]}"; do
