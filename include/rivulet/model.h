@@ -50,6 +50,11 @@ struct SphSettings {
   float divergence_tolerance = 1e-3f;  ///< the divergence solve stops at this mean compression rate times dt
   int max_iterations = 100;            ///< most iterations of each solve per step
   float warm_start = 0.5f;             ///< share of the last step's stiffnesses each solve starts from
+  /// Fluid models: seconds the reservoirs settle before the run starts (the solver
+  /// steps them with nothing emitted and no breach, their velocities zeroed after
+  /// each step), so that a fill that is not at rest under the model (a lattice beside
+  /// a wall it does not fit) does not start the run with sloshing; 0: none.
+  double settle = 0;
 };
 
 /// Particle-particle and particle-terrain collision constants.

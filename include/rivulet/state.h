@@ -136,6 +136,7 @@ struct State {
   /// (it removed them): how many, and the smallest id among them.
   uint64_t nonfinite = 0;
   uint32_t nonfinite_first_id = 0;
+  int64_t settle_steps = 0;  ///< steps the reservoirs settled before the run (sph.settle)
 };
 
 class ArchiveWriter;

@@ -223,6 +223,10 @@ void validate_sph(const SphSettings& p) {
   check(p.warm_start >= 0 && p.warm_start <= 1, "sph.warm_start", "expected a share in [0, 1]");
   check(p.max_iterations >= 1 && p.max_iterations <= 10000, "sph.max_iterations",
         "expected a number of iterations in [1, 10000]");
+  check(std::isfinite(p.settle) && p.settle >= 0 && p.settle <= 3600, "sph.settle",
+        "expected seconds in [0, 3600] for the reservoirs to settle before the run");
+  check(p.settle == 0 || p.model != SphModel::paper, "sph.settle",
+        "settling is for the fluid models (sph.model = \"wcsph\" or \"dfsph\"); the paper's model starts as filled");
 }
 
 void validate_collision(const CollisionSettings& c) {

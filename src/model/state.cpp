@@ -113,7 +113,7 @@ void save_state(ArchiveWriter& a, const State& s) {
   a.pod(s.time), a.pod(s.steps), a.pod(s.dt), a.pod(s.last_taken), a.pod(s.next_id), a.pod(s.counters);
   a.vec(s.springs), a.vec(s.hydrographs);
   a.pod(s.reservoir_volume), a.pod(s.reservoir_geometric_volume), a.pod(s.timing_ms), a.pod(s.max_speed);
-  a.pod(s.nonfinite), a.pod(s.nonfinite_first_id);
+  a.pod(s.nonfinite), a.pod(s.nonfinite_first_id), a.pod(s.settle_steps);
 }
 
 void load_state(ArchiveReader& a, State& s) {
@@ -127,7 +127,7 @@ void load_state(ArchiveReader& a, State& s) {
   a.pod(s.time), a.pod(s.steps), a.pod(s.dt), a.pod(s.last_taken), a.pod(s.next_id), a.pod(s.counters);
   a.vec(s.springs), a.vec(s.hydrographs);
   a.pod(s.reservoir_volume), a.pod(s.reservoir_geometric_volume), a.pod(s.timing_ms), a.pod(s.max_speed);
-  a.pod(s.nonfinite), a.pod(s.nonfinite_first_id);
+  a.pod(s.nonfinite), a.pod(s.nonfinite_first_id), a.pod(s.settle_steps);
 }
 
 }  // namespace rivulet

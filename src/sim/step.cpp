@@ -161,6 +161,34 @@ void advance_clock(const Model& m, State& s, double taken) {
   else s.time = static_cast<double>(s.steps) * m.integrator.dt;
 }
 
+// Lets the reservoirs of a fluid model come to rest before the run: the solver steps
+// them for sph.settle seconds of a model without sources or breaches, and every
+// step's velocities are zeroed (a damped relaxation). Then the clock, the counters
+// and the random streams are as at the start, and every velocity is zero.
+void settle(const Model& m, State& s) {
+  Model quiet = m;
+  quiet.springs.clear();
+  quiet.hydrographs.clear();
+  quiet.sinks.clear();
+  for (DamSettings& d : quiet.dams) d.breach = false;
+  State t;
+  t.p = std::move(s.p);
+  t.dt = s.dt;
+  t.next_id = s.next_id;
+  Workspace w;
+  while (t.time < m.sph.settle - 1e-9 && t.p.size() > 0) {
+    step(quiet, t, w);
+    for (auto* v : {&t.p.vx, &t.p.vy, &t.p.vz}) std::fill(v->begin(), v->end(), 0.0f);
+  }
+  // Kept: the particles where they came to rest, with their densities and pressures
+  // (the density solve's warm start), and their flags cleared.
+  s.p = std::move(t.p);
+  std::fill(s.p.flags.begin(), s.p.flags.end(), uint8_t{0});
+  std::fill(s.p.budget.begin(), s.p.budget.end(), 0.0f);
+  s.counters.left_domain += t.counters.left_domain + t.counters.absorbed + t.counters.nan_removed;
+  s.settle_steps = t.steps;
+}
+
 }  // namespace
 
 State make_state(const Model& m) {
@@ -179,6 +207,7 @@ State make_state(const Model& m) {
       s.reservoir_geometric_volume += f.geometric_volume;
     }
   s.counters.max_alive = s.p.size();
+  if (m.sph.settle > 0 && s.p.size() > 0) settle(m, s);
   return s;
 }
 

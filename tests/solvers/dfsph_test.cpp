@@ -136,6 +136,40 @@ TEST(Dfsph, WarmStartCutsIterations) {
   EXPECT_LT(warm, 0.8 * cold) << warm << " " << cold;
 }
 
+// A reservoir whose lattice does not fit its dam (the wall's face 0.013 m from the
+// first row, against the 0.025 m of half a spacing) starts with a push off the wall;
+// sph.settle lets it come to rest first: the first step's kinetic energy is a small
+// share of the unsettled start's, the run begins at t = 0 at rest, and nothing is lost.
+TEST(Dfsph, SettledReservoirStartsAtRest) {
+  const std::string scene = box_scene(
+      "[[dams]]\nline = [[0.0, 0.238], [1.0, 0.238]]\ncrest = 0.3\nthickness = 0.05\nwater_level = 0.2\n"
+      "reservoir = [0.5, 0.1]\nradius = 0.025\n");
+  auto first_step = [&](double settle, State& s) {
+    const Model m = test::model_from(scene, {"sph.settle=" + std::to_string(settle)});
+    s = make_state(m);
+    EXPECT_EQ(s.time, 0.0);
+    EXPECT_EQ(s.steps, 0);
+    for (size_t k = 0; k < s.p.size(); ++k) EXPECT_EQ(s.p.vx[k] * s.p.vx[k] + s.p.vy[k] * s.p.vy[k] + s.p.vz[k] * s.p.vz[k], 0.0f);
+    Workspace w;
+    step(m, s, w);
+    return diagnose(m, s).kinetic_energy;
+  };
+  State raw, settled;
+  const double ke_raw = first_step(0, raw), ke_settled = first_step(1.0, settled);
+  EXPECT_GT(ke_raw, 0);
+  EXPECT_LT(ke_settled, 0.05 * ke_raw) << ke_settled << " J settled against " << ke_raw << " J";
+  EXPECT_GT(settled.settle_steps, 10);
+  EXPECT_EQ(settled.p.size(), raw.p.size());
+  EXPECT_EQ(settled.counters.emitted, settled.p.size() + settled.counters.left_domain + settled.counters.absorbed);
+  // The paper's model starts as filled: the key is refused there.
+  try {
+    test::model_from(scene, {"sph.model=\"paper\"", "sph.settle=1"});
+    FAIL() << "sph.settle accepted for the paper's model";
+  } catch (const UserError& e) {
+    EXPECT_NE(std::string(e.what()).find("sph.settle"), std::string::npos) << e.what();
+  }
+}
+
 // The model's keys: accepted, resolved, refused with the key named.
 TEST(Dfsph, SceneKeys) {
   const Model m = test::model_from(box_scene());
