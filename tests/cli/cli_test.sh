@@ -657,20 +657,17 @@ if [ $rc -eq 130 ] && [ "$ckpt" = yes ] && [ $rc2 -eq 0 ] && same_run "$T/ck_ref
 else
   fail "SIGTERM then resume: exit $rc, checkpoint $ckpt, resume exit $rc2: $(cat "$T/ck_term.err")"
 fi
-"$BIN" resume "$T/ck_term" -q >/dev/null 2>"$T/ck_done.err"
-rc=$?
-if [ $rc -eq 2 ] && grep -q 'nothing to resume' "$T/ck_done.err"; then
-  pass "resume of a finished run: exit 2: $(cat "$T/ck_done.err")"
-else
-  fail "resume of a finished run: exit $rc: $(cat "$T/ck_done.err")"
-fi
-"$BIN" resume "$T/nowhere" -q >/dev/null 2>"$T/ck_none.err"
-rc=$?
-if [ $rc -eq 2 ] && grep -q 'no checkpoint here' "$T/ck_none.err"; then
-  pass "resume without a checkpoint: exit 2: $(cat "$T/ck_none.err")"
-else
-  fail "resume without a checkpoint: exit $rc: $(cat "$T/ck_none.err")"
-fi
+resume_refused() {  # resume_refused WHAT DIR PATTERN: exit 2 with a message matching PATTERN
+  "$BIN" resume "$2" -q >/dev/null 2>"$T/refused.err"
+  local rc=$?
+  if [ $rc -eq 2 ] && grep -q "$3" "$T/refused.err"; then
+    pass "resume $1: exit 2: $(cat "$T/refused.err")"
+  else
+    fail "resume $1: exit $rc: $(cat "$T/refused.err")"
+  fi
+}
+resume_refused "of a finished run" "$T/ck_term" 'nothing to resume'
+resume_refused "without a checkpoint" "$T/nowhere" 'no checkpoint here'
 expect_error checkpoint_interval 2 '--checkpoint-interval.*>= 1e-6' -- run rock --checkpoint-interval -1
 expect_error checkpoint_interval_nan 2 '--checkpoint-interval.*>= 1e-6' -- run rock --checkpoint-interval nan
 
