@@ -123,7 +123,13 @@ int cmd_run(const RunArgs& a, const rivulet::SceneSource* resumed = nullptr) {
   if (!resumed) src.dir = std::filesystem::absolute(src.dir).lexically_normal().string();
   const SceneSettings ss = parse_scene(src.text, src.source, src.dir, overrides);
   Model m = model_of_scene(ss);
+  // A count of our own (0: all cores) is capped at the cores left idle when the
+  // machine was busy at the start (choose_wait_policy); a count given is kept.
+  int busy_cap = 0;
+  if (a.threads == 0 && ss.threads == 0)
+    if (const char* idle = std::getenv("RIVULET_IDLE_CORES")) busy_cap = std::max(1, std::atoi(idle));
   set_thread_count(a.threads > 0 ? a.threads : ss.threads);
+  if (busy_cap > 0 && busy_cap < thread_count()) set_thread_count(busy_cap);
   const std::string out = a.out.empty() ? "out/" + m.name : a.out;
   RunOptions o;
   o.steps = a.steps;
@@ -142,9 +148,10 @@ int cmd_run(const RunArgs& a, const rivulet::SceneSource* resumed = nullptr) {
   }
   const bool verbose = a.verbose;
   if (!quiet)
-    std::fprintf(stderr, "rivulet: %s on a %d x %d terrain (%.1f x %.1f m), %d thread(s)\n",
+    std::fprintf(stderr, "rivulet: %s on a %d x %d terrain (%.1f x %.1f m), %d thread(s)%s\n",
                  m.name.c_str(), m.terrain.nx(), m.terrain.ny(), m.terrain.x1() - m.terrain.x0(),
-                 m.terrain.y1() - m.terrain.y0(), thread_count());
+                 m.terrain.y1() - m.terrain.y0(), thread_count(),
+                 busy_cap > 0 && busy_cap == thread_count() ? " (the cores other processes leave idle; --threads sets it)" : "");
   g_writing.store(true);
   RunSummary r = run_simulation(m, o);
   if (r.resumed_at_step >= 0 && !quiet)
@@ -447,6 +454,12 @@ int cmd_bench(const CLI::App& bench, BenchArgs& a) {
 // machine the spin saves the wake-ups (passive waits cost 15 % there). libgomp reads
 // its wait policy once, before main, so the choice re-executes the program with
 // OMP_WAIT_POLICY set. A policy the user set is kept; benchmarks keep the default.
+//
+// The same look at the machine caps the threads of a run that chooses its own count
+// (no --threads, sim.threads = 0) at the cores the other runnable processes leave,
+// and at least one: beside a 2-thread load on 2 cores, the flood's 300 dfsph steps
+// took 4.4-4.8 s on one thread against 3.7-8.0 s on two (2.0 s quiet). The cap
+// travels to the re-executed program in RIVULET_IDLE_CORES.
 void choose_wait_policy(int argc, char** argv) {
   if (argc < 2 || std::getenv("OMP_WAIT_POLICY") || std::string(argv[1]) == "bench") return;
   // Busy: another process runnable now (the fourth field of /proc/loadavg counts the
@@ -460,6 +473,8 @@ void choose_wait_policy(int argc, char** argv) {
   }
   if (running < 2) return;
   setenv("OMP_WAIT_POLICY", "PASSIVE", 1);
+  const long cores = sysconf(_SC_NPROCESSORS_ONLN);
+  setenv("RIVULET_IDLE_CORES", std::to_string(std::max(1L, cores - (running - 1))).c_str(), 1);
   execv("/proc/self/exe", argv);  // returns only on failure: then run as we are
 }
 

@@ -630,8 +630,8 @@ same_run() {  # same_run DIR_A DIR_B: the same files (but summary and manifest) 
 "$BIN" run flood --duration 4 --no-render --threads 2 --out "$T/ck_ref" -q >/dev/null 2>&1
 "$BIN" run flood --duration 4 --no-render --threads 2 --checkpoint-interval 0.5 --out "$T/ck_kill" -q >/dev/null 2>&1 &
 kpid=$!
-for _ in $(seq 300); do [ -e "$T/ck_kill/checkpoint.bin" ] && break; sleep 0.05; done
-sleep 0.3
+for _ in $(seq 600); do [ -e "$T/ck_kill/checkpoint.bin" ] && break; sleep 0.02; done
+sleep 0.1
 { kill -KILL "$kpid"; wait "$kpid"; } 2>/dev/null
 written=$(grep -c '^file' "$T/ck_kill/manifest.txt")  # 0: the manifest of a run under way lists none
 "$BIN" resume "$T/ck_kill" --threads 1 >"$T/ck_resume.out" 2>&1
@@ -644,8 +644,7 @@ else
 fi
 "$BIN" run flood --duration 4 --no-render --threads 2 --checkpoint-interval 100 --out "$T/ck_term" -q >/dev/null 2>&1 &
 kpid=$!
-for _ in $(seq 300); do [ -d "$T/ck_term/particles" ] && break; sleep 0.05; done
-sleep 0.5
+for _ in $(seq 600); do [ -d "$T/ck_term/particles" ] && break; sleep 0.02; done
 kill -TERM "$kpid" 2>/dev/null
 wait "$kpid"
 rc=$?
@@ -670,6 +669,23 @@ resume_refused "of a finished run" "$T/ck_term" 'nothing to resume'
 resume_refused "without a checkpoint" "$T/nowhere" 'no checkpoint here'
 expect_error checkpoint_interval 2 '--checkpoint-interval.*>= 1e-6' -- run rock --checkpoint-interval -1
 expect_error checkpoint_interval_nan 2 '--checkpoint-interval.*>= 1e-6' -- run rock --checkpoint-interval nan
+
+# A busy machine: a run that chooses its own thread count leaves the other runnable
+# processes their cores (at least one thread); a count given is kept.
+yes >/dev/null &
+ypid=$!
+sleep 0.3
+"$BIN" run rock --steps 5 --no-render --out "$T/busy" >/dev/null 2>"$T/busy.err"
+"$BIN" run rock --steps 5 --no-render --threads 2 --out "$T/busy2" >/dev/null 2>"$T/busy2.err"
+kill "$ypid" 2>/dev/null
+wait "$ypid" 2>/dev/null
+busy=$(grep -o '[0-9]* thread(s)' "$T/busy.err" | head -1 | grep -o '^[0-9]*')
+cap=$(( $(nproc) > 1 ? $(nproc) - 1 : 1 ))
+if [ -n "$busy" ] && [ "$busy" -le "$cap" ] && grep -q ' 2 thread(s)' "$T/busy2.err"; then
+  pass "beside a busy process: $busy thread(s) of $(nproc) cores by default, --threads 2 kept"
+else
+  fail "busy machine: $(cat "$T/busy.err" | head -2) / $(head -1 "$T/busy2.err")"
+fi
 
 # --max-memory: what a run may plan for.
 expect_error max_memory_bad 2 "--max-memory.*512M.*12X" -- run rock --max-memory 12X
