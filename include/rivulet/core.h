@@ -41,6 +41,15 @@ class UserError : public std::runtime_error {
   std::string where_;
 };
 
+/// Where the library's warnings go (a NaN height taken as nodata, non-finite particles
+/// removed, ...): by default stderr as "rivulet: warning: MESSAGE"; a program may
+/// collect or silence them. Set it before a run, not during one.
+using WarningHandler = void (*)(const std::string& message);
+/// nullptr restores the default.
+void set_warning_handler(WarningHandler handler);
+/// Passes a warning to the handler.
+void warn(const std::string& message);
+
 /// A program or resource outside rivulet failed (ffmpeg, the file system): not bad
 /// input and not a bug. The command line prints it as an error with exit status 1.
 class ExternalError : public std::runtime_error {

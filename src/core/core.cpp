@@ -68,7 +68,19 @@ double machine_memory_bytes() {
 
 namespace {
 double g_memory_limit = 0;  // set_memory_limit(); 0: the default
+WarningHandler g_warning = nullptr;  // set_warning_handler(); nullptr: stderr
 }  // namespace
+
+void set_warning_handler(WarningHandler handler) { g_warning = handler; }
+
+void warn(const std::string& message) {
+  if (g_warning) {
+    g_warning(message);
+    return;
+  }
+  std::fprintf(stderr, "rivulet: warning: %s\n", message.c_str());
+  std::fflush(stderr);
+}
 
 double memory_limit() {
   if (g_memory_limit > 0) return g_memory_limit;

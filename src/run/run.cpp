@@ -90,8 +90,8 @@ bool unstable_step(const Model& m, const State& s, RunSummary& r, bool tty) {
                 s.nonfinite_first_id);
   if (m.on_instability == OnInstability::remove) {
     if (s.counters.nonfinite_steps == 1)
-      std::fprintf(stderr, "rivulet: warning: %s; removed (sim.on_instability = \"remove\"), as any later ones are "
-                   "(summary.json: nan_particles)\n", what);
+      warn(std::string(what) + "; removed (sim.on_instability = \"remove\"), as any later ones are "
+           "(summary.json: nan_particles)");
     return true;
   }
   r.status = RunStatus::failed;
@@ -137,10 +137,8 @@ void check_output_space(const Model& m, const RunOptions& o, const State& s, dou
     more += h.total_volume() / particle_volume(static_cast<float>(0.5 * (double(h.r_min) + double(h.r_max))));
   const double most = files * (static_cast<double>(s.p.size()) + more) * kVtpBytesPerParticle;
   if (most > free) {
-    std::fprintf(stderr,
-                 "rivulet: warning: if its sources' particles all stay, the particle files could take %s, more "
-                 "than the %s free in %s\n",
-                 format_bytes(most).c_str(), format_bytes(free).c_str(), o.out_dir.c_str());
+    warn("if its sources' particles all stay, the particle files could take " + format_bytes(most) +
+         ", more than the " + format_bytes(free) + " free in " + o.out_dir);
   }
 }
 
@@ -277,7 +275,7 @@ RunSummary run_simulation(const Model& m, const RunOptions& o, State* final_stat
       if (r.status == RunStatus::ok) std::filesystem::remove(std::filesystem::path(o.out_dir) / kCheckpointFile);
       finish_manifest(o.out_dir);
     } catch (const std::exception& e) {
-      std::fprintf(stderr, "rivulet: warning: %s/manifest.txt not written: %s\n", o.out_dir.c_str(), e.what());
+      warn(o.out_dir + "/manifest.txt not written: " + e.what());
     }
   }
   if (failure) std::rethrow_exception(failure);

@@ -412,11 +412,12 @@ Heightfield load_raster(const RasterSettings& s) {
                               (s.crop[2] == 0 ? std::string() : " in the " + crop_text(s.crop)) +
                               " is nodata (" + (nd.has ? fmt(nd.value) : std::string("none declared")) +
                               (smp.n_nan ? ", or NaN" : "") + "); expected at least one valid height");
-  if (smp.n_nan > 0)
-    std::fprintf(stderr,
-                 "rivulet: warning: %s: %zu NaN height(s) (first at column %d, row %d), not declared nodata, taken as "
-                 "nodata (terrain.nodata = \"%s\")\n",
-                 path.c_str(), smp.n_nan, smp.nan_col, smp.nan_row, s.nodata == NodataPolicy::wall ? "wall" : "hole");
+  if (smp.n_nan > 0) {
+    char b[160];
+    std::snprintf(b, sizeof b, "%zu NaN height(s) (first at column %d, row %d), not declared nodata, taken as nodata",
+                  smp.n_nan, smp.nan_col, smp.nan_row);
+    warn(path + ": " + b + " (terrain.nodata = \"" + (s.nodata == NodataPolicy::wall ? "wall" : "hole") + "\")");
+  }
   std::vector<float> heights = resolve_nodata(smp, s);
 
   Heightfield hf;

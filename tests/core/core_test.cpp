@@ -1,6 +1,9 @@
 // next_due: the output schedule of a run, in constant time per step.
 #include <gtest/gtest.h>
 
+#include <string>
+#include <vector>
+
 #include "rivulet/core.h"
 
 namespace {
@@ -62,4 +65,23 @@ TEST(MemoryLimit, TheLimitSetsTheParticleLimit) {
   rivulet::set_memory_limit(0);  // the default again: half the machine
   EXPECT_EQ(rivulet::memory_limit(), 0.5 * rivulet::machine_memory_bytes());
   EXPECT_NE(rivulet::memory_limit_text().find("half of this machine's"), std::string::npos);
+}
+
+namespace {
+std::vector<std::string> g_warnings;
+void keep_warning(const std::string& m) { g_warnings.push_back(m); }
+}  // namespace
+
+// The library's warnings go to stderr unless a program takes them.
+TEST(Warnings, AHandlerTakesThemInsteadOfStderr) {
+  testing::internal::CaptureStderr();
+  rivulet::warn("first");
+  EXPECT_EQ(testing::internal::GetCapturedStderr(), "rivulet: warning: first\n");
+  rivulet::set_warning_handler(keep_warning);
+  testing::internal::CaptureStderr();
+  rivulet::warn("second");
+  EXPECT_EQ(testing::internal::GetCapturedStderr(), "");
+  rivulet::set_warning_handler(nullptr);
+  ASSERT_EQ(g_warnings.size(), 1u);
+  EXPECT_EQ(g_warnings[0], "second");
 }
