@@ -25,6 +25,8 @@
 extern "C" const char* __asan_default_options() { return "allocator_may_return_null=1"; }
 
 extern "C" int LLVMFuzzerInitialize(int*, char***) {
+  // The warnings (NaN heights taken as nodata) are answers, not findings: kept off the log.
+  rivulet::set_warning_handler([](const std::string&) {});
   // Register as load_raster does, then keep only the two formats fuzzed here: the
   // other drivers' parsers are GDAL's, not rivulet's.
   rivulet::detail::register_gdal();

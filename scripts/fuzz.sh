@@ -6,17 +6,21 @@
 # (a hang) or one taking more than 2 GB. A finding's input is written to
 # build/fuzz/artifacts/; replay it with build/fuzz/fuzz/fuzz_NAME FILE.
 #
-# Usage: scripts/fuzz.sh [--seconds S | --runs N | --replay | --merge] [NAME ...]
+# Usage: scripts/fuzz.sh [--seconds S | --runs N | --replay | --merge] [--timeout S] [NAME ...]
 #   --seconds S  fuzz each harness for S seconds (default 20)
 #   --runs N     fuzz each harness for N executions (-runs=N)
 #   --replay     only run the committed corpus through each harness (what `make test` does)
 #   --merge      fuzz as given, then add the inputs that reach new code to fuzz/corpus/NAME
+#   --timeout S  an input running longer than S seconds of wall time is a hang (default
+#                10; on a machine busy with other work a fuzzer starved of the CPU can
+#                pass 10 s on an input that takes 0.3 s alone)
 #   NAME         scene, places, raster (default: all three)
 # The inputs a run finds stay in build/fuzz/corpus/NAME and seed the next run.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 mode=(-max_total_time=20)
 merge=0
+timeout=10
 names=()
 while [ $# -gt 0 ]; do
   case "$1" in
@@ -24,6 +28,7 @@ while [ $# -gt 0 ]; do
     --runs) mode=(-runs="$2"); shift 2 ;;
     --replay) mode=(-runs=0); shift ;;
     --merge) merge=1; shift ;;
+    --timeout) timeout=$2; shift 2 ;;
     scene | places | raster) names+=("$1"); shift ;;
     *) echo "fuzz.sh: unknown argument '$1' (see the usage at the top of scripts/fuzz.sh)" >&2; exit 2 ;;
   esac
@@ -47,7 +52,7 @@ for name in "${names[@]}"; do
   # touched memory the RSS limit still stops the run.
   limits=(-rss_limit_mb=2048)
   [ "$name" = raster ] && limits+=(-malloc_limit_mb=1048576)
-  args=(-timeout=10 "${limits[@]}" -print_final_stats=1 "${dict[@]}"
+  args=(-timeout="$timeout" "${limits[@]}" -print_final_stats=1 "${dict[@]}"
         -artifact_prefix="$build/artifacts/$name-")
   log=$build/fuzz_$name.log
   if [ "${mode[0]}" = -runs=0 ]; then
