@@ -461,7 +461,8 @@ int cmd_bench(const CLI::App& bench, BenchArgs& a) {
 // took 4.4-4.8 s on one thread against 3.7-8.0 s on two (2.0 s quiet). The cap
 // travels to the re-executed program in RIVULET_IDLE_CORES.
 void choose_wait_policy(int argc, char** argv) {
-  if (argc < 2 || std::getenv("OMP_WAIT_POLICY") || std::string(argv[1]) == "bench") return;
+  unsetenv("RIVULET_IDLE_CORES");  // this look's own, never one inherited
+  if (argc < 2 || std::string(argv[1]) == "bench") return;
   // Busy: another process runnable now (the fourth field of /proc/loadavg counts the
   // runnable ones, this one included; the load averages would also count the tail of
   // jobs that have just ended).
@@ -472,9 +473,10 @@ void choose_wait_policy(int argc, char** argv) {
     std::fclose(f);
   }
   if (running < 2) return;
-  setenv("OMP_WAIT_POLICY", "PASSIVE", 1);
   const long cores = sysconf(_SC_NPROCESSORS_ONLN);
   setenv("RIVULET_IDLE_CORES", std::to_string(std::max(1L, cores - (running - 1))).c_str(), 1);
+  if (std::getenv("OMP_WAIT_POLICY")) return;  // the user's (or the re-executed program's)
+  setenv("OMP_WAIT_POLICY", "PASSIVE", 1);
   execv("/proc/self/exe", argv);  // returns only on failure: then run as we are
 }
 
