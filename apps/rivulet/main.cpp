@@ -152,7 +152,7 @@ int cmd_run(const RunArgs& a, const rivulet::SceneSource* resumed = nullptr) {
                  m.name.c_str(), m.terrain.nx(), m.terrain.ny(), m.terrain.x1() - m.terrain.x0(),
                  m.terrain.y1() - m.terrain.y0(), thread_count(),
                  busy_cap > 0 && busy_cap == thread_count() ? " (the cores other processes leave idle; --threads sets it)" : "");
-  g_writing.store(true);
+  o.writing = &g_writing;  // set by the run as it begins to write
   RunSummary r = run_simulation(m, o);
   if (r.resumed_at_step >= 0 && !quiet)
     std::fprintf(stderr, "rivulet: resumed at step %lld\n", static_cast<long long>(r.resumed_at_step));

@@ -22,6 +22,10 @@ struct RunOptions {
   /// run cleanly: the step under way finishes, the sinks write what they have (no
   /// video) and the summary's status is "interrupted".
   const std::atomic<int>* stop = nullptr;
+  /// Set true just before the run writes its first file (after the scene's state,
+  /// its reservoirs filled and settled, exists): until then a signal handler may end
+  /// the process at once, as nothing would be lost.
+  std::atomic<bool>* writing = nullptr;
   bool render = true;       ///< false (--no-render): no frames, poster or video whatever the scene says
   /// An out_dir that holds an earlier run's files (its manifest.txt) is refused unless
   /// this is set, which removes those files first (--overwrite).

@@ -164,6 +164,7 @@ RunSummary run_simulation(const Model& m, const RunOptions& o, State* final_stat
   double next_frame = m.output.interval > 0 ? m.output.interval : 1e300;
   double next_checkpoint = checkpoints ? o.checkpoint_interval : 1e300;
   int64_t written = 0;
+  if (o.writing) o.writing->store(true);  // from here on the run writes
   if (o.resume) {
     const CheckpointHead h = load_checkpoint(resume_bytes, o.out_dir, m, s, w, sinks);
     next_frame = h.next_frame;
