@@ -109,6 +109,12 @@ class VerletNeighbors {
   void rebin(const VerletSettings& vs, State& s, std::initializer_list<std::vector<float>*> follow,
              std::vector<float>& gather);
   void keep_build_positions(PointsView pos);
+  // What save() and load() carry besides the neighbourhood, in one list for both.
+  template <typename Archive, typename Self>
+  static void fields(Archive& a, Self& v) {
+    a.vec(v.bx_), a.vec(v.by_), a.vec(v.bz_), a.vec(v.skin_);
+    a.pod(v.steps_since_reorder_), a.pod(v.steps_since_build_), a.pod(v.removed_);
+  }
   Neighborhood hood_;
   NeighborScratch search_;
   std::vector<float> bx_, by_, bz_;  // positions the neighbourhood was built at (m)

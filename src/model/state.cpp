@@ -106,14 +106,25 @@ const char* stage_name(Stage s) {
   return "?";
 }
 
-void save_state(ArchiveWriter& a, const State& s) {
-  a.tag("particles");
-  s.p.each_field([&a](const auto& v) { a.vec(v); });
+namespace {
+
+// The state's plain fields after the particles, in one list for writing and reading
+// (ArchiveWriter and ArchiveReader share pod() and vec()).
+template <typename Archive, typename S>
+void state_fields(Archive& a, S& s) {
   a.tag("state");
   a.pod(s.time), a.pod(s.steps), a.pod(s.dt), a.pod(s.last_taken), a.pod(s.next_id), a.pod(s.counters);
   a.vec(s.springs), a.vec(s.hydrographs);
   a.pod(s.reservoir_volume), a.pod(s.reservoir_geometric_volume), a.pod(s.timing_ms), a.pod(s.max_speed);
   a.pod(s.nonfinite), a.pod(s.nonfinite_first_id), a.pod(s.settle_steps);
+}
+
+}  // namespace
+
+void save_state(ArchiveWriter& a, const State& s) {
+  a.tag("particles");
+  s.p.each_field([&a](const auto& v) { a.vec(v); });
+  state_fields(a, s);
 }
 
 void load_state(ArchiveReader& a, State& s) {
@@ -123,11 +134,7 @@ void load_state(ArchiveReader& a, State& s) {
   s.p.each_field([&](const auto& v) {
     if (v.size() != n) a.fail("particle fields of different lengths");
   });
-  a.tag("state");
-  a.pod(s.time), a.pod(s.steps), a.pod(s.dt), a.pod(s.last_taken), a.pod(s.next_id), a.pod(s.counters);
-  a.vec(s.springs), a.vec(s.hydrographs);
-  a.pod(s.reservoir_volume), a.pod(s.reservoir_geometric_volume), a.pod(s.timing_ms), a.pod(s.max_speed);
-  a.pod(s.nonfinite), a.pod(s.nonfinite_first_id), a.pod(s.settle_steps);
+  state_fields(a, s);
 }
 
 }  // namespace rivulet

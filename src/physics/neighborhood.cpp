@@ -192,15 +192,13 @@ void Neighborhood::load(ArchiveReader& a) {
 void VerletNeighbors::save(ArchiveWriter& a) const {
   a.tag("neighbors");
   hood_.save(a);
-  a.vec(bx_), a.vec(by_), a.vec(bz_), a.vec(skin_);
-  a.pod(steps_since_reorder_), a.pod(steps_since_build_), a.pod(removed_);
+  fields(a, *this);
 }
 
 void VerletNeighbors::load(ArchiveReader& a) {
   a.tag("neighbors");
   hood_.load(a);
-  a.vec(bx_), a.vec(by_), a.vec(bz_), a.vec(skin_);
-  a.pod(steps_since_reorder_), a.pod(steps_since_build_), a.pod(removed_);
+  fields(a, *this);
 }
 
 }  // namespace rivulet

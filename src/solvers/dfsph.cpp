@@ -240,15 +240,19 @@ class DfsphSolver final : public Solver {
     density_.add(s, "pressure");
     return s;
   }
-  void save(ArchiveWriter& a) const override {
-    a.vec(kv_), a.vec(ids_), a.pod(factor_), a.pod(wall_), a.pod(log_), a.pod(divergence_), a.pod(density_);
-  }
+  void save(ArchiveWriter& a) const override { carried(a, *this); }
   void load(ArchiveReader& a) override {
-    a.vec(kv_), a.vec(ids_), a.pod(factor_), a.pod(wall_), a.pod(log_), a.pod(divergence_), a.pod(density_);
+    carried(a, *this);
     if (kv_.size() != ids_.size()) a.fail("divergence stiffnesses without their particles' ids");
   }
 
  private:
+  // What it carries from step to step (save() and load()), in one list for both.
+  template <typename Archive, typename Self>
+  static void carried(Archive& a, Self& d) {
+    a.vec(d.kv_), a.vec(d.ids_), a.pod(d.factor_), a.pod(d.wall_), a.pod(d.log_), a.pod(d.divergence_),
+        a.pod(d.density_);
+  }
   template <DfPass kPass>
   void pass(SolverContext& c, const float* kk, float* o0, float* o1, float* o2, bool laminar = false);
   void keep_warm_start(const Particles& p);
