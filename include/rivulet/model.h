@@ -45,6 +45,10 @@ struct SphSettings {
   float kinematic_viscosity = 0; ///< laminar viscosity nu (m^2/s; water 1e-6)
   float delta = 0.1f;            ///< density diffusion coefficient (wcsph; 0: none)
   float manning = 0;             ///< Manning's n of the bed (s/m^(1/3)); 0: a frictionless bed
+  /// A raster of Manning's n aligned with the terrain (land cover): its samples on the
+  /// terrain's grid (after the terrain's crop and stride), nodata taking `manning`;
+  /// relative to the scene's directory; empty: `manning` everywhere.
+  std::string manning_raster;
   // dfsph.
   float density_tolerance = 5e-4f;     ///< the density solve stops at this mean compression (rho / rho0 - 1)
   float divergence_tolerance = 1e-3f;  ///< the divergence solve stops at this mean compression rate times dt
@@ -215,6 +219,8 @@ struct Model {
   uint64_t seed = 1;
   OnInstability on_instability = OnInstability::stop;
   float max_radius = 0;  ///< largest particle radius any source emits (m)
+  /// Manning's n on the terrain's grid (from sph.manning_raster; empty without one).
+  Heightfield manning_map;
 };
 
 /// Whether the model's steps change length (rk32, or wcsph unless the scene

@@ -575,13 +575,14 @@ void read_sph(Reader& top, const toml::table& root, SceneSettings& s, const std:
   r.number("kinematic_viscosity", p.kinematic_viscosity);
   r.number("delta", p.delta);
   r.number("manning", p.manning);
+  r.string("manning_raster", p.manning_raster);
   r.number("density_tolerance", p.density_tolerance);
   r.number("divergence_tolerance", p.divergence_tolerance);
   r.number("max_iterations", p.max_iterations);
   r.number("warm_start", p.warm_start);
   r.number("settle", p.settle);
   r.finish("model, rest_density, stiffness, viscosity, h, clamp_negative_pressure, gravity, wind, wind_drag, "
-           "expected_speed, sound_speed, alpha, kinematic_viscosity, delta, manning, density_tolerance, "
+           "expected_speed, sound_speed, alpha, kinematic_viscosity, delta, manning, manning_raster, density_tolerance, "
            "divergence_tolerance, max_iterations, warm_start, settle");
 }
 

@@ -225,6 +225,9 @@ void validate_sph(const SphSettings& p) {
         "expected a number of iterations in [1, 10000]");
   check(std::isfinite(p.settle) && p.settle >= 0 && p.settle <= 3600, "sph.settle",
         "expected seconds in [0, 3600] for the reservoirs to settle before the run");
+  check(p.manning_raster.empty() || p.model != SphModel::paper, "sph.manning_raster",
+        "Manning's bed stress is the fluid models' (sph.model = \"wcsph\" or \"dfsph\"); the paper's model "
+        "has collision.terrain_friction");
   check(p.settle == 0 || p.model != SphModel::paper, "sph.settle",
         "settling is for the fluid models (sph.model = \"wcsph\" or \"dfsph\"); the paper's model starts as filled");
 }
@@ -433,6 +436,62 @@ Heightfield load_terrain(const SceneSettings& s) {
     return load_raster(r);
   }
   return generate_terrain(s.generator);
+}
+
+// sph.manning_raster on the terrain's grid: read as the terrain is (its crop and
+// stride when the terrain is a raster), its samples checked in [0, 1] s/m^(1/3),
+// nodata taking sph.manning.
+Heightfield load_manning_map(const SceneSettings& s, const Heightfield& terrain) {
+  RasterSettings r;
+  std::filesystem::path path(s.sph.manning_raster);
+  if (path.is_relative() && s.sph.manning_raster.find(":\"") == std::string::npos)
+    path = std::filesystem::path(s.source_dir) / path;
+  r.path = path.string();
+  if (s.terrain_from_raster) {
+    r.crop = s.raster.crop;
+    r.stride = s.raster.stride;
+  }
+  r.nodata = NodataPolicy::hole;
+  const Heightfield n = load_raster(r);
+  const std::string key = "sph.manning_raster";
+  if (n.nx() != terrain.nx() || n.ny() != terrain.ny())
+    throw SettingsError(key, "'" + r.path + "' has " + std::to_string(n.nx()) + " x " + std::to_string(n.ny()) +
+                                 " samples" + (s.terrain_from_raster ? " after the terrain's crop and stride" : "") +
+                                 ", the terrain " + std::to_string(terrain.nx()) + " x " + std::to_string(terrain.ny()) +
+                                 ": expected a raster on the terrain's grid");
+  if (terrain.georeferenced && n.georeferenced) {
+    // Both placed on the map: the same grid, within half a cell.
+    const auto a = n.grid_geotransform(), b = terrain.grid_geotransform();
+    const bool same = std::abs(a[0] - b[0]) <= 0.5 * std::abs(b[1]) && std::abs(a[3] - b[3]) <= 0.5 * std::abs(b[5]) &&
+                      std::abs(a[1] - b[1]) <= 1e-6 * std::abs(b[1]) && std::abs(a[5] - b[5]) <= 1e-6 * std::abs(b[5]);
+    if (!same) {
+      char m[512];
+      std::snprintf(m, sizeof m,
+                    "'%s' lies off the terrain's grid: its first sample at (%.6g, %.6g) with cells %.6g x %.6g, the "
+                    "terrain's at (%.6g, %.6g) with cells %.6g x %.6g: expected a raster on the terrain's grid",
+                    r.path.c_str(), a[0], a[3], a[1], a[5], b[0], b[3], b[1], b[5]);
+      throw SettingsError(key, m);
+    }
+  }
+  std::vector<float> v(n.heights().size());
+  for (int j = 0; j < n.ny(); ++j)
+    for (int i = 0; i < n.nx(); ++i) {
+      const float x = n.at(i, j);
+      const size_t k = static_cast<size_t>(j) * n.nx() + i;
+      if (x == n.hole_height()) {
+        v[k] = s.sph.manning;
+        continue;
+      }
+      if (!(x >= 0 && x <= 1))
+      {
+        char m[512];
+        std::snprintf(m, sizeof m, "'%s': the sample at column %d, row %d (from the top) is %g: expected Manning's n in "
+                      "[0, 1] s/m^(1/3) or nodata", r.path.c_str(), i, n.ny() - 1 - j, double(x));
+        throw SettingsError(key, m);
+      }
+      v[k] = x;
+    }
+  return Heightfield(terrain.nx(), terrain.ny(), terrain.dx(), terrain.dy(), terrain.x0(), terrain.y0(), std::move(v));
 }
 
 // The springs to world metres, each inside the terrain; one without a height starts
@@ -651,6 +710,7 @@ Model build_model(const SceneSettings& s) {
   m.name = s.name;
   m.terrain = load_terrain(s);
   m.sph = s.sph;
+  if (!s.sph.manning_raster.empty()) m.manning_map = load_manning_map(s, m.terrain);
   m.collision = s.collision;
   m.integrator = s.integrator;
   m.integrator.dt_given = m.integrator.dt_given || s.where.count("sim.dt") > 0;

@@ -455,17 +455,18 @@ double DfsphSolver::advance(SolverContext& c) {
     std::fill(ay_.begin(), ay_.end(), sph.gravity.y);
     std::fill(az_.begin(), az_.end(), sph.gravity.z);
   }
-  if (sph.manning > 0) depth_.build(p, arrays_, sph.h);
-  const float fric = length(sph.gravity) * sph.manning * sph.manning;
+  const BedFriction bed(m);
+  if (bed.on()) depth_.build(p, arrays_, sph.h);
   {
     float *vx = p.vx.data(), *vy = p.vy.data(), *vz = p.vz.data();
     const float *ax = ax_.data(), *ay = ay_.data(), *az = az_.data();
 #pragma omp parallel for schedule(static, loop_chunk(n))
     for (size_t q = 0; q < n; ++q) {
       float ux = vx[q] + fdt * ax[q], uy = vy[q] + fdt * ay[q], uz = vz[q] + fdt * az[q];
-      if (fric > 0) {
+      if (bed.on()) {
         const float d = std::max(depth_.at(p.x[q], p.y[q]) * arrays_.bnz[q], 0.25f * p.radius[q]);
-        manning_drag(fric, fdt, d, arrays_.bnx[q], arrays_.bny[q], arrays_.bnz[q], ux, uy, uz);
+        const float fric = bed.fric(p.x[q], p.y[q]);
+        if (fric > 0) manning_drag(fric, fdt, d, arrays_.bnx[q], arrays_.bny[q], arrays_.bnz[q], ux, uy, uz);
       }
       vx[q] = ux;
       vy[q] = uy;

@@ -1,5 +1,7 @@
 #include "solvers/fluid.h"
 
+#include "rivulet/model.h"
+
 #include <algorithm>
 #include <atomic>
 #include <bit>
@@ -81,6 +83,9 @@ float DepthGrid::at(float x, float y) const {
   const int j = std::clamp(static_cast<int>((y - y0) * inv), 0, ny - 1);
   return std::bit_cast<float>(top[static_cast<size_t>(j) * nx + i]);
 }
+
+BedFriction::BedFriction(const Model& m)
+    : g(length(m.sph.gravity)), n(m.sph.manning), map(m.manning_map.nx() > 0 ? &m.manning_map : nullptr) {}
 
 void save_start(const Particles& p, std::vector<float>& x0, std::vector<float>& y0, std::vector<float>& z0) {
   const size_t n = p.size();

@@ -11,6 +11,7 @@
 
 #include "rivulet/boundary.h"
 #include "rivulet/state.h"
+#include "rivulet/terrain.h"
 
 namespace rivulet {
 
@@ -42,6 +43,20 @@ struct DepthGrid {
   /// The depth at (x, y) (m).
   float at(float x, float y) const;
   size_t bytes() const { return top.capacity() * sizeof(uint32_t); }
+};
+
+/// Manning's n over the bed: the scene's, or its raster's (Model::manning_map).
+struct BedFriction {
+  float g = 0;                       ///< |g| (m/s^2)
+  float n = 0;                       ///< sph.manning
+  const Heightfield* map = nullptr;  ///< null: n everywhere
+  BedFriction(const Model& m);
+  bool on() const { return n > 0 || map != nullptr; }
+  /// |g| n^2 at (x, y), for manning_drag.
+  float fric(float x, float y) const {
+    const float k = map ? map->height(x, y) : n;
+    return g * k * k;
+  }
 };
 
 /// Manning's bed stress on velocity (ux, uy, uz) over step dt (s): the acceleration

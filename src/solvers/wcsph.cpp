@@ -289,8 +289,8 @@ double WcsphSolver::advance(SolverContext& c) {
                            {k, kin, mass, rho, vol, pr, arrays_, fade, dcoef, sph.gravity, ax_.data(), ay_.data(), az_.data()});
   }
   StageTimer t(s, Stage::integrate);
-  if (sph.manning > 0) depth_.build(p, arrays_, sph.h);
-  const float fric = length(sph.gravity) * sph.manning * sph.manning;
+  const BedFriction bed(m);
+  if (bed.on()) depth_.build(p, arrays_, sph.h);
   float *vx = p.vx.data(), *vy = p.vy.data(), *vz = p.vz.data(), *x = p.x.data(), *y = p.y.data(), *z = p.z.data();
   const float *ax = ax_.data(), *ay = ay_.data(), *az = az_.data();
   float a2max = 0;
@@ -298,10 +298,11 @@ double WcsphSolver::advance(SolverContext& c) {
   for (size_t q = 0; q < n; ++q) {
     a2max = std::max(a2max, ax[q] * ax[q] + ay[q] * ay[q] + az[q] * az[q]);
     float ux = vx[q] + fdt * ax[q], uy = vy[q] + fdt * ay[q], uz = vz[q] + fdt * az[q];
-    if (fric > 0) {
+    if (bed.on()) {
       // The depth normal to the bed.
       const float d = std::max(depth_.at(x[q], y[q]) * arrays_.bnz[q], 0.25f * p.radius[q]);
-      manning_drag(fric, fdt, d, arrays_.bnx[q], arrays_.bny[q], arrays_.bnz[q], ux, uy, uz);
+      const float fric = bed.fric(x[q], y[q]);
+      if (fric > 0) manning_drag(fric, fdt, d, arrays_.bnx[q], arrays_.bny[q], arrays_.bnz[q], ux, uy, uz);
     }
     vx[q] = ux;
     vy[q] = uy;

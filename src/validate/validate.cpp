@@ -11,6 +11,7 @@
 #include <functional>
 #include <map>
 #include <sstream>
+#include <unordered_map>
 
 #include "rivulet/io.h"
 #include "rivulet/plot.h"
@@ -520,120 +521,288 @@ ValidationResult ritter(const ValidateOptions& o) {
 
 // ---------------------------------------------------------------- Manning uniform flow
 
-// Uniform flow down an inclined plane of slope S with Manning's n: a discharge q per
-// unit width enters at the top (slabs of the normal depth at the normal speed) and
-// leaves at the bottom;
-// the depth and mean speed over the middle third against Manning's normal depth
-// d = (n q / sqrt S)^(3/5) and speed q / d (a wide channel: the hydraulic radius is
-// the depth). Side walls are frictionless (the bed stress acts on the bed).
-ValidationResult manning(const ValidateOptions& o, double S, const std::string& name) {
+// Uniform flow with Manning's n down an inclined plane (a wide channel, 8 dx between
+// frictionless walls, q = 0.1 m^2/s) or a trapezoidal channel (a flat bed 0.1 m wide
+// between banks of slope 1:1, Q = 0.01 m^3/s), of slope S. The reference is Manning's law taken strip by strip across the
+// section, as the solvers apply it (each particle feels the stress of its own
+// column: the acceleration g n^2 |u| u / d^(4/3) with d the column's depth normal to
+// the bed), so that each strip of the uniform flow moves at
+// u = (D cos b)^(2/3) sqrt(S) / n, D its vertical depth and b the bed's cross slope;
+// on the plane that is Manning's (n q / sqrt S)^(3/5). The discharge enters through
+// a buffer at the top: a lattice of the normal section (its cells below the normal
+// level; a cell the bed or the level cuts is kept on a share of the columns equal to
+// the part of it under water) moving down the bed at the discharge over the lattice
+// area, kinematic for nb = 4 spacings (the kernel's support and more), then free.
+// Depth and mean speed are the middle third's over the last second.
+struct ManningChannel {
+  double S;           // slope
+  double bed = 0;     // trapezoid: the bed's width (m); 0: the plane
+  double Q = 0;       // discharge (m^3/s)
+  double width = 0;   // the terrain's width (m)
+  double bank = 0;    // trapezoid: each bank's width and height (m)
+  // The bed's height across the section above its lowest point, and cos of its cross slope.
+  double bed_z(double xc) const {
+    if (bed == 0) return 0;
+    return std::clamp(std::abs(xc) - 0.5 * bed, 0.0, bank);
+  }
+  double bed_cos(double xc) const {
+    return bed == 0 || std::abs(xc) <= 0.5 * bed || std::abs(xc) >= 0.5 * bed + bank ? 1.0 : std::sqrt(0.5);
+  }
+  // Flow area (m^2) and discharge (m^3/s) at a level (m above the bed's lowest point),
+  // over 4,000 strips.
+  void section(double level, double n, double& area, double& discharge) const {
+    const int strips = 4000;
+    const double w = width / strips;
+    area = discharge = 0;
+    for (int k = 0; k < strips; ++k) {
+      const double xc = -0.5 * width + (k + 0.5) * w, D = std::max(level - bed_z(xc), 0.0);
+      area += D * w;
+      discharge += D * std::pow(D * bed_cos(xc), 2.0 / 3.0) * std::sqrt(S) / n * w;
+    }
+  }
+  // The normal level for discharge Q (bisection).
+  double normal_level(double n) const {
+    double lo = 0, hi = 10;
+    for (int k = 0; k < 80; ++k) {
+      const double mid = 0.5 * (lo + hi);
+      double a, q;
+      section(mid, n, a, q);
+      (q < Q ? lo : hi) = mid;
+    }
+    return 0.5 * (lo + hi);
+  }
+  // The level at which the flow area is `area` (bisection).
+  double level_of_area(double area) const {
+    double lo = 0, hi = 10;
+    for (int k = 0; k < 80; ++k) {
+      const double mid = 0.5 * (lo + hi);
+      double a, q;
+      section(mid, 1, a, q);
+      (a < area ? lo : hi) = mid;
+    }
+    return 0.5 * (lo + hi);
+  }
+};
+
+ValidationResult manning(const ValidateOptions& o, double S, bool trapezoid, const std::string& name) {
   ValidationResult res;
   res.name = name;
-  const double n = 0.02, q = 0.1;
-  const double d = std::pow(n * q / std::sqrt(S), 0.6), U = q / d;
-  const double dx = spacing_of(o.resolution, 0.0125), W = 8 * dx, L = 3.0;
+  // The plane: n = 0.02 (a smooth earth bed); the trapezoid: 0.013, a concrete lining
+  // (at 0.02 and slope 0.01 its flow would be near critical, Froude 1.03, where a
+  // 3 m reach cannot settle).
+  const double n = trapezoid ? 0.013 : 0.02, L = 3.0;
+  const double dx = spacing_of(o.resolution, 0.0125);
+  ManningChannel ch;
+  ch.S = S;
+  if (trapezoid) {
+    ch.bed = 0.1, ch.bank = 0.15, ch.width = ch.bed + 2 * ch.bank + 4 * dx;
+    ch.Q = 0.01;
+  } else {
+    ch.width = 8 * dx;
+    ch.Q = 0.1 * ch.width;  // q = 0.1 m^2/s
+  }
+  const double level = ch.normal_level(n);
+  double area = 0, qcheck = 0;
+  ch.section(level, n, area, qcheck);
+  const double U = ch.Q / area;
   // Long enough for the front to leave and the flow to settle (its time scale U / (g S)).
   const double duration = L / U + std::max(3.0, 2.0 * U / (kG * S));
   std::ostringstream t;
-  t << "name = \"" << name << "\"\n[terrain]\ngenerator = \"plane\"\nsize = [" << num(W) << ", " << num(L)
-    << "]\ncells = [2, 2]\nslope = " << num(S) << "\n[boundary]\nedges = \"closed\"\nsouth = \"open\"\n[sim]\nduration = "
-    << num(duration) << "\n" << fluid_toml(o, dx, 2 * U, 0.02) << "manning = " << num(n) << "\n";
+  t << "name = \"" << name << "\"\n[terrain]\ngenerator = \"" << (trapezoid ? "channel" : "plane") << "\"\nsize = ["
+    << num(ch.width) << ", " << num(L) << "]\ncells = [" << (trapezoid ? 2 * static_cast<int>(std::lround(ch.width / dx)) + 1 : 2)
+    << ", 2]\nslope = " << num(S) << "\n";
+  if (trapezoid) t << "depth = " << num(ch.bank) << "\nbed_width = " << num(ch.bed) << "\nbank_width = " << num(ch.bank) << "\n";
+  t << "[boundary]\nedges = \"closed\"\nsouth = \"open\"\n[sim]\nduration = " << num(duration) << "\n"
+    << fluid_toml(o, dx, 2 * U, 0.02) << "manning = " << num(n) << "\n";
   Run r(t.str(), o, name);
-  // The inflow: every dx / U seconds a slab of q dx / U per unit width, as whole
-  // particles on the lattice at the inlet (bottom layer first), each where it
-  // overlaps no particle; what finds no room enters with the next slab. The
-  // discharge is then q whatever the flow does at the inlet.
-  const double x0 = r.m.terrain.x0(), y1 = r.m.terrain.y1();
-  const int across = static_cast<int>(std::lround(W / dx));
+  const Heightfield& tr = r.m.terrain;
+  const double x0 = tr.x0(), y1 = tr.y1(), xc0 = x0 + 0.5 * ch.width;
   const float rad = static_cast<float>(0.5 * dx), mass = r.m.sph.rest_density * particle_volume(rad);
-  const double y_in = y1 - 1.5 * dx;
-  double next_slab = 0, owed = 0;
-  auto inflow = [&] {
-    if (r.s.time < next_slab - 1e-12) return;
-    next_slab += dx / U;
-    owed += q * W * (dx / U) / particle_volume(rad);
-    EmissionSpace space(r.s.p, x0, y_in - dx, x0 + W, y_in + dx, static_cast<float>(dx));
-    for (int l = 0; owed >= 1.0 && l < 4 * static_cast<int>(std::ceil(d / dx)); ++l)
-      for (int i = 0; i < across && owed >= 1.0; ++i) {
-        const float x = static_cast<float>(x0 + (i + 0.5) * dx);
-        const Vec3 at{x, static_cast<float>(y_in),
-                      r.m.terrain.height(x, static_cast<float>(y_in)) + static_cast<float>((l + 0.5) * dx)};
-        if (!space.free(at, rad)) continue;
-        space.add(at, rad);
-        r.s.p.push(at, {0, static_cast<float>(-U), 0}, rad, mass, r.s.next_id++);
-        r.s.p.density.back() = hydrostatic_density(r.m, std::max(0.0, d - (l + 0.5) * dx));
+  // The buffer's lattice sites across the section: lateral position, height above the
+  // bed's lowest point, and the share of its cell under water (between bed and level).
+  struct Site {
+    double x, z, share;
+  };
+  std::vector<Site> sites;
+  double lattice_area = 0;
+  {
+    const int across = static_cast<int>(std::lround(ch.width / dx));
+    for (int i = 0; i < across; ++i) {
+      const double xc = -0.5 * ch.width + (i + 0.5) * dx;
+      // The share of the cell's width-averaged column under water, by sub-sampling.
+      for (int k = 0; (k + 0.0) * dx < level; ++k) {
+        const double za = k * dx, zb = (k + 1) * dx;
+        double share = 0;
+        for (int u = 0; u < 16; ++u) {
+          const double bz = ch.bed_z(xc + ((u + 0.5) / 16 - 0.5) * dx);
+          share += std::max(0.0, std::min(zb, level) - std::max(za, bz)) / dx / 16;
+        }
+        if (share <= 0) continue;
+        // A particle's centre at least 0.45 dx above the bed under it.
+        const double z = std::max(za + 0.5 * dx, ch.bed_z(xc) + 0.45 * dx);
+        sites.push_back({xc, z, share});
+        lattice_area += share * dx * dx;
+      }
+    }
+  }
+  const double Ub = ch.Q / lattice_area;  // the buffer's speed along the bed (m/s)
+  const int nb = 4;
+  const double y_top = y1 - 0.5 * dx;
+  // The bed's height along the centreline, and the unit vector down the bed.
+  auto bed_at = [&](double y) { return tr.height(static_cast<float>(xc0), static_cast<float>(y)); };
+  const double cs = 1.0 / std::sqrt(1.0 + S * S);
+  const Vec3 vb{0, static_cast<float>(-Ub * cs), static_cast<float>(-Ub * S * cs)};
+  struct Member {
+    int column;
+    float x, z;  // lateral position; height above the bed's centreline
+  };
+  std::unordered_map<uint32_t, Member> buffer;
+  int next_column = -(nb - 1);
+  // Column c has travelled Ub t - c dx along the bed from the top slot.
+  auto travelled = [&](int c) { return Ub * r.s.time - c * dx; };
+  auto buffer_step = [&] {
+    // New columns, each site kept where its share exceeds the column's pattern value.
+    while (travelled(next_column) >= 0) {
+      const int c = next_column++;
+      const double yc = y_top - travelled(c) * cs;
+      for (size_t k = 0; k < sites.size(); ++k) {
+        const double u = std::fmod(0.6180339887 * double(k) + 0.7548776662 * double(c + 1000000), 1.0);
+        if (sites[k].share <= u) continue;
+        const Vec3 at{static_cast<float>(xc0 + sites[k].x), static_cast<float>(yc),
+                      static_cast<float>(bed_at(yc) + sites[k].z)};
+        buffer.emplace(r.s.next_id, Member{c, at.x, static_cast<float>(sites[k].z)});
+        r.s.p.push(at, vb, rad, mass, r.s.next_id++);
+        r.s.p.density.back() = hydrostatic_density(r.m, std::max(0.0, level - sites[k].z));
         ++r.s.counters.emitted;
         r.s.counters.volume_emitted += particle_volume(rad);
-        owed -= 1.0;
       }
+    }
+    // The buffer's particles move with it; past nb spacings they are free.
+    Particles& p = r.s.p;
+    const float y_free = static_cast<float>(y_top - (nb + 1) * dx);
+    for (size_t k = 0; k < p.size(); ++k) {
+      if (p.y[k] < y_free) continue;
+      const auto m = buffer.find(p.id[k]);
+      if (m == buffer.end()) continue;
+      const double s = travelled(m->second.column);
+      if (s >= nb * dx) {
+        buffer.erase(m);
+        continue;
+      }
+      const double yc = y_top - s * cs;
+      p.x[k] = m->second.x;
+      p.y[k] = static_cast<float>(yc);
+      p.z[k] = static_cast<float>(bed_at(yc) + m->second.z);
+      p.vx[k] = vb.x, p.vy[k] = vb.y, p.vz[k] = vb.z;
+      p.density[k] = hydrostatic_density(r.m, std::max(0.0, level - m->second.z));
+    }
   };
   res.spacing = dx;
-  const double ya = r.m.terrain.y0() + L / 3, yb = r.m.terrain.y0() + 2 * L / 3;
-  std::vector<double> ts, depth, speed;
+  const double ya = tr.y0() + L / 3, yb = tr.y0() + 2 * L / 3;
+  const double reach = (yb - ya) * std::sqrt(1.0 + S * S);
+  std::vector<double> ts, levels, speed;
   size_t most = 0;
-  auto measure = [&](double& dm, double& um) {
+  // The middle third's flow area (particle volume m / rho over its length) as a level,
+  // and its mean speed along the flow.
+  auto measure = [&](double& lm, double& um) {
     const Particles& p = r.s.p;
     double vol = 0, flux = 0;
     for (size_t k = 0; k < p.size(); ++k)
       if (p.y[k] >= ya && p.y[k] < yb) {
         const double v = p.mass[k] / p.density[k];
         vol += v;
-        flux += v * -p.vy[k];
+        flux += v * -(p.vy[k] * cs + p.vz[k] * S * cs);
       }
-    dm = vol / (W * (yb - ya));
+    lm = ch.level_of_area(vol / reach);
     um = vol > 0 ? flux / vol : 0;
+  };
+  // Along the flow over the last second: volume and flux in bins of 0.1 m.
+  const int bins = static_cast<int>(std::lround(L / 0.1));
+  std::vector<double> bin_vol(bins, 0.0), bin_flux(bins, 0.0);
+  int along_samples = 0;
+  auto along = [&] {
+    const Particles& p = r.s.p;
+    for (size_t k = 0; k < p.size(); ++k) {
+      const int b = static_cast<int>((y1 - p.y[k]) / 0.1);
+      if (b < 0 || b >= bins) continue;
+      const double v = p.mass[k] / p.density[k];
+      bin_vol[b] += v;
+      bin_flux[b] += v * -(p.vy[k] * cs + p.vz[k] * S * cs);
+    }
+    ++along_samples;
   };
   double next_sample = 0;
   r.until(duration, 0, [&] {
-    inflow();
+    buffer_step();
     if (r.s.time < next_sample - 1e-12) return;
     next_sample += 0.1;
-    double dm, um;
-    measure(dm, um);
+    if (r.s.time >= duration - 1.0) along();
+    double lm, um;
+    measure(lm, um);
     ts.push_back(r.s.time);
-    depth.push_back(dm);
+    levels.push_back(lm);
     speed.push_back(um);
     most = std::max(most, r.s.p.size());
   });
   r.record(res);
   res.particles = most;
   // The last second's means.
-  double dm = 0, um = 0;
+  double lm = 0, um = 0;
   int c = 0;
   for (size_t k = 0; k < ts.size(); ++k)
-    if (ts[k] >= duration - 1.0) dm += depth[k], um += speed[k], ++c;
-  dm /= std::max(c, 1);
+    if (ts[k] >= duration - 1.0) lm += levels[k], um += speed[k], ++c;
+  lm /= std::max(c, 1);
   um /= std::max(c, 1);
-  // The speed profile over the middle third: by height above the bed, in layers of dx.
+  // The speed profile over the middle third, on the centreline: by height above the
+  // bed, in layers of dx.
   std::vector<double> zl, ul;
   {
     const Particles& p = r.s.p;
-    const int layers = static_cast<int>(2 * d / dx) + 2;
+    const int layers = static_cast<int>(2 * level / dx) + 2;
     std::vector<double> us(layers, 0.0);
     std::vector<int> cnt(layers, 0);
     for (size_t k = 0; k < p.size(); ++k)
-      if (p.y[k] >= ya && p.y[k] < yb) {
-        const double above = p.z[k] - r.m.terrain.height(p.x[k], p.y[k]);
+      if (p.y[k] >= ya && p.y[k] < yb && std::abs(p.x[k] - xc0) <= 0.5 * std::max(ch.bed, ch.width)) {
+        const double above = p.z[k] - tr.height(p.x[k], p.y[k]);
         const int l = std::clamp(static_cast<int>(above / dx), 0, layers - 1);
-        us[l] += -p.vy[k];
+        us[l] += -(p.vy[k] * cs + p.vz[k] * S * cs);
         ++cnt[l];
       }
     for (int l = 0; l < layers; ++l)
       if (cnt[l]) zl.push_back((l + 0.5) * dx), ul.push_back(us[l] / cnt[l]);
   }
   write_csv(o, res, name + "_profile.csv", {{"height_above_bed_m", zl}, {"speed_m_s", ul}});
-  res.checks.push_back({"normal_depth", "m", dm, d, 0.05 * d, false});
+  {
+    std::vector<double> xs, ds, us, fr;
+    for (int b = 0; b < bins; ++b) {
+      const double a = bin_vol[b] / (0.1 * std::sqrt(1.0 + S * S) * std::max(along_samples, 1));
+      const double ub = bin_vol[b] > 0 ? bin_flux[b] / bin_vol[b] : 0;
+      const double lb = ch.level_of_area(a);
+      xs.push_back((b + 0.5) * 0.1);
+      ds.push_back(lb);
+      us.push_back(ub);
+      // The Froude number of the section: U / sqrt(g A / T), T the top width.
+      double a1, a2, q;
+      ch.section(lb * 1.001 + 1e-9, 1, a2, q);
+      ch.section(lb, 1, a1, q);
+      const double top = (a2 - a1) / (lb * 0.001 + 1e-9);
+      fr.push_back(a > 0 && top > 0 ? ub / std::sqrt(kG * a / top) : 0);
+    }
+    write_csv(o, res, name + "_along.csv",
+              {{"distance_from_inlet_m", xs}, {"depth_m", ds}, {"speed_m_s", us}, {"froude", fr}});
+  }
+  res.checks.push_back({"normal_depth", "m", lm, level, 0.05 * level, false});
   res.checks.push_back({"mean_speed", "m/s", um, U, 0.05 * U, false});
   write_csv(o, res, name + ".csv",
-            {{"time_s", ts}, {"depth_m", depth}, {"speed_m_s", speed},
-             {"manning_depth_m", std::vector<double>(ts.size(), d)}, {"manning_speed_m_s", std::vector<double>(ts.size(), U)}});
+            {{"time_s", ts}, {"depth_m", levels}, {"speed_m_s", speed},
+             {"manning_depth_m", std::vector<double>(ts.size(), level)}, {"manning_speed_m_s", std::vector<double>(ts.size(), U)}});
   PlotSpec ps;
-  ps.title = "Uniform flow, slope " + num(S) + ", n = " + num(n) + ": depth over the middle third (" +
-             std::string(resolution_name(o.resolution)) + ")";
+  ps.title = std::string(trapezoid ? "Trapezoidal channel" : "Uniform flow") + ", slope " + num(S) + ", n = " + num(n) +
+             ": depth over the middle third (" + std::string(resolution_name(o.resolution)) + ")";
   ps.x_label = "time (s)";
   ps.y_label = "depth (m)";
-  ps.series.push_back({"Manning's normal depth", ts, std::vector<double>(ts.size(), d), 0x010101, true});
-  ps.series.push_back({std::string(sph_model_name(o.model)), ts, depth, 0x1f77b4, false});
+  ps.series.push_back({"Manning's normal depth", ts, std::vector<double>(ts.size(), level), 0x010101, true});
+  ps.series.push_back({std::string(sph_model_name(o.model)), ts, levels, 0x1f77b4, false});
   write_plot(o, res, name + ".png", ps);
   return res;
 }
@@ -714,11 +883,15 @@ const std::vector<CaseInfo>& cases() {
       {"ritter", "Ritter's dry-bed dam break in a long channel: front and depth profile at two times", ritter},
       {"lake_fill", "a spring fills a bowl: the settled level against the terrain's hypsometry", lake_fill},
       {"manning_0.01", "uniform flow down a plane of slope 0.01 against Manning's normal depth and speed",
-       [](const ValidateOptions& o) { return manning(o, 0.01, "manning_0.01"); }},
+       [](const ValidateOptions& o) { return manning(o, 0.01, false, "manning_0.01"); }},
       {"manning_0.05", "uniform flow down a plane of slope 0.05 against Manning's normal depth and speed",
-       [](const ValidateOptions& o) { return manning(o, 0.05, "manning_0.05"); }},
+       [](const ValidateOptions& o) { return manning(o, 0.05, false, "manning_0.05"); }},
       {"manning_0.1", "uniform flow down a plane of slope 0.1 against Manning's normal depth and speed",
-       [](const ValidateOptions& o) { return manning(o, 0.1, "manning_0.1"); }},
+       [](const ValidateOptions& o) { return manning(o, 0.1, false, "manning_0.1"); }},
+      {"trapezoid_0.01", "uniform flow in a trapezoidal channel of slope 0.01 against Manning's law across the section",
+       [](const ValidateOptions& o) { return manning(o, 0.01, true, "trapezoid_0.01"); }},
+      {"trapezoid_0.05", "uniform flow in a trapezoidal channel of slope 0.05 against Manning's law across the section",
+       [](const ValidateOptions& o) { return manning(o, 0.05, true, "trapezoid_0.05"); }},
   };
   return c;
 }

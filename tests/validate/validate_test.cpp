@@ -1,7 +1,11 @@
 // The validation suite's coarse cases, with the tolerances docs/validation.md states.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cstdio>
 #include <filesystem>
+#include <fstream>
+#include <string>
 
 #include "rivulet/validate.h"
 #include "test_support.h"
@@ -80,6 +84,31 @@ TEST(Validate, DivergenceFreeModel) {
   EXPECT_LE(check_of(tank, "density_error_mean").value, 0.01);
   EXPECT_LE(check_of(tank, "rms_speed_over_sqrt_gH").value, 0.001);
   EXPECT_LE(check_of(tank, "kinetic_energy_late_over_early").value, 1.0);
+}
+
+// Uniform flow down the plane of slope 0.1 (dfsph, the quicker of the two there:
+// about 15 s): depth and mean speed within 5 % of Manning's, the inflow buffer
+// delivering the discharge (the depth times the speed is q = 0.1 m^2/s), and the flow
+// uniform along the middle of the plane (no pool at the inlet, no drawdown).
+TEST(Validate, UniformFlowMeetsManning) {
+  test::TempDir dir("validate");
+  ValidateOptions o;
+  o.model = SphModel::dfsph;
+  o.out_dir = dir.str();
+  const ValidationResult r = run_validation("manning_0.1", o);
+  for (const ValidationCheck& k : r.checks) EXPECT_TRUE(k.pass()) << k.name << " " << k.value << " " << k.reference;
+  EXPECT_NEAR(check_of(r, "normal_depth").value * check_of(r, "mean_speed").value, 0.1, 0.003);
+  std::ifstream along(dir / "manning_0.1_along.csv");
+  ASSERT_TRUE(along.good());
+  std::string line;
+  std::getline(along, line);
+  double lo = 1e9, hi = 0;
+  while (std::getline(along, line)) {
+    double x = 0, d = 0;
+    ASSERT_EQ(std::sscanf(line.c_str(), "%lf,%lf", &x, &d), 2) << line;
+    if (x > 0.5 && x < 2.5) lo = std::min(lo, d), hi = std::max(hi, d);
+  }
+  EXPECT_LT(hi - lo, 0.1 * check_of(r, "normal_depth").reference) << lo << " " << hi;
 }
 
 TEST(Validate, UnknownCaseIsAUserError) {
