@@ -122,6 +122,59 @@ class FloodRecorder {
   int64_t samples_ = 0;
 };
 
+/// The water's volume over time (m^3): what came in, what is there, what left.
+struct VolumeBalanceRow {
+  double time_s = 0;
+  double initial = 0;   ///< the particles at t = 0 (the reservoirs)
+  double emitted = 0;   ///< springs and hydrographs since
+  double stored = 0;    ///< the particles now
+  std::array<double, 4> out{};  ///< through the west, east, south and north edges
+  double absorbed = 0;  ///< by the sinks
+  double removed = 0;   ///< otherwise (non-finite, or out of the domain inside the extent)
+  /// initial + emitted - stored - outs - absorbed - removed: 0 up to rounding.
+  double residual() const { return initial + emitted - stored - out[0] - out[1] - out[2] - out[3] - absorbed - removed; }
+};
+
+/// Discharge through the scene's [[gauges]] lines and the volume balance, over time.
+/// A gauge's discharge (m^3/s) is positive across its line from left to right,
+/// walking from its first vertex to its last (a line drawn west to east counts the
+/// water going south). It is measured in a vertical band of half-width w about the
+/// line: sum_i V_i (v_i . n) / (2 w) over the particles in the band (each with the
+/// segment nearest it), V_i = m_i / rho0, integrated over every step and averaged over
+/// each row's interval (flood.gauge_interval).
+class DischargeRecorder {
+ public:
+  DischargeRecorder(const Model& m, double duration);
+  /// Call after every step (and at t = 0): accumulates, and records a row when due.
+  void after_step(const State& s);
+  /// The end of the run: records the last row unless it is of this time.
+  void finish(const State& s);
+  /// Writes DIR/flood/volume_balance.{csv,png} and, with gauges, discharge.{csv,png};
+  /// the files added to `files`.
+  void write(const std::string& dir, std::vector<std::string>& files) const;
+  double band() const { return band_; }
+  const std::vector<double>& times() const { return times_; }
+  /// Mean discharge of gauge g over each row's interval (m^3/s).
+  const std::vector<double>& discharge(size_t g) const { return q_[g]; }
+  const std::vector<VolumeBalanceRow>& balance() const { return balance_; }
+  /// The discharge now through gauge g (m^3/s), without averaging.
+  double instant(const Particles& p, size_t g) const;
+
+  void save(ArchiveWriter& a) const;
+  void load(ArchiveReader& a);
+
+ private:
+  void row(const State& s);
+  const Model& m_;
+  double band_, interval_, rho0_;
+  double next_row_ = 0, last_t_ = 0, row_start_ = 0, initial_ = 0;
+  bool started_ = false;
+  std::vector<double> accum_;  // per gauge: the integral of Q dt since the row began (m^3)
+  std::vector<double> times_;
+  std::vector<std::vector<double>> q_;
+  std::vector<VolumeBalanceRow> balance_;
+};
+
 /// Writes one Float32 band as a GeoTIFF on the terrain's grid and georeference
 /// (values j * nx + i, j north; NaN written as `nodata`). Atomic: temp name, then rename.
 void write_geotiff(const std::string& path, const Heightfield& grid, const std::vector<float>& values,

@@ -169,6 +169,7 @@ struct SceneSettings {
   std::vector<DamSettings> dams;
   std::vector<HydrographSettings> hydrographs;
   std::vector<PlaceSettings> places;  ///< from the scene and from flood.places_file
+  std::vector<PlaceSettings> gauges;  ///< [[gauges]]: discharge cross-sections (lines)
   EdgeSettings edges;
   FloodSettings flood;
   OutputSettings output;
@@ -212,6 +213,7 @@ struct Model {
   std::vector<DamSettings> dams;              ///< in world coordinates
   std::vector<HydrographSettings> hydrographs;  ///< in world coordinates
   std::vector<PlaceSettings> places;          ///< in world coordinates, inside the terrain
+  std::vector<PlaceSettings> gauges;          ///< discharge cross-sections, in world coordinates, inside the terrain
   EdgeSettings edges;
   FloodSettings flood;
   OutputSettings output;

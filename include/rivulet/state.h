@@ -98,6 +98,8 @@ struct Counters {
   uint64_t rejected_steps = 0; ///< rk32 steps rejected for their error
   uint64_t list_rebuilds = 0;  ///< neighbour lists rebuilt within a step (a particle outran its skin)
   std::array<double, 4> outflow_volume{};  ///< volume that left through each edge: west, east, south, north (m^3)
+  double volume_absorbed = 0;  ///< volume the sinks took (m^3)
+  double volume_removed = 0;   ///< volume removed otherwise: non-finite, or out of the domain inside the extent (m^3)
   uint64_t dam_contacts = 0;   ///< particle-wall contacts resolved
 };
 

@@ -516,3 +516,179 @@ void FloodRecorder::write_gauges(const std::string& dir, FloodReport& r) const {
 }
 
 }  // namespace rivulet
+
+namespace rivulet {
+
+DischargeRecorder::DischargeRecorder(const Model& m, double duration)
+    : m_(m), band_(std::max(double(m.sph.h), 2.0 * double(m.max_radius))), rho0_(m.sph.rest_density) {
+  interval_ = m.flood.gauge_interval > 0 ? m.flood.gauge_interval : std::max(duration / 400.0, m.integrator.dt);
+  accum_.assign(m.gauges.size(), 0.0);
+  q_.resize(m.gauges.size());
+}
+
+double DischargeRecorder::instant(const Particles& p, size_t g) const {
+  const std::vector<Point2>& pts = m_.gauges[g].points;
+  // The gauge's box widened by the band: most particles are rejected by it alone.
+  double xa = 1e300, xb = -1e300, ya = 1e300, yb = -1e300;
+  for (const Point2& q : pts) xa = std::min(xa, q[0]), xb = std::max(xb, q[0]), ya = std::min(ya, q[1]), yb = std::max(yb, q[1]);
+  xa -= band_, xb += band_, ya -= band_, yb += band_;
+  double flux = 0;
+  for (size_t k = 0; k < p.size(); ++k) {
+    const double x = p.x[k], y = p.y[k];
+    if (x < xa || x > xb || y < ya || y > yb) continue;
+    // The nearest segment whose band holds the particle (its foot on the segment).
+    double best = band_, vn = 0;
+    bool in = false;
+    for (size_t v = 1; v < pts.size(); ++v) {
+      const double ax = pts[v - 1][0], ay = pts[v - 1][1], ex = pts[v][0] - ax, ey = pts[v][1] - ay;
+      const double len = std::hypot(ex, ey);
+      if (len <= 0) continue;
+      const double ux = ex / len, uy = ey / len;
+      const double along = (x - ax) * ux + (y - ay) * uy;
+      if (along < 0 || along > len) continue;
+      const double across = std::abs((x - ax) * uy - (y - ay) * ux);
+      if (across > best) continue;
+      best = across;
+      in = true;
+      vn = p.vx[k] * uy - p.vy[k] * ux;  // the right-hand normal (uy, -ux)
+    }
+    if (in) flux += double(p.mass[k]) / rho0_ * vn;
+  }
+  return flux / (2.0 * band_);
+}
+
+void DischargeRecorder::row(const State& s) {
+  const double span = s.time - row_start_;
+  times_.push_back(s.time);
+  for (size_t g = 0; g < accum_.size(); ++g) {
+    q_[g].push_back(span > 0 ? accum_[g] / span : instant(s.p, g));
+    accum_[g] = 0;
+  }
+  row_start_ = s.time;
+  VolumeBalanceRow b;
+  b.time_s = s.time;
+  b.initial = initial_;
+  b.emitted = s.counters.volume_emitted;
+  for (size_t k = 0; k < s.p.size(); ++k) b.stored += double(s.p.mass[k]) / rho0_;
+  b.out = s.counters.outflow_volume;
+  b.absorbed = s.counters.volume_absorbed;
+  b.removed = s.counters.volume_removed;
+  balance_.push_back(b);
+  if (next_row_ <= s.time + 1e-9) next_row_ = next_due(next_row_, interval_, s.time);
+}
+
+void DischargeRecorder::after_step(const State& s) {
+  if (!started_) {
+    // The first call, at the run's start: what the reservoirs hold, less what the
+    // counters already hold (nothing, unless the run resumed from a checkpoint).
+    double v = 0;
+    for (size_t k = 0; k < s.p.size(); ++k) v += double(s.p.mass[k]) / rho0_;
+    initial_ = v - s.counters.volume_emitted + s.counters.outflow_volume[0] + s.counters.outflow_volume[1] +
+               s.counters.outflow_volume[2] + s.counters.outflow_volume[3] + s.counters.volume_absorbed +
+               s.counters.volume_removed;
+    started_ = true;
+    last_t_ = row_start_ = s.time;
+    row(s);
+    return;
+  }
+  const double dt = s.time - last_t_;
+  for (size_t g = 0; g < accum_.size(); ++g) accum_[g] += instant(s.p, g) * dt;
+  last_t_ = s.time;
+  if (s.time >= next_row_ - 1e-9) row(s);
+}
+
+void DischargeRecorder::finish(const State& s) {
+  if (!started_ || times_.empty() || s.time > times_.back()) {
+    if (!started_) after_step(s);
+    else row(s);
+  }
+}
+
+void DischargeRecorder::save(ArchiveWriter& a) const {
+  a.tag("discharge");
+  a.pod(next_row_), a.pod(last_t_), a.pod(row_start_), a.pod(initial_), a.pod(started_);
+  a.vec(accum_), a.vec(times_);
+  for (const auto& q : q_) a.vec(q);
+  a.vec(balance_);
+}
+
+void DischargeRecorder::load(ArchiveReader& a) {
+  a.tag("discharge");
+  a.pod(next_row_), a.pod(last_t_), a.pod(row_start_), a.pod(initial_), a.pod(started_);
+  a.vec(accum_), a.vec(times_);
+  if (accum_.size() != q_.size()) a.fail("another number of discharge gauges than the scene's");
+  for (auto& q : q_) {
+    a.vec(q);
+    if (q.size() != times_.size()) a.fail("a discharge series without its times");
+  }
+  a.vec(balance_);
+  if (balance_.size() != times_.size()) a.fail("a volume balance without its times");
+}
+
+void DischargeRecorder::write(const std::string& dir, std::vector<std::string>& files) const {
+  const std::filesystem::path fd = flood_dir(dir);
+  char b[96];
+  if (!q_.empty()) {
+    write_atomic((fd / "discharge.csv").string(), [&](std::ostream& out) {
+      out << "time_s";
+      for (const PlaceSettings& g : m_.gauges) out << ',' << g.name << "_m3_s";
+      out << '\n';
+      for (size_t k = 0; k < times_.size(); ++k) {
+        std::snprintf(b, sizeof b, "%.4f", times_[k]);
+        out << b;
+        for (const auto& q : q_) {
+          std::snprintf(b, sizeof b, ",%.6g", q[k]);
+          out << b;
+        }
+        out << '\n';
+      }
+    });
+    files.push_back("flood/discharge.csv");
+    PlotSpec ps;
+    ps.title = m_.name + ": discharge through the gauges";
+    ps.x_label = "time (s)";
+    ps.y_label = "discharge (m3/s)";
+    for (size_t g = 0; g < q_.size(); ++g) {
+      PlotSeries s;
+      s.label = m_.gauges[g].name;
+      s.x = times_;
+      s.y = q_[g];
+      ps.series.push_back(std::move(s));
+    }
+    write_line_plot_png(ps, (fd / "discharge.png").string());
+    files.push_back("flood/discharge.png");
+  }
+  write_atomic((fd / "volume_balance.csv").string(), [&](std::ostream& out) {
+    out << "time_s,initial_m3,emitted_m3,stored_m3,out_west_m3,out_east_m3,out_south_m3,out_north_m3,absorbed_m3,"
+           "removed_m3,residual_m3\n";
+    for (const VolumeBalanceRow& r : balance_) {
+      std::snprintf(b, sizeof b, "%.4f", r.time_s);
+      out << b;
+      for (double v : {r.initial, r.emitted, r.stored, r.out[0], r.out[1], r.out[2], r.out[3], r.absorbed, r.removed,
+                       r.residual()}) {
+        std::snprintf(b, sizeof b, ",%.6g", v);
+        out << b;
+      }
+      out << '\n';
+    }
+  });
+  files.push_back("flood/volume_balance.csv");
+  PlotSpec ps;
+  ps.title = m_.name + ": volume balance";
+  ps.x_label = "time (s)";
+  ps.y_label = "volume (m3)";
+  auto series = [&](const char* label, auto get) {
+    PlotSeries s;
+    s.label = label;
+    for (const VolumeBalanceRow& r : balance_) s.x.push_back(r.time_s), s.y.push_back(get(r));
+    ps.series.push_back(std::move(s));
+  };
+  series("in (initial + emitted)", [](const VolumeBalanceRow& r) { return r.initial + r.emitted; });
+  series("stored", [](const VolumeBalanceRow& r) { return r.stored; });
+  series("out through the edges", [](const VolumeBalanceRow& r) { return r.out[0] + r.out[1] + r.out[2] + r.out[3]; });
+  series("absorbed by sinks", [](const VolumeBalanceRow& r) { return r.absorbed; });
+  write_line_plot_png(ps, (fd / "volume_balance.png").string());
+  files.push_back("flood/volume_balance.png");
+}
+
+}  // namespace rivulet

@@ -478,6 +478,21 @@ void read_places(Reader& top, SceneSettings& s, const std::set<std::string>& key
   });
 }
 
+// [[gauges]]: cross-sections the discharge is measured through (a line each).
+void read_gauges(Reader& top, SceneSettings& s, const std::set<std::string>& keys) {
+  read_array(top, "gauges", s, keys, [&](Reader& r, const toml::table& t, size_t q) {
+    PlaceSettings g;
+    g.name = "gauge" + std::to_string(q);
+    r.string("name", g.name);
+    r.coords("coords", g.coords);
+    if (!r.points("line", g.points, 2))
+      r.fail(t, "line", "expected the cross-section: line = [[x, y], [x, y], ...], at least two vertices");
+    g.kind = PlaceKind::line;
+    r.finish("name, coords, line");
+    s.gauges.push_back(g);
+  });
+}
+
 // [boundary]: "edges" sets all four, then each edge by its name.
 void read_boundary(Reader& top, const toml::table& root, SceneSettings& s, const std::set<std::string>& keys) {
   static const toml::table empty;
@@ -505,7 +520,7 @@ void read_flood(Reader& top, const toml::table& root, SceneSettings& s, const st
   const bool present = root.get("flood") != nullptr;
   Reader r(sub_table(top, root, "flood", empty), "flood", s, keys);
   FloodSettings& f = s.flood;
-  f.enabled = present || !s.dams.empty() || !s.hydrographs.empty() || !s.places.empty();
+  f.enabled = present || !s.dams.empty() || !s.hydrographs.empty() || !s.places.empty() || !s.gauges.empty();
   r.boolean("enabled", f.enabled);
   r.number("threshold", f.threshold);
   r.number("interval", f.interval);
@@ -522,6 +537,7 @@ void read_scenario(Reader& top, const toml::table& root, SceneSettings& s,
   read_dams(top, s, keys);
   read_hydrographs(top, s, keys);
   read_places(top, s, keys);
+  read_gauges(top, s, keys);
   read_boundary(top, root, s, keys);
   read_flood(top, root, s, keys);
 }
@@ -702,7 +718,7 @@ SceneSettings parse_scene(const std::string& text, const std::string& source,
   read_scenario(top, root, s, keys);
   read_output(top, root, s, keys);
   read_camera(top, root, s, keys);
-  top.finish("name, description, terrain, sim, sph, collision, springs, sinks, dams, hydrographs, places, "
+  top.finish("name, description, terrain, sim, sph, collision, springs, sinks, dams, hydrographs, places, gauges, "
              "boundary, flood, output, camera");
   read_places_file(s);
   try {

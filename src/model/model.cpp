@@ -643,6 +643,19 @@ void place_places(Model& m, const WorldPoints& w) {
   }
 }
 
+// The gauges' lines to world metres, each vertex inside the terrain.
+void place_gauges(Model& m, const WorldPoints& w) {
+  for (size_t k = 0; k < m.gauges.size(); ++k) {
+    PlaceSettings& g = m.gauges[k];
+    const std::string key = "gauges[" + std::to_string(k) + "].line";
+    for (size_t v = 0; v < g.points.size(); ++v) {
+      g.points[v] = w.to_world(g.coords, g.points[v], key);
+      w.inside(g.points[v], key, "gauge '" + g.name + "' (vertex " + std::to_string(v) + ")");
+    }
+    g.coords = Coords::world;
+  }
+}
+
 }  // namespace
 
 namespace {
@@ -729,6 +742,8 @@ Model build_model(const SceneSettings& s) {
   place_hydrographs(m, w);
   m.places = s.places;
   place_places(m, w);
+  m.gauges = s.gauges;
+  place_gauges(m, w);
   m.edges = s.edges;
   m.flood = s.flood;
   if (m.sph.model != SphModel::paper) resolve_fluid(m, s);

@@ -76,6 +76,28 @@ class GaugeSink final : public OutputSink {
   const FloodSink& flood_;
 };
 
+// The discharge through the [[gauges]] lines and the volume balance over time
+// (DischargeRecorder): flood/discharge.{csv,png}, flood/volume_balance.{csv,png}.
+class DischargeSink final : public OutputSink {
+ public:
+  DischargeSink(const Model& m, double duration) : rec_(m, duration) {}
+  const char* name() const override { return "discharge"; }
+  const char* writes() const override {
+    return "flood/volume_balance.{csv,png}, flood/discharge.{csv,png} ([[gauges]])";
+  }
+  void save(ArchiveWriter& a) const override { rec_.save(a); }
+  void load(ArchiveReader& a) override { rec_.load(a); }
+  void begin(const SinkContext& c) override { rec_.after_step(c.s); }
+  void after_step(const SinkContext& c) override { rec_.after_step(c.s); }
+  void end(const SinkContext& c, RunSummary& r) override {
+    rec_.finish(c.s);
+    if (c.files()) rec_.write(c.dir, r.flood_report.files);
+  }
+
+ private:
+  DischargeRecorder rec_;
+};
+
 // The carpet, built after every step (it falls and is pushed incrementally) and, with
 // output.carpet, written at each frame as carpet/NNNNNN.{ply,obj,vtp,glb}.
 class CarpetSink final : public OutputSink {
@@ -258,6 +280,7 @@ std::vector<std::unique_ptr<OutputSink>> make_sinks(const Model& m, const SinkOp
     const FloodSink& f = *flood;
     sinks.push_back(std::move(flood));
     if (o.files) sinks.push_back(std::make_unique<GaugeSink>(f));
+    if (o.files) sinks.push_back(std::make_unique<DischargeSink>(m, o.duration));
   }
   if (carpet) sinks.push_back(std::move(carpet));
   if (frame_sink) sinks.push_back(std::move(frame_sink));

@@ -136,11 +136,15 @@ void finish_particles(const Model& m, State& s, Workspace& w) {
     }
     if (r == 3) ++s.counters.absorbed;
     else ++s.counters.left_domain;
-    if (r == 2 && !m.terrain.contains(p.x[k], p.y[k])) {
+    if (r == 3) {
+      s.counters.volume_absorbed += particle_volume(p.radius[k]);
+    } else if (r == 2 && !m.terrain.contains(p.x[k], p.y[k])) {
       // Out through an edge: west, east, south, north (the first that applies).
       const Heightfield& t = m.terrain;
       const int edge = p.x[k] < t.x0() ? 0 : p.x[k] > t.x1() ? 1 : p.y[k] < t.y0() ? 2 : 3;
       s.counters.outflow_volume[edge] += particle_volume(p.radius[k]);
+    } else {
+      s.counters.volume_removed += particle_volume(p.radius[k]);
     }
     why[k] = 0;
     ++removed;
