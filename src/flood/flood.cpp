@@ -568,7 +568,7 @@ void DischargeRecorder::row(const State& s) {
   VolumeBalanceRow b;
   b.time_s = s.time;
   b.initial = initial_;
-  b.emitted = s.counters.volume_emitted;
+  b.emitted = s.counters.volume_emitted - s.reservoir_volume;
   for (size_t k = 0; k < s.p.size(); ++k) b.stored += double(s.p.mass[k]) / rho0_;
   b.out = s.counters.outflow_volume;
   b.absorbed = s.counters.volume_absorbed;
@@ -579,11 +579,13 @@ void DischargeRecorder::row(const State& s) {
 
 void DischargeRecorder::after_step(const State& s) {
   if (!started_) {
-    // The first call, at the run's start: what the reservoirs hold, less what the
-    // counters already hold (nothing, unless the run resumed from a checkpoint).
+    // The first call, at the run's start: the particles there (the reservoirs' fill,
+    // which the counters count as emitted, and any a program placed itself), less what
+    // the sources emitted before (nothing, unless the state was stepped already).
     double v = 0;
     for (size_t k = 0; k < s.p.size(); ++k) v += double(s.p.mass[k]) / rho0_;
-    initial_ = v - s.counters.volume_emitted + s.counters.outflow_volume[0] + s.counters.outflow_volume[1] +
+    initial_ = v - (s.counters.volume_emitted - s.reservoir_volume) + s.counters.outflow_volume[0] +
+               s.counters.outflow_volume[1] +
                s.counters.outflow_volume[2] + s.counters.outflow_volume[3] + s.counters.volume_absorbed +
                s.counters.volume_removed;
     started_ = true;
