@@ -176,8 +176,9 @@ class DischargeRecorder {
 };
 
 /// Writes one Float32 band as a GeoTIFF on the terrain's grid and georeference
-/// (values j * nx + i, j north; NaN written as `nodata`). Atomic: temp name, then rename.
+/// (values j * nx + i, j north; NaN written as `nodata`), the band's description and
+/// unit (GDAL's SetDescription, SetUnitType) as given. Atomic: temp name, then rename.
 void write_geotiff(const std::string& path, const Heightfield& grid, const std::vector<float>& values,
-                   double nodata);
+                   double nodata, const std::string& description = "", const std::string& unit = "");
 
 }  // namespace rivulet

@@ -203,7 +203,15 @@ struct RasterSettings {
   NodataPolicy nodata = NodataPolicy::wall;
   double wall_height = 50;           ///< wall policy: metres above the highest valid sample
   int stride = 1;                    ///< keep every stride-th sample (coarsening)
+  /// The coordinate system of a raster that declares none (terrain.crs): an EPSG code
+  /// ("EPSG:32613"), WKT or a PROJ string; empty: the raster's own, or for a raster
+  /// with none whose geotransform is in degrees, EPSG:4326 with a warning.
+  std::string crs;
 };
+
+/// Reads a coordinate system given as an EPSG code, WKT or a PROJ string into WKT.
+/// Returns false (and the reason in `why`) when GDAL cannot read it.
+bool crs_to_wkt(const std::string& crs, std::string& wkt, std::string& why);
 
 /// Reads a raster with GDAL. Geographic rasters (degrees) are projected to metres
 /// with a local equirectangular mapping about the crop centre. Declared nodata

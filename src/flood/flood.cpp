@@ -323,7 +323,7 @@ FloodReport FloodRecorder::report() const {
 }
 
 void write_geotiff(const std::string& path, const Heightfield& grid, const std::vector<float>& values,
-                   double nodata) {
+                   double nodata, const std::string& description, const std::string& unit) {
   using namespace detail;
   register_gdal();
   QuietGdal quiet;
@@ -358,6 +358,8 @@ void write_geotiff(const std::string& path, const Heightfield& grid, const std::
   if (!grid.projection_wkt.empty()) ds->SetProjection(grid.projection_wkt.c_str());
   GDALRasterBand* b = ds->GetRasterBand(1);
   b->SetNoDataValue(nodata);
+  if (!description.empty()) b->SetDescription(description.c_str());
+  if (!unit.empty()) b->SetUnitType(unit.c_str());
   if (b->RasterIO(GF_Write, 0, 0, nx, ny, rows.data(), nx, ny, GDT_Float32, 0, 0, nullptr) != CE_None)
     fail("cannot write the GeoTIFF's pixels");
   ds.reset();  // closes and flushes
@@ -466,15 +468,15 @@ std::filesystem::path flood_dir(const std::string& dir) {
 void FloodRecorder::write_rasters(const std::string& dir, FloodReport& r) const {
   const std::filesystem::path fd = flood_dir(dir);
   const double nodata = -9999;
-  auto tif = [&](const char* name, const std::vector<float>& v) {
-    write_geotiff((fd / name).string(), m_.terrain, v, nodata);
+  auto tif = [&](const char* name, const std::vector<float>& v, const char* what, const char* unit) {
+    write_geotiff((fd / name).string(), m_.terrain, v, nodata, what, unit);
     r.files.push_back(std::string("flood/") + name);
   };
-  tif("max_depth.tif", max_depth_);
-  tif("arrival_time.tif", arrival_);
-  tif("max_depth_time.tif", max_time_);
-  tif("wet_duration.tif", wet_time_);
-  tif("max_speed.tif", max_speed_);
+  tif("max_depth.tif", max_depth_, "largest water depth over the run", "m");
+  tif("arrival_time.tif", arrival_, "time the cell first got wet (depth above the threshold)", "s");
+  tif("max_depth_time.tif", max_time_, "time of the largest depth", "s");
+  tif("wet_duration.tif", wet_time_, "time the cell was wet", "s");
+  tif("max_speed.tif", max_speed_, "largest depth-averaged speed while wet", "m/s");
   write_depth_map((fd / "max_depth.png").string(), m_, max_depth_, r.places);
   r.files.push_back("flood/max_depth.png");
 }

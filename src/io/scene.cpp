@@ -302,7 +302,8 @@ void read_terrain(Reader& top, const toml::table& root, SceneSettings& s,
     }
     r.number("wall_height", s.raster.wall_height);
     r.number("stride", s.raster.stride);
-    r.finish("raster, band, crop, height_scale, nodata, wall_height, stride");
+    r.string("crs", s.raster.crs);
+    r.finish("raster, band, crop, height_scale, nodata, wall_height, stride, crs");
     return;
   }
   if (generator) s.generator.kind = gen;

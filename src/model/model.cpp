@@ -197,6 +197,13 @@ void validate_raster(const RasterSettings& r) {
         "expected a factor > 0");
   check(r.stride >= 1, "terrain.stride", "expected an integer >= 1");
   check(r.wall_height > 0, "terrain.wall_height", "expected a height > 0 m");
+  if (!r.crs.empty()) {
+    std::string wkt, why;
+    const bool ok = crs_to_wkt(r.crs, wkt, why);
+    check(ok, "terrain.crs",
+          "cannot read '" + r.crs + "' as a coordinate system (" + why +
+              "); expected an EPSG code (\"EPSG:32613\"), WKT or a PROJ string");
+  }
 }
 
 void validate_sph(const SphSettings& p) {

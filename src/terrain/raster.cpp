@@ -100,7 +100,28 @@ struct Georef {
   std::string srs_name;
 };
 
-Georef georef(GDALDataset& ds, const std::string& path) {
+// The coordinate system's name and units into g.
+void take_srs(const OGRSpatialReference& srs, Georef& g) {
+  g.has_srs = true;
+  char* wkt = nullptr;
+  if (srs.exportToWkt(&wkt) == OGRERR_NONE && wkt) g.wkt = wkt;
+  CPLFree(wkt);
+  const char* name = srs.GetName();
+  g.srs_name = (name && *name) ? name : "unnamed";
+  g.geographic = srs.IsGeographic();
+  if (g.geographic) {
+    double u = srs.GetAngularUnits(nullptr);
+    if (u > 0) g.unit_rad = u;
+  } else {
+    double u = srs.GetLinearUnits(nullptr);
+    if (u > 0) g.unit_m = u;
+  }
+}
+
+// The raster's georeference. With `crs` (terrain.crs), a raster without a coordinate
+// system takes it; one with another is refused. With `assume`, a raster without one
+// whose geotransform is in degrees is taken as EPSG:4326, with a warning.
+Georef georef(GDALDataset& ds, const std::string& path, const std::string& crs = "", bool assume = false) {
   Georef g;
   double gt[6];
   if (ds.GetGeoTransform(gt) == CE_None) {
@@ -121,30 +142,65 @@ Georef georef(GDALDataset& ds, const std::string& path) {
                     "geotransform has a zero or invalid pixel size; expected a "
                     "non-zero cell size");
   const OGRSpatialReference* srs = ds.GetSpatialRef();
+  OGRSpatialReference given;
+  if (!crs.empty()) {
+    std::string wkt, why;
+    if (!crs_to_wkt(crs, wkt, why) || given.importFromWkt(wkt.c_str()) != OGRERR_NONE)
+      throw UserError(path, "terrain.crs '" + crs + "' is not a coordinate system GDAL reads (" + why + ")");
+  }
   if (srs && !srs->IsEmpty()) {
-    g.has_srs = true;
-    char* wkt = nullptr;
-    if (srs->exportToWkt(&wkt) == OGRERR_NONE && wkt) g.wkt = wkt;
-    CPLFree(wkt);
-    const char* name = srs->GetName();
-    g.srs_name = (name && *name) ? name : "unnamed";
-    g.geographic = srs->IsGeographic();
-    if (g.geographic) {
-      double u = srs->GetAngularUnits(nullptr);
-      if (u > 0) g.unit_rad = u;
-    } else {
-      double u = srs->GetLinearUnits(nullptr);
-      if (u > 0) g.unit_m = u;
+    take_srs(*srs, g);
+    if (!crs.empty() && !srs->IsSame(&given)) {
+      const char* gn = given.GetName();
+      throw UserError(path, "has its own coordinate system (" + g.srs_name + "), not terrain.crs's (" +
+                                std::string(gn && *gn ? gn : crs) +
+                                "); terrain.crs is for rasters without one: remove it, or reproject the raster "
+                                "(gdalwarp -t_srs)");
     }
+  } else if (!crs.empty()) {
+    take_srs(given, g);
   } else {
     const char* wkt = ds.GetProjectionRef();
     if (wkt) g.wkt = wkt;
     g.geographic = std::abs(g.gt[0]) <= 360 && std::abs(g.gt[3]) <= 90 && std::abs(g.gt[1]) < 1 &&
                    std::abs(g.gt[5]) < 1;
+    if (g.geographic && assume) {
+      OGRSpatialReference wgs84;
+      wgs84.importFromEPSG(4326);
+      take_srs(wgs84, g);
+      warn(path + ": no coordinate system, and its geotransform is in degrees: taken as EPSG:4326 (WGS 84); "
+                  "set terrain.crs to say otherwise");
+    }
   }
   CPLErrorReset();
   return g;
 }
+
+}  // namespace
+
+bool crs_to_wkt(const std::string& crs, std::string& wkt, std::string& why) {
+  detail::register_gdal();
+  QuietGdal quiet;
+  OGRSpatialReference srs;
+  CPLErrorReset();
+  if (crs.find('\0') != std::string::npos || srs.SetFromUserInput(crs.c_str()) != OGRERR_NONE || srs.IsEmpty()) {
+    const char* m = CPLGetLastErrorMsg();
+    why = (m && *m) ? m : "not an EPSG code, WKT or PROJ string";
+    CPLErrorReset();
+    return false;
+  }
+  char* w = nullptr;
+  if (srs.exportToWkt(&w) != OGRERR_NONE || !w) {
+    CPLFree(w);
+    why = "GDAL cannot write it as WKT";
+    return false;
+  }
+  wkt = w;
+  CPLFree(w);
+  return true;
+}
+
+namespace {
 
 std::string projection_name(const Georef& g) {
   if (g.has_srs) return g.srs_name;
@@ -399,7 +455,7 @@ Heightfield load_raster(const RasterSettings& s) {
 
   const Window w = sample_window(s, W, H);
   check_raster_memory(path, w);
-  const Georef g = georef(*ds, path);
+  const Georef g = georef(*ds, path, s.crs, true);
   const auto& gt = g.gt;
   const Placement pl = place_samples(g, w);
 

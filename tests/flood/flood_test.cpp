@@ -318,6 +318,12 @@ vtp = false
     int has = 0;
     EXPECT_EQ(ds->GetRasterBand(1)->GetNoDataValue(&has), -9999.0);
     EXPECT_TRUE(has);
+    // Each band says what it holds and in which unit.
+    EXPECT_STRNE(ds->GetRasterBand(1)->GetDescription(), "") << name;
+    EXPECT_STREQ(ds->GetRasterBand(1)->GetUnitType(), std::string(name) == "max_depth.tif" ? "m"
+                                                      : std::string(name) == "max_speed.tif" ? "m/s"
+                                                                                             : "s")
+        << name;
     GDALClose(GDALDataset::ToHandle(ds));
   }
   // The wettest pixel of max_depth.tif is where the recorder saw it: rows run north first.
@@ -445,3 +451,39 @@ h = 0.8
 }
 
 }  // namespace
+
+// terrain.crs: a coordinate system GDAL cannot read is refused naming the key; a good
+// one reaches the flood rasters of a raster that declared none.
+TEST(FloodRasters, CarryTheDeclaredCoordinateSystem) {
+  TempDir dir("crs");
+  {
+    std::ofstream f(dir / "dem.asc");
+    f << "ncols 20\nnrows 20\nxllcorner 500000\nyllcorner 4100000\ncellsize 1\n";
+    for (int r = 0; r < 20; ++r) {
+      for (int c = 0; c < 20; ++c) f << 0.1 * r << ' ';
+      f << '\n';
+    }
+  }
+  const std::string base = "name = \"crs\"\n[terrain]\nraster = \"dem.asc\"\n";
+  const std::string tail =
+      "[sim]\nduration = 0.5\ndt = 0.01\n[sph]\nh = 0.8\n[[places]]\nname = \"p\"\npoint = [2.0, 2.0]\n"
+      "[output]\nrender = false\nvtp = false\n";
+  try {
+    model_from(base + "crs = \"EPSG:not-a-code\"\n" + tail, {}, dir.str());
+    ADD_FAILURE() << "a bad terrain.crs was accepted";
+  } catch (const rivulet::UserError& e) {
+    const std::string w = e.what();
+    EXPECT_NE(w.find("test.toml:4: terrain.crs: cannot read 'EPSG:not-a-code'"), std::string::npos) << w;
+  }
+  const Model m = model_from(base + "crs = \"EPSG:32613\"\n" + tail, {}, dir.str());
+  rivulet::RunOptions o;
+  o.out_dir = (dir / "out").string();
+  rivulet::run_simulation(m, o);
+  GDALDataset* ds = GDALDataset::Open((dir / "out/flood/max_depth.tif").string().c_str(), GDAL_OF_RASTER);
+  ASSERT_NE(ds, nullptr);
+  OGRSpatialReference want;
+  want.importFromEPSG(32613);
+  ASSERT_NE(ds->GetSpatialRef(), nullptr);
+  EXPECT_TRUE(ds->GetSpatialRef()->IsSame(&want));
+  GDALClose(GDALDataset::ToHandle(ds));
+}

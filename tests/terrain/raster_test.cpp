@@ -682,3 +682,53 @@ TEST(RasterTrinidad, CropLoadsFeetAsMetres) {
 }
 
 }  // namespace
+
+// A raster without a coordinate system takes terrain.crs; one whose geotransform is in
+// degrees is taken as WGS 84 with a warning; one with its own is not overridden.
+TEST_F(RasterTest, CoordinateSystemsGivenAssumedAndRefused) {
+  auto is_epsg = [](const std::string& wkt, int code) {
+    OGRSpatialReference a, b;
+    if (a.importFromWkt(wkt.c_str()) != OGRERR_NONE) return false;
+    b.importFromEPSG(code);
+    return static_cast<bool>(a.IsSame(&b));
+  };
+  // Projected coordinates in an ESRI ASCII grid without a .prj: no CRS, none assumed.
+  const std::string p = file("utm.asc");
+  write_text(p, "ncols 3\nnrows 3\nxllcorner 500000\nyllcorner 4100000\ncellsize 30\n1 2 3\n4 5 6\n7 8 9\n");
+  RasterSettings s;
+  s.path = p;
+  static std::vector<std::string> warnings;
+  warnings.clear();
+  rivulet::set_warning_handler([](const std::string& w) { warnings.push_back(w); });
+  EXPECT_TRUE(rivulet::load_raster(s).projection_wkt.empty());
+  EXPECT_TRUE(warnings.empty());
+  s.crs = "EPSG:32613";
+  EXPECT_TRUE(is_epsg(rivulet::load_raster(s).projection_wkt, 32613));
+  s.crs = "+proj=utm +zone=13 +datum=WGS84 +units=m +no_defs";  // a PROJ string
+  EXPECT_TRUE(is_epsg(rivulet::load_raster(s).projection_wkt, 32613));
+  // Degrees without a CRS: WGS 84, said so.
+  const std::string d = file("deg.asc");
+  write_text(d, "ncols 3\nnrows 3\nxllcorner -105.5\nyllcorner 37.25\ncellsize 0.01\n1 2 3\n4 5 6\n7 8 9\n");
+  RasterSettings g;
+  g.path = d;
+  EXPECT_TRUE(is_epsg(rivulet::load_raster(g).projection_wkt, 4326));
+  ASSERT_EQ(warnings.size(), 1u);
+  EXPECT_NE(warnings[0].find("EPSG:4326"), std::string::npos) << warnings[0];
+  EXPECT_NE(warnings[0].find("terrain.crs"), std::string::npos) << warnings[0];
+  g.crs = "EPSG:4269";  // NAD83, declared: no warning
+  EXPECT_TRUE(is_epsg(rivulet::load_raster(g).projection_wkt, 4269));
+  EXPECT_EQ(warnings.size(), 1u);
+  rivulet::set_warning_handler(nullptr);
+  // A GeoTIFF with its own CRS: the same is accepted, another refused.
+  RasterSettings u;
+  u.path = utm_tiff();
+  u.crs = "EPSG:32613";
+  EXPECT_TRUE(is_epsg(rivulet::load_raster(u).projection_wkt, 32613));
+  u.crs = "EPSG:32614";
+  const std::string e = user_error([&] { rivulet::load_raster(u); });
+  EXPECT_NE(e.find("has its own coordinate system"), std::string::npos) << e;
+  std::string wkt, why;
+  EXPECT_FALSE(rivulet::crs_to_wkt("EPSG:999999999", wkt, why));
+  EXPECT_FALSE(why.empty());
+  EXPECT_FALSE(rivulet::crs_to_wkt("not a crs", wkt, why));
+}
