@@ -98,6 +98,9 @@ struct PlaceSettings {
   std::vector<Point2> points;   ///< vertices (world m once built)
   bool from_file = false;       ///< read from flood.places_file (GeoJSON)
   std::string where;            ///< from a file: "FILE: feature K", for messages
+  /// The coordinate system of map coordinates that are not the terrain's (a GeoJSON
+  /// file's "crs" member); empty: the terrain's.
+  std::string crs;
 };
 
 /// What happens to water at one edge of the terrain.

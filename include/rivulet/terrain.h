@@ -209,6 +209,13 @@ struct RasterSettings {
   std::string crs;
 };
 
+/// Transforms points (x, y) in place from the coordinate system `from` (an EPSG code,
+/// WKT, PROJ string or OGC URN) to the one of WKT `to`, with GDAL/OGR/PROJ, both in the
+/// GIS order (easting or longitude first). Returns false (and the reason in `why`)
+/// when either cannot be read or a point cannot be transformed.
+bool transform_points(const std::string& from, const std::string& to, std::vector<std::array<double, 2>>& points,
+                      std::string& why);
+
 /// Reads a coordinate system given as an EPSG code, WKT or a PROJ string into WKT.
 /// Returns false (and the reason in `why`) when GDAL cannot read it.
 bool crs_to_wkt(const std::string& crs, std::string& wkt, std::string& why);

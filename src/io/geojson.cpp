@@ -39,6 +39,16 @@ class GeoJsonReader {
     if (!doc.is_object() || !doc.contains("type") || !doc["type"].is_string())
       throw UserError(path_, "not a GeoJSON object: expected {\"type\": \"FeatureCollection\", ...}");
     const std::string type = doc["type"];
+    // The old GeoJSON's named coordinate system (RFC 7946 dropped it; QGIS and GDAL
+    // still write it): {"type": "name", "properties": {"name": "EPSG:32613"}}.
+    if (doc.contains("crs")) {
+      const json& c = doc["crs"];
+      if (!c.is_object() || type_of(c) != "name" || !c.contains("properties") || !c["properties"].is_object() ||
+          !c["properties"].contains("name") || !c["properties"]["name"].is_string() ||
+          c["properties"]["name"].get<std::string>().empty())
+        throw UserError(path_, "crs: expected {\"type\": \"name\", \"properties\": {\"name\": \"EPSG:32613\"}}");
+      crs_ = c["properties"]["name"].get<std::string>();
+    }
     if (type == "FeatureCollection") {
       if (!doc.contains("features") || !doc["features"].is_array())
         throw UserError(path_, "FeatureCollection without a \"features\" array");
@@ -97,7 +107,9 @@ class GeoJsonReader {
     PlaceSettings p;
     p.name = name;
     p.kind = kind;
-    p.coords = coords_;
+    // Coordinates in a named coordinate system are map coordinates in it.
+    p.coords = crs_.empty() ? coords_ : Coords::map;
+    p.crs = crs_;
     p.points = std::move(pts);
     p.where = path_ + ": " + where;
     p.from_file = true;
@@ -148,7 +160,7 @@ class GeoJsonReader {
     }
   }
 
-  std::string path_, stem_;
+  std::string path_, stem_, crs_;
   Coords coords_;
   std::vector<PlaceSettings> out_;
 };

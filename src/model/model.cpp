@@ -633,6 +633,16 @@ void place_places(Model& m, const WorldPoints& w) {
   for (size_t k = 0; k < m.places.size(); ++k) {
     PlaceSettings& pl = m.places[k];
     const std::string key = "places[" + std::to_string(k) + "]";
+    if (!pl.crs.empty()) {
+      // From a file in its own coordinate system: to the terrain's first.
+      if (m.terrain.projection_wkt.empty())
+        throw UserError(pl.where, "its coordinates are in " + pl.crs +
+                                      ", but the terrain has no coordinate system to place them in (a raster "
+                                      "without one: set terrain.crs)");
+      std::string why;
+      if (!transform_points(pl.crs, m.terrain.projection_wkt, pl.points, why)) throw UserError(pl.where, why);
+      pl.crs.clear();
+    }
     for (size_t v = 0; v < pl.points.size(); ++v) {
       pl.points[v] = w.to_world(pl.coords, pl.points[v], key);
       const std::string what = "place '" + pl.name + "'" +

@@ -178,6 +178,44 @@ Georef georef(GDALDataset& ds, const std::string& path, const std::string& crs =
 
 }  // namespace
 
+bool transform_points(const std::string& from, const std::string& to, std::vector<std::array<double, 2>>& points,
+                      std::string& why) {
+  detail::register_gdal();
+  QuietGdal quiet;
+  OGRSpatialReference a, b;
+  CPLErrorReset();
+  auto message = [](const char* fallback) {
+    const char* m = CPLGetLastErrorMsg();
+    std::string s = (m && *m) ? m : fallback;
+    CPLErrorReset();
+    return s;
+  };
+  if (from.find('\0') != std::string::npos || a.SetFromUserInput(from.c_str()) != OGRERR_NONE || a.IsEmpty()) {
+    why = "cannot read the coordinate system '" + from + "': " + message("not an EPSG code, WKT, PROJ string or URN");
+    return false;
+  }
+  if (b.importFromWkt(to.c_str()) != OGRERR_NONE || b.IsEmpty()) {
+    why = "cannot read the terrain's coordinate system: " + message("not WKT");
+    return false;
+  }
+  a.SetAxisMappingStrategy(OAMS_TRADITIONAL_GIS_ORDER);
+  b.SetAxisMappingStrategy(OAMS_TRADITIONAL_GIS_ORDER);
+  std::unique_ptr<OGRCoordinateTransformation> t(OGRCreateCoordinateTransformation(&a, &b));
+  if (!t) {
+    why = "no transformation from '" + from + "' to the terrain's coordinate system: " + message("PROJ found none");
+    return false;
+  }
+  for (auto& p : points) {
+    double x = p[0], y = p[1];
+    if (!t->Transform(1, &x, &y) || !std::isfinite(x) || !std::isfinite(y)) {
+      why = "the point (" + fmt(p[0]) + ", " + fmt(p[1]) + ") cannot be transformed to the terrain's coordinate system";
+      return false;
+    }
+    p = {x, y};
+  }
+  return true;
+}
+
 bool crs_to_wkt(const std::string& crs, std::string& wkt, std::string& why) {
   detail::register_gdal();
   QuietGdal quiet;

@@ -7,6 +7,7 @@
 #include <ogr_spatialref.h>
 
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <string>
@@ -486,4 +487,62 @@ TEST(FloodRasters, CarryTheDeclaredCoordinateSystem) {
   ASSERT_NE(ds->GetSpatialRef(), nullptr);
   EXPECT_TRUE(ds->GetSpatialRef()->IsSame(&want));
   GDALClose(GDALDataset::ToHandle(ds));
+}
+
+// A places file in another coordinate system (its "crs" member) lands where it belongs
+// on a UTM terrain: within half a cell of the same point given in the terrain's own
+// map coordinates.
+TEST(GeoJson, PlacesInAnotherCoordinateSystemLandWhereTheyBelong) {
+  TempDir dir("geojson_crs");
+  const double X0 = 500000.0, Y0 = 4100000.0;
+  write_dem(dir / "dem.tif", X0, Y0);
+  // The point (500020.5, 4099980.5) of UTM 13 N as longitude and latitude.
+  OGRSpatialReference utm, wgs;
+  utm.importFromEPSG(32613);
+  wgs.importFromEPSG(4326);
+  utm.SetAxisMappingStrategy(OAMS_TRADITIONAL_GIS_ORDER);
+  wgs.SetAxisMappingStrategy(OAMS_TRADITIONAL_GIS_ORDER);
+  OGRCoordinateTransformation* t = OGRCreateCoordinateTransformation(&utm, &wgs);
+  ASSERT_NE(t, nullptr);
+  double lon = 500020.5, lat = 4099980.5;
+  ASSERT_TRUE(t->Transform(1, &lon, &lat));
+  OGRCoordinateTransformation::DestroyCT(t);
+  for (const char* name : {"EPSG:4326", "urn:ogc:def:crs:OGC:1.3:CRS84"}) {
+    char gj[512];
+    std::snprintf(gj, sizeof gj,
+                  "{\"type\": \"FeatureCollection\", \"crs\": {\"type\": \"name\", \"properties\": {\"name\": \"%s\"}},"
+                  " \"features\": [{\"type\": \"Feature\", \"properties\": {\"name\": \"g\"},"
+                  " \"geometry\": {\"type\": \"Point\", \"coordinates\": [%.10f, %.10f]}}]}",
+                  name, lon, lat);
+    std::ofstream(dir / "places.geojson") << gj;
+    const std::string toml =
+        "name = \"g\"\n[terrain]\nraster = \"dem.tif\"\n[sph]\nh = 0.8\n[flood]\nplaces_file = \"places.geojson\"\n"
+        "[[places]]\nname = \"same\"\ncoords = \"map\"\npoint = [500020.5, 4099980.5]\n";
+    const Model m = model_from(toml, {}, dir.str());
+    ASSERT_EQ(m.places.size(), 2u);
+    EXPECT_NEAR(m.places[1].points[0][0], m.places[0].points[0][0], 0.5) << name;
+    EXPECT_NEAR(m.places[1].points[0][1], m.places[0].points[0][1], 0.5) << name;
+  }
+  // A named coordinate system on a terrain without one cannot be placed.
+  std::ofstream(dir / "p2.geojson")
+      << "{\"type\": \"Feature\", \"crs\": {\"type\": \"name\", \"properties\": {\"name\": \"EPSG:4326\"}},"
+         " \"geometry\": {\"type\": \"Point\", \"coordinates\": [1.0, 1.0]}}";
+  const std::string flat =
+      "name = \"f\"\n[terrain]\ngenerator = \"plane\"\nsize = [10.0, 10.0]\ncells = [3, 3]\n[flood]\nplaces_file = "
+      "\"p2.geojson\"\n";
+  try {
+    model_from(flat, {}, dir.str());
+    ADD_FAILURE() << "placed without a coordinate system";
+  } catch (const rivulet::UserError& e) {
+    EXPECT_NE(std::string(e.what()).find("no coordinate system"), std::string::npos) << e.what();
+  }
+  // A malformed crs member is refused.
+  std::ofstream(dir / "p3.geojson") << "{\"type\": \"Feature\", \"crs\": \"EPSG:4326\", \"geometry\": {\"type\": "
+                                       "\"Point\", \"coordinates\": [1.0, 1.0]}}";
+  try {
+    rivulet::read_places_geojson((dir / "p3.geojson").string(), rivulet::Coords::map);
+    ADD_FAILURE() << "a malformed crs was accepted";
+  } catch (const rivulet::UserError& e) {
+    EXPECT_NE(std::string(e.what()).find("crs: expected"), std::string::npos) << e.what();
+  }
 }
