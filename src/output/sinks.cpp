@@ -255,6 +255,47 @@ class ParticleSink final : public OutputSink {
   std::vector<std::pair<double, std::string>> frames_;  // (time, file)
 };
 
+// The terrain as simulated (crop, stride, height scale and nodata walls applied), at
+// the start: terrain.tif on the input's grid and georeference (holes as nodata), and
+// terrain.ply, a mesh of its samples in world metres (two triangles a cell), which
+// lines up with the particle and carpet files in ParaView.
+class TerrainSink final : public OutputSink {
+ public:
+  const char* name() const override { return "terrain"; }
+  const char* writes() const override { return "terrain.tif, terrain.ply"; }
+  void begin(const SinkContext& c) override {
+    if (!c.files()) return;
+    const Heightfield& t = c.m.terrain;
+    std::vector<float> h = t.heights();
+    for (float& v : h)
+      if (v == t.hole_height()) v = NAN;
+    const std::filesystem::path dir(c.dir);
+    write_geotiff((dir / "terrain.tif").string(), t, h, -9999, "terrain height as simulated", "m");
+    const int nx = t.nx(), ny = t.ny();
+    write_atomic((dir / "terrain.ply").string(), [&](std::ostream& out) {
+      out << "ply\nformat binary_little_endian 1.0\ncomment rivulet terrain, world metres\nelement vertex "
+          << size_t(nx) * ny << "\nproperty float x\nproperty float y\nproperty float z\nelement face "
+          << 2 * size_t(nx - 1) * (ny - 1) << "\nproperty list uchar uint vertex_indices\nend_header\n";
+      for (int j = 0; j < ny; ++j)
+        for (int i = 0; i < nx; ++i) {
+          const float v[3] = {static_cast<float>(t.x0() + i * t.dx()), static_cast<float>(t.y0() + j * t.dy()),
+                              t.at(i, j)};
+          out.write(reinterpret_cast<const char*>(v), sizeof v);
+        }
+      for (int j = 0; j + 1 < ny; ++j)
+        for (int i = 0; i + 1 < nx; ++i) {
+          const uint32_t a = uint32_t(j * nx + i), b = a + 1, d = a + uint32_t(nx), e = d + 1;
+          const uint8_t three = 3;
+          const uint32_t f[2][3] = {{a, b, e}, {a, e, d}};  // counter-clockwise seen from above
+          for (const auto& tri : f) {
+            out.write(reinterpret_cast<const char*>(&three), 1);
+            out.write(reinterpret_cast<const char*>(tri), sizeof tri);
+          }
+        }
+    });
+  }
+};
+
 // summary.json, last: every other sink has added its part.
 class SummarySink final : public OutputSink {
  public:
@@ -269,6 +310,7 @@ class SummarySink final : public OutputSink {
 
 std::vector<std::unique_ptr<OutputSink>> make_sinks(const Model& m, const SinkOptions& o) {
   std::vector<std::unique_ptr<OutputSink>> sinks;
+  if (o.files) sinks.push_back(std::make_unique<TerrainSink>());
   const bool frames = o.files && o.render && m.output.render;
   // The renderer first: without EGL the run stops here, before it writes anything.
   std::unique_ptr<OutputSink> frame_sink;

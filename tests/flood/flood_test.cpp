@@ -487,6 +487,31 @@ TEST(FloodRasters, CarryTheDeclaredCoordinateSystem) {
   ASSERT_NE(ds->GetSpatialRef(), nullptr);
   EXPECT_TRUE(ds->GetSpatialRef()->IsSame(&want));
   GDALClose(GDALDataset::ToHandle(ds));
+  // The terrain as simulated, on the same grid and coordinate system: its heights are
+  // the input's (row 0 of the file is the north row, 0.1 x 0 m).
+  ds = GDALDataset::Open((dir / "out/terrain.tif").string().c_str(), GDAL_OF_RASTER);
+  ASSERT_NE(ds, nullptr);
+  EXPECT_EQ(ds->GetRasterXSize(), 20);
+  EXPECT_EQ(ds->GetRasterYSize(), 20);
+  ASSERT_NE(ds->GetSpatialRef(), nullptr);
+  EXPECT_TRUE(ds->GetSpatialRef()->IsSame(&want));
+  std::vector<float> h(400);
+  ASSERT_EQ(ds->GetRasterBand(1)->RasterIO(GF_Read, 0, 0, 20, 20, h.data(), 20, 20, GDT_Float32, 0, 0, nullptr), CE_None);
+  EXPECT_STREQ(ds->GetRasterBand(1)->GetUnitType(), "m");
+  GDALClose(GDALDataset::ToHandle(ds));
+  EXPECT_FLOAT_EQ(h[0], 0.0f);
+  EXPECT_FLOAT_EQ(h[19 * 20], 1.9f);
+  // And as a mesh in world metres: 400 vertices, 2 x 19 x 19 triangles.
+  std::ifstream ply(dir / "out/terrain.ply", std::ios::binary);
+  std::string header, line;
+  while (std::getline(ply, line) && line != "end_header") header += line + "\n";
+  EXPECT_NE(header.find("element vertex 400\n"), std::string::npos) << header;
+  EXPECT_NE(header.find("element face 722\n"), std::string::npos) << header;
+  float v[3];
+  ply.read(reinterpret_cast<char*>(v), sizeof v);  // sample (0, 0): the south-west corner
+  EXPECT_FLOAT_EQ(v[0], static_cast<float>(m.terrain.x0()));
+  EXPECT_FLOAT_EQ(v[1], static_cast<float>(m.terrain.y0()));
+  EXPECT_FLOAT_EQ(v[2], m.terrain.at(0, 0));
 }
 
 // A places file in another coordinate system (its "crs" member) lands where it belongs
