@@ -82,6 +82,13 @@ class FloodRecorder {
   void write_rasters(const std::string& dir, FloodReport& r) const;
   /// The gauges of write() (nothing without point places), their files added to r.files.
   void write_gauges(const std::string& dir, FloodReport& r) const;
+  /// DIR/flood/flood.gpkg (layers max_extent: polygons of the cells ever wet;
+  /// arrival: polygons of the cells first wet by each of isochrone_times(duration),
+  /// field wet_by_s; places: each place's geometry and answers) and, for the web,
+  /// flood/max_extent.geojson and flood/places.geojson in WGS 84 (RFC 7946; in the
+  /// grid's coordinates when the terrain has no coordinate system). Map coordinates
+  /// of the terrain's georeference; files added to r.files (its places read).
+  void write_vectors(const std::string& dir, double duration, FloodReport& r) const;
 
   /// Its accumulators and the last sample, for a checkpoint.
   void save(ArchiveWriter& a) const;
@@ -121,6 +128,10 @@ class FloodRecorder {
   double particle_volume_ = 0, grid_volume_ = 0, max_error_ = 0, max_wet_area_ = 0;
   int64_t samples_ = 0;
 };
+
+/// The report times of the arrival isochrones for a run of `duration` s: eight steps
+/// of a round length (1, 2 or 5 times a power of ten) covering it.
+std::vector<double> isochrone_times(double duration);
 
 /// The water's volume over time (m^3): what came in, what is there, what left.
 struct VolumeBalanceRow {

@@ -36,7 +36,8 @@ class FloodSink final : public OutputSink {
   FloodSink(const Model& m, double duration) : rec_(m, duration) {}
   const char* name() const override { return "flood"; }
   const char* writes() const override {
-    return "flood/{max_depth,arrival_time,max_depth_time,wet_duration,max_speed}.tif, flood/max_depth.png";
+    return "flood/{max_depth,arrival_time,max_depth_time,wet_duration,max_speed}.tif, flood/max_depth.png, "
+           "flood/flood.gpkg, flood/{max_extent,places}.geojson";
   }
   const FloodRecorder& recorder() const { return rec_; }
   void save(ArchiveWriter& a) const override { rec_.save(a); }
@@ -49,7 +50,10 @@ class FloodSink final : public OutputSink {
     rec_.finish(s.p, s.time);
     r.flood = true;
     r.flood_report = rec_.report();
-    if (c.files()) rec_.write_rasters(c.dir, r.flood_report);
+    if (c.files()) {
+      rec_.write_rasters(c.dir, r.flood_report);
+      rec_.write_vectors(c.dir, s.time, r.flood_report);
+    }
     r.reservoir_volume_m3 = s.reservoir_volume;
     r.reservoir_geometric_m3 = s.reservoir_geometric_volume;
     for (size_t k = 0; k < m.hydrographs.size(); ++k)

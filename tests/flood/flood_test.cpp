@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 #include <gdal_priv.h>
 #include <ogr_spatialref.h>
+#include <ogrsf_frmts.h>
 
 #include <cmath>
 #include <cstdio>
@@ -339,6 +340,58 @@ vtp = false
   EXPECT_GT(px[6 * 32 + 16], 0.01f);
   // Dry far downstream in the corner.
   EXPECT_EQ(px[49 * 32 + 0], 0.0f);
+
+  // The vector layers, through OGR: the extent's polygons cover exactly the cells ever
+  // wet (whole 1 m pixels), the isochrones the same cells, the gauge is a point with
+  // its answers where it was given.
+  GDALDataset* v = GDALDataset::Open((dir / "out/flood/flood.gpkg").string().c_str(), GDAL_OF_VECTOR);
+  ASSERT_NE(v, nullptr);
+  EXPECT_EQ(v->GetLayerCount(), 3);
+  auto area_of = [](OGRLayer* l) {
+    double a = 0;
+    l->ResetReading();
+    while (OGRFeature* f = l->GetNextFeature()) {
+      a += f->GetGeometryRef()->toPolygon()->get_Area();
+      OGRFeature::DestroyFeature(f);
+    }
+    return a;
+  };
+  OGRLayer* ext = v->GetLayerByName("max_extent");
+  OGRLayer* arr = v->GetLayerByName("arrival");
+  OGRLayer* pl = v->GetLayerByName("places");
+  ASSERT_TRUE(ext && arr && pl);
+  OGRSpatialReference utm;
+  utm.importFromEPSG(32613);
+  ASSERT_NE(ext->GetSpatialRef(), nullptr);
+  EXPECT_TRUE(ext->GetSpatialRef()->IsSame(&utm));
+  EXPECT_GT(ext->GetFeatureCount(), 0);
+  EXPECT_NEAR(area_of(ext), r.flood_report.ever_wet_area_m2, 1e-6);
+  EXPECT_NEAR(area_of(arr), r.flood_report.ever_wet_area_m2, 1e-6);
+  EXPECT_GE(arr->GetLayerDefn()->GetFieldIndex("wet_by_s"), 0);
+  ASSERT_EQ(pl->GetFeatureCount(), 1);
+  pl->ResetReading();
+  OGRFeature* g = pl->GetNextFeature();
+  ASSERT_NE(g, nullptr);
+  EXPECT_STREQ(g->GetFieldAsString("name"), "gauge");
+  EXPECT_EQ(g->GetFieldAsInteger("reached"), 1);
+  EXPECT_NEAR(g->GetFieldAsDouble("first_arrival_s"), r.flood_report.places[0].first_arrival_s, 1e-9);
+  const OGRPoint* at = g->GetGeometryRef()->toPoint();
+  EXPECT_NEAR(at->getX(), 500020.5, 1e-6);
+  EXPECT_NEAR(at->getY(), 4099980.5, 1e-6);
+  OGRFeature::DestroyFeature(g);
+  GDALClose(GDALDataset::ToHandle(v));
+  // The GeoJSON beside it is in WGS 84 longitude and latitude.
+  v = GDALDataset::Open((dir / "out/flood/places.geojson").string().c_str(), GDAL_OF_VECTOR);
+  ASSERT_NE(v, nullptr);
+  OGRLayer* gl = v->GetLayer(0);
+  gl->ResetReading();
+  g = gl->GetNextFeature();
+  ASSERT_NE(g, nullptr);
+  const OGRPoint* ll = g->GetGeometryRef()->toPoint();
+  EXPECT_NEAR(ll->getX(), -105.0, 0.5);  // UTM 13 N's central meridian, 38-39 degrees north
+  EXPECT_NEAR(ll->getY(), 37.0, 0.5);
+  OGRFeature::DestroyFeature(g);
+  GDALClose(GDALDataset::ToHandle(v));
 }
 
 TEST(GeoJson, ReadsPointsLinesAndPolygons) {
