@@ -129,8 +129,8 @@ class FloodRecorder {
   int64_t samples_ = 0;
 };
 
-/// The report times of the arrival isochrones for a run of `duration` s: eight steps
-/// of a round length (1, 2 or 5 times a power of ten) covering it.
+/// The report times of the arrival isochrones for a run of `duration` s: at most eight
+/// steps of a round length (1, 2, 2.5 or 5 times a power of ten) covering it.
 std::vector<double> isochrone_times(double duration);
 
 /// The water's volume over time (m^3): what came in, what is there, what left.

@@ -134,10 +134,16 @@ void write_vector_file(const std::string& path, const char* driver, const std::f
 }  // namespace
 
 std::vector<double> isochrone_times(double duration) {
-  // Eight report times over the run, at a round step (1, 2 or 5 times a power of ten).
+  // At most eight report times over the run, at a round step (1, 2, 2.5 or 5 times a
+  // power of ten).
   const double raw = std::max(duration, 1e-6) / 8;
   const double p = std::pow(10.0, std::floor(std::log10(raw)));
-  const double step = raw <= p ? p : raw <= 2 * p ? 2 * p : raw <= 5 * p ? 5 * p : 10 * p;
+  double step = 10 * p;
+  for (double f : {1.0, 2.0, 2.5, 5.0})
+    if (raw <= f * p * (1 + 1e-12)) {
+      step = f * p;
+      break;
+    }
   std::vector<double> t;
   for (double v = step; v < duration + step - 1e-9 && t.size() < 64; v += step) t.push_back(v);
   return t;

@@ -624,3 +624,16 @@ TEST(GeoJson, PlacesInAnotherCoordinateSystemLandWhereTheyBelong) {
     EXPECT_NE(std::string(e.what()).find("crs: expected"), std::string::npos) << e.what();
   }
 }
+
+// The isochrones' report times: eight round steps covering the run.
+TEST(FloodVectors, IsochroneTimesAreRoundStepsCoveringTheRun) {
+  EXPECT_EQ(rivulet::isochrone_times(200), (std::vector<double>{25, 50, 75, 100, 125, 150, 175, 200}));
+  const std::vector<double> t = rivulet::isochrone_times(4);  // 0.5 s steps
+  ASSERT_EQ(t.size(), 8u);
+  EXPECT_DOUBLE_EQ(t.front(), 0.5);
+  EXPECT_DOUBLE_EQ(t.back(), 4.0);
+  const std::vector<double> odd = rivulet::isochrone_times(130);  // 20 s steps, the last past the end
+  EXPECT_DOUBLE_EQ(odd.front(), 20);
+  EXPECT_GE(odd.back(), 130);
+  EXPECT_LT(odd.back(), 150);
+}
