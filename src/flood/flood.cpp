@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <functional>
 #include <limits>
 
 #include "core/gdal_support.h"
@@ -631,23 +632,31 @@ void DischargeRecorder::load(ArchiveReader& a) {
 
 void DischargeRecorder::write(const std::string& dir, std::vector<std::string>& files) const {
   const std::filesystem::path fd = flood_dir(dir);
-  char b[96];
-  if (!q_.empty()) {
-    write_atomic((fd / "discharge.csv").string(), [&](std::ostream& out) {
-      out << "time_s";
-      for (const PlaceSettings& g : m_.gauges) out << ',' << g.name << "_m3_s";
-      out << '\n';
-      for (size_t k = 0; k < times_.size(); ++k) {
-        std::snprintf(b, sizeof b, "%.4f", times_[k]);
-        out << b;
-        for (const auto& q : q_) {
-          std::snprintf(b, sizeof b, ",%.6g", q[k]);
+  // A table of `rows` rows: the time, then the row's values.
+  auto table = [&](const char* name, const std::string& header, size_t rows,
+                   const std::function<std::vector<double>(size_t)>& row) {
+    write_atomic((fd / name).string(), [&](std::ostream& out) {
+      out << header << '\n';
+      char b[64];
+      for (size_t k = 0; k < rows; ++k) {
+        const std::vector<double> v = row(k);
+        for (size_t c = 0; c < v.size(); ++c) {
+          std::snprintf(b, sizeof b, c == 0 ? "%.4f" : ",%.6g", v[c]);
           out << b;
         }
         out << '\n';
       }
     });
-    files.push_back("flood/discharge.csv");
+    files.push_back(std::string("flood/") + name);
+  };
+  if (!q_.empty()) {
+    std::string header = "time_s";
+    for (const PlaceSettings& g : m_.gauges) header += "," + g.name + "_m3_s";
+    table("discharge.csv", header, times_.size(), [&](size_t k) {
+      std::vector<double> v{times_[k]};
+      for (const auto& q : q_) v.push_back(q[k]);
+      return v;
+    });
     PlotSpec ps;
     ps.title = m_.name + ": discharge through the gauges";
     ps.x_label = "time (s)";
@@ -662,21 +671,14 @@ void DischargeRecorder::write(const std::string& dir, std::vector<std::string>& 
     write_line_plot_png(ps, (fd / "discharge.png").string());
     files.push_back("flood/discharge.png");
   }
-  write_atomic((fd / "volume_balance.csv").string(), [&](std::ostream& out) {
-    out << "time_s,initial_m3,emitted_m3,stored_m3,out_west_m3,out_east_m3,out_south_m3,out_north_m3,absorbed_m3,"
-           "removed_m3,residual_m3\n";
-    for (const VolumeBalanceRow& r : balance_) {
-      std::snprintf(b, sizeof b, "%.4f", r.time_s);
-      out << b;
-      for (double v : {r.initial, r.emitted, r.stored, r.out[0], r.out[1], r.out[2], r.out[3], r.absorbed, r.removed,
-                       r.residual()}) {
-        std::snprintf(b, sizeof b, ",%.6g", v);
-        out << b;
-      }
-      out << '\n';
-    }
-  });
-  files.push_back("flood/volume_balance.csv");
+  table("volume_balance.csv",
+        "time_s,initial_m3,emitted_m3,stored_m3,out_west_m3,out_east_m3,out_south_m3,out_north_m3,absorbed_m3,"
+        "removed_m3,residual_m3",
+        balance_.size(), [&](size_t k) {
+          const VolumeBalanceRow& r = balance_[k];
+          return std::vector<double>{r.time_s, r.initial, r.emitted, r.stored, r.out[0], r.out[1], r.out[2], r.out[3],
+                                     r.absorbed, r.removed, r.residual()};
+        });
   PlotSpec ps;
   ps.title = m_.name + ": volume balance";
   ps.x_label = "time (s)";
