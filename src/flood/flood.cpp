@@ -3,6 +3,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -27,6 +28,15 @@ bool inside_ring(const std::vector<Point2>& ring, double x, double y) {
     if ((ya > y) != (yb > y) && x < xa + (y - ya) * (xb - xa) / (yb - ya)) in = !in;
   }
   return in;
+}
+
+// A name as a CSV column's prefix: letters, digits and '_' (others become '_'), so
+// that "below the breach" reads below_the_breach_depth_m.
+std::string column_name(const std::string& name) {
+  std::string c = name.empty() ? std::string("unnamed") : name;
+  for (char& ch : c)
+    if (!std::isalnum(static_cast<unsigned char>(ch)) && ch != '_') ch = '_';
+  return c;
 }
 
 double ring_area(const std::vector<Point2>& ring) {
@@ -488,7 +498,10 @@ void FloodRecorder::write_gauges(const std::string& dir, FloodReport& r) const {
   {
     write_atomic((fd / "gauges.csv").string(), [&](std::ostream& out) {
       out << "time_s";
-      for (const GaugeSeries& g : gauges_) out << ',' << g.name << "_depth_m," << g.name << "_level_m," << g.name << "_speed_m_s";
+      for (const GaugeSeries& g : gauges_) {
+        const std::string c = column_name(g.name);
+        out << ',' << c << "_depth_m," << c << "_level_m," << c << "_speed_m_s";
+      }
       out << '\n';
       char b[64];
       for (size_t k = 0; k < gauge_times_.size(); ++k) {
@@ -651,7 +664,7 @@ void DischargeRecorder::write(const std::string& dir, std::vector<std::string>& 
   };
   if (!q_.empty()) {
     std::string header = "time_s";
-    for (const PlaceSettings& g : m_.gauges) header += "," + g.name + "_m3_s";
+    for (const PlaceSettings& g : m_.gauges) header += "," + column_name(g.name) + "_m3_s";
     table("discharge.csv", header, times_.size(), [&](size_t k) {
       std::vector<double> v{times_[k]};
       for (const auto& q : q_) v.push_back(q[k]);
