@@ -29,4 +29,13 @@ void write_vtp(const std::string& path, const Particles& p);
 /// not close or a coordinate that is not a number pair.
 std::vector<PlaceSettings> read_places_geojson(const std::string& path, Coords coords);
 
+/// Reads places of interest from any vector file OGR opens (GeoPackage, Shapefile, KML,
+/// GML, ...): every feature of every layer with a point, line or polygon geometry (or
+/// their multi-part forms; a polygon's outer ring), named by its "name" field (any
+/// case), else "<file stem> <index>". A layer with a coordinate system gives its
+/// points in it (PlaceSettings::crs, transformed to the terrain's when the model is
+/// built); one without takes `coords`. Throws UserError naming the file, the layer and
+/// the feature.
+std::vector<PlaceSettings> read_places_vector(const std::string& path, Coords coords);
+
 }  // namespace rivulet

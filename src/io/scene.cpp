@@ -3,6 +3,7 @@
 #include <toml++/toml.h>
 
 #include <algorithm>
+#include <cctype>
 #include <charconv>
 #include <cmath>
 #include <filesystem>
@@ -693,7 +694,14 @@ void read_places_file(SceneSettings& s) {
   if (s.flood.places_file.empty()) return;
   std::filesystem::path pf(s.flood.places_file);
   if (pf.is_relative()) pf = std::filesystem::path(s.source_dir) / pf;
-  for (PlaceSettings& p : read_places_geojson(pf.string(), s.flood.places_coords)) s.places.push_back(p);
+  // GeoJSON by rivulet's own reader (fuzzed; it names the line of an error), any
+  // other vector format through OGR.
+  std::string ext = pf.extension().string();
+  for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  const bool geojson = ext == ".geojson" || ext == ".json";
+  for (PlaceSettings& p : geojson ? read_places_geojson(pf.string(), s.flood.places_coords)
+                                  : read_places_vector(pf.string(), s.flood.places_coords))
+    s.places.push_back(p);
 }
 
 }  // namespace

@@ -637,3 +637,84 @@ TEST(FloodVectors, IsochroneTimesAreRoundStepsCoveringTheRun) {
   EXPECT_GE(odd.back(), 130);
   EXPECT_LT(odd.back(), 150);
 }
+
+// Places from a GeoPackage in WGS 84 and from a Shapefile without a coordinate system
+// (taken in the terrain's map coordinates), through OGR, on a UTM terrain.
+TEST(VectorPlaces, GeoPackageAndShapefileThroughOgr) {
+  TempDir dir("vector_places");
+  write_dem(dir / "dem.tif", 500000.0, 4100000.0);
+  OGRSpatialReference utm, wgs;
+  utm.importFromEPSG(32613);
+  wgs.importFromEPSG(4326);
+  utm.SetAxisMappingStrategy(OAMS_TRADITIONAL_GIS_ORDER);
+  wgs.SetAxisMappingStrategy(OAMS_TRADITIONAL_GIS_ORDER);
+  OGRCoordinateTransformation* t = OGRCreateCoordinateTransformation(&utm, &wgs);
+  ASSERT_NE(t, nullptr);
+  auto lonlat = [&](double x, double y) {
+    t->Transform(1, &x, &y);
+    return std::array<double, 2>{x, y};
+  };
+  // A Shapefile holds one geometry type: it gets the line alone.
+  auto make = [&](const std::string& driver, const std::string& file, OGRSpatialReference* srs, bool to_wgs,
+                  bool with_point) {
+    GDALDriver* d = GetGDALDriverManager()->GetDriverByName(driver.c_str());
+    ASSERT_NE(d, nullptr);
+    GDALDataset* ds = d->Create((dir / file).string().c_str(), 0, 0, 0, GDT_Unknown, nullptr);
+    ASSERT_NE(ds, nullptr);
+    OGRLayer* l = ds->CreateLayer("places", srs, with_point ? wkbUnknown : wkbLineString, nullptr);
+    ASSERT_NE(l, nullptr);
+    OGRFieldDefn n("Name", OFTString);
+    l->CreateField(&n);
+    auto at = [&](double x, double y) { return to_wgs ? lonlat(x, y) : std::array<double, 2>{x, y}; };
+    if (with_point) {
+      OGRFeature p(l->GetLayerDefn());
+      p.SetField("Name", "gauge");
+      const auto a = at(500020.5, 4099980.5);
+      OGRPoint pt(a[0], a[1]);
+      p.SetGeometry(&pt);
+      ASSERT_EQ(l->CreateFeature(&p), OGRERR_NONE);
+    }
+    OGRFeature r(l->GetLayerDefn());
+    r.SetField("Name", "road");
+    OGRLineString ls;
+    for (double x : {500005.5, 500030.5}) {
+      const auto q = at(x, 4099970.5);
+      ls.addPoint(q[0], q[1]);
+    }
+    r.SetGeometry(&ls);
+    ASSERT_EQ(l->CreateFeature(&r), OGRERR_NONE);
+    GDALClose(GDALDataset::ToHandle(ds));
+  };
+  GDALAllRegister();
+  make("GPKG", "places.gpkg", &wgs, true, true);
+  make("ESRI Shapefile", "places.shp", nullptr, false, false);
+  OGRCoordinateTransformation::DestroyCT(t);
+  for (const char* file : {"places.gpkg", "places.shp"}) {
+    const std::string toml = std::string("name = \"v\"\n[terrain]\nraster = \"dem.tif\"\n[sph]\nh = 0.8\n[flood]\nplaces_file = \"") +
+                             file + "\"\n[[places]]\nname = \"same\"\ncoords = \"map\"\npoint = [500020.5, 4099980.5]\n";
+    const Model m = model_from(toml, {}, dir.str());
+    const bool gpkg = std::string(file) == "places.gpkg";
+    ASSERT_EQ(m.places.size(), gpkg ? 3u : 2u) << file;
+    if (gpkg) {
+      EXPECT_EQ(m.places[1].name, "gauge");
+      EXPECT_EQ(m.places[1].kind, rivulet::PlaceKind::point);
+      EXPECT_NEAR(m.places[1].points[0][0], m.places[0].points[0][0], 0.5) << file;
+      EXPECT_NEAR(m.places[1].points[0][1], m.places[0].points[0][1], 0.5) << file;
+    }
+    const rivulet::PlaceSettings& road = m.places.back();
+    EXPECT_EQ(road.name, "road");
+    EXPECT_EQ(road.kind, rivulet::PlaceKind::line);
+    ASSERT_EQ(road.points.size(), 2u);
+    EXPECT_NEAR(road.points[1][0] - road.points[0][0], 25.0, 0.5) << file;
+    // 10.0 m south of the gauge, in world metres as in map metres.
+    EXPECT_NEAR(road.points[0][1], m.places[0].points[0][1] - 10.0, 0.5) << file;
+  }
+  // Not a vector file: the file named.
+  std::ofstream(dir / "junk.gpkg") << "not a geopackage";
+  try {
+    model_from("name = \"v\"\n[terrain]\nraster = \"dem.tif\"\n[flood]\nplaces_file = \"junk.gpkg\"\n", {}, dir.str());
+    ADD_FAILURE() << "junk accepted";
+  } catch (const rivulet::UserError& e) {
+    EXPECT_NE(std::string(e.what()).find("cannot open it as a vector file"), std::string::npos) << e.what();
+  }
+}
