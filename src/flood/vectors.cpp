@@ -1,6 +1,7 @@
 // The flood answers as vector layers through OGR: flood/flood.gpkg (the maximum
 // extent, the arrival isochrones and the places with their answers) and GeoJSON
 // beside it for the web (RFC 7946: WGS 84 longitude and latitude).
+#include <cpl_conv.h>
 #include <gdal_alg.h>
 #include <gdal_priv.h>
 #include <ogr_spatialref.h>
@@ -196,6 +197,12 @@ void FloodRecorder::write_vectors(const std::string& dir, double duration, Flood
     }
   };
   const std::string gpkg = (fd / "flood.gpkg").string();
+  // A GeoPackage stamps its layers with the time of writing; a fixed stamp keeps the
+  // file the same for the same run (a resumed run's equals an uninterrupted one's).
+  struct FixedDate {
+    FixedDate() { CPLSetThreadLocalConfigOption("OGR_CURRENT_DATE", "2000-01-01T00:00:00.000Z"); }
+    ~FixedDate() { CPLSetThreadLocalConfigOption("OGR_CURRENT_DATE", nullptr); }
+  } fixed_date;
   write_vector_file(gpkg, "GPKG", [&](GDALDataset& ds) {
     extent_layer(ds, gpkg, nullptr);
     arrival_layer(ds, gpkg, nullptr);
