@@ -59,16 +59,16 @@ void place_layer(GDALDataset& ds, OGRSpatialReference* srs, const Heightfield& t
   if (!l) throw UserError(path, "cannot create the layer 'places'" + detail::gdal_suffix());
   for (const char* f : {"name", "kind"}) {
     OGRFieldDefn d(f, OFTString);
-    l->CreateField(&d);
+    if (l->CreateField(&d) != OGRERR_NONE) throw UserError(path, "cannot add a field" + detail::gdal_suffix());
   }
   {
     OGRFieldDefn d("reached", OFTInteger);
     d.SetSubType(OFSTBoolean);
-    l->CreateField(&d);
+    if (l->CreateField(&d) != OGRERR_NONE) throw UserError(path, "cannot add a field" + detail::gdal_suffix());
   }
   for (const char* f : {"first_arrival_s", "max_depth_m", "wet_fraction"}) {
     OGRFieldDefn d(f, OFTReal);
-    l->CreateField(&d);
+    if (l->CreateField(&d) != OGRERR_NONE) throw UserError(path, "cannot add a field" + detail::gdal_suffix());
   }
   for (size_t k = 0; k < answers.size() && k < m.places.size(); ++k) {
     const PlaceAnswer& a = answers[k];
@@ -175,16 +175,16 @@ void FloodRecorder::write_vectors(const std::string& dir, double duration, Flood
     OGRLayer* l = ds.CreateLayer("max_extent", srs.get(), wkbPolygon, opts);
     if (!l) throw UserError(path, "cannot create the layer 'max_extent'" + detail::gdal_suffix());
     OGRFieldDefn d("wet", OFTInteger);
-    l->CreateField(&d);
+    if (l->CreateField(&d) != OGRERR_NONE) throw UserError(path, "cannot add a field" + detail::gdal_suffix());
     polygonize(*wet, l, path);
   };
   auto arrival_layer = [&](GDALDataset& ds, const std::string& path, char** opts) {
     OGRLayer* l = ds.CreateLayer("arrival", srs.get(), wkbPolygon, opts);
     if (!l) throw UserError(path, "cannot create the layer 'arrival'" + detail::gdal_suffix());
     OGRFieldDefn c("class", OFTInteger);
-    l->CreateField(&c);
+    if (l->CreateField(&c) != OGRERR_NONE) throw UserError(path, "cannot add a field" + detail::gdal_suffix());
     OGRFieldDefn w("wet_by_s", OFTReal);
-    l->CreateField(&w);
+    if (l->CreateField(&w) != OGRERR_NONE) throw UserError(path, "cannot add a field" + detail::gdal_suffix());
     polygonize(*when, l, path);
     // Each polygon's report time: the time of its class.
     l->ResetReading();
@@ -193,7 +193,7 @@ void FloodRecorder::write_vectors(const std::string& dir, double duration, Flood
     for (auto& f : all) {
       const int k = f->GetFieldAsInteger("class");
       if (k >= 1 && k <= static_cast<int>(times.size())) f->SetField("wet_by_s", times[k - 1]);
-      l->SetFeature(f.get());
+      if (l->SetFeature(f.get()) != OGRERR_NONE) throw UserError(path, "cannot label the isochrones" + detail::gdal_suffix());
     }
   };
   const std::string gpkg = (fd / "flood.gpkg").string();
