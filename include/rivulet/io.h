@@ -29,6 +29,11 @@ void write_vtp(const std::string& path, const Particles& p);
 /// not close or a coordinate that is not a number pair.
 std::vector<PlaceSettings> read_places_geojson(const std::string& path, Coords coords);
 
+/// A place read from a file: its points in `crs` when that is set (map coordinates of
+/// that coordinate system), else in `coords`; `where` ("FILE: feature K") for messages.
+PlaceSettings file_place(std::string name, PlaceKind kind, std::vector<Point2> points, Coords coords,
+                         std::string crs, std::string where);
+
 /// Reads places of interest from any vector file OGR opens (GeoPackage, Shapefile, KML,
 /// GML, ...): every feature of every layer with a point, line or polygon geometry (or
 /// their multi-part forms; a polygon's outer ring), named by its "name" field (any

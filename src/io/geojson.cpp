@@ -104,16 +104,7 @@ class GeoJsonReader {
   }
 
   void add(const std::string& name, PlaceKind kind, std::vector<Point2> pts, const std::string& where) {
-    PlaceSettings p;
-    p.name = name;
-    p.kind = kind;
-    // Coordinates in a named coordinate system are map coordinates in it.
-    p.coords = crs_.empty() ? coords_ : Coords::map;
-    p.crs = crs_;
-    p.points = std::move(pts);
-    p.where = path_ + ": " + where;
-    p.from_file = true;
-    out_.push_back(std::move(p));
+    out_.push_back(file_place(name, kind, std::move(pts), coords_, crs_, path_ + ": " + where));
   }
 
   void ring(const std::string& name, const json& c, const std::string& where) {
@@ -166,6 +157,20 @@ class GeoJsonReader {
 };
 
 }  // namespace
+
+PlaceSettings file_place(std::string name, PlaceKind kind, std::vector<Point2> points, Coords coords,
+                         std::string crs, std::string where) {
+  PlaceSettings p;
+  p.name = std::move(name);
+  p.kind = kind;
+  // Coordinates in a named coordinate system are map coordinates in it.
+  p.coords = crs.empty() ? coords : Coords::map;
+  p.crs = std::move(crs);
+  p.points = std::move(points);
+  p.where = std::move(where);
+  p.from_file = true;
+  return p;
+}
 
 std::vector<PlaceSettings> read_places_geojson(const std::string& path, Coords coords) {
   // A device, a FIFO or a huge file would be read until memory runs out (or forever).

@@ -67,15 +67,7 @@ std::vector<PlaceSettings> read_places_vector(const std::string& path, Coords co
         for (const Point2& p : pts)
           if (!std::isfinite(p[0]) || !std::isfinite(p[1]))
             throw UserError(path, where + ": expected finite coordinates");
-        PlaceSettings p;
-        p.name = name;
-        p.kind = kind;
-        p.coords = crs.empty() ? coords : Coords::map;
-        p.crs = crs;
-        p.points = std::move(pts);
-        p.where = path + ": " + where + " ('" + name + "')";
-        p.from_file = true;
-        out.push_back(std::move(p));
+        out.push_back(file_place(name, kind, std::move(pts), coords, crs, path + ": " + where + " ('" + name + "')"));
       };
       auto ring = [&](const OGRPolygon& poly) {
         const OGRLinearRing* r = poly.getExteriorRing();

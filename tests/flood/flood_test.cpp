@@ -9,7 +9,9 @@
 
 #include <cmath>
 #include <cstdio>
+#include <array>
 #include <filesystem>
+#include <memory>
 #include <fstream>
 #include <string>
 
@@ -570,21 +572,24 @@ TEST(FloodRasters, CarryTheDeclaredCoordinateSystem) {
 // A places file in another coordinate system (its "crs" member) lands where it belongs
 // on a UTM terrain: within half a cell of the same point given in the terrain's own
 // map coordinates.
-TEST(GeoJson, PlacesInAnotherCoordinateSystemLandWhereTheyBelong) {
-  TempDir dir("geojson_crs");
-  const double X0 = 500000.0, Y0 = 4100000.0;
-  write_dem(dir / "dem.tif", X0, Y0);
-  // The point (500020.5, 4099980.5) of UTM 13 N as longitude and latitude.
+// A point of UTM zone 13 N as WGS 84 longitude and latitude, by OGR.
+std::array<double, 2> utm13_to_wgs84(double x, double y) {
   OGRSpatialReference utm, wgs;
   utm.importFromEPSG(32613);
   wgs.importFromEPSG(4326);
   utm.SetAxisMappingStrategy(OAMS_TRADITIONAL_GIS_ORDER);
   wgs.SetAxisMappingStrategy(OAMS_TRADITIONAL_GIS_ORDER);
-  OGRCoordinateTransformation* t = OGRCreateCoordinateTransformation(&utm, &wgs);
-  ASSERT_NE(t, nullptr);
-  double lon = 500020.5, lat = 4099980.5;
-  ASSERT_TRUE(t->Transform(1, &lon, &lat));
-  OGRCoordinateTransformation::DestroyCT(t);
+  std::unique_ptr<OGRCoordinateTransformation> t(OGRCreateCoordinateTransformation(&utm, &wgs));
+  if (!t || !t->Transform(1, &x, &y)) ADD_FAILURE() << "no transformation from UTM 13 N to WGS 84";
+  return {x, y};
+}
+
+TEST(GeoJson, PlacesInAnotherCoordinateSystemLandWhereTheyBelong) {
+  TempDir dir("geojson_crs");
+  const double X0 = 500000.0, Y0 = 4100000.0;
+  write_dem(dir / "dem.tif", X0, Y0);
+  // The point (500020.5, 4099980.5) of UTM 13 N as longitude and latitude.
+  const auto [lon, lat] = utm13_to_wgs84(500020.5, 4099980.5);
   for (const char* name : {"EPSG:4326", "urn:ogc:def:crs:OGC:1.3:CRS84"}) {
     char gj[512];
     std::snprintf(gj, sizeof gj,
@@ -643,17 +648,8 @@ TEST(FloodVectors, IsochroneTimesAreRoundStepsCoveringTheRun) {
 TEST(VectorPlaces, GeoPackageAndShapefileThroughOgr) {
   TempDir dir("vector_places");
   write_dem(dir / "dem.tif", 500000.0, 4100000.0);
-  OGRSpatialReference utm, wgs;
-  utm.importFromEPSG(32613);
+  OGRSpatialReference wgs;
   wgs.importFromEPSG(4326);
-  utm.SetAxisMappingStrategy(OAMS_TRADITIONAL_GIS_ORDER);
-  wgs.SetAxisMappingStrategy(OAMS_TRADITIONAL_GIS_ORDER);
-  OGRCoordinateTransformation* t = OGRCreateCoordinateTransformation(&utm, &wgs);
-  ASSERT_NE(t, nullptr);
-  auto lonlat = [&](double x, double y) {
-    t->Transform(1, &x, &y);
-    return std::array<double, 2>{x, y};
-  };
   // A Shapefile holds one geometry type: it gets the line alone.
   auto make = [&](const std::string& driver, const std::string& file, OGRSpatialReference* srs, bool to_wgs,
                   bool with_point) {
@@ -665,7 +661,7 @@ TEST(VectorPlaces, GeoPackageAndShapefileThroughOgr) {
     ASSERT_NE(l, nullptr);
     OGRFieldDefn n("Name", OFTString);
     l->CreateField(&n);
-    auto at = [&](double x, double y) { return to_wgs ? lonlat(x, y) : std::array<double, 2>{x, y}; };
+    auto at = [&](double x, double y) { return to_wgs ? utm13_to_wgs84(x, y) : std::array<double, 2>{x, y}; };
     if (with_point) {
       OGRFeature p(l->GetLayerDefn());
       p.SetField("Name", "gauge");
@@ -688,7 +684,6 @@ TEST(VectorPlaces, GeoPackageAndShapefileThroughOgr) {
   GDALAllRegister();
   make("GPKG", "places.gpkg", &wgs, true, true);
   make("ESRI Shapefile", "places.shp", nullptr, false, false);
-  OGRCoordinateTransformation::DestroyCT(t);
   for (const char* file : {"places.gpkg", "places.shp"}) {
     const std::string toml = std::string("name = \"v\"\n[terrain]\nraster = \"dem.tif\"\n[sph]\nh = 0.8\n[flood]\nplaces_file = \"") +
                              file + "\"\n[[places]]\nname = \"same\"\ncoords = \"map\"\npoint = [500020.5, 4099980.5]\n";
