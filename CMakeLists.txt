@@ -18,6 +18,8 @@ option(RIVULET_BENCH "Build the benchmarks" ON)
 find_package(OpenMP REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(TOMLPP REQUIRED IMPORTED_TARGET tomlplusplus)
+# Charts and maps: cairo draws, pango lays out the text.
+pkg_check_modules(PANGOCAIRO REQUIRED IMPORTED_TARGET pangocairo cairo)
 find_package(CLI11 REQUIRED)
 find_package(fmt REQUIRED)
 find_package(nlohmann_json REQUIRED)
@@ -86,7 +88,7 @@ target_compile_options(rivulet_lib PRIVATE ${RIVULET_WARNINGS})
 target_compile_definitions(rivulet_lib PUBLIC RIVULET_VERSION="${PROJECT_VERSION}"
                            RIVULET_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 target_link_libraries(rivulet_lib PUBLIC OpenMP::OpenMP_CXX PRIVATE PkgConfig::TOMLPP fmt::fmt
-                      nlohmann_json::nlohmann_json GDAL::GDAL OpenGL::OpenGL OpenGL::EGL)
+                      nlohmann_json::nlohmann_json GDAL::GDAL PkgConfig::PANGOCAIRO OpenGL::OpenGL OpenGL::EGL)
 
 add_executable(rivulet apps/rivulet/main.cpp apps/rivulet/bench_step.cpp apps/rivulet/bench_neighbors.cpp apps/rivulet/bench_paper.cpp
                apps/rivulet/bench_carpet.cpp apps/rivulet/view.cpp)

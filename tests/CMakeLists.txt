@@ -5,7 +5,7 @@ file(GLOB_RECURSE RIVULET_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_
 add_executable(rivulet_tests ${RIVULET_TEST_SOURCES})
 target_compile_options(rivulet_tests PRIVATE ${RIVULET_WARNINGS})
 target_include_directories(rivulet_tests PRIVATE ${CMAKE_SOURCE_DIR}/src ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(rivulet_tests PRIVATE rivulet_lib GTest::gtest GTest::gtest_main GDAL::GDAL)
+target_link_libraries(rivulet_tests PRIVATE rivulet_lib GTest::gtest GTest::gtest_main GDAL::GDAL PkgConfig::PANGOCAIRO)
 target_compile_definitions(rivulet_tests PRIVATE RIVULET_BINARY="$<TARGET_FILE:rivulet>")
 # The golden hashes (tests/sim/golden_test.cpp) are those of the default build.
 if(CMAKE_BUILD_TYPE STREQUAL "Release" AND NOT RIVULET_SANITIZE AND RIVULET_NATIVE)

@@ -4,6 +4,7 @@
 #pragma once
 
 #include <array>
+#include <filesystem>
 #include <string>
 #include <vector>
 
@@ -82,13 +83,21 @@ class FloodRecorder {
   void write_rasters(const std::string& dir, FloodReport& r) const;
   /// The gauges of write() (nothing without point places), their files added to r.files.
   void write_gauges(const std::string& dir, FloodReport& r) const;
+  /// The maps of write_rasters(), PNG in `flood_dir`: map.png (the largest depth, the
+  /// arrival isochrones and the places) and one per raster (max_depth, arrival_time,
+  /// max_depth_time, wet_duration, max_speed), each with its colour scale.
+  void write_maps(const std::filesystem::path& flood_dir, FloodReport& r) const;
   /// DIR/flood/flood.gpkg (layers max_extent: polygons of the cells ever wet;
   /// arrival: polygons of the cells first wet by each of isochrone_times(duration),
   /// field wet_by_s; places: each place's geometry and answers) and, for the web,
   /// flood/max_extent.geojson and flood/places.geojson in WGS 84 (RFC 7946; in the
   /// grid's coordinates when the terrain has no coordinate system). Map coordinates
   /// of the terrain's georeference; files added to r.files (its places read).
-  void write_vectors(const std::string& dir, double duration, FloodReport& r) const;
+  /// With `discharge` and [[gauges]]: a layer discharge_gauges (each gauge's line with
+  /// its peak discharge, the time of the peak, the volume through it and the last
+  /// discharge) and flood/discharge_gauges.geojson.
+  void write_vectors(const std::string& dir, double duration, FloodReport& r,
+                     const class DischargeRecorder* discharge = nullptr) const;
 
   /// Its accumulators and the last sample, for a checkpoint.
   void save(ArchiveWriter& a) const;

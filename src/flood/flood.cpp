@@ -12,6 +12,7 @@
 
 #include "core/gdal_support.h"
 #include "rivulet/io.h"
+#include "flood/map.h"
 #include "rivulet/plot.h"
 
 namespace rivulet {
@@ -383,79 +384,6 @@ void write_geotiff(const std::string& path, const Heightfield& grid, const std::
   }
 }
 
-namespace {
-
-// A map of the maximum depth over a hill-shaded terrain, with the places drawn.
-void write_depth_map(const std::string& path, const Model& m, const std::vector<float>& depth,
-                     const std::vector<PlaceAnswer>& answers) {
-  const Heightfield& t = m.terrain;
-  const int nx = t.nx(), ny = t.ny();
-  const int scale = std::max(1, std::min(8, 900 / std::max(nx, ny)));
-  const int W = nx * scale, H = ny * scale;
-  std::vector<uint8_t> img(static_cast<size_t>(W) * H * 3);
-  float dmax = 0;
-  for (float d : depth) dmax = std::max(dmax, d);
-  const double thr = m.flood.threshold;
-  for (int y = 0; y < H; ++y)
-    for (int x = 0; x < W; ++x) {
-      const int i = x / scale, j = ny - 1 - y / scale;
-      const float wx = static_cast<float>(t.x0() + i * t.dx()), wy = static_cast<float>(t.y0() + j * t.dy());
-      const Vec3 nrm = t.normal(wx, wy);
-      const double shade = std::clamp(0.35 + 0.65 * (-0.5 * nrm.x + 0.5 * nrm.y + 0.7 * nrm.z), 0.0, 1.0);
-      double r = 200 * shade + 30, g = 190 * shade + 30, b = 170 * shade + 30;
-      const double d = depth[static_cast<size_t>(j) * nx + i];
-      if (d > thr && dmax > thr) {
-        // Light to deep blue on a log scale from the threshold to the deepest cell.
-        const double f = std::log(d / thr) / std::max(std::log(dmax / thr), 1e-9);
-        const double cr = 160 - 150 * f, cg = 210 - 150 * f, cb = 255 - 100 * f;
-        r = 0.25 * r + 0.75 * cr, g = 0.25 * g + 0.75 * cg, b = 0.25 * b + 0.75 * cb;
-      }
-      uint8_t* px = &img[(static_cast<size_t>(y) * W + x) * 3];
-      px[0] = static_cast<uint8_t>(std::clamp(r, 0.0, 255.0));
-      px[1] = static_cast<uint8_t>(std::clamp(g, 0.0, 255.0));
-      px[2] = static_cast<uint8_t>(std::clamp(b, 0.0, 255.0));
-    }
-  auto to_px = [&](const Point2& q, double& px, double& py) {
-    px = ((q[0] - t.x0()) / t.dx() + 0.5) * scale;
-    py = H - ((q[1] - t.y0()) / t.dy() + 0.5) * scale;
-  };
-  auto dot = [&](int x, int y, uint32_t rgb) {
-    if (x < 0 || y < 0 || x >= W || y >= H) return;
-    uint8_t* px = &img[(static_cast<size_t>(y) * W + x) * 3];
-    px[0] = rgb >> 16, px[1] = (rgb >> 8) & 255, px[2] = rgb & 255;
-  };
-  auto line = [&](const Point2& a, const Point2& b, uint32_t rgb) {
-    double ax, ay, bx, by;
-    to_px(a, ax, ay);
-    to_px(b, bx, by);
-    const int n = static_cast<int>(std::max(std::abs(bx - ax), std::abs(by - ay))) + 1;
-    for (int k = 0; k <= n; ++k) {
-      const double f = static_cast<double>(k) / n;
-      const int x = static_cast<int>(ax + f * (bx - ax)), y = static_cast<int>(ay + f * (by - ay));
-      dot(x, y, rgb), dot(x + 1, y, rgb), dot(x, y + 1, rgb);
-    }
-  };
-  for (size_t k = 0; k < m.places.size(); ++k) {
-    const PlaceSettings& p = m.places[k];
-    const uint32_t rgb = answers[k].reached ? 0xd01010 : 0x108010;  // red: reached, green: dry
-    if (p.kind == PlaceKind::point) {
-      double px, py;
-      to_px(p.points[0], px, py);
-      for (int d = -5; d <= 5; ++d) {
-        dot(static_cast<int>(px) + d, static_cast<int>(py), rgb);
-        dot(static_cast<int>(px), static_cast<int>(py) + d, rgb);
-      }
-    } else {
-      for (size_t v = 1; v < p.points.size(); ++v) line(p.points[v - 1], p.points[v], rgb);
-    }
-  }
-  for (const DamSettings& d : m.dams)
-    for (size_t v = 1; v < d.line.size(); ++v) line(d.line[v - 1], d.line[v], 0x303030);
-  write_png_rgb(path, W, H, img.data());
-}
-
-}  // namespace
-
 FloodReport FloodRecorder::write(const std::string& dir) const {
   FloodReport r = report();
   write_rasters(dir, r);
@@ -488,8 +416,47 @@ void FloodRecorder::write_rasters(const std::string& dir, FloodReport& r) const 
   tif("max_depth_time.tif", max_time_, "time of the largest depth", "s");
   tif("wet_duration.tif", wet_time_, "time the cell was wet", "s");
   tif("max_speed.tif", max_speed_, "largest depth-averaged speed while wet", "m/s");
-  write_depth_map((fd / "max_depth.png").string(), m_, max_depth_, r.places);
-  r.files.push_back("flood/max_depth.png");
+  write_maps(fd, r);
+}
+
+void FloodRecorder::write_maps(const std::filesystem::path& fd, FloodReport& r) const {
+  const double thr = m_.flood.threshold, end = last_t_;
+  size_t reached = 0;
+  for (const PlaceAnswer& a : r.places) reached += a.reached;
+  char sub[256];
+  std::snprintf(sub, sizeof sub, "%.4g s simulated; wet: deeper than %.3g m%s", end, thr,
+                r.places.empty() ? "" : "; places reached: ");
+  std::string subtitle = sub;
+  if (!r.places.empty()) subtitle += std::to_string(reached) + " of " + std::to_string(r.places.size());
+  auto largest = [](const std::vector<float>& v) {
+    double hi = 0;
+    for (float x : v)
+      if (std::isfinite(x)) hi = std::max(hi, double(x));
+    return hi;
+  };
+  auto map = [&](const char* name, const std::string& what, const char* legend, const std::vector<float>& v, double show_above,
+                 double hi, std::vector<uint32_t> ramp, bool isochrones) {
+    MapSpec s;
+    s.title = m_.name + ": " + what;
+    s.subtitle = subtitle;
+    s.legend = legend;
+    s.values = &v;
+    s.show_above = show_above;
+    s.lo = 0;
+    s.hi = hi > 0 ? hi : 1;
+    s.ramp = std::move(ramp);
+    if (isochrones) s.arrival = &arrival_, s.isochrones = isochrone_times(end);
+    s.answers = &r.places;
+    write_flood_map((fd / name).string(), m_, s);
+    r.files.push_back(std::string("flood/") + name);
+  };
+  const double dmax = largest(max_depth_);
+  map("map.png", "largest water depth and arrival", "largest depth (m)", max_depth_, thr, dmax, depth_ramp(), true);
+  map("max_depth.png", "largest water depth", "largest depth (m)", max_depth_, thr, dmax, depth_ramp(), false);
+  map("arrival_time.png", "time the water arrived", "arrival (s)", arrival_, -1, end, time_ramp(), false);
+  map("max_depth_time.png", "time of the largest depth", "time (s)", max_time_, -1, end, time_ramp(), false);
+  map("wet_duration.png", "time under water", "wet for (s)", wet_time_, 0, end, duration_ramp(), false);
+  map("max_speed.png", "largest speed", "speed (m/s)", max_speed_, 0, largest(max_speed_), speed_ramp(), false);
 }
 
 void FloodRecorder::write_gauges(const std::string& dir, FloodReport& r) const {
@@ -673,7 +640,7 @@ void DischargeRecorder::write(const std::string& dir, std::vector<std::string>& 
     PlotSpec ps;
     ps.title = m_.name + ": discharge through the gauges";
     ps.x_label = "time (s)";
-    ps.y_label = "discharge (m3/s)";
+    ps.y_label = "discharge (m\u00b3/s)";
     for (size_t g = 0; g < q_.size(); ++g) {
       PlotSeries s;
       s.label = m_.gauges[g].name;
@@ -695,7 +662,7 @@ void DischargeRecorder::write(const std::string& dir, std::vector<std::string>& 
   PlotSpec ps;
   ps.title = m_.name + ": volume balance";
   ps.x_label = "time (s)";
-  ps.y_label = "volume (m3)";
+  ps.y_label = "volume (m\u00b3)";
   auto series = [&](const char* label, auto get) {
     PlotSeries s;
     s.label = label;

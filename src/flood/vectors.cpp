@@ -150,7 +150,47 @@ std::vector<double> isochrone_times(double duration) {
   return t;
 }
 
-void FloodRecorder::write_vectors(const std::string& dir, double duration, FloodReport& r) const {
+namespace {
+
+// The [[gauges]] lines with their discharge's summary.
+void gauge_layer(GDALDataset& ds, OGRSpatialReference* srs, const Heightfield& t, const Model& m,
+                 const DischargeRecorder& q, const std::string& path, char** options) {
+  OGRLayer* l = ds.CreateLayer("discharge_gauges", srs, wkbLineString, options);
+  if (!l) throw UserError(path, "cannot create the layer 'discharge_gauges'" + detail::gdal_suffix());
+  {
+    OGRFieldDefn d("name", OFTString);
+    if (l->CreateField(&d) != OGRERR_NONE) throw UserError(path, "cannot add a field" + detail::gdal_suffix());
+  }
+  for (const char* f : {"peak_m3_s", "peak_time_s", "volume_m3", "last_m3_s"}) {
+    OGRFieldDefn d(f, OFTReal);
+    if (l->CreateField(&d) != OGRERR_NONE) throw UserError(path, "cannot add a field" + detail::gdal_suffix());
+  }
+  const std::vector<double>& times = q.times();
+  for (size_t g = 0; g < m.gauges.size(); ++g) {
+    const std::vector<double>& series = q.discharge(g);
+    double peak = 0, peak_t = 0, volume = 0;
+    for (size_t k = 0; k < series.size() && k < times.size(); ++k) {
+      if (std::abs(series[k]) > std::abs(peak)) peak = series[k], peak_t = times[k];
+      if (k > 0) volume += series[k] * (times[k] - times[k - 1]);  // row k: the mean over (t[k-1], t[k]]
+    }
+    OGRFeature f(l->GetLayerDefn());
+    f.SetField("name", m.gauges[g].name.c_str());
+    f.SetField("peak_m3_s", peak);
+    f.SetField("peak_time_s", peak_t);
+    f.SetField("volume_m3", volume);
+    f.SetField("last_m3_s", series.empty() ? 0.0 : series.back());
+    OGRLineString line;
+    for (const Point2& v : m.gauges[g].points) line.addPoint(t.map_x(v[0]), t.map_y(v[1]));
+    f.SetGeometry(&line);
+    if (l->CreateFeature(&f) != OGRERR_NONE)
+      throw UserError(path, "cannot write gauge '" + m.gauges[g].name + "'" + detail::gdal_suffix());
+  }
+}
+
+}  // namespace
+
+void FloodRecorder::write_vectors(const std::string& dir, double duration, FloodReport& r,
+                                  const DischargeRecorder* discharge) const {
   detail::register_gdal();
   detail::QuietGdal quiet;
   const Heightfield& t = m_.terrain;
@@ -196,6 +236,7 @@ void FloodRecorder::write_vectors(const std::string& dir, double duration, Flood
       if (l->SetFeature(f.get()) != OGRERR_NONE) throw UserError(path, "cannot label the isochrones" + detail::gdal_suffix());
     }
   };
+  const bool gauges = discharge && !m_.gauges.empty();
   const std::string gpkg = (fd / "flood.gpkg").string();
   // A GeoPackage stamps its layers with the time of writing; a fixed stamp keeps the
   // file the same for the same run (a resumed run's equals an uninterrupted one's).
@@ -207,6 +248,7 @@ void FloodRecorder::write_vectors(const std::string& dir, double duration, Flood
     extent_layer(ds, gpkg, nullptr);
     arrival_layer(ds, gpkg, nullptr);
     place_layer(ds, srs.get(), t, m_, r.places, gpkg, nullptr);
+    if (gauges) gauge_layer(ds, srs.get(), t, m_, *discharge, gpkg, nullptr);
   });
   r.files.push_back("flood/flood.gpkg");
   // GeoJSON for the web: RFC 7946 asks for WGS 84, which OGR reprojects to; without a
@@ -221,6 +263,11 @@ void FloodRecorder::write_vectors(const std::string& dir, double duration, Flood
       else place_layer(ds, srs.get(), t, m_, r.places, path, opts);
     });
     r.files.push_back("flood/" + std::string(which) + ".geojson");
+  }
+  if (gauges) {
+    const std::string path = (fd / "discharge_gauges.geojson").string();
+    write_vector_file(path, "GeoJSON", [&](GDALDataset& ds) { gauge_layer(ds, srs.get(), t, m_, *discharge, path, opts); });
+    r.files.push_back("flood/discharge_gauges.geojson");
   }
   CSLDestroy(opts);
 }

@@ -1,5 +1,5 @@
-// rivulet output: line charts rasterised in memory (own bitmap font and line drawing) and PNG
-// writing through GDAL.
+// rivulet output: line charts drawn with cairo and pango (io/canvas.h), and PNG writing
+// through GDAL.
 #include "rivulet/plot.h"
 
 #include <cpl_error.h>
@@ -14,303 +14,31 @@
 #include <filesystem>
 #include <memory>
 #include <string>
-#include <string_view>
 #include <utility>
 #include <vector>
 
 #include "core/gdal_support.h"
+#include "io/canvas.h"
 #include "rivulet/core.h"
 
 namespace rivulet {
 namespace {
 
+using detail::Anchor;
+using detail::Canvas;
 using detail::DatasetPtr;
 using detail::QuietGdal;
 using detail::gdal_suffix;
 using detail::register_gdal;
 
-// ---------------------------------------------------------------------------------------------
-// GDAL plumbing
-
-
-// ---------------------------------------------------------------------------------------------
-// Bitmap font: printable ASCII 32..126, 5 columns x 8 rows per glyph. Each entry lists the rows
-// top to bottom separated by '|' ('#' ink, '.' paper). Capitals and digits use rows 0-6 (the
-// baseline is under row 6); row 7 holds descenders.
-
-constexpr int kGlyphW = 5;
-constexpr int kGlyphH = 8;
-constexpr int kCapH = 7;     // height of capitals and digits, for vertical centring
-constexpr int kAdvance = 6;  // glyph width plus one column of spacing
-
-constexpr const char* kFont[95] = {
-    ".....|.....|.....|.....|.....|.....|.....|.....",  // ' '
-    "..#..|..#..|..#..|..#..|..#..|.....|..#..|.....",  // !
-    ".#.#.|.#.#.|.....|.....|.....|.....|.....|.....",  // "
-    ".#.#.|.#.#.|#####|.#.#.|#####|.#.#.|.#.#.|.....",  // #
-    "..#..|.####|#.#..|.###.|..#.#|####.|..#..|.....",  // $
-    "##...|##..#|...#.|..#..|.#...|#..##|...##|.....",  // %
-    ".##..|#..#.|#.#..|.#...|#.#.#|#..#.|.##.#|.....",  // &
-    "..#..|..#..|.#...|.....|.....|.....|.....|.....",  // '
-    "...#.|..#..|.#...|.#...|.#...|..#..|...#.|.....",  // (
-    ".#...|..#..|...#.|...#.|...#.|..#..|.#...|.....",  // )
-    ".....|..#..|#.#.#|.###.|#.#.#|..#..|.....|.....",  // *
-    ".....|..#..|..#..|#####|..#..|..#..|.....|.....",  // +
-    ".....|.....|.....|.....|.....|.##..|..#..|.#...",  // ,
-    ".....|.....|.....|#####|.....|.....|.....|.....",  // -
-    ".....|.....|.....|.....|.....|.##..|.##..|.....",  // .
-    ".....|....#|...#.|..#..|.#...|#....|.....|.....",  // /
-    ".###.|#...#|#..##|#.#.#|##..#|#...#|.###.|.....",  // 0
-    "..#..|.##..|..#..|..#..|..#..|..#..|.###.|.....",  // 1
-    ".###.|#...#|....#|...#.|..#..|.#...|#####|.....",  // 2
-    "#####|...#.|..#..|...#.|....#|#...#|.###.|.....",  // 3
-    "...#.|..##.|.#.#.|#..#.|#####|...#.|...#.|.....",  // 4
-    "#####|#....|####.|....#|....#|#...#|.###.|.....",  // 5
-    "..##.|.#...|#....|####.|#...#|#...#|.###.|.....",  // 6
-    "#####|....#|...#.|..#..|.#...|.#...|.#...|.....",  // 7
-    ".###.|#...#|#...#|.###.|#...#|#...#|.###.|.....",  // 8
-    ".###.|#...#|#...#|.####|....#|...#.|.##..|.....",  // 9
-    ".....|.##..|.##..|.....|.##..|.##..|.....|.....",  // :
-    ".....|.##..|.##..|.....|.##..|.##..|..#..|.#...",  // ;
-    "...#.|..#..|.#...|#....|.#...|..#..|...#.|.....",  // <
-    ".....|.....|#####|.....|#####|.....|.....|.....",  // =
-    ".#...|..#..|...#.|....#|...#.|..#..|.#...|.....",  // >
-    ".###.|#...#|....#|...#.|..#..|.....|..#..|.....",  // ?
-    ".###.|#...#|....#|.##.#|#.#.#|#.#.#|.###.|.....",  // @
-    ".###.|#...#|#...#|#####|#...#|#...#|#...#|.....",  // A
-    "####.|#...#|#...#|####.|#...#|#...#|####.|.....",  // B
-    ".###.|#...#|#....|#....|#....|#...#|.###.|.....",  // C
-    "###..|#..#.|#...#|#...#|#...#|#..#.|###..|.....",  // D
-    "#####|#....|#....|####.|#....|#....|#####|.....",  // E
-    "#####|#....|#....|####.|#....|#....|#....|.....",  // F
-    ".###.|#...#|#....|#.###|#...#|#...#|.####|.....",  // G
-    "#...#|#...#|#...#|#####|#...#|#...#|#...#|.....",  // H
-    ".###.|..#..|..#..|..#..|..#..|..#..|.###.|.....",  // I
-    "..###|...#.|...#.|...#.|...#.|#..#.|.##..|.....",  // J
-    "#...#|#..#.|#.#..|##...|#.#..|#..#.|#...#|.....",  // K
-    "#....|#....|#....|#....|#....|#....|#####|.....",  // L
-    "#...#|##.##|#.#.#|#.#.#|#...#|#...#|#...#|.....",  // M
-    "#...#|#...#|##..#|#.#.#|#..##|#...#|#...#|.....",  // N
-    ".###.|#...#|#...#|#...#|#...#|#...#|.###.|.....",  // O
-    "####.|#...#|#...#|####.|#....|#....|#....|.....",  // P
-    ".###.|#...#|#...#|#...#|#.#.#|#..#.|.##.#|.....",  // Q
-    "####.|#...#|#...#|####.|#.#..|#..#.|#...#|.....",  // R
-    ".####|#....|#....|.###.|....#|....#|####.|.....",  // S
-    "#####|..#..|..#..|..#..|..#..|..#..|..#..|.....",  // T
-    "#...#|#...#|#...#|#...#|#...#|#...#|.###.|.....",  // U
-    "#...#|#...#|#...#|#...#|#...#|.#.#.|..#..|.....",  // V
-    "#...#|#...#|#...#|#.#.#|#.#.#|#.#.#|.#.#.|.....",  // W
-    "#...#|#...#|.#.#.|..#..|.#.#.|#...#|#...#|.....",  // X
-    "#...#|#...#|.#.#.|..#..|..#..|..#..|..#..|.....",  // Y
-    "#####|....#|...#.|..#..|.#...|#....|#####|.....",  // Z
-    ".###.|.#...|.#...|.#...|.#...|.#...|.###.|.....",  // [
-    ".....|#....|.#...|..#..|...#.|....#|.....|.....",  // backslash
-    ".###.|...#.|...#.|...#.|...#.|...#.|.###.|.....",  // ]
-    "..#..|.#.#.|#...#|.....|.....|.....|.....|.....",  // ^
-    ".....|.....|.....|.....|.....|.....|.....|#####",  // _
-    ".#...|..#..|...#.|.....|.....|.....|.....|.....",  // `
-    ".....|.....|.###.|....#|.####|#...#|.####|.....",  // a
-    "#....|#....|#.##.|##..#|#...#|#...#|####.|.....",  // b
-    ".....|.....|.###.|#....|#....|#...#|.###.|.....",  // c
-    "....#|....#|.##.#|#..##|#...#|#...#|.####|.....",  // d
-    ".....|.....|.###.|#...#|#####|#....|.###.|.....",  // e
-    "..##.|.#..#|.#...|###..|.#...|.#...|.#...|.....",  // f
-    ".....|.....|.####|#...#|#...#|.####|....#|.###.",  // g
-    "#....|#....|#.##.|##..#|#...#|#...#|#...#|.....",  // h
-    "..#..|.....|.##..|..#..|..#..|..#..|.###.|.....",  // i
-    "...#.|.....|..##.|...#.|...#.|...#.|#..#.|.##..",  // j
-    "#....|#....|#..#.|#.#..|##...|#.#..|#..#.|.....",  // k
-    ".##..|..#..|..#..|..#..|..#..|..#..|.###.|.....",  // l
-    ".....|.....|##.#.|#.#.#|#.#.#|#...#|#...#|.....",  // m
-    ".....|.....|#.##.|##..#|#...#|#...#|#...#|.....",  // n
-    ".....|.....|.###.|#...#|#...#|#...#|.###.|.....",  // o
-    ".....|.....|####.|#...#|#...#|####.|#....|#....",  // p
-    ".....|.....|.####|#...#|#...#|.####|....#|....#",  // q
-    ".....|.....|#.##.|##..#|#....|#....|#....|.....",  // r
-    ".....|.....|.####|#....|.###.|....#|####.|.....",  // s
-    ".#...|.#...|###..|.#...|.#...|.#..#|..##.|.....",  // t
-    ".....|.....|#...#|#...#|#...#|#..##|.##.#|.....",  // u
-    ".....|.....|#...#|#...#|#...#|.#.#.|..#..|.....",  // v
-    ".....|.....|#...#|#...#|#.#.#|#.#.#|.#.#.|.....",  // w
-    ".....|.....|#...#|.#.#.|..#..|.#.#.|#...#|.....",  // x
-    ".....|.....|#...#|#...#|#...#|.####|....#|.###.",  // y
-    ".....|.....|#####|...#.|..#..|.#...|#####|.....",  // z
-    "...#.|..#..|..#..|.#...|..#..|..#..|...#.|.....",  // {
-    "..#..|..#..|..#..|..#..|..#..|..#..|..#..|.....",  // |
-    ".#...|..#..|..#..|...#.|..#..|..#..|.#...|.....",  // }
-    ".....|.....|.#...|#.#.#|...#.|.....|.....|.....",  // ~
-};
-
-// Every glyph string must have exactly kGlyphH rows of kGlyphW cells, or glyph_ink() would read
-// the wrong cells; checked at compile time.
-constexpr bool font_is_well_formed() {
-  for (const char* g : kFont) {
-    int n = 0;
-    for (; g[n] != '\0'; ++n) {
-      const bool separator = n % (kGlyphW + 1) == kGlyphW;
-      if (separator ? g[n] != '|' : (g[n] != '#' && g[n] != '.')) return false;
-    }
-    if (n != kGlyphH * (kGlyphW + 1) - 1) return false;
-  }
-  return true;
-}
-static_assert(font_is_well_formed(), "kFont: every glyph needs 8 rows of 5 '#'/'.' cells");
-
-bool glyph_ink(char c, int col, int row) {
-  const auto u = static_cast<unsigned char>(c);
-  const char* g = kFont[(u >= 32 && u <= 126) ? u - 32 : '?' - 32];
-  return g[row * (kGlyphW + 1) + col] == '#';
-}
-
-// The drawable form of s: each UTF-8 sequence and each control character becomes one '?', so
-// the drawn width matches what a reader counts as characters.
-std::string printable(std::string_view s) {
-  std::string out;
-  out.reserve(s.size());
-  for (size_t i = 0; i < s.size(); ++i) {
-    const auto u = static_cast<unsigned char>(s[i]);
-    if (u >= 32 && u <= 126) {
-      out += s[i];
-    } else if (u < 0x80 || u >= 0xC0) {
-      out += '?';  // a control character or the lead byte of a multi-byte sequence
-    }              // UTF-8 continuation bytes (0x80..0xBF) add nothing
-  }
-  return out;
-}
-
-int text_width(std::string_view s, int scale = 1) {
-  return s.empty() ? 0 : (static_cast<int>(s.size()) * kAdvance - 1) * scale;
-}
-
-// s shortened with "..." so that it is at most max_px wide.
-std::string fit_text(const std::string& s, int max_px, int scale = 1) {
-  if (text_width(s, scale) <= max_px) return s;
-  const int chars = (max_px / scale + 1) / kAdvance;
-  if (chars <= 3) return s.substr(0, std::max(0, chars));
-  return s.substr(0, chars - 3) + "...";
-}
-
-// ---------------------------------------------------------------------------------------------
-// Canvas and primitives
-
-constexpr uint32_t kWhite = 0xFFFFFF;
-constexpr uint32_t kBlack = 0x000000;
 constexpr uint32_t kText = 0x202020;
-constexpr uint32_t kGrid = 0xE8E8E8;
-constexpr uint32_t kLegendFrame = 0x909090;
+constexpr uint32_t kGrid = 0xE6E6E6;
+constexpr uint32_t kFrame = 0x404040;
 
 // The common "tab10" hues without its gray and olive: no series colour can be mistaken for the
 // gray grid, frame or text.
 constexpr uint32_t kPalette[8] = {0x1F77B4, 0xD62728, 0x2CA02C, 0xFF7F0E,
                                   0x9467BD, 0x8C564B, 0xE377C2, 0x17BECF};
-
-struct Rect {
-  int x0, y0, x1, y1;  // inclusive
-  bool contains(int x, int y) const { return x >= x0 && x <= x1 && y >= y0 && y <= y1; }
-};
-
-class Canvas {
- public:
-  Canvas(int w, int h)
-      : w_(w), h_(h), px_(static_cast<size_t>(w) * h * 3, 255), clip_{0, 0, w - 1, h - 1} {}
-  int width() const { return w_; }
-  int height() const { return h_; }
-  const uint8_t* data() const { return px_.data(); }
-
-  // Pixels outside the clip rectangle (and the image) are silently dropped.
-  void set_clip(Rect r) {
-    clip_ = {std::max(r.x0, 0), std::max(r.y0, 0), std::min(r.x1, w_ - 1), std::min(r.y1, h_ - 1)};
-  }
-  void reset_clip() { clip_ = {0, 0, w_ - 1, h_ - 1}; }
-
-  // Returns whether the pixel was inside the clip rectangle.
-  bool set(int x, int y, uint32_t rgb) {
-    if (!clip_.contains(x, y)) return false;
-    uint8_t* p = &px_[(static_cast<size_t>(y) * w_ + x) * 3];
-    p[0] = static_cast<uint8_t>(rgb >> 16);
-    p[1] = static_cast<uint8_t>(rgb >> 8);
-    p[2] = static_cast<uint8_t>(rgb);
-    return true;
-  }
-  void fill(Rect r, uint32_t rgb) {
-    for (int y = r.y0; y <= r.y1; ++y)
-      for (int x = r.x0; x <= r.x1; ++x) set(x, y, rgb);
-  }
-  void frame(Rect r, uint32_t rgb) {
-    for (int x = r.x0; x <= r.x1; ++x) set(x, r.y0, rgb), set(x, r.y1, rgb);
-    for (int y = r.y0; y <= r.y1; ++y) set(r.x0, y, rgb), set(r.x1, y, rgb);
-  }
-  void hline(int x0, int x1, int y, uint32_t rgb) { fill({x0, y, x1, y}, rgb); }
-  void vline(int x, int y0, int y1, uint32_t rgb) { fill({x, y0, x, y1}, rgb); }
-
- private:
-  int w_, h_;
-  std::vector<uint8_t> px_;
-  Rect clip_;
-};
-
-// Text with its top-left corner at (x, y); s must already be printable().
-void draw_text(Canvas& c, int x, int y, std::string_view s, uint32_t rgb, int scale = 1) {
-  for (size_t i = 0; i < s.size(); ++i) {
-    const int gx = x + static_cast<int>(i) * kAdvance * scale;
-    for (int row = 0; row < kGlyphH; ++row)
-      for (int col = 0; col < kGlyphW; ++col)
-        if (glyph_ink(s[i], col, row))
-          c.fill({gx + col * scale, y + row * scale, gx + (col + 1) * scale - 1,
-                  y + (row + 1) * scale - 1},
-                 rgb);
-  }
-}
-
-// Text rotated a quarter turn counter-clockwise (read bottom to top), as y-axis labels are;
-// (x, y) is the bottom-left corner of the rotated text's box, i.e. where the first glyph starts.
-void draw_text_up(Canvas& c, int x, int y, std::string_view s, uint32_t rgb) {
-  for (size_t i = 0; i < s.size(); ++i) {
-    const int along = static_cast<int>(i) * kAdvance;
-    for (int row = 0; row < kGlyphH; ++row)
-      for (int col = 0; col < kGlyphW; ++col)
-        if (glyph_ink(s[i], col, row)) c.set(x + row, y - along - col, rgb);
-  }
-}
-
-// Pen state carried along a polyline so dashes continue across its vertices.
-struct Pen {
-  uint32_t rgb = kBlack;
-  bool dashed = false;
-  double travelled = 0;  // path length covered so far (px), in gaps as well as dashes
-  static constexpr double kDashOn = 7, kDashPeriod = 11;
-  bool ink() const { return !dashed || std::fmod(travelled, kDashPeriod) < kDashOn; }
-};
-
-// Bresenham line 2 px wide: each step also paints the neighbour across the minor axis, so a
-// shallow line is 2 px tall and a steep one 2 px wide. Pixels that land inside the clip rectangle
-// are marked in `mask` (one byte per image pixel) when given.
-void draw_line(Canvas& c, int x0, int y0, int x1, int y1, Pen& pen,
-               std::vector<uint8_t>* mask = nullptr) {
-  const int dx = std::abs(x1 - x0), dy = -std::abs(y1 - y0);
-  const int sx = x0 < x1 ? 1 : -1, sy = y0 < y1 ? 1 : -1;
-  const bool shallow = dx >= -dy;
-  auto plot = [&](int x, int y) {
-    if (c.set(x, y, pen.rgb) && mask) (*mask)[static_cast<size_t>(y) * c.width() + x] = 1;
-  };
-  int err = dx + dy;
-  for (;;) {
-    if (pen.ink()) {
-      plot(x0, y0);
-      if (shallow) {
-        plot(x0, y0 + 1);
-      } else {
-        plot(x0 + 1, y0);
-      }
-    }
-    if (x0 == x1 && y0 == y1) break;
-    const int e2 = 2 * err;
-    bool moved_x = false, moved_y = false;
-    if (e2 >= dy) err += dy, x0 += sx, moved_x = true;
-    if (e2 <= dx) err += dx, y0 += sy, moved_y = true;
-    pen.travelled += (moved_x && moved_y) ? 1.41421356 : 1.0;
-  }
-}
 
 // ---------------------------------------------------------------------------------------------
 // Axes and ticks
@@ -325,7 +53,11 @@ struct Axis {
   double lo = 0, hi = 1;  // range in axis units
   int p0 = 0, p1 = 1;     // pixel positions of lo and hi (p1 < p0 on the vertical axis)
   std::vector<Tick> ticks;
+  const detail::Canvas* canvas = nullptr;  // measures the tick labels
+  double font_px = 13;
 
+  double label_w(const std::string& s) const { return canvas->measure(s, font_px).w; }
+  double label_h() const { return font_px; }
   static double to_units(bool log, double v) { return log ? std::log10(v) : v; }
   bool usable(double v) const { return std::isfinite(v) && (!log || v > 0); }
   double pixel(double t) const { return p0 + (t - lo) / (hi - lo) * (p1 - p0); }
@@ -383,13 +115,12 @@ std::string format_value(double v, int step_exp, bool exp) {
 
 // Whether consecutive labels along the axis keep at least `gap` pixels apart.
 bool labels_fit(const Axis& a, bool horizontal, const std::vector<Tick>& ticks, int gap) {
-  double prev_pos = 0;
-  int prev_w = 0;
+  double prev_pos = 0, prev_w = 0;
   bool have_prev = false;
   for (const Tick& t : ticks) {
     if (t.label.empty()) continue;
     const double pos = a.pixel(t.t);
-    const int w = horizontal ? text_width(t.label) : kCapH;
+    const double w = horizontal ? a.label_w(t.label) : a.label_h();
     if (have_prev && std::abs(pos - prev_pos) < 0.5 * (w + prev_w) + gap) return false;
     prev_pos = pos, prev_w = w, have_prev = true;
   }
@@ -519,12 +250,11 @@ void make_ticks(Axis& a, bool horizontal) {
 // ---------------------------------------------------------------------------------------------
 // Chart
 
-constexpr int kPad = 10;       // outer margin of the image
-constexpr int kTickMajor = 5;  // tick lengths outside the plot frame
-constexpr int kTickMinor = 3;
-constexpr int kLabelGap = 4;    // between a tick's end and its label
-constexpr int kLegendRow = 13;  // legend line pitch
-constexpr int kSwatch = 26;     // legend line sample length
+struct Rect {
+  double x0, y0, x1, y1;
+  double w() const { return x1 - x0; }
+  double h() const { return y1 - y0; }
+};
 
 struct Prepared {
   uint32_t rgb;
@@ -532,12 +262,6 @@ struct Prepared {
   std::string label;
   std::vector<std::pair<double, double>> pts;  // axis units; NaN x marks a break
 };
-
-void draw_marker(Canvas& c, int x, int y, int half, uint32_t rgb, std::vector<uint8_t>* mask) {
-  for (int yy = y - half; yy <= y + half; ++yy)
-    for (int xx = x - half; xx <= x + half; ++xx)
-      if (c.set(xx, yy, rgb) && mask) (*mask)[static_cast<size_t>(yy) * c.width() + xx] = 1;
-}
 
 // The usable points of each series in axis units, with breaks where points were skipped;
 // sets both axes' ranges from them.
@@ -550,7 +274,7 @@ std::vector<Prepared> prepare_series(const PlotSpec& spec, const std::string& pa
       throw UserError(path, "series " + std::to_string(i) + " ('" + s.label + "') has " +
                                 std::to_string(s.x.size()) + " x values but " +
                                 std::to_string(s.y.size()) + " y values; expected equal counts");
-    Prepared p{s.rgb != 0 ? (s.rgb & 0xFFFFFF) : kPalette[i % 8], s.dashed, printable(s.label), {}};
+    Prepared p{s.rgb != 0 ? (s.rgb & 0xFFFFFF) : kPalette[i % 8], s.dashed, s.label, {}};
     for (size_t k = 0; k < s.x.size(); ++k) {
       if (ax.usable(s.x[k]) && ay.usable(s.y[k])) {
         const double tx = Axis::to_units(ax.log, s.x[k]), ty = Axis::to_units(ay.log, s.y[k]);
@@ -570,203 +294,252 @@ std::vector<Prepared> prepare_series(const PlotSpec& spec, const std::string& pa
   return series;
 }
 
-// The texts around the chart (those that fit) and the data area they leave.
+// Text sizes (pixels) for a chart of height H: larger charts get larger type.
+struct Type {
+  double title, label, tick;
+  explicit Type(int H) {
+    const double s = std::clamp(H / 640.0, 0.6, 2.0);
+    title = 19 * s, label = 15 * s, tick = 13 * s;
+  }
+};
+
+// The texts around the chart (those that fit) and the data area they leave. Vertical
+// first: the y tick labels (and so the left margin) depend on the plot height. Small
+// images give up the x label, then the title, before the data area drops below half the
+// height; the same goes for the y label and half the width. Places both axes and makes
+// their ticks.
 struct Layout {
   std::string title, x_label, y_label;
-  int title_scale = 1;
   Rect plot{0, 0, 0, 0};
 };
 
-// Vertical first: the y tick labels (and so the left margin) depend on the plot height.
-// Small images give up the x label, then the title, before the data area drops below half
-// the height; the same goes for the y label and half the width. Places both axes and
-// makes their ticks.
-Layout lay_out(const PlotSpec& spec, Axis& ax, Axis& ay) {
-  const int W = spec.width, H = spec.height;
-  Layout l;
-  l.title = printable(spec.title);
-  l.x_label = printable(spec.x_label), l.y_label = printable(spec.y_label);
-  l.title_scale = text_width(l.title, 2) <= W - 2 * kPad ? 2 : 1;
-  int top = 0, bottom = 0;
+Layout lay_out(const Canvas& c, const PlotSpec& spec, const Type& ty, Axis& ax, Axis& ay) {
+  const double W = spec.width, H = spec.height, pad = 0.6 * ty.label;
+  Layout l{spec.title, spec.x_label, spec.y_label, {}};
+  double top = 0, bottom = 0;
+  const double title_h = c.measure("Ag", ty.title, true).h, label_h = c.measure("Ag", ty.label).h,
+               tick_h = c.measure("0", ty.tick).h;
   for (int dropped = 0; dropped < 3; ++dropped) {
-    top = kPad + (l.title.empty() ? 4 : kGlyphH * l.title_scale + 10);
-    bottom = kTickMajor + kLabelGap + kGlyphH + (l.x_label.empty() ? 0 : 8 + kGlyphH) + kPad;
+    top = pad + (l.title.empty() ? 0.5 * pad : title_h + pad);
+    bottom = 6 + 3 + tick_h + (l.x_label.empty() ? 0 : 4 + label_h) + pad;
     if (H - top - bottom >= H / 2) break;
     (l.x_label.empty() ? l.title : l.x_label).clear();
   }
-  if (H - top - bottom < H / 2) {  // still too small: squeeze the margins, text may be clipped
-    top = std::min(top, H / 4);
-    bottom = std::min(bottom, H / 4);
-  }
-  const int plot_top = top, plot_bottom = H - 1 - bottom;
-  ay.p0 = plot_bottom, ay.p1 = plot_top;
+  if (H - top - bottom < H / 2) top = std::min(top, H / 4), bottom = std::min(bottom, H / 4);
+  ay.p0 = static_cast<int>(H - bottom), ay.p1 = static_cast<int>(top);
   make_ticks(ay, false);
-  int y_tick_w = 0;
-  for (const Tick& t : ay.ticks) y_tick_w = std::max(y_tick_w, text_width(t.label));
-  const int right = std::min(28, W / 6);  // room for half of the last x tick label
-  auto left_margin = [&] {
-    return kPad + (l.y_label.empty() ? 0 : kGlyphH + 8) + y_tick_w + kLabelGap + kTickMajor + 1;
-  };
+  double y_tick_w = 0;
+  for (const Tick& t : ay.ticks) y_tick_w = std::max(y_tick_w, ay.label_w(t.label));
+  const double right = std::min(3.0 * ty.tick, W / 6);  // room for half of the last x tick label
+  auto left_margin = [&] { return pad + (l.y_label.empty() ? 0 : label_h + 6) + y_tick_w + 3 + 6 + 1; };
   if (W - left_margin() - right < W / 2) l.y_label.clear();
-  const int left = std::min(left_margin(), W / 3);
-  const int plot_left = left, plot_right = W - 1 - right;
-  ax.p0 = plot_left, ax.p1 = plot_right;
+  const double left = std::min(left_margin(), W / 3);
+  ax.p0 = static_cast<int>(left), ax.p1 = static_cast<int>(W - right);
   make_ticks(ax, true);
-  l.plot = {plot_left, plot_top, plot_right, plot_bottom};
+  l.plot = {double(ax.p0), double(ay.p1), double(ax.p1), double(ay.p0)};
   return l;
 }
 
-// Grid at labelled ticks, under the data.
-void draw_grid(Canvas& c, const Axis& ax, const Axis& ay, const Rect& plot) {
-  for (const Tick& t : ax.ticks)
-    if (!t.label.empty())
-      c.vline(static_cast<int>(std::lround(ax.pixel(t.t))), plot.y0, plot.y1, kGrid);
-  for (const Tick& t : ay.ticks)
-    if (!t.label.empty())
-      c.hline(plot.x0, plot.x1, static_cast<int>(std::lround(ay.pixel(t.t))), kGrid);
+// A series' marker: circle, square, triangle, diamond, by its index, so that lines that
+// lie on each other stay told apart.
+void marker_path(cairo_t* cr, int shape, double x, double y, double r) {
+  switch (shape % 4) {
+    case 0: cairo_arc(cr, x, y, r, 0, 2 * M_PI); break;
+    case 1: cairo_rectangle(cr, x - r, y - r, 2 * r, 2 * r); break;
+    case 2:
+      cairo_move_to(cr, x, y - 1.2 * r), cairo_line_to(cr, x + 1.1 * r, y + 0.8 * r), cairo_line_to(cr, x - 1.1 * r, y + 0.8 * r);
+      cairo_close_path(cr);
+      break;
+    default:
+      cairo_move_to(cr, x, y - 1.3 * r), cairo_line_to(cr, x + 1.3 * r, y), cairo_line_to(cr, x, y + 1.3 * r),
+          cairo_line_to(cr, x - 1.3 * r, y);
+      cairo_close_path(cr);
+  }
+}
+
+// Line width of series i of n: the first drawn widest, so that a later series lying on an
+// earlier one leaves it showing on both sides.
+double line_width(size_t i, size_t n, double base) {
+  return base + double(n - 1 - i) * (n <= 3 ? 3.0 : n <= 5 ? 2.0 : 1.0);
+}
+
+void stroke_series(cairo_t* cr, const Prepared& p, const Axis& ax, const Axis& ay, double width) {
+  cairo_set_line_width(cr, width);
+  cairo_set_line_join(cr, CAIRO_LINE_JOIN_ROUND);
+  cairo_set_line_cap(cr, CAIRO_LINE_CAP_BUTT);
+  const double dash[2] = {4 * width, 2.5 * width};
+  cairo_set_dash(cr, dash, p.dashed ? 2 : 0, 0);
+  bool open = false;
+  for (const auto& q : p.pts) {
+    if (std::isnan(q.first)) {
+      open = false;
+      continue;
+    }
+    if (open) cairo_line_to(cr, ax.pixel(q.first), ay.pixel(q.second));
+    else cairo_move_to(cr, ax.pixel(q.first), ay.pixel(q.second));
+    open = true;
+  }
+  cairo_stroke(cr);
+  cairo_set_dash(cr, nullptr, 0, 0);
 }
 
 // Data: polylines, then markers on top, each series over the previous ones, clipped to
-// the data area. The mask records data pixels so that the legend can avoid them.
-void draw_data(Canvas& c, const std::vector<Prepared>& series, const Axis& ax, const Axis& ay, const Rect& plot,
-               std::vector<uint8_t>& mask) {
+// the data area; returns an 8-bit mask of the data's pixels for the legend's placement.
+std::vector<uint8_t> draw_data(const Canvas& c, const std::vector<Prepared>& series, const Axis& ax, const Axis& ay,
+                               const Rect& plot, double base_w) {
   size_t total_points = 0;
   for (const Prepared& p : series) total_points += p.pts.size();
-  const int marker_half =
-      total_points > static_cast<size_t>(plot.x1 - plot.x0) / 3 ? 1 : 2;  // dense data: smaller
-  c.set_clip(plot);
-  auto to_px = [&](const std::pair<double, double>& q) {
-    return std::pair<int, int>(static_cast<int>(std::lround(ax.pixel(q.first))),
-                               static_cast<int>(std::lround(ay.pixel(q.second))));
-  };
-  for (const Prepared& p : series) {
-    Pen pen{p.rgb, p.dashed};
-    for (size_t k = 1; k < p.pts.size(); ++k) {
-      if (std::isnan(p.pts[k - 1].first) || std::isnan(p.pts[k].first)) continue;
-      const auto [x0, y0] = to_px(p.pts[k - 1]);
-      const auto [x1, y1] = to_px(p.pts[k]);
-      draw_line(c, x0, y0, x1, y1, pen, &mask);
+  const double r = total_points > plot.w() / 4 ? 0 : 3.5 + 0.5 * base_w;  // dense data: no markers
+  cairo_surface_t* mask_s = cairo_image_surface_create(CAIRO_FORMAT_A8, c.width(), c.height());
+  cairo_t* mc = cairo_create(mask_s);
+  for (cairo_t* cr : {c.cr(), mc}) {
+    cairo_save(cr);
+    cairo_rectangle(cr, plot.x0, plot.y0, plot.w(), plot.h());
+    cairo_clip(cr);
+    for (size_t i = 0; i < series.size(); ++i) {
+      const Prepared& p = series[i];
+      if (cr == c.cr()) c.color(p.rgb);
+      else cairo_set_source_rgba(mc, 0, 0, 0, 1);
+      stroke_series(cr, p, ax, ay, line_width(i, series.size(), base_w));
+      if (r > 0)
+        for (const auto& q : p.pts)
+          if (!std::isnan(q.first)) {
+            marker_path(cr, static_cast<int>(i), ax.pixel(q.first), ay.pixel(q.second), r);
+            cairo_fill(cr);
+          }
     }
-    for (const auto& q : p.pts) {
-      if (std::isnan(q.first)) continue;
-      const auto [x, y] = to_px(q);
-      draw_marker(c, x, y, marker_half, p.rgb, &mask);
-    }
+    cairo_restore(cr);
   }
-  c.reset_clip();
+  cairo_destroy(mc);
+  cairo_surface_flush(mask_s);
+  const unsigned char* d = cairo_image_surface_get_data(mask_s);
+  const int stride = cairo_image_surface_get_stride(mask_s);
+  std::vector<uint8_t> mask(static_cast<size_t>(c.width()) * c.height());
+  for (int y = 0; y < c.height(); ++y)
+    for (int x = 0; x < c.width(); ++x) mask[static_cast<size_t>(y) * c.width() + x] = d[y * stride + x] > 0;
+  cairo_surface_destroy(mask_s);
+  return mask;
 }
 
-// Frame just outside the data area, ticks outside the frame, tick labels; returns the frame.
-Rect draw_axes(Canvas& c, const Axis& ax, const Axis& ay, const Rect& plot) {
-  const int W = c.width();
-  const Rect frame{plot.x0 - 1, plot.y0 - 1, plot.x1 + 1, plot.y1 + 1};
-  c.frame(frame, kBlack);
+void grid_and_frame(const Canvas& c, const Axis& ax, const Axis& ay, const Rect& plot, bool grid) {
+  cairo_t* cr = c.cr();
+  cairo_set_line_width(cr, 1);
+  if (grid) {
+    c.color(kGrid);
+    for (const Tick& t : ax.ticks)
+      if (!t.label.empty()) {
+        const double x = std::round(ax.pixel(t.t)) + 0.5;
+        cairo_move_to(cr, x, plot.y0), cairo_line_to(cr, x, plot.y1);
+      }
+    for (const Tick& t : ay.ticks)
+      if (!t.label.empty()) {
+        const double y = std::round(ay.pixel(t.t)) + 0.5;
+        cairo_move_to(cr, plot.x0, y), cairo_line_to(cr, plot.x1, y);
+      }
+    cairo_stroke(cr);
+    return;
+  }
+  c.color(kFrame);
+  cairo_rectangle(cr, plot.x0 - 0.5, plot.y0 - 0.5, plot.w() + 1, plot.h() + 1);
   for (const Tick& t : ax.ticks) {
-    const int x = static_cast<int>(std::lround(ax.pixel(t.t)));
-    const int len = t.label.empty() ? kTickMinor : kTickMajor;
-    c.vline(x, frame.y1 + 1, frame.y1 + len, kBlack);
-    // Centred under the tick, but pushed back inside the image at its edges.
-    const int w = text_width(t.label);
-    if (!t.label.empty())
-      draw_text(c, std::clamp(x - w / 2, 0, std::max(0, W - w)), frame.y1 + kTickMajor + kLabelGap,
-                t.label, kText);
+    const double x = std::round(ax.pixel(t.t)) + 0.5;
+    cairo_move_to(cr, x, plot.y1 + 0.5), cairo_line_to(cr, x, plot.y1 + (t.label.empty() ? 3.5 : 6.5));
   }
   for (const Tick& t : ay.ticks) {
-    const int y = static_cast<int>(std::lround(ay.pixel(t.t)));
-    const int len = t.label.empty() ? kTickMinor : kTickMajor;
-    c.hline(frame.x0 - len, frame.x0 - 1, y, kBlack);
-    if (!t.label.empty())
-      draw_text(c, frame.x0 - kTickMajor - kLabelGap - text_width(t.label), y - kCapH / 2, t.label,
-                kText);
+    const double y = std::round(ay.pixel(t.t)) + 0.5;
+    cairo_move_to(cr, plot.x0 - 0.5, y), cairo_line_to(cr, plot.x0 - (t.label.empty() ? 3.5 : 6.5), y);
   }
-  return frame;
+  cairo_stroke(cr);
 }
 
-// Title centred on the image, axis labels centred on the plot area.
-void draw_titles(Canvas& c, const Layout& l, const Rect& frame) {
-  const int W = c.width();
+void draw_labels(const Canvas& c, const Layout& l, const Type& ty, const Axis& ax, const Axis& ay) {
   const Rect& plot = l.plot;
-  if (!l.title.empty()) {
-    const std::string s = fit_text(l.title, W - 2 * kPad, l.title_scale);
-    draw_text(c, (W - text_width(s, l.title_scale)) / 2, kPad, s, kText, l.title_scale);
+  const double W = c.width(), pad = 0.6 * ty.label;
+  double tick_h = 0;
+  for (const Tick& t : ax.ticks) {
+    if (t.label.empty()) continue;
+    const double w = ax.label_w(t.label);
+    // Centred under the tick, but pushed back inside the image at its edges.
+    const double x = std::clamp(ax.pixel(t.t), w / 2, std::max(w / 2, W - w / 2));
+    tick_h = c.text(x, plot.y1 + 9, t.label, ty.tick, kText, Anchor::center).h;
   }
-  if (!l.x_label.empty()) {
-    const std::string s = fit_text(l.x_label, W - 2 * kPad);
-    const int cx = (plot.x0 + plot.x1) / 2;
-    draw_text(c, std::max(kPad, cx - text_width(s) / 2),
-              frame.y1 + kTickMajor + kLabelGap + kGlyphH + 8, s, kText);
-  }
-  if (!l.y_label.empty()) {
-    const std::string s = fit_text(l.y_label, plot.y1 - plot.y0 + 1);
-    const int cy = (plot.y0 + plot.y1) / 2;
-    draw_text_up(c, kPad, cy + text_width(s) / 2, s, kText);
-  }
+  for (const Tick& t : ay.ticks)
+    if (!t.label.empty()) {
+      const double h = c.measure(t.label, ty.tick).h;
+      c.text(plot.x0 - 9, ay.pixel(t.t) - h / 2, t.label, ty.tick, kText, Anchor::right);
+    }
+  if (!l.title.empty())
+    c.text(W / 2, pad, c.fit(l.title, ty.title, W - 2 * pad, true), ty.title, kText, Anchor::center, true);
+  if (!l.x_label.empty())
+    c.text((plot.x0 + plot.x1) / 2, plot.y1 + 9 + tick_h + 4, c.fit(l.x_label, ty.label, W - 2 * pad), ty.label, kText,
+           Anchor::center);
+  if (!l.y_label.empty())
+    c.text(pad, (plot.y0 + plot.y1) / 2, c.fit(l.y_label, ty.label, plot.h()), ty.label, kText, Anchor::center, false,
+           true);
 }
 
-// The top-left corner of a bw x bh box in the plot corner that covers the fewest data
-// pixels (ties go to top-right, top-left, bottom-right, bottom-left in that order).
-std::pair<int, int> emptiest_corner(const Rect& plot, int inset, int bw, int bh, const std::vector<uint8_t>& mask,
-                                    int W, int H) {
-  const int xl = plot.x0 + inset, xr = plot.x1 - inset - bw + 1;
-  const int yt = plot.y0 + inset, yb = plot.y1 - inset - bh + 1;
-  const std::pair<int, int> corners[4] = {{xr, yt}, {xl, yt}, {xr, yb}, {xl, yb}};
-  size_t best_cost = SIZE_MAX;
-  std::pair<int, int> best = corners[0];
-  for (const auto& [bx, by] : corners) {
-    size_t cost = 0;
-    for (int y = std::max(by, 0); y < std::min(by + bh, H); ++y)
-      for (int x = std::max(bx, 0); x < std::min(bx + bw, W); ++x)
-        cost += mask[static_cast<size_t>(y) * W + x];
-    if (cost < best_cost) best_cost = cost, best = {bx, by};
-  }
-  return best;
-}
-
-// Legend: series with a label, in the plot corner that covers the fewest data pixels. It
-// must fit inside the plot area: labels are shortened and surplus rows summarised as
-// "+N more"; in a plot area too small even for that there is no legend.
-void draw_legend(Canvas& c, const std::vector<Prepared>& series, const Rect& plot, const std::vector<uint8_t>& mask) {
-  std::vector<const Prepared*> entries;
-  for (const Prepared& p : series)
-    if (!p.label.empty()) entries.push_back(&p);
-  const int inset = 8;
-  const int legend_fixed_w = 6 + kSwatch + 6 + 7;  // everything but the label text
-  const int room_w = plot.x1 - plot.x0 + 1 - 2 * inset;
-  const int room_h = plot.y1 - plot.y0 + 1 - 2 * inset;
-  const int max_label_px =
-      std::min(std::max(6 * kAdvance, (plot.x1 - plot.x0) / 2), room_w - legend_fixed_w);
-  const int max_rows = std::max(0, (room_h - 12 + (kLegendRow - kCapH)) / kLegendRow);
-  const size_t shown = entries.size() <= static_cast<size_t>(max_rows)
-                           ? entries.size()
-                           : static_cast<size_t>(std::max(0, max_rows - 1));
-  if (shown == 0 || max_label_px < text_width("abc")) return;
+// Legend: series with a label, in the plot corner that covers the fewest data pixels
+// (ties: top-right, top-left, bottom-right, bottom-left). It must fit inside the plot
+// area: labels are shortened and surplus rows summarised as "+N more"; in a plot area too
+// small even for that there is no legend.
+void draw_legend(const Canvas& c, const std::vector<Prepared>& series, const Rect& plot, const Type& ty, double base_w,
+                 const std::vector<uint8_t>& mask) {
+  std::vector<size_t> entries;
+  for (size_t i = 0; i < series.size(); ++i)
+    if (!series[i].label.empty()) entries.push_back(i);
+  const double px = ty.tick, row = 1.45 * px, swatch = 2.4 * px, inset = 8, in = 0.6 * px;
+  const double room_w = plot.w() - 2 * inset, room_h = plot.h() - 2 * inset;
+  const double max_label = std::min(std::max(6 * px, plot.w() / 2), room_w - swatch - 3 * in);
+  const size_t max_rows = static_cast<size_t>(std::max(0.0, (room_h - 2 * in) / row));
+  const size_t shown = entries.size() <= max_rows ? entries.size() : (max_rows > 0 ? max_rows - 1 : 0);
+  if (shown == 0 || max_label < c.measure("abc", px).w) return;
   std::vector<std::string> labels;
-  int label_w = 0;
-  for (size_t i = 0; i < shown; ++i) labels.push_back(fit_text(entries[i]->label, max_label_px));
+  for (size_t i = 0; i < shown; ++i) labels.push_back(c.fit(series[entries[i]].label, px, max_label));
   if (shown < entries.size()) {
     // Built by appending: GCC 12 warns (-Wrestrict, wrongly) on "+" + std::string.
     std::string more(1, '+');
     more += std::to_string(entries.size() - shown);
     more += " more";
-    labels.push_back(fit_text(more, max_label_px));
+    labels.push_back(c.fit(more, px, max_label));
   }
-  for (const std::string& l : labels) label_w = std::max(label_w, text_width(l));
-  const int bw = 6 + kSwatch + 6 + label_w + 7;
-  const int bh = 6 + static_cast<int>(labels.size()) * kLegendRow - (kLegendRow - kCapH) + 6;
-  const auto [bx, by] = emptiest_corner(plot, inset, bw, bh, mask, c.width(), c.height());
-  c.fill({bx, by, bx + bw - 1, by + bh - 1}, kWhite);
-  c.frame({bx, by, bx + bw - 1, by + bh - 1}, kLegendFrame);
-  for (size_t i = 0; i < labels.size(); ++i) {
-    const int ty = by + 6 + static_cast<int>(i) * kLegendRow;
-    if (i == shown) {  // the "+N more" row has no colour sample
-      draw_text(c, bx + 6, ty, labels[i], kText);
-      break;
+  double label_w = 0;
+  for (const std::string& s : labels) label_w = std::max(label_w, c.measure(s, px).w);
+  const double bw = in + swatch + in + label_w + in, bh = 2 * in + double(labels.size()) * row;
+  const double xl = plot.x0 + inset, xr = plot.x1 - inset - bw, yt = plot.y0 + inset, yb = plot.y1 - inset - bh;
+  const std::pair<double, double> corners[4] = {{xr, yt}, {xl, yt}, {xr, yb}, {xl, yb}};
+  size_t best_cost = SIZE_MAX;
+  std::pair<double, double> best = corners[0];
+  for (const auto& [bx, by] : corners) {
+    size_t cost = 0;
+    for (int y = std::max(0, int(by)); y < std::min(c.height(), int(by + bh)); ++y)
+      for (int x = std::max(0, int(bx)); x < std::min(c.width(), int(bx + bw)); ++x)
+        cost += mask[static_cast<size_t>(y) * c.width() + x];
+    if (cost < best_cost) best_cost = cost, best = {bx, by};
+  }
+  const auto [bx, by] = best;
+  cairo_t* cr = c.cr();
+  cairo_rectangle(cr, std::round(bx) + 0.5, std::round(by) + 0.5, std::round(bw), std::round(bh));
+  c.color(0xFFFFFF, 0.92);
+  cairo_fill_preserve(cr);
+  c.color(0x909090);
+  cairo_set_line_width(cr, 1);
+  cairo_stroke(cr);
+  for (size_t k = 0; k < labels.size(); ++k) {
+    const double ty0 = by + in + double(k) * row, mid = ty0 + row / 2;
+    const double h = c.measure(labels[k], px).h;
+    if (k < shown) {
+      const Prepared& p = series[entries[k]];
+      c.color(p.rgb);
+      cairo_move_to(cr, bx + in, mid), cairo_line_to(cr, bx + in + swatch, mid);
+      cairo_set_line_width(cr, base_w);
+      const double dash[2] = {4 * base_w, 2.5 * base_w};
+      cairo_set_dash(cr, dash, p.dashed ? 2 : 0, 0);
+      cairo_stroke(cr);
+      cairo_set_dash(cr, nullptr, 0, 0);
+      marker_path(cr, static_cast<int>(entries[k]), bx + in + swatch / 2, mid, 3.5 + 0.5 * base_w);
+      cairo_fill(cr);
     }
-    const int ly = ty + kCapH / 2;
-    Pen pen{entries[i]->rgb, entries[i]->dashed};
-    draw_line(c, bx + 6, ly, bx + 6 + kSwatch - 1, ly, pen);
-    draw_marker(c, bx + 6 + kSwatch / 2, ly, 2, entries[i]->rgb, nullptr);
-    draw_text(c, bx + 6 + kSwatch + 6, ty, labels[i], kText);
+    c.text(bx + 2 * in + swatch, mid - h / 2, labels[k], px, kText);
   }
 }
 
@@ -829,18 +602,21 @@ void write_line_plot_png(const PlotSpec& spec, const std::string& path) {
     throw UserError(path, "plot size " + std::to_string(W) + " x " + std::to_string(H) +
                               " is out of range; expected width and height in [64, 8192]");
   if (spec.series.empty()) throw UserError(path, "nothing to plot; expected at least one series");
+  Canvas c(W, H);
+  const Type ty(H);
   Axis ax, ay;
   ax.log = spec.log_x, ay.log = spec.log_y;
+  ax.canvas = ay.canvas = &c;
+  ax.font_px = ay.font_px = ty.tick;
   const std::vector<Prepared> series = prepare_series(spec, path, ax, ay);
-  const Layout layout = lay_out(spec, ax, ay);
-  Canvas c(W, H);
-  draw_grid(c, ax, ay, layout.plot);
-  std::vector<uint8_t> mask(static_cast<size_t>(W) * H, 0);
-  draw_data(c, series, ax, ay, layout.plot, mask);
-  const Rect frame = draw_axes(c, ax, ay, layout.plot);
-  draw_titles(c, layout, frame);
-  draw_legend(c, series, layout.plot, mask);
-  write_png_rgb(path, W, H, c.data());
+  const Layout layout = lay_out(c, spec, ty, ax, ay);
+  const double base_w = std::clamp(H / 320.0, 2.0, 4.0) + 1;  // at least 3 px: every line has fully covered pixels
+  grid_and_frame(c, ax, ay, layout.plot, true);
+  const std::vector<uint8_t> mask = draw_data(c, series, ax, ay, layout.plot, base_w);
+  grid_and_frame(c, ax, ay, layout.plot, false);
+  draw_labels(c, layout, ty, ax, ay);
+  draw_legend(c, series, layout.plot, ty, base_w, mask);
+  c.write_png(path);
 }
 
 }  // namespace rivulet

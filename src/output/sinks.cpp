@@ -36,8 +36,7 @@ class FloodSink final : public OutputSink {
   FloodSink(const Model& m, double duration) : rec_(m, duration) {}
   const char* name() const override { return "flood"; }
   const char* writes() const override {
-    return "flood/{max_depth,arrival_time,max_depth_time,wet_duration,max_speed}.tif, flood/max_depth.png, "
-           "flood/flood.gpkg, flood/{max_extent,places}.geojson";
+    return "flood/{max_depth,arrival_time,max_depth_time,wet_duration,max_speed}.{tif,png}, flood/map.png";
   }
   const FloodRecorder& recorder() const { return rec_; }
   void save(ArchiveWriter& a) const override { rec_.save(a); }
@@ -50,10 +49,7 @@ class FloodSink final : public OutputSink {
     rec_.finish(s.p, s.time);
     r.flood = true;
     r.flood_report = rec_.report();
-    if (c.files()) {
-      rec_.write_rasters(c.dir, r.flood_report);
-      rec_.write_vectors(c.dir, s.time, r.flood_report);
-    }
+    if (c.files()) rec_.write_rasters(c.dir, r.flood_report);
     r.reservoir_volume_m3 = s.reservoir_volume;
     r.reservoir_geometric_m3 = s.reservoir_geometric_volume;
     for (size_t k = 0; k < m.hydrographs.size(); ++k)
@@ -97,9 +93,28 @@ class DischargeSink final : public OutputSink {
     rec_.finish(c.s);
     if (c.files()) rec_.write(c.dir, r.flood_report.files);
   }
+  const DischargeRecorder& recorder() const { return rec_; }
 
  private:
   DischargeRecorder rec_;
+};
+
+// The flood's vector layers (FloodRecorder::write_vectors), after the flood and the
+// discharge sinks have finished: flood/flood.gpkg and its GeoJSON.
+class VectorSink final : public OutputSink {
+ public:
+  VectorSink(const FloodSink& flood, const DischargeSink& discharge) : flood_(flood), discharge_(discharge) {}
+  const char* name() const override { return "vectors"; }
+  const char* writes() const override {
+    return "flood/flood.gpkg, flood/{max_extent,places}.geojson, flood/discharge_gauges.geojson ([[gauges]])";
+  }
+  void end(const SinkContext& c, RunSummary& r) override {
+    if (c.files()) flood_.recorder().write_vectors(c.dir, c.s.time, r.flood_report, &discharge_.recorder());
+  }
+
+ private:
+  const FloodSink& flood_;
+  const DischargeSink& discharge_;
 };
 
 // The carpet, built after every step (it falls and is pushed incrementally) and, with
@@ -326,7 +341,12 @@ std::vector<std::unique_ptr<OutputSink>> make_sinks(const Model& m, const SinkOp
     const FloodSink& f = *flood;
     sinks.push_back(std::move(flood));
     if (o.files) sinks.push_back(std::make_unique<GaugeSink>(f));
-    if (o.files) sinks.push_back(std::make_unique<DischargeSink>(m, o.duration));
+    if (o.files) {
+      auto discharge = std::make_unique<DischargeSink>(m, o.duration);
+      const DischargeSink& d = *discharge;
+      sinks.push_back(std::move(discharge));
+      sinks.push_back(std::make_unique<VectorSink>(f, d));
+    }
   }
   if (carpet) sinks.push_back(std::move(carpet));
   if (frame_sink) sinks.push_back(std::move(frame_sink));

@@ -526,7 +526,7 @@ scene "$T/flood.toml" '[sph]' 'h = 0.8' \
   '[[places]]' 'name = "peak"' 'point = [9.5, 9.5]' '[output]' 'render = false'
 if "$BIN" run "$T/flood.toml" --out "$T/fl" -q >"$T/flood.txt" 2>&1; then
   missing=""
-  for f in max_depth.tif arrival_time.tif max_depth_time.tif wet_duration.tif max_speed.tif gauges.csv gauges.png max_depth.png; do
+  for f in max_depth.tif arrival_time.tif max_depth_time.tif wet_duration.tif max_speed.tif gauges.csv gauges.png map.png max_depth.png arrival_time.png max_speed.png flood.gpkg; do
     [ -s "$T/fl/flood/$f" ] || missing="$missing $f"
   done
   if [ -n "$missing" ]; then

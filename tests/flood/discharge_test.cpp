@@ -2,6 +2,10 @@
 // a line gives its discharge, a steady channel passes its inflow through a section,
 // the balance closes, and the files hold plain column names.
 #include <gtest/gtest.h>
+#include <gdal_priv.h>
+#include <ogrsf_frmts.h>
+
+#include <algorithm>
 
 #include <cmath>
 #include <fstream>
@@ -140,6 +144,32 @@ TEST(Discharge, ASteadyChannelPassesItsInflowAndTheBalanceCloses) {
   bool listed = false;
   for (const std::string& f : r.flood_report.files) listed = listed || f == "flood/discharge.csv";
   EXPECT_TRUE(listed);
+
+  // The gauge in flood.gpkg through OGR: its line, and the CSV's figures as fields.
+  GDALAllRegister();
+  GDALDataset* v = GDALDataset::Open(dir.file("flood/flood.gpkg").c_str(), GDAL_OF_VECTOR);
+  ASSERT_NE(v, nullptr);
+  OGRLayer* l = v->GetLayerByName("discharge_gauges");
+  ASSERT_NE(l, nullptr);
+  EXPECT_EQ(l->GetFeatureCount(), 1);
+  l->ResetReading();
+  OGRFeature* f = l->GetNextFeature();
+  ASSERT_NE(f, nullptr);
+  EXPECT_STREQ(f->GetFieldAsString("name"), "middle");
+  double peak = 0, volume = 0;
+  for (size_t k = 0; k < q.size(); ++k) {
+    peak = std::max(peak, q[k][1]);
+    if (k > 0) volume += q[k][1] * (q[k][0] - q[k - 1][0]);
+  }
+  // The CSV rounds to 6 significant digits.
+  EXPECT_NEAR(f->GetFieldAsDouble("peak_m3_s"), peak, 1e-5 * peak);
+  EXPECT_NEAR(f->GetFieldAsDouble("volume_m3"), volume, 1e-4 * volume);
+  ASSERT_NE(f->GetGeometryRef(), nullptr);
+  EXPECT_EQ(wkbFlatten(f->GetGeometryRef()->getGeometryType()), wkbLineString);
+  EXPECT_EQ(f->GetGeometryRef()->toLineString()->getNumPoints(), static_cast<int>(m.gauges[0].points.size()));
+  OGRFeature::DestroyFeature(f);
+  GDALClose(GDALDataset::ToHandle(v));
+  EXPECT_TRUE(std::filesystem::exists(dir / "flood/discharge_gauges.geojson"));
 }
 
 TEST(Discharge, AGaugeNeedsALineInsideTheTerrain) {

@@ -348,7 +348,7 @@ vtp = false
   // its answers where it was given.
   GDALDataset* v = GDALDataset::Open((dir / "out/flood/flood.gpkg").string().c_str(), GDAL_OF_VECTOR);
   ASSERT_NE(v, nullptr);
-  EXPECT_EQ(v->GetLayerCount(), 3);
+  EXPECT_EQ(v->GetLayerCount(), 3);  // no [[gauges]]: no discharge_gauges layer
   auto area_of = [](OGRLayer* l) {
     double a = 0;
     l->ResetReading();
