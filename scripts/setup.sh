@@ -8,7 +8,7 @@ packages=(
   libgtest-dev libgmock-dev libbenchmark-dev
   libtomlplusplus-dev libcli11-dev libfmt-dev nlohmann-json3-dev
   libgdal-dev gdal-bin libncarg-data
-  libcairo2-dev libpango1.0-dev fonts-dejavu-core
+  libcairo2-dev libpango1.0-dev fonts-dejavu-core python3-vtk9
   libegl-dev libopengl-dev libgl-dev libegl-mesa0 libgl1-mesa-dri
   ffmpeg libglfw3-dev libimgui-dev libstb-dev xvfb xauth
   "$@"

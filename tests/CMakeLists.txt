@@ -24,3 +24,9 @@ set_tests_properties(cli PROPERTIES TIMEOUT 600 ENVIRONMENT ${RIVULET_TEST_ENV})
 # The layers of docs/architecture.md: every include points down.
 find_package(Python3 COMPONENTS Interpreter REQUIRED)
 add_test(NAME layers COMMAND ${Python3_EXECUTABLE} ${CMAKE_SOURCE_DIR}/scripts/check_layers.py ${CMAKE_SOURCE_DIR})
+
+# Particle and carpet files read back through VTK's own reader (Debian's python3-vtk9,
+# for Debian's Python): their georeference lands every particle on terrain.tif.
+find_program(RIVULET_SYSTEM_PYTHON python3 PATHS /usr/bin NO_DEFAULT_PATH)
+add_test(NAME vtk_georef COMMAND ${RIVULET_SYSTEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/io/vtk_georef_test.py $<TARGET_FILE:rivulet>)
+set_tests_properties(vtk_georef PROPERTIES TIMEOUT 300 ENVIRONMENT ${RIVULET_TEST_ENV})

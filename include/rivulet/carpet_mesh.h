@@ -13,6 +13,8 @@ namespace rivulet {
 /// little endian, with the vertex class), OBJ, VTK PolyData (.vtp, with the vertex
 /// class and surface velocity as point arrays) or glTF 2.0 binary (.glb). Atomic.
 /// Throws UserError for another extension.
-void write_carpet_mesh(const std::string& path, const Carpet& c, const std::vector<uint32_t>& quads);
+/// With a terrain, a .vtp carries its georeference as field data (write_vtk_georef).
+void write_carpet_mesh(const std::string& path, const Carpet& c, const std::vector<uint32_t>& quads,
+                       const Heightfield* georef = nullptr);
 
 }  // namespace rivulet

@@ -9,6 +9,7 @@
 
 #include "rivulet/scenario.h"
 #include "rivulet/state.h"
+#include "rivulet/terrain.h"
 
 namespace rivulet {
 
@@ -18,8 +19,19 @@ void write_atomic(const std::string& path, const std::function<void(std::ostream
                   bool binary = false);
 
 /// VTK XML PolyData (.vtp) of the particles: points and the arrays velocity, radius,
-/// density, pressure, flags (bit 0 frozen, bit 1 touched the terrain), id.
-void write_vtp(const std::string& path, const Particles& p);
+/// density, pressure, flags (bit 0 frozen, bit 1 touched the terrain), id. With a
+/// terrain, its georeference as field data (write_vtk_georef).
+void write_vtp(const std::string& path, const Particles& p, const Heightfield* georef = nullptr);
+
+/// A VTK XML <FieldData> element that places a file's local metres on the map: crs_wkt
+/// (the terrain's coordinate system as WKT, one string; empty without one), crs_name,
+/// map_origin (the map coordinates of the local origin, 2 values) and map_per_metre
+/// (map units per local metre east and north: 1 in a projected system in metres), so
+/// that map = map_origin + map_per_metre * local; heights are the terrain's (m).
+void write_vtk_georef(std::ostream& o, const Heightfield& t);
+/// The same as PLY header comments: "comment crs_name ...", "comment map_origin X Y",
+/// "comment map_per_metre SX SY", one line each.
+std::string ply_georef_comments(const Heightfield& t);
 
 /// Reads places of interest from a GeoJSON file: a FeatureCollection (or one Feature or
 /// geometry) of Point, MultiPoint, LineString, MultiLineString, Polygon and

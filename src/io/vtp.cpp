@@ -1,8 +1,11 @@
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <unistd.h>
 
 #include "rivulet/io.h"
+
+#include <ogr_spatialref.h>
 
 namespace rivulet {
 
@@ -49,14 +52,57 @@ void ascii_array(std::ostream& o, const char* type, const char* name, int comps,
 
 }  // namespace
 
-void write_vtp(const std::string& path, const Particles& p) {
+namespace {
+
+// The coordinate system's name, "" without one.
+std::string crs_name(const Heightfield& t) {
+  if (t.projection_wkt.empty()) return "";
+  OGRSpatialReference srs;
+  if (srs.importFromWkt(t.projection_wkt.c_str()) != OGRERR_NONE || !srs.GetName()) return "";
+  return srs.GetName();
+}
+
+}  // namespace
+
+std::string ply_georef_comments(const Heightfield& t) {
+  char b[160];
+  std::snprintf(b, sizeof b, "comment map_origin %.17g %.17g\ncomment map_per_metre %.17g %.17g\n", t.map_x(0), t.map_y(0),
+                t.map_x(1) - t.map_x(0), t.map_y(1) - t.map_y(0));
+  std::string name = crs_name(t);
+  for (char& ch : name)
+    if (ch == '\n' || ch == '\r') ch = ' ';
+  return "comment crs_name " + (name.empty() ? std::string("none") : name) + "\n" + b;
+}
+
+void write_vtk_georef(std::ostream& o, const Heightfield& t) {
+  const std::string name = crs_name(t);
+  // A VTK string array in ASCII: each character's code, each string ended by a 0.
+  auto string_array = [&](const char* array, const std::string& v) {
+    o << "      <DataArray type=\"String\" Name=\"" << array << "\" NumberOfTuples=\"1\" format=\"ascii\">\n        ";
+    for (unsigned char ch : v) o << int(ch) << ' ';
+    o << "0\n      </DataArray>\n";
+  };
+  const auto saved = o.precision(17);
+  o << "    <FieldData>\n";
+  string_array("crs_wkt", t.projection_wkt);
+  string_array("crs_name", name);
+  o << "      <DataArray type=\"Float64\" Name=\"map_origin\" NumberOfTuples=\"2\" format=\"ascii\">"
+    << t.map_x(0) << ' ' << t.map_y(0) << "</DataArray>\n"
+    << "      <DataArray type=\"Float64\" Name=\"map_per_metre\" NumberOfTuples=\"2\" format=\"ascii\">"
+    << (t.map_x(1) - t.map_x(0)) << ' ' << (t.map_y(1) - t.map_y(0)) << "</DataArray>\n"
+    << "    </FieldData>\n";
+  o.precision(saved);
+}
+
+void write_vtp(const std::string& path, const Particles& p, const Heightfield* georef) {
   write_atomic(path, [&](std::ostream& o) {
     const size_t n = p.size();
     o.precision(7);
     o << "<?xml version=\"1.0\"?>\n"
          "<VTKFile type=\"PolyData\" version=\"1.0\" byte_order=\"LittleEndian\">\n"
-         "  <PolyData>\n"
-      << "    <Piece NumberOfPoints=\"" << n
+         "  <PolyData>\n";
+    if (georef) write_vtk_georef(o, *georef);
+    o << "    <Piece NumberOfPoints=\"" << n
       << "\" NumberOfVerts=\"" << n << "\" NumberOfLines=\"0\" NumberOfStrips=\"0\" NumberOfPolys=\"0\">\n"
       << "      <PointData Scalars=\"density\" Vectors=\"velocity\">\n";
     ascii_array(o, "Float32", "velocity", 3, n,

@@ -80,10 +80,12 @@ void write_obj(const std::string& path, const std::vector<V>& vs, const std::vec
   });
 }
 
-void write_mesh_vtp(const std::string& path, const std::vector<V>& vs, const std::vector<uint32_t>& tris) {
+void write_mesh_vtp(const std::string& path, const std::vector<V>& vs, const std::vector<uint32_t>& tris,
+                    const Heightfield* georef) {
   write_atomic(path, [&](std::ostream& out) {
-    out << "<?xml version=\"1.0\"?>\n<VTKFile type=\"PolyData\" version=\"0.1\" byte_order=\"LittleEndian\">\n"
-        << "<PolyData><Piece NumberOfPoints=\"" << vs.size() << "\" NumberOfPolys=\"" << tris.size() / 3 << "\">\n"
+    out << "<?xml version=\"1.0\"?>\n<VTKFile type=\"PolyData\" version=\"0.1\" byte_order=\"LittleEndian\">\n<PolyData>\n";
+    if (georef) write_vtk_georef(out, *georef);
+    out << "<Piece NumberOfPoints=\"" << vs.size() << "\" NumberOfPolys=\"" << tris.size() / 3 << "\">\n"
         << "<Points><DataArray type=\"Float32\" NumberOfComponents=\"3\" format=\"ascii\">\n";
     for (const V& v : vs) out << v.x << ' ' << v.y << ' ' << v.z << '\n';
     out << "</DataArray></Points>\n<PointData Normals=\"normal\">\n"
@@ -161,17 +163,19 @@ void write_glb(const std::string& path, const std::vector<V>& vs, const std::vec
 
 }  // namespace
 
-void write_carpet_mesh(const std::string& path, const Carpet& c, const std::vector<uint32_t>& quads) {
+void write_carpet_mesh(const std::string& path, const Carpet& c, const std::vector<uint32_t>& quads,
+                       const Heightfield* georef) {
   using Writer = void (*)(const std::string&, const std::vector<V>&, const std::vector<uint32_t>&);
-  // By extension, in the order of kCarpetMeshFormats.
-  static constexpr Writer kWriters[] = {write_ply, write_obj, write_mesh_vtp, write_glb};
+  // By extension, in the order of kCarpetMeshFormats (.vtp takes the georeference too).
+  static constexpr Writer kWriters[] = {write_ply, write_obj, nullptr, write_glb};
   static_assert(std::size(kWriters) == std::size(kCarpetMeshFormats));
   const size_t dot = path.rfind('.');
   const std::string ext = dot == std::string::npos ? "" : path.substr(dot + 1);
   for (size_t k = 0; k < std::size(kCarpetMeshFormats); ++k)
     if (ext == kCarpetMeshFormats[k]) {
       const Mesh m = mesh_of(c, quads);
-      kWriters[k](path, m.vs, m.tris);
+      if (kWriters[k]) kWriters[k](path, m.vs, m.tris);
+      else write_mesh_vtp(path, m.vs, m.tris, georef);
       return;
     }
   throw UserError(path, "unknown carpet mesh format (expected the extension " + carpet_mesh_format_list() + ")");

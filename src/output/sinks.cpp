@@ -147,7 +147,7 @@ class CarpetSink final : public OutputSink {
     last_quads_ = quads_.size();
     const std::string stem = numbered(static_cast<long long>(c.s.steps), ".");
     for (const std::string& f : c.m.output.carpet)
-      write_carpet_mesh((fs::path(c.dir) / "carpet" / (stem + f)).string(), carpet_, quads_);
+      write_carpet_mesh((fs::path(c.dir) / "carpet" / (stem + f)).string(), carpet_, quads_, &c.m.terrain);
     ++frames_;
     last_step_ = c.s.steps;
   }
@@ -254,7 +254,7 @@ class ParticleSink final : public OutputSink {
   // last, when the kill falls between that file and its index).
   void on_frame(const SinkContext& c) override {
     const std::string name = numbered(static_cast<long long>(c.s.steps), ".vtp");
-    write_vtp((fs::path(c.dir) / "particles" / name).string(), c.s.p);
+    write_vtp((fs::path(c.dir) / "particles" / name).string(), c.s.p, &c.m.terrain);
     frames_.emplace_back(c.s.time, "particles/" + name);
     write_index(c);
   }
@@ -292,7 +292,8 @@ class TerrainSink final : public OutputSink {
     write_geotiff((dir / "terrain.tif").string(), t, h, -9999, "terrain height as simulated", "m");
     const int nx = t.nx(), ny = t.ny();
     write_atomic((dir / "terrain.ply").string(), [&](std::ostream& out) {
-      out << "ply\nformat binary_little_endian 1.0\ncomment rivulet terrain, world metres\nelement vertex "
+      out << "ply\nformat binary_little_endian 1.0\ncomment rivulet terrain, world metres\n" << ply_georef_comments(t)
+          << "element vertex "
           << size_t(nx) * ny << "\nproperty float x\nproperty float y\nproperty float z\nelement face "
           << 2 * size_t(nx - 1) * (ny - 1) << "\nproperty list uchar uint vertex_indices\nend_header\n";
       for (int j = 0; j < ny; ++j)

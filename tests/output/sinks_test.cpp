@@ -26,7 +26,8 @@ TEST(Sinks, ChosenFromTheSceneInTheirOrder) {
   const Model flood = load_model("flood");
   using V = std::vector<std::string>;
   // No frames (they need EGL and are the render tests' business).
-  EXPECT_EQ(names(flood, {true, false, 10}), (V{"terrain", "flood", "gauges", "discharge", "particles", "summary"}));
+  EXPECT_EQ(names(flood, {true, false, 10}),
+            (V{"terrain", "flood", "gauges", "discharge", "vectors", "particles", "summary"}));
   EXPECT_EQ(names(flood, {false, false, 10}), (V{"flood"}));  // no files: the answers only
   const Model rock = load_model("rock", {"output.carpet=ply", "output.vtp=false"});
   EXPECT_EQ(names(rock, {true, false, 10}), (V{"terrain", "carpet", "summary"}));
