@@ -42,12 +42,21 @@ void walk_polyline(const std::vector<Point2>& line, double step, F f) {
   if (!line.empty()) f(line.back()[0], line.back()[1], along);
 }
 
+/// A line read from a vector file (`line_file`): map coordinates, of `crs` when that is
+/// set (the file's own coordinate system), else of the terrain's.
+struct LineFile {
+  bool used = false;
+  std::string crs;    ///< WKT; empty: the terrain's
+  std::string where;  ///< "KEY (FILE: layer 'L', feature K ('NAME'))", for messages
+};
+
 /// A dam: a vertical wall along a polyline, standing on the terrain up to its crest,
 /// optionally holding a reservoir filled with particles and breaking at a given time.
 struct DamSettings {
   std::string name;
   Coords coords = Coords::world;
   std::vector<Point2> line;     ///< wall axis, two or more vertices (world m once built)
+  LineFile line_file;           ///< where `line` came from when a vector file gave it
   double crest = NAN;           ///< crest elevation (m, absolute)
   double thickness = 2.0;       ///< wall thickness (m)
   // Reservoir (optional): the terrain below water_level connected to `reservoir`
@@ -73,6 +82,7 @@ struct HydrographSettings {
   std::string name;
   Coords coords = Coords::world;
   std::vector<Point2> where;    ///< one point, or a line of two or more (world m once built)
+  LineFile line_file;           ///< where the line came from when a vector file gave it
   std::vector<Point2> table;    ///< rows (t s, Q m^3/s), t strictly increasing, Q >= 0
   float r_min = 0.3f, r_max = 0.3f;  ///< particle radius range (m)
   float spread = 0.0f;          ///< point source: radius of the emitting disc (m)

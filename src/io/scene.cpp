@@ -410,13 +410,60 @@ void read_array(Reader& top, const std::string& name, SceneSettings& s, const st
   }
 }
 
+// The places of a vector file (relative to the scene's directory): GeoJSON by rivulet's
+// own reader (fuzzed; it names the line of an error), any other format through OGR.
+std::vector<PlaceSettings> places_of_file(const std::string& file, const SceneSettings& s, Coords coords) {
+  std::filesystem::path pf(file);
+  if (pf.is_relative()) pf = std::filesystem::path(s.source_dir) / pf;
+  std::string ext = pf.extension().string();
+  for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  const bool geojson = ext == ".geojson" || ext == ".json";
+  return geojson ? read_places_geojson(pf.string(), coords) : read_places_vector(pf.string(), coords);
+}
+
+// `line_file` (a vector file; its only line, or the one named `line_feature`) in place
+// of `line`: false when the table has no line_file. The line is in map coordinates (of
+// the file's own coordinate system when it has one).
+bool file_line(Reader& r, const toml::table& t, const SceneSettings& s, std::vector<Point2>& line, LineFile& src,
+               std::string* name = nullptr) {
+  std::string file, feature;
+  const bool has_feature = r.string("line_feature", feature);
+  if (!r.string("line_file", file)) {
+    if (has_feature) r.fail(t, "line_feature", "names a feature of line_file, which is not given");
+    return false;
+  }
+  if (t.get("line") || t.get("point")) r.fail(t, "line_file", "expected line_file or line (or point), not both");
+  std::vector<PlaceSettings> lines;
+  std::string names;
+  for (PlaceSettings& p : places_of_file(file, s, Coords::map))
+    if (p.kind == PlaceKind::line) {
+      names += (names.empty() ? "'" : ", '") + p.name + "'";
+      if (feature.empty() || p.name == feature) lines.push_back(std::move(p));
+    }
+  if (lines.empty())
+    r.fail(t, "line_file",
+           file + (feature.empty() ? " holds no line" : " holds no line named '" + feature + "'") +
+               (names.empty() ? "; expected a LineString feature" : "; its lines: " + names));
+  if (lines.size() > 1)
+    r.fail(t, "line_feature",
+           file + " holds " + std::to_string(lines.size()) + " lines" + (feature.empty() ? "" : " named '" + feature + "'") +
+               " (" + names + "); expected line_feature = \"NAME\" naming one");
+  line = lines[0].points;
+  src.used = true;
+  src.crs = lines[0].crs;
+  src.where = r.key("line_file") + " (" + lines[0].where + ")";
+  if (name) *name = lines[0].name;
+  return true;
+}
+
 void read_dams(Reader& top, SceneSettings& s, const std::set<std::string>& keys) {
   read_array(top, "dams", s, keys, [&](Reader& r, const toml::table& t, size_t q) {
     DamSettings d;
     d.name = "dam" + std::to_string(q);
     r.string("name", d.name);
     r.coords("coords", d.coords);
-    if (!r.points("line", d.line, 2)) r.fail(t, "line", "expected the wall's axis: line = [[x, y], [x, y], ...]");
+    if (!file_line(r, t, s, d.line, d.line_file) && !r.points("line", d.line, 2))
+      r.fail(t, "line", "expected the wall's axis: line = [[x, y], [x, y], ...] or line_file = \"FILE\"");
     const toml::node* crest = t.get("crest");
     r.number("crest", d.crest);
     if (!crest) r.fail(t, "crest", "expected the crest elevation: crest = <m>");
@@ -437,7 +484,8 @@ void read_dams(Reader& top, SceneSettings& s, const std::set<std::string>& keys)
       br.number("at", d.breach_at);
       br.finish("time, duration, width, bottom, at");
     }
-    r.finish("name, coords, line, crest, thickness, water_level, reservoir, radius, max_particles, breach");
+    r.finish("name, coords, line, line_file, line_feature, crest, thickness, water_level, reservoir, radius, "
+             "max_particles, breach");
     s.dams.push_back(d);
   });
 }
@@ -448,7 +496,7 @@ void read_hydrographs(Reader& top, SceneSettings& s, const std::set<std::string>
     h.name = "hydrograph" + std::to_string(q);
     r.string("name", h.name);
     r.coords("coords", h.coords);
-    r.geometry(false, h.where);
+    if (!file_line(r, t, s, h.where, h.line_file)) r.geometry(false, h.where);
     if (!r.points("table", h.table, 2))
       r.fail(t, "table", "expected the inflow: table = [[t, Q], ...] (s, m^3/s), at least two rows");
     if (const toml::node* rn = t.get("radius"); rn && !rn->is_array()) {
@@ -463,7 +511,7 @@ void read_hydrographs(Reader& top, SceneSettings& s, const std::set<std::string>
     r.number("spread", h.spread);
     r.number("above_terrain", h.above_terrain);
     r.vec3("velocity", h.velocity);
-    r.finish("name, coords, point, line, table, radius, spread, above_terrain, velocity");
+    r.finish("name, coords, point, line, line_file, line_feature, table, radius, spread, above_terrain, velocity");
     s.hydrographs.push_back(h);
   });
 }
@@ -485,12 +533,20 @@ void read_gauges(Reader& top, SceneSettings& s, const std::set<std::string>& key
   read_array(top, "gauges", s, keys, [&](Reader& r, const toml::table& t, size_t q) {
     PlaceSettings g;
     g.name = "gauge" + std::to_string(q);
-    r.string("name", g.name);
+    const bool named = r.string("name", g.name);
     r.coords("coords", g.coords);
-    if (!r.points("line", g.points, 2))
-      r.fail(t, "line", "expected the cross-section: line = [[x, y], [x, y], ...], at least two vertices");
+    LineFile src;
+    std::string feature_name;
+    if (file_line(r, t, s, g.points, src, &feature_name)) {
+      // From a file: its coordinates, its coordinate system, its name unless the table gives one.
+      g.coords = Coords::map, g.crs = src.crs, g.where = src.where, g.from_file = true;
+      if (!named) g.name = feature_name;
+    } else if (!r.points("line", g.points, 2)) {
+      r.fail(t, "line",
+             "expected the cross-section: line = [[x, y], [x, y], ...], at least two vertices, or line_file = \"FILE\"");
+    }
     g.kind = PlaceKind::line;
-    r.finish("name, coords, line");
+    r.finish("name, coords, line, line_file, line_feature");
     s.gauges.push_back(g);
   });
 }
@@ -692,16 +748,7 @@ toml::table parse_toml(const std::string& text, const std::string& source) {
 // The places of flood.places_file (relative to the scene's directory) join the scene's.
 void read_places_file(SceneSettings& s) {
   if (s.flood.places_file.empty()) return;
-  std::filesystem::path pf(s.flood.places_file);
-  if (pf.is_relative()) pf = std::filesystem::path(s.source_dir) / pf;
-  // GeoJSON by rivulet's own reader (fuzzed; it names the line of an error), any
-  // other vector format through OGR.
-  std::string ext = pf.extension().string();
-  for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  const bool geojson = ext == ".geojson" || ext == ".json";
-  for (PlaceSettings& p : geojson ? read_places_geojson(pf.string(), s.flood.places_coords)
-                                  : read_places_vector(pf.string(), s.flood.places_coords))
-    s.places.push_back(p);
+  for (PlaceSettings& p : places_of_file(s.flood.places_file, s, s.flood.places_coords)) s.places.push_back(p);
 }
 
 }  // namespace

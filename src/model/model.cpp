@@ -590,6 +590,31 @@ double gap_floor(const DamSettings& d, const Heightfield& t) {
   return (std::isfinite(lowest) ? lowest : t.min_height()) - 1.0;
 }
 
+// Points from a file in its own coordinate system `crs` (WKT; empty: the terrain's) to the
+// terrain's map coordinates; `crs` is cleared once done.
+void into_terrain_crs(const Model& m, std::string& crs, std::vector<Point2>& pts, const std::string& where) {
+  if (crs.empty()) return;
+  if (m.terrain.projection_wkt.empty())
+    throw UserError(where, "its coordinates are in " + crs +
+                               ", but the terrain has no coordinate system to place them in (a raster "
+                               "without one: set terrain.crs)");
+  std::string why;
+  if (!transform_points(crs, m.terrain.projection_wkt, pts, why)) throw UserError(where, why);
+  crs.clear();
+}
+
+// A line from a vector file (map coordinates, now the terrain's) to world metres, each
+// vertex inside the terrain; an error names the file and the feature.
+void place_file_line(const WorldPoints& w, std::vector<Point2>& line, const LineFile& src, const std::string& key,
+                     const std::string& what, bool onto_edge = false) {
+  for (size_t v = 0; v < line.size(); ++v) {
+    line[v] = w.to_world(Coords::map, line[v], key);
+    if (onto_edge) line[v] = w.onto_edge(line[v]);
+    const std::string why = w.outside(line[v], "vertex " + std::to_string(v) + " of " + what);
+    if (!why.empty()) throw UserError(src.where, why);
+  }
+}
+
 // The dams' walls and reservoir points to world metres, each checked; a reservoir's
 // point must lie under its water.
 void place_dams(Model& m, const WorldPoints& w) {
@@ -597,7 +622,11 @@ void place_dams(Model& m, const WorldPoints& w) {
   for (size_t k = 0; k < m.dams.size(); ++k) {
     DamSettings& d = m.dams[k];
     const std::string key = "dams[" + std::to_string(k) + "]";
-    for (size_t v = 0; v < d.line.size(); ++v) {
+    if (d.line_file.used) {
+      into_terrain_crs(m, d.line_file.crs, d.line, d.line_file.where);
+      place_file_line(w, d.line, d.line_file, key + ".line_file", "dam '" + d.name + "'", true);
+    }
+    for (size_t v = 0; v < d.line.size() && !d.line_file.used; ++v) {
       d.line[v] = w.onto_edge(w.to_world(d.coords, d.line[v], key + ".line"));
       w.inside(d.line[v], key + ".line", "vertex " + std::to_string(v) + " of dam '" + d.name + "'");
     }
@@ -619,7 +648,11 @@ void place_hydrographs(Model& m, const WorldPoints& w) {
   for (size_t k = 0; k < m.hydrographs.size(); ++k) {
     HydrographSettings& h = m.hydrographs[k];
     const std::string key = "hydrographs[" + std::to_string(k) + "]";
-    for (size_t v = 0; v < h.where.size(); ++v) {
+    if (h.line_file.used) {
+      into_terrain_crs(m, h.line_file.crs, h.where, h.line_file.where);
+      place_file_line(w, h.where, h.line_file, key + ".line_file", "hydrograph '" + h.name + "'");
+    }
+    for (size_t v = 0; v < h.where.size() && !h.line_file.used; ++v) {
       h.where[v] = w.to_world(h.coords, h.where[v], key + (h.where.size() == 1 ? ".point" : ".line"));
       w.inside(h.where[v], key, "hydrograph '" + h.name + "'" +
                                     (h.where.size() == 1 ? std::string() : " (vertex " + std::to_string(v) + ")"));
@@ -633,16 +666,7 @@ void place_places(Model& m, const WorldPoints& w) {
   for (size_t k = 0; k < m.places.size(); ++k) {
     PlaceSettings& pl = m.places[k];
     const std::string key = "places[" + std::to_string(k) + "]";
-    if (!pl.crs.empty()) {
-      // From a file in its own coordinate system: to the terrain's first.
-      if (m.terrain.projection_wkt.empty())
-        throw UserError(pl.where, "its coordinates are in " + pl.crs +
-                                      ", but the terrain has no coordinate system to place them in (a raster "
-                                      "without one: set terrain.crs)");
-      std::string why;
-      if (!transform_points(pl.crs, m.terrain.projection_wkt, pl.points, why)) throw UserError(pl.where, why);
-      pl.crs.clear();
-    }
+    into_terrain_crs(m, pl.crs, pl.points, pl.where);
     for (size_t v = 0; v < pl.points.size(); ++v) {
       pl.points[v] = w.to_world(pl.coords, pl.points[v], key);
       const std::string what = "place '" + pl.name + "'" +
@@ -665,6 +689,12 @@ void place_gauges(Model& m, const WorldPoints& w) {
   for (size_t k = 0; k < m.gauges.size(); ++k) {
     PlaceSettings& g = m.gauges[k];
     const std::string key = "gauges[" + std::to_string(k) + "].line";
+    if (g.from_file) {
+      into_terrain_crs(m, g.crs, g.points, g.where);
+      place_file_line(w, g.points, LineFile{true, "", g.where}, key, "gauge '" + g.name + "'");
+      g.coords = Coords::world;
+      continue;
+    }
     for (size_t v = 0; v < g.points.size(); ++v) {
       g.points[v] = w.to_world(g.coords, g.points[v], key);
       w.inside(g.points[v], key, "gauge '" + g.name + "' (vertex " + std::to_string(v) + ")");

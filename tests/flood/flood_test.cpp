@@ -713,3 +713,74 @@ TEST(VectorPlaces, GeoPackageAndShapefileThroughOgr) {
     EXPECT_NE(std::string(e.what()).find("cannot open it as a vector file"), std::string::npos) << e.what();
   }
 }
+
+// Dams', hydrographs' and gauges' lines from a GeoPackage in WGS 84 on a UTM terrain:
+// each lands where its UTM line belongs (within half a cell), a file of several lines
+// needs line_feature, and a vertex off the terrain names the file and the feature.
+TEST(VectorLines, DamHydrographAndGaugeLinesFromAGeoPackage) {
+  TempDir dir("vector_lines");
+  write_dem(dir / "dem.tif", 500000.0, 4100000.0);
+  GDALAllRegister();
+  OGRSpatialReference wgs;
+  wgs.importFromEPSG(4326);
+  auto make = [&](const std::string& file, const std::vector<std::pair<std::string, std::array<double, 4>>>& lines) {
+    GDALDriver* d = GetGDALDriverManager()->GetDriverByName("GPKG");
+    ASSERT_NE(d, nullptr);
+    GDALDataset* ds = d->Create((dir / file).string().c_str(), 0, 0, 0, GDT_Unknown, nullptr);
+    ASSERT_NE(ds, nullptr);
+    OGRLayer* l = ds->CreateLayer("lines", &wgs, wkbLineString, nullptr);
+    ASSERT_NE(l, nullptr);
+    OGRFieldDefn n("name", OFTString);
+    l->CreateField(&n);
+    for (const auto& [name, xy] : lines) {
+      OGRFeature f(l->GetLayerDefn());
+      f.SetField("name", name.c_str());
+      OGRLineString ls;
+      for (int k = 0; k < 2; ++k) {
+        const auto q = utm13_to_wgs84(xy[2 * k], xy[2 * k + 1]);
+        ls.addPoint(q[0], q[1]);
+      }
+      f.SetGeometry(&ls);
+      ASSERT_EQ(l->CreateFeature(&f), OGRERR_NONE);
+    }
+    GDALClose(GDALDataset::ToHandle(ds));
+  };
+  make("dam.gpkg", {{"wall", {500002.5, 4099975.5, 500030.5, 4099975.5}}});
+  make("lines.gpkg", {{"inflow", {500010.5, 4099985.5, 500020.5, 4099985.5}},
+                      {"section", {500005.5, 4099960.5, 500025.5, 4099960.5}}});
+  make("off.gpkg", {{"far", {500010.5, 4099985.5, 600000.0, 4099985.5}}});
+  const std::string base =
+      "name = \"v\"\n[terrain]\nraster = \"dem.tif\"\n[sph]\nh = 0.8\n"
+      "[[places]]\nname = \"ref\"\ncoords = \"map\"\nline = [[500002.5, 4099975.5], [500030.5, 4099975.5]]\n";
+  const std::string hyd = "[[hydrographs]]\nline_file = \"lines.gpkg\"\nline_feature = \"inflow\"\ntable = [[0.0, 1.0], [1.0, 1.0]]\n";
+  const std::string gauge = "[[gauges]]\nline_file = \"lines.gpkg\"\nline_feature = \"section\"\n";
+  const Model m = model_from(base + "[[dams]]\nline_file = \"dam.gpkg\"\ncrest = 105.0\n" + hyd + gauge, {}, dir.str());
+  ASSERT_EQ(m.dams.size(), 1u);
+  ASSERT_EQ(m.dams[0].line.size(), 2u);
+  const auto& ref = m.places[0].points;  // the same line given in the terrain's UTM metres
+  for (int k = 0; k < 2; ++k) {
+    EXPECT_NEAR(m.dams[0].line[k][0], ref[k][0], 0.5);
+    EXPECT_NEAR(m.dams[0].line[k][1], ref[k][1], 0.5);
+  }
+  ASSERT_EQ(m.hydrographs.size(), 1u);
+  ASSERT_EQ(m.hydrographs[0].where.size(), 2u);
+  EXPECT_NEAR(m.hydrographs[0].where[1][0] - m.hydrographs[0].where[0][0], 10.0, 0.5);
+  EXPECT_NEAR(m.hydrographs[0].where[0][1], ref[0][1] + 10.0, 0.5);
+  ASSERT_EQ(m.gauges.size(), 1u);
+  EXPECT_EQ(m.gauges[0].name, "section");  // the feature's name when the table gives none
+  EXPECT_NEAR(m.gauges[0].points[0][1], ref[0][1] - 15.0, 0.5);
+  EXPECT_NEAR(m.gauges[0].points[1][0] - m.gauges[0].points[0][0], 20.0, 0.5);
+  auto refused = [&](const std::string& toml, const std::string& needle) {
+    try {
+      model_from(base + toml, {}, dir.str());
+      ADD_FAILURE() << "accepted: " << toml;
+    } catch (const std::exception& e) {
+      EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
+    }
+  };
+  refused("[[gauges]]\nline_file = \"lines.gpkg\"\n", "line_feature = \"NAME\"");
+  refused("[[gauges]]\nline_file = \"lines.gpkg\"\nline_feature = \"nope\"\n", "no line named 'nope'");
+  refused("[[gauges]]\nline_file = \"dam.gpkg\"\nline = [[1.0, 1.0], [2.0, 2.0]]\n", "not both");
+  refused("[[dams]]\nline_file = \"off.gpkg\"\ncrest = 105.0\n", "off.gpkg");
+  refused("[[dams]]\nline_feature = \"wall\"\ncrest = 105.0\n", "line_file, which is not given");
+}
