@@ -21,6 +21,7 @@ struct PlaceAnswer {
   bool reached = false;        ///< its depth rose above the threshold at some sample
   double first_arrival_s = NAN;  ///< time of the first such sample (s); NaN when not reached
   double max_depth_m = 0;      ///< largest depth over the place and the run (m)
+  double wet_duration_s = 0;   ///< time it was wet (any of its samples, for a line or polygon) (s)
   double wet_fraction = 0;     ///< share of its samples (line: length, polygon: area) ever wet
   double size = 0;             ///< line length (m), polygon area (m^2), 0 for a point
 };
@@ -116,7 +117,7 @@ class FloodRecorder {
   // The touched samples' answers at time t, dt after the last sample; returns the grid's
   // volume (m^3) and adds the wet samples to `wet`.
   double update_cells(double t, double dt, size_t& wet);
-  void update_places(double t);
+  void update_places(double t, double dt);
   void record_gauges(double t);
 
   const Model& m_;

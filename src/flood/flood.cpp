@@ -198,8 +198,9 @@ double FloodRecorder::update_cells(double t, double dt, size_t& wet) {
   return gv;
 }
 
-void FloodRecorder::update_places(double t) {
-  // Places: the depth at a point, the deepest of a line's or polygon's samples.
+void FloodRecorder::update_places(double t, double dt) {
+  // Places: the depth at a point, the deepest of a line's or polygon's samples; wet
+  // over the interval since the last sample when wet at its end, as the cells are.
   const double thr = m_.flood.threshold;
   for (size_t k = 0; k < answers_.size(); ++k) {
     PlaceAnswer& a = answers_[k];
@@ -214,6 +215,7 @@ void FloodRecorder::update_places(double t) {
       a.reached = true;
       a.first_arrival_s = t;
     }
+    if (d > thr) a.wet_duration_s += dt;
     a.max_depth_m = std::max(a.max_depth_m, d);
   }
 }
@@ -251,7 +253,7 @@ void FloodRecorder::save(ArchiveWriter& a) const {
   a.vec(vol), a.vec(mx), a.vec(my), a.vec(depth);
   for (const auto* f : {&max_depth_, &arrival_, &max_time_, &wet_time_, &max_speed_}) a.vec(*f);
   a.pod<uint64_t>(answers_.size());
-  for (const PlaceAnswer& p : answers_) a.pod(p.reached), a.pod(p.first_arrival_s), a.pod(p.max_depth_m), a.pod(p.wet_fraction);
+  for (const PlaceAnswer& p : answers_) a.pod(p.reached), a.pod(p.first_arrival_s), a.pod(p.max_depth_m), a.pod(p.wet_fraction), a.pod(p.wet_duration_s);
   a.vec(gauge_times_);
   a.pod<uint64_t>(gauges_.size());
   for (const GaugeSeries& g : gauges_) a.vec(g.depth), a.vec(g.level), a.vec(g.speed);
@@ -282,7 +284,7 @@ void FloodRecorder::load(ArchiveReader& a) {
     if (f->size() != n) a.fail("a flood field of another size than the terrain's grid");
   }
   if (a.get<uint64_t>() != answers_.size()) a.fail("another number of places than the scene's");
-  for (PlaceAnswer& p : answers_) a.pod(p.reached), a.pod(p.first_arrival_s), a.pod(p.max_depth_m), a.pod(p.wet_fraction);
+  for (PlaceAnswer& p : answers_) a.pod(p.reached), a.pod(p.first_arrival_s), a.pod(p.max_depth_m), a.pod(p.wet_fraction), a.pod(p.wet_duration_s);
   a.vec(gauge_times_);
   if (a.get<uint64_t>() != gauges_.size()) a.fail("another number of gauges than the scene's");
   for (GaugeSeries& g : gauges_) a.vec(g.depth), a.vec(g.level), a.vec(g.speed);
@@ -297,7 +299,7 @@ void FloodRecorder::sample(const Particles& p, double t) {
   grid_volume_ = gv;
   if (pv > 0) max_error_ = std::max(max_error_, std::abs(gv - pv) / pv);
   max_wet_area_ = std::max(max_wet_area_, static_cast<double>(wet) * area_);
-  update_places(t);
+  update_places(t, dt);
   // Gauges, at their own interval.
   if (!gauges_.empty() && (!sampled_ || t >= next_gauge_ - 1e-9)) record_gauges(t);
   if (interval_ > 0 && next_sample_ <= t + 1e-9) next_sample_ = next_due(next_sample_, interval_, t);

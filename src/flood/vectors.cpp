@@ -66,7 +66,7 @@ void place_layer(GDALDataset& ds, OGRSpatialReference* srs, const Heightfield& t
     d.SetSubType(OFSTBoolean);
     if (l->CreateField(&d) != OGRERR_NONE) throw UserError(path, "cannot add a field" + detail::gdal_suffix());
   }
-  for (const char* f : {"first_arrival_s", "max_depth_m", "wet_fraction"}) {
+  for (const char* f : {"first_arrival_s", "max_depth_m", "wet_fraction", "wet_duration_s"}) {
     OGRFieldDefn d(f, OFTReal);
     if (l->CreateField(&d) != OGRERR_NONE) throw UserError(path, "cannot add a field" + detail::gdal_suffix());
   }
@@ -81,6 +81,7 @@ void place_layer(GDALDataset& ds, OGRSpatialReference* srs, const Heightfield& t
     else f.SetFieldNull(f.GetFieldIndex("first_arrival_s"));
     f.SetField("max_depth_m", a.max_depth_m);
     f.SetField("wet_fraction", a.wet_fraction);
+    f.SetField("wet_duration_s", a.wet_duration_s);
     auto map = [&](const Point2& q) { return std::array<double, 2>{t.map_x(q[0]), t.map_y(q[1])}; };
     if (p.kind == PlaceKind::point) {
       const auto q = map(p.points[0]);

@@ -61,6 +61,7 @@ Json place_json(const PlaceAnswer& a) {
   p["first_arrival_s"] = num_or_null(a.first_arrival_s);
   p["max_depth_m"] = a.max_depth_m;
   p["wet_fraction"] = a.wet_fraction;
+  p["wet_duration_s"] = a.wet_duration_s;
   if (a.kind == PlaceKind::line) p["length_m"] = a.size;
   if (a.kind == PlaceKind::polygon) p["area_m2"] = a.size;
   return p;
@@ -137,15 +138,15 @@ std::string flood_text(const RunSummary& s) {
   out += b;
   size_t w = 5;
   for (const PlaceAnswer& a : f.places) w = std::max(w, a.name.size());
-  std::snprintf(b, sizeof b, "  %-*s  %-7s  %-7s  %12s  %11s  %9s\n", static_cast<int>(w), "place", "kind", "reached",
-                "first wet (s)", "max depth (m)", "wet share");
+  std::snprintf(b, sizeof b, "  %-*s  %-7s  %-7s  %12s  %11s  %9s  %11s\n", static_cast<int>(w), "place", "kind", "reached",
+                "first wet (s)", "max depth (m)", "wet share", "wet for (s)");
   out += b;
   for (const PlaceAnswer& a : f.places) {
     char t[32] = "-";
     if (a.reached) std::snprintf(t, sizeof t, "%.1f", a.first_arrival_s);
-    std::snprintf(b, sizeof b, "  %-*s  %-7s  %-7s  %12s  %13.3f  %8.0f%%\n", static_cast<int>(w), a.name.c_str(),
+    std::snprintf(b, sizeof b, "  %-*s  %-7s  %-7s  %12s  %13.3f  %8.0f%%  %11.1f\n", static_cast<int>(w), a.name.c_str(),
                   a.kind == PlaceKind::point ? "point" : a.kind == PlaceKind::line ? "line" : "polygon",
-                  a.reached ? "yes" : "no", t, a.max_depth_m, 100 * a.wet_fraction);
+                  a.reached ? "yes" : "no", t, a.max_depth_m, 100 * a.wet_fraction, a.wet_duration_s);
     out += b;
   }
   std::snprintf(b, sizeof b,

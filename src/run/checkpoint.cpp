@@ -15,7 +15,7 @@ namespace {
 namespace fs = std::filesystem;
 
 constexpr char kMagic[] = "rivulet checkpoint\n";
-constexpr uint32_t kFormat = 1;
+constexpr uint32_t kFormat = 2;  // 2: the places' wet duration
 
 // The layout of the plain records the state holds: a build that changed one cannot
 // read another's checkpoints.

@@ -28,7 +28,6 @@ using detail::gdal_suffix;
 using detail::register_gdal;
 
 /// Mean Earth radius (m) of the local equirectangular mapping.
-constexpr double kEarthRadius = 6371008.8;
 constexpr double kPi = 3.14159265358979323846;
 
 std::string fmt(double v) {
@@ -245,19 +244,38 @@ std::string projection_name(const Georef& g) {
   return g.geographic ? "none (geographic by its geotransform)" : "none";
 }
 
-// Metres per geotransform unit along x and y; a geographic raster uses the local
-// equirectangular mapping about latitude lat0 (in the geotransform's units).
+// Metres per geotransform unit along x and y. A geographic raster's come from PROJ: a
+// transverse Mercator projection centred on (lon0, lat0) on the raster's own datum (the
+// WGS 84 one without a coordinate system) maps a small step along each axis about the
+// centre to metres, so the scale is the ellipsoid's there (its meridional and
+// parallel radii of curvature), not a sphere's.
 struct Scale {
   double mx = 1, my = 1;  // metres per geotransform unit along x and y
 };
-Scale metres_per_unit(const Georef& g, double lat0) {
+Scale metres_per_unit(const Georef& g, double lon0, double lat0, const std::string& path) {
   Scale s;
-  if (g.geographic) {
-    s.my = kEarthRadius * g.unit_rad;
-    s.mx = s.my * std::cos(lat0 * g.unit_rad);
-  } else {
+  if (!g.geographic) {
     s.mx = s.my = g.unit_m;
+    return s;
   }
+  OGRSpatialReference geo;
+  if (g.wkt.empty() ? geo.importFromEPSG(4326) != OGRERR_NONE : geo.importFromWkt(g.wkt.c_str()) != OGRERR_NONE)
+    throw UserError(path, "cannot read its geographic coordinate system" + gdal_suffix());
+  geo.SetAxisMappingStrategy(OAMS_TRADITIONAL_GIS_ORDER);
+  const double deg = g.unit_rad * 180 / kPi;  // degrees per angular unit
+  OGRSpatialReference tm;
+  if (tm.CopyGeogCSFrom(&geo) != OGRERR_NONE || tm.SetTM(lat0 * deg, lon0 * deg, 1.0, 0.0, 0.0) != OGRERR_NONE)
+    throw UserError(path, "cannot set up a local projection about its centre" + gdal_suffix());
+  tm.SetAxisMappingStrategy(OAMS_TRADITIONAL_GIS_ORDER);
+  std::unique_ptr<OGRCoordinateTransformation> ct(OGRCreateCoordinateTransformation(&geo, &tm));
+  const double d = 1e-4 / deg;  // 1e-4 degrees, in the raster's units
+  double x[4] = {lon0 - d, lon0 + d, lon0, lon0}, y[4] = {lat0, lat0, lat0 - d, lat0 + d};
+  if (!ct || !ct->Transform(4, x, y))
+    throw UserError(path, "cannot project its centre to metres" + gdal_suffix());
+  s.mx = std::hypot(x[1] - x[0], y[1] - y[0]) / (2 * d);
+  s.my = std::hypot(x[3] - x[2], y[3] - y[2]) / (2 * d);
+  if (!(s.mx > 0) || !(s.my > 0) || !std::isfinite(s.mx) || !std::isfinite(s.my))
+    throw UserError(path, "its centre projects to no finite scale; expected a raster away from the poles");
   return s;
 }
 
@@ -376,7 +394,7 @@ struct Placement {
   double dx = 0, dy = 0, x0 = 0, y0 = 0;  // sample spacing and first sample (m)
 };
 
-Placement place_samples(const Georef& g, const Window& w) {
+Placement place_samples(const Georef& g, const Window& w, const std::string& path) {
   const auto& gt = g.gt;
   const int col0 = w.col0, row0 = w.row0, cw = w.cw, ch = w.ch, st = w.st, nx = w.nx, ny = w.ny;
   // World placement. Sample centre of source pixel (C, R) is at
@@ -393,7 +411,7 @@ Placement place_samples(const Georef& g, const Window& w) {
   // resolution. The geotransform keeps the georeference for exports.
   const double lon0 = gt[0] + (col0 + 0.5 * cw) * gt[1];
   const double lat0 = gt[3] + (row0 + 0.5 * ch) * gt[5];
-  const Scale m = metres_per_unit(g, lat0);
+  const Scale m = metres_per_unit(g, lon0, lat0, path);
   const double dx = std::abs(gt[1]) * st * m.mx, dy = std::abs(gt[5]) * st * m.my;
   const double x0 = (ux(src_col(0)) - lon0) * m.mx, y0 = (uy(src_row(0)) - lat0) * m.my;
   return {flip_rows, flip_cols, lon0, lat0, m, dx, dy, x0, y0};
@@ -495,7 +513,7 @@ Heightfield load_raster(const RasterSettings& s) {
   check_raster_memory(path, w);
   const Georef g = georef(*ds, path, s.crs, true);
   const auto& gt = g.gt;
-  const Placement pl = place_samples(g, w);
+  const Placement pl = place_samples(g, w, path);
 
   // Read the kept rows, classify each sample, then resolve nodata.
   GDALRasterBand* band = ds->GetRasterBand(s.band);
@@ -546,8 +564,8 @@ RasterInfo raster_info(const std::string& path) {
   info.geotransform = g.gt;
   info.geographic = g.geographic;
   info.projection = projection_name(g);
-  const double lat0 = g.gt[3] + 0.5 * info.height * g.gt[5];
-  const Scale m = metres_per_unit(g, g.geographic ? lat0 : 0);
+  const double lon0 = g.gt[0] + 0.5 * info.width * g.gt[1], lat0 = g.gt[3] + 0.5 * info.height * g.gt[5];
+  const Scale m = metres_per_unit(g, lon0, lat0, path);
   info.cell_x_m = std::abs(g.gt[1]) * m.mx;
   info.cell_y_m = std::abs(g.gt[5]) * m.my;
 

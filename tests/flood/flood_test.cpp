@@ -161,6 +161,19 @@ TEST(Flood, ArrivalTimesGrowDownstreamAndHighGroundStaysDry) {
   EXPECT_LT(p[4].wet_fraction, 0.9);
   EXPECT_NEAR(p[4].size, 16.0, 1e-9);
   EXPECT_NEAR(p[5].size, 32.0, 1e-9);
+  // Wet durations: within the time since the first arrival (a sample interval more),
+  // positive where reached, zero where not; the closed basin keeps the first gauge wet
+  // from its arrival to the end.
+  const double end = m.duration, step = end / double(r.flood_report.samples) + 1e-9;
+  for (const auto& a : p) {
+    if (!a.reached) {
+      EXPECT_EQ(a.wet_duration_s, 0.0) << a.name;
+      continue;
+    }
+    EXPECT_GT(a.wet_duration_s, 0.0) << a.name;
+    EXPECT_LE(a.wet_duration_s, end - a.first_arrival_s + 2 * step) << a.name;
+  }
+  EXPECT_NEAR(p[0].wet_duration_s, end - p[0].first_arrival_s, 0.1 * end);
   // The gauges recorded the rise at the first gauge.
   ASSERT_EQ(r.flood_report.gauges.size(), 4u);
   const auto& g1 = r.flood_report.gauges[0];
@@ -377,6 +390,7 @@ vtp = false
   EXPECT_STREQ(g->GetFieldAsString("name"), "gauge");
   EXPECT_EQ(g->GetFieldAsInteger("reached"), 1);
   EXPECT_NEAR(g->GetFieldAsDouble("first_arrival_s"), r.flood_report.places[0].first_arrival_s, 1e-9);
+  EXPECT_NEAR(g->GetFieldAsDouble("wet_duration_s"), r.flood_report.places[0].wet_duration_s, 1e-9);
   const OGRPoint* at = g->GetGeometryRef()->toPoint();
   EXPECT_NEAR(at->getX(), 500020.5, 1e-6);
   EXPECT_NEAR(at->getY(), 4099980.5, 1e-6);

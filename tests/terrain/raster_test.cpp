@@ -26,8 +26,18 @@ using rivulet::UserError;
 
 namespace {
 
-constexpr double kR = 6371008.8;
+// The WGS 84 ellipsoid's metres per degree east and north at latitude lat (degrees):
+// its parallel radius N cos(lat) and its meridional radius of curvature M.
 constexpr double kPi = 3.14159265358979323846;
+constexpr double kA = 6378137.0, kF = 1 / 298.257223563, kE2 = kF * (2 - kF);
+double metres_per_degree_east(double lat) {
+  const double s = std::sin(lat * kPi / 180);
+  return kA / std::sqrt(1 - kE2 * s * s) * std::cos(lat * kPi / 180) * kPi / 180;
+}
+double metres_per_degree_north(double lat) {
+  const double s = std::sin(lat * kPi / 180);
+  return kA * (1 - kE2) / std::pow(1 - kE2 * s * s, 1.5) * kPi / 180;
+}
 constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
 const char* kTrinidad = "/usr/share/ncarg/data/cdf/trinidad.nc";
 
@@ -297,12 +307,14 @@ TEST_F(RasterTest, GeographicEpsg4326CellSizeInMetres) {
   const Heightfield hf = rivulet::load_raster(s);
   EXPECT_TRUE(hf.geographic);
   const double lat0 = 40 - 4.5 * 0.001;
-  const double dx = 0.001 * kR * std::cos(lat0 * kPi / 180) * kPi / 180;
-  const double dy = 0.001 * kR * kPi / 180;
+  const double dx = 0.001 * metres_per_degree_east(lat0);
+  const double dy = 0.001 * metres_per_degree_north(lat0);
   EXPECT_NEAR(hf.dx(), dx, 1e-6);
   EXPECT_NEAR(hf.dy(), dy, 1e-6);
-  EXPECT_NEAR(hf.dx(), 85.2, 0.2);  // about 111.2 km per degree * cos(40 deg) / 1000
-  EXPECT_NEAR(hf.dy(), 111.2, 0.1);
+  // On the ellipsoid at 40 degrees north a degree is about 85.40 km east and 111.03 km
+  // north (a sphere of the mean radius would give 85.19 and 111.19).
+  EXPECT_NEAR(hf.dx(), 85.40, 0.02);
+  EXPECT_NEAR(hf.dy(), 111.03, 0.02);
   // Centred on the raster centre.
   EXPECT_NEAR(hf.x0(), -5 * hf.dx(), 1e-6);
   EXPECT_NEAR(hf.y0(), -4 * hf.dy(), 1e-6);
@@ -328,8 +340,8 @@ TEST_F(RasterTest, GeographicByGeotransformWithoutSrs) {
   const Heightfield hf = rivulet::load_raster(s);
   EXPECT_TRUE(hf.geographic);
   const double lat0 = 37.25 + 0.015;
-  EXPECT_NEAR(hf.dx(), 0.01 * kR * std::cos(lat0 * kPi / 180) * kPi / 180, 1e-6);
-  EXPECT_NEAR(hf.dy(), 0.01 * kR * kPi / 180, 1e-6);
+  EXPECT_NEAR(hf.dx(), 0.01 * metres_per_degree_east(lat0), 1e-6);
+  EXPECT_NEAR(hf.dy(), 0.01 * metres_per_degree_north(lat0), 1e-6);
   EXPECT_NEAR(hf.x0(), -hf.dx(), 1e-6);
   EXPECT_EQ(hf.at(0, 0), 7);
 }
@@ -586,8 +598,8 @@ TEST_F(RasterTest, SrtmHgtTile) {
   ASSERT_EQ(hf.ny(), n);
   EXPECT_TRUE(hf.geographic);
   // 3 arc-seconds about latitude 37.5.
-  EXPECT_NEAR(hf.dx(), kR * std::cos(37.5 * kPi / 180) * kPi / 180 / 1200, 1e-3);
-  EXPECT_NEAR(hf.dy(), kR * kPi / 180 / 1200, 1e-3);
+  EXPECT_NEAR(hf.dx(), metres_per_degree_east(37.5) / 1200, 1e-3);
+  EXPECT_NEAR(hf.dy(), metres_per_degree_north(37.5) / 1200, 1e-3);
   EXPECT_NEAR(hf.x0(), -600 * hf.dx(), 1e-3);
   for (auto [c, r] : {std::pair{0, 0}, std::pair{1200, 0}, std::pair{17, 1100}, std::pair{900, 5}})
     EXPECT_EQ(hf.at(c, n - 1 - r), h(c, r)) << c << "," << r;
