@@ -650,6 +650,15 @@ void DischargeRecorder::write(const std::string& dir, std::vector<std::string>& 
       s.y = q_[g];
       ps.series.push_back(std::move(s));
     }
+    // The hydrographs' inflow beside them, dashed: what the tables send in.
+    for (const HydrographSettings& h : m_.hydrographs) {
+      PlotSeries s;
+      s.label = "inflow: " + h.name;
+      s.dashed = true;
+      s.x = times_;
+      for (double t : times_) s.y.push_back(h.flow(t));
+      ps.series.push_back(std::move(s));
+    }
     write_line_plot_png(ps, (fd / "discharge.png").string());
     files.push_back("flood/discharge.png");
   }

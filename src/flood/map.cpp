@@ -401,7 +401,10 @@ void draw_features(const Canvas& c, MapLayout& L, const Model& m, const MapSpec&
 void draw_furniture(const Canvas& c, MapLayout& L) {
   cairo_t* cr = c.cr();
   const double map_w = L.map_x1 - L.map_x0;
-  L.scale_m = round_length(0.22 * map_w / L.px_per_m);
+  // A round length of about a fifth of the map, at least 100 px where the map is wide
+  // enough for that.
+  const double target = std::min(std::max(0.22 * map_w, 100.0), std::max(20.0, map_w - 40));
+  L.scale_m = round_length(target / L.px_per_m);
   const double len = L.scale_m * L.px_per_m, x0 = L.map_x0 + 16, y = L.map_y1 - 22;
   L.scale_x0 = x0, L.scale_x1 = x0 + len, L.scale_y = y;
   const std::string end = length_text(L.scale_m);
@@ -419,7 +422,7 @@ void draw_furniture(const Canvas& c, MapLayout& L) {
   cairo_set_line_width(cr, 1);
   cairo_stroke(cr);
   c.text(x0, y - 21, "0", 12, kText, Anchor::center);
-  c.text(x0 + len / 2, y - 21, length_text(L.scale_m / 2), 12, kText, Anchor::center);
+  if (len >= 90) c.text(x0 + len / 2, y - 21, length_text(L.scale_m / 2), 12, kText, Anchor::center);
   c.text(x0 + len, y - 21, end, 12, kText, Anchor::center);
   // North arrow: north is up on the map (the grid's rows run north).
   const double nx = L.map_x1 - 30, ny = L.map_y0 + 34;
@@ -546,12 +549,12 @@ MapLayout write_flood_map(const std::string& path, const Model& m, const MapSpec
   const double mw = std::round(ww * L.px_per_m), mh = std::round(wh * L.px_per_m);
   const double margin = 20, top = 74, panel = 250, footer = 34;
   L.map_x0 = margin, L.map_y0 = top, L.map_x1 = margin + mw, L.map_y1 = top + mh;
-  L.width = static_cast<int>(L.map_x1 + panel);
+  L.width = static_cast<int>(std::max(L.map_x1 + panel, 820.0));  // room for the title beside a narrow map
   L.height = static_cast<int>(std::max(L.map_y1 + footer, top + 560.0));
   Canvas c(L.width, L.height, 0xFAFAF8);
   paint_map(c, L, m, spec);
-  const bool iso = spec.arrival && !spec.isochrones.empty();
   draw_features(c, L, m, spec);
+  const bool iso = L.isochrone_lines > 0;
   cairo_rectangle(c.cr(), L.map_x0 - 0.5, L.map_y0 - 0.5, mw + 1, mh + 1);
   c.color(0x404040);
   cairo_set_line_width(c.cr(), 1);
