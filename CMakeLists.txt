@@ -81,8 +81,16 @@ add_custom_command(
   DEPENDS ${RIVULET_SCENE_FILES} ${CMAKE_SOURCE_DIR}/cmake/embed_scenes.cmake
   COMMENT "Embedding built-in scenes")
 
+# The commit the library is built from (rivulet::build_commit()), refreshed at every build.
+set(RIVULET_COMMIT_CPP ${CMAKE_BINARY_DIR}/generated/commit.cpp)
+add_custom_target(rivulet_commit
+  COMMAND ${CMAKE_COMMAND} -DOUT=${RIVULET_COMMIT_CPP} -DSRC=${CMAKE_SOURCE_DIR} -P ${CMAKE_SOURCE_DIR}/cmake/commit.cmake
+  BYPRODUCTS ${RIVULET_COMMIT_CPP}
+  COMMENT "Recording the commit")
+
 file(GLOB_RECURSE RIVULET_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/src/*.cpp)
-add_library(rivulet_lib STATIC ${RIVULET_SOURCES} ${RIVULET_SCENES_CPP})
+add_library(rivulet_lib STATIC ${RIVULET_SOURCES} ${RIVULET_SCENES_CPP} ${RIVULET_COMMIT_CPP})
+add_dependencies(rivulet_lib rivulet_commit)
 target_include_directories(rivulet_lib PUBLIC ${CMAKE_SOURCE_DIR}/include PRIVATE ${CMAKE_SOURCE_DIR}/src)
 target_compile_options(rivulet_lib PRIVATE ${RIVULET_WARNINGS})
 target_compile_definitions(rivulet_lib PUBLIC RIVULET_VERSION="${PROJECT_VERSION}"

@@ -108,6 +108,29 @@ void check_run_options(const CLI::App& run, int64_t steps, double duration, int 
 
 // Runs a scene, or (src given) resumes the run whose checkpoint is in a.out with the
 // scene text it kept.
+// The command line as a POSIX shell would take it back: each argument single-quoted
+// unless it is plain.
+std::string g_command_line;
+std::string quoted_command_line(int argc, char** argv) {
+  std::string out;
+  for (int k = 0; k < argc; ++k) {
+    const std::string a = argv[k];
+    const bool plain = !a.empty() && a.find_first_not_of("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_-./=:,+@%") == std::string::npos;
+    if (k) out += ' ';
+    if (plain) {
+      out += a;
+      continue;
+    }
+    out += '\'';
+    for (char c : a) {
+      if (c == '\'') out += "'\\''";
+      else out += c;
+    }
+    out += '\'';
+  }
+  return out;
+}
+
 int cmd_run(const RunArgs& a, const rivulet::SceneSource* resumed = nullptr) {
   using namespace rivulet;
   install_signal_handlers();
@@ -119,6 +142,15 @@ int cmd_run(const RunArgs& a, const rivulet::SceneSource* resumed = nullptr) {
   const bool quiet = a.quiet;
   std::vector<std::string> overrides = a.sets;
   if (a.seed >= 0) overrides.push_back("sim.seed=" + std::to_string(a.seed));
+  // What the command line sets beyond the scene goes into it too, so that the scene as
+  // run (scene.resolved.toml) says how long the run was and whether it rendered.
+  if (a.steps >= 0) overrides.push_back("sim.steps=" + std::to_string(a.steps));
+  if (a.duration >= 0) {
+    char d[48];
+    std::snprintf(d, sizeof d, "sim.duration=%.17g", a.duration);
+    overrides.push_back(d);
+  }
+  if (a.no_render) overrides.push_back("output.render=false");
   SceneSource src = resumed ? *resumed : read_scene_source(a.scene);
   if (!resumed) src.dir = std::filesystem::absolute(src.dir).lexically_normal().string();
   const SceneSettings ss = parse_scene(src.text, src.source, src.dir, overrides);
@@ -141,6 +173,7 @@ int cmd_run(const RunArgs& a, const rivulet::SceneSource* resumed = nullptr) {
   o.overwrite = a.overwrite;
   o.checkpoint_interval = a.checkpoint_interval;
   o.resume = resumed != nullptr;
+  o.command_line = g_command_line;
   if (o.checkpoint_interval > 0) {
     RunArgs kept = a;
     kept.out = std::filesystem::absolute(out).lexically_normal().string();
@@ -482,9 +515,10 @@ void choose_wait_policy(int argc, char** argv) {
 
 int main(int argc, char** argv) {
   choose_wait_policy(argc, argv);
+  g_command_line = quoted_command_line(argc, argv);
   CLI::App app{"rivulet: SPH rivers and floods on terrain"};
   app.require_subcommand(1);
-  app.set_version_flag("--version", RIVULET_VERSION);
+  app.set_version_flag("--version", std::string("rivulet ") + rivulet::version() + " (commit " + rivulet::build_commit() + ")");
   RunArgs ra;
   ViewArgs va;
   std::string raster;

@@ -9,6 +9,12 @@
 
 namespace rivulet {
 
+/// The library's version ("0.1.0"; the project's VERSION in CMakeLists.txt, its one place).
+inline const char* version() { return RIVULET_VERSION; }
+/// The git commit the library was built from: 12 hex digits, with "+dirty" when the
+/// tracked files differed from it, or "unknown" when built outside a git checkout.
+const char* build_commit();
+
 /// A 3-vector of floats (m, m/s or m/s^2 depending on use). x east, y north, z up.
 struct Vec3 {
   float x = 0, y = 0, z = 0;

@@ -154,6 +154,9 @@ struct OutputSettings {
 
 /// Everything a scene file sets, before the terrain is loaded.
 struct SceneSettings {
+  /// The scene as it runs: the text with the overrides applied and every relative path
+  /// made absolute (TOML); parse_scene() fills it, a run writes it as scene.resolved.toml.
+  std::string resolved_toml;
   std::string name = "scene";
   std::string description;
   std::string source_dir = ".";  ///< directory relative paths resolve against
@@ -174,6 +177,7 @@ struct SceneSettings {
   FloodSettings flood;
   OutputSettings output;
   double duration = 10;  ///< simulated time of a run (s)
+  int64_t steps = -1;    ///< sim.steps: stop after this many steps instead (-1: by duration)
   uint64_t seed = 1;
   int threads = 0;       ///< worker threads (0: all cores)
   OnInstability on_instability = OnInstability::stop;  ///< sim.on_instability
@@ -202,6 +206,8 @@ void validate(const SceneSettings& s);
 
 /// The immutable runtime description built from validated settings.
 struct Model {
+  /// The scene as it runs (SceneSettings::resolved_toml); empty for a model built in code.
+  std::string scene_toml;
   std::string name;
   Heightfield terrain;
   SphSettings sph;
@@ -218,6 +224,7 @@ struct Model {
   FloodSettings flood;
   OutputSettings output;
   double duration = 10;
+  int64_t steps = -1;  ///< sim.steps (-1: run for duration)
   uint64_t seed = 1;
   OnInstability on_instability = OnInstability::stop;
   float max_radius = 0;  ///< largest particle radius any source emits (m)

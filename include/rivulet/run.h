@@ -38,6 +38,9 @@ struct RunOptions {
   /// `rivulet resume`, which reads it back (checkpoint_request()) to make the same
   /// model and options.
   std::string request;
+  /// How the run was asked for, as a shell would take it (summary.json "run"); the
+  /// library's callers may leave it empty.
+  std::string command_line;
   /// Continue the run whose checkpoint is in out_dir instead of starting afresh: the
   /// files it wrote after the checkpoint are removed, and the run goes on
   /// bit-identically to one never stopped (the model must be the one it was taken of).

@@ -22,8 +22,20 @@ enum class RunStatus {
 const char* run_status_name(RunStatus s);
 
 /// What summary.json reports (see docs/architecture.md for the schema).
+/// Where and how a run ran: what summary.json's "run" holds.
+struct RunProvenance {
+  std::string command_line;  ///< as the caller gave it ("" from the library)
+  std::string version, commit;
+  std::string started_utc;   ///< ISO 8601, to the second
+  std::string hostname, cpu, os;
+  int cores = 0;             ///< logical cores of the machine
+  int threads = 0;           ///< worker threads the run used
+  std::string scene_file;    ///< "scene.resolved.toml" when the run wrote it, else ""
+};
+
 struct RunSummary {
   std::string scene;
+  RunProvenance run;
   uint64_t seed = 0;
   int threads = 1;
   int64_t steps = 0;

@@ -604,6 +604,7 @@ void read_sim(Reader& top, const toml::table& root, SceneSettings& s, const std:
   static const toml::table empty;
   Reader r(sub_table(top, root, "sim", empty), "sim", s, keys);
   r.number("duration", s.duration);
+  r.number("steps", s.steps);
   r.number("dt", s.integrator.dt);
   r.number("seed", s.seed);
   r.number("threads", s.threads);
@@ -625,7 +626,7 @@ void read_sim(Reader& top, const toml::table& root, SceneSettings& s, const std:
     else if (v == "remove") s.on_instability = OnInstability::remove;
     else r.fail(*root["sim"]["on_instability"].node(), "on_instability", "expected \"stop\" or \"remove\"");
   }
-  r.finish("duration, dt, seed, threads, integrator, tolerance, dt_min, dt_max, cfl, neighbors, on_instability");
+  r.finish("duration, steps, dt, seed, threads, integrator, tolerance, dt_min, dt_max, cfl, neighbors, on_instability");
 }
 
 void read_sph(Reader& top, const toml::table& root, SceneSettings& s, const std::set<std::string>& keys) {
@@ -751,6 +752,30 @@ void read_places_file(SceneSettings& s) {
   for (PlaceSettings& p : places_of_file(s.flood.places_file, s, s.flood.places_coords)) s.places.push_back(p);
 }
 
+// The scene as it runs: `root` (the overrides applied) with each relative path made
+// absolute against `dir`, so that the text reads the same files from anywhere.
+std::string resolved_text(toml::table root, const std::string& dir) {
+  auto absolute = [&](toml::node* n) {
+    toml::value<std::string>* v = n ? n->as_string() : nullptr;
+    if (!v) return;
+    const std::string p = v->get();
+    // GDAL's own names (/vsizip/..., NETCDF:"file":var) are left as they are.
+    if (p.empty() || p.rfind("/vsi", 0) == 0 || p.find(':') != std::string::npos) return;
+    const std::filesystem::path q(p);
+    if (q.is_relative()) *v = (std::filesystem::path(dir) / q).lexically_normal().string();
+  };
+  absolute(root["terrain"]["raster"].node());
+  absolute(root["sph"]["manning_raster"].node());
+  absolute(root["flood"]["places_file"].node());
+  for (const char* list : {"dams", "hydrographs", "gauges"})
+    if (toml::array* a = root[list].as_array())
+      for (toml::node& e : *a)
+        if (toml::table* t = e.as_table()) absolute(t->get("line_file"));
+  std::ostringstream out;
+  out << root << "\n";
+  return out.str();
+}
+
 }  // namespace
 
 SceneSettings parse_scene(const std::string& text, const std::string& source,
@@ -783,6 +808,7 @@ SceneSettings parse_scene(const std::string& text, const std::string& source,
     auto it = s.where.find(e.key);
     throw UserError(it != s.where.end() ? it->second : s.source, e.key + ": " + e.what());
   }
+  s.resolved_toml = resolved_text(root, source_dir);
   return s;
 }
 

@@ -270,6 +270,7 @@ void validate_sim(const SceneSettings& s) {
   check(it.cfl > 0, "sim.cfl", "expected a number > 0");
   check(s.duration >= 0 && std::isfinite(s.duration), "sim.duration",
         "expected a duration >= 0 s");
+  check(s.steps == -1 || s.steps >= 0, "sim.steps", "expected a number of steps >= 0");
 }
 
 // The output.* and camera.* keys.
@@ -768,6 +769,7 @@ Model build_model(const SceneSettings& s) {
   validate(s);
   Model m;
   m.name = s.name;
+  m.scene_toml = s.resolved_toml;
   m.terrain = load_terrain(s);
   m.sph = s.sph;
   if (!s.sph.manning_raster.empty()) m.manning_map = load_manning_map(s, m.terrain);
@@ -779,6 +781,7 @@ Model build_model(const SceneSettings& s) {
   m.sinks = s.sinks;
   m.output = s.output;
   m.duration = s.duration;
+  m.steps = s.steps;
   m.seed = s.seed;
   m.on_instability = s.on_instability;
   place_springs(m, s);

@@ -13,6 +13,7 @@ using Json = nlohmann::ordered_json;
 // The run as a whole: scene, steps, particles, volumes, stage times and counters.
 void add_run(Json& j, const RunSummary& s) {
   j["version"] = RIVULET_VERSION;
+  j["commit"] = s.run.commit;
   j["scene"] = s.scene;
   j["seed"] = s.seed;
   j["threads"] = s.threads;
@@ -38,6 +39,13 @@ void add_run(Json& j, const RunSummary& s) {
   j["solver"] = solver;
   j["interrupted"] = s.status == RunStatus::interrupted;
   j["status"] = run_status_name(s.status);
+  j["run"] = {{"command_line", s.run.command_line},
+              {"version", s.run.version},
+              {"commit", s.run.commit},
+              {"started_utc", s.run.started_utc},
+              {"machine", {{"hostname", s.run.hostname}, {"cpu", s.run.cpu}, {"cores", s.run.cores}, {"os", s.run.os}}},
+              {"threads", s.run.threads},
+              {"scene_file", s.run.scene_file}};
   if (s.status != RunStatus::ok) j["reason"] = s.reason;
   if (s.checkpoint_interval_s > 0 || s.resumed_at_step >= 0)
     j["checkpoint"] = {{"interval_s", s.checkpoint_interval_s},

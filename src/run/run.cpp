@@ -11,6 +11,13 @@
 #include <sstream>
 #include <vector>
 
+#include <sys/utsname.h>
+
+#include <ctime>
+#include <fstream>
+#include <thread>
+
+#include "rivulet/io.h"
 #include "rivulet/sinks.h"
 #include "run/checkpoint.h"
 
@@ -148,7 +155,43 @@ std::string checkpoint_request(const std::string& dir) {
   return read_checkpoint_head(read_checkpoint_bytes(dir), dir).request;
 }
 
-RunSummary run_simulation(const Model& m, const RunOptions& o, State* final_state) {
+namespace {
+
+// Where and how this run runs, at its start.
+RunProvenance provenance(const RunOptions& o) {
+  RunProvenance p;
+  p.command_line = o.command_line;
+  p.version = version();
+  p.commit = build_commit();
+  const std::time_t now = std::time(nullptr);
+  std::tm utc{};
+  gmtime_r(&now, &utc);
+  char b[32];
+  std::strftime(b, sizeof b, "%Y-%m-%dT%H:%M:%SZ", &utc);
+  p.started_utc = b;
+  char host[256] = {};
+  if (::gethostname(host, sizeof host - 1) == 0) p.hostname = host;
+  std::ifstream cpuinfo("/proc/cpuinfo");
+  for (std::string line; std::getline(cpuinfo, line);)
+    if (line.rfind("model name", 0) == 0) {
+      const size_t c = line.find(':');
+      if (c != std::string::npos) p.cpu = line.substr(line.find_first_not_of(" \t", c + 1));
+      break;
+    }
+  utsname u{};
+  if (::uname(&u) == 0) p.os = std::string(u.sysname) + " " + u.release + " " + u.machine;
+  p.cores = static_cast<int>(std::thread::hardware_concurrency());
+  p.threads = thread_count();
+  return p;
+}
+
+}  // namespace
+
+RunSummary run_simulation(const Model& m, const RunOptions& options, State* final_state) {
+  const RunProvenance started = provenance(options);
+  // sim.steps stands in for --steps when the caller gives none.
+  RunOptions o = options;
+  if (o.steps < 0 && m.steps >= 0) o.steps = m.steps;
   const bool files = !o.out_dir.empty();
   const double duration = o.duration >= 0 ? o.duration : m.duration;
   if (o.resume && !files) throw UserError("resume", "needs the output directory of the run to resume");
@@ -177,6 +220,22 @@ RunSummary run_simulation(const Model& m, const RunOptions& o, State* final_stat
     std::filesystem::create_directories(o.out_dir, ec);
     if (ec) throw UserError(o.out_dir, "cannot create the output directory: " + ec.message());
     claim_output_dir(o.out_dir, o.overwrite);
+  }
+  std::string scene_file;
+  if (files && !m.scene_toml.empty()) {
+    // The scene as it runs: `rivulet run DIR/scene.resolved.toml` repeats the run (a
+    // resumed run keeps the one its start wrote).
+    scene_file = "scene.resolved.toml";
+    if (!o.resume)
+      write_atomic((std::filesystem::path(o.out_dir) / scene_file).string(), [&](std::ostream& out) {
+        std::string name = m.name;
+        for (char& ch : name)
+          if (static_cast<unsigned char>(ch) < 32) ch = ' ';
+        // No date here (summary.json has it): the same run writes the same file.
+        out << "# The scene " << name << " as run by rivulet " << started.version << " (commit " << started.commit
+            << "):\n# every override applied, every path absolute. `rivulet run THIS_FILE` runs it again.\n"
+            << m.scene_toml;
+      });
   }
   const int64_t resumed_at = o.resume ? s.steps : -1;
   const SinkContext ctx{m, s, o.out_dir, o.stop};
@@ -250,6 +309,8 @@ RunSummary run_simulation(const Model& m, const RunOptions& o, State* final_stat
     std::fprintf(stderr, "\n");
   }
   fill_summary(m, s, w, wall_s, r);
+  r.run = started;
+  r.run.scene_file = scene_file;
   r.checkpoint_interval_s = checkpoints ? o.checkpoint_interval : 0;
   r.checkpoints = written;
   r.resumed_at_step = resumed_at;

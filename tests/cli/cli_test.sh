@@ -3,6 +3,7 @@
 # (or, on bad input, does not write). Usage: cli_test.sh PATH/TO/rivulet
 set -uo pipefail
 BIN=${1:?usage: cli_test.sh PATH/TO/rivulet}
+BIN=$(cd "$(dirname "$BIN")" && pwd)/$(basename "$BIN")  # absolute: some checks run from other directories
 T=$(mktemp -d)
 trap 'rm -rf "$T"' EXIT
 fails=0
@@ -697,6 +698,44 @@ if [ $rc -eq 3 ] && grep -q 'more than the 205 kB allowed (--max-memory 205 kB)'
   pass "a run outgrowing --max-memory stops as failed (exit 3): $(cat "$T/mm.err")"
 else
   fail "a run outgrowing --max-memory: exit $rc: $(cat "$T/mm.err")"
+fi
+
+# A run's directory reproduces it: scene.resolved.toml (every --set, --seed and --steps
+# applied, the relative places file made absolute) run again from elsewhere writes the
+# same particle files and flood rasters, byte for byte.
+mkdir -p "$T/repro/scenes"
+printf '{"type": "FeatureCollection", "features": [{"type": "Feature", "properties": {"name": "g"}, "geometry": {"type": "Point", "coordinates": [5.0, 3.0]}}]}\n' >"$T/repro/scenes/places.geojson"
+scene "$T/repro/scenes/s.toml" '[sph]' 'h = 0.8' \
+  '[[hydrographs]]' 'point = [5.0, 8.0]' 'radius = 0.3' 'spread = 1.0' 'table = [[0.0, 2.0], [0.2, 2.0]]' \
+  '[flood]' 'places_file = "places.geojson"' 'places_coords = "world"' '[output]' 'render = false' 'interval = 0.05'
+(cd "$T/repro" && "$BIN" run scenes/s.toml --steps 30 --seed 7 --set sph.viscosity=0.3 --out first -q >/dev/null 2>"$T/repro1.err")
+rc1=$?
+(cd / && "$BIN" run "$T/repro/first/scene.resolved.toml" --out "$T/repro/again" -q >/dev/null 2>"$T/repro2.err")
+rc2=$?
+if [ $rc1 -ne 0 ] || [ $rc2 -ne 0 ]; then
+  fail "reproduce a run: exit $rc1 / $rc2: $(head -2 "$T/repro1.err") $(head -2 "$T/repro2.err")"
+else
+  differ=""
+  n=0
+  for f in $(cd "$T/repro/first" && find particles flood -type f \( -name '*.vtp' -o -name '*.tif' -o -name '*.csv' \) | sort); do
+    n=$((n + 1))
+    cmp -s "$T/repro/first/$f" "$T/repro/again/$f" || differ="$differ $f"
+  done
+  steps=$(grep -o '"steps": [0-9]*' "$T/repro/again/summary.json" | head -1)
+  if [ -n "$differ" ]; then
+    fail "reproduce a run: files differ:$differ"
+  elif [ "$n" -lt 5 ]; then
+    fail "reproduce a run: only $n files compared"
+  elif [ "$steps" != '"steps": 30' ]; then
+    fail "reproduce a run: the repeat ran $steps, expected 30 steps"
+  elif ! grep -q '"command_line": ".*--seed 7 --set sph.viscosity=0.3' "$T/repro/first/summary.json" ||
+       ! grep -q '"started_utc": "20' "$T/repro/first/summary.json"; then
+    fail "reproduce a run: summary.json lacks the command line or the date"
+  elif ! grep -q "^places_file = '$T/repro/scenes/places.geojson'" "$T/repro/first/scene.resolved.toml"; then
+    fail "reproduce a run: the places file is not absolute in scene.resolved.toml"
+  else
+    pass "reproduce a run: $n files identical from scene.resolved.toml, 30 steps"
+  fi
 fi
 
 if [ $fails -ne 0 ]; then
