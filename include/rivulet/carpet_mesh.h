@@ -13,8 +13,9 @@ namespace rivulet {
 /// little endian, with the vertex class), OBJ, VTK PolyData (.vtp, with the vertex
 /// class and surface velocity as point arrays) or glTF 2.0 binary (.glb). Atomic.
 /// Throws UserError for another extension.
-/// With a terrain, a .vtp carries its georeference as field data (write_vtk_georef).
+/// With a terrain, a .vtp carries its georeference as field data (write_vtk_georef);
+/// it is binary (appended raw data) unless `binary` is false.
 void write_carpet_mesh(const std::string& path, const Carpet& c, const std::vector<uint32_t>& quads,
-                       const Heightfield* georef = nullptr);
+                       const Heightfield* georef = nullptr, bool binary = true);
 
 }  // namespace rivulet

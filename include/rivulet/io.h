@@ -20,8 +20,10 @@ void write_atomic(const std::string& path, const std::function<void(std::ostream
 
 /// VTK XML PolyData (.vtp) of the particles: points and the arrays velocity, radius,
 /// density, pressure, flags (bit 0 frozen, bit 1 touched the terrain), id. With a
-/// terrain, its georeference as field data (write_vtk_georef).
-void write_vtp(const std::string& path, const Particles& p, const Heightfield* georef = nullptr);
+/// terrain, its georeference as field data (write_vtk_georef). Binary (appended raw
+/// data, 4 bytes a float) unless `binary` is false, then ASCII (9 significant digits:
+/// every float exactly).
+void write_vtp(const std::string& path, const Particles& p, const Heightfield* georef = nullptr, bool binary = true);
 
 /// A VTK XML <FieldData> element that places a file's local metres on the map: crs_wkt
 /// (the terrain's coordinate system as WKT, one string; empty without one), crs_name,

@@ -138,6 +138,7 @@ std::string carpet_mesh_format_list();
 struct OutputSettings {
   double interval = 0.5;  ///< simulated seconds between particle files (0: final only)
   bool vtp = true;        ///< write particles/NNNNNN.vtp
+  bool vtk_binary = true; ///< output.vtk_format: "binary" (appended raw data) or "ascii" .vtp files
   std::vector<std::string> carpet;  ///< carpet mesh formats written per frame (kCarpetMeshFormats)
   float carpet_spacing = 0;         ///< carpet vertex spacing (m); 0: twice the largest particle radius
   int carpet_leaf = 1;              ///< carpet vertices per leaf side whose gaps the configuration table fills (1: none)

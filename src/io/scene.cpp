@@ -702,6 +702,10 @@ void read_output(Reader& top, const toml::table& root, SceneSettings& s, const s
   Reader r(sub_table(top, root, "output", empty), "output", s, keys);
   r.number("interval", s.output.interval);
   r.boolean("vtp", s.output.vtp);
+  if (std::string f; r.string("vtk_format", f)) {
+    if (f != "binary" && f != "ascii") r.fail(*r.get("vtk_format"), "vtk_format", "expected \"binary\" or \"ascii\"");
+    s.output.vtk_binary = f == "binary";
+  }
   std::string formats;
   if (r.string("carpet", formats)) read_carpet_formats(r, root, formats, s.output.carpet);
   r.number("carpet_spacing", s.output.carpet_spacing);
@@ -713,7 +717,7 @@ void read_output(Reader& top, const toml::table& root, SceneSettings& s, const s
   r.number("height", s.output.height);
   r.boolean("particles", s.output.render_particles);
   r.boolean("waves", s.output.render_waves);
-  r.finish("interval, vtp, carpet, carpet_spacing, carpet_leaf, render, frame_interval, fps, width, height, particles, waves");
+  r.finish("interval, vtp, vtk_format, carpet, carpet_spacing, carpet_leaf, render, frame_interval, fps, width, height, particles, waves");
 }
 
 // [camera]: position and target together, or neither (automatic framing).

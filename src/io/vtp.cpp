@@ -5,6 +5,8 @@
 
 #include "rivulet/io.h"
 
+#include "io/vtk_appended.h"
+
 #include <ogr_spatialref.h>
 
 namespace rivulet {
@@ -94,17 +96,56 @@ void write_vtk_georef(std::ostream& o, const Heightfield& t) {
   o.precision(saved);
 }
 
-void write_vtp(const std::string& path, const Particles& p, const Heightfield* georef) {
-  write_atomic(path, [&](std::ostream& o) {
-    const size_t n = p.size();
-    o.precision(7);
-    o << "<?xml version=\"1.0\"?>\n"
-         "<VTKFile type=\"PolyData\" version=\"1.0\" byte_order=\"LittleEndian\">\n"
-         "  <PolyData>\n";
+void write_vtp(const std::string& path, const Particles& p, const Heightfield* georef, bool binary) {
+  const size_t n = p.size();
+  const char* header = "<?xml version=\"1.0\"?>\n<VTKFile type=\"PolyData\" version=\"1.0\" byte_order=\"LittleEndian\" "
+                       "header_type=\"UInt64\">\n  <PolyData>\n";
+  auto piece = [&](std::ostream& o) {
     if (georef) write_vtk_georef(o, *georef);
-    o << "    <Piece NumberOfPoints=\"" << n
-      << "\" NumberOfVerts=\"" << n << "\" NumberOfLines=\"0\" NumberOfStrips=\"0\" NumberOfPolys=\"0\">\n"
+    o << "    <Piece NumberOfPoints=\"" << n << "\" NumberOfVerts=\"" << n
+      << "\" NumberOfLines=\"0\" NumberOfStrips=\"0\" NumberOfPolys=\"0\">\n"
       << "      <PointData Scalars=\"density\" Vectors=\"velocity\">\n";
+  };
+  if (binary) {
+    write_atomic(
+        path,
+        [&](std::ostream& o) {
+          detail::VtkAppended a;
+          std::vector<float> v3(3 * n);
+          auto triple = [&](const std::vector<float>& x, const std::vector<float>& y, const std::vector<float>& z) {
+            for (size_t k = 0; k < n; ++k) v3[3 * k] = x[k], v3[3 * k + 1] = y[k], v3[3 * k + 2] = z[k];
+            return v3;
+          };
+          o << header;
+          piece(o);
+          a.array(o, "Float32", "velocity", 3, triple(p.vx, p.vy, p.vz));
+          a.array(o, "Float32", "radius", 1, p.radius);
+          a.array(o, "Float32", "density", 1, p.density);
+          a.array(o, "Float32", "pressure", 1, p.pressure);
+          std::vector<uint8_t> flags(n);
+          for (size_t k = 0; k < n; ++k) flags[k] = p.flags[k] & (kFrozen | kTouched);
+          a.array(o, "UInt8", "flags", 1, flags);
+          a.array(o, "UInt32", "id", 1, p.id);
+          o << "      </PointData>\n      <Points>\n";
+          a.array(o, "Float32", "position", 3, triple(p.x, p.y, p.z));
+          o << "      </Points>\n      <Verts>\n";
+          // Int32 cell indices (4 bytes each, not 8): particle counts stay far below 2^31.
+          std::vector<int32_t> idx(n);
+          for (size_t k = 0; k < n; ++k) idx[k] = static_cast<int32_t>(k);
+          a.array(o, "Int32", "connectivity", 1, idx);
+          for (size_t k = 0; k < n; ++k) idx[k] = static_cast<int32_t>(k + 1);
+          a.array(o, "Int32", "offsets", 1, idx);
+          o << "      </Verts>\n    </Piece>\n  </PolyData>\n";
+          a.finish(o);
+          o << "</VTKFile>\n";
+        },
+        true);
+    return;
+  }
+  write_atomic(path, [&](std::ostream& o) {
+    o.precision(9);  // every float exactly
+    o << header;
+    piece(o);
     ascii_array(o, "Float32", "velocity", 3, n,
                 [&](std::ostream& s, size_t k) { s << p.vx[k] << ' ' << p.vy[k] << ' ' << p.vz[k]; });
     ascii_array(o, "Float32", "radius", 1, n, [&](std::ostream& s, size_t k) { s << p.radius[k]; });

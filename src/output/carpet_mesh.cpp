@@ -7,6 +7,7 @@
 #include <sstream>
 #include <unordered_map>
 
+#include "io/vtk_appended.h"
 #include "rivulet/io.h"
 
 namespace rivulet {
@@ -81,12 +82,48 @@ void write_obj(const std::string& path, const std::vector<V>& vs, const std::vec
 }
 
 void write_mesh_vtp(const std::string& path, const std::vector<V>& vs, const std::vector<uint32_t>& tris,
-                    const Heightfield* georef) {
-  write_atomic(path, [&](std::ostream& out) {
-    out << "<?xml version=\"1.0\"?>\n<VTKFile type=\"PolyData\" version=\"0.1\" byte_order=\"LittleEndian\">\n<PolyData>\n";
+                    const Heightfield* georef, bool binary) {
+  const size_t nt = tris.size() / 3;
+  auto head = [&](std::ostream& out) {
+    out << "<?xml version=\"1.0\"?>\n<VTKFile type=\"PolyData\" version=\"1.0\" byte_order=\"LittleEndian\" "
+           "header_type=\"UInt64\">\n<PolyData>\n";
     if (georef) write_vtk_georef(out, *georef);
-    out << "<Piece NumberOfPoints=\"" << vs.size() << "\" NumberOfPolys=\"" << tris.size() / 3 << "\">\n"
-        << "<Points><DataArray type=\"Float32\" NumberOfComponents=\"3\" format=\"ascii\">\n";
+    out << "<Piece NumberOfPoints=\"" << vs.size() << "\" NumberOfPolys=\"" << nt << "\">\n";
+  };
+  if (binary) {
+    write_atomic(
+        path,
+        [&](std::ostream& out) {
+          detail::VtkAppended a;
+          std::vector<float> f3(3 * vs.size()), f2(2 * vs.size());
+          std::vector<uint8_t> cls(vs.size());
+          head(out);
+          for (size_t k = 0; k < vs.size(); ++k) f3[3 * k] = vs[k].x, f3[3 * k + 1] = vs[k].y, f3[3 * k + 2] = vs[k].z;
+          out << "<Points>\n";
+          a.array(out, "Float32", "position", 3, f3, "");
+          out << "</Points>\n<PointData Normals=\"normal\">\n";
+          for (size_t k = 0; k < vs.size(); ++k) f3[3 * k] = vs[k].n.x, f3[3 * k + 1] = vs[k].n.y, f3[3 * k + 2] = vs[k].n.z;
+          a.array(out, "Float32", "normal", 3, f3, "");
+          for (size_t k = 0; k < vs.size(); ++k) cls[k] = vs[k].cls;
+          a.array(out, "UInt8", "class", 1, cls, "");
+          for (size_t k = 0; k < vs.size(); ++k) f2[2 * k] = vs[k].u[0], f2[2 * k + 1] = vs[k].u[1];
+          a.array(out, "Float32", "velocity", 2, f2, "");
+          out << "</PointData>\n<Polys>\n";
+          std::vector<int32_t> conn(tris.begin(), tris.end()), offs(nt);
+          for (size_t t = 0; t < nt; ++t) offs[t] = static_cast<int32_t>(3 * (t + 1));
+          a.array(out, "Int32", "connectivity", 1, conn, "");
+          a.array(out, "Int32", "offsets", 1, offs, "");
+          out << "</Polys>\n</Piece>\n</PolyData>\n";
+          a.finish(out);
+          out << "</VTKFile>\n";
+        },
+        true);
+    return;
+  }
+  write_atomic(path, [&](std::ostream& out) {
+    out.precision(9);  // every float exactly
+    head(out);
+    out << "<Points><DataArray type=\"Float32\" Name=\"position\" NumberOfComponents=\"3\" format=\"ascii\">\n";
     for (const V& v : vs) out << v.x << ' ' << v.y << ' ' << v.z << '\n';
     out << "</DataArray></Points>\n<PointData Normals=\"normal\">\n"
         << "<DataArray type=\"Float32\" Name=\"normal\" NumberOfComponents=\"3\" format=\"ascii\">\n";
@@ -164,7 +201,7 @@ void write_glb(const std::string& path, const std::vector<V>& vs, const std::vec
 }  // namespace
 
 void write_carpet_mesh(const std::string& path, const Carpet& c, const std::vector<uint32_t>& quads,
-                       const Heightfield* georef) {
+                       const Heightfield* georef, bool binary) {
   using Writer = void (*)(const std::string&, const std::vector<V>&, const std::vector<uint32_t>&);
   // By extension, in the order of kCarpetMeshFormats (.vtp takes the georeference too).
   static constexpr Writer kWriters[] = {write_ply, write_obj, nullptr, write_glb};
@@ -175,7 +212,7 @@ void write_carpet_mesh(const std::string& path, const Carpet& c, const std::vect
     if (ext == kCarpetMeshFormats[k]) {
       const Mesh m = mesh_of(c, quads);
       if (kWriters[k]) kWriters[k](path, m.vs, m.tris);
-      else write_mesh_vtp(path, m.vs, m.tris, georef);
+      else write_mesh_vtp(path, m.vs, m.tris, georef, binary);
       return;
     }
   throw UserError(path, "unknown carpet mesh format (expected the extension " + carpet_mesh_format_list() + ")");

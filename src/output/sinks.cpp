@@ -147,7 +147,8 @@ class CarpetSink final : public OutputSink {
     last_quads_ = quads_.size();
     const std::string stem = numbered(static_cast<long long>(c.s.steps), ".");
     for (const std::string& f : c.m.output.carpet)
-      write_carpet_mesh((fs::path(c.dir) / "carpet" / (stem + f)).string(), carpet_, quads_, &c.m.terrain);
+      write_carpet_mesh((fs::path(c.dir) / "carpet" / (stem + f)).string(), carpet_, quads_, &c.m.terrain,
+                          c.m.output.vtk_binary);
     ++frames_;
     last_step_ = c.s.steps;
   }
@@ -254,7 +255,7 @@ class ParticleSink final : public OutputSink {
   // last, when the kill falls between that file and its index).
   void on_frame(const SinkContext& c) override {
     const std::string name = numbered(static_cast<long long>(c.s.steps), ".vtp");
-    write_vtp((fs::path(c.dir) / "particles" / name).string(), c.s.p, &c.m.terrain);
+    write_vtp((fs::path(c.dir) / "particles" / name).string(), c.s.p, &c.m.terrain, c.m.output.vtk_binary);
     frames_.emplace_back(c.s.time, "particles/" + name);
     write_index(c);
   }
