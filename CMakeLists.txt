@@ -15,6 +15,7 @@ option(RIVULET_FUZZ "Build the libFuzzer harnesses in fuzz/ (clang), everything 
 option(RIVULET_TESTS "Build the tests" ON)
 option(RIVULET_BENCH "Build the benchmarks" ON)
 
+include(GNUInstallDirs)
 find_package(OpenMP REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(TOMLPP REQUIRED IMPORTED_TARGET tomlplusplus)
@@ -84,17 +85,22 @@ add_custom_command(
 # The commit the library is built from (rivulet::build_commit()), refreshed at every build.
 set(RIVULET_COMMIT_CPP ${CMAKE_BINARY_DIR}/generated/commit.cpp)
 add_custom_target(rivulet_commit
-  COMMAND ${CMAKE_COMMAND} -DOUT=${RIVULET_COMMIT_CPP} -DSRC=${CMAKE_SOURCE_DIR} -P ${CMAKE_SOURCE_DIR}/cmake/commit.cmake
+  COMMAND ${CMAKE_COMMAND} -DOUT=${RIVULET_COMMIT_CPP} -DSRC=${CMAKE_SOURCE_DIR} -DVERSION=${PROJECT_VERSION} -P ${CMAKE_SOURCE_DIR}/cmake/commit.cmake
   BYPRODUCTS ${RIVULET_COMMIT_CPP}
   COMMENT "Recording the commit")
 
 file(GLOB_RECURSE RIVULET_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/src/*.cpp)
 add_library(rivulet_lib STATIC ${RIVULET_SOURCES} ${RIVULET_SCENES_CPP} ${RIVULET_COMMIT_CPP})
 add_dependencies(rivulet_lib rivulet_commit)
-target_include_directories(rivulet_lib PUBLIC ${CMAKE_SOURCE_DIR}/include PRIVATE ${CMAKE_SOURCE_DIR}/src)
+target_include_directories(rivulet_lib PUBLIC $<BUILD_INTERFACE:${CMAKE_SOURCE_DIR}/include>
+                           $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}> PRIVATE ${CMAKE_SOURCE_DIR}/src)
 target_compile_options(rivulet_lib PRIVATE ${RIVULET_WARNINGS})
-target_compile_definitions(rivulet_lib PUBLIC RIVULET_VERSION="${PROJECT_VERSION}"
+target_compile_definitions(rivulet_lib PRIVATE RIVULET_VERSION="${PROJECT_VERSION}"
                            RIVULET_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+# librivulet.a, rivulet::rivulet once installed; position independent, so that the
+# Python module (a shared object) can link it.
+set_target_properties(rivulet_lib PROPERTIES OUTPUT_NAME rivulet EXPORT_NAME rivulet POSITION_INDEPENDENT_CODE ON)
+add_library(rivulet::rivulet ALIAS rivulet_lib)
 target_link_libraries(rivulet_lib PUBLIC OpenMP::OpenMP_CXX PRIVATE PkgConfig::TOMLPP fmt::fmt
                       nlohmann_json::nlohmann_json GDAL::GDAL PkgConfig::PANGOCAIRO OpenGL::OpenGL OpenGL::EGL)
 
@@ -121,3 +127,21 @@ if(RIVULET_BENCH)
 endif()
 # The fuzz harnesses: libFuzzer's with RIVULET_FUZZ, else corpus replays among the tests.
 add_subdirectory(fuzz)
+
+# Install: the library, its public headers, the command line, the CMake package
+# (find_package(rivulet): rivulet::rivulet) and a pkg-config file.
+include(CMakePackageConfigHelpers)
+install(TARGETS rivulet_lib EXPORT rivuletTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
+install(TARGETS rivulet RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(DIRECTORY ${CMAKE_SOURCE_DIR}/include/rivulet DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(EXPORT rivuletTargets NAMESPACE rivulet:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/rivulet)
+configure_package_config_file(${CMAKE_SOURCE_DIR}/cmake/rivuletConfig.cmake.in
+                              ${CMAKE_BINARY_DIR}/rivuletConfig.cmake
+                              INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/rivulet)
+write_basic_package_version_file(${CMAKE_BINARY_DIR}/rivuletConfigVersion.cmake COMPATIBILITY SameMinorVersion)
+install(FILES ${CMAKE_BINARY_DIR}/rivuletConfig.cmake ${CMAKE_BINARY_DIR}/rivuletConfigVersion.cmake
+        DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/rivulet)
+configure_file(${CMAKE_SOURCE_DIR}/cmake/rivulet.pc.in ${CMAKE_BINARY_DIR}/rivulet.pc @ONLY)
+install(FILES ${CMAKE_BINARY_DIR}/rivulet.pc DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig)
+install(FILES ${CMAKE_SOURCE_DIR}/LICENSE ${CMAKE_SOURCE_DIR}/README.md ${CMAKE_SOURCE_DIR}/CHANGELOG.md
+        DESTINATION ${CMAKE_INSTALL_DATADIR}/doc/rivulet)

@@ -18,7 +18,7 @@ LAYERS = [
      ["sim", "synthetic", "carpet", "splat_carpet", "marching_cubes", "scene", "io", "plot"]),
     ("flood, render, validate", ["flood", "render", "validate"], ["flood", "render", "validate"]),
     ("output", ["output"], ["sinks", "summary", "carpet_mesh"]),
-    ("run", ["run"], ["run", "rivulet"]),
+    ("run", ["run"], ["run", "simulation", "rivulet"]),
 ]
 
 

@@ -30,3 +30,7 @@ add_test(NAME layers COMMAND ${Python3_EXECUTABLE} ${CMAKE_SOURCE_DIR}/scripts/c
 find_program(RIVULET_SYSTEM_PYTHON python3 PATHS /usr/bin NO_DEFAULT_PATH)
 add_test(NAME vtk_georef COMMAND ${RIVULET_SYSTEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/io/vtk_georef_test.py $<TARGET_FILE:rivulet>)
 set_tests_properties(vtk_georef PROPERTIES TIMEOUT 300 ENVIRONMENT ${RIVULET_TEST_ENV})
+
+# The installed tree: examples/cpp built against it with find_package and pkg-config.
+add_test(NAME install COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/install/install_test.sh ${CMAKE_BINARY_DIR} ${CMAKE_SOURCE_DIR})
+set_tests_properties(install PROPERTIES TIMEOUT 300 ENVIRONMENT ${RIVULET_TEST_ENV})

@@ -10,7 +10,7 @@
 namespace rivulet {
 
 /// The library's version ("0.1.0"; the project's VERSION in CMakeLists.txt, its one place).
-inline const char* version() { return RIVULET_VERSION; }
+const char* version();
 /// The git commit the library was built from: 12 hex digits, with "+dirty" when the
 /// tracked files differed from it, or "unknown" when built outside a git checkout.
 const char* build_commit();

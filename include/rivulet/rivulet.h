@@ -17,6 +17,7 @@
 #include "rivulet/sinks.h"
 #include "rivulet/solver.h"
 #include "rivulet/sources.h"
+#include "rivulet/simulation.h"
 #include "rivulet/sph.h"
 #include "rivulet/state.h"
 #include "rivulet/summary.h"

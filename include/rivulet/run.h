@@ -74,5 +74,9 @@ void finish_manifest(const std::string& dir);
 /// summary is written, status "failed") and is rethrown after.
 RunSummary run_simulation(const Model& m, const RunOptions& o, State* final_state = nullptr);
 
+/// The summary of a state (what summary.json holds, without the outputs' parts):
+/// counts, volumes, timings, the solver's figures; wall_s the stepping time it took.
+void fill_summary(const Model& m, const State& s, const Workspace& w, double wall_s, RunSummary& r);
+
 
 }  // namespace rivulet

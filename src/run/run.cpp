@@ -37,6 +37,8 @@ void draw_progress(double frac, const State& s, double steps_per_s, double eta_s
 }
 
 // The run's own part of the summary: steps, time, counters, diagnostics, timings.
+}  // namespace
+
 void fill_summary(const Model& m, const State& s, const Workspace& w, double wall_s, RunSummary& r) {
   r.scene = m.name;
   r.seed = m.seed;
@@ -55,6 +57,8 @@ void fill_summary(const Model& m, const State& s, const Workspace& w, double wal
   r.solver = w.solver->name();
   r.solver_stats = w.solver->stats();
 }
+
+namespace {
 
 // Why a run stopped at a signal (the number RunOptions::stop holds).
 std::string interrupt_reason(int signal) {
