@@ -118,6 +118,19 @@ target_link_libraries(rivulet PRIVATE rivulet_lib CLI11::CLI11 fmt::fmt ${IMGUI_
                       OpenGL::OpenGL ${CMAKE_DL_LIBS})
 set_target_properties(rivulet PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
 
+# The Python module (pybind11, for Debian's Python): build/<preset>/python/rivulet*.so;
+# PYTHONPATH=build/release/python python3 -c "import rivulet".
+option(RIVULET_PYTHON "Build the Python module" ON)
+if(RIVULET_PYTHON)
+  if(EXISTS /usr/bin/python3 AND NOT DEFINED PYTHON_EXECUTABLE)
+    set(PYTHON_EXECUTABLE /usr/bin/python3)
+  endif()
+  find_package(pybind11 CONFIG REQUIRED)
+  pybind11_add_module(rivulet_python NO_EXTRAS python/rivulet_module.cpp)  # no LTO: the link stays quick
+  set_target_properties(rivulet_python PROPERTIES OUTPUT_NAME rivulet LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/python)
+  target_link_libraries(rivulet_python PRIVATE rivulet_lib)
+endif()
+
 if(RIVULET_TESTS)
   enable_testing()
   add_subdirectory(tests)

@@ -9,6 +9,7 @@ packages=(
   libtomlplusplus-dev libcli11-dev libfmt-dev nlohmann-json3-dev
   libgdal-dev gdal-bin libncarg-data
   libcairo2-dev libpango1.0-dev fonts-dejavu-core python3-vtk9
+  python3-dev pybind11-dev python3-pybind11 python3-numpy python3-pytest python3-matplotlib
   libegl-dev libopengl-dev libgl-dev libegl-mesa0 libgl1-mesa-dri
   ffmpeg libglfw3-dev libimgui-dev libstb-dev xvfb xauth
   "$@"

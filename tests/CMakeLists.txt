@@ -34,3 +34,10 @@ set_tests_properties(vtk_georef PROPERTIES TIMEOUT 300 ENVIRONMENT ${RIVULET_TES
 # The installed tree: examples/cpp built against it with find_package and pkg-config.
 add_test(NAME install COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/install/install_test.sh ${CMAKE_BINARY_DIR} ${CMAKE_SOURCE_DIR})
 set_tests_properties(install PROPERTIES TIMEOUT 300 ENVIRONMENT ${RIVULET_TEST_ENV})
+
+# The Python module and its example, through pytest (Debian's python3-pytest).
+if(RIVULET_PYTHON)
+  add_test(NAME python_module COMMAND ${RIVULET_SYSTEM_PYTHON} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/python)
+  set_tests_properties(python_module PROPERTIES TIMEOUT 600
+                       ENVIRONMENT "${RIVULET_TEST_ENV};PYTHONPATH=${CMAKE_BINARY_DIR}/python")
+endif()
