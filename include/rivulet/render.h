@@ -37,6 +37,15 @@ struct RenderSettings {
   bool particles = false;  ///< the debug view: frozen blue, terrain contact red, others by speed
 };
 
+/// A water mask's figures: what a person sees as "one stream" or "shards".
+struct MaskStats {
+  uint64_t water_pixels = 0;
+  int regions = 0;             ///< 8-connected groups of water pixels
+  double largest_share = 0;    ///< the largest region's share of the water pixels (0 without water)
+};
+/// The figures of a mask (one byte per pixel, nonzero: water), w x h.
+MaskStats mask_stats(const std::vector<uint8_t>& mask, int w, int h);
+
 /// Draws frames offscreen and returns them as RGB bytes (top row first).
 /// - terrain: coloured by elevation, rock grey on steep slopes, hill-shaded by a sun;
 /// - carpet: water coloured by its depth over the terrain, with the sky reflected at
@@ -51,8 +60,13 @@ class Renderer {
   ~Renderer();
   Renderer(const Renderer&) = delete;
   Renderer& operator=(const Renderer&) = delete;
-  /// `time` (s) moves the streaks with the flow from frame to frame.
-  void draw(const Carpet* carpet, const Particles& p, std::vector<uint8_t>& rgb, float time = 0.0f);
+  /// `time` (s) moves the streaks with the flow from frame to frame. With `mask`, a
+  /// second pass fills it with one byte per pixel (top row first): 255 where the water
+  /// surface is drawn (in front of the terrain), 0 elsewhere; spray is not water.
+  void draw(const Carpet* carpet, const Particles& p, std::vector<uint8_t>& rgb, float time = 0.0f,
+            std::vector<uint8_t>* mask = nullptr);
+  /// Spray sprites (the carpet's drop vertices) drawn in the last frame.
+  size_t last_sprites() const;
   /// Moves the camera.
   void set_camera(Vec3 eye, Vec3 target);
   Vec3 eye() const;

@@ -33,6 +33,13 @@ struct RunProvenance {
   std::string scene_file;    ///< "scene.resolved.toml" when the run wrote it, else ""
 };
 
+/// The figures of a frame's water mask (render.water_mask).
+struct MaskFigures {
+  uint64_t water_pixels = 0;
+  int regions = 0;
+  double largest_share = 0;
+};
+
 struct RunSummary {
   std::string scene;
   RunProvenance run;
@@ -64,6 +71,9 @@ struct RunSummary {
   int64_t frames = 0;
   double render_ms = 0;           ///< total drawing and PNG writing time
   std::string video, poster, gl_renderer;  ///< file names under the output directory
+  uint64_t poster_sprites = 0;    ///< spray sprites drawn in the poster
+  bool water_mask = false;        ///< render.water_mask: the poster's mask figures below
+  MaskFigures poster_mask;
   // Flood answers, when the scene asks for them (flood.enabled).
   bool flood = false;
   FloodReport flood_report;

@@ -721,6 +721,14 @@ void read_output(Reader& top, const toml::table& root, SceneSettings& s, const s
 }
 
 // [camera]: position and target together, or neither (automatic framing).
+// [render]: what the frames measure.
+void read_render(Reader& top, const toml::table& root, SceneSettings& s, const std::set<std::string>& keys) {
+  static const toml::table empty;
+  Reader r(sub_table(top, root, "render", empty), "render", s, keys);
+  r.boolean("water_mask", s.output.water_mask);
+  r.finish("water_mask");
+}
+
 void read_camera(Reader& top, const toml::table& root, SceneSettings& s, const std::set<std::string>& keys) {
   static const toml::table empty;
   Reader r(sub_table(top, root, "camera", empty), "camera", s, keys);
@@ -803,8 +811,9 @@ SceneSettings parse_scene(const std::string& text, const std::string& source,
   read_scenario(top, root, s, keys);
   read_output(top, root, s, keys);
   read_camera(top, root, s, keys);
+  read_render(top, root, s, keys);
   top.finish("name, description, terrain, sim, sph, collision, springs, sinks, dams, hydrographs, places, gauges, "
-             "boundary, flood, output, camera");
+             "boundary, flood, output, camera, render");
   read_places_file(s);
   try {
     validate(s);

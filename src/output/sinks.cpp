@@ -180,13 +180,17 @@ class FrameSink final : public OutputSink {
   FrameSink(const Model& m, const CarpetSink* carpet)
       : renderer_(m.terrain, render_settings(m.output)), ffmpeg_(require_ffmpeg()), carpet_(carpet) {}
   const char* name() const override { return "frames"; }
-  const char* writes() const override { return "frames/NNNNNN.png, NAME.png (poster), NAME.mp4"; }
+  const char* writes() const override {
+    return "frames/NNNNNN.png, NAME.png (poster), NAME.mp4, frames/mask_NNNNNN.png (render.water_mask)";
+  }
   void begin(const SinkContext& c) override { make_dir(c.dir, "frames", "frames directory"); }
   void save(ArchiveWriter& a) const override {
     a.pod(frames_), a.pod(next_), a.pod(ms_), a.pod(poster_quads_), a.vec(poster_image_);
+    a.pod(poster_sprites_), a.pod(poster_mask_);
   }
   void load(ArchiveReader& a) override {
     a.pod(frames_), a.pod(next_), a.pod(ms_), a.pod(poster_quads_), a.vec(poster_image_);
+    a.pod(poster_sprites_), a.pod(poster_mask_);
   }
   void after_step(const SinkContext& c) override {
     if (c.s.time < next_ - 1e-9) return;
@@ -202,6 +206,9 @@ class FrameSink final : public OutputSink {
     r.render_ms = ms_;
     r.poster = poster;
     r.gl_renderer = renderer_.renderer();
+    r.poster_sprites = poster_sprites_;
+    r.water_mask = c.m.output.water_mask;
+    r.poster_mask = poster_mask_;
     // An interrupted run keeps its frames but is not held up by their encoding.
     if (c.stopping()) return;
     if (encode_video(ffmpeg_, (fs::path(c.dir) / "frames").string(), c.m.output.fps,
@@ -213,11 +220,24 @@ class FrameSink final : public OutputSink {
   void draw(const SinkContext& c) {
     Stopwatch rw;
     if (!c.m.dams.empty()) renderer_.set_walls(c.m.dams, c.s.time);
-    renderer_.draw(carpet_ ? &carpet_->carpet() : nullptr, c.s.p, image_, static_cast<float>(c.s.time));
+    const bool masked = c.m.output.water_mask;
+    renderer_.draw(carpet_ ? &carpet_->carpet() : nullptr, c.s.p, image_, static_cast<float>(c.s.time),
+                   masked ? &mask_ : nullptr);
+    MaskFigures figures;
+    if (masked) {
+      const MaskStats st = mask_stats(mask_, renderer_.width(), renderer_.height());
+      figures = {st.water_pixels, st.regions, st.largest_share};
+      std::vector<uint8_t> grey(mask_.size() * 3);
+      for (size_t k = 0; k < mask_.size(); ++k) grey[3 * k] = grey[3 * k + 1] = grey[3 * k + 2] = mask_[k];
+      write_png_rgb((fs::path(c.dir) / "frames" / ("mask_" + numbered(frames_, ".png"))).string(), renderer_.width(),
+                    renderer_.height(), grey.data());
+    }
     // The poster is the frame with the most water drawn (the last, on a tie).
     if (poster_image_.empty() || renderer_.last_quads() >= poster_quads_) {
       poster_image_ = image_;
       poster_quads_ = renderer_.last_quads();
+      poster_sprites_ = renderer_.last_sprites();
+      poster_mask_ = figures;
     }
     write_png_rgb((fs::path(c.dir) / "frames" / numbered(frames_++, ".png")).string(), renderer_.width(),
                   renderer_.height(), image_.data());
@@ -226,8 +246,10 @@ class FrameSink final : public OutputSink {
   Renderer renderer_;
   std::string ffmpeg_;  ///< its path
   const CarpetSink* carpet_;
-  std::vector<uint8_t> image_, poster_image_;
+  std::vector<uint8_t> image_, poster_image_, mask_;
   size_t poster_quads_ = 0;
+  uint64_t poster_sprites_ = 0;
+  MaskFigures poster_mask_;
   int64_t frames_ = 0;
   double ms_ = 0, next_ = 0;
 };

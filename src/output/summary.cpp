@@ -122,12 +122,19 @@ const char* run_status_name(RunStatus s) {
 std::string summary_json(const RunSummary& s) {
   Json j;
   add_run(j, s);
-  if (s.rendered)
+  if (s.rendered) {
     j["render"] = {{"frames", s.frames},
                    {"video", s.video.empty() ? Json() : Json(s.video)},  // null: interrupted or failed
                    {"poster", s.poster},
                    {"ms_per_frame", s.frames ? s.render_ms / s.frames : 0.0},
-                   {"renderer", s.gl_renderer}};
+                   {"renderer", s.gl_renderer},
+                   {"poster_spray_sprites", s.poster_sprites}};
+    if (s.water_mask) {
+      j["render"]["poster_water_pixels"] = s.poster_mask.water_pixels;
+      j["render"]["poster_water_regions"] = s.poster_mask.regions;
+      j["render"]["poster_largest_region_share"] = s.poster_mask.largest_share;
+    }
+  }
   if (s.carpet)
     j["carpet"] = {{"spacing_m", s.carpet_spacing_m},
                    {"frames", s.carpet_frames},

@@ -213,6 +213,7 @@ struct Renderer::Impl {
   float zlo = 0, zhi = 1, scale = 1;
   std::vector<float> water_v, point_v;
   std::vector<uint32_t> water_i, quads;
+  size_t sprites = 0;  // spray sprites in the last frame
 
   // Setup, in the constructor's order.
   void create_target();
@@ -225,7 +226,8 @@ struct Renderer::Impl {
   void draw_points();
   void draw_particles(const Particles& p);
   void build_water(const Carpet& carpet);
-  void draw_water(const Carpet& carpet, float time);
+  // mask: every water fragment white (the water mask's pass), not shaded and blended.
+  void draw_water(const Carpet& carpet, float time, bool mask = false);
   void read_pixels(std::vector<uint8_t>& rgb) const;
 };
 
@@ -545,13 +547,17 @@ void Renderer::Impl::build_water(const Carpet& carpet) {
 }
 
 // The water mesh, blended over what is drawn.
-void Renderer::Impl::draw_water(const Carpet& carpet, float time) {
+void Renderer::Impl::draw_water(const Carpet& carpet, float time, bool mask) {
   glNamedBufferData(water_vbo, static_cast<GLsizeiptr>(water_v.size() * sizeof(float)), water_v.data(),
                     GL_STREAM_DRAW);
   glNamedBufferData(water_ibo, static_cast<GLsizeiptr>(water_i.size() * sizeof(uint32_t)), water_i.data(),
                     GL_STREAM_DRAW);
   glEnable(GL_BLEND);
-  glBlendFunc(GL_SRC_ALPHA, GL_ONE_MINUS_SRC_ALPHA);
+  if (mask) {
+    glBlendFunc(GL_ZERO, GL_ZERO);  // whatever the fragment's colour: 0
+  } else {
+    glBlendFunc(GL_SRC_ALPHA, GL_ONE_MINUS_SRC_ALPHA);
+  }
   glUseProgram(water_prog);
   glUniformMatrix4fv(glGetUniformLocation(water_prog, "mvp"), 1, GL_FALSE, mvp.data());
   glUniform3f(glGetUniformLocation(water_prog, "eye"), eye.x, eye.y, eye.z);
@@ -579,7 +585,8 @@ void Renderer::Impl::read_pixels(std::vector<uint8_t>& rgb) const {
         rgb[(static_cast<size_t>(y) * w + x) * 3 + c] = rgba[(static_cast<size_t>(h - 1 - y) * w + x) * 4 + c];
 }
 
-void Renderer::draw(const Carpet* carpet, const Particles& p, std::vector<uint8_t>& rgb, float time) {
+void Renderer::draw(const Carpet* carpet, const Particles& p, std::vector<uint8_t>& rgb, float time,
+                    std::vector<uint8_t>* mask) {
   Impl& d = *d_;
   d.begin_frame();
   if (d.s.terrain) d.draw_terrain();
@@ -590,9 +597,59 @@ void Renderer::draw(const Carpet* carpet, const Particles& p, std::vector<uint8_
     carpet->traverse(d.quads, &view);
     d.build_water(*carpet);
     if (!d.water_i.empty()) d.draw_water(*carpet, time);
+    d.sprites = d.point_v.size() / 8;
     d.draw_points();  // the drops
+  } else {
+    d.sprites = 0;
   }
   d.read_pixels(rgb);
+  if (!mask) return;
+  // The mask: the terrain (and walls) into depth only, then every water fragment
+  // black on white (blending with zero factors writes 0 whatever the fragment's colour).
+  const float white[4] = {1, 1, 1, 1}, one = 1.0f;
+  glClearNamedFramebufferfv(d.fbo, GL_COLOR, 0, white);
+  glClearNamedFramebufferfv(d.fbo, GL_DEPTH, 0, &one);
+  glColorMask(GL_FALSE, GL_FALSE, GL_FALSE, GL_FALSE);
+  if (d.s.terrain) d.draw_terrain();
+  glColorMask(GL_TRUE, GL_TRUE, GL_TRUE, GL_TRUE);
+  if (d.s.carpet && carpet && !d.water_i.empty()) d.draw_water(*carpet, time, true);
+  std::vector<uint8_t> m;
+  d.read_pixels(m);
+  mask->assign(m.size() / 3, 0);
+  for (size_t k = 0; k < mask->size(); ++k) (*mask)[k] = m[3 * k] < 128 ? 255 : 0;
+}
+
+size_t Renderer::last_sprites() const { return d_->sprites; }
+
+MaskStats mask_stats(const std::vector<uint8_t>& mask, int w, int h) {
+  MaskStats st;
+  std::vector<uint8_t> seen(mask.size(), 0);
+  std::vector<size_t> stack;
+  uint64_t largest = 0;
+  for (size_t start = 0; start < mask.size() && start < static_cast<size_t>(w) * h; ++start) {
+    if (!mask[start] || seen[start]) continue;
+    ++st.regions;
+    uint64_t size = 0;
+    stack.assign(1, start);
+    seen[start] = 1;
+    while (!stack.empty()) {
+      const size_t k = stack.back();
+      stack.pop_back();
+      ++size;
+      const int x = static_cast<int>(k % w), y = static_cast<int>(k / w);
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dx = -1; dx <= 1; ++dx) {
+          const int nx = x + dx, ny = y + dy;
+          if (nx < 0 || ny < 0 || nx >= w || ny >= h) continue;
+          const size_t n = static_cast<size_t>(ny) * w + nx;
+          if (mask[n] && !seen[n]) seen[n] = 1, stack.push_back(n);
+        }
+    }
+    st.water_pixels += size;
+    largest = std::max(largest, size);
+  }
+  st.largest_share = st.water_pixels ? double(largest) / double(st.water_pixels) : 0.0;
+  return st;
 }
 
 CameraSettings camera_settings(const OutputSettings& o) {

@@ -241,3 +241,61 @@ TEST(Render, DamWallsAreDrawnAndTheirBreachOpens) {
   EXPECT_FALSE(differs(bare, breached, middle)) << "the gap should show the terrain behind";
   EXPECT_TRUE(differs(bare, breached, side)) << "the wall beside the gap stands";
 }
+
+// The water mask: 255 where the surface is drawn, 0 elsewhere, matching the picture;
+// one pool is one region, two apart are two; spray is not water.
+TEST(Render, WaterMaskHasThePoolsAsRegions) {
+  const Heightfield t = plane();
+  auto pools = [&](std::initializer_list<Vec3> centres) {
+    Particles p;
+    for (const Vec3& c : centres)
+      for (float x = c.x - 2.8f; x <= c.x + 2.8f; x += 0.4f)
+        for (float y = c.y - 2.8f; y <= c.y + 2.8f; y += 0.4f)
+          if ((x - c.x) * (x - c.x) + (y - c.y) * (y - c.y) < 4.0f) p.push({x, y, t.height(x, y) + 0.25f}, {}, 0.2f, 1, 0);
+    return p;
+  };
+  CarpetSettings cs;
+  cs.spacing = 0.4f;
+  Renderer r(t, top_down(false, true));
+  for (int n : {1, 2}) {
+    const Particles p = n == 1 ? pools({{7, 10, 0}}) : pools({{5, 10, 0}, {15, 10, 0}});
+    Carpet c(t, cs);
+    c.update(p, 0.01f);
+    std::vector<uint8_t> rgb, mask;
+    r.draw(&c, p, rgb, 0.0f, &mask);
+    ASSERT_EQ(mask.size(), 320u * 240u);
+    const MaskStats st = mask_stats(mask, 320, 240);
+    EXPECT_EQ(st.regions, n);
+    EXPECT_GT(st.water_pixels, 500u);
+    if (n == 1) {
+      EXPECT_DOUBLE_EQ(st.largest_share, 1.0);
+    }
+    // The mask agrees with the picture: every blue pixel is in it; beyond them it holds
+    // only the pool's faint edge, where thin water is drawn nearly transparent (a third
+    // as many pixels again here), and nothing far from a pool.
+    size_t both = 0, mask_only = 0, picture_only = 0;
+    for (size_t k = 0; k < mask.size(); ++k) {
+      const bool m = mask[k] != 0, w = is_water(&rgb[3 * k]);
+      both += m && w, mask_only += m && !w, picture_only += !m && w;
+    }
+    EXPECT_LE(picture_only * 100, both) << both << " " << mask_only << " " << picture_only;
+    EXPECT_LT(mask_only * 2, both) << both << " " << mask_only << " " << picture_only;
+    float px, py;
+    ASSERT_TRUE(r.project({10.0f, 16.0f, t.height(10.0f, 16.0f)}, px, py));  // 6 m from any pool
+    EXPECT_EQ(mask[static_cast<size_t>(py) * 320 + static_cast<size_t>(px)], 0);
+  }
+}
+
+TEST(Render, MaskStatsCountEightConnectedRegions) {
+  const int w = 8, h = 6;
+  std::vector<uint8_t> m(w * h, 0);
+  auto set = [&](int x, int y) { m[y * w + x] = 255; };
+  set(0, 0), set(1, 1), set(2, 2);          // a diagonal: one region
+  set(6, 0), set(7, 0), set(6, 1), set(7, 1);  // a square
+  set(4, 5);                                // a single pixel
+  const MaskStats st = mask_stats(m, w, h);
+  EXPECT_EQ(st.regions, 3);
+  EXPECT_EQ(st.water_pixels, 8u);
+  EXPECT_DOUBLE_EQ(st.largest_share, 0.5);
+  EXPECT_EQ(mask_stats(std::vector<uint8_t>(w * h, 0), w, h).regions, 0);
+}
