@@ -16,6 +16,7 @@
 #include <filesystem>
 #include <stdexcept>
 #include <thread>
+#include <unordered_set>
 
 #include "render/gl_context.h"
 #include "rivulet/collide.h"
@@ -213,6 +214,7 @@ struct Renderer::Impl {
   float zlo = 0, zhi = 1, scale = 1;
   std::vector<float> water_v, point_v;
   std::vector<uint32_t> water_i, quads;
+  std::unordered_set<uint32_t> drawn;  // the quads drawn as surface this frame
   size_t sprites = 0;  // spray sprites in the last frame
 
   // Setup, in the constructor's order.
@@ -520,17 +522,37 @@ void Renderer::Impl::build_water(const Carpet& carpet) {
   water_i.clear();
   const int nv1 = carpet.vertices_x();
   point_v.clear();
+  // A quad is surface when none of its corners is a drop, or when at least two are
+  // surface (water or border): its drop corners are then drawn as part of the sheet, so
+  // that a thin stream whose vertices are partly classed as drops reads more as one
+  // surface than as shards. A drop vertex that no drawn quad covers is spray: one small
+  // sprite, from the quad whose lower-left corner it is.
+  auto surface = [&](int a, int b) {
+    const CarpetClass c = carpet.vertex_class(a, b);
+    return c == CarpetClass::water || c == CarpetClass::border;
+  };
+  drawn.clear();
   for (uint32_t q : quads) {
     const int i = static_cast<int>(q % nv1), j = static_cast<int>(q / nv1);
-    // A quad at a drop is not drawn as surface: the drop becomes a foam sprite.
-    bool drop = false;
-    for (int b = 0; b < 2; ++b)
-      for (int a = 0; a < 2; ++a) drop |= carpet.vertex_class(i + a, j + b) == CarpetClass::drop;
-    if (drop) {
-      // One sprite per drop vertex: from the quad whose lower-left corner it is.
-      if (carpet.vertex_class(i, j) == CarpetClass::drop)
-        point_v.insert(point_v.end(), {carpet.vertex_x(i), carpet.vertex_y(j), carpet.height(i, j),
-                                       0.5f * carpet.spacing(), 0.88f, 0.94f, 0.98f, 1.0f});
+    const int drops = (carpet.vertex_class(i, j) == CarpetClass::drop) + (carpet.vertex_class(i + 1, j) == CarpetClass::drop) +
+                      (carpet.vertex_class(i, j + 1) == CarpetClass::drop) +
+                      (carpet.vertex_class(i + 1, j + 1) == CarpetClass::drop);
+    const int surf = surface(i, j) + surface(i + 1, j) + surface(i, j + 1) + surface(i + 1, j + 1);
+    if (drops == 0 || surf >= 2) drawn.insert(q);
+  }
+  for (uint32_t q : quads) {
+    const int i = static_cast<int>(q % nv1), j = static_cast<int>(q / nv1);
+    if (!drawn.count(q)) {
+      if (carpet.vertex_class(i, j) == CarpetClass::drop) {
+        // Covered by a drawn quad around it: part of the sheet, no sprite.
+        bool covered = false;
+        for (int b = -1; b <= 0 && !covered; ++b)
+          for (int a = -1; a <= 0 && !covered; ++a)
+            covered = i + a >= 0 && j + b >= 0 && drawn.count(static_cast<uint32_t>((j + b) * nv1 + (i + a)));
+        if (!covered)
+          point_v.insert(point_v.end(), {carpet.vertex_x(i), carpet.vertex_y(j), carpet.height(i, j),
+                                         0.3f * carpet.spacing(), 0.88f, 0.94f, 0.98f, 1.0f});
+      }
       continue;
     }
     const uint32_t base = static_cast<uint32_t>(water_v.size() / 10);
