@@ -59,16 +59,16 @@ struct Orbit {
   }
 };
 
-constexpr int W = 1280, H = 720;  // the window and the rendered image (px)
+constexpr int W = 1280, H = 720;  // the window's first size (px); it may be resized
 
-// A non-resizable OpenGL 4.5 core window, its context not yet current.
+// A resizable OpenGL 4.5 core window, its context not yet current.
 GLFWwindow* open_window(const std::string& title) {
   if (!glfwInit())
     throw UserError("view", "no window system (DISPLAY unset?); run under X, or headless with xvfb-run");
   glfwWindowHint(GLFW_CONTEXT_VERSION_MAJOR, 4);
   glfwWindowHint(GLFW_CONTEXT_VERSION_MINOR, 5);
   glfwWindowHint(GLFW_OPENGL_PROFILE, GLFW_OPENGL_CORE_PROFILE);
-  glfwWindowHint(GLFW_RESIZABLE, GLFW_FALSE);
+  glfwWindowHint(GLFW_RESIZABLE, GLFW_TRUE);
   GLFWwindow* win = glfwCreateWindow(W, H, title.c_str(), nullptr, nullptr);
   if (!win) {
     glfwTerminate();
@@ -100,8 +100,8 @@ std::vector<std::string> script_commands(const std::string& script) {
   return commands;
 }
 
-// The window's back buffer as a PNG, rows top first.
-void save_screenshot(const std::string& path) {
+// The window's back buffer (W x H) as a PNG, rows top first.
+void save_screenshot(const std::string& path, int W, int H) {
   std::vector<uint8_t> shot(static_cast<size_t>(W) * H * 3), flipped(shot.size());
   glBindFramebuffer(GL_READ_FRAMEBUFFER, 0);
   glReadBuffer(GL_BACK);
@@ -117,7 +117,7 @@ void save_screenshot(const std::string& path) {
 struct Viewer {
   Viewer(Model& m_, State& s_, Workspace& w_, Renderer& renderer_, Carpet& carpet_)
       : m(m_), s(s_), w(w_), renderer(renderer_), carpet(carpet_), orbit(orbit_of(renderer_)),
-        wind_drag(m_.sph.wind_drag) {}
+        wind_drag(m_.sph.wind_drag), scene_springs(m_.springs.size()) {}
 
   Model& m;
   State& s;
@@ -137,6 +137,12 @@ struct Viewer {
   bool dragging = false;
   double press_x = 0, press_y = 0, last_x = 0, last_y = 0;
   int added = 0;
+  size_t scene_springs = 0;  // the springs the scene had; those after are placed
+  bool panel = true;         // H shows and hides it
+  bool h_down = false;
+  std::string saved;         // the last file the scene was saved to
+  GLFWwindow* window = nullptr;
+  void save_scene(const std::string& path);
 
   void advance(int n);
   bool place_spring(double px, double py);
@@ -194,15 +200,47 @@ bool Viewer::run_script() {
     std::string what;
     cs >> what;
     toggle(what);
+  } else if (verb == "resize") {
+    int ww = 0, hh = 0;
+    cs >> ww >> hh;
+    if (ww < 16 || hh < 16 || ww > 8192 || hh > 8192)
+      throw UserError("--script", "resize: expected a width and a height in [16, 8192]");
+    glfwSetWindowSize(window, ww, hh);
+  } else if (verb == "save") {
+    std::string path;
+    cs >> path;
+    save_scene(path.empty() ? m.name + "_placed.toml" : path);
   } else if (verb == "screenshot") {
     cs >> shot_file;  // taken from this frame's back buffer, before it is shown
   } else if (verb == "quit") {
     return false;
   } else {
     throw UserError("--script", "unknown command '" + verb + "' (step N, run N, pause, spring X Y, toggle NAME, "
-                                "screenshot FILE, quit)");
+                                "resize W H, save FILE, screenshot FILE, quit)");
   }
   return true;
+}
+
+// The scene as it runs (its resolved TOML) with the placed springs added as
+// [[springs]] tables: `rivulet run FILE` or `rivulet view FILE` starts from it.
+void Viewer::save_scene(const std::string& path) {
+  write_atomic(path, [&](std::ostream& out) {
+    out << m.scene_toml;
+    out.precision(9);
+    for (size_t k = scene_springs; k < m.springs.size(); ++k) {
+      const SpringSettings& sp = m.springs[k];
+      std::string name = sp.name;
+      for (char& c : name)
+        if (c == '"' || c == '\\' || static_cast<unsigned char>(c) < 32) c = '_';
+      out << "\n[[springs]]  # placed in the viewer\nname = \"" << name << "\"\nposition = [" << sp.position.x << ", "
+          << sp.position.y << ", " << sp.position.z << "]\nspread = " << sp.spread << "\nrate = " << sp.rate
+          << "\nradius = [" << sp.r_min << ", " << sp.r_max << "]\nvelocity = [" << sp.velocity.x << ", " << sp.velocity.y
+          << ", " << sp.velocity.z << "]\nstart = " << sp.start << "\nmax_particles = " << sp.max_particles << "\n";
+    }
+  });
+  saved = path;
+  std::fprintf(stderr, "rivulet view: saved the scene with %zu placed spring(s) to %s\n", m.springs.size() - scene_springs,
+               path.c_str());
 }
 
 // The script's "toggle NAME": one layer of the image on or off.
@@ -265,8 +303,14 @@ void Viewer::simulate() {
 
 // The panel: state, rates, controls, the layers' toggles and the stages' times.
 void Viewer::draw_panel() {
+  if (!panel) return;
   ImGui::SetNextWindowPos(ImVec2(10, 10), ImGuiCond_Once);
-  ImGui::Begin("rivulet");
+  ImGui::SetNextWindowSize(ImVec2(330, 0), ImGuiCond_Once);
+  // Its title bar's arrow folds it; H hides it.
+  if (!ImGui::Begin("rivulet (H hides)")) {
+    ImGui::End();
+    return;
+  }
   ImGui::Text("%s  t = %.2f s  %zu particles", m.name.c_str(), s.time, s.p.size());
   ImGui::Text("%.1f frames/s", fps);
   ImGui::Checkbox("pause", &paused);
@@ -286,8 +330,15 @@ void Viewer::draw_panel() {
   ImGui::Checkbox("particles", &r.particles);
   ImGui::SameLine();
   ImGui::Checkbox("waves", &r.waves);
-  for (size_t k = 0; k < stage_ms.size(); ++k)
-    ImGui::Text("%-12s %7.3f ms", stage_name(static_cast<Stage>(k)), stage_ms[k]);
+  if (ImGui::Button("save scene")) save_scene(m.name + "_placed.toml");
+  if (!saved.empty()) {
+    ImGui::SameLine();
+    ImGui::Text("saved %s", saved.c_str());
+  }
+  if (ImGui::CollapsingHeader("stage times")) {
+    for (size_t k = 0; k < stage_ms.size(); ++k)
+      ImGui::Text("%-12s %7.3f ms", stage_name(static_cast<Stage>(k)), stage_ms[k]);
+  }
   ImGui::TextWrapped("drag: orbit (left), pan (right); scroll: zoom; click the terrain: a new spring");
   ImGui::End();
 }
@@ -295,10 +346,12 @@ void Viewer::draw_panel() {
 // The texture the rendered image goes to, and the framebuffer that blits it.
 struct Screen {
   GLuint tex = 0, fbo = 0;
+  int w = 0, h = 0;
 };
 
-Screen make_screen() {
+Screen make_screen(int W, int H) {
   Screen sc;
+  sc.w = W, sc.h = H;
   glCreateTextures(GL_TEXTURE_2D, 1, &sc.tex);
   glTextureStorage2D(sc.tex, 1, GL_RGB8, W, H);
   glCreateFramebuffers(1, &sc.fbo);
@@ -308,6 +361,7 @@ Screen make_screen() {
 
 // Draws the scene offscreen, then shows it in the window with the panel over it.
 void draw_frame(Viewer& v, const Screen& sc, std::vector<uint8_t>& rgb) {
+  const int W = sc.w, H = sc.h;
   if (!v.m.dams.empty()) v.renderer.set_walls(v.m.dams, v.s.time);
   v.renderer.draw(&v.carpet, v.s.p, rgb, static_cast<float>(v.s.time));
   glTextureSubImage2D(sc.tex, 0, 0, 0, W, H, GL_RGB, GL_UNSIGNED_BYTE, rgb.data());
@@ -323,17 +377,29 @@ void draw_frame(Viewer& v, const Screen& sc, std::vector<uint8_t>& rgb) {
 }
 
 // Frames until the window closes or the script quits.
-void run_frames(GLFWwindow* win, Viewer& v, const Screen& sc) {
+void run_frames(GLFWwindow* win, Viewer& v, Screen& sc) {
   std::vector<uint8_t> rgb;
   double last = glfwGetTime();
   while (!glfwWindowShouldClose(win)) {
     glfwPollEvents();
+    // A resized window: the image follows it.
+    int fw = 0, fh = 0;
+    glfwGetFramebufferSize(win, &fw, &fh);
+    if (fw >= 16 && fh >= 16 && (fw != sc.w || fh != sc.h)) {
+      glDeleteFramebuffers(1, &sc.fbo);
+      glDeleteTextures(1, &sc.tex);
+      sc = make_screen(fw, fh);
+      v.renderer.resize(fw, fh);
+    }
+    const bool h = glfwGetKey(win, GLFW_KEY_H) == GLFW_PRESS;
+    if (h && !v.h_down && !ImGui::GetIO().WantCaptureKeyboard) v.panel = !v.panel;
+    v.h_down = h;
     if (!v.run_script()) break;
     v.handle_mouse(win);
     v.simulate();
     draw_frame(v, sc, rgb);
     if (!v.shot_file.empty()) {
-      save_screenshot(v.shot_file);
+      save_screenshot(v.shot_file, sc.w, sc.h);
       v.shot_file.clear();
     }
     glfwSwapBuffers(win);
@@ -368,7 +434,8 @@ int cmd_view(const std::string& scene, const std::vector<std::string>& sets, con
   ImGui::GetIO().IniFilename = nullptr;
   ImGui_ImplGlfw_InitForOpenGL(win, true);
   ImGui_ImplOpenGL3_Init("#version 450");
-  const Screen sc = make_screen();
+  Screen sc = make_screen(W, H);
+  v.window = win;
   v.commands = script_commands(script);
   run_frames(win, v, sc);
   std::printf("rivulet view: %.1f frames/s at the end, %zu particles, %d springs placed\n", v.fps, s.p.size(), v.added);

@@ -69,6 +69,9 @@ class Renderer {
   size_t last_sprites() const;
   /// Moves the camera.
   void set_camera(Vec3 eye, Vec3 target);
+  /// Draws at another image size from the next frame on (a resized window); the camera
+  /// keeps its eye and target. Throws UserError for a size outside [16, 8192].
+  void resize(int width, int height);
   Vec3 eye() const;
   Vec3 target() const;
   /// The settings; toggles (terrain, carpet, streaks, particles, waves) apply to the next frame.

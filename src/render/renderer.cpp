@@ -356,6 +356,21 @@ void Renderer::set_camera(Vec3 eye, Vec3 target) {
   d.mvp = multiply(proj, view);
 }
 
+void Renderer::resize(int width, int height) {
+  if (width < 16 || height < 16 || width > 8192 || height > 8192)
+    throw UserError("render", "image size " + std::to_string(width) + " x " + std::to_string(height) +
+                                  " is out of range; expected [16, 8192]");
+  Impl& d = *d_;
+  if (width == d.s.width && height == d.s.height) return;
+  if (!d.s.use_current_context) eglMakeCurrent(d.ctx.display, EGL_NO_SURFACE, EGL_NO_SURFACE, d.ctx.context);
+  glDeleteFramebuffers(1, &d.fbo);
+  glDeleteTextures(1, &d.colour);
+  glDeleteTextures(1, &d.depth);
+  d.s.width = width, d.s.height = height;
+  d.create_target();
+  set_camera(d.eye, d.target);  // the new aspect
+}
+
 Vec3 Renderer::eye() const { return d_->eye; }
 Vec3 Renderer::target() const { return d_->target; }
 RenderSettings& Renderer::settings() { return d_->s; }

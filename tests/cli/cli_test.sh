@@ -400,7 +400,7 @@ if command -v xvfb-run >/dev/null 2>&1; then
   # The placed spring (the scene's first spring's water, emitted downhill) has run
   # 100 steps, 1 s, when the screenshot is taken.
   xvfb-run -a -s "-screen 0 1280x720x24" "$BIN" view cascade \
-    --script "step 200; run 10; spring 640 400; run 50; toggle streaks; run 3; screenshot $T/view.png; quit" \
+    --script "step 200; run 10; spring 640 400; run 50; toggle streaks; run 3; screenshot $T/view.png; save $T/placed.toml; resize 800 500; run 3; screenshot $T/view_small.png; quit" \
     >"$T/view.txt" 2>&1
   rc=$?
   # Water (blue well over red) around the clicked pixel, terrain far from it.
@@ -421,6 +421,21 @@ if command -v xvfb-run >/dev/null 2>&1; then
     pass "view: scripted session, spring placed, water at the click in the screenshot ($water/25)"
   else
     fail "view: exit $rc, water $water/25 at the click, $far_water far: $(cat "$T/view.txt")"
+  fi
+  # The window resized by the script: the next screenshot has its size. The scene saved
+  # with the placed spring runs, and that spring points downhill (a nonzero velocity).
+  if "$BIN" info "$T/view_small.png" 2>/dev/null | grep -q '800 x 500 samples, 3 band'; then
+    pass "view: the image follows the resized window (800 x 500)"
+  else
+    fail "view: after resize 800 500 the screenshot is $("$BIN" info "$T/view_small.png" 2>&1 | grep size)"
+  fi
+  if grep -q 'placed in the viewer' "$T/placed.toml" &&
+     ! grep -A8 'placed in the viewer' "$T/placed.toml" | grep -q '^velocity = \[0, 0, 0\]' &&
+     "$BIN" run "$T/placed.toml" --steps 20 --no-render --out "$T/placed_run" -q >/dev/null 2>&1 &&
+     [ "$(grep -c '^\[\[springs\]\]' "$T/placed.toml")" -ge 2 ]; then
+    pass "view: the scene saved with its placed spring (moving downhill) runs"
+  else
+    fail "view: saved scene: $(tail -12 "$T/placed.toml" 2>&1)"
   fi
   xvfb-run -a "$BIN" view cascade --script "fly away" >"$T/view_bad.txt" 2>&1
   if [ $? -eq 2 ] && grep -q "unknown command 'fly'" "$T/view_bad.txt"; then
