@@ -423,6 +423,7 @@ int cmd_view(const std::string& scene, const std::vector<std::string>& sets, con
   rs.use_current_context = true;  // the window's context, current from here on
   glfwMakeContextCurrent(win);
   Renderer renderer(m.terrain, rs);
+  renderer.set_places(m.places);
   CarpetSettings cs = carpet_settings(m);
   // Springs placed by clicking may come later: at least a 0.1 m spacing by default.
   if (!(m.output.carpet_spacing > 0)) cs.spacing = 2.0f * std::max(m.max_radius, 0.05f);

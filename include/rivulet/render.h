@@ -79,6 +79,9 @@ class Renderer {
   /// The dams' walls as drawn from now on, at time t (s): a breach gap lowers as it
   /// opens. Boxes of the wall's thickness from under the terrain to the wall's top.
   void set_walls(const std::vector<DamSettings>& dams, double t);
+  /// The scene's places drawn on the terrain from now on: roads as dark dotted lines,
+  /// towns' outlines red, points as short red markers, just above the ground.
+  void set_places(const std::vector<PlaceSettings>& places);
   /// The ray through pixel (px, py): origin and unit direction.
   bool ray(float px, float py, Vec3& origin, Vec3& dir) const;
   /// Projects a world point to pixel coordinates (x right, y down); false when behind.

@@ -178,7 +178,9 @@ class CarpetSink final : public OutputSink {
 class FrameSink final : public OutputSink {
  public:
   FrameSink(const Model& m, const CarpetSink* carpet)
-      : renderer_(m.terrain, render_settings(m.output)), ffmpeg_(require_ffmpeg()), carpet_(carpet) {}
+      : renderer_(m.terrain, render_settings(m.output)), ffmpeg_(require_ffmpeg()), carpet_(carpet) {
+    renderer_.set_places(m.places);
+  }
   const char* name() const override { return "frames"; }
   const char* writes() const override {
     return "frames/NNNNNN.png, NAME.png (poster), NAME.mp4, frames/mask_NNNNNN.png (render.water_mask)";

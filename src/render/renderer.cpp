@@ -162,21 +162,24 @@ layout(location = 0) in vec4 pos_r;
 layout(location = 1) in vec4 rgb_;
 uniform mat4 mvp;
 uniform float px_per_m;
-out vec3 v_rgb;
+out vec4 v_rgb;
 void main() {
   gl_Position = mvp * vec4(pos_r.xyz, 1.0);
   gl_PointSize = clamp(2.0 * pos_r.w * px_per_m / gl_Position.w, 2.0, 32.0);
-  v_rgb = rgb_.rgb;
+  v_rgb = rgb_;
 }
 )";
 
+// A sprite's alpha below 1 makes it soft: its opacity falls to 0 at its rim (spray).
 const char* kPointFs = R"(#version 450 core
-in vec3 v_rgb;
+in vec4 v_rgb;
 out vec4 colour;
 void main() {
   vec2 d = gl_PointCoord * 2.0 - 1.0;
-  if (dot(d, d) > 1.0) discard;
-  colour = vec4(v_rgb * (0.7 + 0.3 * (1.0 - dot(d, d))), 1.0);
+  float r2 = dot(d, d);
+  if (r2 > 1.0) discard;
+  float a = v_rgb.a < 1.0 ? v_rgb.a * (1.0 - r2) : 1.0;
+  colour = vec4(v_rgb.rgb * (0.7 + 0.3 * (1.0 - r2)), a);
 }
 )";
 
@@ -216,6 +219,7 @@ struct Renderer::Impl {
   std::vector<uint32_t> water_i, quads;
   std::unordered_set<uint32_t> drawn;  // the quads drawn as surface this frame
   size_t sprites = 0;  // spray sprites in the last frame
+  std::vector<float> place_v;  // the places' dots (set_places)
 
   // Setup, in the constructor's order.
   void create_target();
@@ -226,6 +230,8 @@ struct Renderer::Impl {
   void begin_frame();
   void draw_terrain();
   void draw_points();
+  void draw_sprites(const std::vector<float>& v);
+  void build_places(const std::vector<PlaceSettings>& places, const Heightfield& t);
   void draw_particles(const Particles& p);
   void build_water(const Carpet& carpet);
   // mask: every water fragment white (the water mask's pass), not shaded and blended.
@@ -354,6 +360,11 @@ void Renderer::set_camera(Vec3 eye, Vec3 target) {
   const Mat4 view = look_at(eye, target, up);
   const Mat4 proj = perspective(fov, float(d.s.width) / d.s.height, std::max(0.01f, 0.01f * dist), 10.0f * (dist + d.scale));
   d.mvp = multiply(proj, view);
+}
+
+void Renderer::set_places(const std::vector<PlaceSettings>& places) {
+  if (!d_->s.use_current_context) eglMakeCurrent(d_->ctx.display, EGL_NO_SURFACE, EGL_NO_SURFACE, d_->ctx.context);
+  d_->build_places(places, *d_->terrain);
 }
 
 void Renderer::resize(int width, int height) {
@@ -504,17 +515,52 @@ void Renderer::Impl::draw_terrain() {
   }
 }
 
-// Sprites from point_v (position, radius, colour: 8 floats each).
-void Renderer::Impl::draw_points() {
-  if (point_v.empty()) return;
-  glNamedBufferData(point_vbo, static_cast<GLsizeiptr>(point_v.size() * sizeof(float)), point_v.data(),
-                    GL_STREAM_DRAW);
+// Sprites from point_v (position, radius, colour and alpha: 8 floats each); those with an
+// alpha below 1 soft and blended (spray), the others opaque.
+void Renderer::Impl::draw_points() { draw_sprites(point_v); }
+
+void Renderer::Impl::draw_sprites(const std::vector<float>& v) {
+  if (v.empty()) return;
+  glNamedBufferData(point_vbo, static_cast<GLsizeiptr>(v.size() * sizeof(float)), v.data(), GL_STREAM_DRAW);
+  glEnable(GL_BLEND);
+  glBlendFunc(GL_SRC_ALPHA, GL_ONE_MINUS_SRC_ALPHA);
   glUseProgram(point_prog);
   glUniformMatrix4fv(glGetUniformLocation(point_prog, "mvp"), 1, GL_FALSE, mvp.data());
   const float f = 1.0f / std::tan(0.5f * s.camera.fov_deg * 3.14159265f / 180.0f);
   glUniform1f(glGetUniformLocation(point_prog, "px_per_m"), 0.5f * s.height * f);
   glBindVertexArray(point_vao);
-  glDrawArrays(GL_POINTS, 0, static_cast<GLsizei>(point_v.size() / 8));
+  glDrawArrays(GL_POINTS, 0, static_cast<GLsizei>(v.size() / 8));
+  glDisable(GL_BLEND);
+}
+
+// The scene's places on the terrain, as rows of dots just above it: roads dark, town
+// outlines red, points as a short red stack; built once (set_places).
+void Renderer::Impl::build_places(const std::vector<PlaceSettings>& places, const Heightfield& t) {
+  place_v.clear();
+  const float cell = static_cast<float>(std::min(t.dx(), t.dy()));
+  const float r = std::max(0.1f * cell, 0.05f), step = 1.2f * r;
+  auto dot_at = [&](float x, float y, float lift, float cr, float cg, float cb) {
+    if (!t.contains(x, y)) return;
+    place_v.insert(place_v.end(), {x, y, t.height(x, y) + r + lift, r, cr, cg, cb, 1.0f});
+  };
+  for (const PlaceSettings& p : places) {
+    if (p.kind == PlaceKind::point) {
+      for (int k = 0; k < 3; ++k)
+        dot_at(static_cast<float>(p.points[0][0]), static_cast<float>(p.points[0][1]), 2.0f * r * k, 0.85f, 0.15f, 0.12f);
+      continue;
+    }
+    const bool road = p.kind == PlaceKind::line;
+    const float cr = road ? 0.22f : 0.80f, cg = road ? 0.22f : 0.18f, cb = road ? 0.24f : 0.15f;
+    for (size_t v = 1; v < p.points.size(); ++v) {
+      const float ax = static_cast<float>(p.points[v - 1][0]), ay = static_cast<float>(p.points[v - 1][1]);
+      const float bx = static_cast<float>(p.points[v][0]), by = static_cast<float>(p.points[v][1]);
+      const int n = std::max(1, static_cast<int>(std::hypot(bx - ax, by - ay) / step));
+      for (int k = 0; k < n; ++k) {
+        const float f = static_cast<float>(k) / n;
+        dot_at(ax + f * (bx - ax), ay + f * (by - ay), 0.0f, cr, cg, cb);
+      }
+    }
+  }
 }
 
 // The particles as sprites, coloured by speed and state.
@@ -566,7 +612,7 @@ void Renderer::Impl::build_water(const Carpet& carpet) {
             covered = i + a >= 0 && j + b >= 0 && drawn.count(static_cast<uint32_t>((j + b) * nv1 + (i + a)));
         if (!covered)
           point_v.insert(point_v.end(), {carpet.vertex_x(i), carpet.vertex_y(j), carpet.height(i, j),
-                                         0.3f * carpet.spacing(), 0.88f, 0.94f, 0.98f, 1.0f});
+                                         0.3f * carpet.spacing(), 0.88f, 0.94f, 0.98f, 0.7f});
       }
       continue;
     }
@@ -627,6 +673,7 @@ void Renderer::draw(const Carpet* carpet, const Particles& p, std::vector<uint8_
   Impl& d = *d_;
   d.begin_frame();
   if (d.s.terrain) d.draw_terrain();
+  if (d.s.terrain) d.draw_sprites(d.place_v);
   if (d.s.particles && p.size() > 0) d.draw_particles(p);
   d.quads.clear();
   if (d.s.carpet && carpet) {

@@ -299,3 +299,34 @@ TEST(Render, MaskStatsCountEightConnectedRegions) {
   EXPECT_DOUBLE_EQ(st.largest_share, 0.5);
   EXPECT_EQ(mask_stats(std::vector<uint8_t>(w * h, 0), w, h).regions, 0);
 }
+
+// Places on the terrain: a road is a dark line where it runs and nowhere else; a town's
+// outline is red.
+TEST(Render, PlacesAreDrawnOnTheTerrain) {
+  const Heightfield t = plane();
+  Renderer r(t, top_down(false, false));
+  std::vector<uint8_t> bare, with;
+  Particles none;
+  r.draw(nullptr, none, bare);
+  PlaceSettings road;
+  road.kind = PlaceKind::line;
+  road.points = {{2.0, 5.0}, {18.0, 5.0}};
+  PlaceSettings town;
+  town.kind = PlaceKind::polygon;
+  town.points = {{6.0, 12.0}, {14.0, 12.0}, {14.0, 17.0}, {6.0, 17.0}, {6.0, 12.0}};
+  r.set_places({road, town});
+  r.draw(nullptr, none, with);
+  auto at = [&](const std::vector<uint8_t>& img, float x, float y) {
+    float px, py;
+    EXPECT_TRUE(r.project({x, y, t.height(x, y)}, px, py));
+    return &img[(static_cast<size_t>(py) * 320 + static_cast<size_t>(px)) * 3];
+  };
+  auto sum = [](const uint8_t* p) { return int(p[0]) + p[1] + p[2]; };
+  int dark = 0;
+  for (float x = 4.0f; x <= 16.0f; x += 1.0f) dark += sum(at(with, x, 5.0f)) + 60 < sum(at(bare, x, 5.0f));
+  EXPECT_GE(dark, 11);  // of 13 points along the road
+  const uint8_t* edge = at(with, 10.0f, 12.0f);
+  EXPECT_GT(edge[0], edge[1] + 60);  // red
+  // Between the road and the town nothing changed.
+  EXPECT_EQ(sum(at(with, 10.0f, 8.5f)), sum(at(bare, 10.0f, 8.5f)));
+}
