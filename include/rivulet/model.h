@@ -140,6 +140,7 @@ struct OutputSettings {
   bool vtp = true;        ///< write particles/NNNNNN.vtp
   bool vtk_binary = true; ///< output.vtk_format: "binary" (appended raw data) or "ascii" .vtp files
   bool water_mask = false; ///< render.water_mask: frames/mask_NNNNNN.png and the poster's water figures
+  int samples = 0;         ///< render.samples: anti-aliasing samples a pixel (0: automatic)
   std::vector<std::string> carpet;  ///< carpet mesh formats written per frame (kCarpetMeshFormats)
   float carpet_spacing = 0;         ///< carpet vertex spacing (m); 0: twice the largest particle radius
   int carpet_leaf = 1;              ///< carpet vertices per leaf side whose gaps the configuration table fills (1: none)

@@ -35,6 +35,10 @@ struct RenderSettings {
   /// opening a headless EGL one.
   bool use_current_context = false;
   bool particles = false;  ///< the debug view: frozen blue, terrain contact red, others by speed
+  /// Multisample anti-aliasing, samples a pixel (1: none; capped at the driver's). 0:
+  /// automatic: 4 on a GPU, none on a software renderer (llvmpipe), where 4 samples
+  /// cost half as much again per frame.
+  int samples = 0;
 };
 
 /// A water mask's figures: what a person sees as "one stream" or "shards".

@@ -726,7 +726,8 @@ void read_render(Reader& top, const toml::table& root, SceneSettings& s, const s
   static const toml::table empty;
   Reader r(sub_table(top, root, "render", empty), "render", s, keys);
   r.boolean("water_mask", s.output.water_mask);
-  r.finish("water_mask");
+  r.number("samples", s.output.samples);
+  r.finish("water_mask, samples");
 }
 
 void read_camera(Reader& top, const toml::table& root, SceneSettings& s, const std::set<std::string>& keys) {

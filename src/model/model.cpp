@@ -281,6 +281,7 @@ void validate_output(const OutputSettings& o) {
         "expected a frame interval >= " + num(kMinOutputInterval) + " s");
   check(o.fps >= 1 && o.fps <= 240, "output.fps", "expected 1 .. 240 frames per second");
   check(o.width >= 16 && o.width <= 8192, "output.width", "expected 16 .. 8192 pixels");
+  check(o.samples >= 0 && o.samples <= 16, "render.samples", "expected 0 (automatic) .. 16 samples a pixel");
   check(o.height >= 16 && o.height <= 8192, "output.height", "expected 16 .. 8192 pixels");
   check(o.camera_fov > 1 && o.camera_fov < 170, "camera.fov", "expected a field of view in (1, 170) degrees");
   check(!o.camera_set || o.camera_position.x != o.camera_target.x ||

@@ -205,7 +205,11 @@ struct Renderer::Impl {
   gl::Context ctx;
   RenderSettings s;
   std::string renderer;
-  GLuint fbo = 0, colour = 0, depth = 0, msaa_fbo = 0;
+  // fbo is drawn into: multisampled (colour_ms, depth_ms) when samples > 1, resolved
+  // into resolve_fbo's colour texture for reading; else colour and depth directly.
+  GLuint fbo = 0, colour = 0, depth = 0, resolve_fbo = 0, colour_ms = 0, depth_ms = 0;
+  int samples = 1;
+  void delete_target();
   GLuint terrain_prog = 0, water_prog = 0, point_prog = 0;
   GLuint terrain_vao = 0, terrain_vbo = 0, terrain_ibo = 0, water_vao = 0, water_vbo = 0, water_ibo = 0;
   GLuint point_vao = 0, point_vbo = 0;
@@ -241,15 +245,43 @@ struct Renderer::Impl {
 
 // The framebuffer drawn into: colour and depth at the image size.
 void Renderer::Impl::create_target() {
+  GLint max_samples = 1;
+  glGetIntegerv(GL_MAX_SAMPLES, &max_samples);
+  const bool software = renderer.find("llvmpipe") != std::string::npos || renderer.find("softpipe") != std::string::npos;
+  samples = std::clamp(s.samples > 0 ? s.samples : (software ? 1 : 4), 1, std::max(1, static_cast<int>(max_samples)));
   glCreateTextures(GL_TEXTURE_2D, 1, &colour);
   glTextureStorage2D(colour, 1, GL_RGBA8, s.width, s.height);
-  glCreateTextures(GL_TEXTURE_2D, 1, &depth);
-  glTextureStorage2D(depth, 1, GL_DEPTH_COMPONENT32F, s.width, s.height);
-  glCreateFramebuffers(1, &fbo);
-  glNamedFramebufferTexture(fbo, GL_COLOR_ATTACHMENT0, colour, 0);
-  glNamedFramebufferTexture(fbo, GL_DEPTH_ATTACHMENT, depth, 0);
-  if (glCheckNamedFramebufferStatus(fbo, GL_FRAMEBUFFER) != GL_FRAMEBUFFER_COMPLETE)
+  if (samples > 1) {
+    // Multisample anti-aliasing: drawn into renderbuffers of `samples` samples a pixel,
+    // resolved into `colour` before reading.
+    glCreateRenderbuffers(1, &colour_ms);
+    glNamedRenderbufferStorageMultisample(colour_ms, samples, GL_RGBA8, s.width, s.height);
+    glCreateRenderbuffers(1, &depth_ms);
+    glNamedRenderbufferStorageMultisample(depth_ms, samples, GL_DEPTH_COMPONENT32F, s.width, s.height);
+    glCreateFramebuffers(1, &fbo);
+    glNamedFramebufferRenderbuffer(fbo, GL_COLOR_ATTACHMENT0, GL_RENDERBUFFER, colour_ms);
+    glNamedFramebufferRenderbuffer(fbo, GL_DEPTH_ATTACHMENT, GL_RENDERBUFFER, depth_ms);
+    glCreateFramebuffers(1, &resolve_fbo);
+    glNamedFramebufferTexture(resolve_fbo, GL_COLOR_ATTACHMENT0, colour, 0);
+  } else {
+    glCreateTextures(GL_TEXTURE_2D, 1, &depth);
+    glTextureStorage2D(depth, 1, GL_DEPTH_COMPONENT32F, s.width, s.height);
+    glCreateFramebuffers(1, &fbo);
+    glNamedFramebufferTexture(fbo, GL_COLOR_ATTACHMENT0, colour, 0);
+    glNamedFramebufferTexture(fbo, GL_DEPTH_ATTACHMENT, depth, 0);
+  }
+  if (glCheckNamedFramebufferStatus(fbo, GL_FRAMEBUFFER) != GL_FRAMEBUFFER_COMPLETE ||
+      (resolve_fbo && glCheckNamedFramebufferStatus(resolve_fbo, GL_FRAMEBUFFER) != GL_FRAMEBUFFER_COMPLETE))
     throw UserError("render", "the framebuffer is not complete on " + renderer);
+}
+
+void Renderer::Impl::delete_target() {
+  for (GLuint* f : {&fbo, &resolve_fbo})
+    if (*f) glDeleteFramebuffers(1, f), *f = 0;
+  for (GLuint* t : {&colour, &depth})
+    if (*t) glDeleteTextures(1, t), *t = 0;
+  for (GLuint* b : {&colour_ms, &depth_ms})
+    if (*b) glDeleteRenderbuffers(1, b), *b = 0;
 }
 
 // The terrain mesh: one vertex per sample, with its normal.
@@ -341,9 +373,7 @@ Renderer::~Renderer() {
     for (GLuint p : {d.terrain_prog, d.water_prog, d.point_prog}) glDeleteProgram(p);
     for (GLuint b : {d.terrain_vbo, d.terrain_ibo, d.water_vbo, d.water_ibo, d.point_vbo, d.wall_vbo, d.wall_ibo}) glDeleteBuffers(1, &b);
     for (GLuint a : {d.terrain_vao, d.water_vao, d.point_vao, d.wall_vao}) glDeleteVertexArrays(1, &a);
-    glDeleteFramebuffers(1, &d.fbo);
-    glDeleteTextures(1, &d.colour);
-    glDeleteTextures(1, &d.depth);
+    d.delete_target();
   }
   d.ctx.close();
 }
@@ -374,9 +404,7 @@ void Renderer::resize(int width, int height) {
   Impl& d = *d_;
   if (width == d.s.width && height == d.s.height) return;
   if (!d.s.use_current_context) eglMakeCurrent(d.ctx.display, EGL_NO_SURFACE, EGL_NO_SURFACE, d.ctx.context);
-  glDeleteFramebuffers(1, &d.fbo);
-  glDeleteTextures(1, &d.colour);
-  glDeleteTextures(1, &d.depth);
+  d.delete_target();
   d.s.width = width, d.s.height = height;
   d.create_target();
   set_camera(d.eye, d.target);  // the new aspect
@@ -659,8 +687,13 @@ void Renderer::Impl::draw_water(const Carpet& carpet, float time, bool mask) {
 void Renderer::Impl::read_pixels(std::vector<uint8_t>& rgb) const {
   const int w = s.width, h = s.height;
   std::vector<uint8_t> rgba(static_cast<size_t>(w) * h * 4);
+  if (resolve_fbo) {
+    glBlitNamedFramebuffer(fbo, resolve_fbo, 0, 0, w, h, 0, 0, w, h, GL_COLOR_BUFFER_BIT, GL_NEAREST);
+    glBindFramebuffer(GL_READ_FRAMEBUFFER, resolve_fbo);
+  }
   glPixelStorei(GL_PACK_ALIGNMENT, 1);
   glReadPixels(0, 0, w, h, GL_RGBA, GL_UNSIGNED_BYTE, rgba.data());
+  if (resolve_fbo) glBindFramebuffer(GL_READ_FRAMEBUFFER, fbo);
   rgb.resize(static_cast<size_t>(w) * h * 3);
   for (int y = 0; y < h; ++y)  // GL's rows run bottom-up
     for (int x = 0; x < w; ++x)
@@ -751,6 +784,7 @@ RenderSettings render_settings(const OutputSettings& o) {
   rs.height = o.height;
   rs.particles = o.render_particles;
   rs.waves = o.render_waves;
+  rs.samples = o.samples;
   rs.camera = camera_settings(o);
   return rs;
 }

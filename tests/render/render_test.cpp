@@ -323,10 +323,34 @@ TEST(Render, PlacesAreDrawnOnTheTerrain) {
   };
   auto sum = [](const uint8_t* p) { return int(p[0]) + p[1] + p[2]; };
   int dark = 0;
-  for (float x = 4.0f; x <= 16.0f; x += 1.0f) dark += sum(at(with, x, 5.0f)) + 60 < sum(at(bare, x, 5.0f));
-  EXPECT_GE(dark, 11);  // of 13 points along the road
+  // The dots are 2 px here and anti-aliased: most points along the road are darker.
+  for (float x = 4.0f; x <= 16.0f; x += 1.0f) dark += sum(at(with, x, 5.0f)) + 30 < sum(at(bare, x, 5.0f));
+  EXPECT_GE(dark, 9);  // of 13 points along the road
   const uint8_t* edge = at(with, 10.0f, 12.0f);
   EXPECT_GT(edge[0], edge[1] + 60);  // red
   // Between the road and the town nothing changed.
   EXPECT_EQ(sum(at(with, 10.0f, 8.5f)), sum(at(bare, 10.0f, 8.5f)));
+}
+
+// Multisample anti-aliasing (render.samples): edges change, interiors do not.
+TEST(Render, AntialiasingChangesOnlyTheEdges) {
+  const Heightfield t = plane();
+  PlaceSettings town;
+  town.kind = PlaceKind::polygon;
+  town.points = {{6.0, 6.0}, {14.0, 6.0}, {14.0, 14.0}, {6.0, 14.0}, {6.0, 6.0}};
+  std::vector<uint8_t> img[2];
+  Particles none;
+  for (int k = 0; k < 2; ++k) {
+    RenderSettings s = top_down(false, false);
+    s.samples = k == 0 ? 1 : 4;
+    s.camera.position = {10.0f, -8.0f, 14.0f};  // oblique: the terrain's far edge meets the sky
+    Renderer r(t, s);
+    r.set_places({town});
+    r.draw(nullptr, none, img[k]);
+  }
+  size_t differ = 0;
+  for (size_t p = 0; p < img[0].size(); p += 3)
+    differ += std::abs(int(img[0][p]) - img[1][p]) + std::abs(int(img[0][p + 1]) - img[1][p + 1]) > 12;
+  EXPECT_GT(differ, 50u);                       // the outline's and the horizon's edges
+  EXPECT_LT(differ, img[0].size() / 3 / 10);    // the rest is the same picture
 }
