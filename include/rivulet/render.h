@@ -39,6 +39,9 @@ struct RenderSettings {
   /// automatic: 4 on a GPU, none on a software renderer (llvmpipe), where 4 samples
   /// cost half as much again per frame.
   int samples = 0;
+  /// The wet map (the paper's future work): ground the drawn water has covered stays
+  /// darker in later frames.
+  bool wet_map = true;
 };
 
 /// A water mask's figures: what a person sees as "one stream" or "shards".

@@ -65,6 +65,8 @@ in vec3 v_pos;
 in vec3 v_nrm;
 uniform vec2 zrange;
 uniform vec3 sun;
+uniform sampler2D wet;  // 1 where water has been (the wet map), on the terrain's samples
+uniform vec4 wet_grid;  // its texture coordinate: (x, y) * wet_grid.xy + wet_grid.zw
 out vec4 colour;
 void main() {
   vec3 n = normalize(v_nrm);
@@ -73,6 +75,9 @@ void main() {
   vec3 c = e < 0.45 ? mix(low, mid, e / 0.45) : e < 0.85 ? mix(mid, high, (e - 0.45) / 0.4) : mix(high, snow, (e - 0.85) / 0.15);
   float steep = smoothstep(0.55, 0.85, 1.0 - n.z);
   c = mix(c, vec3(0.45, 0.42, 0.40), steep);
+  // Ground the water has run over stays darker, as wet soil does.
+  float w = texture(wet, v_pos.xy * wet_grid.xy + wet_grid.zw).r;
+  c *= mix(1.0, 0.62, w);
   float light = 0.35 + 0.75 * max(dot(n, sun), 0.0);
   colour = vec4(c * light, 1.0);
 }
@@ -224,6 +229,12 @@ struct Renderer::Impl {
   std::unordered_set<uint32_t> drawn;  // the quads drawn as surface this frame
   size_t sprites = 0;  // spray sprites in the last frame
   std::vector<float> place_v;  // the places' dots (set_places)
+  // The wet map: 255 on the terrain's samples the drawn water has covered, in wet_tex.
+  std::vector<uint8_t> wet;
+  GLuint wet_tex = 0;
+  bool wet_dirty = false;
+  void create_wet_map();
+  void mark_wet(const Carpet& carpet);
 
   // Setup, in the constructor's order.
   void create_target();
@@ -360,6 +371,7 @@ Renderer::Renderer(const Heightfield& t, const RenderSettings& s) : d_(new Impl)
   d.point_prog = gl::program(kPointVs, kPointFs);
   d.create_terrain_mesh(t);
   d.terrain = &t;
+  d.create_wet_map();
   d.create_vertex_arrays();
   d.frame_camera(t);
   d.sun = normalize(Vec3{-0.4f, -0.5f, 0.75f});
@@ -374,6 +386,7 @@ Renderer::~Renderer() {
     for (GLuint b : {d.terrain_vbo, d.terrain_ibo, d.water_vbo, d.water_ibo, d.point_vbo, d.wall_vbo, d.wall_ibo}) glDeleteBuffers(1, &b);
     for (GLuint a : {d.terrain_vao, d.water_vao, d.point_vao, d.wall_vao}) glDeleteVertexArrays(1, &a);
     d.delete_target();
+    glDeleteTextures(1, &d.wet_tex);
   }
   d.ctx.close();
 }
@@ -529,12 +542,51 @@ void Renderer::Impl::begin_frame() {
   glDisable(GL_BLEND);
 }
 
+// The wet map's texture: one texel per terrain sample, dry to start, filtered linearly.
+void Renderer::Impl::create_wet_map() {
+  const Heightfield& t = *terrain;
+  wet.assign(static_cast<size_t>(t.nx()) * t.ny(), 0);
+  glCreateTextures(GL_TEXTURE_2D, 1, &wet_tex);
+  glTextureStorage2D(wet_tex, 1, GL_R8, t.nx(), t.ny());
+  glTextureParameteri(wet_tex, GL_TEXTURE_MIN_FILTER, GL_LINEAR);
+  glTextureParameteri(wet_tex, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
+  glTextureParameteri(wet_tex, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
+  glTextureParameteri(wet_tex, GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
+  glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
+  glTextureSubImage2D(wet_tex, 0, 0, 0, t.nx(), t.ny(), GL_RED, GL_UNSIGNED_BYTE, wet.data());
+}
+
+// The samples under this frame's water surface join the wet map.
+void Renderer::Impl::mark_wet(const Carpet& carpet) {
+  const Heightfield& t = *terrain;
+  for (size_t k = 0; k + 9 < water_v.size(); k += 10) {
+    if (water_v[k + 6] <= 0.0f) continue;  // no depth over the terrain
+    const int i = static_cast<int>(std::lround((water_v[k] - t.x0()) / t.dx()));
+    const int j = static_cast<int>(std::lround((water_v[k + 1] - t.y0()) / t.dy()));
+    if (i < 0 || j < 0 || i >= t.nx() || j >= t.ny()) continue;
+    uint8_t& w = wet[static_cast<size_t>(j) * t.nx() + i];
+    if (!w) w = 255, wet_dirty = true;
+  }
+  (void)carpet;
+  if (wet_dirty) {
+    glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
+    glTextureSubImage2D(wet_tex, 0, 0, 0, t.nx(), t.ny(), GL_RED, GL_UNSIGNED_BYTE, wet.data());
+    wet_dirty = false;
+  }
+}
+
 // The terrain, and the walls on it.
 void Renderer::Impl::draw_terrain() {
   glUseProgram(terrain_prog);
   glUniformMatrix4fv(glGetUniformLocation(terrain_prog, "mvp"), 1, GL_FALSE, mvp.data());
   glUniform2f(glGetUniformLocation(terrain_prog, "zrange"), zlo, zhi);
   glUniform3f(glGetUniformLocation(terrain_prog, "sun"), sun.x, sun.y, sun.z);
+  const Heightfield& t = *terrain;
+  glUniform4f(glGetUniformLocation(terrain_prog, "wet_grid"), static_cast<float>(1.0 / (t.nx() * t.dx())),
+              static_cast<float>(1.0 / (t.ny() * t.dy())), static_cast<float>((0.5 - t.x0() / t.dx()) / t.nx()),
+              static_cast<float>((0.5 - t.y0() / t.dy()) / t.ny()));
+  glBindTextureUnit(0, wet_tex);
+  glUniform1i(glGetUniformLocation(terrain_prog, "wet"), 0);
   glBindVertexArray(terrain_vao);
   glDrawElements(GL_TRIANGLES, terrain_count, GL_UNSIGNED_INT, nullptr);
   if (wall_count > 0) {
@@ -713,6 +765,7 @@ void Renderer::draw(const Carpet* carpet, const Particles& p, std::vector<uint8_
     const CarpetView view = frustum();  // only what the camera sees
     carpet->traverse(d.quads, &view);
     d.build_water(*carpet);
+    if (d.s.wet_map) d.mark_wet(*carpet);  // drawn from the next frame on
     if (!d.water_i.empty()) d.draw_water(*carpet, time);
     d.sprites = d.point_v.size() / 8;
     d.draw_points();  // the drops

@@ -354,3 +354,39 @@ TEST(Render, AntialiasingChangesOnlyTheEdges) {
   EXPECT_GT(differ, 50u);                       // the outline's and the horizon's edges
   EXPECT_LT(differ, img[0].size() / 3 / 10);    // the rest is the same picture
 }
+
+// The wet map: after the pool is drawn, the ground under it stays darker when the water
+// is gone; ground it never covered is unchanged; off, nothing stays.
+TEST(Render, WetGroundStaysDarker) {
+  const Heightfield t = plane();
+  Particles p;
+  for (float x = 4.2f; x <= 9.8f; x += 0.4f)
+    for (float y = 7.2f; y <= 12.8f; y += 0.4f)
+      if ((x - 7) * (x - 7) + (y - 10) * (y - 10) < 9.0f) p.push({x, y, t.height(x, y) + 0.25f}, {}, 0.2f, 1, 0);
+  CarpetSettings cs;
+  cs.spacing = 0.4f;
+  for (bool on : {true, false}) {
+    RenderSettings s = top_down(false, true);
+    s.wet_map = on;
+    Renderer r(t, s);
+    Carpet wet(t, cs), dry(t, cs);
+    wet.update(p, 0.01f);
+    std::vector<uint8_t> before, with_water, after;
+    Particles none;
+    r.draw(&dry, none, before);
+    r.draw(&wet, p, with_water);
+    r.draw(&dry, none, after);
+    auto at = [&](const std::vector<uint8_t>& img, float x, float y) {
+      float px, py;
+      EXPECT_TRUE(r.project({x, y, t.height(x, y)}, px, py));
+      const uint8_t* q = &img[(static_cast<size_t>(py) * 320 + static_cast<size_t>(px)) * 3];
+      return int(q[0]) + q[1] + q[2];
+    };
+    if (on) {
+      EXPECT_LT(at(after, 7.0f, 10.0f), 0.8 * at(before, 7.0f, 10.0f));  // under the pool: darker
+    } else {
+      EXPECT_EQ(at(after, 7.0f, 10.0f), at(before, 7.0f, 10.0f));
+    }
+    EXPECT_EQ(at(after, 15.0f, 10.0f), at(before, 15.0f, 10.0f));  // never wet
+  }
+}
