@@ -42,6 +42,8 @@ struct RenderSettings {
   /// The wet map (the paper's future work): ground the drawn water has covered stays
   /// darker in later frames.
   bool wet_map = true;
+  /// Foam on supercritical water (Froude number above 1.5), carried with the flow.
+  bool foam = true;
 };
 
 /// A water mask's figures: what a person sees as "one stream" or "shards".

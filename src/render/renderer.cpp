@@ -116,6 +116,7 @@ uniform float depth_scale;
 uniform float streak_scale;  // m; 0: no streaks
 uniform float time;
 uniform float wave_amp;      // slope of the procedural waves; 0: none
+uniform float foam;          // 1: foam on fast water; 0: none
 out vec4 colour;
 float hash(vec2 p) { return fract(sin(dot(p, vec2(127.1, 311.7))) * 43758.5453); }
 float noise(vec2 p) {
@@ -158,6 +159,16 @@ void main() {
     base *= mix(1.0, 0.6 + 0.8 * st, smoothstep(0.05, 1.5, speed));
   }
   vec3 c = mix(base, sky, fresnel) + vec3(spec);
+  // Foam where the flow is supercritical (Froude number u / sqrt(g d) above 1.5, where
+  // water breaks): patches of noise carried with the flow, whiter the faster.
+  if (foam > 0.0 && speed > 1e-3) {
+    float fr = speed / sqrt(9.81 * max(v_depth, 1e-3));
+    vec2 dir = v_vel / speed;
+    vec2 q = vec2(dot(v_pos.xy, dir) - time * speed, dot(v_pos.xy, vec2(-dir.y, dir.x))) / max(depth_scale, 1e-3);
+    float blot = smoothstep(0.45, 0.75, noise(q * 1.7) * 0.7 + noise(q * 4.1 + 5.0) * 0.3);
+    float f = foam * smoothstep(1.5, 3.0, fr) * blot;
+    c = mix(c, vec3(0.93, 0.96, 0.98), 0.8 * f);
+  }
   colour = vec4(c, mix(0.55, 0.92, k));
 }
 )";
@@ -730,6 +741,7 @@ void Renderer::Impl::draw_water(const Carpet& carpet, float time, bool mask) {
   glUniform1f(glGetUniformLocation(water_prog, "streak_scale"), s.streaks ? carpet.spacing() : 0.0f);
   glUniform1f(glGetUniformLocation(water_prog, "time"), time);
   glUniform1f(glGetUniformLocation(water_prog, "wave_amp"), s.waves ? 0.15f : 0.0f);
+  glUniform1f(glGetUniformLocation(water_prog, "foam"), s.foam ? 1.0f : 0.0f);
   glBindVertexArray(water_vao);
   glDrawElements(GL_TRIANGLES, static_cast<GLsizei>(water_i.size()), GL_UNSIGNED_INT, nullptr);
   glDisable(GL_BLEND);

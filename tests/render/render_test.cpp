@@ -390,3 +390,39 @@ TEST(Render, WetGroundStaysDarker) {
     EXPECT_EQ(at(after, 15.0f, 10.0f), at(before, 15.0f, 10.0f));  // never wet
   }
 }
+
+// Foam: a fast, shallow pool (Froude number well above 3) is whiter than the same
+// pool still, or fast with the foam off.
+TEST(Render, FoamWhitensFastShallowWater) {
+  const Heightfield t = plane();
+  auto brightness = [&](Vec3 v, bool foam) {
+    Particles p;
+    for (float x = 4.2f; x <= 9.8f; x += 0.4f)
+      for (float y = 7.2f; y <= 12.8f; y += 0.4f)
+        if ((x - 7) * (x - 7) + (y - 10) * (y - 10) < 9.0f) p.push({x, y, t.height(x, y) + 0.25f}, v, 0.2f, 1, 0);
+    CarpetSettings cs;
+    cs.spacing = 0.4f;
+    Carpet c(t, cs);
+    c.update(p, 0.01f);
+    RenderSettings s = top_down(false, true);
+    s.foam = foam;
+    Renderer r(t, s);
+    std::vector<uint8_t> rgb;
+    r.draw(&c, p, rgb, 0.0f);
+    double sum = 0;
+    int n = 0;
+    for (float x = 6.0f; x <= 8.0f; x += 0.1f)
+      for (float y = 9.0f; y <= 11.0f; y += 0.1f) {
+        float px, py;
+        if (!r.project({x, y, t.height(x, y)}, px, py)) continue;
+        const uint8_t* q = &rgb[(static_cast<size_t>(py) * 320 + static_cast<size_t>(px)) * 3];
+        sum += q[0] + q[1] + q[2];
+        ++n;
+      }
+    return sum / std::max(n, 1);
+  };
+  const double still = brightness({0, 0, 0}, true), fast = brightness({8, 0, 0}, true),
+               fast_off = brightness({8, 0, 0}, false);
+  EXPECT_GT(fast, still + 30);
+  EXPECT_GT(fast, fast_off + 30);
+}
