@@ -44,6 +44,8 @@ struct RenderSettings {
   bool wet_map = true;
   /// Foam on supercritical water (Froude number above 1.5), carried with the flow.
   bool foam = true;
+  /// Shadows the terrain and walls cast in the sun (a shadow map).
+  bool shadows = true;
 };
 
 /// A water mask's figures: what a person sees as "one stream" or "shards".

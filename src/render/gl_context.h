@@ -55,7 +55,8 @@ struct Context {
     if (display != EGL_NO_DISPLAY) {
       eglMakeCurrent(display, EGL_NO_SURFACE, EGL_NO_SURFACE, EGL_NO_CONTEXT);
       if (context != EGL_NO_CONTEXT) eglDestroyContext(display, context);
-      eglTerminate(display);
+      // No eglTerminate: the display is the process's, shared by every renderer alive;
+      // terminating it would take the others' contexts with it.
     }
     display = EGL_NO_DISPLAY;
     context = EGL_NO_CONTEXT;

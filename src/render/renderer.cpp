@@ -43,6 +43,10 @@ Mat4 look_at(Vec3 eye, Vec3 at, Vec3 up) {
   return {s.x, u.x, -f.x, 0, s.y, u.y, -f.y, 0, s.z, u.z, -f.z, 0, -dot(s, eye), -dot(u, eye), dot(f, eye), 1};
 }
 
+Mat4 orthographic(float half, float znear, float zfar) {
+  return {1 / half, 0, 0, 0, 0, 1 / half, 0, 0, 0, 0, -2 / (zfar - znear), 0, 0, 0, -(zfar + znear) / (zfar - znear), 1};
+}
+
 Mat4 perspective(float fov_rad, float aspect, float znear, float zfar) {
   const float f = 1.0f / std::tan(0.5f * fov_rad);
   return {f / aspect, 0, 0, 0, 0, f, 0, 0, 0, 0, (zfar + znear) / (znear - zfar), -1,
@@ -66,6 +70,9 @@ in vec3 v_nrm;
 uniform vec2 zrange;
 uniform vec3 sun;
 uniform sampler2D wet;  // 1 where water has been (the wet map), on the terrain's samples
+uniform sampler2DShadow shadow_map;  // the terrain's depth seen from the sun
+uniform mat4 light_mvp;
+uniform float shadows;  // 1: cast shadows; 0: none
 uniform vec4 wet_grid;  // its texture coordinate: (x, y) * wet_grid.xy + wet_grid.zw
 out vec4 colour;
 void main() {
@@ -78,9 +85,29 @@ void main() {
   // Ground the water has run over stays darker, as wet soil does.
   float w = texture(wet, v_pos.xy * wet_grid.xy + wet_grid.zw).r;
   c *= mix(1.0, 0.62, w);
-  float light = 0.35 + 0.75 * max(dot(n, sun), 0.0);
+  // Shadow: whether the sun sees the point, the comparison filtered linearly over the
+  // 2 x 2 texels around it (soft edges).
+  float lit = 1.0;
+  if (shadows > 0.0) {
+    vec4 lp = light_mvp * vec4(v_pos, 1.0);
+    vec3 q = lp.xyz / lp.w * 0.5 + 0.5;
+    if (all(greaterThan(q, vec3(0.0))) && all(lessThan(q, vec3(1.0)))) {
+      lit = texture(shadow_map, vec3(q.xy, q.z - 0.002));
+    }
+  }
+  float light = 0.35 + 0.75 * max(dot(n, sun), 0.0) * lit;
   colour = vec4(c * light, 1.0);
 }
+)";
+
+// Depth only: the shadow map's pass.
+const char* kShadowVs = R"(#version 450 core
+layout(location = 0) in vec3 pos;
+uniform mat4 mvp;
+void main() { gl_Position = mvp * vec4(pos, 1.0); }
+)";
+const char* kShadowFs = R"(#version 450 core
+void main() {}
 )";
 
 const char* kWaterVs = R"(#version 450 core
@@ -240,11 +267,17 @@ struct Renderer::Impl {
   std::unordered_set<uint32_t> drawn;  // the quads drawn as surface this frame
   size_t sprites = 0;  // spray sprites in the last frame
   std::vector<float> place_v;  // the places' dots (set_places)
+  std::vector<float> wall_v;   // the walls' vertices as last uploaded
   // The wet map: 255 on the terrain's samples the drawn water has covered, in wet_tex.
   std::vector<uint8_t> wet;
   GLuint wet_tex = 0;
   bool wet_dirty = false;
   void create_wet_map();
+  // The shadow map: the terrain and walls from the sun, redrawn when the walls change.
+  GLuint shadow_tex = 0, shadow_fbo = 0, shadow_prog = 0;
+  Mat4 light_mvp{};
+  void create_shadow_map();
+  void draw_shadow_map();
   void mark_wet(const Carpet& carpet);
 
   // Setup, in the constructor's order.
@@ -388,16 +421,24 @@ Renderer::Renderer(const Heightfield& t, const RenderSettings& s) : d_(new Impl)
   d.sun = normalize(Vec3{-0.4f, -0.5f, 0.75f});
   set_camera(d.eye, d.target);
   glEnable(GL_PROGRAM_POINT_SIZE);
+  d.create_shadow_map();  // needs the terrain's mesh, its vertex array and the sun
 }
 
 Renderer::~Renderer() {
   Impl& d = *d_;
+  // Its own context current first: another renderer made since may hold the current
+  // one, whose objects have the same names.
+  if (!d.s.use_current_context && d.ctx.context != EGL_NO_CONTEXT)
+    eglMakeCurrent(d.ctx.display, EGL_NO_SURFACE, EGL_NO_SURFACE, d.ctx.context);
   if (d.ctx.context != EGL_NO_CONTEXT || d.s.use_current_context) {
     for (GLuint p : {d.terrain_prog, d.water_prog, d.point_prog}) glDeleteProgram(p);
     for (GLuint b : {d.terrain_vbo, d.terrain_ibo, d.water_vbo, d.water_ibo, d.point_vbo, d.wall_vbo, d.wall_ibo}) glDeleteBuffers(1, &b);
     for (GLuint a : {d.terrain_vao, d.water_vao, d.point_vao, d.wall_vao}) glDeleteVertexArrays(1, &a);
     d.delete_target();
     glDeleteTextures(1, &d.wet_tex);
+    glDeleteTextures(1, &d.shadow_tex);
+    glDeleteFramebuffers(1, &d.shadow_fbo);
+    glDeleteProgram(d.shadow_prog);
   }
   d.ctx.close();
 }
@@ -533,9 +574,14 @@ void Renderer::set_walls(const std::vector<DamSettings>& dams, double t) {
       along += len;
     }
   }
+  // The same walls as drawn: nothing to upload, no shadows to redraw (a dam without its
+  // breach opening, every frame but those of the opening).
+  if (v == d.wall_v && d.wall_count == static_cast<GLsizei>(idx.size())) return;
+  d.wall_v = v;
   glNamedBufferData(d.wall_vbo, static_cast<GLsizeiptr>(v.size() * sizeof(float)), v.data(), GL_DYNAMIC_DRAW);
   glNamedBufferData(d.wall_ibo, static_cast<GLsizeiptr>(idx.size() * sizeof(uint32_t)), idx.data(), GL_DYNAMIC_DRAW);
   d.wall_count = static_cast<GLsizei>(idx.size());
+  d.draw_shadow_map();  // the walls cast shadows as they stand now
 }
 
 void Renderer::Impl::begin_frame() {
@@ -551,6 +597,53 @@ void Renderer::Impl::begin_frame() {
   glEnable(GL_DEPTH_TEST);
   glDepthFunc(GL_LESS);
   glDisable(GL_BLEND);
+}
+
+// The shadow map: 2048 x 2048 depths of the terrain seen from the sun, orthographic over
+// the terrain's bounding sphere; compared in the terrain's shader.
+void Renderer::Impl::create_shadow_map() {
+  const int n = 2048;
+  glCreateTextures(GL_TEXTURE_2D, 1, &shadow_tex);
+  glTextureStorage2D(shadow_tex, 1, GL_DEPTH_COMPONENT32F, n, n);
+  glTextureParameteri(shadow_tex, GL_TEXTURE_MIN_FILTER, GL_LINEAR);
+  glTextureParameteri(shadow_tex, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
+  glTextureParameteri(shadow_tex, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
+  glTextureParameteri(shadow_tex, GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
+  glTextureParameteri(shadow_tex, GL_TEXTURE_COMPARE_MODE, GL_COMPARE_REF_TO_TEXTURE);
+  glTextureParameteri(shadow_tex, GL_TEXTURE_COMPARE_FUNC, GL_LEQUAL);
+  glCreateFramebuffers(1, &shadow_fbo);
+  glNamedFramebufferTexture(shadow_fbo, GL_DEPTH_ATTACHMENT, shadow_tex, 0);
+  glNamedFramebufferDrawBuffer(shadow_fbo, GL_NONE);
+  shadow_prog = gl::program(kShadowVs, kShadowFs);
+  const Heightfield& t = *terrain;
+  const Vec3 c{static_cast<float>(0.5 * (t.x0() + t.x1())), static_cast<float>(0.5 * (t.y0() + t.y1())), 0.5f * (zlo + zhi)};
+  const Vec3 light_eye = c + 2.0f * scale * sun;
+  const Vec3 up = std::abs(sun.z) > 0.999f ? Vec3{0, 1, 0} : Vec3{0, 0, 1};
+  light_mvp = multiply(orthographic(1.05f * scale, 0.0f, 4.0f * scale), look_at(light_eye, c, up));
+  draw_shadow_map();
+}
+
+void Renderer::Impl::draw_shadow_map() {
+  if (!shadow_fbo) return;
+  glBindFramebuffer(GL_FRAMEBUFFER, shadow_fbo);
+  glViewport(0, 0, 2048, 2048);
+  const float one = 1.0f;
+  glClearNamedFramebufferfv(shadow_fbo, GL_DEPTH, 0, &one);
+  glEnable(GL_DEPTH_TEST);
+  glDepthFunc(GL_LESS);
+  glEnable(GL_POLYGON_OFFSET_FILL);
+  glPolygonOffset(2.0f, 4.0f);
+  glUseProgram(shadow_prog);
+  glUniformMatrix4fv(glGetUniformLocation(shadow_prog, "mvp"), 1, GL_FALSE, light_mvp.data());
+  glBindVertexArray(terrain_vao);
+  glDrawElements(GL_TRIANGLES, terrain_count, GL_UNSIGNED_INT, nullptr);
+  if (wall_count > 0) {
+    glBindVertexArray(wall_vao);
+    glDrawElements(GL_TRIANGLES, wall_count, GL_UNSIGNED_INT, nullptr);
+  }
+  glDisable(GL_POLYGON_OFFSET_FILL);
+  glBindFramebuffer(GL_FRAMEBUFFER, fbo);
+  glViewport(0, 0, s.width, s.height);
 }
 
 // The wet map's texture: one texel per terrain sample, dry to start, filtered linearly.
@@ -598,6 +691,10 @@ void Renderer::Impl::draw_terrain() {
               static_cast<float>((0.5 - t.y0() / t.dy()) / t.ny()));
   glBindTextureUnit(0, wet_tex);
   glUniform1i(glGetUniformLocation(terrain_prog, "wet"), 0);
+  glBindTextureUnit(1, shadow_tex);
+  glUniform1i(glGetUniformLocation(terrain_prog, "shadow_map"), 1);
+  glUniformMatrix4fv(glGetUniformLocation(terrain_prog, "light_mvp"), 1, GL_FALSE, light_mvp.data());
+  glUniform1f(glGetUniformLocation(terrain_prog, "shadows"), s.shadows ? 1.0f : 0.0f);
   glBindVertexArray(terrain_vao);
   glDrawElements(GL_TRIANGLES, terrain_count, GL_UNSIGNED_INT, nullptr);
   if (wall_count > 0) {

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <memory>
 
 #include "rivulet/carpet.h"
 #include "rivulet/render.h"
@@ -425,4 +426,34 @@ TEST(Render, FoamWhitensFastShallowWater) {
                fast_off = brightness({8, 0, 0}, false);
   EXPECT_GT(fast, still + 30);
   EXPECT_GT(fast, fast_off + 30);
+}
+
+// Shadows: a ridge 6 m high shades the ground on its far side from the sun (the sun is
+// to the south-west, 50 degrees up: the shadow falls north-east, about 5 m long); the
+// ground before it and far beyond is lit as without shadows.
+TEST(Render, ARidgeCastsItsShadow) {
+  const int n = 81;  // 20 x 20 m at 0.25 m
+  std::vector<float> h(n * n, 0.0f);
+  for (int j = 0; j < n; ++j)
+    for (int i = 0; i < n; ++i)
+      if (i * 0.25 >= 9.5 && i * 0.25 <= 10.5) h[j * n + i] = 6.0f;
+  const Heightfield t(n, n, 0.25, 0.25, 0.0, 0.0, std::move(h));
+  std::vector<uint8_t> img[2];
+  Particles none;
+  std::unique_ptr<Renderer> keep;
+  for (int k = 0; k < 2; ++k) {
+    RenderSettings s = top_down(false, false);
+    s.shadows = k == 1;
+    keep = std::make_unique<Renderer>(t, s);  // made before the last one goes: its end must not take this one's context
+    keep->draw(nullptr, none, img[k]);
+  }
+  auto lum = [&](int k, float x, float y) {
+    float px, py;
+    EXPECT_TRUE(keep->project({x, y, t.height(x, y)}, px, py));
+    const uint8_t* q = &img[k][(static_cast<size_t>(py) * 320 + static_cast<size_t>(px)) * 3];
+    return int(q[0]) + q[1] + q[2];
+  };
+  EXPECT_LT(lum(1, 12.0f, 10.0f), 0.8 * lum(0, 12.0f, 10.0f));  // 1.5 m behind the ridge: in its shadow
+  EXPECT_NEAR(lum(1, 7.0f, 10.0f), lum(0, 7.0f, 10.0f), 3);     // before it: lit
+  EXPECT_NEAR(lum(1, 18.0f, 10.0f), lum(0, 18.0f, 10.0f), 3);   // 7.5 m beyond: lit again
 }
