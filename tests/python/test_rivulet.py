@@ -13,21 +13,9 @@ from vtk.util.numpy_support import vtk_to_numpy
 
 import rivulet
 
-PLANE = """
-name = "plane"
-[terrain]
-generator = "plane"
-size = [20.0, 20.0]
-cells = [21, 21]
-[sim]
-dt = 0.005
-[sph]
-h = 0.6
-[[springs]]
-position = [5.0, 10.0]
-rate = 200.0
-radius = [0.1, 0.12]
-"""
+# The scene the C++ tests of the API use too: a level plane 20 m square, one spring.
+with open(os.path.join(os.path.dirname(__file__), "..", "run", "simulation_plane.toml")) as _f:
+    PLANE = _f.read()
 
 
 def test_load_set_step_and_summary():

@@ -22,6 +22,15 @@ Heightfield plane() {
 
 bool is_water(const uint8_t* px) { return px[2] > px[0] + 40 && px[2] + 10 >= px[1]; }
 
+// A pool of particles 0.4 m apart, 0.25 m above the terrain, within `radius` of (cx, cy),
+// all moving at v, appended to p.
+void add_pool(Particles& p, const Heightfield& t, float cx, float cy, float radius, Vec3 v = {}) {
+  const float r = radius, x0 = cx - r + 0.2f, y0 = cy - r + 0.2f;
+  for (float x = x0; x <= cx + r - 0.2f; x += 0.4f)
+    for (float y = y0; y <= cy + r - 0.2f; y += 0.4f)
+      if ((x - cx) * (x - cx) + (y - cy) * (y - cy) < r * r) p.push({x, y, t.height(x, y) + 0.25f}, v, 0.2f, 1, 0);
+}
+
 RenderSettings top_down(bool particles, bool carpet) {
   RenderSettings s;
   s.width = 320;
@@ -40,10 +49,7 @@ RenderSettings top_down(bool particles, bool carpet) {
 TEST(Render, WaterWhereTheParticlesAreAndNowhereElse) {
   const Heightfield t = plane();
   Particles p;
-  // A pool of 3 m radius around (7, 10): a layer of particles.
-  for (float x = 4.2f; x <= 9.8f; x += 0.4f)
-    for (float y = 7.2f; y <= 12.8f; y += 0.4f)
-      if ((x - 7) * (x - 7) + (y - 10) * (y - 10) < 9.0f) p.push({x, y, t.height(x, y) + 0.25f}, {}, 0.2f, 1, 0);
+  add_pool(p, t, 7, 10, 3);  // a pool of 3 m radius around (7, 10): a layer of particles
   CarpetSettings cs;
   cs.spacing = 0.4f;
   Carpet c(t, cs);
@@ -249,10 +255,7 @@ TEST(Render, WaterMaskHasThePoolsAsRegions) {
   const Heightfield t = plane();
   auto pools = [&](std::initializer_list<Vec3> centres) {
     Particles p;
-    for (const Vec3& c : centres)
-      for (float x = c.x - 2.8f; x <= c.x + 2.8f; x += 0.4f)
-        for (float y = c.y - 2.8f; y <= c.y + 2.8f; y += 0.4f)
-          if ((x - c.x) * (x - c.x) + (y - c.y) * (y - c.y) < 4.0f) p.push({x, y, t.height(x, y) + 0.25f}, {}, 0.2f, 1, 0);
+    for (const Vec3& c : centres) add_pool(p, t, c.x, c.y, 2);
     return p;
   };
   CarpetSettings cs;
@@ -361,9 +364,7 @@ TEST(Render, AntialiasingChangesOnlyTheEdges) {
 TEST(Render, WetGroundStaysDarker) {
   const Heightfield t = plane();
   Particles p;
-  for (float x = 4.2f; x <= 9.8f; x += 0.4f)
-    for (float y = 7.2f; y <= 12.8f; y += 0.4f)
-      if ((x - 7) * (x - 7) + (y - 10) * (y - 10) < 9.0f) p.push({x, y, t.height(x, y) + 0.25f}, {}, 0.2f, 1, 0);
+  add_pool(p, t, 7, 10, 3);
   CarpetSettings cs;
   cs.spacing = 0.4f;
   for (bool on : {true, false}) {
@@ -398,9 +399,7 @@ TEST(Render, FoamWhitensFastShallowWater) {
   const Heightfield t = plane();
   auto brightness = [&](Vec3 v, bool foam) {
     Particles p;
-    for (float x = 4.2f; x <= 9.8f; x += 0.4f)
-      for (float y = 7.2f; y <= 12.8f; y += 0.4f)
-        if ((x - 7) * (x - 7) + (y - 10) * (y - 10) < 9.0f) p.push({x, y, t.height(x, y) + 0.25f}, v, 0.2f, 1, 0);
+    add_pool(p, t, 7, 10, 3, v);
     CarpetSettings cs;
     cs.spacing = 0.4f;
     Carpet c(t, cs);

@@ -6,6 +6,8 @@
 
 #include <cmath>
 #include <filesystem>
+#include <fstream>
+#include <sstream>
 #include <string>
 
 #include "rivulet/core.h"
@@ -15,26 +17,17 @@ namespace {
 
 using rivulet::Simulation;
 
-// A plane 20 m square tilted 10 % down toward +x, one spring at (5, 10).
-const char* kPlane = R"(
-name = "plane"
-[terrain]
-generator = "plane"
-size = [20.0, 20.0]
-cells = [21, 21]
-slope = 0.0
-[sim]
-dt = 0.005
-[sph]
-h = 0.6
-[[springs]]
-position = [5.0, 10.0]
-rate = 200.0
-radius = [0.1, 0.12]
-)";
+// The scene both the C++ and the Python tests of the API use: a level plane 20 m
+// square, one spring at (5, 10).
+std::string plane_scene() {
+  std::ifstream in(std::filesystem::path(__FILE__).parent_path() / "simulation_plane.toml");
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
 
 TEST(Simulation, SetStepSpringsWindAndFiles) {
-  Simulation sim = Simulation::from_toml(kPlane);
+  Simulation sim = Simulation::from_toml(plane_scene());
   sim.set("sph.viscosity", "0.4");
   EXPECT_FLOAT_EQ(sim.model().sph.viscosity, 0.4f);
   EXPECT_THROW(sim.set("sph.viscosty", "1.0"), rivulet::UserError);  // a bad key leaves it as it was
