@@ -798,7 +798,10 @@ void Renderer::Impl::build_water(const Carpet& carpet) {
         for (int b = -1; b <= 0 && !covered; ++b)
           for (int a = -1; a <= 0 && !covered; ++a)
             covered = i + a >= 0 && j + b >= 0 && drawn.count(static_cast<uint32_t>((j + b) * nv1 + (i + a)));
-        if (!covered)
+        // Spray is in the air: a drop within a spacing of the ground is a thin film, which
+        // would read as a grid of dots on the bed; it is not drawn.
+        const bool airborne = carpet.height(i, j) - carpet.terrain_at(i, j) > carpet.spacing();
+        if (!covered && airborne)
           point_v.insert(point_v.end(), {carpet.vertex_x(i), carpet.vertex_y(j), carpet.height(i, j),
                                          0.3f * carpet.spacing(), 0.88f, 0.94f, 0.98f, 0.7f});
       }

@@ -456,3 +456,24 @@ TEST(Render, ARidgeCastsItsShadow) {
   EXPECT_NEAR(lum(1, 7.0f, 10.0f), lum(0, 7.0f, 10.0f), 3);     // before it: lit
   EXPECT_NEAR(lum(1, 18.0f, 10.0f), lum(0, 18.0f, 10.0f), 3);   // 7.5 m beyond: lit again
 }
+
+// Spray is what is in the air: a lone drop 5 m up is a sprite, a lone drop on the ground
+// (a thin film, which would make dot grids on a bed) is not.
+TEST(Render, OnlyAirborneDropsAreSpray) {
+  const Heightfield t = plane();
+  CarpetSettings cs;
+  cs.spacing = 1.0f;
+  Renderer r(t, top_down(false, true));
+  size_t sprites[2];
+  for (int k = 0; k < 2; ++k) {
+    Particles p;
+    p.push({10.0f, 10.0f, t.height(10.0f, 10.0f) + (k == 0 ? 5.0f : 0.25f)}, {}, 0.2f, 1, 0);
+    Carpet c(t, cs);
+    c.update(p, 0.01f);
+    std::vector<uint8_t> rgb;
+    r.draw(&c, p, rgb);
+    sprites[k] = r.last_sprites();
+  }
+  EXPECT_GE(sprites[0], 1u);
+  EXPECT_EQ(sprites[1], 0u);
+}
