@@ -33,7 +33,8 @@ struct PlotSpec {
 /// (MEM driver + CreateCopy with the PNG driver). Written to a temporary file next to `path`
 /// then renamed, so a failure leaves no half-written file. Throws rivulet::UserError(path, reason)
 /// on failure.
-void write_png_rgb(const std::string& path, int width, int height, const uint8_t* rgb);
+/// zlevel: zlib's compression level, 1 (fastest) to 9 (smallest); 6 is libpng's default.
+void write_png_rgb(const std::string& path, int width, int height, const uint8_t* rgb, int zlevel = 6);
 
 /// Renders a line chart (white background, axes, tick marks and numeric tick labels — decades
 /// 10^k labelled like 1e3, 1e4 on log axes, "nice" 1/2/5 steps on linear axes — title, axis

@@ -545,7 +545,7 @@ void draw_legend(const Canvas& c, const std::vector<Prepared>& series, const Rec
 
 }  // namespace
 
-void write_png_rgb(const std::string& path, int width, int height, const uint8_t* rgb) {
+void write_png_rgb(const std::string& path, int width, int height, const uint8_t* rgb, int zlevel) {
   if (width <= 0 || height <= 0 || rgb == nullptr)
     throw UserError(path, "no image to write; expected a positive size and pixel data");
   register_gdal();
@@ -572,7 +572,9 @@ void write_png_rgb(const std::string& path, int width, int height, const uint8_t
     fs::remove(tmp + ".aux.xml", ec);
   };
   CPLErrorReset();
-  GDALDataset* out = png->CreateCopy(tmp.c_str(), src.get(), FALSE, nullptr, nullptr, nullptr);
+  char** opts = CSLSetNameValue(nullptr, "ZLEVEL", std::to_string(std::clamp(zlevel, 1, 9)).c_str());
+  GDALDataset* out = png->CreateCopy(tmp.c_str(), src.get(), FALSE, opts, nullptr, nullptr);
+  CSLDestroy(opts);
   if (!out) {
     const std::string why = gdal_suffix();
     discard();

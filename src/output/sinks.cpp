@@ -241,8 +241,9 @@ class FrameSink final : public OutputSink {
       poster_sprites_ = renderer_.last_sprites();
       poster_mask_ = figures;
     }
+    // The frames are the video's input: written fast (zlib level 2), not small.
     write_png_rgb((fs::path(c.dir) / "frames" / numbered(frames_++, ".png")).string(), renderer_.width(),
-                  renderer_.height(), image_.data());
+                  renderer_.height(), image_.data(), 2);
     ms_ += rw.ms();
   }
   Renderer renderer_;

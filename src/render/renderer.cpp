@@ -340,19 +340,58 @@ void Renderer::Impl::delete_target() {
 }
 
 // The terrain mesh: one vertex per sample, with its normal.
+// The gradient of the Catmull-Rom bicubic surface through the samples at (x, y): smooth
+// across cell edges, where the bilinear surface's normal jumps; for shading only.
+static void smooth_gradient(const Heightfield& t, double x, double y, double& gx, double& gy) {
+  const double fi = std::clamp((x - t.x0()) / t.dx(), 0.0, double(t.nx() - 1));
+  const double fj = std::clamp((y - t.y0()) / t.dy(), 0.0, double(t.ny() - 1));
+  const int i = std::min(t.nx() - 2, static_cast<int>(fi)), j = std::min(t.ny() - 2, static_cast<int>(fj));
+  const double u = fi - i, v = fj - j;
+  auto at = [&](int a, int b) {
+    return double(t.at(std::clamp(a, 0, t.nx() - 1), std::clamp(b, 0, t.ny() - 1)));
+  };
+  // Catmull-Rom weights and their derivatives at s in [0, 1].
+  auto w = [](double s, double out[4], double d[4]) {
+    const double s2 = s * s, s3 = s2 * s;
+    out[0] = 0.5 * (-s3 + 2 * s2 - s), out[1] = 0.5 * (3 * s3 - 5 * s2 + 2);
+    out[2] = 0.5 * (-3 * s3 + 4 * s2 + s), out[3] = 0.5 * (s3 - s2);
+    d[0] = 0.5 * (-3 * s2 + 4 * s - 1), d[1] = 0.5 * (9 * s2 - 10 * s);
+    d[2] = 0.5 * (-9 * s2 + 8 * s + 1), d[3] = 0.5 * (3 * s2 - 2 * s);
+  };
+  double wu[4], du[4], wv[4], dv[4];
+  w(u, wu, du);
+  w(v, wv, dv);
+  gx = gy = 0;
+  for (int b = 0; b < 4; ++b)
+    for (int a = 0; a < 4; ++a) {
+      const double h = at(i - 1 + a, j - 1 + b);
+      gx += du[a] * wv[b] * h;
+      gy += wu[a] * dv[b] * h;
+    }
+  gx /= t.dx(), gy /= t.dy();
+}
+
+// The terrain mesh: the simulated (bilinear) surface, each cell cut into f x f quads so
+// that a coarse model is drawn as the surface it is, not two triangles a cell; the
+// normals those of the smooth bicubic surface through the samples.
 void Renderer::Impl::create_terrain_mesh(const Heightfield& t) {
-  const int nx = t.nx(), ny = t.ny();
+  const int f = std::clamp(128 / std::max(1, std::max(t.nx(), t.ny())), 1, 8);
+  const int nx = (t.nx() - 1) * f + 1, ny = (t.ny() - 1) * f + 1;
   std::vector<float> v;
   v.reserve(static_cast<size_t>(nx) * ny * 6);
   zlo = t.min_height();
   zhi = t.max_height();
   for (int j = 0; j < ny; ++j)
     for (int i = 0; i < nx; ++i) {
-      const float x = static_cast<float>(t.x0() + i * t.dx()), y = static_cast<float>(t.y0() + j * t.dy());
-      const Vec3 n = t.normal(x, y);
-      v.insert(v.end(), {x, y, std::max(t.at(i, j), zlo), n.x, n.y, n.z});
+      const double x = t.x0() + double(i) / f * t.dx(), y = t.y0() + double(j) / f * t.dy();
+      double gx = 0, gy = 0;
+      smooth_gradient(t, x, y, gx, gy);
+      const Vec3 n = normalize(Vec3{static_cast<float>(-gx), static_cast<float>(-gy), 1.0f});
+      const float z = (i % f == 0 && j % f == 0) ? t.at(i / f, j / f) : t.height(static_cast<float>(x), static_cast<float>(y));
+      v.insert(v.end(), {static_cast<float>(x), static_cast<float>(y), std::max(z, zlo), n.x, n.y, n.z});
     }
   std::vector<uint32_t> idx;
+  idx.reserve(static_cast<size_t>(nx - 1) * (ny - 1) * 6);
   for (int j = 0; j + 1 < ny; ++j)
     for (int i = 0; i + 1 < nx; ++i) {
       const uint32_t a = static_cast<uint32_t>(j * nx + i), b = a + 1, c = a + static_cast<uint32_t>(nx), e = c + 1;
