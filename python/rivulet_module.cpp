@@ -58,6 +58,17 @@ py::array_t<T> view(const std::vector<T>& v, py::handle owner) {
   return a;
 }
 
+// A property's getter: read-only views of these particle arrays (one array, or a tuple
+// of several), owned by the simulation.
+template <typename T, typename... More>
+auto arrays(std::vector<T> rivulet::Particles::*first, More... more) {
+  return [=](py::object self) -> py::object {
+    const rivulet::Particles& p = self.cast<const Simulation&>().particles();
+    if constexpr (sizeof...(more) == 0) return view(p.*first, self);
+    else return py::make_tuple(view(p.*first, self), view(p.*more, self)...);
+  };
+}
+
 py::object json_loads(const std::string& s) { return py::module_::import("json").attr("loads")(s); }
 
 }  // namespace
@@ -98,32 +109,17 @@ PYBIND11_MODULE(rivulet, m) {
       .def_property_readonly("time", &Simulation::time, "Simulated time (s).")
       .def_property_readonly("steps", &Simulation::steps, "Steps taken.")
       .def_property_readonly("count", [](const Simulation& s) { return s.particles().size(); }, "Particles alive.")
-      .def_property_readonly(
-          "positions",
-          [](py::object self) {
-            const auto& p = self.cast<const Simulation&>().particles();
-            return py::make_tuple(view(p.x, self), view(p.y, self), view(p.z, self));
-          },
-          "(x, y, z): read-only float32 views of the positions (m), no copies; valid until the next step.")
-      .def_property_readonly(
-          "velocities",
-          [](py::object self) {
-            const auto& p = self.cast<const Simulation&>().particles();
-            return py::make_tuple(view(p.vx, self), view(p.vy, self), view(p.vz, self));
-          },
-          "(vx, vy, vz): read-only float32 views (m/s).")
-      .def_property_readonly(
-          "densities", [](py::object self) { return view(self.cast<const Simulation&>().particles().density, self); },
-          "Read-only float32 view of the SPH densities (kg/m^3).")
-      .def_property_readonly(
-          "radii", [](py::object self) { return view(self.cast<const Simulation&>().particles().radius, self); },
-          "Read-only float32 view of the radii (m).")
-      .def_property_readonly(
-          "flags", [](py::object self) { return view(self.cast<const Simulation&>().particles().flags, self); },
-          "Read-only uint8 view of the flags (bit 0 frozen, bit 1 touched the terrain).")
-      .def_property_readonly(
-          "ids", [](py::object self) { return view(self.cast<const Simulation&>().particles().id, self); },
-          "Read-only uint32 view of the particles' ids.")
+      .def_property_readonly("positions", arrays(&rivulet::Particles::x, &rivulet::Particles::y, &rivulet::Particles::z),
+                             "(x, y, z): read-only float32 views of the positions (m), no copies; valid until the next step.")
+      .def_property_readonly("velocities",
+                             arrays(&rivulet::Particles::vx, &rivulet::Particles::vy, &rivulet::Particles::vz),
+                             "(vx, vy, vz): read-only float32 views (m/s).")
+      .def_property_readonly("densities", arrays(&rivulet::Particles::density),
+                             "Read-only float32 view of the SPH densities (kg/m^3).")
+      .def_property_readonly("radii", arrays(&rivulet::Particles::radius), "Read-only float32 view of the radii (m).")
+      .def_property_readonly("flags", arrays(&rivulet::Particles::flags),
+                             "Read-only uint8 view of the flags (bit 0 frozen, bit 1 touched the terrain).")
+      .def_property_readonly("ids", arrays(&rivulet::Particles::id), "Read-only uint32 view of the particles' ids.")
       .def(
           "add_spring",
           [](Simulation& s, double x, double y, double rate, double flow, std::pair<float, float> radius,

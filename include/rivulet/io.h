@@ -31,6 +31,10 @@ void write_vtp(const std::string& path, const Particles& p, const Heightfield* g
 /// (map units per local metre east and north: 1 in a projected system in metres), so
 /// that map = map_origin + map_per_metre * local; heights are the terrain's (m).
 void write_vtk_georef(std::ostream& o, const Heightfield& t);
+/// The terrain's coordinate system read from its WKT: its name ("WGS 84", "" when it has
+/// none) and authority code ("EPSG:4326", "" when it has none); false without a WKT or
+/// with one OGR cannot read.
+bool crs_name(const Heightfield& t, std::string& name, std::string& code);
 /// The same as PLY header comments: "comment crs_name ...", "comment map_origin X Y",
 /// "comment map_per_metre SX SY", one line each.
 std::string ply_georef_comments(const Heightfield& t);

@@ -75,7 +75,8 @@ class Simulation {
 
  private:
   Simulation(std::string text, std::string source, std::string dir, std::vector<std::string> overrides);
-  void rebuild();
+  // The model and the first state of the scene with these overrides (kept once built).
+  void rebuild(std::vector<std::string> overrides);
   std::string text_, source_, dir_;
   std::vector<std::string> overrides_;
   Model model_;

@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "rivulet/flood.h"
+#include "rivulet/render.h"
 #include "rivulet/sim.h"
 #include "rivulet/state.h"
 
@@ -31,13 +32,6 @@ struct RunProvenance {
   int cores = 0;             ///< logical cores of the machine
   int threads = 0;           ///< worker threads the run used
   std::string scene_file;    ///< "scene.resolved.toml" when the run wrote it, else ""
-};
-
-/// The figures of a frame's water mask (render.water_mask).
-struct MaskFigures {
-  uint64_t water_pixels = 0;
-  int regions = 0;
-  double largest_share = 0;
 };
 
 struct RunSummary {
@@ -73,7 +67,7 @@ struct RunSummary {
   std::string video, poster, gl_renderer;  ///< file names under the output directory
   uint64_t poster_sprites = 0;    ///< spray sprites drawn in the poster
   bool water_mask = false;        ///< render.water_mask: the poster's mask figures below
-  MaskFigures poster_mask;
+  MaskStats poster_mask;
   // Flood answers, when the scene asks for them (flood.enabled).
   bool flood = false;
   FloodReport flood_report;

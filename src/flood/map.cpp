@@ -9,7 +9,6 @@
 #include <gdal_alg.h>
 #include <gdal_priv.h>
 #include <gdal_utils.h>
-#include <ogr_spatialref.h>
 #include <ogrsf_frmts.h>
 
 #include <algorithm>
@@ -21,6 +20,7 @@
 
 #include "core/gdal_support.h"
 #include "io/canvas.h"
+#include "rivulet/io.h"
 
 namespace rivulet {
 
@@ -137,13 +137,9 @@ std::vector<Contour> contours(const Heightfield& t, const std::vector<float>& ar
 // The coordinate system's name for the footer.
 std::string crs_text(const Heightfield& t) {
   if (t.projection_wkt.empty()) return "local coordinates (no coordinate system)";
-  OGRSpatialReference srs;
-  if (srs.importFromWkt(t.projection_wkt.c_str()) != OGRERR_NONE) return "coordinate system: (unreadable WKT)";
-  std::string s = srs.GetName() ? srs.GetName() : "unnamed";
-  const char* auth = srs.GetAuthorityName(nullptr);
-  const char* code = srs.GetAuthorityCode(nullptr);
-  if (auth && code) s += std::string(" (") + auth + ":" + code + ")";
-  return s;
+  std::string name, code;
+  if (!crs_name(t, name, code)) return "coordinate system: (unreadable WKT)";
+  return (name.empty() ? "unnamed" : name) + (code.empty() ? "" : " (" + code + ")");
 }
 
 // A round length near `target`: 1, 2 or 5 times a power of ten.
@@ -191,14 +187,6 @@ uint32_t scale_rgb(uint32_t c, double f) {
   return out;
 }
 
-uint32_t mix(uint32_t a, uint32_t b, double f) {
-  uint32_t out = 0;
-  for (int sh : {16, 8, 0}) {
-    const double x = (a >> sh) & 255, y = (b >> sh) & 255;
-    out |= static_cast<uint32_t>(std::lround(x + f * (y - x))) << sh;
-  }
-  return out;
-}
 
 // The map's pixels: the tinted hillshade, the raster's colours over it.
 void paint_map(const Canvas& c, const MapLayout& L, const Model& m, const MapSpec& spec) {
@@ -246,7 +234,7 @@ void paint_map(const Canvas& c, const MapLayout& L, const Model& m, const MapSpe
         const double alpha = std::clamp((wet - 0.5) * cell_px + 0.5, 0.0, 1.0);
         if (alpha > 0) {
           const uint32_t wc = detail::ramp_colour(spec.ramp, (sum / wet - spec.lo) / span);
-          col = mix(col, scale_rgb(wc, 0.85 + 0.25 * s), 0.85 * alpha);
+          col = detail::ramp_colour({col, scale_rgb(wc, 0.85 + 0.25 * s)}, 0.85 * alpha);
         }
       }
       row[x] = col;

@@ -54,14 +54,25 @@ void ascii_array(std::ostream& o, const char* type, const char* name, int comps,
 
 }  // namespace
 
+bool crs_name(const Heightfield& t, std::string& name, std::string& code) {
+  name.clear(), code.clear();
+  if (t.projection_wkt.empty()) return false;
+  OGRSpatialReference srs;
+  if (srs.importFromWkt(t.projection_wkt.c_str()) != OGRERR_NONE) return false;
+  if (srs.GetName()) name = srs.GetName();
+  const char* auth = srs.GetAuthorityName(nullptr);
+  const char* c = srs.GetAuthorityCode(nullptr);
+  if (auth && c) code = std::string(auth) + ":" + c;
+  return true;
+}
+
 namespace {
 
 // The coordinate system's name, "" without one.
 std::string crs_name(const Heightfield& t) {
-  if (t.projection_wkt.empty()) return "";
-  OGRSpatialReference srs;
-  if (srs.importFromWkt(t.projection_wkt.c_str()) != OGRERR_NONE || !srs.GetName()) return "";
-  return srs.GetName();
+  std::string name, code;
+  crs_name(t, name, code);
+  return name;
 }
 
 }  // namespace

@@ -202,17 +202,20 @@ void write_glb(const std::string& path, const std::vector<V>& vs, const std::vec
 
 void write_carpet_mesh(const std::string& path, const Carpet& c, const std::vector<uint32_t>& quads,
                        const Heightfield* georef, bool binary) {
-  using Writer = void (*)(const std::string&, const std::vector<V>&, const std::vector<uint32_t>&);
-  // By extension, in the order of kCarpetMeshFormats (.vtp takes the georeference too).
-  static constexpr Writer kWriters[] = {write_ply, write_obj, nullptr, write_glb};
+  // By extension, in the order of kCarpetMeshFormats; only .vtp holds a georeference
+  // and has a binary and an ASCII form.
+  using Writer = void (*)(const std::string&, const Mesh&, const Heightfield*, bool);
+  static constexpr Writer kWriters[] = {
+      [](const std::string& p, const Mesh& m, const Heightfield*, bool) { write_ply(p, m.vs, m.tris); },
+      [](const std::string& p, const Mesh& m, const Heightfield*, bool) { write_obj(p, m.vs, m.tris); },
+      [](const std::string& p, const Mesh& m, const Heightfield* g, bool b) { write_mesh_vtp(p, m.vs, m.tris, g, b); },
+      [](const std::string& p, const Mesh& m, const Heightfield*, bool) { write_glb(p, m.vs, m.tris); }};
   static_assert(std::size(kWriters) == std::size(kCarpetMeshFormats));
   const size_t dot = path.rfind('.');
   const std::string ext = dot == std::string::npos ? "" : path.substr(dot + 1);
   for (size_t k = 0; k < std::size(kCarpetMeshFormats); ++k)
     if (ext == kCarpetMeshFormats[k]) {
-      const Mesh m = mesh_of(c, quads);
-      if (kWriters[k]) kWriters[k](path, m.vs, m.tris);
-      else write_mesh_vtp(path, m.vs, m.tris, georef, binary);
+      kWriters[k](path, mesh_of(c, quads), georef, binary);
       return;
     }
   throw UserError(path, "unknown carpet mesh format (expected the extension " + carpet_mesh_format_list() + ")");

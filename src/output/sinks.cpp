@@ -225,10 +225,9 @@ class FrameSink final : public OutputSink {
     const bool masked = c.m.output.water_mask;
     renderer_.draw(carpet_ ? &carpet_->carpet() : nullptr, c.s.p, image_, static_cast<float>(c.s.time),
                    masked ? &mask_ : nullptr);
-    MaskFigures figures;
+    MaskStats figures;
     if (masked) {
-      const MaskStats st = mask_stats(mask_, renderer_.width(), renderer_.height());
-      figures = {st.water_pixels, st.regions, st.largest_share};
+      figures = mask_stats(mask_, renderer_.width(), renderer_.height());
       std::vector<uint8_t> grey(mask_.size() * 3);
       for (size_t k = 0; k < mask_.size(); ++k) grey[3 * k] = grey[3 * k + 1] = grey[3 * k + 2] = mask_[k];
       write_png_rgb((fs::path(c.dir) / "frames" / ("mask_" + numbered(frames_, ".png"))).string(), renderer_.width(),
@@ -252,7 +251,7 @@ class FrameSink final : public OutputSink {
   std::vector<uint8_t> image_, poster_image_, mask_;
   size_t poster_quads_ = 0;
   uint64_t poster_sprites_ = 0;
-  MaskFigures poster_mask_;
+  MaskStats poster_mask_;
   int64_t frames_ = 0;
   double ms_ = 0, next_ = 0;
 };

@@ -278,7 +278,7 @@ struct Renderer::Impl {
   Mat4 light_mvp{};
   void create_shadow_map();
   void draw_shadow_map();
-  void mark_wet(const Carpet& carpet);
+  void mark_wet();
 
   // Setup, in the constructor's order.
   void create_target();
@@ -700,7 +700,7 @@ void Renderer::Impl::create_wet_map() {
 }
 
 // The samples under this frame's water surface join the wet map.
-void Renderer::Impl::mark_wet(const Carpet& carpet) {
+void Renderer::Impl::mark_wet() {
   const Heightfield& t = *terrain;
   for (size_t k = 0; k + 9 < water_v.size(); k += 10) {
     if (water_v[k + 6] <= 0.0f) continue;  // no depth over the terrain
@@ -710,7 +710,6 @@ void Renderer::Impl::mark_wet(const Carpet& carpet) {
     uint8_t& w = wet[static_cast<size_t>(j) * t.nx() + i];
     if (!w) w = 255, wet_dirty = true;
   }
-  (void)carpet;
   if (wet_dirty) {
     glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
     glTextureSubImage2D(wet_tex, 0, 0, 0, t.nx(), t.ny(), GL_RED, GL_UNSIGNED_BYTE, wet.data());
@@ -916,7 +915,7 @@ void Renderer::draw(const Carpet* carpet, const Particles& p, std::vector<uint8_
     const CarpetView view = frustum();  // only what the camera sees
     carpet->traverse(d.quads, &view);
     d.build_water(*carpet);
-    if (d.s.wet_map) d.mark_wet(*carpet);  // drawn from the next frame on
+    if (d.s.wet_map) d.mark_wet();  // drawn from the next frame on
     if (!d.water_i.empty()) d.draw_water(*carpet, time);
     d.sprites = d.point_v.size() / 8;
     d.draw_points();  // the drops

@@ -11,8 +11,8 @@
 namespace rivulet {
 
 Simulation::Simulation(std::string text, std::string source, std::string dir, std::vector<std::string> overrides)
-    : text_(std::move(text)), source_(std::move(source)), dir_(std::move(dir)), overrides_(std::move(overrides)) {
-  rebuild();
+    : text_(std::move(text)), source_(std::move(source)), dir_(std::move(dir)) {
+  rebuild(std::move(overrides));
 }
 
 Simulation::Simulation(Simulation&&) noexcept = default;
@@ -28,8 +28,11 @@ Simulation Simulation::from_toml(const std::string& text, const std::string& dir
   return Simulation(text, "scene.toml", dir, overrides);
 }
 
-void Simulation::rebuild() {
-  model_ = model_of_scene(parse_scene(text_, source_, dir_, overrides_));
+void Simulation::rebuild(std::vector<std::string> overrides) {
+  // Parse first: a bad key leaves the simulation as it was.
+  Model m = model_of_scene(parse_scene(text_, source_, dir_, overrides));
+  overrides_ = std::move(overrides);
+  model_ = std::move(m);
   state_ = make_state(model_);
   work_ = std::make_unique<Workspace>();
   work_->solver = make_solver(model_);
@@ -41,13 +44,7 @@ void Simulation::set(const std::string& key, const std::string& value) {
                              " step(s); keys are set before the first step (springs and wind change any time)");
   std::vector<std::string> next = overrides_;
   next.push_back(key + "=" + value);
-  // Parse first: a bad key leaves the simulation as it was.
-  Model m = model_of_scene(parse_scene(text_, source_, dir_, next));
-  overrides_ = std::move(next);
-  model_ = std::move(m);
-  state_ = make_state(model_);
-  work_ = std::make_unique<Workspace>();
-  work_->solver = make_solver(model_);
+  rebuild(std::move(next));
 }
 
 void Simulation::step(int64_t n) {
